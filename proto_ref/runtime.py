@@ -1,0 +1,110 @@
+"""The narrow interface between an evaluator and whatever runs it.
+
+An *evaluator* (the reference interpreter in ``semantics/interpret.py`` or
+the stack VM in ``vm/machine.py``) computes one round for a batch of points.
+A *driver* (the synchronous reference driver, or the discrete kernel)
+decides which points fire, what they measure and what they have received
+from their neighbours. This module holds the records they exchange; it
+depends on numpy only, so every layer may import it.
+
+Value representation (shared by the table's implementations, the
+interpreter and the VM): a value over ``n`` rows is
+
+* a scalar, boolean or symbol: a float64 array of shape ``(n,)``
+  (true = 1.0, false = 0.0; a symbol is its code, ``symbol_code(name)``);
+* a tuple (a vector is a tuple of scalars): a Python ``tuple`` of values.
+
+Rows are points for a local value and edges for a neighbourhood field: the
+implementations of pointwise primitives never need to know which.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+_SYMBOL_BASE = 2.0 ** 40
+_SYMBOL_NAMES: dict[float, str] = {}
+
+
+def symbol_code(name: str) -> float:
+    """A stable float code for a symbol (same in every process and run).
+
+    Codes sit far above any count a program computes, so a symbol never
+    equals an ordinary number by accident.
+    """
+    code = _SYMBOL_BASE + float(zlib.crc32(name.encode("utf-8")))
+    _SYMBOL_NAMES[code] = name
+    return code
+
+
+def symbol_name(code: float) -> str | None:
+    return _SYMBOL_NAMES.get(float(code))
+
+
+@dataclass
+class Neighbourhood:
+    """Who each point of a batch hears, as edge arrays in CSR order.
+
+    Edges ``indptr[i]:indptr[i+1]`` belong to observer row ``i``; the
+    observer's own edge (``src == dst``) is always present. ``dst`` indexes
+    the same rows as ``src`` when the batch is the whole medium, or global
+    device indices when ``dst_global`` is used by a kernel.
+    """
+
+    n: int
+    indptr: np.ndarray          # (n+1,) int64
+    src: np.ndarray             # (E,) observer row
+    dst: np.ndarray             # (E,) neighbour index
+    vec: np.ndarray             # (E, d) measured vector observer → neighbour
+    lag: np.ndarray             # (E,) age of the neighbour's value (s)
+    weight: np.ndarray          # (E,) measure weight of the neighbour
+    is_self: np.ndarray = None  # (E,) bool
+
+    def __post_init__(self):
+        if self.is_self is None:
+            self.is_self = self.src == self.dst
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.src.shape[0])
+
+    @property
+    def range(self) -> np.ndarray:
+        return np.sqrt(np.einsum("ij,ij->i", self.vec, self.vec))
+
+
+@dataclass
+class RoundInput:
+    """What a driver gives an evaluator for one round of a batch of points.
+
+    ``received(key)`` returns the neighbour values of export ``key`` as
+    ``(values over edges, valid mask over edges)``: for edge (i, j) the value
+    i last received from j, valid only if j exported it (was in the domain
+    of that ``nbr`` at its evaluation). The self edge is never taken from
+    here: an evaluator uses its own current value there.
+    """
+
+    t: float
+    dt: np.ndarray                      # (n,) time since previous evaluation; 0 at first
+    hood: Neighbourhood
+    sensors: Callable[[str, tuple], Any]  # (name, args) -> value over n
+    received: Callable[[Any], tuple]      # key -> (values over E, valid (E,))
+    first: np.ndarray = None              # (n,) bool: first evaluation of the point
+
+
+@dataclass
+class RoundOutput:
+    """What an evaluator gives back: the program's value, exports, actuators.
+
+    ``exports[key] = (values over n, mask over n)``; ``actuators[name] =
+    (value over n, mask over n)`` after the conflict rule (the
+    lowest-and-rightmost actuation wins).
+    """
+
+    value: Any
+    exports: dict = field(default_factory=dict)
+    actuators: dict = field(default_factory=dict)
