@@ -108,3 +108,40 @@ class RoundOutput:
     value: Any
     exports: dict = field(default_factory=dict)
     actuators: dict = field(default_factory=dict)
+
+
+@dataclass
+class RoundRecord:
+    """One round of a run, as every engine reports it.
+
+    ``value`` is the program's output over all points (runtime value
+    representation; rows of points that did not fire this round hold their
+    last value); ``fired`` marks the points that evaluated this round.
+    """
+
+    t: float
+    value: Any
+    positions: np.ndarray            # (n, d) true positions after the round
+    actuators: dict = field(default_factory=dict)   # name -> (value, mask)
+    fired: np.ndarray = None         # (n,) bool
+    alive: np.ndarray = None         # (n,) bool (kernel: killed devices False)
+
+
+@dataclass
+class Trace:
+    """A whole run: the rounds in order, plus what produced them."""
+
+    engine: str
+    rounds: list = field(default_factory=list)   # of RoundRecord
+    info: dict = field(default_factory=dict)     # messages sent, seeds, platform ...
+
+    @property
+    def final(self) -> RoundRecord:
+        return self.rounds[-1]
+
+
+def to_python(value, row: int):
+    """One row of a runtime value as plain Python: float, or nested lists."""
+    if isinstance(value, tuple):
+        return [to_python(v, row) for v in value]
+    return float(np.asarray(value)[row])
