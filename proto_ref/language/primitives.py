@@ -77,12 +77,7 @@ KINDS = ("pointwise", "sensor", "actuator", "measure", "summary", "higher",
          "time", "random")
 
 
-class PrimitiveShapeError(Exception):
-    """A primitive got values of shapes it cannot combine.
-
-    Not a ProtoError: implementations know no source spans. The evaluator
-    catches it and raises ProtoTypeError with the span of the form.
-    """
+from .prim_impl._base import PrimitiveShapeError  # noqa: E402,F401  (re-exported)
 
 
 @dataclass(frozen=True)
@@ -198,32 +193,37 @@ def _prim(name, arity, signature, doc, *, family="pointwise", kind="pointwise",
                               tuple(aliases), continuous, impl, null))
 
 
+from .prim_impl import arith as _a        # noqa: E402  (after the record)
+from .prim_impl import compare as _c      # noqa: E402
+from .prim_impl import hood as _h         # noqa: E402
+from .prim_impl import tuples as _t       # noqa: E402
+from .prim_impl import vectors as _v      # noqa: E402
 
 _S1 = "scalar -> scalar"
 _S2 = "scalar, scalar -> scalar"
 
 # Arithmetic
-_prim("+", (1, None), "number... -> number", "Sum; vectors of different lengths are padded with zeros.")
-_prim("-", (1, None), "number... -> number", "Difference (first minus the rest); one argument negates; vectors padded.")
-_prim("*", (1, None), "number... -> number", "Product of scalars; one argument may be a vector, which is scaled.")
-_prim("/", (1, None), "number, scalar... -> number", "Quotient (a vector may be divided by scalars); (/ 1 0) = inf, 0/0 = nan.")
-_prim("neg", 1, "number -> number", "Negation (elementwise on vectors).")
-_prim("mod", 2, _S2, "Modulo as MIT Proto computes it: result in [0, |d|), (mod -7 3) = 2, (mod 7 -3) = 1.")
-_prim("rem", 2, _S2, "Remainder with the sign of the dividend (C fmod).")
-_prim("pow", 2, _S2, "x raised to the power y.")
-_prim("exp", 1, _S1, "e to the power x.")
-_prim("log", 1, _S1, "Natural logarithm; log 0 = -inf, negative gives nan.")
-_prim("log10", 1, _S1, "Base-10 logarithm.")
-_prim("logn", 2, _S2, "(logn x b): logarithm of x in base b.")
-_prim("floor", 1, _S1, "Largest integer not above x.")
-_prim("ceil", 1, _S1, "Smallest integer not below x.")
-_prim("round", 1, _S1, "Nearest integer, halves away from zero (C round).")
-_prim("abs", 1, "number -> number", "Absolute value (elementwise on vectors).")
-_prim("sqrt", 1, _S1, "Square root; negative gives nan.")
-_prim("max", (1, None), "number... -> number", "Maximum; vectors compare lexicographically, missing elements as zero.")
-_prim("min", (1, None), "number... -> number", "Minimum; vectors compare lexicographically, missing elements as zero.")
-_prim("denormalize", 3, "scalar, scalar, scalar -> scalar", "(denormalize x lo hi) = lo + x (hi - lo): a unit-interval value back to [lo, hi].")
-_prim("denormalizeN", 2, _S2, "(denormalizeN x n): a unit-interval value to an integer in 0..n-1 (floor(x n), clamped).")
+_prim("+", (1, None), "number... -> number", "Sum; vectors of different lengths are padded with zeros.", impl=_a.add)
+_prim("-", (1, None), "number... -> number", "Difference (first minus the rest); one argument negates; vectors padded.", impl=_a.sub)
+_prim("*", (1, None), "number... -> number", "Product of scalars; one argument may be a vector, which is scaled.", impl=_a.mul)
+_prim("/", (1, None), "number, scalar... -> number", "Quotient (a vector may be divided by scalars); (/ 1 0) = inf, 0/0 = nan.", impl=_a.div)
+_prim("neg", 1, "number -> number", "Negation (elementwise on vectors).", impl=_a.neg)
+_prim("mod", 2, _S2, "Modulo as MIT Proto computes it: result in [0, |d|), (mod -7 3) = 2, (mod 7 -3) = 1.", impl=_a.mod)
+_prim("rem", 2, _S2, "Remainder with the sign of the dividend (C fmod).", impl=_a.rem)
+_prim("pow", 2, _S2, "x raised to the power y.", impl=_a.pow_)
+_prim("exp", 1, _S1, "e to the power x.", impl=_a.exp)
+_prim("log", 1, _S1, "Natural logarithm; log 0 = -inf, negative gives nan.", impl=_a.log)
+_prim("log10", 1, _S1, "Base-10 logarithm.", impl=_a.log10)
+_prim("logn", 2, _S2, "(logn x b): logarithm of x in base b.", impl=_a.logn)
+_prim("floor", 1, _S1, "Largest integer not above x.", impl=_a.floor)
+_prim("ceil", 1, _S1, "Smallest integer not below x.", impl=_a.ceil)
+_prim("round", 1, _S1, "Nearest integer, halves away from zero (C round).", impl=_a.round_)
+_prim("abs", 1, "number -> number", "Absolute value (elementwise on vectors).", impl=_a.abs_)
+_prim("sqrt", 1, _S1, "Square root; negative gives nan.", impl=_a.sqrt)
+_prim("max", (1, None), "number... -> number", "Maximum; vectors compare lexicographically, missing elements as zero.", impl=_c.maximum)
+_prim("min", (1, None), "number... -> number", "Minimum; vectors compare lexicographically, missing elements as zero.", impl=_c.minimum)
+_prim("denormalize", 3, "scalar, scalar, scalar -> scalar", "(denormalize x lo hi) = lo + x (hi - lo): a unit-interval value back to [lo, hi].", impl=_a.denormalize)
+_prim("denormalizeN", 2, _S2, "(denormalizeN x n): a unit-interval value to an integer in 0..n-1 (floor(x n), clamped).", impl=_a.denormalize_n)
 
 # Trigonometry
 for _name, _doc in (("sin", "Sine (radians)."), ("cos", "Cosine (radians)."),
@@ -233,52 +233,52 @@ for _name, _doc in (("sin", "Sine (radians)."), ("cos", "Cosine (radians)."),
                     ("tanh", "Hyperbolic tangent."), ("asinh", "Inverse hyperbolic sine."),
                     ("acosh", "Inverse hyperbolic cosine; below 1 gives nan."),
                     ("atanh", "Inverse hyperbolic tangent; +-1 gives +-inf.")):
-    _prim(_name, 1, _S1, _doc)
-_prim("atan2", 2, _S2, "(atan2 y x): angle of the point (x, y), y first.")
+    _prim(_name, 1, _S1, _doc, impl=_a.UNARY_TRIG[_name])
+_prim("atan2", 2, _S2, "(atan2 y x): angle of the point (x, y), y first.", impl=_a.atan2)
 
 # Comparison and logic
-_prim("=", 2, "any, any -> bool", "Equality; vectors padded with zeros, symbols by identity.")
-_prim("<", 2, "number, number -> bool", "Less than; lexicographic on vectors, missing elements as zero.")
-_prim(">", 2, "number, number -> bool", "Greater than; lexicographic on vectors.")
-_prim("<=", 2, "number, number -> bool", "At most; lexicographic on vectors.")
-_prim(">=", 2, "number, number -> bool", "At least; lexicographic on vectors.")
-_prim("is-zero", 1, "scalar -> bool", "True where x = 0.")
-_prim("is-neg", 1, "scalar -> bool", "True where x < 0.")
-_prim("is-pos", 1, "scalar -> bool", "True where x > 0.")
-_prim("not", 1, "bool -> bool", "Logical negation (non-zero is true).")
-_prim("xor", 2, "bool, bool -> bool", "Exclusive or.")
-_prim("muxand", (1, None), "bool... -> bool", "And with every argument evaluated (no restriction).")
-_prim("muxor", (1, None), "bool... -> bool", "Or with every argument evaluated (no restriction).")
-_prim("mux", 3, "bool, T, T -> T", "(mux test a b): a where test is true, else b; both evaluated; tuples elementwise.")
-_prim("all", (1, None), "any... -> any", "Evaluates every argument; its value is the last one.")
-_prim("null", 1, "T -> T", "The zero value shaped like its argument: 0, or a tuple of nulls.")
+_prim("=", 2, "any, any -> bool", "Equality; vectors padded with zeros, symbols by identity.", impl=_c.eq)
+_prim("<", 2, "number, number -> bool", "Less than; lexicographic on vectors, missing elements as zero.", impl=_c.lt)
+_prim(">", 2, "number, number -> bool", "Greater than; lexicographic on vectors.", impl=_c.gt)
+_prim("<=", 2, "number, number -> bool", "At most; lexicographic on vectors.", impl=_c.le)
+_prim(">=", 2, "number, number -> bool", "At least; lexicographic on vectors.", impl=_c.ge)
+_prim("is-zero", 1, "scalar -> bool", "True where x = 0.", impl=_c.is_zero)
+_prim("is-neg", 1, "scalar -> bool", "True where x < 0.", impl=_c.is_neg)
+_prim("is-pos", 1, "scalar -> bool", "True where x > 0.", impl=_c.is_pos)
+_prim("not", 1, "bool -> bool", "Logical negation (non-zero is true).", impl=_c.not_)
+_prim("xor", 2, "bool, bool -> bool", "Exclusive or.", impl=_c.xor)
+_prim("muxand", (1, None), "bool... -> bool", "And with every argument evaluated (no restriction).", impl=_c.muxand)
+_prim("muxor", (1, None), "bool... -> bool", "Or with every argument evaluated (no restriction).", impl=_c.muxor)
+_prim("mux", 3, "bool, T, T -> T", "(mux test a b): a where test is true, else b; both evaluated; tuples elementwise.", impl=_c.mux)
+_prim("all", (1, None), "any... -> any", "Evaluates every argument; its value is the last one.", impl=_c.all_)
+_prim("null", 1, "T -> T", "The zero value shaped like its argument: 0, or a tuple of nulls.", impl=_t.null)
 
 # Random (cont.)
-_prim("rnd", 2, _S2, "(rnd lo hi): uniform random in [lo, hi), one draw per device and round.", kind="random", continuous=False)
-_prim("rndint", 1, _S1, "(rndint n): uniform random integer in 0..n-1, one draw per device and round.", kind="random", continuous=False)
+_prim("rnd", 2, _S2, "(rnd lo hi): uniform random in [lo, hi), one draw per device and round.", kind="random", continuous=False, impl=_a.rnd)
+_prim("rndint", 1, _S1, "(rndint n): uniform random integer in 0..n-1, one draw per device and round.", kind="random", continuous=False, impl=_a.rndint)
 
 # Vectors
-_prim("vdot", 2, "vector, vector -> scalar", "Dot product; the shorter vector padded with zeros.")
-_prim("vlen", 1, "vector -> scalar", "Euclidean length.")
-_prim("normalize", 1, "vector -> vector", "Unit vector in the same direction; the zero vector stays zero.")
-_prim("polar-to-rect", 1, "vector -> vector", "(r theta) to (x y).")
-_prim("rect-to-polar", 1, "vector -> vector", "(x y) to (r theta), theta = atan2 y x.")
-_prim("rotate", 2, "scalar, vector -> vector", "(rotate angle v): v turned by angle (radians) counter-clockwise; 3D about z.")
+_prim("vdot", 2, "vector, vector -> scalar", "Dot product; the shorter vector padded with zeros.", impl=_v.vdot)
+_prim("vlen", 1, "vector -> scalar", "Euclidean length.", impl=_v.vlen)
+_prim("normalize", 1, "vector -> vector", "Unit vector in the same direction; the zero vector stays zero.", impl=_v.normalize)
+_prim("polar-to-rect", 1, "vector -> vector", "(r theta) to (x y).", impl=_v.polar_to_rect)
+_prim("rect-to-polar", 1, "vector -> vector", "(x y) to (r theta), theta = atan2 y x.", impl=_v.rect_to_polar)
+_prim("rotate", 2, "scalar, vector -> vector", "(rotate angle v): v turned by angle (radians) counter-clockwise; 3D about z.", impl=_v.rotate)
 
 # Tuples
-_prim("tup", (0, None), "any... -> tuple", "A tuple of the arguments.", aliases=("tuple",))
-_prim("len", 1, "tuple -> scalar", "Number of elements.")
-_prim("elt", 2, "tuple, scalar -> any", "(elt t i): element i (from 0); i a constant; out of range is an error.")
-_prim("1st", 1, "tuple -> any", "Element 0.")
-_prim("2nd", 1, "tuple -> any", "Element 1.")
-_prim("3rd", 1, "tuple -> any", "Element 2.")
-_prim("nul-tup", 0, "-> tuple", "The empty tuple.")
-_prim("slice", 3, "tuple, scalar, scalar -> tuple", "(slice t i j): elements i..j-1 (constant bounds, clipped to the tuple).")
-_prim("find", 2, "any, tuple -> bool", "(find x t): true where some element of t equals x.")
-_prim("position", 2, "any, tuple -> scalar", "(position x t): index of the first element equal to x, -1 if none.")
-_prim("assoc", 2, "any, tuple -> tuple", "(assoc k t): the first element of t (a tuple of tuples) whose 1st is k; nulls if none.")
-_prim("fold", 3, "fn, T, tuple -> T", "(fold f base t): f(... f(f(base, t0), t1) ..., tn-1).", kind="higher")
-_prim("map", 2, "fn, tuple -> tuple", "(map f t): the tuple of f applied to each element.", kind="higher")
+_prim("tup", (0, None), "any... -> tuple", "A tuple of the arguments.", aliases=("tuple",), impl=_t.tup)
+_prim("len", 1, "tuple -> scalar", "Number of elements.", impl=_t.len_)
+_prim("elt", 2, "tuple, scalar -> any", "(elt t i): element i (from 0); i a constant; out of range is an error.", impl=_t.elt)
+_prim("1st", 1, "tuple -> any", "Element 0.", impl=_t.first)
+_prim("2nd", 1, "tuple -> any", "Element 1.", impl=_t.second)
+_prim("3rd", 1, "tuple -> any", "Element 2.", impl=_t.third)
+_prim("nul-tup", 0, "-> tuple", "The empty tuple.", impl=_t.nul_tup)
+_prim("slice", 3, "tuple, scalar, scalar -> tuple", "(slice t i j): elements i..j-1 (constant bounds, clipped to the tuple).", impl=_t.slice_)
+_prim("find", 2, "any, tuple -> bool", "(find x t): true where some element of t equals x.", impl=_t.find)
+_prim("position", 2, "any, tuple -> scalar", "(position x t): index of the first element equal to x, -1 if none.", impl=_t.position)
+_prim("assoc", 2, "any, tuple -> tuple", "(assoc k t): the first element of t (a tuple of tuples) whose 1st is k; nulls if none.", impl=_t.assoc)
+_prim("fold", 3, "fn, T, tuple -> T", "(fold f base t): f(... f(f(base, t0), t1) ..., tn-1).", kind="higher", impl=_t.fold)
+_prim("map", 2, "fn, tuple -> tuple", "(map f t): the tuple of f applied to each element.", kind="higher", impl=_t.map_)
 
 # Time
 _prim("dt", 0, "-> scalar", "Time since this point's previous evaluation; 0 at its first.", family="feedback", kind="time")
@@ -318,30 +318,30 @@ for _name, _arity, _sig, _doc, _null in (
     _prim(_name, _arity, _sig, _doc, kind="actuator", null=_null)
 
 # Neighbourhood measures: fields over the edges of each point.
-_prim("nbr-range", 0, "-> field[scalar]", "Distance to each neighbour.", family="neighbourhood", kind="measure")
-_prim("nbr-vec", 0, "-> field[vector]", "Vector to each neighbour in local coordinates.", family="neighbourhood", kind="measure")
-_prim("nbr-angle", 0, "-> field[scalar]", "Bearing of each neighbour (atan2 of nbr-vec).", family="neighbourhood", kind="measure", aliases=("nbr-bearing",))
-_prim("nbr-lag", 0, "-> field[scalar]", "Age of each neighbour's value (s).", family="neighbourhood", kind="measure")
-_prim("is-self", 0, "-> field[bool]", "True on the point's own edge.", family="neighbourhood", kind="measure")
-_prim("infinitesimal", 0, "-> field[scalar]", "Measure weight of each neighbour (the dV of int-hood).", family="neighbourhood", kind="measure")
+_prim("nbr-range", 0, "-> field[scalar]", "Distance to each neighbour.", family="neighbourhood", kind="measure", impl=_h.nbr_range)
+_prim("nbr-vec", 0, "-> field[vector]", "Vector to each neighbour in local coordinates.", family="neighbourhood", kind="measure", impl=_h.nbr_vec)
+_prim("nbr-angle", 0, "-> field[scalar]", "Bearing of each neighbour (atan2 of nbr-vec).", family="neighbourhood", kind="measure", aliases=("nbr-bearing",), impl=_h.nbr_angle)
+_prim("nbr-lag", 0, "-> field[scalar]", "Age of each neighbour's value (s).", family="neighbourhood", kind="measure", impl=_h.nbr_lag)
+_prim("is-self", 0, "-> field[bool]", "True on the point's own edge.", family="neighbourhood", kind="measure", impl=_h.is_self)
+_prim("infinitesimal", 0, "-> field[scalar]", "Measure weight of each neighbour (the dV of int-hood).", family="neighbourhood", kind="measure", impl=_h.infinitesimal)
 
 # Summaries: field over edges -> local value.
 for _name, _doc, _cont, _impl in (
-        ("min-hood", "Minimum over the neighbourhood (lexicographic on tuples); inf if empty.", True, "min_hood"),
-        ("max-hood", "Maximum over the neighbourhood (lexicographic on tuples); -inf if empty.", True, "max_hood"),
-        ("any-hood", "True if some neighbour's value is true.", True, "any_hood"),
-        ("all-hood", "True if every neighbour's value is true.", True, "all_hood"),
-        ("int-hood", "Integral over the neighbourhood: sum of f(y) w(y).", True, "int_hood"),
-        ("min-hood+", "min-hood excluding the point itself.", False, "min_hood_plus"),
-        ("max-hood+", "max-hood excluding the point itself.", False, "max_hood_plus"),
-        ("any-hood+", "any-hood excluding the point itself.", False, "any_hood_plus"),
-        ("all-hood+", "all-hood excluding the point itself.", False, "all_hood_plus"),
-        ("sum-hood", "Plain sum over the neighbourhood (grows with the neighbour count).", False, "sum_hood")):
+        ("min-hood", "Minimum over the neighbourhood (lexicographic on tuples); inf if empty.", True, _h.min_hood),
+        ("max-hood", "Maximum over the neighbourhood (lexicographic on tuples); -inf if empty.", True, _h.max_hood),
+        ("any-hood", "True if some neighbour's value is true.", True, _h.any_hood),
+        ("all-hood", "True if every neighbour's value is true.", True, _h.all_hood),
+        ("int-hood", "Integral over the neighbourhood: sum of f(y) w(y).", True, _h.int_hood),
+        ("min-hood+", "min-hood excluding the point itself.", False, _h.min_hood_plus),
+        ("max-hood+", "max-hood excluding the point itself.", False, _h.max_hood_plus),
+        ("any-hood+", "any-hood excluding the point itself.", False, _h.any_hood_plus),
+        ("all-hood+", "all-hood excluding the point itself.", False, _h.all_hood_plus),
+        ("sum-hood", "Plain sum over the neighbourhood (grows with the neighbour count).", False, _h.sum_hood)):
     _sig = "field[bool] -> bool" if _name.startswith(("any", "all")) else "field[T] -> T"
     _prim(_name, 1, _sig, _doc, family="neighbourhood", kind="summary",
-          continuous=_cont)
+          continuous=_cont, impl=_impl)
 
-_prim("fold-hood*", 3, "fn, T, field[U] -> T", "(fold-hood* f base field): f(acc, value) folded over the neighbours.", family="neighbourhood", kind="higher", continuous=False)
-_prim("fold-hood-plus*", 3, "fn, T, field[U] -> T", "fold-hood* excluding the point itself.", family="neighbourhood", kind="higher", continuous=False)
+_prim("fold-hood*", 3, "fn, T, field[U] -> T", "(fold-hood* f base field): f(acc, value) folded over the neighbours.", family="neighbourhood", kind="higher", continuous=False, impl=_h.fold_hood)
+_prim("fold-hood-plus*", 3, "fn, T, field[U] -> T", "fold-hood* excluding the point itself.", family="neighbourhood", kind="higher", continuous=False, impl=_h.fold_hood_plus)
 
 del _name, _doc, _sig, _al, _cont, _impl, _arity, _null

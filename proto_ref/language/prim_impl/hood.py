@@ -1,0 +1,208 @@
+"""Neighbourhood measures, summaries and folds over CSR edge arrays.
+
+A neighbourhood field is a value over the edges of a ``Neighbourhood``
+(edges ``indptr[i]:indptr[i+1]`` belong to point ``i``). Summaries count
+only ``valid`` edges (neighbours present in the field); the ``+`` variants
+also drop the self edge. Empty sets give the identity: min inf, max -inf,
+any false, all true, sums 0. Everything is vectorised over points: segment
+reductions use ``reduceat``, lexicographic tuple extrema one ``lexsort``,
+folds one step per edge rank (up to the largest degree).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import (PrimitiveShapeError, arr, as_float, is_tup, leaves, quiet,
+                    rebuild, select, tree_map)
+
+
+# ---------------------------------------------------------------- measures
+
+def nbr_range(hood):
+    return np.asarray(hood.range, dtype=np.float64)
+
+
+def nbr_vec(hood):
+    vec = np.asarray(hood.vec, dtype=np.float64)
+    return tuple(np.ascontiguousarray(vec[:, k]) for k in range(vec.shape[1]))
+
+
+def nbr_angle(hood):
+    vec = np.asarray(hood.vec, dtype=np.float64)
+    y = vec[:, 1] if vec.shape[1] > 1 else np.zeros(vec.shape[0])
+    return np.arctan2(y, vec[:, 0])
+
+
+def nbr_lag(hood):
+    return np.asarray(hood.lag, dtype=np.float64)
+
+
+def is_self(hood):
+    return as_float(hood.is_self)
+
+
+def infinitesimal(hood):
+    return np.asarray(hood.weight, dtype=np.float64)
+
+
+# ---------------------------------------------------------------- segments
+
+def _segment_reduce(ufunc, vals: np.ndarray, indptr: np.ndarray, identity: float):
+    """``ufunc`` over each point's edge segment; ``identity`` when empty."""
+    starts = np.asarray(indptr[:-1], dtype=np.int64)
+    if starts.size == 0:
+        return np.zeros(0)
+    # an extra identity element keeps trailing empty segments in bounds
+    ext = np.append(np.asarray(vals, dtype=np.float64), identity)
+    red = ufunc.reduceat(ext, starts)
+    return np.where(np.diff(indptr) > 0, red, identity)
+
+
+def _mask(hood, valid, plus: bool) -> np.ndarray:
+    ok = np.asarray(valid, dtype=bool)
+    return ok & ~np.asarray(hood.is_self, dtype=bool) if plus else ok
+
+
+def _scalar_reduce(ufunc, identity, values, hood, ok):
+    return _segment_reduce(ufunc, np.where(ok, arr(values), identity),
+                           hood.indptr, identity)
+
+
+def _lex_pick(values, hood, ok, largest: bool) -> np.ndarray:
+    """Per point, the edge holding the lexicographic min (max) valid value.
+
+    -1 where the point has no valid edge. One stable lexsort: by point,
+    then valid first, then the leaves in order.
+    """
+    leafs = [arr(x) for x in leaves(values)]
+    keys = [(-x if largest else x) for x in reversed(leafs)]
+    seg = np.repeat(np.arange(hood.n), np.diff(hood.indptr))
+    order = np.lexsort(keys + [~ok, seg])
+    if order.size == 0:
+        return np.full(hood.n, -1, dtype=np.int64)
+    starts = np.minimum(np.asarray(hood.indptr[:-1], dtype=np.int64), order.size - 1)
+    first = order[starts]
+    return np.where((np.diff(hood.indptr) > 0) & ok[first], first, -1)
+
+
+def _extremum(values, hood, valid, plus: bool, largest: bool):
+    ok = _mask(hood, valid, plus)
+    ident = -np.inf if largest else np.inf
+    if not is_tup(values):
+        ufunc = np.maximum if largest else np.minimum
+        return _scalar_reduce(ufunc, ident, values, hood, ok)
+    pick = _lex_pick(values, hood, ok, largest)
+    has = pick >= 0
+    idx = np.where(has, pick, 0)
+    flat = [np.where(has, arr(x)[idx] if arr(x).size else ident, ident)
+            for x in leaves(values)]
+    return rebuild(values, flat)
+
+
+def _logical(values, hood, valid, plus: bool, every: bool):
+    if is_tup(values):
+        raise PrimitiveShapeError("any-hood/all-hood expect a boolean field, got tuples")
+    ok = _mask(hood, valid, plus)
+    truth = as_float(arr(values) != 0.0)
+    if every:
+        return _scalar_reduce(np.minimum, 1.0, truth, hood, ok)
+    return _scalar_reduce(np.maximum, 0.0, truth, hood, ok)
+
+
+def _sum(values, hood, ok, weight=None):
+    def one(x):
+        term = x if weight is None else x * weight
+        return _scalar_reduce(np.add, 0.0, term, hood, ok)
+    return tree_map(one, values)
+
+
+# ---------------------------------------------------------------- summaries
+
+@quiet
+def min_hood(values, hood, valid):
+    return _extremum(values, hood, valid, plus=False, largest=False)
+
+
+@quiet
+def max_hood(values, hood, valid):
+    return _extremum(values, hood, valid, plus=False, largest=True)
+
+
+@quiet
+def min_hood_plus(values, hood, valid):
+    return _extremum(values, hood, valid, plus=True, largest=False)
+
+
+@quiet
+def max_hood_plus(values, hood, valid):
+    return _extremum(values, hood, valid, plus=True, largest=True)
+
+
+@quiet
+def any_hood(values, hood, valid):
+    return _logical(values, hood, valid, plus=False, every=False)
+
+
+@quiet
+def all_hood(values, hood, valid):
+    return _logical(values, hood, valid, plus=False, every=True)
+
+
+@quiet
+def any_hood_plus(values, hood, valid):
+    return _logical(values, hood, valid, plus=True, every=False)
+
+
+@quiet
+def all_hood_plus(values, hood, valid):
+    return _logical(values, hood, valid, plus=True, every=True)
+
+
+@quiet
+def int_hood(values, hood, valid):
+    """Quadrature of the integral: sum over valid edges of f(y) w(y)."""
+    weight = np.asarray(hood.weight, dtype=np.float64)
+    return _sum(values, hood, _mask(hood, valid, False), weight)
+
+
+@quiet
+def sum_hood(values, hood, valid):
+    return _sum(values, hood, _mask(hood, valid, False))
+
+
+# ---------------------------------------------------------------- folds
+
+def _gather(values, idx):
+    return tree_map(lambda x: x[idx], values)
+
+
+def _fold(fn, base, values, hood, valid, plus: bool):
+    """fn(acc, value) over each point's valid edges in CSR order.
+
+    Step k handles the k-th edge of every point at once; points with fewer
+    edges (or an invalid k-th edge) keep their accumulator.
+    """
+    ok = _mask(hood, valid, plus)
+    indptr = np.asarray(hood.indptr, dtype=np.int64)
+    deg = np.diff(indptr)
+    acc = base
+    if ok.size == 0:
+        return acc
+    for k in range(int(deg.max(initial=0))):
+        edge = np.where(deg > k, indptr[:-1] + k, 0)
+        take = (deg > k) & ok[edge]
+        if not take.any():
+            continue
+        acc = select(take, fn(acc, _gather(values, edge)), acc)
+    return acc
+
+
+@quiet
+def fold_hood(fn, base, values, hood, valid):
+    return _fold(fn, base, values, hood, valid, plus=False)
+
+
+@quiet
+def fold_hood_plus(fn, base, values, hood, valid):
+    return _fold(fn, base, values, hood, valid, plus=True)
