@@ -1,0 +1,183 @@
+"""Values of the reference interpreter: local values, neighbourhood fields,
+domains and function values.
+
+The representation is the one of ``proto_ref.runtime``: a scalar, boolean or
+symbol over ``n`` rows is a float64 array of shape ``(n,)``; a tuple is a
+Python tuple of values. Here the rows of a *local* value are the medium's
+points. A *neighbourhood field* (the value of ``nbr e`` or of a measure
+such as ``nbr-range``) is a ``Field``: a value whose rows are the edges of
+the neighbourhood in CSR order, plus a ``valid`` mask over edges saying
+which neighbours are present (a neighbour outside the domain of the ``nbr``
+at its evaluation is absent). A *domain* is a boolean mask over points.
+
+Pointwise primitives lift over fields: when a local value meets a field,
+the local value is broadcast to the edges by indexing with ``hood.src`` —
+at edge (x, y) a local value means x's own value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..language.core import Symbol
+from ..runtime import symbol_code
+
+
+@dataclass(frozen=True)
+class Field:
+    """A neighbourhood field: ``value`` over edges, ``valid`` (E,) bool."""
+
+    value: Any
+    valid: np.ndarray
+
+
+@dataclass(frozen=True)
+class Closure:
+    """A function value: a lambda (or a ``Def``) with its captured bindings.
+
+    Never exported or stored in feedback: it can only be applied.
+    """
+
+    params: tuple
+    body: Any
+    env: dict
+    name: str = "<lambda>"
+
+
+def constant(c, n: int):
+    """The runtime value of a literal constant over ``n`` rows."""
+    if isinstance(c, tuple):
+        return tuple(constant(x, n) for x in c)
+    if isinstance(c, Symbol):
+        return np.full(n, symbol_code(c.name))
+    if isinstance(c, (bool, np.bool_)):
+        return np.full(n, 1.0 if c else 0.0)
+    return np.full(n, float(c))
+
+
+def is_field(v) -> bool:
+    return isinstance(v, Field)
+
+
+def rows(v) -> int | None:
+    """Row count of a runtime value (None for the empty tuple)."""
+    if isinstance(v, tuple):
+        for x in v:
+            r = rows(x)
+            if r is not None:
+                return r
+        return None
+    return int(np.shape(v)[0])
+
+
+def take(v, idx):
+    """Rows ``idx`` of a value (a gather; works through tuples)."""
+    if isinstance(v, tuple):
+        return tuple(take(x, idx) for x in v)
+    return np.asarray(v)[idx]
+
+
+def scatter(v, idx, n: int):
+    """A value over ``n`` rows holding ``v`` at rows ``idx`` (0 elsewhere)."""
+    if isinstance(v, tuple):
+        return tuple(scatter(x, idx, n) for x in v)
+    out = np.zeros(n)
+    out[idx] = v
+    return out
+
+
+def assign(dst, idx, src):
+    """Write ``src`` into rows ``idx`` of a copy of ``dst``."""
+    if isinstance(dst, tuple):
+        if not isinstance(src, tuple) or len(src) != len(dst):
+            raise ValueError("tuple shapes differ")
+        return tuple(assign(d, idx, s) for d, s in zip(dst, src))
+    if isinstance(src, tuple):
+        raise ValueError("tuple shapes differ")
+    out = np.array(dst, dtype=float, copy=True)
+    out[idx] = src
+    return out
+
+
+def same_shape(a, b) -> bool:
+    """Whether two values have the same tuple structure."""
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        return (isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b)
+                and all(same_shape(x, y) for x, y in zip(a, b)))
+    return True
+
+
+def zeros_like(v):
+    if isinstance(v, tuple):
+        return tuple(zeros_like(x) for x in v)
+    return np.zeros_like(np.asarray(v, dtype=float))
+
+
+def _pad(a: tuple, b: tuple):
+    """Pad the shorter tuple with zeros (MIT Proto's missing elements)."""
+    if len(a) < len(b):
+        a = a + tuple(zeros_like(x) for x in b[len(a):])
+    elif len(b) < len(a):
+        b = b + tuple(zeros_like(x) for x in a[len(b):])
+    return a, b
+
+
+def select(mask, a, b, *, pad: bool = False):
+    """Row-wise ``a`` where ``mask`` else ``b`` (tuples element by element).
+
+    With ``pad`` tuples of different lengths are padded with zeros (used to
+    combine actuations of ``mov``); otherwise they must have the same shape.
+    """
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        if not (isinstance(a, tuple) and isinstance(b, tuple)):
+            raise ValueError("a tuple and a scalar cannot be combined")
+        if len(a) != len(b):
+            if not pad:
+                raise ValueError(f"tuples of lengths {len(a)} and {len(b)} cannot be combined")
+            a, b = _pad(a, b)
+        return tuple(select(mask, x, y, pad=pad) for x, y in zip(a, b))
+    return np.where(mask, a, b)
+
+
+def truth(v) -> np.ndarray:
+    """A boolean value as a mask (true is non-zero)."""
+    if isinstance(v, tuple):
+        raise ValueError("a tuple is not a boolean")
+    return np.asarray(v) != 0
+
+
+def to_edges(v, hood):
+    """A local value seen on the edges: at edge (x, y) it is x's own value."""
+    if isinstance(v, Field):
+        return v.value
+    return take(v, hood.src)
+
+
+def lift_args(args, hood):
+    """Bring a primitive's arguments to common rows.
+
+    If any argument is a field, local arguments are broadcast to edges and
+    the result validity is the conjunction of the fields' validity;
+    otherwise the arguments are returned unchanged and validity is None.
+    """
+    fields = [a for a in args if isinstance(a, Field)]
+    if not fields:
+        return list(args), None
+    valid = fields[0].valid
+    for f in fields[1:]:
+        valid = valid & f.valid
+    return [a.value if isinstance(a, Field) else take(a, hood.src) for a in args], valid
+
+
+def describe(v) -> str:
+    """A short type description for error messages."""
+    if isinstance(v, Field):
+        return f"a neighbourhood field of {describe(v.value)}"
+    if isinstance(v, Closure):
+        return "a function"
+    if isinstance(v, tuple):
+        return f"a tuple of {len(v)}"
+    return "a scalar"
