@@ -1,0 +1,100 @@
+"""Write ``docs/language.md``'s primitive reference from the one table.
+
+Run ``python -m proto_ref.language.docgen`` after changing the table; a
+test checks that the committed file matches ``render()``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from . import primitives as P
+
+# (section title, predicate) in the order they appear in the document
+_SECTIONS = (
+    ("Pointwise operators", lambda p: p.kind == "pointwise"),
+    ("Random numbers", lambda p: p.kind == "random"),
+    ("Higher-order operators", lambda p: p.kind == "higher" and p.family != "neighbourhood"),
+    ("Time", lambda p: p.kind == "time"),
+    ("Sensors and geometry", lambda p: p.kind == "sensor"),
+    ("Actuators", lambda p: p.kind == "actuator"),
+    ("Neighbourhood measures", lambda p: p.kind == "measure"),
+    ("Neighbourhood summaries", lambda p: p.kind == "summary"),
+    ("Neighbourhood folds", lambda p: p.kind == "higher" and p.family == "neighbourhood"),
+)
+
+_INTRO = """\
+# Proto primitives
+
+Generated from `proto_ref/language/primitives.py` by
+`python -m proto_ref.language.docgen`; do not edit by hand.
+
+Signatures use the table's mini-language: `scalar`, `bool`, `symbol`,
+`vector` (a tuple of scalars), `number` (scalar or vector), `tuple`,
+`any`, `fn`, `field[T]` (a neighbourhood value), type variables `T`, `U`;
+`...` repeats the last parameter type.
+
+Primitives marked **not continuous** depend on the number or identity of
+devices, so they have no continuum limit: `sum-hood` and the
+neighbourhood folds grow with the neighbour count, the `+` summaries leave
+out a single point (a set of measure zero in the continuum), `rnd` and
+`rndint` draw one sample per device, and `mid` is a device's identity.
+`proto-ref check` and `compare` name every such primitive that reaches an
+output.
+
+Special forms (`def`, `fun`, `let`, `let*`, `letfed`, `rep`, `if`,
+`where`, `select`, `case`, `cond`, `and`, `or`, `apply`, `defstruct`,
+`quote`, `once`, `delay`, `fold-time` and the other `-time` forms,
+`restrict`, `nbr`, `fold-hood`, `fold-hood-plus`, `id`) are handled by the
+expander and are not listed here; `fold-hood` and `fold-hood-plus` become
+`fold-hood*` and `fold-hood-plus*` applied to an `nbr`.
+"""
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _row(p: P.Primitive) -> str:
+    names = ", ".join(f"`{n}`" for n in p.names)
+    cont = "yes" if p.continuous else "**no**"
+    doc = p.doc
+    if p.kind == "actuator":
+        doc += f" Not driven: `{p.null}`."
+    return (f"| {_cell(names)} | {p.arity_text()} | `{_cell(p.signature)}` "
+            f"| {p.family} | {cont} | {_cell(doc)} |")
+
+
+_HEADER = ["| name (aliases) | arity | signature | family | continuous | meaning |",
+           "|---|---|---|---|---|---|"]
+
+
+def render() -> str:
+    out = [_INTRO]
+    placed = set()
+    for title, pred in _SECTIONS:
+        entries = [p for p in P.TABLE.values() if pred(p)]
+        if not entries:
+            continue
+        out += [f"## {title}", "", *_HEADER]
+        out += [_row(p) for p in entries]
+        out.append("")
+        placed.update(p.name for p in entries)
+    missing = set(P.TABLE) - placed
+    assert not missing, f"docgen has no section for {sorted(missing)}"
+    return "\n".join(out).rstrip() + "\n"
+
+
+DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "language.md"
+
+
+def main(argv=None) -> int:
+    path = Path(argv[0]) if argv else DOC_PATH
+    path.write_text(render(), encoding="utf-8")
+    print(f"wrote {path} ({len(P.TABLE)} primitives)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
