@@ -1,0 +1,298 @@
+"""Approximation-error metrics, as SEMANTICS-MODEL.md defines them.
+
+For an output ``o`` at round ``t`` and device ``i`` at position ``p_i(t)``:
+``e_i(t) = o_i(t) - ref_o(p_i(t), t)``, where ``ref_o`` is the reference
+field read at that position (``Interpolator``: inverse-distance weighting
+over the k nearest mesh points). All functions here are pure numpy over
+one round; the runner applies them round by round and to the refined
+reference, whose difference from the reference is the reference's own
+uncertainty.
+
+Relative figures are normalised by the *range* of the reference over the
+manifold (max - min of its finite values over the whole mesh): pointwise
+ratios are meaningless near zeros. Binned figures (by a covariate such as
+the true distance to the source) give the ratio to the true value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.stats import wasserstein_distance
+
+# ---------------------------------------------------------------------------
+# Reading the reference at device positions
+
+
+class Interpolator:
+    """Reads fields on mesh points at arbitrary positions.
+
+    Inverse-distance weighting over the ``k`` nearest mesh points (weights
+    ``1/d^2``; a position on a mesh point takes its value). Infinite and
+    undefined values are not averaged: where the nearest mesh point is not
+    finite, its value is taken as is (a device there is, for the reference,
+    in the region where the value is infinite); elsewhere only the finite
+    values among the k nearest are weighted.
+    """
+
+    def __init__(self, mesh_positions: np.ndarray, k: int = 4):
+        pts = np.asarray(mesh_positions, float)
+        self.n = pts.shape[0]
+        self.k = max(1, min(int(k), self.n))
+        self.tree = cKDTree(pts)
+
+    def weights_for(self, positions):
+        dist, idx = self.tree.query(np.asarray(positions, float), k=self.k)
+        if self.k == 1:
+            dist, idx = dist[:, None], idx[:, None]
+        w = 1.0 / np.maximum(dist, 1e-12) ** 2
+        return idx, w
+
+    def __call__(self, values, positions, weights=None):
+        idx, w = weights if weights is not None else self.weights_for(positions)
+        return _read(values, idx, w)
+
+
+def _read(values, idx, w):
+    if isinstance(values, tuple):
+        return tuple(_read(v, idx, w) for v in values)
+    v = np.asarray(values, float)
+    if v.ndim == 0:
+        return np.full(idx.shape[0], float(v))
+    near = v[idx]                                   # (m, k)
+    finite = np.isfinite(near)
+    wf = np.where(finite, w, 0.0)
+    total = wf.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        avg = (np.where(finite, near, 0.0) * wf).sum(axis=1) / total
+    first = near[:, 0]
+    return np.where(np.isfinite(first) & (total > 0), avg, first)
+
+
+def as_matrix(value) -> np.ndarray:
+    """A vector value (tuple of arrays) as an (n, d) matrix."""
+    if isinstance(value, tuple):
+        cols = [np.asarray(v, float) for v in value]
+        return np.stack(cols, axis=1) if cols else np.zeros((0, 0))
+    v = np.asarray(value, float)
+    return v[:, None] if v.ndim == 1 else v
+
+
+def value_range(values) -> float:
+    """max - min of the finite values (the reference over the manifold)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan")
+    return float(v.max() - v.min())
+
+
+# ---------------------------------------------------------------------------
+# Scalars
+
+def scalar_errors(o, ref, ref_range: float) -> dict:
+    """Pointwise error figures of one round.
+
+    ``rms``, ``max_abs_error`` and ``mean_error`` are over the devices where
+    both values are finite; relative figures divide |e| by ``ref_range``;
+    ``infinite_agreement`` is the fraction of devices where the output and
+    the reference agree on being finite or not (counted apart from the
+    finite error).
+    """
+    o = np.asarray(o, float)
+    ref = np.asarray(ref, float)
+    fin = np.isfinite(o) & np.isfinite(ref)
+    e = (o - ref)[fin]
+    scale = ref_range if ref_range and np.isfinite(ref_range) and ref_range > 0 else np.nan
+    out = {"n": int(o.size), "n_finite": int(fin.sum()),
+           "infinite_agreement": _mean(np.isfinite(o) == np.isfinite(ref))}
+    if e.size == 0:
+        out.update(rms=np.nan, max_abs_error=np.nan, mean_error=np.nan,
+                   mean_relative_error=np.nan, p95_relative_error=np.nan,
+                   mean_relative_signed_error=np.nan)
+        return out
+    rel = np.abs(e) / scale
+    out.update(
+        rms=float(np.sqrt(np.mean(e * e))),
+        max_abs_error=float(np.max(np.abs(e))),
+        mean_error=float(np.mean(e)),
+        mean_relative_error=float(np.mean(rel)),
+        p95_relative_error=float(np.percentile(rel, 95)),
+        mean_relative_signed_error=float(np.mean(e) / scale),
+    )
+    return out
+
+
+def relative_difference(a, b, ref_range: float) -> float:
+    """Mean |a - b| / range over the points where both are finite, plus the
+    fraction that disagree on finiteness (so a reference that is infinite
+    on one mesh and finite on the other is not silently ignored)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    fin = np.isfinite(a) & np.isfinite(b)
+    if not fin.any() or not (ref_range and ref_range > 0):
+        return float("nan")
+    return float(np.mean(np.abs(a[fin] - b[fin])) / ref_range)
+
+
+def _mean(x) -> float:
+    x = np.asarray(x, float)
+    return float(x.mean()) if x.size else float("nan")
+
+
+# ---------------------------------------------------------------------------
+# Binning by a covariate
+
+def bin_edges(covariate, bins: int = 10, bin_width: float | None = None) -> np.ndarray:
+    c = np.asarray(covariate, float)
+    c = c[np.isfinite(c)]
+    if c.size == 0:
+        return np.array([0.0, 1.0])
+    lo = min(0.0, float(c.min()))
+    hi = float(c.max())
+    if hi <= lo:
+        hi = lo + (bin_width or 1.0)
+    if bin_width:
+        n = int(np.ceil((hi - lo) / bin_width - 1e-9)) or 1
+        return lo + bin_width * np.arange(n + 1)
+    return np.linspace(lo, hi, int(bins) + 1)
+
+
+def _bin_index(covariate, edges) -> np.ndarray:
+    c = np.asarray(covariate, float)
+    idx = np.searchsorted(edges, c, side="right") - 1
+    idx[c == edges[-1]] = len(edges) - 2      # the top edge belongs to the last bin
+    idx[~np.isfinite(c) | (c < edges[0]) | (c > edges[-1])] = -1
+    return idx
+
+
+def scalar_bins(covariate, o, ref, edges) -> list[dict]:
+    """Per band of the covariate: count, mean error, RMS and the mean ratio
+    of output to true value (where the true value is finite and non-zero)."""
+    o = np.asarray(o, float)
+    ref = np.asarray(ref, float)
+    idx = _bin_index(covariate, edges)
+    out = []
+    for b in range(len(edges) - 1):
+        m = idx == b
+        fin = m & np.isfinite(o) & np.isfinite(ref)
+        e = (o - ref)[fin]
+        nz = fin & (np.abs(ref) > 1e-12)
+        out.append({
+            "lo": float(edges[b]), "hi": float(edges[b + 1]), "count": int(m.sum()),
+            "mean_error": float(e.mean()) if e.size else None,
+            "rms": float(np.sqrt(np.mean(e * e))) if e.size else None,
+            "mean_ratio": float(np.mean(o[nz] / ref[nz])) if nz.any() else None,
+            "mean_output": float(o[fin].mean()) if fin.any() else None,
+            "mean_true": float(ref[fin].mean()) if fin.any() else None,
+        })
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Booleans
+
+def truthy(v) -> np.ndarray:
+    """Proto truth: non-zero. (An interpolated reference is true above 1/2.)"""
+    return np.asarray(v, float) != 0.0
+
+
+def ref_truthy(v) -> np.ndarray:
+    return np.asarray(v, float) > 0.5
+
+
+def boolean_agreement(o, ref) -> float:
+    return _mean(truthy(o) == ref_truthy(ref))
+
+
+def boolean_bins(covariate, o, ref, edges) -> list[dict]:
+    agree = truthy(o) == ref_truthy(ref)
+    idx = _bin_index(covariate, edges)
+    out = []
+    for b in range(len(edges) - 1):
+        m = idx == b
+        out.append({"lo": float(edges[b]), "hi": float(edges[b + 1]), "count": int(m.sum()),
+                    "agreement": float(agree[m].mean()) if m.any() else None,
+                    "true_fraction": float(ref_truthy(ref)[m].mean()) if m.any() else None})
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Vectors
+
+def vector_errors(o, ref, eps: float = 1e-9) -> dict:
+    """Angle error (radians, over devices where both vectors are non-zero)
+    and magnitude ratio (mean |o| over mean |ref|)."""
+    a = as_matrix(o)
+    b = as_matrix(ref)
+    d = max(a.shape[1], b.shape[1])
+    a = _pad_cols(a, d)
+    b = _pad_cols(b, d)
+    na = np.linalg.norm(a, axis=1)
+    nb = np.linalg.norm(b, axis=1)
+    both = (na > eps) & (nb > eps) & np.isfinite(na) & np.isfinite(nb)
+    cos = np.einsum("ij,ij->i", a[both], b[both]) / (na[both] * nb[both])
+    ang = np.arccos(np.clip(cos, -1.0, 1.0))
+    fin = np.isfinite(na) & np.isfinite(nb)
+    mean_ref = nb[fin].mean() if fin.any() else np.nan
+    return {
+        "mean_angle_error": float(ang.mean()) if ang.size else float("nan"),
+        "magnitude_ratio": float(na[fin].mean() / mean_ref) if mean_ref and mean_ref > eps
+        else float("nan"),
+        "n_angle": int(both.sum()),
+        "rms": float(np.sqrt(np.mean(np.sum((a[fin] - b[fin]) ** 2, axis=1))))
+        if fin.any() else float("nan"),
+    }
+
+
+def _pad_cols(m: np.ndarray, d: int) -> np.ndarray:
+    if m.shape[1] == d:
+        return m
+    out = np.zeros((m.shape[0], d))
+    out[:, : m.shape[1]] = m
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Time: settling after each perturbation
+
+def settle_round(errors, start: int, stop: int, tolerance: float) -> int | None:
+    """Rounds after ``start`` until ``errors`` stays at or below
+    ``tolerance`` through round ``stop - 1``; None if it never does."""
+    e = np.asarray(errors, float)[start:stop]
+    if e.size == 0:
+        return None
+    bad = ~(e <= tolerance)           # nan counts as not settled
+    if bad[-1]:
+        return None
+    last_bad = np.flatnonzero(bad)
+    return int(last_bad[-1] + 1) if last_bad.size else 0
+
+
+def epochs(rounds: int, perturbations) -> list[tuple[int, int]]:
+    """The (start, stop) rounds between the start and each perturbation."""
+    starts = sorted({0, *[int(p) for p in perturbations if 0 < int(p) < rounds]})
+    return list(zip(starts, [*starts[1:], rounds]))
+
+
+# ---------------------------------------------------------------------------
+# Motion: distance between mass distributions
+
+def sliced_wasserstein(a, b, rng: np.random.Generator, n_projections: int = 64,
+                       wa=None, wb=None) -> float:
+    """Sliced 1-Wasserstein distance between two weighted point clouds.
+
+    The mean over random unit directions (drawn from ``rng``, so a seed
+    fixes it) of the 1D Wasserstein distance between the projections.
+    """
+    a = np.atleast_2d(np.asarray(a, float))
+    b = np.atleast_2d(np.asarray(b, float))
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        return float("nan")
+    d = max(a.shape[1], b.shape[1])
+    a, b = _pad_cols(a, d), _pad_cols(b, d)
+    dirs = rng.normal(size=(n_projections, d))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    pa, pb = a @ dirs.T, b @ dirs.T
+    return float(np.mean([wasserstein_distance(pa[:, j], pb[:, j], wa, wb)
+                          for j in range(n_projections)]))

@@ -1,0 +1,760 @@
+"""Scenarios: the manifold, devices, sensors and perturbations of a comparison.
+
+A scenario is a TOML file (read with ``tomllib``) — see ``docs/guide.md``
+and ``examples/*.toml``. Every key is validated here; an error names the
+file, the line and the key (``ScenarioError``), found by ``KeyLocator``
+since ``tomllib`` keeps no positions. ``load_scenario`` returns a
+``Scenario`` whose device count and range may still be open ("15 expected
+neighbours"); ``resolve`` (in ``runner.py``) closes them against the
+manifold and the platform.
+
+Top-level keys::
+
+    name, description          free text
+    seed                       int >= 0
+    platform                   platform name or file (sim, swarmbot, ...)
+    rounds | duration          rounds (int > 0) or seconds (float > 0)
+    round_period               seconds per round (default: the platform's)
+    motion                     bool: robots move (mov) and the reference's matter too
+    [manifold]                 passed to space.manifold.Manifold.from_spec
+    [devices]                  count, neighbours (expected), range
+    [placement]                kind (+ options for space.placement.place)
+    [sensors.<name>]           region, value, outside, path (moving source)
+    [[perturbations]]          round|time, kind, sensor, to, by, region, count
+    [reference]                points_per_neighbourhood, refine, k_interpolate
+    [[outputs]]                name, actuator, kind, covariate, sensor, bins,
+                               bin_width, tolerance, truth, threshold
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..language.errors import ScenarioError, Span, remember_source
+from . import regions as R
+from .locate import KeyLocator, split_key
+
+SENSOR_NAMES = ("sense1", "sense2", "sense3", "is-light", "button")
+PERTURBATION_KINDS = ("move-source", "displace", "remove", "add")
+OUTPUT_KINDS = ("auto", "scalar", "boolean", "vector", "motion")
+COVARIATES = ("source", "reference", "zero", "none")
+TRUTHS = ("reference", "covariate")
+
+DEFAULT_TOML = """\
+# The default scenario: `proto-ref compare prog.proto` with no --scenario.
+name = "default"
+description = "2D box 100 m x 100 m, about 15 expected neighbours, sim platform"
+seed = 0
+platform = "sim"
+rounds = 45
+motion = false
+
+[manifold]
+kind = "box"
+lo = [0.0, 0.0]
+hi = [100.0, 100.0]
+
+[devices]
+count = 400
+neighbours = 15
+
+[placement]
+kind = "uniform"
+
+# sense 1 (is-orange): a source disk near the lower-left corner
+[sensors.sense1]
+region = { shape = "disk", center = [15.0, 15.0], radius = 8.0 }
+
+[sensors.is-light]
+region = { shape = "disk", center = [70.0, 70.0], radius = 10.0 }
+
+[reference]
+points_per_neighbourhood = 100
+refine = true
+"""
+
+_TOP_KEYS = ("name", "description", "seed", "platform", "rounds", "duration",
+             "round_period", "motion", "manifold", "devices", "placement", "sensors",
+             "perturbations", "reference", "outputs")
+
+
+# ---------------------------------------------------------------------------
+# The resolved records
+
+@dataclass
+class SensorSpec:
+    """A region-valued sensor: ``value`` inside ``region``, ``outside`` elsewhere.
+
+    ``path`` is a moving source: ((round, centre), ...) piecewise linear in
+    rounds, held constant before the first and after the last point.
+    ``jumps`` are ``move-source`` perturbations: ((round, centre), ...).
+    """
+
+    name: str
+    region: R.Region
+    value: float = 1.0
+    outside: float = 0.0
+    path: tuple = ()
+    jumps: tuple = ()
+    key: tuple = ()
+
+    def center_at(self, round_: float) -> np.ndarray:
+        c = np.asarray(self.region.center, float)
+        if self.path:
+            rs = np.array([p[0] for p in self.path], float)
+            cs = np.array([p[1] for p in self.path], float)
+            c = np.array([np.interp(round_, rs, cs[:, j]) for j in range(cs.shape[1])])
+        for r, to in self.jumps:
+            if round_ >= r:
+                c = np.asarray(to, float)
+        return c
+
+    def region_at(self, round_: float) -> R.Region:
+        if not self.path and not self.jumps:
+            return self.region
+        return self.region.moved_to(self.center_at(round_))
+
+    def moves(self) -> bool:
+        return bool(self.path or self.jumps)
+
+    def field(self, positions, round_: float) -> np.ndarray:
+        inside = self.region_at(round_).contains(positions)
+        return np.where(inside, self.value, self.outside).astype(float)
+
+
+@dataclass
+class Perturbation:
+    kind: str
+    round: int
+    sensor: str | None = None
+    to: tuple | None = None
+    by: tuple | None = None
+    region: R.Region | None = None
+    count: int | None = None
+    key: tuple = ()
+
+    def to_dict(self) -> dict:
+        d = {"kind": self.kind, "round": self.round}
+        for k in ("sensor", "to", "by", "count"):
+            v = getattr(self, k)
+            if v is not None:
+                d[k] = list(v) if isinstance(v, tuple) else v
+        if self.region is not None:
+            d["region"] = self.region.to_dict()
+        return d
+
+
+@dataclass
+class OutputSpec:
+    """What to compare: the program's value, or one actuator."""
+
+    name: str = "value"
+    actuator: str | None = None
+    kind: str = "auto"
+    covariate: str = "source"
+    sensor: str | None = None
+    bins: int = 10
+    bin_width: float | None = None
+    tolerance: float = 0.05
+    truth: str = "reference"
+    threshold: float | None = None
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass
+class Scenario:
+    file: str
+    text: str
+    name: str = ""
+    description: str = ""
+    seed: int = 0
+    platform: str = "sim"
+    rounds: int | None = None
+    duration: float | None = None
+    round_period: float | None = None
+    motion: bool = False
+    manifold: dict = field(default_factory=dict)
+    count: int | None = None
+    neighbours: float | None = None
+    range: float | None = None
+    placement: dict = field(default_factory=lambda: {"kind": "uniform"})
+    sensors: dict = field(default_factory=dict)
+    perturbations: list = field(default_factory=list)
+    points_per_neighbourhood: int = 200
+    refine: bool = True
+    k_interpolate: int = 4
+    outputs: list = field(default_factory=list)
+    _times: list = field(default_factory=list, repr=False)   # (obj, attr, seconds, key)
+
+    def span(self, key) -> Span:
+        if isinstance(key, str):
+            key = split_key(key)
+        line, col = KeyLocator(self.text).find(key) if self.text else (0, 0)
+        return Span(self.file, line, col)
+
+    def error(self, message: str, key, hint: str | None = None) -> ScenarioError:
+        dotted = ".".join(str(k) for k in key)
+        return ScenarioError(f"{message} (key '{dotted}')", span=self.span(key), hint=hint,
+                             key=dotted)
+
+    def source_sensor(self, name: str | None = None) -> SensorSpec | None:
+        """The sensor whose region is the default source (sense1 first)."""
+        if name is not None:
+            return self.sensors.get(name)
+        for n in SENSOR_NAMES:
+            if n in self.sensors:
+                return self.sensors[n]
+        return next(iter(self.sensors.values()), None)
+
+    def perturbation_rounds(self) -> list[int]:
+        return sorted({p.round for p in self.perturbations})
+
+    def to_dict(self) -> dict:
+        """The resolved settings, as the report's ``scenario`` key."""
+        return {
+            "file": self.file, "name": self.name, "description": self.description,
+            "seed": self.seed, "platform": self.platform, "rounds": self.rounds,
+            "round_period": self.round_period, "motion": self.motion,
+            "manifold": copy.deepcopy(self.manifold),
+            "devices": {"count": self.count, "neighbours": self.neighbours,
+                        "range": self.range},
+            "placement": copy.deepcopy(self.placement),
+            "sensors": {n: {"region": s.region.to_dict(), "value": s.value,
+                            "outside": s.outside,
+                            "path": [{"round": r, "center": list(c)} for r, c in s.path]}
+                        for n, s in self.sensors.items()},
+            "perturbations": [p.to_dict() for p in self.perturbations],
+            "reference": {"points_per_neighbourhood": self.points_per_neighbourhood,
+                          "refine": self.refine, "k_interpolate": self.k_interpolate},
+            "outputs": [o.to_dict() for o in self.outputs],
+        }
+
+
+# ---------------------------------------------------------------------------
+# Validation helpers: each takes the key path for the error message.
+
+class _Checker:
+    def __init__(self, sc: Scenario):
+        self.sc = sc
+
+    def fail(self, message, key, hint=None):
+        raise self.sc.error(message, key, hint)
+
+    def table(self, v, key, allowed) -> dict:
+        if not isinstance(v, dict):
+            self.fail(f"expected a table, got {_tname(v)}", key)
+        for k in v:
+            if k not in allowed:
+                self.fail(f"unknown key '{k}'", (*key, k),
+                          hint="expected one of: " + ", ".join(allowed))
+        return v
+
+    def number(self, v, key, *, positive=False, nonneg=False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(f"expected a number, got {_tname(v)}", key)
+        v = float(v)
+        if math.isnan(v):
+            self.fail("expected a number, got nan", key)
+        if positive and not v > 0:
+            self.fail(f"expected a positive number, got {_num(v)}", key)
+        if nonneg and v < 0:
+            self.fail(f"expected a non-negative number, got {_num(v)}", key)
+        return v
+
+    def integer(self, v, key, *, positive=False, nonneg=False) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(f"expected an integer, got {_tname(v)}", key)
+        if positive and v <= 0:
+            self.fail(f"expected a positive integer, got {v}", key)
+        if nonneg and v < 0:
+            self.fail(f"expected a non-negative integer, got {v}", key)
+        return int(v)
+
+    def boolean(self, v, key) -> bool:
+        if not isinstance(v, bool):
+            self.fail(f"expected true or false, got {_tname(v)}", key)
+        return v
+
+    def string(self, v, key, choices=None) -> str:
+        if not isinstance(v, str):
+            self.fail(f"expected a string, got {_tname(v)}", key)
+        if choices is not None and v not in choices:
+            self.fail(f"'{v}' is not one of: {', '.join(choices)}", key)
+        return v
+
+    def vector(self, v, key, dim=None) -> tuple:
+        if not isinstance(v, list) or not v:
+            self.fail(f"expected a list of numbers, got {_tname(v)}", key)
+        out = tuple(self.number(x, (*key, i)) for i, x in enumerate(v))
+        if not 1 <= len(out) <= 3:
+            self.fail(f"expected 1 to 3 coordinates, got {len(out)}", key)
+        if dim is not None and len(out) != dim:
+            self.fail(f"expected {dim} coordinates, got {len(out)}", key)
+        return out
+
+    def region(self, v, key) -> R.Region:
+        v = self.table(v, key, ("shape", "center", "radius", "min", "max", "points"))
+        shape = self.string(v.get("shape", "disk"), (*key, "shape"), R.SHAPES)
+        need = {"disk": ("center", "radius"), "ball": ("center", "radius"),
+                "box": ("min", "max"), "interval": ("min", "max"),
+                "polygon": ("points",), "everywhere": ()}[shape]
+        for k in v:
+            if k != "shape" and k not in need:
+                self.fail(f"key '{k}' does not apply to a {shape} region", (*key, k),
+                          hint="a " + shape + " region takes: " + (", ".join(need) or "nothing"))
+        for k in need:
+            if k not in v:
+                self.fail(f"a {shape} region needs '{k}'", key)
+        if shape in ("disk", "ball"):
+            c = self.vector(v["center"], (*key, "center"))
+            return R.disk(c, self.number(v["radius"], (*key, "radius"), positive=True))
+        if shape in ("box", "interval"):
+            lo = self.vector(v["min"], (*key, "min"))
+            hi = self.vector(v["max"], (*key, "max"), dim=len(lo))
+            if any(a >= b for a, b in zip(lo, hi)):
+                self.fail("expected min < max in every coordinate", (*key, "max"))
+            return R.box(lo, hi)
+        if shape == "polygon":
+            pts = v["points"]
+            if not isinstance(pts, list) or len(pts) < 3:
+                self.fail("a polygon needs a list of at least 3 points", (*key, "points"))
+            return R.polygon([self.vector(p, (*key, "points", i), dim=2)
+                              for i, p in enumerate(pts)])
+        return R.EVERYWHERE
+
+    def when(self, v, key, target, attr) -> None:
+        """A ``round`` or ``time`` key of table ``v``: stored on ``target.attr``."""
+        has_r, has_t = "round" in v, "time" in v
+        if has_r == has_t:
+            self.fail("give exactly one of 'round' or 'time'", key)
+        if has_r:
+            setattr(target, attr, self.integer(v["round"], (*key, "round"), nonneg=True))
+        else:
+            secs = self.number(v["time"], (*key, "time"), nonneg=True)
+            setattr(target, attr, None)
+            self.sc._times.append((target, attr, secs, (*key, "time")))
+
+
+def _tname(v) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _num(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else str(v)
+
+
+# ---------------------------------------------------------------------------
+# Sections
+
+def _devices(ch: _Checker, sc: Scenario, v) -> None:
+    v = ch.table(v, ("devices",), ("count", "neighbours", "range"))
+    if "count" in v:
+        sc.count = ch.integer(v["count"], ("devices", "count"), positive=True)
+    if "neighbours" in v:
+        sc.neighbours = ch.number(v["neighbours"], ("devices", "neighbours"), positive=True)
+    if "range" in v:
+        sc.range = ch.number(v["range"], ("devices", "range"), positive=True)
+    if len(v) == 3:
+        ch.fail("give at most two of count, neighbours and range (the third follows)",
+                ("devices", "range"))
+
+
+def _placement(ch: _Checker, sc: Scenario, v) -> None:
+    if isinstance(v, str):
+        sc.placement = {"kind": v}
+        return
+    v = ch.table(v, ("placement",), tuple(v.keys()) if isinstance(v, dict) else ())
+    ch.string(v.get("kind", "uniform"), ("placement", "kind"))
+    sc.placement = {"kind": "uniform", **copy.deepcopy(v)}
+
+
+def _sensors(ch: _Checker, sc: Scenario, v) -> None:
+    v = ch.table(v, ("sensors",), SENSOR_NAMES)
+    for name, spec in v.items():
+        key = ("sensors", name)
+        spec = ch.table(spec, key, ("region", "value", "outside", "path"))
+        if "region" not in spec:
+            ch.fail("a sensor needs a 'region'", key)
+        s = SensorSpec(name=name, region=ch.region(spec["region"], (*key, "region")), key=key)
+        if "value" in spec:
+            s.value = _sensor_value(ch, spec["value"], (*key, "value"))
+        if "outside" in spec:
+            s.outside = _sensor_value(ch, spec["outside"], (*key, "outside"))
+        if "path" in spec:
+            s.path = _path(ch, sc, s, spec["path"], (*key, "path"))
+        sc.sensors[name] = s
+
+
+def _sensor_value(ch, v, key) -> float:
+    if isinstance(v, bool):
+        return 1.0 if v else 0.0
+    return ch.number(v, key)
+
+
+class _PathPoint:
+    round = None
+
+
+def _path(ch, sc, sensor, v, key) -> tuple:
+    if not isinstance(v, list) or len(v) < 2:
+        ch.fail("a path needs a list of at least two {round|time, center} points", key)
+    points = []
+    for i, p in enumerate(v):
+        pk = (*key, i)
+        p = ch.table(p, pk, ("round", "time", "center"))
+        if "center" not in p:
+            ch.fail("a path point needs a 'center'", pk)
+        holder = _PathPoint()
+        ch.when(p, pk, holder, "round")
+        centre = ch.vector(p["center"], (*pk, "center"), dim=sensor.region.dim)
+        points.append((holder, centre, pk))
+    sensor._path_points = points
+    return tuple((h, c) for h, c, _ in points)
+
+
+def _perturbations(ch: _Checker, sc: Scenario, v) -> None:
+    if not isinstance(v, list):
+        ch.fail(f"expected an array of tables [[perturbations]], got {_tname(v)}",
+                ("perturbations",))
+    for i, p in enumerate(v):
+        key = ("perturbations", i)
+        p = ch.table(p, key, ("round", "time", "kind", "sensor", "to", "by", "region",
+                              "count"))
+        if "kind" not in p:
+            ch.fail("a perturbation needs a 'kind'", key,
+                    hint="one of: " + ", ".join(PERTURBATION_KINDS))
+        pt = Perturbation(kind=ch.string(p["kind"], (*key, "kind"), PERTURBATION_KINDS),
+                          round=0, key=key)
+        ch.when(p, key, pt, "round")
+        allowed = {"move-source": ("sensor", "to"), "displace": ("region", "by", "to"),
+                   "remove": ("region", "count"), "add": ("region", "count")}[pt.kind]
+        for k in p:
+            if k not in ("round", "time", "kind") and k not in allowed:
+                ch.fail(f"key '{k}' does not apply to a {pt.kind} perturbation", (*key, k),
+                        hint=f"a {pt.kind} perturbation takes: " + ", ".join(allowed))
+        if "sensor" in p:
+            pt.sensor = ch.string(p["sensor"], (*key, "sensor"))
+        if "region" in p:
+            pt.region = ch.region(p["region"], (*key, "region"))
+        if "count" in p:
+            pt.count = ch.integer(p["count"], (*key, "count"), nonneg=True)
+        for k in ("to", "by"):
+            if k in p:
+                setattr(pt, k, ch.vector(p[k], (*key, k)))
+        _check_perturbation(ch, sc, pt, key)
+        sc.perturbations.append(pt)
+
+
+def _check_perturbation(ch, sc, pt, key) -> None:
+    if pt.kind == "move-source":
+        if pt.to is None:
+            ch.fail("a move-source perturbation needs 'to' (the new centre)", key)
+        name = pt.sensor or (sc.source_sensor().name if sc.source_sensor() else None)
+        if name is None or name not in sc.sensors:
+            ch.fail(f"no sensor '{name}' to move (define it under [sensors])",
+                    (*key, "sensor") if pt.sensor else key)
+        pt.sensor = name
+        if len(pt.to) != sc.sensors[name].region.dim:
+            ch.fail(f"expected {sc.sensors[name].region.dim} coordinates", (*key, "to"))
+        sc.sensors[name].jumps += ((pt, pt.to),)
+    elif pt.kind == "displace":
+        if pt.region is None:
+            ch.fail("a displace perturbation needs a 'region'", key)
+        if (pt.by is None) == (pt.to is None):
+            ch.fail("a displace perturbation needs exactly one of 'by' or 'to'", key)
+        if pt.to is not None:
+            pt.by = tuple(np.asarray(pt.to) - np.asarray(pt.region.center))
+    elif pt.kind == "remove":
+        if pt.region is None and pt.count is None:
+            ch.fail("a remove perturbation needs a 'region' or a 'count'", key)
+    elif pt.kind == "add":
+        if not pt.count:
+            ch.fail("an add perturbation needs a positive 'count'", (*key, "count") if
+                    pt.count is not None else key)
+
+
+def _reference(ch: _Checker, sc: Scenario, v) -> None:
+    v = ch.table(v, ("reference",), ("points_per_neighbourhood", "refine", "k_interpolate"))
+    if "points_per_neighbourhood" in v:
+        sc.points_per_neighbourhood = ch.integer(
+            v["points_per_neighbourhood"], ("reference", "points_per_neighbourhood"),
+            positive=True)
+    if "refine" in v:
+        sc.refine = ch.boolean(v["refine"], ("reference", "refine"))
+    if "k_interpolate" in v:
+        sc.k_interpolate = ch.integer(v["k_interpolate"], ("reference", "k_interpolate"),
+                                      positive=True)
+
+
+def _outputs(ch: _Checker, sc: Scenario, v) -> None:
+    if not isinstance(v, list):
+        ch.fail(f"expected an array of tables [[outputs]], got {_tname(v)}", ("outputs",))
+    names = set()
+    for i, o in enumerate(v):
+        key = ("outputs", i)
+        o = ch.table(o, key, tuple(OutputSpec.__dataclass_fields__))
+        out = OutputSpec()
+        if "actuator" in o:
+            out.actuator = ch.string(o["actuator"], (*key, "actuator"))
+            out.name = out.actuator
+        if "name" in o:
+            out.name = ch.string(o["name"], (*key, "name"))
+        if out.name in names:
+            ch.fail(f"two outputs are named '{out.name}'", (*key, "name"))
+        names.add(out.name)
+        if "kind" in o:
+            out.kind = ch.string(o["kind"], (*key, "kind"), OUTPUT_KINDS)
+        if "covariate" in o:
+            out.covariate = ch.string(o["covariate"], (*key, "covariate"), COVARIATES)
+        if "sensor" in o:
+            out.sensor = ch.string(o["sensor"], (*key, "sensor"), tuple(sc.sensors))
+        if "bins" in o:
+            out.bins = ch.integer(o["bins"], (*key, "bins"), positive=True)
+        if "bin_width" in o:
+            out.bin_width = ch.number(o["bin_width"], (*key, "bin_width"), positive=True)
+        if "tolerance" in o:
+            out.tolerance = ch.number(o["tolerance"], (*key, "tolerance"), positive=True)
+        if "truth" in o:
+            out.truth = ch.string(o["truth"], (*key, "truth"), TRUTHS)
+        if "threshold" in o:
+            out.threshold = ch.number(o["threshold"], (*key, "threshold"))
+        if out.truth == "covariate" and out.covariate in ("reference", "none"):
+            ch.fail("truth = 'covariate' needs a geometric covariate ('source' or 'zero')",
+                    (*key, "truth"))
+        sc.outputs.append(out)
+
+
+def _top(ch: _Checker, sc: Scenario, data: dict) -> None:
+    ch.table(data, (), _TOP_KEYS)
+    for k in ("name", "description", "platform"):
+        if k in data:
+            setattr(sc, k, ch.string(data[k], (k,)))
+    if "seed" in data:
+        sc.seed = ch.integer(data["seed"], ("seed",), nonneg=True)
+    if "rounds" in data and "duration" in data:
+        ch.fail("give 'rounds' or 'duration', not both", ("duration",))
+    if "rounds" in data:
+        sc.rounds = ch.integer(data["rounds"], ("rounds",), positive=True)
+    if "duration" in data:
+        sc.duration = ch.number(data["duration"], ("duration",), positive=True)
+    if "round_period" in data:
+        sc.round_period = ch.number(data["round_period"], ("round_period",), positive=True)
+    if "motion" in data:
+        sc.motion = ch.boolean(data["motion"], ("motion",))
+    if "manifold" in data:
+        sc.manifold = copy.deepcopy(ch.table(data["manifold"], ("manifold",),
+                                             tuple(data["manifold"]) if
+                                             isinstance(data["manifold"], dict) else ()))
+
+
+# ---------------------------------------------------------------------------
+# Entry points
+
+def parse_scenario(text: str, filename: str = "<scenario>") -> Scenario:
+    """Validate a scenario text. Times given in seconds stay open until
+    ``finish_times`` knows the round period."""
+    remember_source(filename, text)
+    sc = Scenario(file=filename, text=text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        line, col = _toml_position(str(e))
+        raise ScenarioError(f"not valid TOML: {e}", span=Span(filename, line, col)) from None
+    ch = _Checker(sc)
+    _top(ch, sc, data)
+    if "devices" in data:
+        _devices(ch, sc, data["devices"])
+    if "placement" in data:
+        _placement(ch, sc, data["placement"])
+    if "sensors" in data:
+        _sensors(ch, sc, data["sensors"])
+    if "perturbations" in data:
+        _perturbations(ch, sc, data["perturbations"])
+    if "reference" in data:
+        _reference(ch, sc, data["reference"])
+    if "outputs" in data:
+        _outputs(ch, sc, data["outputs"])
+    return sc
+
+
+def _toml_position(msg: str) -> tuple[int, int]:
+    import re
+
+    m = re.search(r"line (\d+), column (\d+)", msg)
+    return (int(m.group(1)), int(m.group(2))) if m else (0, 0)
+
+
+def default_scenario() -> Scenario:
+    return parse_scenario(DEFAULT_TOML, "<default scenario>")
+
+
+def load_scenario(scenario=None) -> Scenario:
+    """A scenario from a path, a TOML text, a dict, or None (the default)."""
+    if scenario is None:
+        return default_scenario()
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return parse_scenario(_dump_toml(scenario), "<scenario dict>")
+    if isinstance(scenario, Path) or (isinstance(scenario, str) and "\n" not in scenario
+                                      and scenario.endswith(".toml")):
+        p = Path(scenario)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as e:
+            raise ScenarioError(f"cannot read scenario file: {e.strerror}",
+                                span=Span(str(p))) from None
+        except UnicodeDecodeError:
+            raise ScenarioError("scenario file is not UTF-8 text", span=Span(str(p))) from None
+        return parse_scenario(text, str(p))
+    if isinstance(scenario, str):
+        return parse_scenario(scenario, "<scenario>")
+    raise ScenarioError(f"a scenario is a path, TOML text or dict, not {type(scenario).__name__}")
+
+
+_OVERRIDES = {"count": "-n", "n": "-n", "neighbours": "--neighbours", "platform": "--platform",
+              "rounds": "--rounds", "seed": "--seed", "motion": "--motion",
+              "points_per_neighbourhood": "--points-per-neighbourhood",
+              "refine": "--refine", "range": "--range", "duration": "--duration"}
+
+
+def apply_overrides(sc: Scenario, **overrides) -> Scenario:
+    """Command-line flags (or API keywords) over the file's settings."""
+    sc = copy.copy(sc)
+    for k, v in overrides.items():
+        if v is None:
+            continue
+        flag = _OVERRIDES.get(k)
+        if flag is None:
+            raise ScenarioError(f"unknown scenario override '{k}'", key=k,
+                                hint="expected one of: " + ", ".join(sorted(_OVERRIDES)))
+        _override(sc, k, v, flag)
+    return sc
+
+
+def _override(sc, k, v, flag) -> None:
+    def bad(expected):
+        raise ScenarioError(f"{flag}: expected {expected}, got {v!r}", key=flag)
+
+    if k in ("count", "n"):
+        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+            bad("a positive integer")
+        sc.count = int(v)
+        if sc.neighbours is not None:
+            sc.range = None
+    elif k == "neighbours":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            bad("a positive number")
+        sc.neighbours = float(v)
+        if sc.count is not None and sc.range is not None:
+            sc.range = None
+    elif k == "range":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            bad("a positive number")
+        sc.range = float(v)
+        if sc.count is not None and sc.neighbours is not None:
+            sc.count = None
+    elif k in ("rounds", "seed", "points_per_neighbourhood"):
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+            bad("a non-negative integer" if k == "seed" else "a positive integer")
+        setattr(sc, k, int(v))
+        if k == "rounds":
+            sc.duration = None
+    elif k == "duration":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            bad("a positive number")
+        sc.duration, sc.rounds = float(v), None
+    elif k in ("motion", "refine"):
+        if not isinstance(v, bool):
+            bad("true or false")
+        setattr(sc, k, v)
+    elif k == "platform":
+        if not isinstance(v, str) or not v:
+            bad("a platform name or file")
+        sc.platform = v
+
+
+def finish_times(sc: Scenario, period: float) -> None:
+    """Turn every time in seconds into a round, given the round period."""
+    sc.round_period = period
+    for target, attr, secs, _key in sc._times:
+        setattr(target, attr, int(round(secs / period)))
+    sc._times = []
+    for s in sc.sensors.values():
+        if s.path:
+            s.path = tuple((h.round if isinstance(h, _PathPoint) else h, c) for h, c in s.path)
+            rounds = [r for r, _ in s.path]
+            if any(b <= a for a, b in zip(rounds, rounds[1:])):
+                raise sc.error("path points must be in increasing order of round/time",
+                               (*s.key, "path"))
+        s.jumps = tuple(sorted(((p.round if isinstance(p, Perturbation) else p), c)
+                               for p, c in s.jumps))
+    if sc.duration is not None and sc.rounds is None:
+        sc.rounds = max(1, int(math.ceil(sc.duration / period)))
+    for p in sc.perturbations:
+        if sc.rounds is not None and p.round >= sc.rounds:
+            raise sc.error(f"perturbation at round {p.round} is after the last round "
+                           f"({sc.rounds - 1})", p.key)
+
+
+# ---------------------------------------------------------------------------
+# dict → TOML (so a dict scenario goes through the same validation)
+
+def _dump_toml(d: dict) -> str:
+    lines: list[str] = []
+    _dump_table(d, (), lines)
+    return "\n".join(lines) + "\n"
+
+
+def _is_table(v) -> bool:
+    return isinstance(v, dict)
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+
+
+def _dump_table(d: dict, prefix: tuple, lines: list) -> None:
+    for k, v in d.items():
+        if not _is_table(v) and not _is_table_array(v):
+            lines.append(f"{_key(k)} = {_value(v)}")
+    for k, v in d.items():
+        if _is_table(v):
+            lines.append(f"[{'.'.join(_key(x) for x in (*prefix, k))}]")
+            _dump_table(v, (*prefix, k), lines)
+        elif _is_table_array(v):
+            for item in v:
+                lines.append(f"[[{'.'.join(_key(x) for x in (*prefix, k))}]]")
+                _dump_table(item, (*prefix, k), lines)
+
+
+def _key(k) -> str:
+    import re
+
+    k = str(k)
+    return k if re.fullmatch(r"[A-Za-z0-9_\-]+", k) else '"' + k.replace('"', '\\"') + '"'
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and (math.isinf(v) or math.isnan(v)):
+            return ("-inf" if v < 0 else "inf") if math.isinf(v) else "nan"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + " }"
+    raise ScenarioError(f"cannot use a {type(v).__name__} in a scenario")
