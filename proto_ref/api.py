@@ -1,0 +1,216 @@
+"""The public entry points ``evaluate`` and ``reference``, and the engine
+registry.
+
+``evaluate`` is the quick way to ask what a program computes: it places
+devices, runs an engine, and returns each device's final value as plain
+Python. Engines share one signature::
+
+    run(program, medium, *, rounds, environment, rng, platform) -> Trace
+
+``"reference"`` is the synchronous reference driver on the devices as the
+medium (ideal measurements, Voronoi weights). Other engines register
+lazily by module path, so this module imports nothing above ``semantics``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .language.errors import ProtoError, ScenarioError
+from .runtime import Trace, to_python
+
+# Default arena of MIT Proto's simulator: 132 x 100 m, range 15, 1 s rounds.
+DEFAULT_RANGE = 15.0
+DEFAULT_PERIOD = 1.0
+
+
+def _reference_engine(program, medium, *, rounds, environment, rng, platform=None) -> Trace:
+    from .semantics import reference as _ref
+
+    return _ref.run(program, medium, rounds=rounds, environment=environment, rng=rng)
+
+
+# name -> a callable, or a list of "module:function" candidates tried in order
+ENGINES: dict[str, object] = {
+    "reference": _reference_engine,
+    "vm": ["proto_ref.kernel.engine:run", "proto_ref.vm.ideal:run"],
+}
+
+
+def _resolve(spec) -> Callable | None:
+    if callable(spec):
+        return spec
+    for candidate in spec:
+        mod_name, _, fn_name = candidate.partition(":")
+        try:
+            mod = importlib.import_module(mod_name)
+        except ModuleNotFoundError as e:
+            if e.name and mod_name.startswith(e.name):
+                continue  # that engine is not built (yet)
+            raise
+        fn = getattr(mod, fn_name, None)
+        if fn is not None:
+            return fn
+    return None
+
+
+def available_engines() -> list[str]:
+    return [name for name, spec in ENGINES.items() if _resolve(spec) is not None]
+
+
+def get_engine(name: str) -> Callable:
+    """The run function of engine ``name``, or a ProtoError listing the others."""
+    spec = ENGINES.get(name)
+    fn = _resolve(spec) if spec is not None else None
+    if fn is None:
+        what = "unknown engine" if spec is None else "engine not available"
+        raise ProtoError(f"{what} '{name}'; available engines: "
+                         f"{', '.join(available_engines())}", key="engine")
+    return fn
+
+
+# ---------------------------------------------------------------- inputs
+
+def load_program(source, *, path=()):
+    """A Program from Proto text, a path to a .proto file, or a Program."""
+    from .language.core import Program
+    from .language import loader
+
+    if isinstance(source, Program):
+        return source
+    if isinstance(source, os.PathLike) or (
+            isinstance(source, str) and source.endswith(".proto") and "(" not in source
+            and "\n" not in source):
+        p = Path(source)
+        if not p.is_file():
+            raise ProtoError(f"no such program file '{p}'", key="source")
+        return loader.load(p, path=tuple(path))
+    return loader.parse(source, path=tuple(path))
+
+
+def read_positions(positions) -> np.ndarray:
+    """An (N, d) float array from an array or a CSV file (columns x,y[,z])."""
+    if isinstance(positions, (str, os.PathLike)):
+        p = Path(positions)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as e:
+            raise ScenarioError(f"cannot read positions file: {e.strerror}", key="positions") \
+                from None
+        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+        if lines and not _numeric(lines[0]):
+            lines = lines[1:]      # a header such as "x,y"
+        try:
+            arr = np.array([[float(c) for c in ln.split(",")] for ln in lines], dtype=float)
+        except ValueError:
+            raise ScenarioError(f"{p}: positions must be numbers in columns x,y[,z]",
+                                key="positions") from None
+    else:
+        arr = np.asarray(positions, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] == 0 or not 1 <= arr.shape[1] <= 3:
+        raise ScenarioError(f"positions must be an N x d array with N >= 1 and d in 1..3, "
+                            f"got shape {arr.shape}", key="positions")
+    if not np.isfinite(arr).all():
+        raise ScenarioError("positions must be finite", key="positions")
+    return arr
+
+
+def _numeric(line: str) -> bool:
+    try:
+        [float(c) for c in line.split(",")]
+        return True
+    except ValueError:
+        return False
+
+
+def place_devices(devices: int, rng: np.random.Generator) -> np.ndarray:
+    """MIT Proto's default placement: uniform in the 132 x 100 arena."""
+    if devices < 1:
+        raise ScenarioError(f"devices must be at least 1, got {devices}", key="devices")
+    if devices == 1:
+        return np.zeros((1, 2))
+    from .space.placement import default_arena, uniform
+
+    return uniform(default_arena(), devices, rng)
+
+
+# ---------------------------------------------------------------- public
+
+def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
+             seed: int = 0, path=(), platform: str = "sim", positions=None,
+             radius: float | None = None) -> list:
+    """Run a program and return each device's final-round value.
+
+    Args:
+        source: Proto text, or a path to a ``.proto`` file (or a Program).
+        devices: number of devices, placed uniformly at random in MIT
+            Proto's default arena (132 x 100 m); one device sits at the origin.
+        rounds: number of rounds (one per second).
+        engine: ``"reference"`` or another registered engine (``ENGINES``).
+        seed: seeds the placement and every random choice of the run.
+        path: extra library search directories.
+        platform: platform model for engines that use one.
+        positions: an N x d array or a CSV file; fixes placement and devices.
+        radius: communication range (default 15).
+
+    Returns:
+        One entry per device in device order: a float, or nested lists for tuples.
+    """
+    from .semantics.medium import Medium
+    from .space.sensors import Environment
+
+    run = get_engine(engine)
+    if rounds < 1:
+        raise ScenarioError(f"rounds must be at least 1, got {rounds}", key="rounds")
+    program = load_program(source, path=path)
+    rng = np.random.default_rng(seed)
+    pts = read_positions(positions) if positions is not None else place_devices(devices, rng)
+    r = DEFAULT_RANGE if radius is None else float(radius)
+    if not r > 0:
+        raise ScenarioError(f"radius must be > 0, got {radius}", key="radius")
+    medium = Medium.from_points(pts, r, period=DEFAULT_PERIOD)
+    trace = run(program, medium, rounds=rounds, environment=Environment(), rng=rng,
+                platform=platform)
+    value = trace.final.value
+    return [to_python(value, i) for i in range(pts.shape[0])]
+
+
+def reference(program, scenario_or_medium, rounds: int, *, seed: int = 0,
+              environment=None, motion=None) -> Trace:
+    """The reference trace of ``program`` on a medium or a scenario.
+
+    Args:
+        program: a Program, Proto text or a .proto path.
+        scenario_or_medium: a ``Medium``, or a scenario object offering
+            ``medium(rng)`` / ``build_medium(rng)`` (and optionally
+            ``environment`` and ``motion``).
+        rounds: number of rounds.
+        seed: seeds every random choice.
+        environment: sensor environment (default: the scenario's, or defaults).
+        motion: a ``semantics.motion.Motion`` (default: the scenario's, or none).
+    """
+    from .semantics import reference as _ref
+
+    prog = load_program(program)
+    rng = np.random.default_rng(seed)
+    medium = scenario_or_medium
+    if not hasattr(medium, "neighbourhood"):
+        build = (getattr(medium, "reference_medium", None) or getattr(medium, "build_medium", None)
+                 or getattr(medium, "medium", None))
+        if not callable(build):
+            raise ScenarioError("expected a Medium or a scenario that builds one",
+                                key="scenario")
+        if environment is None:
+            environment = getattr(scenario_or_medium, "environment", None)
+        if motion is None:
+            motion = getattr(scenario_or_medium, "motion", None)
+        medium = build(rng)
+    return _ref.run(prog, medium, rounds=rounds, environment=environment, rng=rng,
+                    motion=motion)

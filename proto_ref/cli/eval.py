@@ -1,0 +1,73 @@
+"""``proto-ref eval``: run a program and print each device's final value."""
+
+from __future__ import annotations
+
+import json
+import math
+
+HELP = "evaluate a Proto expression or file on devices and print the final values"
+
+_SHOWN = 5   # devices listed before the summary when there are many
+
+
+def add_arguments(p) -> None:
+    p.add_argument("source", metavar="EXPR|FILE", help="Proto text or a .proto file")
+    p.add_argument("-n", "--devices", type=int, default=1, help="number of devices (default 1)")
+    p.add_argument("--rounds", type=int, default=1, help="rounds to run (default 1)")
+    p.add_argument("--engine", default="reference", help="engine (default reference)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--positions", metavar="FILE.csv", help="device positions, columns x,y[,z]")
+    p.add_argument("--radius", type=float, help="communication range (default 15)")
+    p.add_argument("--platform", default="sim", help="platform for engines that use one")
+    p.add_argument("--json", action="store_true", help="print the values as JSON")
+    p.add_argument("--path", action="append", default=[], metavar="DIR",
+                   help="extra library directory (repeatable)")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, list):
+        return "(" + " ".join(_fmt(x) for x in v) + ")"
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return str(int(v)) if v.is_integer() and abs(v) < 1e15 else f"{v:.6g}"
+
+
+def _json_safe(v):
+    if isinstance(v, list):
+        return [_json_safe(x) for x in v]
+    if math.isfinite(v):
+        return v
+    return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+
+
+def _summary(values) -> str:
+    lines = [f"{i}: {_fmt(v)}" for i, v in enumerate(values[:_SHOWN])]
+    lines.append(f"... ({len(values)} devices)")
+    scalars = [v for v in values if not isinstance(v, list)]
+    finite = [v for v in scalars if math.isfinite(v)]
+    if finite:
+        lines.append(f"min {_fmt(min(finite))}  mean {_fmt(sum(finite) / len(finite))}  "
+                     f"max {_fmt(max(finite))}" +
+                     (f"  ({len(scalars) - len(finite)} not finite)"
+                      if len(finite) < len(scalars) else ""))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from ..api import evaluate
+
+    values = evaluate(args.source, devices=args.devices, rounds=args.rounds,
+                      engine=args.engine, seed=args.seed, path=tuple(args.path),
+                      platform=args.platform, positions=args.positions, radius=args.radius)
+    if args.json:
+        print(json.dumps({"ok": True, "values": [_json_safe(v) for v in values]}))
+    elif len(values) == 1:
+        print(_fmt(values[0]))
+    elif len(values) <= _SHOWN * 2:
+        for i, v in enumerate(values):
+            print(f"{i}: {_fmt(v)}")
+    else:
+        print(_summary(values))
+    return 0
