@@ -58,6 +58,14 @@ Calling conventions shared by every implementation:
   it into a located ``ProtoTypeError``. inf and nan flow silently.
 * ``hood`` is a ``runtime.Neighbourhood``; ``valid`` a boolean mask over
   its edges (neighbours absent from the field are invalid).
+* Arguments may also be Python numbers or 0-d arrays (constant folding).
+  When no argument carries rows at all (only empty tuples, as in
+  ``(len (tup))`` or ``(vlen (tup))``) a scalar result is a 0-d array; the
+  caller broadcasts it to its row count.
+* Higher-order ``fn`` arguments are Python callables on values over the
+  same rows; neighbourhood folds call ``fn(acc, value)`` once per edge
+  rank with all points at once, keeping ``acc`` where a point has no
+  (valid) k-th edge.
 
 Continuity: ``continuous=False`` marks what depends on the number or the
 identity of devices and so has no continuum limit (SEMANTICS-MODEL.md):
