@@ -1,0 +1,315 @@
+"""THE golden-program runner: every ``tests/programs/**/*.proto``.
+
+A golden program carries its expectation in header comments (the leading
+``;`` lines of the file; other comment lines there are free text):
+
+``; error: LINE:COL: substring``
+    loading the file raises a ``ProtoError`` at LINE:COL whose message (or
+    hint) contains the substring;
+``; expect-core: <proto text>``
+    the expanded main expression equals the expansion of that text;
+``; expect: <value>`` or ``; expect-each: [v0, v1, ...]``
+    running the program gives that value at every device (or v_i at device
+    i) in the final round, within 1e-9, on every available engine. The run
+    is shaped by ``; devices: N`` (default 1, or the number of positions),
+    ``; rounds: R`` (default 1), ``; seed: S``, ``; radius: X`` and
+    ``; positions: [[x, y], ...]``.
+
+Values are Proto literals (``3``, ``-2.5``, ``inf``, ``#t``, ``'stop``,
+``(tup 1 2)``) or JSON lists (``[2, 2]``, where ``inf``/``-inf``/``nan`` may
+be written bare). Booleans are 1/0.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+PROGRAMS = Path(__file__).resolve().parent / "programs"
+GOLDEN_FILES = sorted(PROGRAMS.rglob("*.proto"))
+DEFAULT_ENGINES = ("reference", "vm")
+TOLERANCE = 1e-9
+
+_HEADER = re.compile(r"^;+\s*([a-z][a-z-]*)\s*:\s*(.*?)\s*$")
+_KEYS = {"error", "expect-core", "expect", "expect-each", "devices", "rounds",
+         "seed", "radius", "positions"}
+
+
+@dataclass
+class Golden:
+    path: Path
+    keys: dict = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        for k in ("error", "expect-core", "expect", "expect-each"):
+            if k in self.keys:
+                return k
+        return "none"
+
+
+def read_header(path: Path) -> Golden:
+    """The expectation keys of the leading comment block of a golden file."""
+    g = Golden(path)
+    for line in path.read_text(encoding="utf-8").splitlines():
+        s = line.strip()
+        if not s:
+            continue
+        if not s.startswith(";"):
+            break
+        m = _HEADER.match(s)
+        if m and m.group(1) in _KEYS:
+            assert m.group(1) not in g.keys, f"{path}: key {m.group(1)} given twice"
+            g.keys[m.group(1)] = m.group(2)
+    return g
+
+
+# ---------------------------------------------------------------------------
+# Expected values
+
+_BARE = re.compile(r"(?<![\w\"])(-?)(inf|nan)(?![\w\"])")
+
+
+def parse_value(text: str):
+    """An expected value: float, bool (as float), Symbol, or nested list."""
+    text = text.strip()
+    if text.startswith("["):
+        def bare(m):
+            return {"inf": f"{m.group(1)}Infinity", "nan": "NaN"}[m.group(2)]
+        return json.loads(_BARE.sub(bare, text))
+    from proto_ref.language.reader import read
+
+    forms = read(text, "<expect>")
+    assert len(forms) == 1, f"one value expected, got {text!r}"
+    return _form_value(forms[0])
+
+
+def _form_value(f):
+    from proto_ref.language.core import Symbol
+    from proto_ref.language.reader import Atom
+
+    if isinstance(f, Atom):
+        if f.kind == "number":
+            return float(f.value)
+        if f.kind == "bool":
+            return 1.0 if f.value else 0.0
+        named = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan,
+                 "pi": math.pi, "e": math.e}
+        if f.value in named:
+            return named[f.value]
+        raise AssertionError(f"not a literal: {f}")
+    head = f.head_name()
+    if head == "quote":
+        return Symbol(f.items[1].value)
+    if head in ("tup", "tuple"):
+        return [_form_value(x) for x in f.items[1:]]
+    if head in ("inf", "pi", "e") and len(f.items) == 1:
+        return _form_value(f.items[0])
+    if head == "-" and len(f.items) == 2:
+        return -_form_value(f.items[1])
+    raise AssertionError(f"not a literal: {f}")
+
+
+def same(expected, actual) -> bool:
+    """Equality of an expected and a computed value, 1e-9 on numbers."""
+    from proto_ref.language.core import Symbol
+
+    if isinstance(expected, Symbol):
+        if isinstance(actual, str):
+            return actual in (expected.name, f"'{expected.name}")
+        if isinstance(actual, Symbol):
+            return actual == expected
+        from proto_ref.runtime import symbol_code
+        return _num(actual) is not None and _num(actual) == symbol_code(expected.name)
+    if isinstance(expected, list):
+        if not isinstance(actual, (list, tuple)) or len(actual) != len(expected):
+            return False
+        return all(same(e, a) for e, a in zip(expected, actual))
+    a = _num(actual)
+    if a is None:
+        return False
+    e = float(expected)
+    if math.isnan(e) or math.isnan(a):
+        return math.isnan(e) and math.isnan(a)
+    if math.isinf(e) or math.isinf(a):
+        return e == a
+    return abs(e - a) <= TOLERANCE * max(1.0, abs(e))
+
+
+def _num(x):
+    if isinstance(x, bool):
+        return 1.0 if x else 0.0
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return None
+
+
+# ---------------------------------------------------------------------------
+# Engines
+
+def available_engines():
+    try:
+        api = importlib.import_module("proto_ref.api")
+    except ImportError:
+        return None
+    return getattr(api, "ENGINES", None)
+
+
+def _engine_names():
+    engines = available_engines()
+    names = list(DEFAULT_ENGINES)
+    if engines is not None:
+        names += [n for n in engines if n not in names]
+    return names
+
+
+def _run_kwargs(g: Golden, engine: str) -> dict:
+    kw = {"engine": engine, "rounds": int(g.keys.get("rounds", "1"))}
+    if "positions" in g.keys:
+        kw["positions"] = json.loads(g.keys["positions"])
+    n = g.keys.get("devices")
+    kw["devices"] = int(n) if n is not None else len(kw.get("positions", [None]))
+    if "positions" in kw:
+        assert len(kw["positions"]) == kw["devices"], f"{g.path}: devices != positions"
+    if "seed" in g.keys:
+        kw["seed"] = int(g.keys["seed"])
+    if "radius" in g.keys:
+        kw["radius"] = float(g.keys["radius"])
+    return kw
+
+
+# ---------------------------------------------------------------------------
+# The tests
+
+GOLDENS = [read_header(p) for p in GOLDEN_FILES]
+_RUN = [g for g in GOLDENS if g.kind in ("expect", "expect-each")]
+_STATIC = [g for g in GOLDENS if g.kind in ("error", "expect-core")]
+
+
+def _id(g: Golden) -> str:
+    return str(g.path.relative_to(PROGRAMS))
+
+
+def test_there_are_golden_programs():
+    assert len(GOLDENS) >= 40
+
+
+@pytest.mark.parametrize("g", GOLDENS, ids=_id)
+def test_golden_states_an_expectation(g):
+    assert g.kind != "none", (
+        f"{g.path}: a golden program needs '; error:', '; expect-core:', "
+        "'; expect:' or '; expect-each:' in its header")
+    exclusive = [k for k in ("error", "expect-core", "expect", "expect-each") if k in g.keys]
+    assert len(exclusive) == 1, f"{g.path}: one expectation per file, got {exclusive}"
+
+
+def _loader():
+    try:
+        return importlib.import_module("proto_ref.language.loader")
+    except ImportError:
+        pytest.skip("the front end's loader is not importable yet")
+
+
+@pytest.mark.parametrize("g", _STATIC, ids=_id)
+def test_golden_front_end(g):
+    loader = _loader()
+    from proto_ref.language.errors import ProtoError
+
+    if g.kind == "error":
+        m = re.match(r"(\d+):(\d+):\s*(.*)$", g.keys["error"])
+        assert m, f"{g.path}: '; error: LINE:COL: text' expected"
+        line, col, text = int(m.group(1)), int(m.group(2)), m.group(3)
+        with pytest.raises(ProtoError) as info:
+            loader.load(g.path)
+        err = info.value
+        assert (err.span.line, err.span.column) == (line, col), (
+            f"{g.path}: error at {err.span.line}:{err.span.column}, expected "
+            f"{line}:{col}: {err}")
+        said = err.message + " " + (err.hint or "")
+        assert text.lower() in said.lower(), f"{g.path}: {text!r} not in {said!r}"
+        return
+    program = loader.load(g.path)
+    wanted = loader.parse(g.keys["expect-core"], filename=f"<expect-core {g.path.name}>",
+                          path=(g.path.parent,))
+    assert program.main == wanted.main, (
+        f"{g.path}:\n  got      {_core(program.main)}\n  expected {_core(wanted.main)}")
+
+
+def _core(e) -> str:
+    from proto_ref.language.core import to_proto
+    return to_proto(e)
+
+
+@pytest.mark.parametrize("engine", _engine_names())
+@pytest.mark.parametrize("g", _RUN, ids=_id)
+def test_golden_value(g, engine):
+    engines = available_engines()
+    if engines is None:
+        pytest.skip("proto_ref.api is not importable yet")
+    if engine not in engines or (isinstance(engines, dict) and engines[engine] is None):
+        pytest.skip(f"engine {engine!r} is not available")
+    import proto_ref
+
+    kw = _run_kwargs(g, engine)
+    source = g.path.read_text(encoding="utf-8")
+    try:
+        values = proto_ref.evaluate(source, **kw)
+    except NotImplementedError as e:
+        pytest.skip(f"engine {engine!r} cannot run this yet: {e}")
+    values = list(values)
+    assert len(values) == kw["devices"], f"{g.path}: {len(values)} values for {kw['devices']} devices"
+    if g.kind == "expect":
+        want = [parse_value(g.keys["expect"])] * kw["devices"]
+    else:
+        want = parse_value(g.keys["expect-each"])
+        assert isinstance(want, list) and len(want) == kw["devices"], (
+            f"{g.path}: expect-each needs one value per device")
+    bad = [(i, w, v) for i, (w, v) in enumerate(zip(want, values)) if not same(w, v)]
+    assert not bad, f"{g.path} [{engine}]: " + "; ".join(
+        f"device {i}: expected {w}, got {v}" for i, w, v in bad)
+
+
+# ---------------------------------------------------------------------------
+# The runner's own helpers, checked on their own
+
+@pytest.mark.parametrize("text, value", [
+    ("3", 3.0), ("-2.5", -2.5), ("inf", math.inf), ("-inf", -math.inf),
+    ("#t", 1.0), ("#f", 0.0), ("(tup 1 (tup 2 3))", [1.0, [2.0, 3.0]]),
+    ("[2, 2]", [2, 2]), ("[inf, -inf, 1]", [math.inf, -math.inf, 1]),
+    ("[[1, 0], [-1, 0]]", [[1, 0], [-1, 0]]),
+])
+def test_parse_value(text, value):
+    assert same(value, parse_value(text)) and same(parse_value(text), value)
+
+
+def test_parse_value_nan_and_symbol():
+    from proto_ref.language.core import Symbol
+
+    assert math.isnan(parse_value("nan"))
+    assert parse_value("'stop") == Symbol("stop")
+
+
+@pytest.mark.parametrize("expected, actual, ok", [
+    (1.0, 1.0 + 1e-12, True), (1.0, 1.001, False), (math.inf, math.inf, True),
+    (math.inf, 1e308, False), ([2, 2], [2.0, 2.0], True), ([2, 2], [2.0], False),
+    ([2, 2], 2.0, False), (1.0, [1.0], False), (math.nan, math.nan, True),
+    (0.0, math.nan, False),
+])
+def test_same(expected, actual, ok):
+    assert same(expected, actual) is ok
+
+
+def test_header_reader(tmp_path):
+    p = tmp_path / "x.proto"
+    p.write_text("; a description line\n; expect: [1, 2]\n; rounds: 3\n"
+                 "(tup 1 2)\n; expect: 5\n", encoding="utf-8")
+    g = read_header(p)
+    assert g.kind == "expect" and g.keys == {"expect": "[1, 2]", "rounds": "3"}
+    assert _run_kwargs(g, "reference") == {"engine": "reference", "rounds": 3, "devices": 1}
