@@ -37,7 +37,7 @@ from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Va
 from ..language.errors import (InternalError, ProtoArityError, ProtoError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
 from ..runtime import RoundInput, RoundOutput
-from .values import (Closure, Field, assign, constant, describe, lift_args, rows, same_shape,
+from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
                      scatter, select, take, truth, zeros_like)
 
 # Deep library programs recurse two Python frames per core node.
@@ -80,6 +80,8 @@ class Evaluator:
         self._defs = {d.name: d for d in program.defs}
         self._state: dict = {}          # key -> (value over points, domain mask)
         self._prims: dict = {}
+        self._hood = None
+        self._measures: dict = {}       # measure name -> field, for the current hood
         self._forms = {Lit: self._lit, Var: self._var, Prim: self._prim, Let: self._let,
                        Lambda: self._lambda, Call: self._call, Restrict: self._restrict,
                        Rep: self._rep, Nbr: self._nbr}
@@ -92,6 +94,11 @@ class Evaluator:
     def step(self, inp: RoundInput) -> RoundOutput:
         """Evaluate the program once at every point of ``inp.hood``."""
         hood = inp.hood
+        if hood is not self._hood:
+            # Measures depend on the neighbourhood only: keep them while it lasts.
+            self._measures = {}
+            self._edges = EdgeBroadcast(hood)
+            self._all_valid = np.ones(hood.n_edges, dtype=bool)
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n
         self._self_idx = np.flatnonzero(hood.is_self)
@@ -251,7 +258,7 @@ class Evaluator:
 
     def _pointwise(self, node, p, args, mask, path):
         self._no_closures(node, p, args)
-        largs, valid = lift_args(args, self._hood)
+        largs, valid = lift_args(args, self._edges)
         impl = p.impl
         if impl is None:
             if p.name != "mux":
@@ -303,8 +310,14 @@ class Evaluator:
         if self._fn_depth:
             raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
                                  node.span)
-        value = self._apply(node, p, p.impl, [self._hood, *args], None)
-        return Field(value, np.ones(self._hood.n_edges, dtype=bool))
+        if args:
+            value = self._apply(node, p, p.impl, [self._hood, *args], None)
+            return Field(value, self._all_valid)
+        f = self._measures.get(p.name)
+        if f is None:
+            f = Field(self._apply(node, p, p.impl, [self._hood], None), self._all_valid)
+            self._measures[p.name] = f
+        return f
 
     def _summary(self, node, p, args, mask, path):
         if self._fn_depth:
@@ -399,14 +412,14 @@ class Evaluator:
         if r is None or r == self._rows:
             return v
         if r == self._n and self._rows == self._hood.n_edges:
-            return take(v, self._hood.src)
+            return self._edges(v)
         raise ProtoTypeError("a function applied by a fold uses a value from outside it "
                              "that does not match its rows", node.span)
 
     def _as_field(self, v) -> Field:
         if isinstance(v, Field):
             return v
-        return Field(take(v, self._hood.src), np.ones(self._hood.n_edges, dtype=bool))
+        return Field(self._edges(v), self._all_valid)
 
     def _check_arity(self, clo: Closure, n: int, node):
         if n != len(clo.params):

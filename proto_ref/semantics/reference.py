@@ -99,9 +99,11 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
     period = float(getattr(medium, "period", 1.0))
     trace = Trace(engine="reference", info={"period": period, "rounds": rounds})
     previous: dict = {}
+    hood = None
     for k in range(rounds):
         t = k * period
-        hood = medium.neighbourhood()
+        if hood is None:   # rebuilt only when the points have moved
+            hood = medium.neighbourhood()
         dt = np.full(medium.n, 0.0 if k == 0 else period)
         inp = RoundInput(t=t, dt=dt, hood=hood, sensors=_sensor_reader(environment, medium, t),
                          received=_receiver(previous, hood),
@@ -109,7 +111,9 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         out = evaluator.step(inp)
         previous = out.exports
         if motion is not None and "mov" in out.actuators:
-            medium = motion.apply(medium, *out.actuators["mov"], period)
+            moved = motion.apply(medium, *out.actuators["mov"], period)
+            if moved is not medium:
+                medium, hood = moved, None
         rec = RoundRecord(t=t, value=out.value, positions=np.array(medium.positions),
                           actuators=out.actuators, fired=np.ones(medium.n, dtype=bool),
                           alive=np.ones(medium.n, dtype=bool))

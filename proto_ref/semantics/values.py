@@ -149,27 +149,54 @@ def truth(v) -> np.ndarray:
     return np.asarray(v) != 0
 
 
-def to_edges(v, hood):
-    """A local value seen on the edges: at edge (x, y) it is x's own value."""
-    if isinstance(v, Field):
-        return v.value
-    return take(v, hood.src)
+class EdgeBroadcast:
+    """Broadcast local values to the edges of one neighbourhood, cheaply.
+
+    At edge (x, y) a local value is x's own, i.e. ``v[hood.src]``. In CSR
+    order ``src`` is ``repeat(arange(n), degree)``, and ``np.repeat`` is
+    several times faster than a gather; a value equal at every point (a
+    constant, a reset state) becomes a read-only stride-0 view, so no edge
+    array is allocated at all. Implementations never write to their inputs.
+    """
+
+    def __init__(self, hood):
+        self.hood = hood
+        self.n_edges = hood.n_edges
+        indptr = np.asarray(hood.indptr)
+        self.degree = np.diff(indptr)
+        src = np.asarray(hood.src)
+        self.csr = (indptr.shape[0] == hood.n + 1 and int(indptr[-1]) == self.n_edges and
+                    np.array_equal(src, np.repeat(np.arange(hood.n), self.degree)))
+
+    def __call__(self, v):
+        if isinstance(v, Field):
+            return v.value
+        if isinstance(v, tuple):
+            return tuple(self(x) for x in v)
+        a = np.asarray(v, dtype=float)
+        if a.shape[0] and a[0] == a[0] and (a == a[0]).all():
+            return np.broadcast_to(a[0], (self.n_edges,))
+        if self.csr:
+            return np.repeat(a, self.degree)
+        return a[self.hood.src]
 
 
-def lift_args(args, hood):
+def lift_args(args, broadcast):
     """Bring a primitive's arguments to common rows.
 
-    If any argument is a field, local arguments are broadcast to edges and
-    the result validity is the conjunction of the fields' validity;
-    otherwise the arguments are returned unchanged and validity is None.
+    If any argument is a field, local arguments are broadcast to edges
+    (``broadcast``: an ``EdgeBroadcast``) and the result validity is the
+    conjunction of the fields' validity; otherwise the arguments are
+    returned unchanged and validity is None.
     """
     fields = [a for a in args if isinstance(a, Field)]
     if not fields:
         return list(args), None
     valid = fields[0].valid
     for f in fields[1:]:
-        valid = valid & f.valid
-    return [a.value if isinstance(a, Field) else take(a, hood.src) for a in args], valid
+        if f.valid is not valid:
+            valid = valid & f.valid
+    return [a.value if isinstance(a, Field) else broadcast(a) for a in args], valid
 
 
 def describe(v) -> str:
