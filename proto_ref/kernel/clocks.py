@@ -1,0 +1,107 @@
+"""Per-device clocks, as MIT Proto's FixedIntervalTime had them.
+
+Each device has a true period drawn once in ``period +- period_variance``,
+an internal clock rate drawn once in ``1 +- rate_variance`` (the device
+measures ``dt`` in its own clock: true interval times rate) and a start
+phase drawn in ``[0, period)``; ``synchronous`` gives every device the
+nominal period, rate 1 and phase 0, so round k fires at exactly
+``k * period``. A device transmits its exports halfway between two
+executions (``fire + period / 2``).
+
+Everything is an array over devices; the event loop asks for the next
+instant and the devices due then, so the devices that fire together run
+as one VM batch. With ``tick > 0`` event times are rounded up to the
+scheduler's resolution (as MIT Proto's simulator stepped time), which is
+what lets thousands of free-running devices share batches.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class Clocks:
+    """Clocks of ``n`` device slots (slots beyond those started are idle)."""
+
+    def __init__(self, n: int, clock, rng: np.random.Generator):
+        self.spec = clock
+        self.rng = rng
+        self.period = np.full(n, float(clock.period))
+        self.rate = np.ones(n)
+        self.phase = np.zeros(n)
+        self.count = np.zeros(n, dtype=np.int64)     # executions done
+        self.last_fire = np.full(n, np.nan)           # true time of the last execution
+        self.send_at = np.full(n, np.inf)             # pending broadcast (true time)
+        self.running = np.zeros(n, dtype=bool)
+        self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+
+    def start(self, idx: np.ndarray, t: float) -> None:
+        """Start the clocks of devices ``idx`` at time ``t`` (random phases)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        c = self.spec
+        if c.synchronous:
+            # the next instant on the global grid k * period
+            k = math.ceil(t / c.period - 1e-12) if t > 0 else 0
+            self.phase[idx] = k * c.period
+        else:
+            m = idx.size
+            self.phase[idx] = t + self.rng.uniform(0.0, c.period, m)
+            if c.period_variance > 0:
+                p = self.rng.uniform(c.period - c.period_variance, c.period + c.period_variance, m)
+                self.period[idx] = np.maximum(p, 1e-6)
+            if c.rate_variance > 0:
+                self.rate[idx] = self.rng.uniform(1 - c.rate_variance, 1 + c.rate_variance, m)
+        self.count[idx] = 0
+        self.last_fire[idx] = np.nan
+        self.send_at[idx] = np.inf
+        self.running[idx] = True
+
+    def stop(self, idx: np.ndarray) -> None:
+        self.running[idx] = False
+        self.send_at[idx] = np.inf
+
+    def scheduled(self) -> np.ndarray:
+        """True time of each device's next execution (inf when idle or done)."""
+        t = self.phase + self.count * self.period
+        return np.where(self.running & (self.count < self.limit), t, np.inf)
+
+    def snap(self, t):
+        """Event times at the scheduler's resolution (rounded up to a tick)."""
+        tick = self.spec.tick
+        if tick <= 0:
+            return t
+        return np.ceil(np.asarray(t) / tick - 1e-9) * tick
+
+    def next_instant(self) -> float:
+        fire = self.snap(self.scheduled())
+        send = self.snap(self.send_at)
+        return float(min(np.min(fire, initial=np.inf), np.min(send, initial=np.inf)))
+
+    def due_fire(self, t: float) -> np.ndarray:
+        return np.flatnonzero(self.snap(self.scheduled()) <= t)
+
+    def due_send(self, t: float) -> np.ndarray:
+        return np.flatnonzero(self.snap(self.send_at) <= t)
+
+    def fire(self, idx: np.ndarray, t: float):
+        """Mark ``idx`` as executing at ``t``; return (dt, first) for the batch.
+
+        ``dt`` is the time since the device's previous execution measured by
+        its own clock, 0 at its first. Without a tick the interval is the
+        device's period exactly (no rounding from ``k * period`` sums).
+        """
+        first = self.count[idx] == 0
+        if self.spec.tick <= 0:
+            interval = self.period[idx]
+        else:
+            interval = t - self.last_fire[idx]
+        dt = np.where(first, 0.0, interval * self.rate[idx])
+        self.last_fire[idx] = t
+        self.count[idx] += 1
+        self.send_at[idx] = t + self.period[idx] / 2
+        return dt, first
+
+    def sent(self, idx: np.ndarray) -> None:
+        self.send_at[idx] = np.inf

@@ -1,0 +1,515 @@
+"""The discrete kernel: the event loop that turns the VM into a swarm.
+
+Time advances from instant to instant (clocks.py). At each instant, in
+this order:
+
+1. the physics moves the bodies from the previous instant (``mov``);
+2. the faults due now are applied (faults.py);
+3. the devices whose broadcast falls now send the exports of their last
+   execution (radio.py: links, loss, packets, backoff) and the receivers
+   store them in their neighbour tables (neighbourhood.py) — or, on a
+   *blackboard* platform (the paper's simulator), post them where every
+   current neighbour reads them;
+4. the devices whose clocks fire now run the script as ONE batch: their
+   neighbourhood is built from their tables (or the actual neighbourhood
+   on a blackboard) with the platform's measurements, sensors are read
+   through the platform's handlers (defaults for what it lacks), and the
+   results — value, exports, actuators after the conflict rule — are
+   applied: exports wait for the next broadcast, ``mov`` goes to the
+   physics, other actuators are recorded.
+
+The kernel talks to whatever executes the program through ``DeviceBatch``
+(what one batch sees) and an *executor* with ``step(batch) ->
+runtime.RoundOutput``; the VM provides one (engine.py adapts it).
+
+Records: ``RoundRecord`` k holds every device's value after its own k-th
+execution (k from 0); its positions are those just before the device's
+next execution (after the motion that followed round k), as the
+reference records positions after each round's motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..runtime import RoundRecord, Trace
+from ..space.physics import Physics, velocity_columns
+from .clocks import Clocks
+from .faults import Schedule
+from .neighbourhood import Localiser, NeighbourTable, edge_values, hood_from_edges
+from .radio import Backoff, CommGraph, airtime, deliver, packets_for
+from .store import SlotStore, flatten, shape_of, unflatten, width
+
+# Sensors every platform answers (geometry and identity of the kernel).
+ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
+
+
+def ball_measure(radius: float, dim: int) -> float:
+    return {1: 2.0 * radius, 2: math.pi * radius ** 2, 3: 4.0 / 3.0 * math.pi * radius ** 3}[dim]
+
+
+class _Info:
+    """What the Environment may know about the devices it is read on."""
+
+    def __init__(self, radius, weights, dim, n):
+        self.radius, self.weights, self.dim, self.n = radius, weights, dim, n
+
+
+class DeviceBatch:
+    """The devices that fire at one instant, as the executor sees them.
+
+    Attributes:
+        n: batch size; ``rows``: global device ids; ``t``: the instant;
+        ``dt``: (n,) time since each device's previous execution (its own
+        clock), 0 at the first; ``first``: (n,) bool; ``hood``: a
+        ``runtime.Neighbourhood`` (dst = global ids, CSR by observer).
+    """
+
+    def __init__(self, kernel, rows, t, dt, first, hood, received):
+        self.kernel = kernel
+        self.rows = rows
+        self.n = len(rows)
+        self.t = t
+        self.dt = dt
+        self.first = first
+        self.hood = hood
+        self._received = received
+
+    def sensors(self, name: str, args: tuple = ()):
+        """The platform's reading of sensor ``name`` on the batch (defaults if absent)."""
+        return self.kernel.sense(name, args, self.rows, self.t)
+
+    def received(self, key):
+        """(values over the hood's edges, valid mask) of export ``key``; None if never sent."""
+        return self._received(key)
+
+    def read_state(self, key):
+        """(value over the batch, valid mask): the feedback state of ``key``."""
+        return self.kernel.state.read(key, self.rows)
+
+    def write_state(self, key, value, mask=None) -> None:
+        self.kernel.state.write(key, self.rows, value, mask)
+
+
+class Kernel:
+    """A swarm of devices running one program on one platform.
+
+    Args:
+        executor: has ``step(batch: DeviceBatch) -> RoundOutput``.
+        positions: (n, d) initial true positions.
+        platform: a ``platforms.Platform``.
+        radius: communication range (default: the platform's).
+        weights: (n,) measure weights of the initial devices (for
+            ``localisation.weights = "medium"``).
+        weights_fn: ``positions, alive -> weights`` to recompute weights
+            after motion or faults (None: count estimate when needed).
+        manifold: walls, obstacles, line of sight (None: unbounded).
+        environment: a ``space.sensors.Environment``.
+        rng: the one generator every random choice draws from.
+        faults: events (faults.py).
+        record: "all" rounds or "final" only.
+    """
+
+    def __init__(self, executor, positions, *, platform, radius=None, weights=None,
+                 weights_fn=None, manifold=None, environment=None, rng=None, faults=(),
+                 record="all"):
+        from ..space.sensors import Environment
+
+        self.executor = executor
+        self.platform = p = platform
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.schedule = Schedule(faults)
+        pos0 = np.atleast_2d(np.asarray(positions, dtype=float))
+        n0, self.dim = pos0.shape
+        self.n = n = n0 + self.schedule.added
+        self.n_started = n0
+        self.positions = np.zeros((n, self.dim))
+        self.positions[:n0] = pos0
+        self.alive = np.zeros(n, dtype=bool)
+        self.alive[:n0] = True
+        self.radius = float(p.comm.range if radius is None else radius)
+        self.manifold = manifold
+        self.environment = environment if environment is not None else Environment()
+        self.record_mode = record
+        self.weights_fn = weights_fn
+        self.weights = np.full(n, ball_measure(self.radius / 2, self.dim))
+        if weights is not None:
+            self.weights[:n0] = np.asarray(weights, dtype=float)
+        self.est_weight = self.weights.copy()
+
+        self.clocks = Clocks(n, p.clock, self.rng)
+        self.graph = CommGraph(p.comm, self.radius, manifold, self.rng)
+        self.localiser = Localiser(p.localisation, self.radius, self.rng)
+        self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
+        self.blackboard = p.neighbours.discovery == "blackboard"
+        self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
+        self.physics = Physics(p.body, manifold, self.rng)
+        self.velocity = np.zeros((n, self.dim))
+
+        self.state = SlotStore(n)      # VM feedback state
+        self.pending = SlotStore(n)    # exports of the last execution, not yet sent
+        self.outbox = SlotStore(n)     # exports as last broadcast
+        self.outbox_stamp = np.full(n, np.nan)
+        self.busy_until = np.full(n, -np.inf)
+        self.pokes: dict = {}          # (sensor, index) -> (mask over devices, value)
+        self.actuators = SlotStore(n)
+        self.value = SlotStore(n)
+        self.t = 0.0
+        self.physics_t = 0.0
+        self.pos_version = 0           # bumped whenever a body moves
+        self.weights_version = 0 if weights is not None else -1
+        self.round_base = np.zeros(n, dtype=np.int64)   # newcomers' first round index
+        self.rounds = 1
+        self.stats = {"messages": 0, "packets": 0, "receipts": 0, "skipped_busy": 0,
+                      "backoff_skips": 0, "batches": 0, "executions": 0, "dropped_capacity": 0}
+        self._records: dict = {}
+        self.trace = Trace(engine="vm", info={"platform": p.name})
+        self.clocks.start(np.arange(n0), 0.0)
+
+    # ------------------------------------------------------------ running
+    def run(self, rounds: int) -> Trace:
+        """Run until every live device has executed ``rounds`` times."""
+        self.clocks.limit[:] = rounds
+        self.rounds = rounds
+        while True:
+            live = self.alive
+            if not live.any() or (self.clocks.count + self.round_base)[live].min() >= rounds:
+                break
+            t = min(self.clocks.next_instant(), self.schedule.next_time())
+            if not np.isfinite(t):
+                break
+            self.instant(t)
+        self._finish()
+        self.trace.info.update(self.stats)
+        self.trace.info["rounds"] = rounds
+        return self.trace
+
+    def instant(self, t: float) -> None:
+        # Bodies move lazily: only when something at this instant looks at
+        # them, so a synchronous platform integrates each period in one step
+        # exactly as the reference's motion does.
+        due = self.schedule.due(t)
+        if due:
+            self.advance(t)
+        for ev in due:
+            ev.apply(self)
+        send = self.clocks.due_send(t)
+        if len(send):
+            if not self.blackboard:
+                self.advance(t)
+            self.broadcast(send, t)
+        fire = self.clocks.due_fire(t)
+        if len(fire):
+            self.advance(t)
+            self.execute(fire, t)
+        self.t = t
+
+    def advance(self, t: float) -> None:
+        """Move the bodies from the last instant to ``t`` (their mov velocities)."""
+        dt = t - self.physics_t
+        if dt > 0 and self.velocity.any():
+            moving = self.alive & np.any(self.velocity != 0, axis=1)
+            self.positions = self.physics.step(self.positions, self.velocity, dt, moving)
+            self.pos_version += 1
+        self.physics_t = max(self.physics_t, t)
+        self.t = t
+
+    # ------------------------------------------------------------ faults
+    def kill(self, idx: np.ndarray) -> None:
+        self.pos_version += 1
+        self.alive[idx] = False
+        self.clocks.stop(idx)
+        self.velocity[idx] = 0.0
+        self.table.forget_device(idx)
+        self.outbox.clear(idx)
+        self.outbox_stamp[idx] = np.nan
+
+    def add(self, positions: np.ndarray) -> None:
+        m = len(positions)
+        idx = np.arange(self.n_started, self.n_started + m)
+        self.n_started += m
+        self.positions[idx] = positions
+        self.alive[idx] = True
+        for store in (self.state, self.pending, self.outbox, self.actuators, self.value):
+            store.clear(idx)
+        self.backoff.reset(idx)
+        self.outbox_stamp[idx] = np.nan
+        self.velocity[idx] = 0.0
+        # A newcomer's records start at the round the swarm is in.
+        older = self.alive & (np.arange(self.n) < idx[0])
+        done = (self.clocks.count + self.round_base)[older]
+        self.round_base[idx] = int(done.min()) if done.size else 0
+        self.clocks.start(idx, self.t)
+        self.clocks.limit[idx] = np.maximum(self.rounds - self.round_base[idx], 1)
+        self.pos_version += 1
+
+    def displace(self, idx: np.ndarray, vector: np.ndarray) -> None:
+        v = np.zeros(self.dim)
+        v[: min(len(vector), self.dim)] = vector[: self.dim]
+        self.positions[idx] = self.positions[idx] + v
+        self.pos_version += 1
+
+    def poke(self, sensor, index, idx, value) -> None:
+        key = (sensor, index)
+        mask, old = self.pokes.get(key, (np.zeros(self.n, dtype=bool), value))
+        mask = mask.copy()
+        mask[idx] = True
+        self.pokes[key] = (mask, value)
+
+    # ------------------------------------------------------------ sensing
+    def sense(self, name: str, args: tuple, rows: np.ndarray, t: float):
+        p = self.platform
+        pos = self.positions[rows]
+        if name == "coord" and p.localisation.coordinates == "global":
+            pos = self.localiser.gps(pos)
+        info = _Info(self.radius, self.weights_now()[rows], self.dim, len(rows))
+        if name in ALWAYS_SENSED or p.has_sensor(name):
+            value = self.environment.values(name, args, pos, t, rows, info)
+        else:  # the default result for a device the platform lacks
+            value = tuple(np.zeros(len(rows)) for _ in range(self.dim)) if name == "coord" \
+                else np.zeros(len(rows))
+        index = None
+        if args:
+            a = np.asarray(args[0])
+            index = int(a.flat[0]) if a.size else None
+        poke = self.pokes.get((name, index)) or self.pokes.get((name, None))
+        if poke is not None:
+            mask, v = poke
+            m = mask[rows]
+            if m.any():
+                value = np.where(m, float(v), value) if not isinstance(value, tuple) else value
+        return value
+
+    def weights_now(self) -> np.ndarray:
+        """Measure weights: the medium's (recomputed after motion) or the count estimate."""
+        if self.platform.localisation.weights != "medium":
+            return self.est_weight
+        if self.weights_version != self.pos_version and self.weights_fn is not None:
+            self.weights = np.asarray(self.weights_fn(self.positions, self.alive), dtype=float)
+            self.weights_version = self.pos_version
+        return self.weights
+
+    # ------------------------------------------------------------ radio
+    def broadcast(self, send: np.ndarray, t: float) -> None:
+        """The devices ``send`` broadcast the exports of their last execution."""
+        self.clocks.sent(send)
+        changed = self._changed(send)
+        go = self.backoff.decide(send, changed)
+        self.stats["backoff_skips"] += int((~go).sum())
+        free = self.busy_until[send] <= t
+        self.stats["skipped_busy"] += int((go & ~free).sum())
+        tx = send[go & free]
+        if len(tx) == 0:
+            return
+        numbers = sum(width(self.pending.shapes[k]) for k in self.pending.keys())
+        extra = 4 * self.dim if self.platform.localisation.coordinates == "global" else 0
+        k = packets_for(numbers, self.platform.comm, extra)
+        self.busy_until[tx] = t + airtime(k, self.platform.comm)
+        for key in self.pending.keys():
+            val, ok = self.pending.read(key, tx)
+            self.outbox.write(key, tx, val, ok)
+        self.outbox_stamp[tx] = self.clocks.last_fire[tx]
+        self.stats["messages"] += len(tx)
+        self.stats["packets"] += len(tx) * k
+        if not self.blackboard:
+            self._deliver(tx, t, k)
+
+    def _changed(self, send: np.ndarray) -> np.ndarray:
+        """Whether each sender's exports differ from what it last broadcast."""
+        changed = np.zeros(len(send), dtype=bool)
+        for key in self.pending.keys():
+            a, va = self.pending.blocks[key][send], self.pending.valid[key][send]
+            if key not in self.outbox.blocks or self.outbox.shapes[key] != self.pending.shapes[key]:
+                changed |= True
+                continue
+            b, vb = self.outbox.blocks[key][send], self.outbox.valid[key][send]
+            same = (va == vb) & (~va | np.all((a == b) | (np.isnan(a) & np.isnan(b)), axis=1))
+            changed |= ~same
+        never = np.isnan(self.outbox_stamp[send])
+        return changed | never
+
+    def _deliver(self, tx: np.ndarray, t: float, packets: int) -> None:
+        q, j, d = self.graph.links(self.positions, self.alive, tx)
+        ok = deliver(self.graph, self.platform.comm, tx, q, d, np.full(len(tx), packets), self.rng)
+        q, j = q[ok], j[ok]
+        s = tx[q]
+        loc = self.localiser
+        if self.platform.localisation.coordinates == "global":
+            fix = loc.gps(self.positions[tx])
+            vec = fix[q]   # the sender's global fix; made relative at the receiver's execution
+        else:
+            vec = loc.measure(self.positions[s] - self.positions[j])
+        period = self.clocks.period[s]
+        gap = (self.backoff.interval(s) + 1) * period
+        expires = t + np.maximum(self.platform.neighbours.timeout, gap)
+        payload = {key: (self.outbox.blocks[key][s], self.outbox.valid[key][s])
+                   for key in self.outbox.keys()}
+        stored = self.table.receive(j, s, t, self.outbox_stamp[s], expires, vec,
+                                    self.est_weight[s], payload)
+        self.stats["receipts"] += int(stored.sum())
+        self.stats["dropped_capacity"] += int((~stored).sum())
+
+    # ------------------------------------------------------------ execution
+    def execute(self, rows: np.ndarray, t: float) -> None:
+        """Run the script once on the devices ``rows`` firing at ``t``."""
+        hood, received = self._hood(rows, t)
+        dt, first = self.clocks.fire(rows, t)
+        batch = DeviceBatch(self, rows, t, dt, first, hood, received)
+        out = self.executor.step(batch)
+        self.stats["batches"] += 1
+        self.stats["executions"] += len(rows)
+        self._apply(rows, out)
+        if self.platform.localisation.weights == "count":
+            sizes = np.diff(hood.indptr)
+            self.est_weight[rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
+        self._record(rows, t, out)
+
+    def _hood(self, rows: np.ndarray, t: float):
+        loc = self.platform.localisation
+        if self.blackboard:
+            q, j, _d = self.graph.links(self.positions, self.alive, rows)
+            lens = np.bincount(q, minlength=len(rows))
+            indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+            np.cumsum(lens, out=indptr[1:])
+            obs = rows[q]
+            vec = self.localiser.measure(self.positions[j] - self.positions[obs])
+            stamp = self.outbox_stamp[j]
+            # a neighbour not heard yet: its next value will be one period old
+            lag = np.where(np.isnan(stamp), self.clocks.period[obs], t - stamp)
+            nbr = j
+            source = ("outbox", j)
+        else:
+            self.table.expire(t)
+            if self.platform.neighbours.prune_out_of_range:
+                self._prune()
+            indptr, entries = self.table.entries_of(rows)
+            nbr = self.table.sender[entries]
+            obs = self.table.receiver[entries]
+            if loc.measure_at == "fire":
+                vec = self.localiser.measure(self.positions[nbr] - self.positions[obs])
+            elif loc.coordinates == "global":
+                vec = self.table.cols["vec"][entries] - self.localiser.gps(self.positions[obs])
+            else:
+                vec = self.table.cols["vec"][entries]
+            lag = t - self.table.cols["stamp"][entries]
+            source = ("table", entries)
+        weights = self.weights_now()
+        if loc.weights == "medium":
+            w_nbr = weights[nbr]
+        elif self.blackboard:
+            w_nbr = self.est_weight[nbr]
+        else:
+            w_nbr = self.table.cols["weight"][source[1]]
+        hood, where = hood_from_edges(rows, indptr, nbr, vec, lag, w_nbr, weights[rows], self.dim)
+        e_total = hood.n_edges
+        is_self = hood.is_self
+
+        def received(key):
+            if source[0] == "outbox":
+                if key not in self.outbox.blocks:
+                    return None
+                block = self.outbox.blocks[key][source[1]]
+                valid = self.outbox.valid[key][source[1]]
+                shape = self.outbox.shapes[key]
+            else:
+                if key not in self.table.data:
+                    return None
+                block, valid = self.table.received(key, source[1])
+                shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
+            return edge_values(block, valid, shape, e_total, where, is_self)
+
+        return hood, received
+
+    def _prune(self) -> None:
+        r, s = self.table.receiver, self.table.sender
+        d = self.positions[r] - self.positions[s]
+        far = np.einsum("ij,ij->i", d, d) > self.radius ** 2
+        self.table.remove(far)
+
+    def _apply(self, rows: np.ndarray, out) -> None:
+        keys = set(self.pending.keys()) | set(out.exports)
+        for key in keys:
+            if key in out.exports:
+                val, mask = out.exports[key]
+                self.pending.write(key, rows, val, mask)
+            else:
+                self.pending.valid[key][rows] = False
+        for key in self.pending.keys():
+            self.table.shapes[key] = self.pending.shapes[key]
+        p = self.platform
+        mov = out.actuators.get("mov") if p.has_actuator("mov") else None
+        self.velocity[rows] = 0.0
+        if mov is not None:
+            value, mask = mov
+            v = velocity_columns(value, self.dim, len(rows))
+            v[~np.asarray(mask, dtype=bool)] = 0.0
+            self.velocity[rows] = self.physics.velocity(v)
+        for name, (value, mask) in out.actuators.items():
+            if p.has_actuator(name):
+                self.actuators.write(name, rows, value, mask)
+
+    # ------------------------------------------------------------ records
+    def _record(self, rows: np.ndarray, t: float, out) -> None:
+        k_of = self.clocks.count[rows] - 1 + self.round_base[rows]
+        value = out.value
+        self.value.write("value", rows, value, np.ones(len(rows), bool))
+        # positions of the previous round: where the device stands before this one
+        prev = k_of - 1
+        for k in np.unique(prev[prev >= 0]):
+            rec = self._records.get(int(k))
+            if rec is not None:
+                sel = rows[prev == k]
+                rec["pos"][sel] = self.positions[sel]
+        for k in np.unique(k_of):
+            sel = rows[k_of == k]
+            rec = self._records.get(int(k))
+            if rec is None:
+                rec = self._new_record(int(k), value)
+            rec["block"][sel] = flatten(value, len(rows))[k_of == k]
+            rec["fired"][sel] = True
+            rec["t"] = max(rec["t"], t)
+        self._emit_complete()
+
+    def _new_record(self, k: int, value) -> dict:
+        shape = shape_of(value)
+        rec = {"block": np.full((self.n, width(shape)), np.nan), "shape": shape,
+               "fired": np.zeros(self.n, dtype=bool), "t": -np.inf,
+               "pos": np.full((self.n, self.dim), np.nan)}
+        self._records[k] = rec
+        return rec
+
+    def _emit_complete(self, final: bool = False) -> None:
+        live = self.alive[: self.n_started]
+        done = (self.clocks.count + self.round_base)[: self.n_started][live]
+        ready = int(done.min()) - 1 if done.size else 0
+        for k in sorted(self._records):
+            if k < ready or final:
+                self._emit(k, self._records.pop(k))
+
+    def _emit(self, k: int, rec: dict) -> None:
+        if self.record_mode == "final" and k < self.rounds - 1:
+            return
+        block = rec["block"]
+        missing = ~rec["fired"]
+        if missing.any() and "value" in self.value.blocks and self.value.shapes["value"] == rec["shape"]:
+            block[missing] = self.value.blocks["value"][missing]
+        pos = rec["pos"]
+        nopos = np.isnan(pos[:, 0])
+        pos[nopos] = self.positions[nopos]
+        acts = {}
+        for name in self.actuators.keys():
+            v, ok = self.actuators.read(name, np.arange(self.n))
+            acts[name] = (v, ok)
+        self.trace.rounds.append(RoundRecord(
+            t=rec["t"], value=unflatten(block, rec["shape"]), positions=pos, actuators=acts,
+            fired=rec["fired"], alive=self.alive.copy()))
+
+    def _finish(self) -> None:
+        # the motion after the last round (one period), so final positions match
+        last = self.clocks.last_fire[self.alive]
+        if last.size and np.isfinite(last).any():
+            t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
+            self.advance(t_end)
+        self._emit_complete(final=True)

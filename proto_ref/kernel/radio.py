@@ -1,0 +1,185 @@
+"""Broadcast of exports between executions: links, loss, packets, backoff.
+
+A device broadcasts its exports halfway between two executions (clocks.py
+schedules it). Who can hear it is the *communication model*:
+
+* ``unit-disk``      every device within range;
+* ``line-of-sight``  within range and not blocked by an obstacle
+                     (``manifold.line_of_sight``), as SwarmBots' infrared;
+* ``wired``          fixed links to up to ``links`` nearest devices within
+                     range, built once (Topobo's four connectors);
+* ``probabilistic``  within range, received with a probability falling
+                     linearly from 1 at ``falloff * range`` to 0 at range.
+
+An export bigger than a packet travels as several packets; the message
+counts as received only if every packet arrives (a transmit loss drops a
+packet for every receiver, a receive loss for one). Bandwidth bounds the
+packets per second: a message takes ``packets / (bit_rate / 8 /
+packet_bytes)`` seconds on air, and a send that falls while the radio is
+still busy is skipped. With ``backoff`` a device whose exports have not
+changed waits ``R = ceil(1.6^b)`` rounds between sends, ``b`` growing by
+one per unchanged send up to ``backoff_cap`` and reset to 0 by a change.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+HEADER_BYTES = 8        # id, timestamp, version: as an MIT Proto packet header
+BYTES_PER_NUMBER = 4    # devices send 32-bit floats
+
+
+def pairs_within(points: np.ndarray, queries: np.ndarray, radius: float):
+    """(query row, point row, distance) for every point within ``radius`` (inclusive)
+    of a query, sorted by query row then point row (CSR order)."""
+    if len(points) == 0 or len(queries) == 0:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e, np.zeros(0)
+    m = cKDTree(queries).sparse_distance_matrix(cKDTree(points), radius, output_type="ndarray")
+    q, p, d = m["i"].astype(np.int64), m["j"].astype(np.int64), m["v"]
+    order = np.lexsort((p, q))
+    return q[order], p[order], d[order]
+
+
+class CommGraph:
+    """Who hears whom under a platform's communication model."""
+
+    def __init__(self, comm, radius: float, manifold=None, rng=None):
+        self.comm = comm
+        self.radius = float(radius)
+        self.manifold = manifold
+        self.rng = rng
+        self.wired = None  # (sorted codes of links) once built
+
+    def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray):
+        """(row in idx, neighbour device, distance) of the links of devices ``idx``.
+
+        The device itself is not included; dead devices neither send nor hear.
+        """
+        live = np.flatnonzero(alive)
+        q, p, d = pairs_within(positions[live], positions[idx], self.radius)
+        j = live[p]
+        keep = j != idx[q]
+        q, j, d = q[keep], j[keep], d[keep]
+        model = self.comm.model
+        if model == "line-of-sight" and self.manifold is not None and len(q):
+            sight = np.asarray(self.manifold.line_of_sight(positions[idx[q]], positions[j]), dtype=bool)
+            q, j, d = q[sight], j[sight], d[sight]
+        elif model == "wired":
+            if self.wired is None:
+                self.build_wired(positions, alive)
+            codes = idx[q] * self.n_codes + j
+            pos = np.searchsorted(self.wired, codes)
+            pos = np.minimum(pos, max(len(self.wired) - 1, 0))
+            hit = (self.wired[pos] == codes) if len(self.wired) else np.zeros(len(q), bool)
+            q, j, d = q[hit], j[hit], d[hit]
+        return q, j, d
+
+    def build_wired(self, positions: np.ndarray, alive: np.ndarray) -> None:
+        """Wire the structure once: shortest candidate links first, each device
+        taking at most ``links`` (as modules snap to their nearest free
+        connectors). A one-off construction, not a per-round loop."""
+        n = len(positions)
+        self.n_codes = n
+        live = np.flatnonzero(alive)
+        cap = int(self.comm.links)
+        pairs = cKDTree(positions[live]).query_pairs(self.radius, output_type="ndarray")
+        if len(pairs) == 0:
+            self.wired = np.zeros(0, dtype=np.int64)
+            return
+        a, b = live[pairs[:, 0]], live[pairs[:, 1]]
+        d = np.linalg.norm(positions[a] - positions[b], axis=1)
+        order = np.lexsort((b, a, d))
+        degree = np.zeros(n, dtype=np.int64)
+        chosen = []
+        for i, j in zip(a[order].tolist(), b[order].tolist()):
+            if degree[i] < cap and degree[j] < cap:
+                degree[i] += 1
+                degree[j] += 1
+                chosen.append((i, j))
+        c = np.array(chosen, dtype=np.int64).reshape(-1, 2)
+        self.wired = np.unique(np.concatenate([c[:, 0] * n + c[:, 1], c[:, 1] * n + c[:, 0]]))
+
+    def reach_probability(self, d: np.ndarray) -> np.ndarray:
+        if self.comm.model != "probabilistic":
+            return np.ones(len(d))
+        sure = self.comm.falloff * self.radius
+        span = max(self.radius - sure, 1e-12)
+        return np.clip((self.radius - d) / span, 0.0, 1.0)
+
+
+def packets_for(numbers: int, comm, extra_bytes: int = 0) -> int:
+    """Packets one message of ``numbers`` exported numbers needs."""
+    size = HEADER_BYTES + extra_bytes + BYTES_PER_NUMBER * numbers
+    if math.isinf(comm.packet_bytes):
+        return 1
+    return max(1, math.ceil(size / comm.packet_bytes))
+
+
+def airtime(packets: int, comm) -> float:
+    """Seconds a message of ``packets`` keeps the radio busy."""
+    if math.isinf(comm.bit_rate) or math.isinf(comm.packet_bytes):
+        return 0.0
+    per_second = comm.bit_rate / (8.0 * comm.packet_bytes)
+    return packets / per_second
+
+
+class Backoff:
+    """Exponential backoff of transmission while exports do not change."""
+
+    def __init__(self, n: int, cap: int, enabled: bool):
+        self.enabled = enabled
+        self.cap = int(cap)
+        self.b = np.zeros(n, dtype=np.int64)
+        self.wait = np.zeros(n, dtype=np.int64)   # rounds still to skip
+
+    def interval(self, idx) -> np.ndarray:
+        """R = ceil(1.6^b): rounds between sends of each device."""
+        return np.ceil(1.6 ** self.b[idx]).astype(np.int64)
+
+    def decide(self, idx: np.ndarray, changed: np.ndarray) -> np.ndarray:
+        """Which of ``idx`` transmit at this send opportunity."""
+        if not self.enabled:
+            return np.ones(len(idx), dtype=bool)
+        b, wait = self.b[idx], self.wait[idx]
+        b = np.where(changed, 0, b)
+        wait = np.where(changed, 0, wait)
+        send = wait <= 0
+        # an unchanged send doubles (×1.6) the gap before the next one
+        grow = send & ~changed
+        b = np.where(grow, np.minimum(b + 1, self.cap), b)
+        self.b[idx] = b
+        nxt = np.ceil(1.6 ** b).astype(np.int64) - 1
+        self.wait[idx] = np.where(send, nxt, wait - 1)
+        return send
+
+    def reset(self, idx) -> None:
+        self.b[idx] = 0
+        self.wait[idx] = 0
+
+
+def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.ndarray,
+            packets: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Mask over candidate links (sender row ``q``) of the messages that arrive.
+
+    Each of a sender's packets is lost for everyone with ``tx_loss``, and for
+    one receiver with ``rx_loss`` (and the distance model's failure); a
+    message arrives only with all its packets.
+    """
+    n_links = len(q)
+    ok = np.ones(n_links, dtype=bool)
+    kmax = int(packets.max(initial=1))
+    lossy = comm.tx_loss > 0 or comm.rx_loss > 0 or comm.model == "probabilistic"
+    if not lossy or n_links == 0:
+        return ok
+    p_reach = graph.reach_probability(d)
+    for k in range(kmax):  # per packet index (a handful), vectorised over links
+        has = packets[q] > k
+        tx_ok = rng.random(len(senders)) >= comm.tx_loss
+        rx_ok = rng.random(n_links) >= comm.rx_loss
+        reach = rng.random(n_links) < p_reach
+        ok &= ~has | (tx_ok[q] & rx_ok & reach)
+    return ok
