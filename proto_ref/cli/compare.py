@@ -1,0 +1,90 @@
+"""``proto-ref compare``: run a program as a swarm and as the reference,
+and report the approximation error between them."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HELP = "compare the discrete swarm with the continuous reference on a scenario"
+
+
+def add_scenario_arguments(p) -> None:
+    """The flags ``compare`` and ``run`` share (they override the file)."""
+    p.add_argument("program", help="a .proto file (or a library name)")
+    p.add_argument("--scenario", metavar="FILE",
+                   help="scenario TOML (default: the embedded default scenario)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-n", type=int, metavar="N", dest="count", help="number of devices")
+    g.add_argument("--neighbours", type=float, metavar="K",
+                   help="expected neighbourhood size (sets the count or the range)")
+    p.add_argument("--platform", metavar="P", help="platform name or TOML file")
+    p.add_argument("--rounds", type=int, metavar="R", help="number of rounds")
+    p.add_argument("--seed", type=int, metavar="S", help="random seed")
+    p.add_argument("-o", "--out", metavar="DIR", default="proto-ref-out",
+                   help="output directory (default: proto-ref-out)")
+    p.add_argument("--path", metavar="DIR", action="append", default=[],
+                   help="extra library directory for the program (repeatable)")
+
+
+def add_arguments(p) -> None:
+    add_scenario_arguments(p)
+    p.add_argument("--json", metavar="FILE", help="where to write the JSON report "
+                   "(default: DIR/<program>.json)")
+    p.add_argument("--no-plots", action="store_true", help="write no PNG figures")
+    p.add_argument("--html", action="store_true", help="also write one self-contained HTML page")
+
+
+def overrides(args) -> dict:
+    return {"count": args.count, "neighbours": args.neighbours, "platform": args.platform,
+            "rounds": args.rounds, "seed": args.seed}
+
+
+class Progress:
+    """A rich progress display on stderr, one step per phase of the run."""
+
+    def __init__(self, total: int = 8):
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress as RichProgress, SpinnerColumn, \
+            TextColumn, TimeElapsedColumn
+
+        self._p = RichProgress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                               TimeElapsedColumn(), console=Console(stderr=True),
+                               transient=True)
+        self._task = self._p.add_task("starting", total=total)
+        self._started = False
+
+    def __enter__(self):
+        self._p.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._p.stop()
+
+    def step(self, what: str) -> None:
+        self._p.update(self._task, description=what, advance=1)
+
+    def done(self, what: str) -> None:
+        self._p.update(self._task, description=what,
+                       completed=self._p.tasks[0].total)
+
+
+def run(args) -> int:
+    from rich.console import Console
+
+    from ..compare import compare
+
+    with Progress() as progress:
+        report = compare(args.program, args.scenario, progress=progress,
+                         path=tuple(args.path), **overrides(args))
+    console = Console()
+    console.print(report.summary_table())
+    for line in report.violation_lines():
+        console.print(line, style="yellow")
+    stem = Path(args.program).stem or "report"
+    written = report.write(args.out, json_path=args.json, plots=not args.no_plots,
+                           html_page=args.html, stem=stem)
+    print("wrote:", file=sys.stderr)
+    for p in written:
+        print(f"  {p}", file=sys.stderr)
+    return 0

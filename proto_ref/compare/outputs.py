@@ -1,0 +1,512 @@
+"""From two traces to the report's outputs: which values to compare, how.
+
+``output_plan`` decides what each output is (the program's value or an
+actuator) and its kind (scalar, boolean, vector, motion);
+``compare_outputs`` reads the reference at the devices round by round and
+applies ``metrics``. Summary figures are the last round's (the mean over
+the last quarter of the run for motion); ``series`` holds them per round.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..language import core
+from ..language.primitives import lookup
+from . import metrics as M
+from .scenario import OutputSpec, Scenario
+
+SCALAR_KEYS = ("rms", "max_abs_error", "mean_error", "mean_relative_error",
+               "p95_relative_error", "mean_relative_signed_error", "infinite_agreement")
+
+
+@dataclass
+class Planned:
+    spec: OutputSpec
+    name: str
+    kind: str
+    actuator: str | None
+    violations: list = field(default_factory=list)
+
+    @property
+    def truth(self) -> str:
+        return self.spec.truth
+
+
+# ---------------------------------------------------------------------------
+# What reaches an output
+
+def _bindings(program) -> dict:
+    """Every name bound anywhere in the program → the expressions it may hold."""
+    out: dict = {}
+    roots = [program.main, *(d.body for d in program.defs)]
+    for root in roots:
+        for n in core.walk(root):
+            if isinstance(n, core.Let):
+                for name, e in n.bindings:
+                    out.setdefault(name, []).append(e)
+            elif isinstance(n, core.Rep):
+                out.setdefault(n.var, []).extend([n.init, n.evolve])
+            elif isinstance(n, core.Call) and isinstance(n.fn, core.Var):
+                d = program.lookup(n.fn.name)
+                if d is not None:
+                    for p, a in zip(d.params, n.args):
+                        out.setdefault(p, []).append(a)
+            if isinstance(n, core.Call) and isinstance(n.fn, core.Lambda):
+                for p, a in zip(n.fn.params, n.args):
+                    out.setdefault(p, []).append(a)
+    return out
+
+
+def _cone(program, roots) -> set:
+    """Primitive names in the dependency cone of ``roots`` (over-approximate:
+    a name is followed to every expression bound to it anywhere)."""
+    binds = _bindings(program)
+    seen_nodes: set = set()
+    seen_names: set = set()
+    ops: set = set()
+    stack = list(roots)
+    while stack:
+        n = stack.pop()
+        if id(n) in seen_nodes:
+            continue
+        seen_nodes.add(id(n))
+        if isinstance(n, core.Prim):
+            ops.add(n.op)
+        if isinstance(n, core.Var) and n.name not in seen_names:
+            seen_names.add(n.name)
+            stack.extend(binds.get(n.name, ()))
+            d = program.lookup(n.name)
+            if d is not None:
+                stack.append(d.body)
+        if isinstance(n, core.Call) and isinstance(n.fn, core.Var):
+            d = program.lookup(n.fn.name)
+            if d is not None:
+                stack.append(d.body)
+        stack.extend(core.children(n))
+    return ops
+
+
+def abstraction_violations(program, actuator: str | None = None) -> list[str]:
+    """Primitives flagged non-continuous that can reach the output."""
+    if actuator is None:
+        roots = [program.main]
+    else:
+        roots = [n for r in [program.main, *(d.body for d in program.defs)]
+                 for n in core.walk(r) if isinstance(n, core.Prim) and n.op == actuator]
+    bad = set()
+    for op in _cone(program, roots):
+        p = lookup(op)
+        if p is not None and not p.continuous:
+            bad.add(p.name)
+    return sorted(bad)
+
+
+def _returns_boolean(program, e, depth=0) -> bool:
+    """Whether the expression's result is statically a Boolean."""
+    if depth > 50:
+        return False
+    if isinstance(e, core.Prim):
+        p = lookup(e.op)
+        if p is None:
+            return False
+        if p.kind == "actuator" and e.args:
+            return _returns_boolean(program, e.args[0], depth + 1)
+        if p.name == "mux" and len(e.args) == 3:
+            return all(_returns_boolean(program, a, depth + 1) for a in e.args[1:])
+        return p.signature.replace(" ", "").endswith("->bool")
+    if isinstance(e, core.Let):
+        return _returns_boolean(program, e.body, depth + 1)
+    if isinstance(e, core.Restrict):
+        return _returns_boolean(program, e.body, depth + 1)
+    if isinstance(e, core.Rep):
+        return _returns_boolean(program, e.evolve, depth + 1)
+    if isinstance(e, core.Call):
+        if isinstance(e.fn, core.Lambda):
+            return _returns_boolean(program, e.fn.body, depth + 1)
+        if isinstance(e.fn, core.Var) and program.lookup(e.fn.name) is not None:
+            return _returns_boolean(program, program.lookup(e.fn.name).body, depth + 1)
+    return False
+
+
+# ---------------------------------------------------------------------------
+# Planning
+
+def output_value(record, actuator: str | None):
+    """The compared value of one round: the program's value or an actuator
+    (its null value, zero, where it was not driven)."""
+    if actuator is None:
+        return record.value
+    got = record.actuators.get(actuator)
+    n = record.positions.shape[0]
+    if got is None:
+        return np.zeros(n)
+    value, mask = got
+    return _masked(value, np.asarray(mask, bool))
+
+
+def _masked(value, mask):
+    if isinstance(value, tuple):
+        return tuple(_masked(v, mask) for v in value)
+    return np.where(mask, np.asarray(value, float), 0.0)
+
+
+def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
+    specs = list(sc.outputs) or [OutputSpec()]
+    if not sc.outputs and sc.motion:
+        specs.append(OutputSpec(name="mov", actuator="mov", kind="motion"))
+    plan = []
+    for s in specs:
+        kind = s.kind
+        if kind == "auto":
+            kind = _auto_kind(program, s, sc, swarm)
+        plan.append(Planned(s, s.name, kind, s.actuator,
+                            abstraction_violations(program, s.actuator)))
+    return plan
+
+
+def _auto_kind(program, s: OutputSpec, sc: Scenario, swarm) -> str:
+    if s.actuator == "mov":
+        return "motion" if sc.motion else "vector"
+    sample = output_value(swarm.rounds[-1], s.actuator)
+    if isinstance(sample, tuple):
+        return "vector"
+    if s.actuator is None and _returns_boolean(program, program.main):
+        return "boolean"
+    if s.actuator is not None:
+        p = lookup(s.actuator)
+        if p is not None and p.signature.replace(" ", "").endswith("->bool"):
+            return "boolean"
+    return "scalar"
+
+
+# ---------------------------------------------------------------------------
+# Reading the reference at the devices
+
+class _Reader:
+    """Reads a reference trace at device positions, caching the weights
+    while neither the mesh nor the devices move."""
+
+    def __init__(self, trace, mesh, k: int, motion: bool):
+        self.trace, self.k, self.motion = trace, k, motion
+        self.initial = np.asarray(mesh.positions, float)
+        self._interp = M.Interpolator(self.initial, k)
+        w = getattr(mesh, "weights", None)
+        self.mass = None if w is None else np.asarray(w, float) / np.sum(w)
+        self._key = None
+        self._weights = None
+
+    def mesh_positions(self, r: int) -> np.ndarray:
+        """Mesh positions at which round r's values were computed."""
+        if not self.motion or r == 0:
+            return self.initial
+        return np.asarray(self.trace.rounds[r - 1].positions, float)
+
+    def read(self, values, r: int, positions):
+        if self.motion:
+            interp = M.Interpolator(self.mesh_positions(r), self.k)
+            return interp(values, positions)
+        key = (positions.shape, positions.tobytes()[:64], float(positions.sum()))
+        if key != self._key:
+            self._key, self._weights = key, self._interp.weights_for(positions)
+        return self._interp(values, positions, self._weights)
+
+    def at(self, r: int, positions, actuator):
+        return self.read(output_value(self.trace.rounds[r], actuator), r, positions)
+
+
+def _device_positions(swarm, r: int, initial, motion: bool) -> np.ndarray:
+    """Where the devices were when they computed round r's values."""
+    rec = swarm.rounds[r]
+    if motion:
+        prev = initial if r == 0 else swarm.rounds[r - 1].positions
+        if np.asarray(prev).shape == np.asarray(rec.positions).shape:
+            return np.asarray(prev, float)
+    return np.asarray(rec.positions, float)
+
+
+def _alive(rec) -> np.ndarray:
+    n = np.asarray(rec.positions).shape[0]
+    return np.ones(n, bool) if rec.alive is None else np.asarray(rec.alive, bool)
+
+
+def _rows(value, mask):
+    if isinstance(value, tuple):
+        return tuple(_rows(v, mask) for v in value)
+    return np.asarray(value, float)[mask]
+
+
+# ---------------------------------------------------------------------------
+# Covariates and truths
+
+def _covariate(p: Planned, sc: Scenario, r: int, positions, o):
+    """(values at positions, label, function of any positions or None)."""
+    cov = p.spec.covariate
+    if cov == "source":
+        sensor = sc.source_sensor(p.spec.sensor)
+        if sensor is not None:
+            region = sensor.region_at(r)
+            return region.distance(positions), f"true distance to the {sensor.name} region", \
+                region.distance
+        cov = "reference"
+    if cov == "zero" and not isinstance(o, tuple):
+        zero = np.isfinite(o) & (np.abs(np.asarray(o, float)) <= 1e-9)
+        if zero.any():
+            from scipy.spatial import cKDTree
+
+            tree = cKDTree(positions[zero])
+            fn = lambda q: tree.query(np.asarray(q, float))[0]   # noqa: E731
+            return fn(positions), "true distance to the device(s) with value 0", fn
+        return np.full(len(positions), np.nan), "true distance to the device(s) with value 0", \
+            None
+    if cov == "reference":
+        return None, "reference value", None
+    return None, None, None
+
+
+# ---------------------------------------------------------------------------
+# The comparison
+
+def compare_outputs(plan, *, setup, swarm, swarm_positions, ref, mesh, ref2, refined,
+                    settled, program):
+    sc = setup.scenario
+    R = min(len(swarm.rounds), len(ref.rounds))
+    k = sc.k_interpolate
+    reader = _Reader(ref, mesh, k, sc.motion)
+    reader2 = _Reader(ref2, refined, k, sc.motion) if ref2 is not None else None
+    series = {"rounds": list(range(R)), "t": [float(swarm.rounds[r].t) for r in range(R)],
+              "perturbations": sc.perturbation_rounds(), "outputs": {}}
+    outputs, arrays = [], {}
+    for p in plan:
+        fn = {"scalar": _scalar, "boolean": _boolean, "vector": _vector,
+              "motion": _motion}[p.kind]
+        out, ser, arr = fn(p, sc, setup, swarm, swarm_positions, reader, reader2, settled, R)
+        out = {"name": p.name, "kind": p.kind,
+               "source": f"actuator {p.actuator}" if p.actuator else "value",
+               **out, "abstraction_violations": p.violations}
+        outputs.append(out)
+        series["outputs"][p.name] = ser
+        arrays[p.name] = arr
+    return outputs, series, arrays
+
+
+def _round_inputs(p, sc, swarm, initial, r):
+    rec = swarm.rounds[r]
+    pos = _device_positions(swarm, r, initial, sc.motion)
+    alive = _alive(rec)
+    if alive.shape[0] != pos.shape[0]:
+        alive = np.ones(pos.shape[0], bool)
+    o = _rows(output_value(rec, p.actuator), alive)
+    return pos[alive], o
+
+
+def _truth(p, sc, reader, r, pos, o, frozen=None):
+    """(true values at pos, range of the truth over the manifold, covariate, label)."""
+    cov, label, cov_fn = _covariate(p, sc, r, pos, o)
+    if p.truth == "covariate":
+        c = cov if cov is not None else np.full(len(pos), np.nan)
+        if p.kind == "boolean":
+            thr = p.spec.threshold if p.spec.threshold is not None else 0.0
+            return (c < thr).astype(float), 1.0, cov, label
+        mesh_cov = cov_fn(reader.mesh_positions(r)) if cov_fn is not None else c
+        return c, M.value_range(mesh_cov), cov, label
+    values = output_value(frozen if frozen is not None else reader.trace.rounds[r], p.actuator)
+    truth = reader.read(values, r, pos)
+    if cov is None and label == "reference value":
+        cov = truth
+    return truth, (M.value_range(values) if not isinstance(values, tuple) else np.nan), cov, label
+
+
+def _edges(p, cov):
+    if cov is None:
+        return None
+    return M.bin_edges(cov, p.spec.bins, p.spec.bin_width)
+
+
+def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
+    per, self_per = [], []
+    for r in range(R):
+        pos, o = _round_inputs(p, sc, swarm, initial, r)
+        truth, rng_, cov, label = _truth(p, sc, reader, r, pos, o)
+        per.append(M.scalar_errors(o, truth, rng_))
+        if reader2 is not None and p.truth == "reference":
+            self_per.append(M.scalar_errors(reader2.at(r, pos, p.actuator), truth, rng_))
+    last = per[-1]
+    unc = self_per[-1] if self_per else ({k: 0.0 for k in SCALAR_KEYS}
+                                          if p.truth == "covariate" else {})
+    edges = _edges(p, cov)
+    bins = M.scalar_bins(cov, o, truth, edges) if edges is not None else []
+    settle = _settle(p, sc, setup, swarm, initial, reader, settled, R, _scalar_err)
+    out = {k: last[k] for k in SCALAR_KEYS}
+    out.update(
+        reference_self_error=unc.get("mean_relative_error") if unc else None,
+        reference_uncertainty={k: unc.get(k) for k in SCALAR_KEYS} if unc else {},
+        reference_range=rng_, settle_rounds=settle, tolerance=p.spec.tolerance,
+        truth=p.truth, covariate=p.spec.covariate if cov is not None else None,
+        covariate_label=label, bins=bins, devices=int(len(o)))
+    ser = {k: [d[k] for d in per] for k in SCALAR_KEYS}
+    for k in SCALAR_KEYS:
+        if self_per:
+            ser["reference_" + k] = [d[k] for d in self_per]
+    arr = _arrays(p, reader, R, pos, o, truth, cov)
+    return out, ser, arr
+
+
+def _scalar_err(o, target, rng_) -> float:
+    return M.scalar_errors(o, target, rng_)["mean_relative_error"]
+
+
+def _boolean_err(o, target, _rng) -> float:
+    return 1.0 - M.boolean_agreement(o, target)
+
+
+def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
+    """Rounds to settle within tolerance of each epoch's settled truth."""
+    if sc.motion:
+        return []
+    pert = {q.round: q.kind for q in sc.perturbations}
+    out = []
+    for start, stop in M.epochs(R, sc.perturbation_rounds()):
+        frozen = settled[start].rounds[-1] if start in settled else reader.trace.rounds[stop - 1]
+        errs, ref_errs = [], []
+        for r in range(start, stop):
+            pos, o = _round_inputs(p, sc, swarm, initial, r)
+            if p.truth == "covariate":
+                target, rng_, _, _ = _truth(p, sc, reader, r, pos, o)
+                ref_now = target
+            else:
+                target, rng_, _, _ = _truth(p, sc, reader, stop - 1, pos, o, frozen=frozen)
+                ref_now = reader.at(r, pos, p.actuator)
+            errs.append(err_fn(o, target, rng_))
+            ref_errs.append(err_fn(ref_now, target, rng_) if p.kind == "scalar"
+                            else 1.0 - M.boolean_agreement(M.ref_truthy(ref_now), target))
+        tol = p.spec.tolerance
+        n = M.settle_round(errs, 0, len(errs), tol)
+        nr = M.settle_round(ref_errs, 0, len(ref_errs), tol)
+        out.append({"after_round": start, "perturbation": pert.get(start) if start else None,
+                    "rounds": n, "reference_rounds": nr, "epoch_rounds": stop - start,
+                    "final_error": errs[-1] if errs else None})
+    return out
+
+
+def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
+    ag, self_ag = [], []
+    for r in range(R):
+        pos, o = _round_inputs(p, sc, swarm, initial, r)
+        truth, _, cov, label = _truth(p, sc, reader, r, pos, o)
+        ag.append(M.boolean_agreement(o, truth))
+        if reader2 is not None and p.truth == "reference":
+            r2 = reader2.at(r, pos, p.actuator)
+            self_ag.append(M.boolean_agreement(M.ref_truthy(r2), truth))
+    edges = _edges(p, cov)
+    bins = M.boolean_bins(cov, o, truth, edges) if edges is not None else []
+    self_err = (1.0 - self_ag[-1]) if self_ag else (0.0 if p.truth == "covariate" else None)
+    out = {"agreement": ag[-1], "reference_self_error": self_err,
+           "reference_uncertainty": {"agreement": self_err},
+           "settle_rounds": _settle(p, sc, setup, swarm, initial, reader, settled, R,
+                                    _boolean_err),
+           "tolerance": p.spec.tolerance, "truth": p.truth,
+           "covariate": p.spec.covariate if cov is not None else None,
+           "covariate_label": label, "bins": bins, "devices": int(len(o))}
+    ser = {"agreement": ag, "disagreement": [1 - a for a in ag]}
+    if self_ag:
+        ser["reference_disagreement"] = [1 - a for a in self_ag]
+    return out, ser, _arrays(p, reader, R, pos, o, truth, cov)
+
+
+def _vector(p, sc, setup, swarm, initial, reader, reader2, settled, R):
+    per, self_per = [], []
+    for r in range(R):
+        pos, o = _round_inputs(p, sc, swarm, initial, r)
+        truth = reader.at(r, pos, p.actuator)
+        per.append(M.vector_errors(o, truth))
+        if reader2 is not None:
+            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
+    out = _vector_summary(per, self_per, R, last_only=not sc.motion)
+    out["devices"] = int(pos.shape[0])
+    ser = {k: [d[k] for d in per] for k in ("mean_angle_error", "magnitude_ratio")}
+    if self_per:
+        ser["reference_mean_angle_error"] = [d["mean_angle_error"] for d in self_per]
+    return out, ser, _arrays(p, reader, R, pos, M.as_matrix(o), M.as_matrix(truth), None)
+
+
+def _window(R: int, last_only: bool) -> range:
+    return range(R - 1, R) if last_only else range(R - max(1, math.ceil(R / 4)), R)
+
+
+def _nanmean(xs) -> float:
+    a = np.array([np.nan if x is None else x for x in xs], float)
+    return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
+
+
+def _vector_summary(per, self_per, R, last_only):
+    w = _window(R, last_only)
+    out = {k: _nanmean([per[r][k] for r in w]) for k in ("mean_angle_error", "magnitude_ratio")}
+    unc = {k: _nanmean([self_per[r][k] for r in w]) for k in ("mean_angle_error",)} \
+        if self_per else {}
+    if self_per:
+        unc["magnitude_ratio"] = abs(_nanmean([self_per[r]["magnitude_ratio"] for r in w]) - 1)
+    out["reference_self_error"] = unc.get("mean_angle_error")
+    out["reference_uncertainty"] = unc
+    return out
+
+
+def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
+    rng = setup.rngs["projections"]
+    seed = int(rng.integers(2 ** 32))
+    mass = _mesh_mass(reader)
+    mass2 = _mesh_mass(reader2) if reader2 is not None else None
+    w, w_self, per, self_per = [], [], [], []
+    for r in range(R):
+        rec = swarm.rounds[r]
+        alive = _alive(rec)
+        robots = np.asarray(rec.positions, float)[alive]
+        matter = np.asarray(reader.trace.rounds[r].positions, float)
+        # the same projections every round, so the curve's wiggle is the matter's
+        w.append(M.sliced_wasserstein(robots, matter, np.random.default_rng(seed), 32,
+                                      None, mass))
+        pos, o = _round_inputs(p, sc, swarm, initial, r)
+        truth = reader.at(r, pos, p.actuator)
+        per.append(M.vector_errors(o, truth))
+        if reader2 is not None:
+            matter2 = np.asarray(reader2.trace.rounds[r].positions, float)
+            w_self.append(M.sliced_wasserstein(matter2, matter, np.random.default_rng(seed),
+                                               32, mass2, mass))
+            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
+    win = _window(R, last_only=False)
+    out = _vector_summary(per, self_per, R, last_only=False)
+    lo, hi = setup.manifold.bounds()
+    diameter = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+    out["wasserstein"] = _nanmean([w[r] for r in win])
+    out["wasserstein_relative"] = out["wasserstein"] / diameter
+    out["reference_self_error"] = _nanmean([w_self[r] for r in win]) if w_self else None
+    out["reference_uncertainty"] = {**out["reference_uncertainty"],
+                                    "wasserstein": out["reference_self_error"]}
+    out["summary_rounds"] = [win.start, win.stop - 1]
+    out["devices"] = int(pos.shape[0])
+    ser = {"wasserstein": w, "mean_angle_error": [d["mean_angle_error"] for d in per],
+           "magnitude_ratio": [d["magnitude_ratio"] for d in per]}
+    if w_self:
+        ser["reference_wasserstein"] = w_self
+    rec = swarm.rounds[R - 1]
+    arr = {"positions": np.asarray(rec.positions, float)[_alive(rec)],
+           "output": M.as_matrix(o), "truth": M.as_matrix(truth), "covariate": None,
+           "mesh_positions": np.asarray(reader.trace.rounds[R - 1].positions, float),
+           "mesh_values": M.as_matrix(output_value(reader.trace.rounds[R - 1], p.actuator))}
+    return out, ser, arr
+
+
+def _mesh_mass(reader) -> np.ndarray | None:
+    """The matter each mesh point carries: its initial measure weight."""
+    return None if reader is None else reader.mass
+
+
+def _arrays(p, reader, R, pos, o, truth, cov):
+    values = output_value(reader.trace.rounds[R - 1], p.actuator)
+    return {"positions": pos, "output": o, "truth": truth, "covariate": cov,
+            "mesh_positions": reader.mesh_positions(R - 1) if not reader.motion else
+            np.asarray(reader.trace.rounds[R - 1].positions, float),
+            "mesh_values": M.as_matrix(values) if isinstance(values, tuple) else values}

@@ -1,0 +1,285 @@
+"""The comparison report: terminal table, JSON, PNG figures, one HTML page.
+
+``Report.data`` is the JSON document (schema 1, ``docs/report-schema.md``);
+``Report.arrays`` keeps the last round's arrays the pictures need (device
+and mesh positions and values), which the JSON leaves out. Every file is
+written atomically (a temporary file in the same directory, then
+``os.replace``), so an interrupted run never leaves half a report.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+SCHEMA = 1
+
+VIOLATION_SENTENCE = (
+    "depends on the number or identity of devices, so it has no continuum "
+    "meaning: a comparison of this output with the reference measures the "
+    "discretisation choice (how many devices, which ids), not an approximation "
+    "error.")
+
+# (metric key, label) shown in the summary table, per output kind
+TABLE_ROWS = {
+    "scalar": (("rms", "RMS error"), ("max_abs_error", "max |e|"),
+               ("mean_error", "mean signed error"),
+               ("mean_relative_error", "mean |e| / range"),
+               ("p95_relative_error", "95th pct |e| / range"),
+               ("infinite_agreement", "agree on infinite")),
+    "boolean": (("agreement", "agreement"),),
+    "vector": (("mean_angle_error", "mean angle error (rad)"),
+               ("magnitude_ratio", "magnitude ratio")),
+    "motion": (("wasserstein", "sliced Wasserstein (m)"),
+               ("mean_angle_error", "velocity angle error (rad)"),
+               ("magnitude_ratio", "speed ratio")),
+}
+
+
+def json_safe(x):
+    """numpy scalars/arrays to Python; inf/nan (not JSON) to None."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        f = float(x)
+        return f if math.isfinite(f) else None
+    return x
+
+
+def atomic_write(path, data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(raw)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(v)
+    f = float(v)
+    if not math.isfinite(f):
+        return "—" if math.isnan(f) else ("inf" if f > 0 else "-inf")
+    if f != 0 and (abs(f) < 1e-3 or abs(f) >= 1e5):
+        return f"{f:.3g}"
+    return f"{f:.4f}" if abs(f) < 10 else f"{f:.2f}"
+
+
+@dataclass
+class Report:
+    """What ``compare`` returns.
+
+    Attributes:
+        data: the JSON document (see ``docs/report-schema.md``).
+        arrays: per output name, the last round's arrays for the pictures.
+        figures: figure name → written path (after ``write``) or Figure.
+    """
+
+    data: dict
+    arrays: dict = field(default_factory=dict)
+    figures: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------ reading
+    @property
+    def outputs(self) -> list:
+        return self.data["outputs"]
+
+    def output(self, name: str) -> dict:
+        for o in self.outputs:
+            if o["name"] == name:
+                return o
+        raise KeyError(name)
+
+    def to_json(self) -> dict:
+        """The report as a JSON-ready dict (inf/nan become null)."""
+        return json_safe(self.data)
+
+    def json_text(self) -> str:
+        return json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n"
+
+    # ------------------------------------------------------------ summary
+    def summary_table(self):
+        from rich.table import Table
+
+        prog = self.data["program"].get("file", "program")
+        t = Table(title=f"proto-ref compare: {prog} — scenario "
+                        f"{self.data['scenario'].get('name') or self.data['scenario'].get('file')}")
+        for col in ("output", "metric", "value", "reference uncertainty"):
+            t.add_column(col, justify="left" if col in ("output", "metric") else "right")
+        for o in self.outputs:
+            first = True
+            unc = o.get("reference_uncertainty", {})
+            for key, label in TABLE_ROWS.get(o["kind"], ()):
+                t.add_row(o["name"] if first else "", label, _fmt(o.get(key)),
+                          _fmt(unc.get(key)))
+                first = False
+            for s in o.get("settle_rounds") or ():
+                when = f"start" if s["perturbation"] is None else \
+                    f"{s['perturbation']} @ round {s['after_round']}"
+                rounds = "not settled" if s["rounds"] is None else str(s["rounds"])
+                ref = "not settled" if s["reference_rounds"] is None else str(s["reference_rounds"])
+                t.add_row("", f"rounds to settle ({when})", rounds, ref)
+        return t
+
+    def summary(self) -> str:
+        """The summary table as text (output, metric, value, reference uncertainty)."""
+        from rich.console import Console
+
+        console = Console(record=True, width=110, file=io.StringIO())
+        console.print(self.summary_table())
+        for line in self.violation_lines():
+            console.print(line)
+        return console.export_text()
+
+    def violation_lines(self) -> list[str]:
+        out = []
+        for o in self.outputs:
+            for v in o.get("abstraction_violations", ()):
+                out.append(f"note: output '{o['name']}' is reached by '{v}', which "
+                           + VIOLATION_SENTENCE)
+        return out
+
+    # ------------------------------------------------------------ figures
+    def make_figures(self) -> dict:
+        """Build every picture as a matplotlib Figure (not yet written)."""
+        from ..viz import figures as F
+
+        figs = {}
+        series = self.data["series"]
+        perts = [p["round"] for p in self.data["scenario"].get("perturbations", [])]
+        curves = {}
+        for o in self.outputs:
+            s = series["outputs"].get(o["name"], {})
+            key = {"scalar": "mean_relative_error", "boolean": "disagreement",
+                   "vector": "mean_angle_error", "motion": "wasserstein"}[o["kind"]]
+            if key in s:
+                curves[f"{o['name']}: {key}"] = s[key]
+            if "reference_" + key in s:
+                curves[f"{o['name']}: reference self-error"] = s["reference_" + key]
+        if curves:
+            figs["error_over_time"] = F.error_over_time(series["rounds"], curves, perts)
+        bounds = self.data.get("manifold_bounds")
+        for o in self.outputs:
+            a = self.arrays.get(o["name"])
+            if a is None:
+                continue
+            name = o["name"]
+            if o["kind"] == "scalar" and a.get("covariate") is not None:
+                figs[f"{name}_vs_distance"] = F.error_vs_distance(
+                    a["covariate"], a["output"], a["truth"], title=f"{name}: estimate vs "
+                    f"{o.get('covariate_label', 'covariate')}",
+                    xlabel=o.get("covariate_label", "covariate"))
+            if o["kind"] == "boolean" and o.get("bins"):
+                figs[f"{name}_agreement_bands"] = F.agreement_bands(
+                    o["bins"], title=f"{name}: agreement per band",
+                    xlabel=o.get("covariate_label", "covariate"))
+            if a.get("mesh_positions") is not None:
+                figs[f"{name}_side_by_side"] = F.side_by_side(
+                    a["mesh_positions"], a["mesh_values"], a["positions"], a["output"],
+                    title=f"{name} at the last round", bounds=bounds,
+                    vectors=o["kind"] in ("vector", "motion"))
+        return figs
+
+    # ------------------------------------------------------------ writing
+    def write(self, out_dir, *, json_path=None, plots: bool = True, html_page: bool = False,
+              stem: str = "report") -> list[Path]:
+        """Write the JSON (and PNGs, and the HTML page) under ``out_dir``."""
+        out_dir = Path(out_dir)
+        written = []
+        pngs = {}
+        if plots or html_page:
+            for name, fig in self.make_figures().items():
+                png = _png_bytes(fig)
+                pngs[name] = png
+                if plots:
+                    p = atomic_write(out_dir / f"{stem}-{name}.png", png)
+                    self.figures[name] = p
+                    written.append(p)
+        jp = Path(json_path) if json_path else out_dir / f"{stem}.json"
+        written.append(atomic_write(jp, self.json_text()))
+        if html_page:
+            written.append(atomic_write(out_dir / f"{stem}.html", self.html(pngs)))
+        return written
+
+    def html(self, pngs: dict | None = None) -> str:
+        """One self-contained page: summary table, notes, embedded PNGs."""
+        if pngs is None:
+            pngs = {n: _png_bytes(f) for n, f in self.make_figures().items()}
+        d = self.data
+        rows = []
+        for o in self.outputs:
+            unc = o.get("reference_uncertainty", {})
+            for key, label in TABLE_ROWS.get(o["kind"], ()):
+                rows.append((o["name"], label, _fmt(o.get(key)), _fmt(unc.get(key))))
+            for s in o.get("settle_rounds") or ():
+                rows.append((o["name"], f"rounds to settle after round {s['after_round']}",
+                             _fmt(s["rounds"]) if s["rounds"] is not None else "not settled",
+                             _fmt(s["reference_rounds"]) if s["reference_rounds"] is not None
+                             else "not settled"))
+        table = "\n".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                          for r in rows)
+        notes = "".join(f"<p class=note>{html.escape(n)}</p>" for n in self.violation_lines())
+        imgs = "".join(
+            f"<figure><img alt='{html.escape(n)}' src='data:image/png;base64,"
+            f"{base64.b64encode(b).decode()}'><figcaption>{html.escape(n)}</figcaption></figure>"
+            for n, b in pngs.items())
+        sc = d["scenario"]
+        ref = d["reference"]
+        return f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>proto-ref compare: {html.escape(str(d['program'].get('file')))}</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:3px 8px}}
+td:nth-child(n+3){{text-align:right}}.note{{background:#fff4d6;padding:6px}}
+img{{max-width:100%}}</style></head><body>
+<h1>proto-ref compare: {html.escape(str(d['program'].get('file')))}</h1>
+<p>Scenario <b>{html.escape(str(sc.get('name') or sc.get('file')))}</b>: {html.escape(str(sc.get('description', '')))}<br>
+{sc['devices']['count']} devices, range {_fmt(sc['devices']['range'])}, about {_fmt(sc['devices']['neighbours'])}
+expected neighbours, platform {html.escape(str(sc['platform']))}, {sc['rounds']} rounds, seed {sc['seed']}.<br>
+Reference: {ref['mesh_points']} mesh points ({ref['points_per_neighbourhood']} per neighbourhood);
+refined mesh {ref.get('refined_mesh_points') or 'not run'}.</p>
+<table><tr><th>output</th><th>metric</th><th>value</th><th>reference uncertainty</th></tr>
+{table}</table>{notes}
+{imgs}
+</body></html>
+"""
+
+    def _repr_html_(self) -> str:
+        return self.html()
+
+
+def _png_bytes(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()

@@ -1,0 +1,445 @@
+"""Running a comparison: the swarm and the reference on one scenario.
+
+``compare(program, scenario, **overrides)`` resolves the scenario against
+its manifold and platform (``resolve``), places the devices, runs the
+discrete swarm (``kernel.engine``), the reference on a fine mesh and on
+the refined mesh (``semantics.reference``), reads the reference at the
+devices, and turns the differences into a ``Report`` (``outputs.py``).
+
+Randomness: one ``SeedSequence(seed)`` spawns independent generators for
+placement, swarm, mesh, refined mesh, reference, and the Wasserstein
+projections, so each part is reproducible on its own.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..language.errors import ProtoError, ScenarioError
+from . import scenario as S
+from .outputs import compare_outputs, output_plan
+from .report import SCHEMA, Report
+
+STREAMS = ("placement", "swarm", "mesh", "refined_mesh", "reference", "projections",
+           "faults")
+
+
+# ---------------------------------------------------------------------------
+# Resolving a scenario
+
+@dataclass
+class Setup:
+    scenario: S.Scenario
+    manifold: object
+    platform: object
+    count: int
+    radius: float
+    neighbours: float
+    period: float
+    rounds: int
+    rngs: dict = field(default_factory=dict)
+
+
+def _relocate(sc: S.Scenario, err: ScenarioError, prefix: str) -> ScenarioError:
+    """A ScenarioError from a lower layer, with the line of its key in the file."""
+    key = err.key or prefix
+    if not key.startswith(prefix):
+        key = f"{prefix}.{key}"
+    return ScenarioError(f"{err.message} (key '{key}')", span=sc.span(key), hint=err.hint,
+                         key=key)
+
+
+def _density():
+    try:
+        from ..density import count_for_neighbours, expected_neighbours, radius_for_neighbours
+    except ImportError:
+        from ..density.measures import (count_for_neighbours, expected_neighbours,
+                                        radius_for_neighbours)
+    return radius_for_neighbours, count_for_neighbours, expected_neighbours
+
+
+def resolve(sc: S.Scenario) -> Setup:
+    """Close every open setting: manifold, platform, count, range, rounds."""
+    from ..platforms import load_platform
+    from ..space.manifold import Manifold
+
+    if not sc.manifold:
+        raise ScenarioError("the scenario needs a [manifold] table", span=sc.span(("manifold",)),
+                            key="manifold")
+    try:
+        manifold = Manifold.from_spec(sc.manifold)
+    except ScenarioError as e:
+        raise _relocate(sc, e, "manifold") from None
+    try:
+        platform = load_platform(sc.platform)
+    except ProtoError as e:
+        raise ScenarioError(f"platform: {e.message}", span=sc.span(("platform",)),
+                            hint=e.hint, key="platform") from None
+    period = sc.round_period or float(platform.clock.period)
+    S.finish_times(sc, period)
+    _check_regions(sc, manifold)
+    count, radius, k = _devices(sc, manifold, platform)
+    rounds = sc.rounds or _auto_rounds(manifold, radius)
+    sc.rounds, sc.count, sc.range, sc.neighbours = rounds, count, radius, k
+    for p in sc.perturbations:
+        if p.round >= rounds:
+            raise sc.error(f"perturbation at round {p.round} is after the last round "
+                           f"({rounds - 1})", p.key)
+    seeds = np.random.SeedSequence(sc.seed).spawn(len(STREAMS))
+    rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds)}
+    return Setup(sc, manifold, platform, count, radius, k, period, rounds, rngs)
+
+
+def _check_regions(sc: S.Scenario, manifold) -> None:
+    items = [(s.region, (*s.key, "region")) for s in sc.sensors.values()]
+    items += [(p.region, (*p.key, "region")) for p in sc.perturbations if p.region is not None]
+    for s in sc.sensors.values():
+        for r, c in (*s.path, *s.jumps):
+            items.append((s.region.moved_to(c), (*s.key, "path") if s.path else (*s.key,)))
+    for region, key in items:
+        if region.shape == "everywhere":
+            continue
+        if region.dim != manifold.dim:
+            raise sc.error(f"the region has {region.dim} coordinates but the manifold is "
+                           f"{manifold.dim}-dimensional", key)
+        pts = region.samples()
+        if pts.shape[0] == 0 or not np.any(manifold.contains(pts)):
+            lo, hi = manifold.bounds()
+            raise sc.error("the region lies outside the manifold", key,
+                           hint=f"the manifold spans {np.round(lo, 3).tolist()} to "
+                                f"{np.round(hi, 3).tolist()}")
+
+
+def _devices(sc: S.Scenario, manifold, platform) -> tuple[int, float, float]:
+    r_for, n_for, expected = _density()
+    n, k, r = sc.count, sc.neighbours, sc.range
+    if n is not None and k is not None:
+        r = float(r_for(k, n, manifold))
+    elif k is not None and r is not None:
+        n = int(n_for(k, r, manifold))
+    elif k is not None:
+        r = float(platform.comm.range)
+        n = int(n_for(k, r, manifold))
+    elif n is None:
+        n = 100
+    if r is None:
+        r = float(platform.comm.range)
+    if n < 1:
+        raise sc.error(f"{k} expected neighbours at range {r:g} make fewer than one device",
+                       ("devices",))
+    return int(n), float(r), float(expected(n, r, manifold))
+
+
+def _auto_rounds(manifold, radius: float) -> int:
+    """Enough rounds for a gradient to cross the manifold a few times."""
+    lo, hi = manifold.bounds()
+    diameter = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+    return int(min(2000, math.ceil(3 * diameter / radius) + 10))
+
+
+# ---------------------------------------------------------------------------
+# The sensor environment
+
+_SENSOR_KEYS = {"sense1": ("sense", 1), "sense2": ("sense", 2), "sense3": ("sense", 3),
+                "is-light": ("is-light", None), "button": ("button", None)}
+
+
+def build_environment(sc: S.Scenario, period: float, frozen_at: float | None = None):
+    """The scenario's sensors as a ``space.sensors.Environment``.
+
+    Sources move with time (paths, ``move-source``): a region is a callable
+    of (positions, t) reading the sensor's region at round ``t / period``.
+    ``frozen_at`` fixes every source at that round (the settled state of
+    an epoch).
+    """
+    from ..space.sensors import Environment
+
+    env = Environment()
+    for name, spec in sc.sensors.items():
+        sensor, index = _SENSOR_KEYS[name]
+        if spec.outside != 0.0:
+            env.set(sensor, spec.outside, index)
+        env.set_region(sensor, index, _region_reader(spec, period, frozen_at), spec.value)
+    return env
+
+
+def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
+    if frozen_at is not None or not spec.moves():
+        region = spec.region_at(frozen_at if frozen_at is not None else 0.0)
+        return lambda positions, t: region.contains(positions)
+    # round k fires in [k·period, (k+1)·period) on every platform (the
+    # reference at its start): the floor of t / period is the round; the
+    # epsilon guards k·period / period rounding just below k
+    return lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions)
+
+
+# ---------------------------------------------------------------------------
+# The runs
+
+def load_program(program, path=()):
+    """A core Program from a Program, a file path, or Proto text."""
+    from ..language import loader
+    from ..language.core import Program
+
+    if isinstance(program, Program):
+        return program, getattr(program, "filename", "<program>"), None
+    if isinstance(program, Path) or (isinstance(program, str) and "(" not in program
+                                     and "\n" not in program):
+        p = Path(program)
+        if not p.exists() and p.suffix == "" and Path(f"{program}.proto").exists():
+            p = Path(f"{program}.proto")
+        return loader.load(p, path=path), str(p), p.read_text(encoding="utf-8") \
+            if p.exists() else None
+    return loader.parse(program, filename="<program>", path=path), "<program>", program
+
+
+def _place(setup: Setup) -> np.ndarray:
+    from ..space.placement import place
+
+    sc = setup.scenario
+    opts = {k: v for k, v in sc.placement.items() if k != "kind"}
+    try:
+        return place(sc.placement.get("kind", "uniform"), setup.manifold, setup.count,
+                     setup.rngs["placement"], **opts)
+    except ScenarioError as e:
+        raise _relocate(sc, e, "placement") from None
+
+
+def _medium(positions, setup: Setup):
+    from ..semantics.medium import Medium
+
+    return Medium.from_points(positions, setup.radius, manifold=setup.manifold,
+                              period=setup.period)
+
+
+def _motion(setup: Setup):
+    """The reference's matter moves as the platform's bodies may (speed cap)."""
+    if not setup.scenario.motion:
+        return None
+    from ..semantics.motion import Motion
+
+    return Motion(setup.manifold, max_speed=float(setup.platform.body.max_speed))
+
+
+def run_swarm(program, setup: Setup, positions, env):
+    """The discrete path: the kernel on the scenario's platform."""
+    sc = setup.scenario
+    medium = _medium(positions, setup)
+    try:
+        from ..kernel import engine
+    except ImportError:
+        engine = None
+    if engine is not None:
+        kwargs = dict(rounds=setup.rounds, environment=env, rng=setup.rngs["swarm"],
+                      platform=setup.platform)
+        faults = _faults(sc, setup, positions)
+        if faults:
+            kwargs["faults"] = faults
+        if sc.motion:
+            kwargs["motion"] = True
+        return _call_engine(engine.run, program, medium, kwargs)
+    if sc.platform == "ideal" or getattr(setup.platform, "name", "") == "ideal":
+        from ..vm import ideal
+
+        return ideal.run(program, medium, rounds=setup.rounds, environment=env,
+                         rng=setup.rngs["swarm"])
+    raise ScenarioError("the discrete kernel (proto_ref.kernel.engine) is not available",
+                        key="platform")
+
+
+def _call_engine(fn, program, medium, kwargs):
+    import inspect
+
+    params = inspect.signature(fn).parameters
+    accepts_any = any(p.kind == p.VAR_KEYWORD for p in params.values())
+    use = {k: v for k, v in kwargs.items() if accepts_any or k in params}
+    if "faults" in kwargs and "faults" not in use:
+        raise ScenarioError("this kernel cannot apply device perturbations", key="perturbations")
+    if "motion" in kwargs and "motion" not in use:
+        use.pop("motion", None)
+    return fn(program, medium, **use)
+
+
+def _faults(sc: S.Scenario, setup: Setup, positions):
+    """Device perturbations (displace, add, remove) as kernel fault events,
+    applied just before the perturbed round's first execution."""
+    device = [p for p in sc.perturbations if p.kind in ("displace", "add", "remove")]
+    if not device:
+        return []
+    from ..kernel import faults as K
+
+    rng = setup.rngs["faults"]
+    events = []
+    for p in device:
+        t = p.round * setup.period - 1e-9
+        if p.kind == "displace":
+            events.append(K.Displace(t, vector=tuple(p.by), region=p.region))
+        elif p.kind == "remove":
+            events.append(_kill(K, t, p, positions, rng))
+        else:
+            events.append(K.Add(t, positions=_new_positions(setup, p, rng)))
+    return events
+
+
+def _kill(K, t, p, positions, rng):
+    if p.count is None:
+        return K.Kill(t, region=p.region)
+    inside = np.flatnonzero(p.region.contains(positions)) if p.region is not None \
+        else np.arange(len(positions))
+    chosen = rng.choice(inside, size=min(p.count, inside.size), replace=False)
+    return K.Kill(t, devices=tuple(int(i) for i in np.sort(chosen)))
+
+
+def _new_positions(setup: Setup, p, rng) -> np.ndarray:
+    """``count`` points of the manifold inside the perturbation's region."""
+    out = np.empty((0, setup.manifold.dim))
+    for _ in range(1000):
+        cand = setup.manifold.sample(max(64, 4 * p.count), rng)
+        if p.region is not None:
+            cand = cand[p.region.contains(cand)]
+        out = np.vstack([out, cand])
+        if out.shape[0] >= p.count:
+            return out[: p.count]
+    raise setup.scenario.error("cannot place the added devices: the region and the "
+                               "manifold barely overlap", (*p.key, "region"))
+
+
+def run_reference(program, mesh, setup: Setup, env, rng, rounds=None):
+    from ..semantics import reference
+
+    return reference.run(program, mesh, rounds=rounds or setup.rounds, environment=env,
+                         rng=rng, motion=_motion(setup))
+
+
+def make_meshes(setup: Setup):
+    from ..semantics import mesh as M
+
+    sc = setup.scenario
+    coarse = M.fine_mesh(setup.manifold, setup.radius,
+                         points_per_neighbourhood=sc.points_per_neighbourhood,
+                         rng=setup.rngs["mesh"])
+    refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
+    return coarse, refined
+
+
+# ---------------------------------------------------------------------------
+# The whole comparison
+
+class _NoProgress:
+    def step(self, what: str) -> None:
+        pass
+
+    def done(self, what: str) -> None:
+        pass
+
+
+def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> Report:
+    """Run the swarm and the reference on one scenario and compare them.
+
+    Args:
+        program: a path to a ``.proto`` file, Proto text, or a core Program.
+        scenario: a path to a TOML scenario, a TOML text, a dict, or None
+            for the embedded default.
+        progress: an object with ``step(what)`` / ``done(what)`` (the CLI's
+            progress bar); None for silence.
+        path: extra library search directories for the program.
+        **overrides: ``count``, ``neighbours``, ``range``, ``platform``,
+            ``rounds``, ``duration``, ``seed``, ``motion``,
+            ``points_per_neighbourhood``, ``refine`` — over the file's values.
+
+    Returns:
+        A ``Report``.
+    """
+    t0 = time.perf_counter()
+    progress = progress or _NoProgress()
+    sc = S.apply_overrides(S.load_scenario(scenario), **overrides)
+    prog, prog_file, prog_text = load_program(program, path)
+    setup = resolve(sc)
+    env = build_environment(sc, setup.period)
+    timing = {}
+
+    progress.step("placing devices")
+    positions = _place(setup)
+    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
+    t = time.perf_counter()
+    swarm = run_swarm(prog, setup, positions, env)
+    timing["swarm_s"] = time.perf_counter() - t
+
+    progress.step("building the reference meshes")
+    t = time.perf_counter()
+    mesh, refined = make_meshes(setup)
+    timing["mesh_s"] = time.perf_counter() - t
+    progress.step(f"running the reference ({mesh.n} mesh points)")
+    t = time.perf_counter()
+    ref = run_reference(prog, mesh, setup, env, setup.rngs["reference"])
+    timing["reference_s"] = time.perf_counter() - t
+    ref2 = None
+    if refined is not None:
+        progress.step(f"running the refined reference ({refined.n} mesh points)")
+        t = time.perf_counter()
+        ref2 = run_reference(prog, refined, setup, env, np.random.default_rng(
+            setup.rngs["reference"].bit_generator.seed_seq.spawn(1)[0]))
+        timing["refined_reference_s"] = time.perf_counter() - t
+
+    plan = output_plan(prog, sc, swarm, ref)
+    settled = _settled_references(prog, sc, setup, mesh, plan, progress, timing)
+
+    progress.step("computing the approximation error")
+    t = time.perf_counter()
+    outputs, series, arrays = compare_outputs(
+        plan, setup=setup, swarm=swarm, swarm_positions=positions, ref=ref, mesh=mesh,
+        ref2=ref2, refined=refined, settled=settled, program=prog)
+    timing["metrics_s"] = time.perf_counter() - t
+    timing["total_s"] = time.perf_counter() - t0
+    progress.done("done")
+
+    lo, hi = setup.manifold.bounds()
+    data = {
+        "schema": SCHEMA,
+        "program": {"file": prog_file, "text": prog_text,
+                    "abstraction_violations": sorted({v for o in outputs
+                                                      for v in o["abstraction_violations"]})},
+        "scenario": sc.to_dict(),
+        "reference": {"mesh_points": int(mesh.n),
+                      "points_per_neighbourhood": sc.points_per_neighbourhood,
+                      "refined_mesh_points": int(refined.n) if refined is not None else None,
+                      "engine": ref.engine},
+        "swarm": {"engine": swarm.engine, "devices": int(setup.count),
+                  "info": {k: v for k, v in swarm.info.items()
+                           if isinstance(v, (int, float, str, bool))}},
+        "outputs": outputs,
+        "timing": timing,
+        "series": series,
+        "manifold_bounds": [np.asarray(lo).tolist(), np.asarray(hi).tolist()],
+    }
+    return Report(data=data, arrays=arrays)
+
+
+def _settled_references(prog, sc, setup, mesh, plan, progress, timing):
+    """For each epoch that a source move starts: the reference's settled
+    state with the sources where they end, run from scratch (so the target
+    of 'settled' is what the continuum converges to, not the reference's
+    own transient)."""
+    if sc.motion or not any(o.kind in ("scalar", "boolean") and o.truth == "reference"
+                            for o in plan):
+        return {}
+    from .metrics import epochs
+
+    out = {}
+    moves = {p.round for p in sc.perturbations if p.kind == "move-source"}
+    t = time.perf_counter()
+    for start, stop in epochs(setup.rounds, sc.perturbation_rounds()):
+        if start not in moves:
+            continue
+        progress.step(f"settling the reference with the source moved (round {start})")
+        env = build_environment(sc, setup.period, frozen_at=stop - 1)
+        out[start] = run_reference(prog, mesh, setup, env,
+                                   np.random.default_rng(sc.seed + 7919 * (start + 1)))
+    if out:
+        timing["settled_reference_s"] = time.perf_counter() - t
+    return out
