@@ -154,20 +154,33 @@ def _num(x):
 # ---------------------------------------------------------------------------
 # Engines
 
-def available_engines():
+def _api():
     try:
-        api = importlib.import_module("proto_ref.api")
+        return importlib.import_module("proto_ref.api")
     except ImportError:
         return None
-    return getattr(api, "ENGINES", None)
 
 
 def _engine_names():
-    engines = available_engines()
+    """Every engine the API registers, plus the two the project promises."""
+    api = _api()
     names = list(DEFAULT_ENGINES)
-    if engines is not None:
-        names += [n for n in engines if n not in names]
+    if api is not None:
+        names += [n for n in getattr(api, "ENGINES", {}) if n not in names]
     return names
+
+
+def _require_engine(engine: str):
+    """Skip an engine that is not built yet; "reference" is never skipped."""
+    api = _api()
+    if api is None:
+        pytest.skip("proto_ref.api is not importable yet")
+    if engine == "reference":
+        return
+    available = getattr(api, "available_engines", None)
+    names = available() if callable(available) else list(getattr(api, "ENGINES", {}))
+    if engine not in names:
+        pytest.skip(f"engine {engine!r} is not available")
 
 
 def _run_kwargs(g: Golden, engine: str) -> dict:
@@ -250,20 +263,12 @@ def _core(e) -> str:
 @pytest.mark.parametrize("engine", _engine_names())
 @pytest.mark.parametrize("g", _RUN, ids=_id)
 def test_golden_value(g, engine):
-    engines = available_engines()
-    if engines is None:
-        pytest.skip("proto_ref.api is not importable yet")
-    if engine not in engines or (isinstance(engines, dict) and engines[engine] is None):
-        pytest.skip(f"engine {engine!r} is not available")
+    _require_engine(engine)
     import proto_ref
 
     kw = _run_kwargs(g, engine)
     source = g.path.read_text(encoding="utf-8")
-    try:
-        values = proto_ref.evaluate(source, **kw)
-    except NotImplementedError as e:
-        pytest.skip(f"engine {engine!r} cannot run this yet: {e}")
-    values = list(values)
+    values = list(proto_ref.evaluate(source, **kw))
     assert len(values) == kw["devices"], f"{g.path}: {len(values)} values for {kw['devices']} devices"
     if g.kind == "expect":
         want = [parse_value(g.keys["expect"])] * kw["devices"]
