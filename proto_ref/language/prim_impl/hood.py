@@ -50,13 +50,15 @@ def infinitesimal(hood):
 
 def _segment_reduce(ufunc, vals: np.ndarray, indptr: np.ndarray, identity: float):
     """``ufunc`` over each point's edge segment; ``identity`` when empty."""
-    starts = np.asarray(indptr[:-1], dtype=np.int64)
-    if starts.size == 0:
-        return np.zeros(0)
-    # an extra identity element keeps trailing empty segments in bounds
-    ext = np.append(np.asarray(vals, dtype=np.float64), identity)
-    red = ufunc.reduceat(ext, starts)
-    return np.where(np.diff(indptr) > 0, red, identity)
+    indptr = np.asarray(indptr, dtype=np.int64)
+    nonempty = indptr[1:] > indptr[:-1]
+    out = np.full(nonempty.size, identity, dtype=np.float64)
+    if nonempty.any():
+        # reduceat over the non-empty starts only: each then runs exactly to
+        # the next non-empty start, i.e. to the end of its own segment
+        out[nonempty] = ufunc.reduceat(np.asarray(vals, dtype=np.float64),
+                                       indptr[:-1][nonempty])
+    return out
 
 
 def _mask(hood, valid, plus: bool) -> np.ndarray:
@@ -70,20 +72,34 @@ def _scalar_reduce(ufunc, identity, values, hood, ok):
 
 
 def _lex_pick(values, hood, ok, largest: bool) -> np.ndarray:
-    """Per point, the edge holding the lexicographic min (max) valid value.
+    """Per point, the first edge holding the lexicographic min (max) value.
 
-    -1 where the point has no valid edge. One stable lexsort: by point,
-    then valid first, then the leaves in order.
+    -1 where the point has no valid edge. Refines the candidate edges leaf
+    by leaf (keep those equal to the point's extremum of that leaf) on the
+    shrinking set of candidates, so it costs a few segment reductions
+    instead of a sort. nan counts as beyond every number, as in a sort.
     """
-    leafs = [arr(x) for x in leaves(values)]
-    keys = [(-x if largest else x) for x in reversed(leafs)]
-    seg = np.repeat(np.arange(hood.n), np.diff(hood.indptr))
-    order = np.lexsort(keys + [~ok, seg])
-    if order.size == 0:
-        return np.full(hood.n, -1, dtype=np.int64)
-    starts = np.minimum(np.asarray(hood.indptr[:-1], dtype=np.int64), order.size - 1)
-    first = order[starts]
-    return np.where((np.diff(hood.indptr) > 0) & ok[first], first, -1)
+    n = hood.n
+    seg = np.repeat(np.arange(n), np.diff(hood.indptr))
+    idx = np.flatnonzero(np.asarray(ok, dtype=bool))    # candidates, ascending
+    for leaf in leaves(values):
+        if idx.size == 0:
+            break
+        x = arr(leaf)[idx]
+        x = -x if largest else x
+        s = seg[idx]
+        indptr = np.concatenate(([0], np.cumsum(np.bincount(s, minlength=n))))
+        num = ~np.isnan(x)
+        has_num = _segment_reduce(np.maximum, num, indptr, 0.0) > 0
+        best = _segment_reduce(np.minimum, np.where(num, x, np.inf), indptr, np.inf)
+        # where a point's remaining candidates are all nan, keep them all
+        idx = idx[np.where(has_num[s], num & (x == best[s]), True)]
+    pick = np.full(n, -1, dtype=np.int64)
+    s = seg[idx]
+    first = np.ones(idx.size, dtype=bool)
+    first[1:] = s[1:] != s[:-1]
+    pick[s[first]] = idx[first]
+    return pick
 
 
 def _extremum(values, hood, valid, plus: bool, largest: bool):
