@@ -1,0 +1,37 @@
+"""What a sub-graph does besides computing its value.
+
+An *effect* here is anything that removing or reordering the sub-graph
+would change: driving an actuator, or drawing from the random generator
+(the reference draws in evaluation order, so a dropped draw shifts every
+later one). Feedback and ``nbr`` are not effects for this purpose: a
+feedback or export whose value nobody uses is unobservable.
+"""
+
+from __future__ import annotations
+
+from ...language.primitives import lookup
+from .. import graph as G
+
+EFFECT_KINDS = ("actuator", "random")
+
+
+def has_effect(n: G.GNode) -> bool:
+    for x in G.walk(n):
+        if isinstance(x, G.Op) and lookup(x.op).kind in EFFECT_KINDS:
+            return True
+    return False
+
+
+def is_stateful(n: G.GNode) -> bool:
+    """Whether ``n`` contains feedback, an export or an effect (the parts
+    whose result depends on the restriction domain, not only on values)."""
+    for x in G.walk(n):
+        if isinstance(x, (G.Feedback, G.Nbr)):
+            return True
+        if isinstance(x, G.Op) and lookup(x.op).kind in EFFECT_KINDS:
+            return True
+    return False
+
+
+def uses(n: G.GNode, name: str) -> bool:
+    return any(isinstance(x, G.Ref) and x.name == name for x in G.walk(n))
