@@ -35,6 +35,15 @@ Signatures use the table's mini-language: `scalar`, `bool`, `symbol`,
 `any`, `fn`, `field[T]` (a neighbourhood value), type variables `T`, `U`;
 `...` repeats the last parameter type.
 
+Values follow MIT Proto's implementation: booleans are numbers (true is
+non-zero, results are 1 and 0); symbols (`'stop`) compare by identity with
+`=`; a vector is a tuple of scalars. `+`, `-`, `=` and `vdot` pad the
+shorter vector with zeros; `<`, `>`, `<=`, `>=`, `min`, `max`, `min-hood`
+and `max-hood` compare lexicographically, missing elements as zero; inf
+and nan flow through arithmetic without error (`(/ 1 0)` is inf, `(/ 0 0)`
+nan). Shapes no primitive accepts (a vector plus a scalar, two vectors to
+`*`, `elt` past the end) are type errors at the offending form.
+
 Primitives marked **not continuous** depend on the number or identity of
 devices, so they have no continuum limit: `sum-hood` and the
 neighbourhood folds grow with the neighbour count, the `+` summaries leave
