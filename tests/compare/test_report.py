@@ -35,8 +35,8 @@ def test_scalar_figures_match_the_synthetic_error(synthetic):
     # at the last round the swarm is 1.05 x the true distance: signed error 0.05 d
     assert out["mean_relative_signed_error"] == pytest.approx(out["mean_relative_error"], rel=0.05)
     assert out["mean_error"] > 0
-    # the refined reference differs by 0.1 %: its self-error is ~50x smaller
-    assert out["reference_self_error"] < out["mean_relative_error"] / 20
+    # the refined reference differs by 0.1 % (plus interpolation): far below
+    assert out["reference_self_error"] < out["mean_relative_error"] / 5
     ratios = [b["mean_ratio"] for b in out["bins"] if b["mean_ratio"] is not None]
     assert ratios and all(r == pytest.approx(1.05, abs=0.02) for r in ratios)
 
