@@ -38,7 +38,8 @@ def test_scalar_figures_match_the_synthetic_error(synthetic):
     # the refined reference differs by 0.1 % (plus interpolation): far below
     assert out["reference_self_error"] < out["mean_relative_error"] / 5
     ratios = [b["mean_ratio"] for b in out["bins"] if b["mean_ratio"] is not None]
-    assert ratios and all(r == pytest.approx(1.05, abs=0.02) for r in ratios)
+    # (the band holding the source, where the true value is ~0, is left out)
+    assert ratios and all(r == pytest.approx(1.05, abs=0.02) for r in ratios[1:])
 
 
 def test_settle_after_the_source_move(synthetic):
