@@ -494,6 +494,10 @@ def _infer_op(n: G.Op, env: dict) -> G.Op:
         args = _type_higher_lambdas(p.name, args, env)
     ts = [a.type for a in args]
     sig = parse_signature(p.signature)
+    # A summary of a local value sees it on every edge (the observer's own
+    # value): (int-hood 1) is the neighbourhood's measure.
+    ts = [FieldT(t) if param_pattern(sig, i).startswith("field[")
+          and not isinstance(t, (FieldT, AnyT, Fn)) else t for i, t in enumerate(ts)]
     lifted = p.kind in ("pointwise", "random") and any(isinstance(t, FieldT) for t in ts)
     tvars: dict = {}
     for i, (a, t) in enumerate(zip(args, ts)):
