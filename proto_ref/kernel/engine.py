@@ -1,0 +1,143 @@
+"""``engine="vm"``: compile, then run the VM on every device through the kernel.
+
+``run(program, medium, *, rounds, environment, rng, platform="sim")`` is
+the engine signature of ``proto_ref.api``. The medium is taken as a plain
+object — ``positions``, ``radius``, ``weights``, optionally ``manifold``,
+``period`` and ``moved(positions)`` — so the kernel never imports the
+reference. ``rounds=R`` means every device executes R rounds; record k of
+the trace holds each device's value after its own k-th round.
+
+On the ``ideal`` platform the result equals the reference driver's on the
+same medium (the central differential test, tests/kernel/test_adequacy.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..language.errors import PlatformError
+from ..platforms import load_platform
+from .kernel import Kernel
+
+
+class VMExecutor:
+    """Runs a compiled script on kernel batches: swaps in each batch's state.
+
+    The VM keeps feedback state for the batch it executes
+    (``machine.state``); the kernel keeps it per device. Before a batch the
+    devices' state is handed to the machine, after it the new state is
+    stored back (a slot the batch did not reach is forgotten, as the VM's
+    own whole-medium state would forget it).
+    """
+
+    def __init__(self, machine):
+        from ..vm.machine import BatchState
+
+        self.machine = machine
+        self._BatchState = BatchState
+
+    def step(self, batch):
+        from ..runtime import RoundInput
+
+        store = batch.kernel.state
+        rows = batch.rows
+        slots = {}
+        for key in store.keys():
+            value, valid = store.read(key, rows)
+            if valid.any():
+                slots[key] = (value, valid)
+        self.machine.state = self._BatchState(slots)
+        inp = RoundInput(t=batch.t, dt=batch.dt, hood=batch.hood, sensors=batch.sensors,
+                         received=batch.received, first=batch.first)
+        out = self.machine.step(inp)
+        new = self.machine.state.slots
+        for key in set(store.keys()) | set(new):
+            if key in new:
+                value, mask = new[key]
+                store.write(key, rows, value, np.broadcast_to(np.asarray(mask, bool), (len(rows),)))
+            else:
+                store.valid[key][rows] = False
+        return out
+
+
+def medium_weights(medium, manifold):
+    """``positions, alive -> weights`` for a platform whose weights are the medium's.
+
+    All devices alive and as many as the medium: the medium rebuilt at the
+    new positions (exactly what the reference does after motion); otherwise
+    the Voronoi weights of the live devices.
+    """
+    radius = float(medium.radius)
+
+    def weights(positions, alive):
+        n0 = int(np.asarray(medium.positions).shape[0])
+        if alive.all() and len(positions) == n0 and hasattr(medium, "moved"):
+            return np.asarray(medium.moved(positions).weights, dtype=float)
+        from ..density.voronoi import voronoi_weights
+
+        out = np.ones(len(positions))
+        live = np.flatnonzero(alive)
+        if len(live):
+            out[live] = voronoi_weights(positions[live], radius, manifold)
+        return out
+    return weights
+
+
+def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
+                 record="all", script=None, optimise=True, executor=None) -> Kernel:
+    """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
+    p = load_platform(platform)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    if executor is None:
+        from ..vm.machine import Machine
+
+        if script is None:
+            from ..compiler.api import compile_program
+
+            script = compile_program(program, optimise=optimise)
+        # The VM draws from the caller's generator itself (so on an ideal
+        # platform it sees the same stream as the reference); the kernel's
+        # own randomness comes from an independent child of it.
+        executor = VMExecutor(Machine(script, rng))
+    kernel_rng = rng.spawn(1)[0]
+    manifold = getattr(medium, "manifold", None)
+    positions = np.asarray(medium.positions, dtype=float)
+    radius = getattr(medium, "radius", None)
+    if radius is None:
+        radius = p.comm.range
+    if not float(radius) > 0:
+        raise PlatformError(f"communication range must be > 0, got {radius}", key="radius")
+    kernel = Kernel(executor, positions, platform=p, radius=float(radius),
+                    weights=getattr(medium, "weights", None),
+                    weights_fn=medium_weights(medium, manifold), manifold=manifold,
+                    environment=environment, rng=kernel_rng, faults=faults, record=record)
+    kernel.trace.info["script"] = script
+    return kernel
+
+
+def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
+        record="all", script=None, optimise=True):
+    """Run ``program`` on the devices of ``medium`` under ``platform``.
+
+    Args:
+        program: a ``core.Program`` (ignored if ``script`` is given).
+        medium: the devices: ``positions`` (n, d), ``radius``, ``weights``
+            (and optionally ``manifold``, ``moved``).
+        rounds: every device executes this many rounds (≥ 1).
+        environment: a ``space.sensors.Environment``.
+        rng: a ``numpy.random.Generator``; the same seed gives a bit-identical run.
+        platform: a bundled platform name, a path to a TOML file, or a Platform.
+        faults: events of ``kernel.faults`` (kill, add, displace, poke, move source).
+        record: "all" rounds, or "final" only (large swarms).
+
+    Returns:
+        A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
+        packet counts, batches and the platform.
+    """
+    if rounds < 1:
+        raise ValueError("rounds must be at least 1")
+    kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
+                          faults=faults, record=record, script=script, optimise=optimise)
+    trace = kernel.run(int(rounds))
+    trace.info["kernel"] = kernel
+    return trace
