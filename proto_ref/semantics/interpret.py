@@ -264,12 +264,13 @@ class Evaluator:
             if p.name != "mux":
                 raise InternalError(f"primitive {p.name} has no implementation")
             impl = _mux
-        result = self._apply(node, p, impl, largs, mask if valid is None else None)
-        return Field(result, valid) if valid is not None else result
+        if valid is None:
+            return self._apply(node, p, impl, largs, mask)
+        return Field(self._apply(node, p, impl, largs, None, rows=self._hood.n_edges), valid)
 
-    def _apply(self, node, p, impl, args, mask, prefix=()):
+    def _apply(self, node, p, impl, args, mask, prefix=(), rows=None):
         try:
-            return impl(*prefix, *args)
+            return _fit_rows(impl(*prefix, *args), rows or self._rows)
         except _SHAPE_ERRORS as e:
             err = e
         # A value-dependent fault (e.g. `elt` past the end) may come only
@@ -281,7 +282,7 @@ class Evaluator:
             except _SHAPE_ERRORS:
                 pass
             else:
-                return scatter(sub, idx, self._rows)
+                return scatter(_fit_rows(sub, idx.size), idx, self._rows)
         if mask is not None and not mask.any():
             return zeros_like(args[0]) if args else np.zeros(self._rows)
         kinds = ", ".join(describe(a) for a in args) or "no arguments"
@@ -311,11 +312,13 @@ class Evaluator:
             raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
                                  node.span)
         if args:
-            value = self._apply(node, p, p.impl, [self._hood, *args], None)
+            value = self._apply(node, p, p.impl, [self._hood, *args], None,
+                                rows=self._hood.n_edges)
             return Field(value, self._all_valid)
         f = self._measures.get(p.name)
         if f is None:
-            f = Field(self._apply(node, p, p.impl, [self._hood], None), self._all_valid)
+            f = Field(self._apply(node, p, p.impl, [self._hood], None, rows=self._hood.n_edges),
+                      self._all_valid)
             self._measures[p.name] = f
         return f
 
@@ -440,6 +443,17 @@ class Evaluator:
         if isinstance(v, Field):
             raise ProtoTypeError(f"{what} cannot be {describe(v)}; summarise it with a hood "
                                  "summary first", node.span)
+
+
+def _fit_rows(v, n: int):
+    """A result without rows of its own (a 0-d array: only empty tuples went
+    in, or constant folding) broadcast to ``n`` rows."""
+    if isinstance(v, tuple):
+        return tuple(_fit_rows(x, n) for x in v)
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    return a
 
 
 def _mux(test, a, b):
