@@ -1,0 +1,141 @@
+"""The neighbour table against a brute-force model (stateful), capacity, measurements."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+
+from proto_ref.kernel.neighbourhood import Localiser, NeighbourTable, hood_from_edges
+from proto_ref.platforms import load_platform
+from proto_ref.space.physics import prune_out_of_range
+
+N = 8
+RADIUS = 1.0
+
+
+class TableMachine(RuleBasedStateMachine):
+    """Adds (messages), removals (kills), moves (pruning), losses and timeouts."""
+
+    @initialize(capacity=st.sampled_from([1, 2, 3, math.inf]), timeout=st.sampled_from([0.5, 1.0, 2.0]))
+    def setup(self, capacity, timeout):
+        self.table = NeighbourTable(N, capacity, 2)
+        self.capacity, self.timeout = capacity, timeout
+        self.model = {r: {} for r in range(N)}   # receiver -> sender -> (expires, stamp, value)
+        self.t = 0.0
+        self.pos = np.zeros((N, 2))
+
+    @rule(msgs=st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=12, unique=True),
+          lost=st.lists(st.booleans(), min_size=12, max_size=12), value=st.floats(-5, 5))
+    def hear(self, msgs, lost, value):
+        msgs = [(r, s) for (r, s), drop in zip(msgs, lost) if r != s and not drop]  # losses never arrive
+        if not msgs:
+            return
+        r = np.array([m[0] for m in msgs])
+        s = np.array([m[1] for m in msgs])
+        vals = value + s.astype(float)
+        expires = np.full(len(r), self.t + self.timeout)
+        self.table.receive(r, s, self.t, np.full(len(r), self.t - 0.5), expires,
+                           np.zeros((len(r), 2)), np.ones(len(r)),
+                           {"x": (vals[:, None], np.ones(len(r), bool))})
+        for (ri, si), v in zip(msgs, vals):
+            row = self.model[ri]
+            if si in row or len(row) < self.capacity:
+                row[si] = (self.t + self.timeout, self.t - 0.5, v)
+
+    @rule(dt=st.floats(0.0, 1.5))
+    def wait(self, dt):
+        self.t += dt
+        self.table.expire(self.t)
+        for row in self.model.values():
+            for s in [s for s, (e, _, _) in row.items() if e < self.t]:
+                del row[s]
+
+    @rule(dev=st.integers(0, N - 1))
+    def kill(self, dev):
+        self.table.forget_device(np.array([dev]))
+        self.model[dev] = {}
+        for row in self.model.values():
+            row.pop(dev, None)
+
+    @rule(dev=st.integers(0, N - 1), x=st.floats(-2, 2), y=st.floats(-2, 2))
+    def move(self, dev, x, y):
+        self.pos[dev] = (x, y)
+        far = prune_out_of_range(self.pos[self.table.receiver], self.pos[self.table.sender], RADIUS)
+        self.table.remove(far)
+        for r, row in self.model.items():
+            for s in [s for s in row if np.sum((self.pos[r] - self.pos[s]) ** 2) > RADIUS ** 2]:
+                del row[s]
+
+    @invariant()
+    def agrees_with_model(self):
+        t = self.table
+        assert np.all(np.diff(t.code) > 0), "codes sorted and unique"
+        got = {r: {} for r in range(N)}
+        vals = t.data["x"][0][:, 0] if "x" in t.data else np.zeros(t.size)
+        for code, e, st_, v in zip(t.code, t.cols["expires"], t.cols["stamp"], vals):
+            got[int(code // N)][int(code % N)] = (e, st_, v)
+        assert got == self.model
+        assert np.array_equal(t.count, [len(self.model[r]) for r in range(N)])
+        indptr, entries = t.entries_of(np.arange(N))
+        for r in range(N):
+            assert sorted(self.model[r]) == list(t.sender[entries[indptr[r]:indptr[r + 1]]])
+
+
+TestTable = TableMachine.TestCase
+TestTable.settings = settings(max_examples=60, stateful_step_count=25, deadline=None)
+
+
+def test_capacity_keeps_the_first_heard_until_they_time_out():
+    table = NeighbourTable(20, 3, 2)
+    z = np.zeros((1, 2))
+
+    def hear(senders, t):
+        s = np.asarray(senders)
+        table.receive(np.zeros(len(s), int), s, t, np.full(len(s), t), np.full(len(s), t + 1.0),
+                      np.zeros((len(s), 2)), np.ones(len(s)), {})
+    hear([5, 7, 9, 11, 13], 0.0)          # in arrival order: 5, 7, 9 win
+    assert list(table.sender) == [5, 7, 9]
+    hear([2, 3, 5], 0.5)                  # 5 refreshes; 2, 3 find no slot
+    assert list(table.sender) == [5, 7, 9]
+    table.expire(1.2)                     # 7 and 9 (heard at 0) time out; 5 stays
+    assert list(table.sender) == [5]
+    hear([3, 2, 4], 1.3)                  # two slots free: 3 then 2
+    assert list(table.sender) == [2, 3, 5]
+
+
+def test_hood_has_exact_self_edge_in_id_order():
+    rows = np.array([4, 1])
+    indptr = np.array([0, 2, 3])
+    nbr = np.array([2, 7, 0])
+    vec = np.array([[1.0, 0], [0, 2.0], [3.0, 4.0]])
+    hood, where = hood_from_edges(rows, indptr, nbr, vec, np.array([1.0, 1, 1]), np.ones(3), np.array([9.0, 8.0]), 2)
+    assert list(hood.dst) == [2, 4, 7, 0, 1]
+    assert list(hood.is_self) == [False, True, False, False, True]
+    assert list(hood.indptr) == [0, 3, 5]
+    assert np.allclose(hood.range, [1, 0, 2, 5, 0])
+    assert list(hood.lag[hood.is_self]) == [0, 0] and list(hood.weight[hood.is_self]) == [9, 8]
+
+
+def test_swarmbot_ranging_error_matches_the_paper():
+    loc = Localiser(load_platform("swarmbot").localisation, 1.0, np.random.default_rng(3))
+    true = np.tile([[0.5, 0.0]], (20000, 1))
+    m = loc.measure(true)
+    r = np.linalg.norm(m, axis=1)
+    ang = np.degrees(np.arctan2(m[:, 1], m[:, 0]))
+    assert abs(r.std() - 0.020) < 0.002 and abs(r.mean() - 0.5) < 0.002
+    assert abs(ang.std() - 2.0) < 0.1
+
+
+def test_connectivity_only_reports_the_comm_range():
+    loc = Localiser(load_platform("topobo").localisation, 0.8, np.random.default_rng(0))
+    m = loc.measure(np.array([[0.1, 0.0], [0.0, 0.3]]))
+    assert np.allclose(np.linalg.norm(m, axis=1), 0.8)
+
+
+def test_ideal_measures_exactly():
+    loc = Localiser(load_platform("ideal").localisation, 1.0, np.random.default_rng(0))
+    v = np.random.default_rng(1).normal(size=(50, 3))
+    assert np.array_equal(loc.measure(v), v)
