@@ -45,7 +45,10 @@ class Interpolator:
         dist, idx = self.tree.query(np.asarray(positions, float), k=self.k)
         if self.k == 1:
             dist, idx = dist[:, None], idx[:, None]
+        exact = dist[:, 0] <= 1e-12
         w = 1.0 / np.maximum(dist, 1e-12) ** 2
+        w[exact] = 0.0
+        w[exact, 0] = 1.0           # on a mesh point: its value, exactly
         return idx, w
 
     def __call__(self, values, positions, weights=None):
@@ -102,7 +105,7 @@ def scalar_errors(o, ref, ref_range: float) -> dict:
     o = np.asarray(o, float)
     ref = np.asarray(ref, float)
     fin = np.isfinite(o) & np.isfinite(ref)
-    e = (o - ref)[fin]
+    e = o[fin] - ref[fin]
     scale = ref_range if ref_range and np.isfinite(ref_range) and ref_range > 0 else np.nan
     out = {"n": int(o.size), "n_finite": int(fin.sum()),
            "infinite_agreement": _mean(np.isfinite(o) == np.isfinite(ref))}

@@ -252,6 +252,15 @@ def _covariate(p: Planned, sc: Scenario, r: int, positions, o):
             return region.distance(positions), f"true distance to the {sensor.name} region", \
                 region.distance
         cov = "reference"
+    if cov == "leader":
+        # elect-leader (id) elects the least identifier: the first live row
+        from scipy.spatial import cKDTree
+
+        if len(positions) == 0:
+            return np.zeros(0), "true distance to the leader (least id)", None
+        tree = cKDTree(positions[:1])
+        fn = lambda q: tree.query(np.asarray(q, float))[0]   # noqa: E731
+        return fn(positions), "true distance to the leader (least id)", fn
     if cov == "zero" and not isinstance(o, tuple):
         zero = np.isfinite(o) & (np.abs(np.asarray(o, float)) <= 1e-9)
         if zero.any():

@@ -43,7 +43,7 @@ from .locate import KeyLocator, split_key
 SENSOR_NAMES = ("sense1", "sense2", "sense3", "is-light", "button")
 PERTURBATION_KINDS = ("move-source", "displace", "remove", "add")
 OUTPUT_KINDS = ("auto", "scalar", "boolean", "vector", "motion")
-COVARIATES = ("source", "reference", "zero", "none")
+COVARIATES = ("source", "leader", "zero", "reference", "none")
 TRUTHS = ("reference", "covariate")
 
 DEFAULT_TOML = """\
@@ -528,7 +528,8 @@ def _outputs(ch: _Checker, sc: Scenario, v) -> None:
         if "threshold" in o:
             out.threshold = ch.number(o["threshold"], (*key, "threshold"))
         if out.truth == "covariate" and out.covariate in ("reference", "none"):
-            ch.fail("truth = 'covariate' needs a geometric covariate ('source' or 'zero')",
+            ch.fail("truth = 'covariate' needs a geometric covariate ('source', 'leader' "
+                    "or 'zero')",
                     (*key, "truth"))
         sc.outputs.append(out)
 
