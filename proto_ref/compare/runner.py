@@ -210,9 +210,30 @@ def _place(setup: Setup) -> np.ndarray:
         raise _relocate(sc, e, "placement") from None
 
 
-def _medium(positions, setup: Setup):
-    from ..semantics.medium import Medium
+@dataclass
+class DeviceSet:
+    """The devices as the kernel takes them (until ``semantics.medium``)."""
 
+    positions: np.ndarray
+    radius: float
+    weights: np.ndarray
+    manifold: object
+    period: float
+
+    @property
+    def n(self) -> int:
+        return int(self.positions.shape[0])
+
+
+def _medium(positions, setup: Setup):
+    try:
+        from ..semantics.medium import Medium
+    except ImportError:
+        from ..density.voronoi import voronoi_weights
+
+        return DeviceSet(np.asarray(positions, float), setup.radius,
+                         voronoi_weights(positions, setup.radius, setup.manifold),
+                         setup.manifold, setup.period)
     return Medium.from_points(positions, setup.radius, manifold=setup.manifold,
                               period=setup.period)
 
@@ -235,13 +256,15 @@ def run_swarm(program, setup: Setup, positions, env):
     except ImportError:
         engine = None
     if engine is not None:
+        platform = setup.platform
+        if not sc.motion:
+            # motion off: bodies stay where they are even if the program drives mov
+            platform = platform.with_(body={"max_speed": 0.0})
         kwargs = dict(rounds=setup.rounds, environment=env, rng=setup.rngs["swarm"],
-                      platform=setup.platform)
+                      platform=platform)
         faults = _faults(sc, setup, positions)
         if faults:
             kwargs["faults"] = faults
-        if sc.motion:
-            kwargs["motion"] = True
         return _call_engine(engine.run, program, medium, kwargs)
     if sc.platform == "ideal" or getattr(setup.platform, "name", "") == "ideal":
         from ..vm import ideal
@@ -443,3 +466,15 @@ def _settled_references(prog, sc, setup, mesh, plan, progress, timing):
     if out:
         timing["settled_reference_s"] = time.perf_counter() - t
     return out
+
+
+def swarm_only(program, scenario=None, *, progress=None, path=(), **overrides):
+    """Run only the discrete swarm of a scenario: (Trace, Setup)."""
+    progress = progress or _NoProgress()
+    sc = S.apply_overrides(S.load_scenario(scenario), **overrides)
+    prog, _, _ = load_program(program, path)
+    setup = resolve(sc)
+    env = build_environment(sc, setup.period)
+    positions = _place(setup)
+    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
+    return run_swarm(prog, setup, positions, env), setup

@@ -1,0 +1,63 @@
+"""``proto-ref run``: run only the swarm on a scenario and draw it."""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from .compare import Progress, add_scenario_arguments, overrides
+
+HELP = "run a program on the discrete swarm only; write PNG snapshots and a GIF"
+
+
+def add_arguments(p) -> None:
+    add_scenario_arguments(p)
+    p.add_argument("--snapshots", type=int, default=4, metavar="K",
+                   help="number of PNG snapshots, evenly spread (default 4)")
+    p.add_argument("--no-gif", action="store_true", help="write no animation")
+    p.add_argument("--fps", type=int, default=8, help="animation frames per second")
+
+
+def run(args) -> int:
+    from ..compare.runner import swarm_only
+    from ..compare.report import atomic_write, _png_bytes
+    from ..viz import animate as A
+
+    with Progress(total=3) as progress:
+        trace, setup = swarm_only(args.program, args.scenario, progress=progress,
+                                  path=tuple(args.path), **overrides(args))
+        progress.step("drawing")
+        frames = A.frames_from_trace(trace)
+        lo, hi = setup.manifold.bounds()
+        bounds = (lo, hi)
+        vmin, vmax = A._limits(frames)
+        stem = Path(args.program).stem or "run"
+        out = Path(args.out)
+        written = []
+        k = max(1, min(args.snapshots, len(frames)))
+        picks = sorted({round(i * (len(frames) - 1) / max(k - 1, 1)) for i in range(k)})
+        for i in picks:
+            fig = A.snapshot(frames[i], vmin=vmin, vmax=vmax, bounds=bounds,
+                             title=f"{stem}: round {i} (t = {frames[i]['t']:g} s)")
+            written.append(atomic_write(out / f"{stem}-round{i:04d}.png", _png_bytes(fig)))
+        if not args.no_gif:
+            out.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=".gif", dir=out)
+            os.close(fd)
+            try:
+                A.animate(frames, tmp, bounds=bounds, fps=args.fps, title=stem)
+                os.replace(tmp, out / f"{stem}.gif")
+            except BaseException:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+                raise
+            written.append(out / f"{stem}.gif")
+        progress.done("done")
+    print(f"ran {setup.count} devices for {setup.rounds} rounds on {setup.scenario.platform}",
+          file=sys.stderr)
+    print("wrote:", file=sys.stderr)
+    for p in written:
+        print(f"  {p}", file=sys.stderr)
+    return 0
