@@ -79,7 +79,7 @@ class Op(IntEnum):
 # Operand layout per opcode: a string of 'b' (1 byte) and 'w' (2 bytes).
 OPERANDS: dict[Op, str] = {
     Op.HALT: "", Op.LIT: "b", Op.LIT_W: "w", Op.LOAD: "b", Op.LOAD_W: "w",
-    Op.STORE: "b", Op.STORE_W: "w", Op.POP: "", Op.PRIM: "bb", Op.PRIM_W: "wb",
+    Op.STORE: "b", Op.STORE_W: "w", Op.POP: "", Op.PRIM: "bb", Op.PRIM_W: "ww",
     Op.SENSE: "bb", Op.ACT: "bbw", Op.MEASURE: "b", Op.SUMMARY: "bb",
     Op.HIGHER: "bb", Op.RANDOM: "bb", Op.TIME: "bb",
     Op.NBR: "b", Op.NBR_W: "w", Op.FEEDBACK: "b", Op.FEEDBACK_W: "w",
@@ -426,7 +426,8 @@ def _check_truncation(r: _Reader, filename: str) -> None:
     try:
         _read_body(r, filename, len(r.data), strict=False)
     except ProtoScriptError as e:
-        raise ProtoScriptError(f"{filename}: {e.message}") from None
+        if "truncated" in e.message:
+            raise ProtoScriptError(f"{filename}: {e.message}") from None
 
 
 def _read_body(r: _Reader, filename: str, end: int, strict: bool = True) -> Script:
