@@ -73,18 +73,17 @@ def read_header(path: Path) -> Golden:
 # ---------------------------------------------------------------------------
 # Expected values
 
-_BARE = re.compile(r"(?<![\w\"])(-?)(inf|nan)(?![\w\"])")
-
-
 def parse_value(text: str):
-    """An expected value: float, bool (as float), Symbol, or nested list."""
-    text = text.strip()
-    if text.startswith("["):
-        def bare(m):
-            return {"inf": f"{m.group(1)}Infinity", "nan": "NaN"}[m.group(2)]
-        return json.loads(_BARE.sub(bare, text))
+    """An expected value: float, bool (as float), Symbol, or nested list.
+
+    A bracketed list may hold any Proto literal (``[#t, inf, 'go]``): it is
+    read as the tuple ``(tup ...)`` it spells.
+    """
     from proto_ref.language.reader import read
 
+    text = text.strip()
+    if text.startswith("["):
+        text = text.replace("[", "(tup ").replace("]", ")").replace(",", " ")
     forms = read(text, "<expect>")
     assert len(forms) == 1, f"one value expected, got {text!r}"
     return _form_value(forms[0])
