@@ -12,7 +12,7 @@ import json
 from dataclasses import dataclass, field
 
 from ..language import core
-from ..language.errors import ProtoError
+from ..language.errors import ProtoError, ProtoTypeError
 from ..language.primitives import lookup
 from ..vm.isa import Script
 from . import graph as G
@@ -37,6 +37,7 @@ def lower(program: core.Program, *, optimise: bool = True, on_pass=None) -> G.Gr
     # types first, so a type error is reported on the program as written
     g = T.infer(g)
     hook("types", g)
+    _local_output(g)
     if optimise:
         g = fold(g)
         hook("fold", g)
@@ -45,6 +46,13 @@ def lower(program: core.Program, *, optimise: bool = True, on_pass=None) -> G.Gr
         g = T.infer(g)
         hook("types", g)
     return g
+
+
+def _local_output(g: G.Graph) -> None:
+    t = g.main.type
+    if isinstance(t, (T.FieldT, T.Fn)):
+        raise ProtoTypeError(f"the program's value is {t}; a program must produce a local "
+                             "value (summarise a field with a hood summary)", g.main.span)
 
 
 def compile_program(program: core.Program, *, optimise: bool = True) -> Script:

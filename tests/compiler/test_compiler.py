@@ -59,7 +59,7 @@ def test_type_error_names_operator_argument_and_types():
 
 
 @pytest.mark.parametrize("src, words", [
-    ("(+ 1 (nbr-range))", None),  # lifting is fine
+    ("(min-hood (+ 1 (nbr-range)))", None),  # lifting is fine
     ("(green (nbr 1))", "green expects a scalar as argument 1, got (field scalar)"),
     ("(rep x 0 (tup x 1))", "must have the same shape"),
     ("(if (tup 1 2) 1 2)", "expects"),
@@ -67,7 +67,8 @@ def test_type_error_names_operator_argument_and_types():
 ])
 def test_type_errors(src, words):
     if words is None:
-        assert isinstance(lower(parse(src)).main.type, T.FieldT)
+        main = lower(parse(src), optimise=False).main
+        assert isinstance(main.args[0].type, T.FieldT) and main.type == T.SCALAR
         return
     with pytest.raises(ProtoTypeError, match=words.replace("(", r"\(").replace(")", r"\)")):
         compile_program(parse(src))

@@ -95,3 +95,28 @@ def test_vm_engine_through_the_public_api():
     a = evaluate(src, devices=30, rounds=8, engine="vm", seed=3, platform="ideal")
     b = evaluate(src, devices=30, rounds=8, engine="reference", seed=3)
     assert np.allclose(a, b, atol=1e-9)
+
+
+@pytest.mark.parametrize("src", [
+    "(fold (fun (a b) (+ a b)) 0 (tup 1 2 (mid)))",
+    "(map (fun (x) (* x (mid))) (tup 1 2 3))",
+    "(let ((k (mid))) (fold-hood (fun (acc v) (+ acc (* v k))) 0 (mid)))",
+    "(def twice (f x) (f (f x))) (twice (fun (y) (+ y 1)) (mid))",
+    "(let ((f (fun (y) (rep s 0 (+ s y))))) (+ (f 1) (f 2)))",
+    "(all (mov (tup 1 0)) (mov (tup 0 (mid))) 3)",
+    "(mov (mux (< (mid) 5) (mov (tup 1 1)) (tup 0 2)))",
+    "(probe (mid) 1)",
+    "(restrict (< (mid) 3) 5)",
+])
+def test_functions_and_actuator_conflicts_match_reference(src):
+    program = parse(src)
+    for n, seed in MEDIA:
+        assert_same(program, make_medium(n, seed), rounds=3, seed=seed)
+        assert_same(program, make_medium(n, seed), rounds=3, seed=seed, optimise=False)
+
+
+def test_a_field_valued_program_is_a_compile_error():
+    from proto_ref.compiler.api import compile_program
+
+    with pytest.raises(ProtoError, match="must produce a local value"):
+        compile_program(parse("(if (< (mid) 3) (nbr-range) 0)"))
