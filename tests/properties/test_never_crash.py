@@ -1,5 +1,8 @@
 """Never crash: on arbitrary input the front end and CLI fail only politely."""
 
+import contextlib
+import io
+
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -25,13 +28,14 @@ def test_reader_raises_only_proto_errors(text):
 
 
 @settings(max_examples=25)
-@given(sexp_like)
-def test_check_exits_0_or_65(text, capsys):
+@given(text=sexp_like)
+def test_check_exits_0_or_65(text):
     """Claim: `proto-ref check -e TEXT` exits 0 or 65 and never prints a traceback."""
-    code = main(["check", "-e", text])
-    out = capsys.readouterr()
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        code = main(["check", "-e", text])
     assert code in (0, 65)
-    assert "Traceback" not in out.err + out.out
+    assert "Traceback" not in err.getvalue() + out.getvalue()
 
 
 @settings(max_examples=25)

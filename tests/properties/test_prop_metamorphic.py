@@ -1,0 +1,70 @@
+"""Metamorphic properties: what a program means does not depend on names or frames.
+
+Claim (permutation): for programs that read neither ``mid`` nor ``rnd``,
+relabelling the devices permutes the outputs and changes nothing else.
+
+Claim (rigid motion): for programs that read neither ``coord`` nor
+``nbr-vec``/``nbr-angle`` (only ranges), rotating and translating the whole
+scenario leaves every output unchanged.
+
+Claim (firing order): devices that fire in the same instant form one batch;
+the order of the rows in that batch does not matter — the same as the
+permutation claim, checked on the compiled path too.
+"""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from proto_ref.space.sensors import Environment
+
+from .harness import flat, run_reference, same, assert_same_traces
+from .strategies import Flags, programs, small_scenarios
+
+invariant = Flags(coords=False, ids=False, library=True, max_depth=3)
+
+
+
+
+@settings(max_examples=40)
+@given(programs(invariant), small_scenarios(max_devices=40), st.randoms(use_true_random=False))
+def test_permutation_of_device_ids(prog, sc, rnd):
+    """Claim: permuting device indices permutes the outputs (no mid/rnd)."""
+    text, _ = prog
+    pts = sc.positions()
+    perm = np.arange(len(pts))
+    rnd.shuffle(perm)
+    a = run_reference(text, pts, sc.radius, sc.rounds, seed=sc.seed)
+    b = run_reference(text, pts[perm], sc.radius, sc.rounds, seed=sc.seed)
+    assert same(flat(a.final.value)[perm], flat(b.final.value), tol=1e-9).all(), text
+
+
+@settings(max_examples=40)
+@given(programs(invariant), small_scenarios(max_devices=40),
+       st.floats(0, 2 * np.pi), st.floats(-100, 100), st.floats(-100, 100))
+def test_rotation_and_translation(prog, sc, angle, dx, dy):
+    """Claim: a rigid motion of the scenario leaves outputs unchanged (ranges only)."""
+    text, _ = prog
+    pts = sc.positions()
+    c, s = np.cos(angle), np.sin(angle)
+    moved = pts @ np.array([[c, -s], [s, c]]).T + np.array([dx, dy])
+    a = run_reference(text, pts, sc.radius, sc.rounds, seed=sc.seed)
+    b = run_reference(text, moved, sc.radius, sc.rounds, seed=sc.seed)
+    # Rounding of rotated coordinates moves ranges by ~1e-13; a pair at
+    # almost exactly the range may then flip in or out, so compare loosely
+    # and only where no pair sits within 1e-9 of the range.
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    if np.any(np.abs(d - sc.radius) < 1e-6):
+        return
+    assert same(flat(a.final.value), flat(b.final.value), tol=1e-6).all(), text
+
+
+@settings(max_examples=25)
+@given(programs(invariant), small_scenarios(max_devices=30), st.randoms(use_true_random=False))
+def test_batch_row_order_on_vm(prog, sc, rnd):
+    """Claim: reordering devices firing together does not change the compiled path."""
+    text, _ = prog
+    pts = sc.positions()
+    perm = np.arange(len(pts))
+    rnd.shuffle(perm)
+    assert_same_traces(text, pts[perm], sc.radius, sc.rounds, seed=sc.seed)
