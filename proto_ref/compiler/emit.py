@@ -25,7 +25,7 @@ import struct
 from ..language.core import Symbol
 from ..language.errors import NO_SPAN, InternalError
 from ..language.primitives import lookup
-from ..vm.isa import NO_CONST, NO_CONST_W, WIDE, Op, Script, encode, width
+from ..vm.isa import NO_CONST, OPERANDS, WIDE, Op, Script, encode
 from . import graph as G
 from . import types as T
 from .passes.effects import has_effect
@@ -105,7 +105,6 @@ class _Code:
 def _narrow_ok(op: Op, operands) -> bool:
     if op is Op.UNRESTRICT:
         return operands[0] < NO_CONST
-    from ..vm.isa import OPERANDS
     return all(v <= 0xFF for c, v in zip(OPERANDS[op], operands) if c == "b")
 
 
@@ -313,4 +312,4 @@ def emit(g: G.Graph) -> Script:
                   filename=g.filename)
 
 
-__all__ = ["emit", "cells", "dead_value", "width"]
+__all__ = ["emit", "cells", "dead_value"]

@@ -12,10 +12,8 @@ whether a program fits a platform before it is sent.
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
-from ..language.core import Symbol
 from ..language.errors import ProtoFitError
 from ..platforms.resources import resources
 

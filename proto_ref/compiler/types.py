@@ -323,13 +323,8 @@ def _div(ts, nodes):
     return ts[0] if isinstance(ts[0], Tup) else (SCALAR if all(_scalarish(t) for t in ts) else None)
 
 
-@rule("neg", "abs", "normalize", "rotate-vec")
+@rule("neg", "abs", "normalize", "rotate")
 def _same_last(ts, nodes):
-    return ts[-1] if ts else None
-
-
-@rule("rotate")
-def _rotate(ts, nodes):
     return ts[-1] if ts else None
 
 
@@ -348,11 +343,6 @@ def _elt(ts, nodes):
     if len(ts) == 2 and isinstance(ts[0], Tup):
         return ts[0].element(_const_index(nodes[1]))
     return None
-
-
-@rule("1st", "2nd", "3rd")
-def _nth(ts, nodes, _k={"1st": 0, "2nd": 1, "3rd": 2}):
-    return None  # replaced per name below
 
 
 def _nth_rule(k):

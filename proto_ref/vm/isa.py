@@ -342,7 +342,8 @@ def to_bytes(script: Script) -> bytes:
     for p in script.prims:
         pb = p.encode("utf-8")
         out += bytes([len(pb)]) + pb
-    files = sorted({s.file for s in script.spans} | {script.filename})
+    # the script's own file first, then every file its spans name
+    files = [script.filename] + sorted({s.file for s in script.spans} - {script.filename})
     out += struct.pack(">H", len(files))
     for f in files:
         fb = f.encode("utf-8")
@@ -352,7 +353,6 @@ def to_bytes(script: Script) -> bytes:
     for count, s in runs:
         out += struct.pack(">IHIH", count, files.index(s.file), s.line, s.column)
     out += struct.pack(">I", zlib.crc32(bytes(out)))
-    # the script's own file name is the first file entry after sorting? keep it explicit
     return bytes(out)
 
 
@@ -460,8 +460,10 @@ def _read_body(r: _Reader, filename: str, end: int, strict: bool = True) -> Scri
         spans.extend([Span(files[fi], line, col)] * count)
     if strict and r.pos != end:
         raise ProtoScriptError(f"{filename}: {end - r.pos} unexpected byte(s) after the spans")
-    script = Script(code, consts, prims, spans, header,
-                    filename=spans[0].file if spans and spans[0].file else filename)
+    if len(spans) != len(code):
+        raise ProtoScriptError(f"{filename}: span table covers {len(spans)} of "
+                               f"{len(code)} code bytes")
+    script = Script(code, consts, prims, spans, header, filename=files[0] if files else filename)
     validate(script, filename)
     return script
 

@@ -9,8 +9,6 @@ constant test keeps the chosen branch when the other has no effect
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from ...language.core import Symbol
