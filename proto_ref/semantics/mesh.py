@@ -1,0 +1,169 @@
+"""Fine meshes: quasi-uniform Media that densely fill a manifold.
+
+A fine mesh has about ``points_per_neighbourhood`` points within range r
+of an interior point (default 200), laid out as a jittered lattice or a
+scrambled low-discrepancy sequence and rejected outside the manifold.
+``refine`` doubles the number of points at the same range, so the
+reference can report its own uncertainty (the difference between the two
+resolutions).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from proto_ref.density import count_for_neighbours
+from proto_ref.language.errors import ScenarioError
+from proto_ref.semantics.medium import (DEFAULT_MEMORY_LIMIT, Medium, check_radius,
+                                        edge_bytes)
+
+_METHODS = ("jittered", "halton", "sobol")
+
+# Bytes per mesh point besides its edges (positions, weights, Voronoi and
+# clipping temporaries).
+_POINT_BYTES = 600
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Everything that defines a fine mesh except its random draw."""
+
+    manifold: object
+    radius: float
+    points_per_neighbourhood: float = 200.0
+    method: str = "jittered"
+    line_of_sight: bool | None = None
+    weights: str = "voronoi"
+    period: float = 1.0
+    memory_limit: int = DEFAULT_MEMORY_LIMIT
+
+    @property
+    def count(self) -> int:
+        """Points inside the manifold: k |M| / |B(r)| (boundary ignored)."""
+        return count_for_neighbours(self.points_per_neighbourhood, self.radius, self.manifold)
+
+
+def fine_mesh(manifold, radius, *, points_per_neighbourhood=200, rng=None,
+              method="jittered", line_of_sight=None, weights="voronoi", period=1.0,
+              memory_limit=DEFAULT_MEMORY_LIMIT) -> Medium:
+    """A quasi-uniform Medium filling the manifold.
+
+    Args:
+        manifold: a ``proto_ref.space.Manifold``.
+        radius: communication range r (> 0).
+        points_per_neighbourhood: target expected neighbourhood size k; the
+            mesh has about k |M| / |B(r)| points.
+        rng: ``numpy.random.Generator`` (None: a fixed seed, 0).
+        method: "jittered" (lattice, each point displaced within its cell),
+            "halton" or "sobol" (scrambled low-discrepancy sequences).
+        line_of_sight: cut edges that cross obstacles or leave the manifold;
+            None means "when the manifold is not convex", so the continuum's
+            geodesics are the mesh's.
+        weights: "voronoi" or "mit".
+        period: seconds per round.
+        memory_limit: bytes the mesh may take (estimated before allocating).
+    """
+    spec = MeshSpec(manifold, check_radius(radius), _check_k(points_per_neighbourhood),
+                    _check_method(method), line_of_sight, weights, period, memory_limit)
+    return build(spec, rng)
+
+
+def build(spec: MeshSpec, rng=None) -> Medium:
+    """The mesh of a spec, drawn with rng."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    if not isinstance(rng, np.random.Generator):
+        raise ScenarioError("rng must be a numpy.random.Generator", key="rng")
+    _check_memory(spec)
+    points = _points(spec, rng)
+    if points.shape[0] == 0:
+        raise ScenarioError("the mesh has no points inside the manifold",
+                            key="points_per_neighbourhood")
+    sight = (not spec.manifold.convex) if spec.line_of_sight is None else bool(spec.line_of_sight)
+    try:
+        medium = Medium.from_points(points, spec.radius, manifold=spec.manifold,
+                                    weights=spec.weights, line_of_sight=sight,
+                                    period=spec.period, memory_limit=spec.memory_limit)
+    except ScenarioError as exc:
+        if exc.key == "radius" and "GiB" in exc.message:
+            raise ScenarioError(exc.message, key="points_per_neighbourhood", hint=exc.hint) from None
+        raise
+    medium.mesh_spec = spec
+    return medium
+
+
+def refine(medium_or_spec, rng=None, factor: float = 2.0) -> Medium:
+    """The same mesh at ``factor`` × the points (default ×2), same range."""
+    spec = medium_or_spec.mesh_spec if isinstance(medium_or_spec, Medium) else medium_or_spec
+    if not isinstance(spec, MeshSpec):
+        raise ScenarioError("refine needs a fine mesh (made by fine_mesh) or a MeshSpec",
+                            key="mesh")
+    finer = replace(spec, points_per_neighbourhood=spec.points_per_neighbourhood * factor)
+    return build(finer, rng)
+
+
+# ---- internals ------------------------------------------------------------------
+
+def _check_k(k) -> float:
+    try:
+        kf = float(k)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"points_per_neighbourhood must be a number, got {k!r}",
+                            key="points_per_neighbourhood") from None
+    if not math.isfinite(kf) or kf < 1:
+        raise ScenarioError(f"points_per_neighbourhood must be ≥ 1, got {k!r}",
+                            key="points_per_neighbourhood")
+    return kf
+
+
+def _check_method(method) -> str:
+    if method not in _METHODS:
+        raise ScenarioError(f"unknown mesh method {method!r}; expected one of "
+                            f"{', '.join(_METHODS)}", key="method")
+    return method
+
+
+def _box_fraction(manifold) -> float:
+    lo, hi = manifold.bounds()
+    return float(np.prod(hi - lo)) / float(manifold.measure())
+
+
+def _check_memory(spec: MeshSpec) -> None:
+    n = spec.count
+    candidates = n * _box_fraction(spec.manifold)
+    need = (n * spec.points_per_neighbourhood * edge_bytes(spec.manifold.dim)
+            + candidates * 8 * spec.manifold.dim * 3 + n * _POINT_BYTES)
+    if need > spec.memory_limit:
+        raise ScenarioError(
+            f"a mesh of {n:,} points at {spec.points_per_neighbourhood:g} per "
+            f"neighbourhood needs about {need / 2 ** 30:.1f} GiB, over the "
+            f"{spec.memory_limit / 2 ** 30:.1f} GiB limit", key="points_per_neighbourhood",
+            hint="lower points_per_neighbourhood or raise memory_limit")
+
+
+def _points(spec: MeshSpec, rng) -> np.ndarray:
+    m = spec.manifold
+    n = spec.count
+    lo, hi = m.bounds()
+    if spec.method == "jittered":
+        # Spacing from the measure, so about n lattice cells fall inside M.
+        h = (m.measure() / n) ** (1.0 / m.dim)
+        counts = np.maximum(1, np.round((hi - lo) / h)).astype(int)
+        cell = (hi - lo) / counts
+        axes = [np.arange(c) for c in counts]
+        idx = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, m.dim)
+        pts = lo + (idx + rng.random(idx.shape)) * cell
+    else:
+        from scipy.stats import qmc
+        total = int(math.ceil(n * _box_fraction(m)))
+        seed = int(rng.integers(2 ** 63))
+        if spec.method == "halton":
+            unit = qmc.Halton(m.dim, scramble=True, seed=seed).random(total)
+        else:
+            # Sobol' balance needs a power of two; its prefix stays low-discrepancy.
+            power = max(0, int(math.ceil(math.log2(max(total, 1)))))
+            unit = qmc.Sobol(m.dim, scramble=True, seed=seed).random_base2(power)[:total]
+        pts = lo + unit * (hi - lo)
+    return pts[m.contains(pts)]
