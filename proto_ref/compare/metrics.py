@@ -138,6 +138,24 @@ def relative_difference(a, b, ref_range: float) -> float:
     return float(np.mean(np.abs(a[fin] - b[fin])) / ref_range)
 
 
+def settle_error(o, ref, ref_range: float) -> float:
+    """The per-round error that rounds-to-settle watches: the mean over all
+    devices of |e| / range (capped at 1), where a device that disagrees
+    with the reference on being finite counts 1 and one that agrees on an
+    infinite value counts 0 — so a swarm still at its initial infinity is
+    not "settled" just because its few finite values are right."""
+    o = np.asarray(o, float)
+    ref = np.asarray(ref, float)
+    if o.size == 0 or not (ref_range and ref_range > 0):
+        return float("nan")
+    fo, fr = np.isfinite(o), np.isfinite(ref)
+    both = fo & fr
+    err = np.where(fo != fr, 1.0, 0.0)
+    with np.errstate(invalid="ignore"):
+        err[both] = np.minimum(np.abs(o[both] - ref[both]) / ref_range, 1.0)
+    return float(err.mean())
+
+
 def _mean(x) -> float:
     x = np.asarray(x, float)
     return float(x.mean()) if x.size else float("nan")

@@ -344,8 +344,11 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         if reader2 is not None and p.truth == "reference":
             self_per.append(M.scalar_errors(reader2.at(r, pos, p.actuator), truth, rng_))
     last = per[-1]
-    unc = self_per[-1] if self_per else ({k: 0.0 for k in SCALAR_KEYS}
-                                          if p.truth == "covariate" else {})
+    unc = dict(self_per[-1]) if self_per else ({k: 0.0 for k in SCALAR_KEYS}
+                                                if p.truth == "covariate" else {})
+    if self_per:
+        # beside an agreement, the uncertainty is the reference's disagreement
+        unc["infinite_agreement"] = 1.0 - unc["infinite_agreement"]
     edges = _edges(p, cov)
     bins = M.scalar_bins(cov, o, truth, edges) if edges is not None else []
     settle = _settle(p, sc, setup, swarm, initial, reader, settled, R, _scalar_err)
@@ -365,7 +368,7 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
 
 
 def _scalar_err(o, target, rng_) -> float:
-    return M.scalar_errors(o, target, rng_)["mean_relative_error"]
+    return M.settle_error(o, target, rng_)
 
 
 def _boolean_err(o, target, _rng) -> float:
@@ -373,11 +376,21 @@ def _boolean_err(o, target, _rng) -> float:
 
 
 def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
-    """Rounds to settle within tolerance of each epoch's settled truth."""
+    """Rounds to settle after the start and after each perturbation.
+
+    The error of each round is taken against the epoch's settled truth (the
+    reference at the epoch's end; after a source move, the reference re-run
+    from scratch with the source where it ends). An epoch is settled from
+    the first round after which that error stays within ``tolerance`` of
+    its level just before the perturbation (the discretisation error a
+    settled swarm carries anyway; for the first epoch, its own final
+    level), to the epoch's end.
+    """
     if sc.motion:
         return []
     pert = {q.round: q.kind for q in sc.perturbations}
     out = []
+    floor = ref_floor = None
     for start, stop in M.epochs(R, sc.perturbation_rounds()):
         frozen = settled[start].rounds[-1] if start in settled else reader.trace.rounds[stop - 1]
         errs, ref_errs = [], []
@@ -393,12 +406,19 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
             ref_errs.append(err_fn(ref_now, target, rng_) if p.kind == "scalar"
                             else 1.0 - M.boolean_agreement(M.ref_truthy(ref_now), target))
         tol = p.spec.tolerance
-        n = M.settle_round(errs, 0, len(errs), tol)
-        nr = M.settle_round(ref_errs, 0, len(ref_errs), tol)
+        base = errs[-1] if floor is None else floor
+        ref_base = ref_errs[-1] if ref_floor is None else ref_floor
+        n = M.settle_round(errs, 0, len(errs), _finite(base) + tol)
+        nr = M.settle_round(ref_errs, 0, len(ref_errs), _finite(ref_base) + tol)
         out.append({"after_round": start, "perturbation": pert.get(start) if start else None,
                     "rounds": n, "reference_rounds": nr, "epoch_rounds": stop - start,
-                    "final_error": errs[-1] if errs else None})
+                    "baseline_error": base, "final_error": errs[-1] if errs else None})
+        floor, ref_floor = errs[-1], ref_errs[-1]
     return out
+
+
+def _finite(x) -> float:
+    return float(x) if x is not None and np.isfinite(x) else 0.0
 
 
 def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):

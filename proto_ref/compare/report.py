@@ -166,9 +166,13 @@ class Report:
     def violation_lines(self) -> list[str]:
         out = []
         for o in self.outputs:
-            for v in o.get("abstraction_violations", ()):
-                out.append(f"note: output '{o['name']}' is reached by '{v}', which "
-                           + VIOLATION_SENTENCE)
+            bad = o.get("abstraction_violations") or ()
+            if bad:
+                names = ", ".join(f"'{v}'" for v in bad)
+                verb = "depends" if len(bad) == 1 else "depend"
+                out.append(f"note: output '{o['name']}' is reached by {names}, which "
+                           + VIOLATION_SENTENCE.replace("depends", verb, 1)
+                           .replace("so it has", "so it has" if len(bad) == 1 else "so they have"))
         return out
 
     # ------------------------------------------------------------ figures
