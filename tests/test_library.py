@@ -212,3 +212,10 @@ def test_example_compiles(path):
     loader = _loader()
     check = _check_program()
     check(loader.load(path))
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLE_CALLS))
+def test_library_def_compiles(name):
+    loader = _loader()
+    check = _check_program()
+    check(loader.parse(SAMPLE_CALLS[name], filename=f"<{name}>"))
