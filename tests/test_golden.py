@@ -13,7 +13,10 @@ A golden program carries its expectation in header comments (the leading
     i) in the final round, within 1e-9, on every available engine. The run
     is shaped by ``; devices: N`` (default 1, or the number of positions),
     ``; rounds: R`` (default 1), ``; seed: S``, ``; radius: X`` and
-    ``; positions: [[x, y], ...]``.
+    ``; positions: [[x, y], ...]`` and ``; platform: NAME`` (default
+    ``ideal``: synchronous, lossless, exact — the platform on which every
+    engine must equal the reference exactly; the ``sim`` platform's random
+    clock phases would make round-exact expectations meaningless).
 
 Values are Proto literals (``3``, ``-2.5``, ``inf``, ``#t``, ``'stop``,
 ``(tup 1 2)``) or JSON lists (``[2, 2]``, where ``inf``/``-inf``/``nan`` may
@@ -38,7 +41,8 @@ TOLERANCE = 1e-9
 
 _HEADER = re.compile(r"^;+\s*([a-z][a-z-]*)\s*:\s*(.*?)\s*$")
 _KEYS = {"error", "expect-core", "expect", "expect-each", "devices", "rounds",
-         "seed", "radius", "positions"}
+         "seed", "radius", "positions", "platform"}
+DEFAULT_PLATFORM = "ideal"
 
 
 @dataclass
@@ -183,7 +187,8 @@ def _require_engine(engine: str):
 
 
 def _run_kwargs(g: Golden, engine: str) -> dict:
-    kw = {"engine": engine, "rounds": int(g.keys.get("rounds", "1"))}
+    kw = {"engine": engine, "rounds": int(g.keys.get("rounds", "1")),
+          "platform": g.keys.get("platform", DEFAULT_PLATFORM)}
     if "positions" in g.keys:
         kw["positions"] = json.loads(g.keys["positions"])
     n = g.keys.get("devices")
@@ -316,4 +321,5 @@ def test_header_reader(tmp_path):
                  "(tup 1 2)\n; expect: 5\n", encoding="utf-8")
     g = read_header(p)
     assert g.kind == "expect" and g.keys == {"expect": "[1, 2]", "rounds": "3"}
-    assert _run_kwargs(g, "reference") == {"engine": "reference", "rounds": 3, "devices": 1}
+    assert _run_kwargs(g, "reference") == {"engine": "reference", "rounds": 3, "devices": 1,
+                                           "platform": "ideal"}
