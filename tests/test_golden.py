@@ -234,8 +234,8 @@ def _loader():
         pytest.skip("the front end's loader is not importable yet")
 
 
-@pytest.mark.parametrize("g", _STATIC, ids=_id)
-def test_golden_front_end(g):
+def check_front_end(g: Golden) -> None:
+    """An ``error`` or ``expect-core`` golden against the front end."""
     loader = _loader()
     from proto_ref.language.errors import ProtoError
 
@@ -257,6 +257,11 @@ def test_golden_front_end(g):
                           path=(g.path.parent,))
     assert program.main == wanted.main, (
         f"{g.path}:\n  got      {_core(program.main)}\n  expected {_core(wanted.main)}")
+
+
+@pytest.mark.parametrize("g", _STATIC, ids=_id)
+def test_golden_front_end(g):
+    check_front_end(g)
 
 
 def _core(e) -> str:
@@ -323,3 +328,24 @@ def test_header_reader(tmp_path):
     assert g.kind == "expect" and g.keys == {"expect": "[1, 2]", "rounds": "3"}
     assert _run_kwargs(g, "reference") == {"engine": "reference", "rounds": 3, "devices": 1,
                                            "platform": "ideal"}
+
+
+def _golden(tmp_path, text: str) -> Golden:
+    p = tmp_path / "g.proto"
+    p.write_text(text, encoding="utf-8")
+    return read_header(p)
+
+
+def test_runner_checks_error_goldens(tmp_path):
+    check_front_end(_golden(tmp_path, "; error: 2:2: unknown\n(no-such-function 1)\n"))
+    with pytest.raises(AssertionError):   # right error, wrong place
+        check_front_end(_golden(tmp_path, "; error: 1:1: unknown\n(no-such-function 1)\n"))
+    with pytest.raises(pytest.fail.Exception):   # no error at all
+        check_front_end(_golden(tmp_path, "; error: 2:1: unknown\n(+ 1 2)\n"))
+
+
+def test_runner_checks_core_goldens(tmp_path):
+    check_front_end(_golden(tmp_path, "; expect-core: (let* ((a 1)) (+ a 2))\n"
+                                      "(let ((a 1)) (+ a 2))\n"))
+    with pytest.raises(AssertionError):
+        check_front_end(_golden(tmp_path, "; expect-core: (+ 1 3)\n(+ 1 2)\n"))
