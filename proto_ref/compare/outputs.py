@@ -456,7 +456,7 @@ def _vector(p, sc, setup, swarm, initial, reader, reader2, settled, R):
             self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
     out = _vector_summary(per, self_per, R, last_only=not sc.motion)
     out["devices"] = int(pos.shape[0])
-    ser = {k: [d[k] for d in per] for k in ("mean_angle_error", "magnitude_ratio")}
+    ser = {k: [d[k] for d in per] for k in ("mean_angle_error", "magnitude_ratio", "rms")}
     if self_per:
         ser["reference_mean_angle_error"] = [d["mean_angle_error"] for d in self_per]
     return out, ser, _arrays(p, reader, R, pos, M.as_matrix(o), M.as_matrix(truth), None)
@@ -473,8 +473,9 @@ def _nanmean(xs) -> float:
 
 def _vector_summary(per, self_per, R, last_only):
     w = _window(R, last_only)
-    out = {k: _nanmean([per[r][k] for r in w]) for k in ("mean_angle_error", "magnitude_ratio")}
-    unc = {k: _nanmean([self_per[r][k] for r in w]) for k in ("mean_angle_error",)} \
+    out = {k: _nanmean([per[r][k] for r in w])
+           for k in ("mean_angle_error", "magnitude_ratio", "rms")}
+    unc = {k: _nanmean([self_per[r][k] for r in w]) for k in ("mean_angle_error", "rms")} \
         if self_per else {}
     if self_per:
         unc["magnitude_ratio"] = abs(_nanmean([self_per[r]["magnitude_ratio"] for r in w]) - 1)
