@@ -101,6 +101,9 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         executor = VMExecutor(Machine(script, rng))
     kernel_rng = rng.spawn(1)[0]
     manifold = getattr(medium, "manifold", None)
+    if getattr(medium, "line_of_sight", False) and p.comm.model == "unit-disk":
+        # the scenario's obstacles block communication for every platform
+        p = p.with_(comm={"model": "line-of-sight"})
     positions = np.asarray(medium.positions, dtype=float)
     radius = getattr(medium, "radius", None)
     if radius is None:

@@ -160,6 +160,7 @@ class Kernel:
         self.physics_t = 0.0
         self.pos_version = 0           # bumped whenever a body moves
         self.weights_version = 0 if weights is not None else -1
+        self.weights_time = 0.0
         self.round_base = np.zeros(n, dtype=np.int64)   # newcomers' first round index
         self.rounds = 1
         self.stats = {"messages": 0, "packets": 0, "receipts": 0, "skipped_busy": 0,
@@ -286,9 +287,16 @@ class Kernel:
         """Measure weights: the medium's (recomputed after motion) or the count estimate."""
         if self.platform.localisation.weights != "medium":
             return self.est_weight
-        if self.weights_version != self.pos_version and self.weights_fn is not None:
+        stale = self.weights_version != self.pos_version and self.weights_fn is not None
+        # Free-running devices move at every instant; the weights (a Voronoi
+        # decomposition of the whole swarm) are refreshed once per period,
+        # as often as any device could notice. Synchronous: every round.
+        due = self.platform.clock.synchronous or \
+            self.t - self.weights_time >= self.platform.clock.period - 1e-12
+        if stale and (due or self.weights_version < 0):
             self.weights = np.asarray(self.weights_fn(self.positions, self.alive), dtype=float)
             self.weights_version = self.pos_version
+            self.weights_time = self.t
         return self.weights
 
     # ------------------------------------------------------------ radio

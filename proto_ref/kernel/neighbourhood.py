@@ -223,7 +223,10 @@ class Localiser:
         r = np.sqrt(np.einsum("ij,ij->i", v, v))
         # ranging error grows in proportion to distance (IR: s.d. given at a range)
         sd = l.range_error * r / l.error_at_range
-        r2 = np.maximum(r + self.rng.normal(0.0, 1.0, len(r)) * sd, 0.0)
+        # a ranging device never reports a distinct neighbour at distance 0:
+        # the error model is truncated at a thousandth of the range
+        floor = 1e-3 * self.comm_range
+        r2 = np.maximum(np.abs(r + self.rng.normal(0.0, 1.0, len(r)) * sd), floor)
         d = v.shape[1]
         unit = np.divide(v, r[:, None], out=np.zeros_like(v), where=r[:, None] > 0)
         theta = math.radians(l.bearing_error_deg)

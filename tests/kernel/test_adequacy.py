@@ -78,7 +78,8 @@ def assert_same(program, medium, *, rounds, seed=0, motion=None, env=None):
             same_special = (np.isnan(ca) == np.isnan(cb)) & (np.isposinf(ca) == np.isposinf(cb)) \
                 & (np.isneginf(ca) == np.isneginf(cb))
             finite = np.isfinite(ca) & np.isfinite(cb)
-            close = np.abs(np.where(finite, ca - cb, 0.0)) <= 1e-9 * np.maximum(1, np.abs(np.where(finite, ca, 0)))
+            diff = np.abs(np.where(finite, ca, 0.0) - np.where(finite, cb, 0.0))
+            close = diff <= 1e-9 * np.maximum(1, np.abs(np.where(finite, ca, 0)))
             bad = np.flatnonzero(~(same_special & close))
             if bad.size:
                 i = bad[0]
@@ -130,3 +131,25 @@ def test_core_measures_and_feedback_equal_reference(src):
     if src == "(nbr-vec)":
         src = "(tup (min-hood (1st (nbr-vec))) (max-hood (2nd (nbr-vec))))"
     assert_same(parse(src), medium, rounds=6, seed=3)
+
+
+def test_obstacles_block_line_of_sight_on_both_paths():
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.manifold import Manifold
+
+    room = Manifold.from_spec({"kind": "box", "lo": [0, 0], "hi": [4, 4],
+                               "obstacles": [{"kind": "box", "lo": [1.8, 0.0], "hi": [2.2, 3.2]}]})
+    pts = room.sample(80, np.random.default_rng(5))
+    medium = Medium.from_points(pts, 1.0, manifold=room, line_of_sight=True)
+    assert_same(load(EXAMPLES / "distance-to.proto"), medium, rounds=15, seed=5)
+
+
+@pytest.mark.parametrize("dim", [1, 3])
+def test_other_dimensions(dim):
+    rng = np.random.default_rng(dim)
+    pts = rng.uniform(0, 3, (40, dim))
+    medium = make_medium(pts, 1.0)
+    env = Environment()
+    env.set_region("sense", 1, lambda p: p[:, 0] < 0.5)
+    assert_same(parse("(tup (distance-to (sense 1)) (int-hood (nbr (vlen (coord)))))"), medium,
+                rounds=8, seed=dim, env=env)
