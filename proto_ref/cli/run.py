@@ -46,6 +46,7 @@ def run(args) -> int:
             out.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=".gif", dir=out)
             os.close(fd)
+            os.chmod(tmp, 0o644)
             try:
                 A.animate(frames, tmp, bounds=bounds, fps=args.fps, title=stem)
                 os.replace(tmp, out / f"{stem}.gif")

@@ -351,7 +351,8 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         unc["infinite_agreement"] = 1.0 - unc["infinite_agreement"]
     edges = _edges(p, cov)
     bins = M.scalar_bins(cov, o, truth, edges) if edges is not None else []
-    settle = _settle(p, sc, setup, swarm, initial, reader, settled, R, _scalar_err)
+    settle, s_err, s_ref = _settle(p, sc, setup, swarm, initial, reader, settled, R,
+                                   _scalar_err)
     out = {k: last[k] for k in SCALAR_KEYS}
     out.update(
         reference_self_error=unc.get("mean_relative_error") if unc else None,
@@ -363,6 +364,8 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
     for k in SCALAR_KEYS:
         if self_per:
             ser["reference_" + k] = [d[k] for d in self_per]
+    if s_err:
+        ser["settle_error"], ser["reference_settle_error"] = s_err, s_ref
     arr = _arrays(p, reader, R, pos, o, truth, cov)
     return out, ser, arr
 
@@ -387,9 +390,9 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
     level), to the epoch's end.
     """
     if sc.motion:
-        return []
+        return [], [], []
     pert = {q.round: q.kind for q in sc.perturbations}
-    out = []
+    out, all_errs, all_ref = [], [], []
     floor = ref_floor = None
     for start, stop in M.epochs(R, sc.perturbation_rounds()):
         frozen = settled[start].rounds[-1] if start in settled else reader.trace.rounds[stop - 1]
@@ -414,7 +417,9 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
                     "rounds": n, "reference_rounds": nr, "epoch_rounds": stop - start,
                     "baseline_error": base, "final_error": errs[-1] if errs else None})
         floor, ref_floor = errs[-1], ref_errs[-1]
-    return out
+        all_errs += errs
+        all_ref += ref_errs
+    return out, all_errs, all_ref
 
 
 def _finite(x) -> float:
@@ -433,14 +438,17 @@ def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
     edges = _edges(p, cov)
     bins = M.boolean_bins(cov, o, truth, edges) if edges is not None else []
     self_err = (1.0 - self_ag[-1]) if self_ag else (0.0 if p.truth == "covariate" else None)
+    settle, s_err, s_ref = _settle(p, sc, setup, swarm, initial, reader, settled, R,
+                                   _boolean_err)
     out = {"agreement": ag[-1], "reference_self_error": self_err,
            "reference_uncertainty": {"agreement": self_err},
-           "settle_rounds": _settle(p, sc, setup, swarm, initial, reader, settled, R,
-                                    _boolean_err),
+           "settle_rounds": settle,
            "tolerance": p.spec.tolerance, "truth": p.truth,
            "covariate": p.spec.covariate if cov is not None else None,
            "covariate_label": label, "bins": bins, "devices": int(len(o))}
     ser = {"agreement": ag, "disagreement": [1 - a for a in ag]}
+    if s_err:
+        ser["settle_error"], ser["reference_settle_error"] = s_err, s_ref
     if self_ag:
         ser["reference_disagreement"] = [1 - a for a in self_ag]
     return out, ser, _arrays(p, reader, R, pos, o, truth, cov)

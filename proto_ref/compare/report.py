@@ -71,6 +71,7 @@ def atomic_write(path, data: bytes | str) -> Path:
     raw = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; a report is for sharing
         with os.fdopen(fd, "wb") as f:
             f.write(raw)
             f.flush()
@@ -83,6 +84,12 @@ def atomic_write(path, data: bytes | str) -> Path:
             pass
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _fmt(v) -> str:
@@ -193,6 +200,8 @@ class Report:
                 curves[f"{o['name']}: {key}"] = s[key]
             if "reference_" + key in s:
                 curves[f"{o['name']}: reference self-error"] = s["reference_" + key]
+            if "settle_error" in s:
+                curves[f"{o['name']}: error vs settled truth"] = s["settle_error"]
         if curves:
             figs["error_over_time"] = F.error_over_time(series["rounds"], curves, perts)
         bounds = self.data.get("manifold_bounds")

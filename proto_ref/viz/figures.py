@@ -113,7 +113,7 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     Scalars are coloured (infinite values grey); vectors are arrows. 3D
     positions are projected on the first two axes.
     """
-    fig = Figure(figsize=(10, 4.4), dpi=100)
+    fig = Figure(figsize=(10, 4.4), dpi=100, layout="constrained")
     axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
     mp, dp = _plane(mesh_pos), _plane(dev_pos)
     if vectors:
