@@ -255,8 +255,56 @@ def check_front_end(g: Golden) -> None:
     program = loader.load(g.path)
     wanted = loader.parse(g.keys["expect-core"], filename=f"<expect-core {g.path.name}>",
                           path=(g.path.parent,))
-    assert program.main == wanted.main, (
+    assert alpha_equal(program.main, wanted.main), (
         f"{g.path}:\n  got      {_core(program.main)}\n  expected {_core(wanted.main)}")
+
+
+def alpha_equal(a, b, env: dict | None = None) -> bool:
+    """Core trees equal up to a consistent renaming of bound variables.
+
+    The expander's fresh names (``_c1``, ``_k2`` ...) are numbered per form,
+    so an expected text that spells them need not number them alike.
+    ``env`` maps a's bound names to b's (and is extended per binder).
+    """
+    from proto_ref.language import core as c
+
+    env = env or {}
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, c.Var):
+        return env.get(a.name, a.name) == b.name and (
+            a.name in env or b.name not in env.values())
+    if isinstance(a, c.Lit):
+        return a == b
+    if isinstance(a, c.Prim):
+        return a.op == b.op and _all_alpha(a.args, b.args, env)
+    if isinstance(a, c.Let):
+        if len(a.bindings) != len(b.bindings):
+            return False
+        inner = dict(env)
+        for (na, xa), (nb, xb) in zip(a.bindings, b.bindings):
+            if not alpha_equal(xa, xb, inner):
+                return False
+            inner[na] = nb
+        return alpha_equal(a.body, b.body, inner)
+    if isinstance(a, c.Lambda):
+        if len(a.params) != len(b.params):
+            return False
+        return alpha_equal(a.body, b.body, {**env, **dict(zip(a.params, b.params))})
+    if isinstance(a, c.Call):
+        return alpha_equal(a.fn, b.fn, env) and _all_alpha(a.args, b.args, env)
+    if isinstance(a, c.Restrict):
+        return alpha_equal(a.domain, b.domain, env) and alpha_equal(a.body, b.body, env)
+    if isinstance(a, c.Rep):
+        return (alpha_equal(a.init, b.init, env)
+                and alpha_equal(a.evolve, b.evolve, {**env, a.var: b.var}))
+    if isinstance(a, c.Nbr):
+        return alpha_equal(a.body, b.body, env)
+    return a == b
+
+
+def _all_alpha(xs, ys, env) -> bool:
+    return len(xs) == len(ys) and all(alpha_equal(x, y, env) for x, y in zip(xs, ys))
 
 
 @pytest.mark.parametrize("g", _STATIC, ids=_id)
@@ -349,3 +397,15 @@ def test_runner_checks_core_goldens(tmp_path):
                                       "(let ((a 1)) (+ a 2))\n"))
     with pytest.raises(AssertionError):
         check_front_end(_golden(tmp_path, "; expect-core: (+ 1 3)\n(+ 1 2)\n"))
+
+
+def test_alpha_equal():
+    from proto_ref.language.core import Lambda, Let, Lit, Prim, Rep, Var
+
+    one = Lit(1.0)
+    assert alpha_equal(Let((("_c1", one),), Var("_c1")), Let((("_c2", one),), Var("_c2")))
+    assert not alpha_equal(Let((("a", one),), Var("a")), Let((("b", one),), Var("a")))
+    assert not alpha_equal(Var("x"), Var("y"))            # free names must match
+    assert alpha_equal(Rep("s", one, Prim("+", (Var("s"), one))),
+                       Rep("t", one, Prim("+", (Var("t"), one))))
+    assert not alpha_equal(Lambda(("x", "y"), Var("x")), Lambda(("x", "y"), Var("y")))
