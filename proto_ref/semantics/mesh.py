@@ -143,14 +143,35 @@ def _check_memory(spec: MeshSpec) -> None:
             hint="lower points_per_neighbourhood or raise memory_limit")
 
 
+def _lattice_counts(width: np.ndarray, cells: float) -> np.ndarray:
+    """Cells per axis, nearly square, whose product is nearest ``cells``.
+
+    Rounding every axis of a cubic lattice alike can miss the count by
+    (1 ± 1/2k)^d; choosing floor or ceil per axis over a scan of the
+    spacing keeps the cells within one step of square and fixes the total.
+    """
+    from itertools import product
+    d = width.shape[0]
+    h0 = (float(np.prod(width)) / cells) ** (1.0 / d)
+    best, best_err = None, np.inf
+    for scale in np.linspace(0.9, 1.1, 41):
+        raw = width / (h0 * scale)
+        for pick in product((np.floor, np.ceil), repeat=d):
+            counts = np.maximum(1, [f(x) for f, x in zip(pick, raw)]).astype(int)
+            aspect = np.max(width / counts) / np.min(width / counts) if d > 1 else 1.0
+            err = abs(float(np.prod(counts)) - cells) / cells + 0.05 * (aspect - 1.0)
+            if err < best_err:
+                best, best_err = counts, err
+    return best
+
+
 def _points(spec: MeshSpec, rng) -> np.ndarray:
     m = spec.manifold
     n = spec.count
     lo, hi = m.bounds()
     if spec.method == "jittered":
         # Spacing from the measure, so about n lattice cells fall inside M.
-        h = (m.measure() / n) ** (1.0 / m.dim)
-        counts = np.maximum(1, np.round((hi - lo) / h)).astype(int)
+        counts = _lattice_counts(hi - lo, n * _box_fraction(m))
         cell = (hi - lo) / counts
         axes = [np.arange(c) for c in counts]
         idx = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, m.dim)

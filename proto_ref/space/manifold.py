@@ -421,6 +421,8 @@ class Union(Manifold):
             return float(sum(p.measure() for p in self.parts))
         if self.dim == 1:
             return float(sum(hi - lo for lo, hi in _merged_intervals(self.parts)))
+        if all(isinstance(p, (Box, Interval)) for p in self.parts) and len(self.parts) <= 12:
+            return _box_union_measure(self.parts)
         if self.dim == 2:
             return float(self.shape().area)
         return qmc_measure(self)
@@ -493,6 +495,19 @@ def _parts_touch(p: Manifold, q: Manifold) -> bool:
     if p.dim == 2:
         return bool(p.shape().intersects(q.shape()))
     return True
+
+
+def _box_union_measure(parts) -> float:
+    """Exact measure of a union of boxes by inclusion–exclusion (boxes ∩ boxes are boxes)."""
+    from itertools import combinations
+    total = 0.0
+    for k in range(1, len(parts) + 1):
+        for combo in combinations(parts, k):
+            lo = np.max([p.lo for p in combo], axis=0)
+            hi = np.min([p.hi for p in combo], axis=0)
+            if np.all(hi > lo):
+                total += (-1) ** (k + 1) * float(np.prod(hi - lo))
+    return total
 
 
 def _merged_intervals(parts) -> list[tuple[float, float]]:
@@ -713,7 +728,10 @@ def _from_spec(spec, key: str) -> Manifold:
     if not isinstance(obstacles, (list, tuple)):
         raise ScenarioError("obstacles must be a list of manifold tables", key=f"{key}.obstacles")
     obs = [_from_spec(o, f"{key}.obstacles[{i}]") for i, o in enumerate(obstacles)]
-    return with_obstacles(m, obs)
+    try:
+        return with_obstacles(m, obs)
+    except ScenarioError as exc:
+        raise _rekey(exc, key) from None
 
 
 def _build(kind: str, spec: dict, key: str) -> Manifold:
