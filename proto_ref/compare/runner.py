@@ -345,7 +345,7 @@ def make_meshes(setup: Setup):
     sc = setup.scenario
     coarse = M.fine_mesh(setup.manifold, setup.radius,
                          points_per_neighbourhood=sc.points_per_neighbourhood,
-                         rng=setup.rngs["mesh"])
+                         rng=setup.rngs["mesh"], period=setup.period)
     refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
     return coarse, refined
 
