@@ -225,14 +225,18 @@ class Evaluator:
         hood, idx = self._hood, self._self_idx
         own = take(value, hood.src[idx])
         got = self._inp.received(key)
+        # A driver whose `received` hands out fresh arrays says so with
+        # `received.fresh = True`; the self edges are then written in place.
+        fresh = bool(getattr(self._inp.received, "fresh", False))
         if got is None or got[0] is None:
             vals = take(value, hood.src)
             valid = np.zeros(hood.n_edges, dtype=bool)
+            fresh = True
         else:
             vals, valid = got
-            valid = np.array(valid, dtype=bool, copy=True)
+            valid = np.asarray(valid, dtype=bool) if fresh else np.array(valid, dtype=bool)
         try:
-            vals = assign(vals, idx, own)
+            vals = assign(vals, idx, own, in_place=fresh)
         except ValueError:
             raise ProtoTypeError("a neighbour's value of nbr has a different shape from this "
                                  "point's", node.span) from None

@@ -59,6 +59,7 @@ def _receiver(previous: dict, hood):
             return None
         values, mask = got
         return take(values, hood.dst), np.asarray(mask)[hood.dst]
+    received.fresh = True   # new arrays each call: the evaluator may write them
     return received
 
 

@@ -89,15 +89,18 @@ def scatter(v, idx, n: int):
     return out
 
 
-def assign(dst, idx, src):
-    """Write ``src`` into rows ``idx`` of a copy of ``dst``."""
+def assign(dst, idx, src, *, in_place: bool = False):
+    """Write ``src`` into rows ``idx`` of a copy of ``dst`` (or of ``dst``
+    itself with ``in_place``, when the caller owns it)."""
     if isinstance(dst, tuple):
         if not isinstance(src, tuple) or len(src) != len(dst):
             raise ValueError("tuple shapes differ")
-        return tuple(assign(d, idx, s) for d, s in zip(dst, src))
+        return tuple(assign(d, idx, s, in_place=in_place) for d, s in zip(dst, src))
     if isinstance(src, tuple):
         raise ValueError("tuple shapes differ")
-    out = np.array(dst, dtype=float, copy=True)
+    own = (in_place and isinstance(dst, np.ndarray) and dst.dtype == np.float64
+           and dst.flags.writeable)
+    out = dst if own else np.array(dst, dtype=float, copy=True)
     out[idx] = src
     return out
 
