@@ -214,7 +214,9 @@ class Report:
                 figs[f"{name}_vs_distance"] = F.error_vs_distance(
                     a["covariate"], a["output"], a["truth"], title=f"{name}: estimate vs "
                     f"{o.get('covariate_label', 'covariate')}",
-                    xlabel=o.get("covariate_label", "covariate"))
+                    xlabel=o.get("covariate_label", "covariate"),
+                    reference_label="reference" if o.get("truth") == "reference"
+                    else "true value")
             if o["kind"] == "boolean" and o.get("bins"):
                 figs[f"{name}_agreement_bands"] = F.agreement_bands(
                     o["bins"], title=f"{name}: agreement per band",

@@ -44,7 +44,8 @@ def error_over_time(rounds, curves: dict, perturbations=(), title: str = "") -> 
 
 
 def error_vs_distance(distance, estimate, reference=None, title: str = "",
-                      xlabel: str = "true distance to source") -> Figure:
+                      xlabel: str = "true distance to source",
+                      reference_label: str = "reference") -> Figure:
     """Scatter of the swarm's estimate against true distance, as Fig. 22,
     with the reference read at the same devices and the line y = x."""
     fig = Figure(figsize=(5.2, 4.4), dpi=100)
@@ -56,7 +57,7 @@ def error_vs_distance(distance, estimate, reference=None, title: str = "",
     if reference is not None:
         r = np.asarray(reference, float)
         okr = np.isfinite(d) & np.isfinite(r)
-        ax.scatter(d[okr], r[okr], s=4, color="tab:blue", alpha=0.5, label="reference")
+        ax.scatter(d[okr], r[okr], s=4, color="tab:blue", alpha=0.5, label=reference_label)
     if ok.any():
         hi = float(np.nanmax(d[ok]))
         ax.plot([0, hi], [0, hi], color="0.3", lw=1, label="y = x")

@@ -57,3 +57,42 @@ def test_source_move_settles_for_crf_and_not_for_the_simple_version():
     assert simple[1]["rounds"] is None or simple[1]["rounds"] > 3 * crf[1]["rounds"], \
         (crf[1], simple[1])
     assert crf[1]["rounds"] < epoch
+
+
+def test_boolean_actuator_output_with_agreement_bands():
+    rep = compare("examples/dilate.proto", "examples/dilate.toml", rounds=15)
+    out = rep.output("green")
+    assert out["kind"] == "boolean" and out["source"] == "actuator green"
+    assert out["agreement"] > 0.8
+    assert out["reference_self_error"] < 1 - out["agreement"] + 0.05
+    bands = [b for b in out["bins"] if b["count"]]
+    assert bands and all(0 <= b["agreement"] <= 1 for b in bands)
+    assert bands[0]["hi"] - bands[0]["lo"] == pytest.approx(0.1)
+
+
+def test_motion_outputs_report_wasserstein_over_the_last_quarter():
+    rep = compare("examples/disperse.proto", "examples/disperse.toml", rounds=32, count=40)
+    kinds = {o["name"]: o["kind"] for o in rep.outputs}
+    assert kinds == {"value": "vector", "mov": "motion"}
+    mov = rep.output("mov")
+    assert mov["wasserstein"] > 0 and mov["summary_rounds"] == [24, 31]
+    assert mov["reference_self_error"] is not None
+    assert len(rep.to_json()["series"]["outputs"]["mov"]["wasserstein"]) == 32
+
+
+def test_covariate_truth_compares_with_true_distance_to_the_leader():
+    rep = compare("examples/elect-leader-distance.proto", "examples/fig22-swarmbot-pen.toml")
+    out = rep.output("value")
+    assert out["truth"] == "covariate" and out["reference_self_error"] == 0.0
+    assert "mid" in out["abstraction_violations"]
+    # graph distance over noisy ranging: overestimates, by well under the pen size
+    assert 0 < out["mean_error"] < 0.5
+
+
+def test_run_verb_writes_snapshots_and_a_gif(tmp_path):
+    code = main(["run", "examples/flock.proto", "--scenario", "examples/flock.toml",
+                 "--rounds", "3", "-n", "30", "-o", str(tmp_path)])
+    assert code == 0
+    assert len(list(tmp_path.glob("flock-round*.png"))) == 3
+    gif = tmp_path / "flock.gif"
+    assert gif.exists() and gif.read_bytes()[:3] == b"GIF"
