@@ -88,14 +88,9 @@ class _Sight:
     """Exact segment visibility in a 2D manifold with a polygonal boundary."""
 
     def __init__(self, manifold: Manifold):
-        import shapely
         self.manifold = manifold
-        shape = manifold.shape()
-        oriented = shapely.orient_polygons(shape) if hasattr(shapely, "orient_polygons") \
-            else _orient(shape)
-        coords, ring, _, _ = geo.polygon_rings(np.array([oriented], dtype=object))
-        self.e0, self.e1, self.edge_ring = geo.ring_edges(coords, ring)
-        self.reflex = _reflex_vertices(self.e0, self.e1, self.edge_ring)
+        self.e0, self.e1, self.edge_ring = geo.oriented_edges(manifold.shape())
+        self.reflex = geo.reflex_vertices(manifold.shape())
 
     def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Segments that cross no boundary edge and whose midpoint is in M.
@@ -107,36 +102,6 @@ class _Sight:
             return np.zeros(0, dtype=bool)
         mid_in = self.manifold.contains(0.5 * (a + b))
         return mid_in & ~geo.segments_cross_edges(a, b, self.e0, self.e1)
-
-
-def _orient(shape):
-    from shapely.geometry import MultiPolygon
-    from shapely.geometry.polygon import orient
-    if shape.geom_type == "MultiPolygon":
-        return MultiPolygon([orient(p, 1.0) for p in shape.geoms])
-    return orient(shape, 1.0)
-
-
-def _reflex_vertices(e0, e1, ring) -> np.ndarray:
-    """Vertices where M's interior angle exceeds 180°: where geodesics bend.
-
-    Rings are oriented with the interior on the left (exterior CCW, holes
-    CW), so a right turn (negative cross product) is reflex.
-    """
-    if e0.shape[0] == 0:
-        return np.zeros((0, 2))
-    # Edge k ends where edge k+1 (of the same ring) starts; wrap per ring.
-    nxt = np.arange(e0.shape[0]) + 1
-    last = np.r_[ring[1:] != ring[:-1], True]
-    first_of_ring = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
-    ring_first = first_of_ring[np.searchsorted(first_of_ring, np.arange(e0.shape[0]), "right") - 1]
-    nxt[last] = ring_first[last]
-    nxt = np.minimum(nxt, e0.shape[0] - 1)
-    u = e1 - e0
-    w = e1[nxt] - e0[nxt]
-    cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-    scale = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1)
-    return np.unique(e1[cross < -1e-12 * scale], axis=0)
 
 
 # ---- geodesic distance ---------------------------------------------------------------

@@ -19,6 +19,7 @@ from proto_ref.density import count_for_neighbours
 from proto_ref.language.errors import ScenarioError
 from proto_ref.semantics.medium import (DEFAULT_MEMORY_LIMIT, Medium, check_radius,
                                         edge_bytes)
+from proto_ref.space.geometry import reflex_vertices
 
 _METHODS = ("jittered", "halton", "sobol")
 
@@ -39,6 +40,8 @@ class MeshSpec:
     weights: str = "voronoi"
     period: float = 1.0
     memory_limit: int = DEFAULT_MEMORY_LIMIT
+    jitter: float = 0.5
+    conform: bool = True
 
     @property
     def count(self) -> int:
@@ -48,7 +51,7 @@ class MeshSpec:
 
 def fine_mesh(manifold, radius, *, points_per_neighbourhood=200, rng=None,
               method="jittered", line_of_sight=None, weights="voronoi", period=1.0,
-              memory_limit=DEFAULT_MEMORY_LIMIT) -> Medium:
+              memory_limit=DEFAULT_MEMORY_LIMIT, jitter=0.5, conform=True) -> Medium:
     """A quasi-uniform Medium filling the manifold.
 
     Args:
@@ -65,9 +68,18 @@ def fine_mesh(manifold, radius, *, points_per_neighbourhood=200, rng=None,
         weights: "voronoi" or "mit".
         period: seconds per round.
         memory_limit: bytes the mesh may take (estimated before allocating).
+        jitter: displacement of a lattice point within its cell, as a
+            fraction of the cell (1 = anywhere in the cell). 0.5 keeps the
+            mesh even; graph distances on it are closer to Euclidean.
+        conform: in 2D non-convex manifolds, put points on the reflex
+            corners (obstacle corners), where geodesics bend.
     """
+    jitter = float(jitter)
+    if not 0.0 <= jitter <= 1.0:
+        raise ScenarioError(f"jitter must be in [0, 1], got {jitter}", key="jitter")
     spec = MeshSpec(manifold, check_radius(radius), _check_k(points_per_neighbourhood),
-                    _check_method(method), line_of_sight, weights, period, memory_limit)
+                    _check_method(method), line_of_sight, weights, period, memory_limit,
+                    jitter, bool(conform))
     return build(spec, rng)
 
 
@@ -175,7 +187,8 @@ def _points(spec: MeshSpec, rng) -> np.ndarray:
         cell = (hi - lo) / counts
         axes = [np.arange(c) for c in counts]
         idx = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, m.dim)
-        pts = lo + (idx + rng.random(idx.shape)) * cell
+        offset = 0.5 + spec.jitter * (rng.random(idx.shape) - 0.5)
+        pts = lo + (idx + offset) * cell
     else:
         from scipy.stats import qmc
         total = int(math.ceil(n * _box_fraction(m)))
@@ -187,4 +200,26 @@ def _points(spec: MeshSpec, rng) -> np.ndarray:
             power = max(0, int(math.ceil(math.log2(max(total, 1)))))
             unit = qmc.Sobol(m.dim, scramble=True, seed=seed).random_base2(power)[:total]
         pts = lo + unit * (hi - lo)
-    return pts[m.contains(pts)]
+    pts = pts[m.contains(pts)]
+    if spec.conform:
+        pts = _conform(pts, m, (m.measure() / max(n, 1)) ** (1.0 / m.dim))
+    return pts
+
+
+def _conform(pts: np.ndarray, manifold, spacing: float) -> np.ndarray:
+    """Put mesh points on the reflex corners of a planar manifold.
+
+    Geodesics bend exactly at those corners (around obstacles and holes);
+    a mesh point there lets graph paths bend there too instead of detouring
+    by up to a spacing at every corner. A lattice point closer than half a
+    spacing to a corner gives way, so the density stays even.
+    """
+    if manifold.dim != 2 or manifold.convex:
+        return pts
+    corners = reflex_vertices(manifold.shape())
+    corners = corners[manifold.contains(corners)] if corners.shape[0] else corners
+    if corners.shape[0] == 0:
+        return pts
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(corners).query(pts, k=1)
+    return np.vstack([pts[d >= 0.5 * spacing], corners])

@@ -273,3 +273,44 @@ def ball_lens_volume(d: np.ndarray, r1: float, r2: float) -> np.ndarray:
     out[part] = (math.pi * (r1 + r2 - dd) ** 2
                  * (dd * dd + 2 * dd * (r1 + r2) - 3 * (r1 - r2) ** 2) / (12 * dd))
     return out
+
+
+def oriented_edges(shape):
+    """Boundary edges of a (Multi)Polygon with the interior on their left.
+
+    Exterior rings counter-clockwise, holes clockwise. Returns (e0, e1, ring).
+    """
+    import shapely
+    if hasattr(shapely, "orient_polygons"):
+        oriented = shapely.orient_polygons(shape)
+    else:  # shapely < 2.1
+        from shapely.geometry import MultiPolygon
+        from shapely.geometry.polygon import orient
+        oriented = (MultiPolygon([orient(p, 1.0) for p in shape.geoms])
+                    if shape.geom_type == "MultiPolygon" else orient(shape, 1.0))
+    coords, ring, _, _ = polygon_rings(np.array([oriented], dtype=object))
+    return ring_edges(coords, ring)
+
+
+def reflex_vertices(shape) -> np.ndarray:
+    """Vertices where a planar region's interior angle exceeds 180°.
+
+    Shortest paths inside the region bend only there (corners of holes and
+    obstacles, inward corners of the outer boundary). With the interior on
+    the left of every edge, a right turn (negative cross product) is reflex.
+    """
+    e0, e1, ring = oriented_edges(shape)
+    if e0.shape[0] == 0:
+        return np.zeros((0, 2))
+    # Edge k ends where the next edge of its ring starts; the last edge of a
+    # ring continues with the ring's first.
+    nxt = np.arange(e0.shape[0]) + 1
+    last = np.r_[ring[1:] != ring[:-1], True]
+    starts = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
+    ring_start = starts[np.searchsorted(starts, np.arange(e0.shape[0]), "right") - 1]
+    nxt[last] = ring_start[last]
+    u = e1 - e0
+    w = e1[nxt] - e0[nxt]
+    cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    scale = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1)
+    return np.unique(e1[cross < -1e-12 * scale], axis=0)

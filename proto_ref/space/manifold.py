@@ -107,6 +107,17 @@ class Manifold:
         t0, t1 = self.segment_interval(a, b)
         return t0 <= t1
 
+    def segment_enters(self, a, b, tol: float = 1e-9) -> np.ndarray:
+        """(m,) bool: the segment passes through the set's interior.
+
+        Touching the boundary (grazing a corner, running along a face) does
+        not count: a path around an obstacle may touch it.
+        """
+        a, b = as_points(a, self.dim), as_points(b, self.dim)
+        t0, t1 = self.segment_interval(a, b)
+        length = np.linalg.norm(b - a, axis=1)
+        return (t1 - t0) * length > tol * (1.0 + length)
+
     # ---- structure -------------------------------------------------------------
     def shape(self):
         """The region as a shapely geometry (2D only; curves as 256-gons)."""
@@ -207,6 +218,9 @@ class Box(Manifold):
     def segment_interval(self, a, b):
         return geo.segment_box_interval(as_points(a, self.dim), as_points(b, self.dim),
                                         self.lo, self.hi)
+
+    def segment_enters(self, a, b, tol: float = 1e-9):
+        return _box_enters(self, as_points(a, self.dim), as_points(b, self.dim), tol)
 
     def shape(self):
         import shapely
@@ -341,6 +355,15 @@ class Polygon(Manifold):
         a, b = as_points(a, 2), as_points(b, 2)
         return (self.contains(a) | self.contains(b)
                 | geo.segments_cross_edges(a, b, self._e0, self._e1))
+
+    def segment_enters(self, a, b, tol: float = 1e-9):
+        import shapely
+        a, b = as_points(a, 2), as_points(b, 2)
+        mid = 0.5 * (a + b)
+        strictly = shapely.contains_xy(self.geom, mid[:, 0], mid[:, 1])
+        for p in (a, b):
+            strictly |= shapely.contains_xy(self.geom, p[:, 0], p[:, 1])
+        return strictly | geo.segments_cross_edges(a, b, self._e0, self._e1)
 
     def shape(self):
         return self.geom
@@ -596,7 +619,7 @@ class Obstructed(Manifold):
         a, b = as_points(a, self.dim), as_points(b, self.dim)
         ok = self.base.line_of_sight(a, b)
         for ob in self.obstacles:
-            ok &= ~ob.segment_hits(a, b)
+            ok &= ~ob.segment_enters(a, b)
         return ok
 
     def segment_hits(self, a, b):
@@ -622,6 +645,24 @@ class Obstructed(Manifold):
         spec = dict(self.base.to_spec())
         spec["obstacles"] = [o.to_spec() for o in self.obstacles]
         return spec
+
+
+def _box_enters(box: "Box", a, b, tol) -> np.ndarray:
+    # Open slabs: a segment lying in a face plane never enters.
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (box.lo - a) / d
+        tb = (box.hi - a) / d
+    t_near = np.minimum(ta, tb)
+    t_far = np.maximum(ta, tb)
+    parallel = d == 0
+    inside = (a > box.lo) & (a < box.hi)
+    t_near = np.where(parallel, np.where(inside, -np.inf, np.inf), t_near)
+    t_far = np.where(parallel, np.where(inside, np.inf, -np.inf), t_far)
+    t0 = np.maximum(t_near.max(axis=1), 0.0)
+    t1 = np.minimum(t_far.min(axis=1), 1.0)
+    length = np.linalg.norm(d, axis=1)
+    return (t1 - t0) * length > tol * (1.0 + length)
 
 
 def _interior(ob: Manifold, p: np.ndarray) -> np.ndarray:

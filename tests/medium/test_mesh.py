@@ -30,8 +30,9 @@ def test_mesh_in_1d_and_3d():
     m1 = fine_mesh(Interval(0, 100), 5.0, points_per_neighbourhood=50)
     assert _interior_counts(m1, 5.0, 0.0, 100.0).mean() == pytest.approx(50, rel=0.05)
     cube = Box([0, 0, 0], [10, 10, 10])
-    m3 = fine_mesh(cube, 2.5, points_per_neighbourhood=40, rng=np.random.default_rng(1))
-    assert _interior_counts(m3, 2.5, 0.0, 10.0).mean() == pytest.approx(40, rel=0.08)
+    m3 = fine_mesh(cube, 2.5, points_per_neighbourhood=100, rng=np.random.default_rng(1))
+    # A lattice of ~13 cells a side rounds the count by a few per cent.
+    assert _interior_counts(m3, 2.5, 0.0, 10.0).mean() == pytest.approx(100, rel=0.08)
     # The half-range balls leave small pockets uncovered; compare with coverage.
     from scipy.spatial import cKDTree
     probe = np.random.default_rng(9).random((400_000, 3)) * 10
@@ -82,3 +83,12 @@ def test_too_large_mesh_is_refused_naming_points_per_neighbourhood():
 def test_mesh_spec_count():
     spec = MeshSpec(Ball([0, 0, 0], 10.0), 2.0, 100)
     assert spec.count == round(100 * (10.0 / 2.0) ** 3)
+
+
+def test_mesh_points_sit_on_obstacle_corners_and_see_round_them():
+    space = with_obstacles(BOX, [Box([29, 0], [31, 50])])
+    m = fine_mesh(space, 6.0, points_per_neighbourhood=30, rng=np.random.default_rng(0))
+    corners = np.array([[29.0, 50.0], [31.0, 50.0]])
+    idx = [int(np.flatnonzero(np.all(m.positions == c, axis=1))[0]) for c in corners]
+    row = m.dst[m.indptr[idx[0]]:m.indptr[idx[0] + 1]]
+    assert idx[1] in row          # along the obstacle's top face: touching is not blocking
