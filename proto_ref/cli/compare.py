@@ -11,7 +11,7 @@ HELP = "compare the discrete swarm with the continuous reference on a scenario"
 
 def add_scenario_arguments(p) -> None:
     """The flags ``compare`` and ``run`` share (they override the file)."""
-    p.add_argument("program", help="a .proto file (or a library name)")
+    p.add_argument("program", help="a .proto file")
     p.add_argument("--scenario", metavar="FILE",
                    help="scenario TOML (default: the embedded default scenario)")
     g = p.add_mutually_exclusive_group()

@@ -78,6 +78,9 @@ def resolve(sc: S.Scenario) -> Setup:
     try:
         platform = load_platform(sc.platform)
     except ProtoError as e:
+        if "platform" in sc.overridden:
+            flag = sc.overridden["platform"]
+            raise ScenarioError(f"{flag}: {e.message}", hint=e.hint, key=flag) from None
         raise ScenarioError(f"platform: {e.message}", span=sc.span(("platform",)),
                             hint=e.hint, key="platform") from None
     period = sc.round_period or float(platform.clock.period)

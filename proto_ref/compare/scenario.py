@@ -193,6 +193,7 @@ class Scenario:
     k_interpolate: int = 4
     outputs: list = field(default_factory=list)
     _times: list = field(default_factory=list, repr=False)   # (obj, attr, seconds, key)
+    overridden: dict = field(default_factory=dict)   # setting -> command-line flag
 
     def span(self, key) -> Span:
         if isinstance(key, str):
@@ -631,6 +632,7 @@ _OVERRIDES = {"count": "-n", "n": "-n", "neighbours": "--neighbours", "platform"
 def apply_overrides(sc: Scenario, **overrides) -> Scenario:
     """Command-line flags (or API keywords) over the file's settings."""
     sc = copy.copy(sc)
+    sc.overridden = dict(sc.overridden)
     for k, v in overrides.items():
         if v is None:
             continue
@@ -639,6 +641,7 @@ def apply_overrides(sc: Scenario, **overrides) -> Scenario:
             raise ScenarioError(f"unknown scenario override '{k}'", key=k,
                                 hint="expected one of: " + ", ".join(sorted(_OVERRIDES)))
         _override(sc, k, v, flag)
+        sc.overridden["count" if k == "n" else k] = flag
     return sc
 
 

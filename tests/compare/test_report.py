@@ -103,3 +103,11 @@ def test_abstraction_violations_reach_the_report(fake_paths):
     rep = compare("(+ (sense 1) (rnd 0 1))", fake_paths)
     assert rep.output("value")["abstraction_violations"] == ["rnd"]
     assert any("discretisation" in line for line in rep.violation_lines())
+
+
+def test_public_api_is_callable_even_after_submodule_imports(fake_paths):
+    import proto_ref
+    import proto_ref.compare.metrics  # noqa: F401  (binds proto_ref.compare to the package)
+
+    rep = proto_ref.compare("(sense 1)", fake_paths, seed=4)
+    assert rep.to_json()["scenario"]["seed"] == 4

@@ -145,3 +145,27 @@ def test_manifold_errors_are_located_in_the_file():
     with pytest.raises(ScenarioError) as e:
         resolve(S.parse_scenario(text, "m.toml"))
     assert e.value.span.line == 5 and e.value.key.startswith("manifold.hi")
+
+
+def test_environment_moves_sources_along_paths_and_jumps():
+    pytest.importorskip("proto_ref.space.sensors")
+    import numpy as np
+
+    from proto_ref.compare.runner import build_environment
+
+    text = ("[sensors.sense1]\nregion = { shape = 'disk', center = [0.0, 0.0], radius = 1.0 }\n"
+            "path = [ { round = 0, center = [0.0, 0.0] }, { round = 10, center = [10.0, 0.0] } ]\n"
+            "[sensors.is-light]\nregion = { shape = 'box', min = [0.0, 0.0], max = [1.0, 1.0] }\n"
+            "[[perturbations]]\ntime = 4.0\nkind = 'move-source'\nsensor = 'is-light'\n"
+            "to = [5.5, 5.5]\n")
+    sc = S.parse_scenario(text, "env.toml")
+    S.finish_times(sc, 2.0)                      # 2 s per round: time 4 s is round 2
+    assert sc.perturbations[0].round == 2
+    env = build_environment(sc, 2.0)
+    pts = np.array([[0.0, 0.0], [5.0, 0.0], [5.5, 5.5]])
+    read = lambda name, t: env.values(name, (np.ones(3),) if name == "sense" else (),  # noqa
+                                      pts, t, np.arange(3), None)
+    assert read("sense", 0.0).tolist() == [1.0, 0.0, 0.0]
+    assert read("sense", 10.0).tolist() == [0.0, 1.0, 0.0]     # round 5: centre (5, 0)
+    assert read("is-light", 2.0).tolist() == [1.0, 0.0, 0.0]   # round 1: not moved yet
+    assert read("is-light", 4.0).tolist() == [0.0, 0.0, 1.0]   # round 2: moved
