@@ -112,12 +112,19 @@ class Report:
     Attributes:
         data: the JSON document (see ``docs/report-schema.md``).
         arrays: per output name, the last round's arrays for the pictures.
-        figures: figure name → written path (after ``write``) or Figure.
+        figures: figure name → written PNG path (after ``write``), else the
+            matplotlib Figure (built on first access).
     """
 
     data: dict
     arrays: dict = field(default_factory=dict)
-    figures: dict = field(default_factory=dict)
+    _figures: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def figures(self) -> dict:
+        if not self._figures:
+            self._figures = self.make_figures()
+        return self._figures
 
     # ------------------------------------------------------------ reading
     @property
@@ -236,13 +243,17 @@ class Report:
         written = []
         pngs = {}
         if plots or html_page:
-            for name, fig in self.make_figures().items():
+            figs = {n: f for n, f in self.figures.items() if not isinstance(f, Path)} \
+                or self.make_figures()
+            paths = {}
+            for name, fig in figs.items():
                 png = _png_bytes(fig)
                 pngs[name] = png
                 if plots:
-                    p = atomic_write(out_dir / f"{stem}-{name}.png", png)
-                    self.figures[name] = p
-                    written.append(p)
+                    paths[name] = atomic_write(out_dir / f"{stem}-{name}.png", png)
+                    written.append(paths[name])
+            if paths:
+                self._figures = paths
         jp = Path(json_path) if json_path else out_dir / f"{stem}.json"
         written.append(atomic_write(jp, self.json_text()))
         if html_page:

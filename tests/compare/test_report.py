@@ -111,3 +111,12 @@ def test_public_api_is_callable_even_after_submodule_imports(fake_paths):
 
     rep = proto_ref.compare("(sense 1)", fake_paths, seed=4)
     assert rep.to_json()["scenario"]["seed"] == 4
+
+
+def test_figures_are_matplotlib_figures_then_paths(tmp_path, synthetic):
+    from matplotlib.figure import Figure
+
+    assert "error_over_time" in synthetic.figures
+    assert all(isinstance(f, Figure) for f in synthetic.figures.values())
+    synthetic.write(tmp_path)
+    assert all(p.exists() for p in synthetic.figures.values())
