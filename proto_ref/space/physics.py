@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 _WALL_BISECTIONS = 12
-_RELAX_PASSES = 4
+_RELAX_PASSES = 64   # relaxation passes at most; a pass with no overlap ends it
 
 
 def velocity_columns(value, dim: int, n: int) -> np.ndarray:
@@ -140,7 +140,7 @@ class Physics:
         idx = np.arange(len(pos)) if alive is None else np.flatnonzero(alive)
         for _ in range(_RELAX_PASSES):
             p = pos[idx]
-            pairs = cKDTree(p).query_pairs(gap * (1 - 1e-9), output_type="ndarray")
+            pairs = cKDTree(p).query_pairs(gap * (1 - 1e-6), output_type="ndarray")
             if len(pairs) == 0:
                 break
             self.bumps += len(pairs)
