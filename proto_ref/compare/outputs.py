@@ -159,13 +159,43 @@ def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
     if not sc.outputs and sc.motion:
         specs.append(OutputSpec(name="mov", actuator="mov", kind="motion"))
     plan = []
-    for s in specs:
+    for i, s in enumerate(specs):
+        key = ("outputs", i) if sc.outputs else ("outputs",)
         kind = s.kind
         if kind == "auto":
             kind = _auto_kind(program, s, sc, swarm)
+        sample = output_value(swarm.rounds[-1], s.actuator)
+        if kind in ("scalar", "boolean") and isinstance(sample, tuple):
+            raise sc.error(f"output '{s.name}' is a tuple, not a {kind}", (*key, "kind"),
+                           hint="use kind = 'vector' (or 'motion' for mov)")
+        if kind in ("vector", "motion") and not isinstance(sample, tuple):
+            raise sc.error(f"output '{s.name}' is a single number, not a {kind}",
+                           (*key, "kind"), hint="use kind = 'scalar' or 'boolean'")
+        if kind == "motion" and not sc.motion:
+            raise sc.error("a motion output needs motion = true", (*key, "kind"))
         plan.append(Planned(s, s.name, kind, s.actuator,
                             abstraction_violations(program, s.actuator)))
     return plan
+
+
+def check_actuators(program, sc: Scenario) -> None:
+    """Before any run: every output actuator exists and the program drives it."""
+    for i, s in enumerate(sc.outputs):
+        if s.actuator is not None:
+            _check_actuator(program, sc, s, ("outputs", i))
+
+
+def _check_actuator(program, sc: Scenario, s: OutputSpec, key) -> None:
+    p = lookup(s.actuator)
+    if p is None or p.kind != "actuator":
+        raise sc.error(f"'{s.actuator}' is not an actuator", (*key, "actuator"),
+                       hint="actuators: mov, red, green, blue, leds, rgb, flex, ...")
+    used = {n.op for r in [program.main, *(d.body for d in program.defs)]
+            for n in core.walk(r) if isinstance(n, core.Prim)}
+    if p.name not in used:
+        raise sc.error(f"the program never drives the actuator '{s.actuator}'",
+                       (*key, "actuator"))
+    s.actuator = p.name
 
 
 def _auto_kind(program, s: OutputSpec, sc: Scenario, swarm) -> str:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..language.errors import ProtoError, ScenarioError
 from . import scenario as S
-from .outputs import compare_outputs, output_plan
+from .outputs import check_actuators, compare_outputs, output_plan
 from .report import SCHEMA, Report
 
 STREAMS = ("placement", "swarm", "mesh", "refined_mesh", "reference", "projections",
@@ -386,6 +386,7 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
     sc = S.apply_overrides(S.load_scenario(scenario), **overrides)
     prog, prog_file, prog_text = load_program(program, path)
     setup = resolve(sc)
+    check_actuators(prog, sc)
     env = build_environment(sc, setup.period)
     timing = {}
 

@@ -120,3 +120,13 @@ def test_figures_are_matplotlib_figures_then_paths(tmp_path, synthetic):
     assert all(isinstance(f, Figure) for f in synthetic.figures.values())
     synthetic.write(tmp_path)
     assert all(p.exists() for p in synthetic.figures.values())
+
+
+def test_an_actuator_the_program_never_drives_is_a_located_error(fake_paths):
+    from proto_ref.language.errors import ScenarioError
+
+    text = fake_paths + '[[outputs]]\nname = "led"\nactuator = "green"\n'
+    with pytest.raises(ScenarioError) as e:
+        compare("(sense 1)", text)
+    assert "never drives" in e.value.message and e.value.key == "outputs.0.actuator"
+    assert e.value.span.line == text.splitlines().index('actuator = "green"') + 1
