@@ -116,6 +116,8 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     """
     fig = Figure(figsize=(10, 4.4), dpi=100, layout="constrained")
     axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
+    if np.atleast_2d(np.asarray(mesh_pos)).shape[1] == 1 and not vectors:
+        return _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title)
     mp, dp = _plane(mesh_pos), _plane(dev_pos)
     if vectors:
         mv, dv = _plane(mesh_val), _plane(dev_val)
@@ -142,6 +144,27 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
             lo, hi = (_plane(np.asarray(b)[None, :])[0] for b in bounds)
             ax.set_xlim(lo[0], hi[0])
             ax.set_ylim(lo[1], hi[1])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title):
+    """On an interval the value is a curve: value against position."""
+    mx = np.asarray(mesh_pos, float).reshape(-1)
+    dx = np.asarray(dev_pos, float).reshape(-1)
+    mv, dv = np.asarray(mesh_val, float), np.asarray(dev_val, float)
+    order = np.argsort(mx)
+    axes[0].plot(mx[order], mv[order], color="tab:blue", lw=1)
+    axes[1].plot(mx[order], mv[order], color="tab:blue", lw=0.8, alpha=0.5, label="reference")
+    axes[1].scatter(dx, dv, s=12, color="tab:red", label="swarm")
+    axes[1].legend(fontsize=8)
+    axes[0].set_title(f"reference ({len(mx)} mesh points)")
+    axes[1].set_title(f"swarm ({len(dx)} devices)")
+    for ax in axes:
+        ax.set_xlabel("position")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("value")
     if title:
         fig.suptitle(title)
     return fig

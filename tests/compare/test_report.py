@@ -130,3 +130,28 @@ def test_an_actuator_the_program_never_drives_is_a_located_error(fake_paths):
         compare("(sense 1)", text)
     assert "never drives" in e.value.message and e.value.key == "outputs.0.actuator"
     assert e.value.span.line == text.splitlines().index('actuator = "green"') + 1
+
+
+def test_cli_flags_json_no_plots_html(tmp_path, fake_paths, capsys):
+    from proto_ref.cli import main
+
+    sc = tmp_path / "s.toml"
+    sc.write_text(fake_paths)
+    prog = tmp_path / "p.proto"
+    prog.write_text("(sense 1)\n")
+    out = tmp_path / "out"
+    code = main(["compare", str(prog), "--scenario", str(sc), "-o", str(out), "--no-plots",
+                 "--html", "--json", str(tmp_path / "x.json"), "--seed", "5"])
+    assert code == 0
+    assert json.loads((tmp_path / "x.json").read_text())["scenario"]["seed"] == 5
+    assert (out / "p.html").exists() and not list(out.glob("*.png"))
+    err = capsys.readouterr().err
+    assert "wrote:" in err and "x.json" in err
+
+
+def test_one_dimensional_side_by_side_is_a_curve():
+    from proto_ref.viz.figures import side_by_side
+
+    x = np.linspace(0, 1, 20)[:, None]
+    fig = side_by_side(x, x[:, 0], x[::4], x[::4, 0] * 1.1)
+    assert len(fig.axes) == 2 and fig.axes[0].lines
