@@ -7,7 +7,7 @@ points sum to the measure of M ∩ (union of half-range balls), the space
 the set approximates well.
 
 * 1D: exact (interval arithmetic).
-* 2D: exact for polygonal manifolds: cells from ``scipy.spatial.Voronoi``,
+* 2D: exact for polygonal manifolds: cells from the Delaunay triangulation,
   clipped to M with shapely where the half-range disk reaches M's
   boundary, and intersected with the disk in closed form (signed
   triangle ∩ disk areas summed over cell edges). Curved manifold
@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import Voronoi, cKDTree
+from scipy.spatial import Delaunay, Voronoi, cKDTree
 
 from proto_ref.language.errors import ScenarioError
 from proto_ref.space import geometry as geo
@@ -120,23 +120,49 @@ def _weights_1d(x: np.ndarray, r: float, manifold) -> np.ndarray:
 # ---- 2D -----------------------------------------------------------------------
 
 def _voronoi_rings(pts: np.ndarray, r: float):
-    """Voronoi cells of pts as ring coordinates: (coords, ring index per coord).
+    """Voronoi cells of pts as rings: (vertex coords, owner per vertex, lengths).
 
-    Four far-away guard sites make every real cell bounded.
+    Built from the Delaunay triangulation (half the cost of qhull's Voronoi
+    here): a cell's vertices are the circumcentres of the triangles around
+    its site, in angular order about the site (the cell is convex and holds
+    it). Four far-away guard sites make every real cell bounded.
     """
     n = pts.shape[0]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c = 0.5 * (lo + hi)
     far = 10.0 * (float(np.max(hi - lo)) + r) + 1.0
     guards = c + far * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float)
-    vor = Voronoi(np.vstack([pts, guards]))
+    allp = np.vstack([pts, guards])
+    tri = Delaunay(allp)
+    if tri.coplanar.shape[0]:
+        return _voronoi_rings_qhull(allp, n)
+    s = tri.simplices
+    a, b, cc = allp[s[:, 0]], allp[s[:, 1]] - allp[s[:, 0]], allp[s[:, 2]] - allp[s[:, 0]]
+    bb, cs = np.einsum("ij,ij->i", b, b), np.einsum("ij,ij->i", cc, cc)
+    d = 2.0 * (b[:, 0] * cc[:, 1] - b[:, 1] * cc[:, 0])
+    centre = a + np.stack([cc[:, 1] * bb - b[:, 1] * cs, b[:, 0] * cs - cc[:, 0] * bb], axis=1) / d[:, None]
+    site = s.ravel()
+    t = np.repeat(np.arange(s.shape[0]), 3)
+    keep = site < n
+    site, t = site[keep], t[keep]
+    angle = np.arctan2(centre[t, 1] - pts[site, 1], centre[t, 0] - pts[site, 0])
+    order = np.lexsort((angle, site))
+    site, t = site[order], t[order]
+    lengths = np.bincount(site, minlength=n)
+    if np.any(lengths < 3):
+        return _voronoi_rings_qhull(allp, n)
+    return centre[t], site, lengths
+
+
+def _voronoi_rings_qhull(allp: np.ndarray, n: int):
+    """The same rings from qhull's Voronoi (degenerate inputs)."""
+    vor = Voronoi(allp)
     regions = [vor.regions[k] for k in vor.point_region[:n]]
     lengths = np.fromiter((len(g) for g in regions), dtype=np.int64, count=n)
     if np.any(lengths < 3) or any(-1 in g for g in regions):
         raise AssertionError("unbounded Voronoi cell despite guard sites")
     flat = np.fromiter((v for g in regions for v in g), dtype=np.int64, count=int(lengths.sum()))
-    owner = np.repeat(np.arange(n), lengths)
-    return vor.vertices[flat], owner, lengths
+    return vor.vertices[flat], np.repeat(np.arange(n), lengths), lengths
 
 
 def _weights_2d(pts: np.ndarray, r: float, manifold) -> np.ndarray:

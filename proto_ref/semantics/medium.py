@@ -226,12 +226,12 @@ def build_edges(positions: np.ndarray, radius: float, sight_manifold=None,
     src = np.concatenate([i, j, self_idx])
     dst = np.concatenate([j, i, self_idx])
     del i, j
-    # Counting sort by src, then sort dst within each row by a stable
-    # sort of the combined key (one int64 argsort).
+    # One sort of the combined key orders by src then dst (keys are unique).
     key = src * n + dst
-    order = np.argsort(key, kind="stable")
-    src, dst = src[order], dst[order]
-    del key, order
+    del src, dst
+    key.sort()
+    src, dst = np.divmod(key, n)
+    del key
     counts = np.bincount(src, minlength=n)
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
