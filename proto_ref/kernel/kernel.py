@@ -39,7 +39,7 @@ from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
 from .neighbourhood import Localiser, NeighbourTable, edge_values, hood_from_edges
-from .radio import Backoff, CommGraph, airtime, deliver, packets_for
+from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, flatten, shape_of, unflatten, width
 
 # Sensors every platform answers (geometry and identity of the kernel).
@@ -145,6 +145,7 @@ class Kernel:
         self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
         self.blackboard = p.neighbours.discovery == "blackboard"
         self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
+        self.sizes = layout(p.name)
         self.physics = Physics(p.body, manifold, self.rng)
         self.velocity = np.zeros((n, self.dim))
 
@@ -312,8 +313,8 @@ class Kernel:
         if len(tx) == 0:
             return
         numbers = sum(width(self.pending.shapes[k]) for k in self.pending.keys())
-        extra = 4 * self.dim if self.platform.localisation.coordinates == "global" else 0
-        k = packets_for(numbers, self.platform.comm, extra)
+        coords = self.dim if self.platform.localisation.coordinates == "global" else 0
+        k = packets_for(numbers, self.platform.comm, coords * self.sizes["coordinate"], self.sizes)
         self.busy_until[tx] = t + airtime(k, self.platform.comm)
         for key in self.pending.keys():
             val, ok = self.pending.read(key, tx)

@@ -111,9 +111,35 @@ class CommGraph:
         return np.clip((self.radius - d) / span, 0.0, 1.0)
 
 
-def packets_for(numbers: int, comm, extra_bytes: int = 0) -> int:
+def layout(platform_name: str) -> dict:
+    """Byte sizes of a message's fields on a platform's processor.
+
+    The bundled platforms use the VM's data layout of the compiler's
+    resource table (so the kernel and the memory fit agree); a user's
+    platform gets MIT Proto's 32-bit layout.
+    """
+    try:
+        from ..platforms.resources import resources
+        r = resources(platform_name)
+    except Exception:  # a user's own platform (or the table not there)
+        r = {}
+    return {"id": r.get("id_bytes", 2), "timestamp": r.get("timestamp_bytes", 4),
+            "number": r.get("scalar_bytes", BYTES_PER_NUMBER) + r.get("tag_bytes", 0),
+            "coordinate": r.get("coordinate_bytes", 4)}
+
+
+def message_bytes(numbers: int, sizes: dict, coordinates: int = 0) -> int:
+    """Bytes of one export message: header, global coordinates, the numbers."""
+    return (sizes["id"] + sizes["timestamp"] + coordinates * sizes["coordinate"]
+            + numbers * sizes["number"])
+
+
+def packets_for(numbers: int, comm, extra_bytes: int = 0, sizes: dict | None = None) -> int:
     """Packets one message of ``numbers`` exported numbers needs."""
-    size = HEADER_BYTES + extra_bytes + BYTES_PER_NUMBER * numbers
+    if sizes is None:
+        size = HEADER_BYTES + extra_bytes + BYTES_PER_NUMBER * numbers
+    else:
+        size = message_bytes(numbers, sizes) + extra_bytes
     if math.isinf(comm.packet_bytes):
         return 1
     return max(1, math.ceil(size / comm.packet_bytes))

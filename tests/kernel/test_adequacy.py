@@ -153,3 +153,43 @@ def test_other_dimensions(dim):
     env.set_region("sense", 1, lambda p: p[:, 0] < 0.5)
     assert_same(parse("(tup (distance-to (sense 1)) (int-hood (nbr (vlen (coord)))))"), medium,
                 rounds=8, seed=dim, env=env)
+
+
+def _goldens():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "test_golden.py"
+    if not path.exists():
+        return None, []
+    spec = importlib.util.spec_from_file_location("_golden_runner", path)
+    mod = importlib.util.module_from_spec(spec)
+    import sys
+    sys.modules[spec.name] = mod   # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    files = [g for g in (mod.read_header(p) for p in mod.GOLDEN_FILES)
+             if g.kind in ("expect", "expect-each")
+             and g.keys.get("platform", "ideal") == "ideal"]
+    return mod, files
+
+
+_GOLDEN_MOD, _GOLDEN_FILES = _goldens()
+
+
+@pytest.mark.parametrize("golden", _GOLDEN_FILES, ids=[g.path.stem for g in _GOLDEN_FILES])
+def test_every_golden_program_equals_reference_every_round(golden):
+    import json
+
+    from proto_ref import api
+
+    keys = golden.keys
+    seed = int(keys.get("seed", 0))
+    rng = np.random.default_rng(seed)
+    if "positions" in keys:
+        pts = np.asarray(json.loads(keys["positions"]), dtype=float)
+    else:
+        pts = api.place_devices(int(keys.get("devices", 1)), rng)
+    radius = float(keys.get("radius", api.DEFAULT_RANGE))
+    program = load(golden.path)
+    medium = make_medium(pts, radius)
+    rounds = max(int(keys.get("rounds", 1)), 3)
+    assert_same(program, medium, rounds=rounds, seed=seed, env=Environment())

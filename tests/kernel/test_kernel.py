@@ -8,7 +8,7 @@ import pytest
 from proto_ref.kernel.clocks import Clocks
 from proto_ref.kernel.faults import Add, Displace, Kill, MoveSource, Poke
 from proto_ref.kernel.kernel import Kernel
-from proto_ref.kernel.radio import Backoff, CommGraph, airtime, packets_for
+from proto_ref.kernel.radio import Backoff, CommGraph, airtime, layout, message_bytes, packets_for
 from proto_ref.platforms import load_platform
 from proto_ref.space.manifold import Box, Manifold
 
@@ -92,12 +92,17 @@ def test_packets_and_bandwidth():
     mica = load_platform("mica2").comm
     assert packets_for(1, mica) == 1 and packets_for(6, mica) == 1   # 8 + 24 bytes
     assert packets_for(7, mica) == 2
+    sizes = layout("mica2")    # 8-bit layout: 2-byte id, 2-byte stamp, 4+1 per number
+    assert message_bytes(3, sizes, coordinates=2) == 2 + 2 + 8 + 15
+    assert packets_for(5, mica, 0, sizes) == 1 and packets_for(6, mica, 0, sizes) == 2
     assert math.isclose(airtime(3, mica), 3 / (19200 / 256))
     assert packets_for(1000, IDEAL.comm) == 1 and airtime(5, IDEAL.comm) == 0
 
 
 def test_multi_packet_messages_are_lost_more_often():
-    lossy = TABLE.with_(comm={"rx_loss": 0.3, "packet_bytes": 16, "bit_rate": math.inf})
+    lossy = TABLE.with_(comm={"rx_loss": 0.3, "packet_bytes": 40, "bit_rate": math.inf})
+    k_of = {w: packets_for(1 + w, lossy.comm, 0, layout("sim")) for w in (1, 8)}
+    assert k_of == {1: 1, 8: 3}
     got = {}
     for width in (1, 8):          # 1 packet vs 3 packets per message
         class Wide(Counter):
@@ -108,7 +113,7 @@ def test_multi_packet_messages_are_lost_more_often():
         k = Kernel(Wide(), line(2, 0.5), platform=lossy, radius=1.0, rng=np.random.default_rng(3))
         k.run(400)
         got[width] = k.stats["receipts"] / (2 * k.stats["messages"] / 2)
-    assert abs(got[1] - 0.7) < 0.07 and abs(got[8] - 0.7 ** 3) < 0.07
+    assert abs(got[1] - 0.7) < 0.07 and abs(got[8] - 0.7 ** k_of[8]) < 0.07
 
 
 def test_bandwidth_bounds_messages_per_second():

@@ -40,15 +40,13 @@ def test_ideal_is_exact_and_sim_is_not_synchronous():
 
 def test_resources_agree_with_the_compilers_table():
     resources = pytest.importorskip("proto_ref.platforms.resources")
-    fn = getattr(resources, "resources", None)
-    if fn is None:
-        pytest.skip("resources() not there yet")
-    for name in ("mica2", "topobo", "swarmbot", "icreate"):
-        r = fn(name)
+    for name in BUNDLED:
+        r = resources.resources(name)
         p = load_platform(name)
-        ram = getattr(r, "ram_bytes", None) or getattr(r, "ram", None) or (r.get("ram_bytes") if isinstance(r, dict) else None)
-        if ram is not None:
-            assert float(ram) == p.resources.ram_bytes, name
+        assert float(r["ram_bytes"]) == p.resources.ram_bytes, name
+        assert float(r["flash_bytes"]) == p.resources.flash_bytes, name
+        assert float(r["capacity"]) == p.neighbours.capacity, name
+        assert (r["position_dims"] == 0) == (p.localisation.coordinates == "connectivity"), name
 
 
 def _err(text):
