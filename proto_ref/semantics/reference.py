@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..runtime import RoundInput, RoundRecord, Trace
+from ..runtime import Neighbourhood, RoundInput, RoundOutput, RoundRecord, Trace
 from .interpret import Evaluator
-from .values import take
+from .values import take, zeros_like
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,44 @@ class MediumInfo:
     n: int
 
 
-def _medium_info(medium) -> MediumInfo:
-    return MediumInfo(radius=float(medium.radius), weights=np.asarray(medium.weights),
-                      dim=int(medium.dim), n=int(medium.n))
+# Points are evaluated in blocks of about this many edges: every edge-sized
+# temporary then stays small enough for the allocator to reuse (large ones
+# are fresh mmaps, page-faulted on every use) and for the caches. The
+# meaning does not depend on the blocking — each point's round depends only
+# on its own edges and on the previous round's exports — except for the
+# order in which random primitives draw, so media up to twice this size are
+# evaluated in one block (bit-identical to an unblocked run).
+BLOCK_EDGES = 1 << 18
+
+
+def blocks_of(indptr: np.ndarray, block_edges: int | None = None) -> list:
+    """Contiguous point ranges [b0, b1) of about ``block_edges`` edges each
+    (default ``BLOCK_EDGES``)."""
+    block_edges = BLOCK_EDGES if block_edges is None else int(block_edges)
+    n = indptr.shape[0] - 1
+    total = int(indptr[-1])
+    if total <= 2 * block_edges or n <= 1:
+        return [(0, n)]
+    cuts = np.searchsorted(indptr, np.arange(block_edges, total, block_edges))
+    bounds = np.unique(np.concatenate([[0], np.clip(cuts, 1, n - 1), [n]]))
+    return [(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:])]
+
+
+def sub_hood(hood: Neighbourhood, b0: int, b1: int) -> Neighbourhood:
+    """Rows [b0, b1) of a neighbourhood: observers renumbered, ``dst`` global."""
+    if b0 == 0 and b1 == hood.n:
+        return hood
+    e0, e1 = int(hood.indptr[b0]), int(hood.indptr[b1])
+    return Neighbourhood(n=b1 - b0, indptr=hood.indptr[b0:b1 + 1] - e0,
+                         src=hood.src[e0:e1] - b0, dst=hood.dst[e0:e1], vec=hood.vec[e0:e1],
+                         lag=hood.lag[e0:e1], weight=hood.weight[e0:e1],
+                         is_self=hood.is_self[e0:e1])
+
+
+def _medium_info(medium, b0: int = 0, b1: int | None = None) -> MediumInfo:
+    w = np.asarray(medium.weights)[b0:b1]
+    return MediumInfo(radius=float(medium.radius), weights=w, dim=int(medium.dim),
+                      n=int(w.shape[0]))
 
 
 def _receiver(previous: dict, hood):
@@ -63,14 +98,73 @@ def _receiver(previous: dict, hood):
     return received
 
 
-def _sensor_reader(environment, medium, t: float):
-    positions = np.asarray(medium.positions)
-    index = np.arange(medium.n)
-    info = _medium_info(medium)
+def _sensor_reader(environment, medium, t: float, b0: int, b1: int):
+    positions = np.asarray(medium.positions)[b0:b1]
+    index = np.arange(b0, b1)
+    info = _medium_info(medium, b0, b1)
 
     def sensors(name, args):
         return environment.values(name, args, positions, t, index, info)
     return sensors
+
+
+def _concat(parts: list):
+    """Block values (runtime values over consecutive rows) as one value."""
+    if len(parts) == 1:
+        return parts[0]
+    if isinstance(parts[0], tuple):
+        return tuple(_concat([p[i] for p in parts]) for i in range(len(parts[0])))
+    return np.concatenate([np.asarray(p) for p in parts])
+
+
+def _merge(dicts: list, sizes: list) -> dict:
+    """Per-block ``{key: (value, mask)}`` as one dict over all points."""
+    if len(dicts) == 1:
+        return dicts[0]
+    out = {}
+    for key in dicts[0]:
+        if not all(key in d for d in dicts):
+            # Not reached in some block (it cannot happen: every block runs
+            # the same code); absent there rather than guessed.
+            like = next(d[key][0] for d in dicts if key in d)
+            parts = [d[key] if key in d else (zeros_like(_rows(like, m)), np.zeros(m, bool))
+                     for d, m in zip(dicts, sizes)]
+        else:
+            parts = [d[key] for d in dicts]
+        out[key] = (_concat([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+    return out
+
+
+def _rows(like, m: int):
+    if isinstance(like, tuple):
+        return tuple(_rows(x, m) for x in like)
+    return np.zeros(m)
+
+
+class _BlockedEvaluator:
+    """One ``Evaluator`` per block of points, each holding its block's state."""
+
+    def __init__(self, program, rng, blocks):
+        self.blocks = blocks
+        self.evaluators = [Evaluator(program, rng) for _ in blocks]
+        self._hood = None
+        self._subs = None
+
+    def step(self, medium, hood, t: float, dt: float, first: bool, environment, previous):
+        if hood is not self._hood:
+            self._hood = hood
+            self._subs = [sub_hood(hood, b0, b1) for b0, b1 in self.blocks]
+        outs = []
+        for (b0, b1), ev, sub in zip(self.blocks, self.evaluators, self._subs):
+            m = b1 - b0
+            inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub,
+                             sensors=_sensor_reader(environment, medium, t, b0, b1),
+                             received=_receiver(previous, sub), first=np.full(m, first))
+            outs.append(ev.step(inp))
+        sizes = [b1 - b0 for b0, b1 in self.blocks]
+        return RoundOutput(value=_concat([o.value for o in outs]),
+                           exports=_merge([o.exports for o in outs], sizes),
+                           actuators=_merge([o.actuators for o in outs], sizes))
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None,
@@ -96,20 +190,18 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         raise ValueError("rounds must be at least 1")
     environment = environment if environment is not None else Environment()
     rng = rng if rng is not None else np.random.default_rng(0)
-    evaluator = Evaluator(program, rng)
     period = float(getattr(medium, "period", 1.0))
     trace = Trace(engine="reference", info={"period": period, "rounds": rounds})
     previous: dict = {}
-    hood = None
+    hood = medium.neighbourhood()
+    evaluator = _BlockedEvaluator(program, rng, blocks_of(np.asarray(hood.indptr)))
+    trace.info["blocks"] = len(evaluator.blocks)
     for k in range(rounds):
         t = k * period
         if hood is None:   # rebuilt only when the points have moved
             hood = medium.neighbourhood()
-        dt = np.full(medium.n, 0.0 if k == 0 else period)
-        inp = RoundInput(t=t, dt=dt, hood=hood, sensors=_sensor_reader(environment, medium, t),
-                         received=_receiver(previous, hood),
-                         first=np.full(medium.n, k == 0))
-        out = evaluator.step(inp)
+        out = evaluator.step(medium, hood, t, 0.0 if k == 0 else period, k == 0, environment,
+                             previous)
         previous = out.exports
         if motion is not None and "mov" in out.actuators:
             moved = motion.apply(medium, *out.actuators["mov"], period)
