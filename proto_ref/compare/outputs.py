@@ -396,7 +396,7 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
             ser["reference_" + k] = [d[k] for d in self_per]
     if s_err:
         ser["settle_error"], ser["reference_settle_error"] = s_err, s_ref
-    arr = _arrays(p, reader, R, pos, o, truth, cov)
+    arr = _arrays(p, reader, R, pos, o, truth, cov, sc)
     return out, ser, arr
 
 
@@ -457,16 +457,24 @@ def _finite(x) -> float:
 
 
 def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
-    ag, self_ag = [], []
+    ag, self_ag, pooled = [], [], []
+    window = _window(R, last_only=False)
     for r in range(R):
         pos, o = _round_inputs(p, sc, swarm, initial, r)
         truth, _, cov, label = _truth(p, sc, reader, r, pos, o)
         ag.append(M.boolean_agreement(o, truth))
+        if r in window and cov is not None:
+            pooled.append((cov, o, truth))
         if reader2 is not None and p.truth == "reference":
             r2 = reader2.at(r, pos, p.actuator)
             self_ag.append(M.boolean_agreement(M.ref_truthy(r2), truth))
     edges = _edges(p, cov)
     bins = M.boolean_bins(cov, o, truth, edges) if edges is not None else []
+    pooled_bins = []
+    if edges is not None and pooled:
+        # Fig. 23c pools every measurement over time: the last quarter here
+        c, oo, tt = (np.concatenate([x[i] for x in pooled]) for i in range(3))
+        pooled_bins = M.boolean_bins(c, oo, tt, M.bin_edges(c, p.spec.bins, p.spec.bin_width))
     self_err = (1.0 - self_ag[-1]) if self_ag else (0.0 if p.truth == "covariate" else None)
     settle, s_err, s_ref = _settle(p, sc, setup, swarm, initial, reader, settled, R,
                                    _boolean_err)
@@ -475,13 +483,14 @@ def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
            "settle_rounds": settle,
            "tolerance": p.spec.tolerance, "truth": p.truth,
            "covariate": p.spec.covariate if cov is not None else None,
-           "covariate_label": label, "bins": bins, "devices": int(len(o))}
+           "covariate_label": label, "bins": bins, "pooled_bins": pooled_bins,
+           "pooled_rounds": [window.start, window.stop - 1], "devices": int(len(o))}
     ser = {"agreement": ag, "disagreement": [1 - a for a in ag]}
     if s_err:
         ser["settle_error"], ser["reference_settle_error"] = s_err, s_ref
     if self_ag:
         ser["reference_disagreement"] = [1 - a for a in self_ag]
-    return out, ser, _arrays(p, reader, R, pos, o, truth, cov)
+    return out, ser, _arrays(p, reader, R, pos, o, truth, cov, sc)
 
 
 def _vector(p, sc, setup, swarm, initial, reader, reader2, settled, R):
@@ -572,9 +581,21 @@ def _mesh_mass(reader) -> np.ndarray | None:
     return None if reader is None else reader.mass
 
 
-def _arrays(p, reader, R, pos, o, truth, cov):
+def _arrays(p, reader, R, pos, o, truth, cov, sc=None):
+    """The last round's arrays for the pictures. With a covariate truth the
+    left panel shows that truth over the mesh points (the reference's own
+    value, e.g. of an id-elected leader, would mislead)."""
+    mesh_pos = reader.mesh_positions(R - 1) if not reader.motion else \
+        np.asarray(reader.trace.rounds[R - 1].positions, float)
     values = output_value(reader.trace.rounds[R - 1], p.actuator)
+    label = "reference"
+    if sc is not None and p.truth == "covariate" and not isinstance(o, tuple):
+        _, _, fn = _covariate(p, sc, R - 1, pos, o)
+        if fn is not None:
+            c = fn(mesh_pos)
+            values = (c < (p.spec.threshold or 0.0)).astype(float) if p.kind == "boolean" \
+                else c
+            label = "true value"
     return {"positions": pos, "output": o, "truth": truth, "covariate": cov,
-            "mesh_positions": reader.mesh_positions(R - 1) if not reader.motion else
-            np.asarray(reader.trace.rounds[R - 1].positions, float),
+            "mesh_positions": mesh_pos, "mesh_label": label,
             "mesh_values": M.as_matrix(values) if isinstance(values, tuple) else values}

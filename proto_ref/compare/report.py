@@ -224,15 +224,20 @@ class Report:
                     xlabel=o.get("covariate_label", "covariate"),
                     reference_label="reference" if o.get("truth") == "reference"
                     else "true value")
-            if o["kind"] == "boolean" and o.get("bins"):
+            if o["kind"] == "boolean" and (o.get("pooled_bins") or o.get("bins")):
+                pooled = bool(o.get("pooled_bins"))
+                a0, a1 = o.get("pooled_rounds", (None, None))
                 figs[f"{name}_agreement_bands"] = F.agreement_bands(
-                    o["bins"], title=f"{name}: agreement per band",
+                    o["pooled_bins"] if pooled else o["bins"],
+                    title=f"{name}: agreement per band" +
+                    (f" (rounds {a0}–{a1} pooled)" if pooled else ""),
                     xlabel=o.get("covariate_label", "covariate"))
             if a.get("mesh_positions") is not None:
                 figs[f"{name}_side_by_side"] = F.side_by_side(
                     a["mesh_positions"], a["mesh_values"], a["positions"], a["output"],
                     title=f"{name} at the last round", bounds=bounds,
-                    vectors=o["kind"] in ("vector", "motion"))
+                    vectors=o["kind"] in ("vector", "motion"),
+                    left_label=a.get("mesh_label", "reference"))
         return figs
 
     # ------------------------------------------------------------ writing

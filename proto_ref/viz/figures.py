@@ -108,7 +108,7 @@ def _finite_limits(*arrays):
 
 
 def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
-                 bounds=None, vectors: bool = False) -> Figure:
+                 bounds=None, vectors: bool = False, left_label: str = "reference") -> Figure:
     """The reference on its mesh and the swarm on its devices, same colours.
 
     Scalars are coloured (infinite values grey); vectors are arrows. 3D
@@ -117,7 +117,8 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     fig = Figure(figsize=(10, 4.4), dpi=100, layout="constrained")
     axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
     if np.atleast_2d(np.asarray(mesh_pos)).shape[1] == 1 and not vectors:
-        return _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title)
+        return _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title,
+                                left_label)
     mp, dp = _plane(mesh_pos), _plane(dev_pos)
     if vectors:
         mv, dv = _plane(mesh_val), _plane(dev_val)
@@ -136,7 +137,7 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
             sc = ax.scatter(p[fin, 0], p[fin, 1], c=v[fin], s=s, cmap="viridis",
                             vmin=vmin, vmax=vmax)
         fig.colorbar(sc, ax=axes, shrink=0.85)
-    axes[0].set_title(f"reference ({len(mp)} mesh points)")
+    axes[0].set_title(f"{left_label} ({len(mp)} mesh points)")
     axes[1].set_title(f"swarm ({len(dp)} devices)")
     for ax in axes:
         ax.set_aspect("equal")
@@ -149,17 +150,18 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     return fig
 
 
-def _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title):
+def _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title,
+                     left_label="reference"):
     """On an interval the value is a curve: value against position."""
     mx = np.asarray(mesh_pos, float).reshape(-1)
     dx = np.asarray(dev_pos, float).reshape(-1)
     mv, dv = np.asarray(mesh_val, float), np.asarray(dev_val, float)
     order = np.argsort(mx)
     axes[0].plot(mx[order], mv[order], color="tab:blue", lw=1)
-    axes[1].plot(mx[order], mv[order], color="tab:blue", lw=0.8, alpha=0.5, label="reference")
+    axes[1].plot(mx[order], mv[order], color="tab:blue", lw=0.8, alpha=0.5, label=left_label)
     axes[1].scatter(dx, dv, s=12, color="tab:red", label="swarm")
     axes[1].legend(fontsize=8)
-    axes[0].set_title(f"reference ({len(mx)} mesh points)")
+    axes[0].set_title(f"{left_label} ({len(mx)} mesh points)")
     axes[1].set_title(f"swarm ({len(dx)} devices)")
     for ax in axes:
         ax.set_xlabel("position")
