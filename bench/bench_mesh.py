@@ -38,7 +38,7 @@ def main() -> None:
     spec = MeshSpec(box, r, args.per_hood)
     rng = np.random.default_rng(0)
 
-    tracemalloc.start()
+    # Timing run (tracemalloc off: it slows allocation-heavy stages).
     t0 = time.perf_counter()
     pts = _points(spec, rng)
     t1 = time.perf_counter()
@@ -46,16 +46,19 @@ def main() -> None:
     t2 = time.perf_counter()
     w = voronoi_weights(pts, r, box)
     t3 = time.perf_counter()
-    _, peak_stages = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     del indptr, src, dst, w
-
-    tracemalloc.start()
     t4 = time.perf_counter()
     m = fine_mesh(box, r, points_per_neighbourhood=args.per_hood, rng=np.random.default_rng(0))
     t5 = time.perf_counter()
     hood = m.neighbourhood()
     t6 = time.perf_counter()
+    del m, hood
+
+    # Memory run.
+    tracemalloc.start()
+    m = fine_mesh(box, r, points_per_neighbourhood=args.per_hood, rng=np.random.default_rng(0))
+    _, peak_mesh = tracemalloc.get_traced_memory()
+    hood = m.neighbourhood()
     _, peak_all = tracemalloc.get_traced_memory()
     tracemalloc.stop()
 
@@ -67,10 +70,10 @@ def main() -> None:
     print(f"  CSR edges       {t2 - t1:7.3f} s")
     print(f"  Voronoi weights {t3 - t2:7.3f} s   (sum {m.weights.sum():.6g}, measure "
           f"{box.measure():.6g})")
-    print(f"  stages peak traced memory {peak_stages / 2**20:8.1f} MiB")
     print(f"  fine_mesh total {t5 - t4:7.3f} s")
     print(f"  neighbourhood() {t6 - t5:7.3f} s   ({hood.n_edges:,} edges)")
-    print(f"  fine_mesh + neighbourhood peak traced memory {peak_all / 2**20:8.1f} MiB")
+    print(f"  peak traced memory: fine_mesh {peak_mesh / 2**20:8.1f} MiB, "
+          f"+ neighbourhood() {peak_all / 2**20:8.1f} MiB")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  process peak RSS {rss:8.1f} MiB")
 

@@ -220,21 +220,25 @@ def build_edges(positions: np.ndarray, radius: float, sight_manifold=None,
     if sight_manifold is not None and pairs.shape[0]:
         seen = sight_manifold.line_of_sight(positions[pairs[:, 0]], positions[pairs[:, 1]])
         pairs = pairs[seen]
-    i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    # Sorting one int64 key src·n + dst orders edges by src then dst (keys
+    # are unique); building the keys straight from the pairs saves passes.
+    i = np.ascontiguousarray(pairs[:, 0], dtype=np.int64)
+    j = np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
     del pairs
-    self_idx = np.arange(n, dtype=np.int64)
-    src = np.concatenate([i, j, self_idx])
-    dst = np.concatenate([j, i, self_idx])
+    m = i.shape[0]
+    key = np.empty(2 * m + n, dtype=np.int64)
+    np.multiply(i, n, out=key[:m])
+    key[:m] += j
+    np.multiply(j, n, out=key[m:2 * m])
+    key[m:2 * m] += i
     del i, j
-    # One sort of the combined key orders by src then dst (keys are unique).
-    key = src * n + dst
-    del src, dst
+    np.multiply(np.arange(n, dtype=np.int64), n + 1, out=key[2 * m:])
     key.sort()
-    src, dst = np.divmod(key, n)
-    del key
-    counts = np.bincount(src, minlength=n)
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
+    # Row starts by binary search (int64 division is slow in numpy).
+    indptr = np.searchsorted(key, np.arange(n + 1, dtype=np.int64) * n).astype(np.int64)
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    key -= src * n
+    dst = key
     return indptr, src, dst
 
 
