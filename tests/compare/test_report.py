@@ -155,3 +155,12 @@ def test_one_dimensional_side_by_side_is_a_curve():
     x = np.linspace(0, 1, 20)[:, None]
     fig = side_by_side(x, x[:, 0], x[::4], x[::4, 0] * 1.1)
     assert len(fig.axes) == 2 and fig.axes[0].lines
+
+
+def test_sweep_gives_one_row_per_setting(fake_paths):
+    from proto_ref.compare.sweep import sweep
+
+    rows = sweep("(sense 1)", fake_paths, seed=(1, 2), count=(40, 60))
+    assert [(r["seed"], r["devices"]) for r in rows] == [(1, 40), (1, 60), (2, 40), (2, 60)]
+    assert all(r["output"] == "value" and r["settle_rounds"] == [2] for r in rows)
+    assert all(r["mean_relative_error"] > r["reference_self_error"] for r in rows)
