@@ -33,7 +33,7 @@ def test_check_exits_0_or_65(text):
     """Claim: `proto-ref check -e TEXT` exits 0 or 65 and never prints a traceback."""
     err, out = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        code = main(["check", "-e", text])
+        code = main(["check", f"--expr={text}"])
     assert code in (0, 65)
     assert "Traceback" not in err.getvalue() + out.getvalue()
 

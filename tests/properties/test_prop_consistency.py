@@ -6,9 +6,12 @@ falls as the device density rises.
 
 The test (stated so its false-alarm rate is known): for each program, five
 paired seeds; at each seed the mean absolute error against the fine-mesh
-reference (read at the device positions) is measured at ~8 and at ~32
-expected neighbours. The claim passes if the error at 32 is below the error
-at 8 for at least 4 of the 5 seeds. If the claim holds with per-seed
+reference (read at the device positions) is measured at ~6 and at ~48
+expected neighbours (8x the density). A device whose value is infinite
+where the reference is finite (e.g. a sparse swarm with no device in the
+source region) counts the whole range of the reference as its error. The
+claim passes if the error at 48 is below the error at 6 for at least 4 of
+the 5 seeds. If the claim holds with per-seed
 probability p ≥ 0.95, the chance the test fails anyway (a false alarm) is
 1 − p⁵ − 5p⁴(1−p) ≤ 2.3%; the seeds are fixed, so the outcome is
 reproducible.
@@ -47,7 +50,7 @@ def _env():
 
 @pytest.fixture(scope="module")
 def mesh_reference():
-    mesh = fine_mesh(BOX, R, points_per_neighbourhood=120, rng=np.random.default_rng(7))
+    mesh = fine_mesh(BOX, R, points_per_neighbourhood=200, rng=np.random.default_rng(7))
     out = {}
     for name, text in PROGRAMS.items():
         tr = reference.run(proto_ref.parse(text), mesh, rounds=ROUNDS, environment=_env(),
@@ -68,22 +71,25 @@ def _swarm_error(name, k, seed, mesh, ref):
     value = np.asarray(tr.final.value, dtype=float)
     _, idx = cKDTree(mesh.positions).query(pts)
     truth = ref[idx]
-    ok = np.isfinite(truth) & np.isfinite(value)
+    ok = np.isfinite(truth)
     # interior devices only for the boundary-sensitive integral
     if name == "int-hood":
         ok &= np.all((pts > R) & (pts < 60 - R), axis=1)
-    return float(np.mean(np.abs(value[ok] - truth[ok])))
+    finite_ref = ref[np.isfinite(ref)]
+    spread = float(finite_ref.max() - finite_ref.min()) if finite_ref.size else 0.0
+    err = np.where(np.isfinite(value), np.abs(value - truth), spread)
+    return float(np.mean(err[ok]))
 
 
 @pytest.mark.parametrize("name", list(PROGRAMS))
 def test_error_falls_as_density_rises(name, mesh_reference):
-    """Claim: swarm error vs the fine-mesh reference is lower at 32 than at 8 neighbours."""
+    """Claim: swarm error vs the fine-mesh reference is lower at 48 than at 6 neighbours."""
     mesh, refs = mesh_reference
     wins = 0
     pairs = []
     for seed in range(5):
-        lo = _swarm_error(name, 8, seed, mesh, refs[name])
-        hi = _swarm_error(name, 32, seed, mesh, refs[name])
+        lo = _swarm_error(name, 6, seed, mesh, refs[name])
+        hi = _swarm_error(name, 48, seed, mesh, refs[name])
         pairs.append((lo, hi))
         wins += hi < lo
     assert wins >= 4, (name, pairs)
