@@ -213,30 +213,9 @@ def _place(setup: Setup) -> np.ndarray:
         raise _relocate(sc, e, "placement") from None
 
 
-@dataclass
-class DeviceSet:
-    """The devices as the kernel takes them (until ``semantics.medium``)."""
-
-    positions: np.ndarray
-    radius: float
-    weights: np.ndarray
-    manifold: object
-    period: float
-
-    @property
-    def n(self) -> int:
-        return int(self.positions.shape[0])
-
-
 def _medium(positions, setup: Setup):
-    try:
-        from ..semantics.medium import Medium
-    except ImportError:
-        from ..density.voronoi import voronoi_weights
+    from ..semantics.medium import Medium
 
-        return DeviceSet(np.asarray(positions, float), setup.radius,
-                         voronoi_weights(positions, setup.radius, setup.manifold),
-                         setup.manifold, setup.period)
     return Medium.from_points(positions, setup.radius, manifold=setup.manifold,
                               period=setup.period)
 
@@ -251,44 +230,16 @@ def _motion(setup: Setup):
 
 
 def run_swarm(program, setup: Setup, positions, env):
-    """The discrete path: the kernel on the scenario's platform."""
-    sc = setup.scenario
-    medium = _medium(positions, setup)
-    try:
-        from ..kernel import engine
-    except ImportError:
-        engine = None
-    if engine is not None:
-        platform = setup.platform
-        if not sc.motion:
-            # motion off: bodies stay where they are even if the program drives mov
-            platform = platform.with_(body={"max_speed": 0.0})
-        kwargs = dict(rounds=setup.rounds, environment=env, rng=setup.rngs["swarm"],
-                      platform=platform)
-        faults = _faults(sc, setup, positions)
-        if faults:
-            kwargs["faults"] = faults
-        return _call_engine(engine.run, program, medium, kwargs)
-    if sc.platform == "ideal" or getattr(setup.platform, "name", "") == "ideal":
-        from ..vm import ideal
+    """The discrete path: compiler, VM and kernel on the scenario's platform."""
+    from ..kernel import engine
 
-        return ideal.run(program, medium, rounds=setup.rounds, environment=env,
-                         rng=setup.rngs["swarm"])
-    raise ScenarioError("the discrete kernel (proto_ref.kernel.engine) is not available",
-                        key="platform")
-
-
-def _call_engine(fn, program, medium, kwargs):
-    import inspect
-
-    params = inspect.signature(fn).parameters
-    accepts_any = any(p.kind == p.VAR_KEYWORD for p in params.values())
-    use = {k: v for k, v in kwargs.items() if accepts_any or k in params}
-    if "faults" in kwargs and "faults" not in use:
-        raise ScenarioError("this kernel cannot apply device perturbations", key="perturbations")
-    if "motion" in kwargs and "motion" not in use:
-        use.pop("motion", None)
-    return fn(program, medium, **use)
+    platform = setup.platform
+    if not setup.scenario.motion:
+        # motion off: bodies stay where they are even if the program drives mov
+        platform = platform.with_(body={"max_speed": 0.0})
+    return engine.run(program, _medium(positions, setup), rounds=setup.rounds,
+                      environment=env, rng=setup.rngs["swarm"], platform=platform,
+                      faults=_faults(setup.scenario, setup, positions))
 
 
 def _faults(sc: S.Scenario, setup: Setup, positions):
