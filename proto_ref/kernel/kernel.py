@@ -340,7 +340,7 @@ class Kernel:
         return changed | never
 
     def _deliver(self, tx: np.ndarray, t: float, packets: int) -> None:
-        q, j, d = self.graph.links(self.positions, self.alive, tx)
+        q, j, d = self.graph.links(self.positions, self.alive, tx, self._links_version())
         ok = deliver(self.graph, self.platform.comm, tx, q, d, np.full(len(tx), packets), self.rng)
         q, j = q[ok], j[ok]
         s = tx[q]
@@ -378,7 +378,7 @@ class Kernel:
     def _hood(self, rows: np.ndarray, t: float):
         loc = self.platform.localisation
         if self.blackboard:
-            q, j, _d = self.graph.links(self.positions, self.alive, rows)
+            q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
             lens = np.bincount(q, minlength=len(rows))
             indptr = np.zeros(len(rows) + 1, dtype=np.int64)
             np.cumsum(lens, out=indptr[1:])
@@ -430,6 +430,13 @@ class Kernel:
             return edge_values(block, valid, shape, e_total, where, is_self)
 
         return hood, received
+
+    def _links_version(self):
+        """Cache key of the link graph: positions unchanged since the last
+        query and not moving (a moving swarm queries per batch instead)."""
+        if self.velocity.any():
+            return None
+        return self.pos_version
 
     def _prune(self) -> None:
         r, s = self.table.receiver, self.table.sender

@@ -136,15 +136,20 @@ class NeighbourTable:
         return out
 
     def _insert(self, codes, fields: dict, data: dict) -> None:
-        code = np.concatenate([self.code, codes])
-        order = np.argsort(code, kind="stable")
-        self.code = code[order]
+        """Merge new entries into the sorted arrays (an insertion, not a re-sort)."""
+        order = np.argsort(codes, kind="stable")
+        at = np.searchsorted(self.code, codes[order])
+
+        def merged(a, b):
+            return np.insert(a, at, b[order], axis=0)
+
+        self.code = merged(self.code, codes)
         for name in self.cols:
-            self.cols[name] = np.concatenate([self.cols[name], fields[name]])[order]
+            self.cols[name] = merged(self.cols[name], fields[name])
         for key in self.data:
             b, v = self.data[key]
             nb, nv = data[key]
-            self.data[key] = (np.concatenate([b, nb])[order], np.concatenate([v, nv])[order])
+            self.data[key] = (merged(b, nb), merged(v, nv))
         np.add.at(self.count, codes // self.n, 1)
 
     def remove(self, mask: np.ndarray) -> None:
@@ -249,21 +254,28 @@ class Localiser:
 def merge_self(rows: np.ndarray, indptr: np.ndarray, nbr: np.ndarray):
     """Insert each observer's own edge into its CSR run, keeping id order.
 
-    Returns (indptr, dst, is_self, position of each original edge) of the
-    merged edge list; observers are ``rows`` (global ids).
+    ``nbr`` must be sorted by id within each observer's run (tables and
+    link queries are). Returns (indptr, dst, is_self, place of each given
+    edge, observer row of each edge) of the merged edge list; observers are
+    ``rows`` (global ids). Linear: no sort.
     """
     b = len(rows)
     lens = np.diff(indptr)
     obs = np.repeat(np.arange(b), lens)
-    n_all = len(nbr) + b
-    o = np.concatenate([obs, np.arange(b)])
-    d = np.concatenate([nbr, rows])
-    self_flag = np.concatenate([np.zeros(len(nbr), bool), np.ones(b, bool)])
-    order = np.lexsort((d, o))
+    before = nbr < rows[obs]                         # neighbours ahead of the self edge
+    n_before = np.bincount(obs, weights=before, minlength=b).astype(np.int64)
     new_indptr = indptr + np.arange(b + 1)
-    where = np.empty(n_all, dtype=np.int64)
-    where[order] = np.arange(n_all)
-    return new_indptr, d[order], self_flag[order], where[: len(nbr)], o[order]
+    self_at = new_indptr[:-1] + n_before
+    rank = np.arange(len(nbr)) - indptr[obs]
+    where = new_indptr[obs] + rank + (~before)
+    e = len(nbr) + b
+    dst = np.empty(e, dtype=np.int64)
+    dst[where] = nbr
+    dst[self_at] = rows
+    is_self = np.zeros(e, dtype=bool)
+    is_self[self_at] = True
+    src = np.repeat(np.arange(b), lens + 1)
+    return new_indptr, dst, is_self, where, src
 
 
 def hood_from_edges(rows, indptr, nbr, vec, lag, weight, self_weight, dim) -> tuple:

@@ -54,11 +54,36 @@ class CommGraph:
         self.rng = rng
         self.wired = None  # (sorted codes of links) once built
 
-    def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray):
+    def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray, version=None):
         """(row in idx, neighbour device, distance) of the links of devices ``idx``.
 
         The device itself is not included; dead devices neither send nor hear.
+        ``version`` names the current positions and liveness: while it does
+        not change (a static swarm) the whole link graph is computed once and
+        each query is a slice of it.
         """
+        idx = np.asarray(idx, dtype=np.int64)
+        if version is not None:
+            if getattr(self, "_cached", None) is None or self._cached[0] != version:
+                self._cached = (version, self._graph(positions, alive))
+            indptr, j_all, d_all = self._cached[1]
+            lo, hi = indptr[idx], indptr[idx + 1]
+            lens = hi - lo
+            q = np.repeat(np.arange(len(idx)), lens)
+            sel = np.arange(lens.sum()) + np.repeat(lo - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+            return q, j_all[sel], d_all[sel]
+        return self._links(positions, alive, idx)
+
+    def _graph(self, positions, alive):
+        """The links of every device as CSR (indptr over devices, neighbour, distance)."""
+        every = np.arange(len(positions))
+        q, j, d = self._links(positions, alive, every)
+        q, j, d = q[alive[q]], j[alive[q]], d[alive[q]]
+        indptr = np.zeros(len(positions) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(q, minlength=len(positions)), out=indptr[1:])
+        return indptr, j, d
+
+    def _links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray):
         live = np.flatnonzero(alive)
         q, p, d = pairs_within(positions[live], positions[idx], self.radius)
         j = live[p]
