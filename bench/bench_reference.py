@@ -53,9 +53,9 @@ def main(argv=None) -> int:
     edges = hood.n_edges
     program = parse(PROGRAMS[args.program])
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     trace = reference.run(program, medium, rounds=args.rounds, rng=rng, record=False)
-    t_run = time.perf_counter() - t0
+    t_run, cpu_run = time.perf_counter() - t0, time.process_time() - cpu0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -67,7 +67,11 @@ def main(argv=None) -> int:
           f"({edges / medium.n:.0f} per neighbourhood), built in {t_mesh:.1f} s")
     print(f"rounds             {args.rounds} in {t_run:.1f} s "
           f"({t_run / args.rounds * 1000:.0f} ms per round)")
-    print(f"edge evaluations   {edges * args.rounds / t_run:.3g} per second")
+    print(f"cpu time           {cpu_run:.1f} s ({cpu_run / t_run:.0%} of wall: the rest is "
+          "waiting for a core)")
+    print(f"edge evaluations   {edges * args.rounds / t_run:.3g} per second "
+          f"({edges * args.rounds / cpu_run:.3g} per cpu second), in "
+          f"{trace.info['blocks']} blocks")
     print(f"peak memory        {peak / 2**20:.0f} MiB traced, {rss_mb:.0f} MiB max RSS")
     print(f"result             {finite.mean():.1%} finite, max {d[finite].max():.1f} m")
     return 0
