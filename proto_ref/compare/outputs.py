@@ -422,6 +422,10 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
     if sc.motion:
         return [], [], []
     pert = {q.round: q.kind for q in sc.perturbations}
+    lo, hi = setup.manifold.bounds()
+    # the O(diameter / c) scale: rounds to cross the manifold at one hop a round
+    bound = int(math.ceil(float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+                          / setup.radius))
     out, all_errs, all_ref = [], [], []
     floor = ref_floor = None
     for start, stop in M.epochs(R, sc.perturbation_rounds()):
@@ -445,6 +449,7 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
         nr = M.settle_round(ref_errs, 0, len(ref_errs), _finite(ref_base) + tol)
         out.append({"after_round": start, "perturbation": pert.get(start) if start else None,
                     "rounds": n, "reference_rounds": nr, "epoch_rounds": stop - start,
+                    "diameter_hops": bound,
                     "baseline_error": base, "final_error": errs[-1] if errs else None})
         floor, ref_floor = errs[-1], ref_errs[-1]
         all_errs += errs
