@@ -182,17 +182,19 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
     return [to_python(value, i) for i in range(pts.shape[0])]
 
 
-def reference(program, scenario_or_medium, rounds: int, *, seed: int = 0,
+def reference(program, scenario_or_medium, rounds: int | None = None, *, seed: int = 0,
               environment=None, motion=None) -> Trace:
     """The reference trace of ``program`` on a medium or a scenario.
 
     Args:
         program: a Program, Proto text or a .proto path.
-        scenario_or_medium: a ``Medium``, or a scenario object offering
-            ``medium(rng)`` / ``build_medium(rng)`` (and optionally
-            ``environment`` and ``motion``).
-        rounds: number of rounds.
-        seed: seeds every random choice.
+        scenario_or_medium: a ``Medium`` (a fine mesh or a device set), or a
+            scenario (a ``compare`` Scenario, a TOML path or text, a dict):
+            then the run is on the scenario's fine mesh, with its sensors
+            and (if it moves) its motion.
+        rounds: number of rounds (default: the scenario's).
+        seed: seeds every random choice of the run (a scenario's mesh is
+            drawn from the scenario's own seed).
         environment: sensor environment (default: the scenario's, or defaults).
         motion: a ``semantics.motion.Motion`` (default: the scenario's, or none).
     """
@@ -202,15 +204,26 @@ def reference(program, scenario_or_medium, rounds: int, *, seed: int = 0,
     rng = np.random.default_rng(seed)
     medium = scenario_or_medium
     if not hasattr(medium, "neighbourhood"):
-        build = (getattr(medium, "reference_medium", None) or getattr(medium, "build_medium", None)
-                 or getattr(medium, "medium", None))
-        if not callable(build):
-            raise ScenarioError("expected a Medium or a scenario that builds one",
-                                key="scenario")
+        from .compare import runner as _runner
+        from .compare import scenario as _scenario
+
+        setup = _runner.resolve(_scenario.load_scenario(scenario_or_medium))
+        medium, _ = _runner.make_meshes(_replace_refine(setup))
         if environment is None:
-            environment = getattr(scenario_or_medium, "environment", None)
+            environment = _runner.build_environment(setup.scenario, setup.period)
         if motion is None:
-            motion = getattr(scenario_or_medium, "motion", None)
-        medium = build(rng)
+            motion = _runner._motion(setup)
+        rounds = setup.rounds if rounds is None else rounds
+    if rounds is None:
+        raise ScenarioError("rounds is needed when running on a medium", key="rounds")
     return _ref.run(prog, medium, rounds=rounds, environment=environment, rng=rng,
                     motion=motion)
+
+
+def _replace_refine(setup):
+    """The setup without the refined mesh (one reference run needs one mesh)."""
+    import copy
+
+    sc = copy.copy(setup.scenario)
+    sc.refine = False
+    return copy.copy(setup).__class__(**{**setup.__dict__, "scenario": sc})

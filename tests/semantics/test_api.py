@@ -94,3 +94,10 @@ def test_cli_eval_errors_exit_65(capsys):
     assert main(["eval", "1", "--engine", "warp"]) == 65
     err = capsys.readouterr().err
     assert "Traceback" not in err and "unknown engine" in err
+
+
+def test_reference_on_a_scenario_runs_on_its_fine_mesh():
+    tr = proto_ref.reference("(sense 1)", None, 2)     # None: the default scenario
+    mesh = tr.info["medium"]
+    assert mesh.n > 100 and tr.final.positions.shape == (mesh.n, mesh.dim)
+    assert set(np.unique(tr.final.value)) <= {0.0, 1.0}
