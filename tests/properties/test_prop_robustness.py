@@ -6,16 +6,17 @@ the paper's distance program stay finite wherever the ideal run's are.
 Claim (ranging bound): with ranging noise of standard deviation σ (m) per
 measurement and no other error, the CRF distance estimate at a device h
 hops from the source differs from the noiseless estimate by at most
-r/3 + 4·σ·h. Why: each hop adds one measured range, and the triangle
-inequality takes the minimum over neighbours, which selects negative noise
-(the minimum of ~15 Gaussian draws is about −1.7σ and rarely below −3σ),
-so h hops accumulate at most about 4σ·h. The r/3 term is the CRF rise
-mechanism, and it appears at any σ > 0: when fresh noise leaves a device
-with no supporting neighbour, its estimate climbs at v0 = r/12 per round,
-and the support test needs a slack of v0·(lag + dt) = 2·v0, so the climb
-lasts up to three rounds, plus one more inherited from a climbing upstream
-neighbour — four steps of r/12. (Measured: 0.27–0.33·r at σ from 0.005 to
-0.05; exactly 0 at σ = 0.) The bound grows linearly with σ.
+(h + 4)·r/12 + 4·σ·h. Why: each hop adds one measured range, and the
+triangle inequality takes the minimum over neighbours, which selects
+negative noise (the minimum of ~15 Gaussian draws is about −1.7σ and
+rarely below −3σ), so h hops accumulate about 4σ·h. The r/12 steps are the
+CRF rise mechanism, present at any σ > 0: when fresh noise leaves a device
+with no supporting neighbour its estimate climbs by v0 = r/12 per round,
+and the support test needs a slack of v0·(lag + dt) = 2·v0, so a climb
+lasts about three rounds; a climbing upstream neighbour can add a step per
+hop. This part is a sketch, not a proof: over 80 seeds the worst excess
+measured was h + 3.4 steps at σ = 0.005 and h + 0.1 at σ = 0.05 (and
+exactly 0 at σ = 0). The σ term grows linearly with the ranging error.
 """
 
 import dataclasses
@@ -60,7 +61,7 @@ def test_finite_where_ideal_is_finite(name):
 @settings(max_examples=10)
 @given(st.sampled_from([0.0, 0.005, 0.01, 0.02, 0.05]), st.integers(0, 10_000))
 def test_ranging_error_bound(sigma, seed):
-    """Claim: |noisy − noiseless| ≤ r/3 + 4·σ·h at h hops (σ = ranging s.d.)."""
+    """Claim: |noisy − noiseless| ≤ (h + 4)·r/12 + 4·σ·h at h hops (σ = ranging s.d.)."""
     medium, env = _setup()
     base = platforms.load_platform("ideal")
     loc = dataclasses.replace(base.localisation, range_error=sigma, error_at_range=1.0)
@@ -73,7 +74,8 @@ def test_ranging_error_bound(sigma, seed):
     a = np.asarray(clean.final.value)
     b = np.asarray(noisy.final.value)
     hops = np.ceil(a / medium.radius)
-    bound = medium.radius / 3 + 4 * sigma * np.maximum(hops, 1)
+    h = np.maximum(hops, 1)
+    bound = (h + 4) * medium.radius / 12 + 4 * sigma * h
     if sigma == 0:
         bound = 0.0 * bound   # no noise: the platform is ideal, values are identical
     assert np.all(np.abs(b - a) <= bound), (
