@@ -100,8 +100,8 @@ def read_positions(positions) -> np.ndarray:
         try:
             text = p.read_text(encoding="utf-8")
         except OSError as e:
-            raise ScenarioError(f"cannot read positions file: {e.strerror}", key="positions") \
-                from None
+            raise ScenarioError(f"cannot read positions file '{p}': {e.strerror}",
+                                key="positions") from None
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         if lines and not _numeric(lines[0]):
             lines = lines[1:]      # a header such as "x,y"
