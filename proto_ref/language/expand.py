@@ -396,8 +396,10 @@ class Expander:
             return cores[0]
         return Prim(canon("all"), cores, span=span)
 
-    def if_core(self, test, then, other, span):
-        g = self.fresh("c")
+    def if_core(self, test, then, other, span, g=None):
+        """``g`` is the test's fresh name, taken before the branches are expanded
+        so that names number outer forms first."""
+        g = g or self.fresh("c")
         gv = Var(g, span=span)
         return Let(((g, test),), Prim(canon("mux"), (
             gv,
@@ -520,8 +522,9 @@ def _is_pattern(f) -> bool:
 def sf_if(x: Expander, form, scope):
     name = form.head_name()
     _need(form, 3, 3, f"{name} expects ({name} test then else)")
+    g = x.fresh("c")
     test, a, b = (x.expand(f, scope) for f in form.items[1:])
-    return x.if_core(test, a, b, form.span)
+    return x.if_core(test, a, b, form.span, g)
 
 
 def sf_and(x: Expander, form, scope):
@@ -531,12 +534,13 @@ def sf_and(x: Expander, form, scope):
 def _andor(x, forms, scope, span, is_and):
     if not forms:
         return Lit(1.0 if is_and else 0.0, span=span)
-    first = x.expand(forms[0], scope)
     if len(forms) == 1:
-        return first
+        return x.expand(forms[0], scope)
+    g = x.fresh("c")
+    first = x.expand(forms[0], scope)
     rest = _andor(x, forms[1:], scope, span, is_and)
     lit = Lit(0.0 if is_and else 1.0, span=span)
-    return x.if_core(first, rest, lit, span) if is_and else x.if_core(first, lit, rest, span)
+    return x.if_core(first, rest, lit, span, g) if is_and else x.if_core(first, lit, rest, span, g)
 
 
 def sf_restrict(x, form, scope):
@@ -649,11 +653,12 @@ def sf_rep(x, form, scope):
     if not _is_pattern(pat):
         _form_error(form, "rep expects (rep name init evolve)",
                     hint="the variable is a name or a pattern (tup a b)")
-    init = x.expand(init_f, scope)
     name = _name_of(pat)
     if name is not None:
+        init = x.expand(init_f, scope)
         return Rep(name, init, x.expand(evolve_f, {**scope, name: ValueVar()}), span=form.span)
     s = x.fresh("s")
+    init = x.expand(init_f, scope)
     out: list = []
     inner = x.bind_pattern(pat, Var(s, span=form.span), form.span, out, {**scope, s: ValueVar()})
     evolve = Let(tuple(out), x.expand(evolve_f, inner), span=form.span)
@@ -669,14 +674,14 @@ def sf_letfed(x, form, scope):
         if not (isinstance(d, ListForm) and len(d.items) == 3 and _is_pattern(d.items[0])):
             raise ProtoFormError(shape, d.span, hint="each variable is (name init evolve)")
     span = form.span
-    inits = [x.expand(d.items[1], scope) for d in decls]
     single = len(decls) == 1 and _name_of(decls[0].items[0]) is not None
+    s = None if single else x.fresh("f")
+    inits = [x.expand(d.items[1], scope) for d in decls]
     if single:
         v = decls[0].items[0].value
         inner = {**scope, v: ValueVar()}
         rep = Rep(v, inits[0], x.expand(decls[0].items[2], inner), span=span)
         return Let(((v, rep),), x._body(form.items[2:], inner, span), span=span)
-    s = x.fresh("f")
     sv = Var(s, span=span)
     pat_bind: list = []
     inner = {**scope, s: ValueVar()}
@@ -695,8 +700,7 @@ def sf_letfed(x, form, scope):
     return Let(((s, rep), *pat_bind), body, span=span)
 
 
-def _pair_delay(x, value, init, span):
-    s = x.fresh("s")
+def _pair_delay(x, value, init, span, s):
     sv = Var(s, span=span)
     first = Prim(canon("1st"), (sv,), span=span)
     rep = Rep(s, Prim(canon("tup"), (init, init), span=span),
@@ -708,14 +712,15 @@ def sf_delay(x, form, scope):
     _need(form, 1, 2, "delay expects (delay value) or (delay value init)")
     span = form.span
     d = x.fresh("d")
+    i = x.fresh("i") if len(form.items) == 3 else None
+    s = x.fresh("s")
     binds = [(d, x.expand(form.items[1], scope))]
     dv = Var(d, span=span)
     init = dv
-    if len(form.items) == 3:
-        i = x.fresh("i")
+    if i is not None:
         binds.append((i, x.expand(form.items[2], scope)))
         init = Var(i, span=span)
-    return Let(tuple(binds), _pair_delay(x, dv, init, span), span=span)
+    return Let(tuple(binds), _pair_delay(x, dv, init, span, s), span=span)
 
 
 def _time_form(init_of, evolve_of, bind_value=False):
@@ -725,12 +730,12 @@ def _time_form(init_of, evolve_of, bind_value=False):
         name = form.head_name()
         _need(form, 1, 1, f"{name} expects ({name} value)")
         span = form.span
-        value = x.expand(form.items[1], scope)
+        t = x.fresh("t") if bind_value else None
         s = x.fresh("s")
         sv = Var(s, span=span)
+        value = x.expand(form.items[1], scope)
         if not bind_value:
             return Rep(s, init_of(value, span), evolve_of(sv, value, span), span=span)
-        t = x.fresh("t")
         tv = Var(t, span=span)
         rep = Rep(s, init_of(tv, span), evolve_of(sv, tv, span), span=span)
         return Let(((t, value),), rep, span=span)
@@ -763,7 +768,7 @@ def sf_fold_time(x, form, scope):
     span = form.span
     s = x.fresh("s")
     init = x.expand(form.items[2], scope)
-    value = x.expand(form.items[3], scope)
+    value = x.expand(form.items[3], scope)  # s is named first: outer forms first
     evolve = x.apply_fn(form.items[1], (Var(s, span=span), value), form, scope)
     return Rep(s, init, evolve, span=span)
 
@@ -785,16 +790,18 @@ def sf_case(x, form, scope):
     span = form.span
     k = x.fresh("k")
     kv = Var(k, span=span)
-    key = x.expand(form.items[1], scope)
     clauses, default = _case_clauses(x, form.items[2:], scope)
-    inner = {**scope, k: ValueVar()}
     if default is None:
         default = clauses.pop()[1]
+    names = [x.fresh("c") for _ in clauses]
+    key = x.expand(form.items[1], scope)
+    inner = {**scope, k: ValueVar()}
+    branches = [x.expand(expr, inner) for _, expr in clauses]
     result = x.expand(default, inner)
-    for keys, expr in reversed(clauses):
+    for (keys, _), g, branch in reversed(list(zip(clauses, names, branches))):
         tests = [Prim(canon("="), (kv, Lit(c, span=span)), span=span) for c in keys]
         test = tests[0] if len(tests) == 1 else Prim(canon("muxor"), tuple(tests), span=span)
-        result = x.if_core(test, x.expand(expr, inner), result, span)
+        result = x.if_core(test, branch, result, span, g)
     return Let(((k, key),), result, span=span)
 
 
@@ -814,20 +821,22 @@ def _case_clauses(x, items, scope):
             default = expr
             break
         clauses.append((_case_keys(key), expr))
-    if not clauses and default is None:
-        raise ProtoFormError("case needs at least one clause", items[0].span)
+    if not clauses:
+        raise ProtoFormError("case needs at least one (literal expression) clause",
+                             items[0].span)
     return clauses, default
 
 
 def _looks_like_clause(x, c, scope) -> bool:
-    """A final 2-element list is a clause unless its head names a function."""
-    if not (isinstance(c, ListForm) and len(c.items) == 2):
+    """A final list is a clause unless its head names a function (then it is
+    the default expression, e.g. ``(tup 0 0)``)."""
+    if not (isinstance(c, ListForm) and c.items):
         return False
     head = _name_of(c.items[0])
     if head is None or head in ("else", "default"):
-        return True
+        return True  # a literal key, a list of keys, or else
     callable_ = (head in scope or head in x.specials or head in x.defs
-                 or primitives.lookup(head) is not None)
+                 or head in CONSTANTS or primitives.lookup(head) is not None)
     return not callable_
 
 
@@ -843,7 +852,7 @@ def sf_select(x, form, scope):
     span = form.span
     i = x.fresh("k")
     iv = Var(i, span=span)
-    index = x.expand(form.items[1], scope)
+    index = x.expand(form.items[1], scope)  # named before expanding: outer first
     inner = {**scope, i: ValueVar()}
     choices = [x.expand(c, inner) for c in form.items[2:]]
     result = choices[-1]
@@ -866,10 +875,13 @@ def sf_cond(x, form, scope):
     if not (_name_of(lt) in ("else", "default") or (isinstance(lt, Atom) and lt.value is True)):
         raise ProtoFormError("cond needs a final (else expr) clause", last.span,
                              hint="every point needs a value: add (else ...)")
+    parts = []
+    for c in clauses[:-1]:
+        g = x.fresh("c")
+        parts.append((g, x.expand(c.items[0], scope), x._body(c.items[1:], scope, c.span), c))
     result = x._body(last.items[1:], scope, last.span)
-    for c in reversed(clauses[:-1]):
-        result = x.if_core(x.expand(c.items[0], scope), x._body(c.items[1:], scope, c.span),
-                           result, c.span)
+    for g, test, body, c in reversed(parts):
+        result = x.if_core(test, body, result, c.span, g)
     return result
 
 

@@ -1,0 +1,187 @@
+"""The loader: search path, library files, caching, and refused escapes."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from proto_ref.language import loader
+from proto_ref.language.core import Call, Lit, Prim, Var
+from proto_ref.language.errors import (ProtoFormError, ProtoLoadError, ProtoNameError,
+                                       ProtoSyntaxError)
+from proto_ref.language.loader import LIBRARY, load, parse
+
+
+@pytest.fixture
+def cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def write(p: Path, text: str) -> Path:
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def test_unknown_name_is_loaded_from_the_current_directory(cwd):
+    write(cwd / "twice.proto", "(def twice (x) (* 2 x))")
+    p = parse("(twice 3)")
+    assert p.main == Call(Var("twice"), (Lit(3.0),))
+    assert [d.name for d in p.defs] == ["twice"]
+    assert p.defs[0].span.file == "twice.proto"
+
+
+def test_dir_name_loads_dir_slash_name(cwd):
+    write(cwd / "geo" / "half.proto", "(def half (x) (/ x 2))")
+    p = parse("(geo/half 4)")
+    assert p.main == Call(Var("half"), (Lit(4.0),))
+
+
+def test_path_entries_come_after_the_current_directory(cwd, tmp_path_factory):
+    extra = tmp_path_factory.mktemp("extra")
+    write(extra / "k.proto", "(def k () 2)")
+    write(cwd / "k.proto", "(def k () 1)")
+    assert parse("(k)", path=(extra,)).defs[0].body == Lit(1.0)
+    os.remove(cwd / "k.proto")
+    assert parse("(k)", path=(str(extra),)).defs[0].body == Lit(2.0)
+
+
+def test_bundled_library_is_last_on_the_path(cwd):
+    assert (LIBRARY / "distance-to.proto").exists()
+    p = parse("(distance-to (sense 1))")
+    assert p.defs[-1].name == "distance-to"
+    assert "library" in p.defs[-1].span.file
+    write(cwd / "distance-to.proto", "(def distance-to (s) (mux s 0 1))")
+    assert parse("(distance-to (sense 1))").defs[-1].body == Prim(
+        "mux", (Var("s"), Lit(0.0), Lit(1.0)))
+
+
+def test_a_library_file_may_define_helpers_and_use_later_defs(cwd):
+    write(cwd / "outer.proto", "(def outer (x) (helper x))\n(def helper (x) (+ x 1))")
+    p = parse("(outer 1)")
+    assert [d.name for d in p.defs] == ["helper", "outer"]
+
+
+def test_files_that_use_each_other_without_recursion_load(cwd):
+    write(cwd / "a.proto", "(def a (x) (b x))\n(def a2 (x) (+ x 1))")
+    write(cwd / "b.proto", "(def b (x) (a2 x))")
+    assert [d.name for d in parse("(a 1)").defs] == ["a2", "b", "a"]
+
+
+def test_recursion_across_files_names_the_chain_and_files(cwd):
+    write(cwd / "a.proto", "(def a (x) (b x))")
+    write(cwd / "b.proto", "(def b (x) (a x))")
+    with pytest.raises(ProtoFormError) as info:
+        parse("(a 1)")
+    assert "mutually recursive" in info.value.message
+    assert "a (a.proto:1:1) → b (b.proto:1:1) → a" in info.value.message
+
+
+def test_a_file_that_does_not_define_its_name(cwd):
+    write(cwd / "f.proto", "(def g () 1)")
+    with pytest.raises(ProtoNameError) as info:
+        parse("(f)")
+    assert "f.proto was loaded for 'f' but does not define it" in info.value.message
+    assert info.value.span.column == 2
+
+
+def test_errors_inside_library_files_are_located_there(cwd):
+    write(cwd / "bad.proto", "(def bad (x)\n  (+ x 3x))")
+    with pytest.raises(ProtoSyntaxError) as info:
+        parse("(bad 1)")
+    assert str(info.value).startswith("bad.proto:2:8:")
+    write(cwd / "bad2.proto", "(def bad2 (x)\n  (nope x))")
+    with pytest.raises(ProtoNameError) as info:
+        parse("(bad2 1)")
+    assert str(info.value).startswith("bad2.proto:2:4:")
+
+
+@pytest.mark.parametrize("name,what", [("../x", "leaves the search path"),
+                                       ("a/../../x", "leaves the search path"),
+                                       ("/etc/passwd", "absolute name"),
+                                       ("a//b", "leaves the search path")])
+def test_names_cannot_leave_the_search_path(cwd, name, what):
+    write(cwd.parent / "x.proto", "(def x () 1)")
+    with pytest.raises(ProtoLoadError) as info:
+        parse(f"({name})")
+    assert what in info.value.message and info.value.span.column == 2
+
+
+def test_symlinks_out_of_a_root_are_refused(cwd, tmp_path_factory):
+    outside = tmp_path_factory.mktemp("outside")
+    write(outside / "evil.proto", "(def evil () 1)")
+    os.symlink(outside / "evil.proto", cwd / "evil.proto")
+    with pytest.raises(ProtoLoadError) as info:
+        parse("(evil)")
+    assert "outside the search-path root" in info.value.message
+
+
+def test_symlinks_inside_a_root_are_followed(cwd):
+    write(cwd / "real" / "inner.proto", "(def inner () 1)")
+    os.symlink(cwd / "real" / "inner.proto", cwd / "inner.proto")
+    assert parse("(inner)").defs[0].name == "inner"
+
+
+def test_broken_link_and_directory_are_load_errors(cwd):
+    os.symlink(cwd / "missing.proto", cwd / "gone.proto")
+    with pytest.raises(ProtoLoadError, match="broken link"):
+        parse("(gone)")
+    (cwd / "adir.proto").mkdir()
+    with pytest.raises(ProtoLoadError, match="not a regular file"):
+        parse("(adir)")
+
+
+def test_unreadable_library_file(cwd, monkeypatch):
+    write(cwd / "locked.proto", "(def locked () 1)")
+    real = Path.read_bytes
+
+    def deny(self):
+        if self.name == "locked.proto":
+            raise PermissionError(13, "Permission denied")
+        return real(self)
+    monkeypatch.setattr(Path, "read_bytes", deny)
+    with pytest.raises(ProtoLoadError, match="cannot read locked.proto: Permission denied"):
+        parse("(locked)")
+
+
+def test_non_utf8_files_are_load_errors_at_the_bad_byte(cwd):
+    (cwd / "latin.proto").write_bytes(b"(def latin ()\n  'caf\xe9)")
+    with pytest.raises(ProtoLoadError) as info:
+        parse("(latin)")
+    e = info.value
+    assert "not UTF-8" in e.message and (e.span.line, e.span.column) == (2, 7)
+    with pytest.raises(ProtoLoadError):
+        load(cwd / "latin.proto")
+
+
+def test_missing_main_file(cwd):
+    with pytest.raises(ProtoLoadError, match="no such file"):
+        load(cwd / "nope.proto")
+
+
+def test_empty_program_and_defs_only_program(cwd):
+    with pytest.raises(ProtoFormError, match="empty program"):
+        parse("; only a comment\n")
+    with pytest.raises(ProtoFormError, match="only defines functions"):
+        parse("(def f () 1)")
+    unit, _ = loader.source_unit("(def f () 1)")
+    assert unit.main is None and [d.name for d in unit.defs] == ["f"]
+
+
+def test_load_reads_a_file_and_caches_by_mtime(cwd):
+    f = write(cwd / "prog.proto", "(def f () 1)\n(f)")
+    p = load(f)
+    assert p.filename == str(f) and p.main == Call(Var("f"))
+    assert load(f) == p
+    write(f, "(def f () 22)\n(f)")
+    os.utime(f, ns=(1, 10**9 * 5))
+    assert load(f).defs[0].body == Lit(22.0)
+
+
+def test_every_bundled_library_file_checks_clean(cwd):
+    files = sorted(LIBRARY.glob("**/*.proto"))
+    assert files, "the bundled library is empty"
+    for f in files:
+        unit, _ = loader.file_unit(f)
+        assert unit.defs, f
