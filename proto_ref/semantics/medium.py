@@ -20,6 +20,8 @@ from proto_ref.language.errors import ScenarioError
 from proto_ref.runtime import Neighbourhood
 from proto_ref.space.geometry import ball_measure
 
+_SIGHT_CHUNK = 500_000
+
 #: Default ceiling on the memory of a medium's edge arrays (bytes).
 DEFAULT_MEMORY_LIMIT = 4 * 2 ** 30
 
@@ -218,7 +220,12 @@ def build_edges(positions: np.ndarray, radius: float, sight_manifold=None,
             hint="lower the range or the number of points, or raise memory_limit")
     pairs = tree.query_pairs(radius, output_type="ndarray")
     if sight_manifold is not None and pairs.shape[0]:
-        seen = sight_manifold.line_of_sight(positions[pairs[:, 0]], positions[pairs[:, 1]])
+        # In chunks: the geometric tests make several temporaries per segment.
+        seen = np.empty(pairs.shape[0], dtype=bool)
+        for s in range(0, pairs.shape[0], _SIGHT_CHUNK):
+            p = pairs[s:s + _SIGHT_CHUNK]
+            seen[s:s + _SIGHT_CHUNK] = sight_manifold.line_of_sight(positions[p[:, 0]],
+                                                                    positions[p[:, 1]])
         pairs = pairs[seen]
     # Sorting one int64 key src·n + dst orders edges by src then dst (keys
     # are unique); building the keys straight from the pairs saves passes.

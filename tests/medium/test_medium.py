@@ -98,3 +98,16 @@ def test_memory_estimate_refuses_before_allocating():
     with pytest.raises(ScenarioError) as err:
         Medium.from_points(pts, 0.5, memory_limit=10 * 2 ** 20)
     assert err.value.key == "radius" and "GiB" in err.value.message
+
+
+def test_line_of_sight_round_a_polygon_hole_and_on_a_large_medium():
+    from proto_ref.space import Polygon
+    ring = Polygon([[0, 0], [20, 0], [20, 20], [0, 20]], [[[8, 8], [12, 8], [12, 12], [8, 12]]])
+    pts = ring.sample(3000, np.random.default_rng(1))
+    m = Medium.from_points(pts, 5.0, manifold=ring, line_of_sight=True)
+    a, b = m.positions[m.src], m.positions[m.dst]
+    assert ring.line_of_sight(a, b).all()
+    # brute force: the edges dropped are exactly the pairs the hole hides
+    full = Medium.from_points(pts, 5.0, manifold=ring)
+    hidden = ~ring.line_of_sight(full.positions[full.src], full.positions[full.dst])
+    assert full.n_edges - m.n_edges == hidden.sum() > 0
