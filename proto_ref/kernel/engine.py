@@ -84,9 +84,18 @@ def medium_weights(medium, manifold):
 
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
-                 record="all", script=None, optimise=True, executor=None) -> Kernel:
+                 record="all", script=None, optimise=True, executor=None,
+                 period=None) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
     p = load_platform(platform)
+    if period is not None and float(period) != p.clock.period:
+        if not float(period) > 0:
+            raise PlatformError(f"round period must be > 0, got {period}", key="period")
+        # a scenario's round period: the clock figures scale with it
+        f = float(period) / p.clock.period
+        c = p.clock
+        p = p.with_(clock={"period": float(period), "period_variance": c.period_variance * f,
+                           "tick": c.tick * f})
     rng = rng if rng is not None else np.random.default_rng(0)
     if executor is None:
         from ..vm.machine import Machine
@@ -119,7 +128,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
-        record="all", script=None, optimise=True):
+        record="all", script=None, optimise=True, period=None):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -132,6 +141,8 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         platform: a bundled platform name, a path to a TOML file, or a Platform.
         faults: events of ``kernel.faults`` (kill, add, displace, poke, move source).
         record: "all" rounds, or "final" only (large swarms).
+        period: the round period (s) if not the platform's (its clock
+            variance and scheduler tick scale with it).
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -140,7 +151,8 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
     if rounds < 1:
         raise ValueError("rounds must be at least 1")
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
-                          faults=faults, record=record, script=script, optimise=optimise)
+                          faults=faults, record=record, script=script, optimise=optimise,
+                          period=period)
     trace = kernel.run(int(rounds))
     trace.info["kernel"] = kernel
     return trace

@@ -350,8 +350,10 @@ class Kernel:
             vec = fix[q]   # the sender's global fix; made relative at the receiver's execution
         else:
             vec = loc.measure(self.positions[s] - self.positions[j])
+        # The entry's own timeout: the platform's, or — for a sender backing
+        # off — long enough that one lost message does not drop it.
         period = self.clocks.period[s]
-        gap = (self.backoff.interval(s) + 1) * period
+        gap = 2 * (self.backoff.interval(s) + 1) * period
         expires = t + np.maximum(self.platform.neighbours.timeout, gap)
         payload = {key: (self.outbox.blocks[key][s], self.outbox.valid[key][s])
                    for key in self.outbox.keys()}

@@ -26,7 +26,9 @@ def _finite(trace):
 
 
 def _run(name, platform, seed=0, n=25, rounds=100):
-    medium = make_medium(placement("grid", n, seed), 1.0, ARENA)
+    # range 1.2 over a 0.8 m grid: every device has links that work most of
+    # the time even on mica2's distance-dependent radio
+    medium = make_medium(placement("grid", n, seed), 1.2, ARENA)
     return engine.run(load(EXAMPLES / f"{name}.proto"), medium, rounds=rounds,
                       environment=environment(), rng=np.random.default_rng(seed),
                       platform=platform)
