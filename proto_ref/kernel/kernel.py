@@ -173,7 +173,7 @@ class Kernel:
     # ------------------------------------------------------------ running
     def run(self, rounds: int) -> Trace:
         """Run until every live device has executed ``rounds`` times."""
-        self.clocks.limit[:] = rounds
+        self.clocks.limit[:] = np.maximum(rounds - self.round_base, 1)
         self.rounds = rounds
         while True:
             live = self.alive

@@ -81,7 +81,7 @@ class SlotStore:
         m = len(rows)
         if mask is None:
             mask = np.ones(m, dtype=bool)
-        mask = np.asarray(mask, dtype=bool)
+        mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
         if key not in self.blocks or self.shapes[key] != shape_of(value):
             self.shapes[key] = shape_of(value)
             self.blocks[key] = np.zeros((self.n, width(self.shapes[key])))
