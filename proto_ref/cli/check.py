@@ -14,6 +14,7 @@ import json
 
 from ..language import core, primitives
 from ..language.core import Prim, Program
+from ..language.loader import recursion_headroom
 from .parse import EX_USAGE, add_source_arguments, defs_json, load_unit
 
 HELP = "check a Proto program: names, arity, forms (and types and memory fit)"
@@ -60,6 +61,11 @@ def run(args) -> int:
     if loaded is None:
         return EX_USAGE
     unit, _ = loaded
+    with recursion_headroom():
+        return _report(args, unit)
+
+
+def _report(args, unit) -> int:
     report = None
     api = _compiler_api()
     if api is not None and unit.main is not None:

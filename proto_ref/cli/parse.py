@@ -6,7 +6,7 @@ import json
 import sys
 
 from ..language import core
-from ..language.loader import file_unit, source_unit
+from ..language.loader import file_unit, recursion_headroom, source_unit
 
 HELP = "read and expand a Proto program; print its core form"
 
@@ -46,6 +46,11 @@ def run(args) -> int:
     if loaded is None:
         return EX_USAGE
     unit, _ = loaded
+    with recursion_headroom():
+        return _report(args, unit)
+
+
+def _report(args, unit) -> int:
     if args.json:
         print(json.dumps({"ok": True, "file": unit.filename, "defs": defs_json(unit.defs),
                           "main": None if unit.main is None else core.to_proto(unit.main)},

@@ -29,6 +29,9 @@ class Span:
 
 NO_SPAN = Span()
 
+# Longest source line shown whole under an error; longer ones show a window.
+CARET_WINDOW = 120
+
 # Source texts by file name, so an error can show its line with a caret
 # without re-reading a file that may have changed.
 _SOURCES: dict[str, str] = {}
@@ -79,6 +82,13 @@ class ProtoError(Exception):
         width = 1
         if self.span.end_line == self.span.line and self.span.end_column > col:
             width = min(self.span.end_column - col, max(len(line) - col + 1, 1))
+        if len(line) > CARET_WINDOW:  # show a window of a very long line
+            start = max(col - 1 - CARET_WINDOW // 3, 0)
+            shown = line[start:start + CARET_WINDOW]
+            lead = "..." if start else ""
+            line = lead + shown + ("..." if start + CARET_WINDOW < len(line) else "")
+            col = col - start + len(lead)
+            width = max(min(width, len(shown) - (col - len(lead)) + 1), 1)
         return f"  {line}\n  {' ' * (col - 1)}{'^' * width}"
 
     def format(self) -> str:

@@ -532,15 +532,18 @@ def sf_and(x: Expander, form, scope):
 
 
 def _andor(x, forms, scope, span, is_and):
+    """Right-nested ifs, built by a loop so long argument lists stay shallow
+    here (the loader bounds the depth of the result)."""
     if not forms:
         return Lit(1.0 if is_and else 0.0, span=span)
-    if len(forms) == 1:
-        return x.expand(forms[0], scope)
-    g = x.fresh("c")
-    first = x.expand(forms[0], scope)
-    rest = _andor(x, forms[1:], scope, span, is_and)
-    lit = Lit(0.0 if is_and else 1.0, span=span)
-    return x.if_core(first, rest, lit, span, g) if is_and else x.if_core(first, lit, rest, span, g)
+    names = [x.fresh("c") for _ in forms[:-1]]
+    parts = [x.expand(f, scope) for f in forms]
+    result = parts[-1]
+    for g, test in zip(reversed(names), reversed(parts[:-1])):
+        lit = Lit(0.0 if is_and else 1.0, span=span)
+        result = (x.if_core(test, result, lit, span, g) if is_and
+                  else x.if_core(test, lit, result, span, g))
+    return result
 
 
 def sf_restrict(x, form, scope):

@@ -18,11 +18,14 @@ Files are read once per (resolved path, mtime, size).
 from __future__ import annotations
 
 import os
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from .core import Def, Program
-from .errors import (ProtoFormError, ProtoLoadError, ProtoNameError, Span, remember_source)
+from .core import Def, Program, children
+from .errors import (ProtoFormError, ProtoLoadError, ProtoNameError, ProtoSyntaxError, Span,
+                     remember_source)
 from .expand import DefInfo, Expander
 from .reader import read
 
@@ -262,6 +265,10 @@ class Session:
     # -- the whole pipeline ---------------------------------------------------------
 
     def unit(self, forms, filename: str) -> Unit:
+        with recursion_headroom(forms[0].span if forms else Span(filename)):
+            return self._unit(forms, filename)
+
+    def _unit(self, forms, filename: str) -> Unit:
         if not forms:
             raise ProtoFormError("empty program: nothing to evaluate", Span(filename, 1, 1),
                                  hint="write an expression, e.g. (distance-to (sense 1))")
@@ -269,6 +276,10 @@ class Session:
         own = tuple(n for n in self.defs)
         mains = self.expand_loose(rest)
         self.expand_pending()
+        for info in self.defs.values():
+            check_depth(info.core.body)
+        for core, _ in mains:
+            check_depth(core)
         self.check_recursion()
         self.check_nbr_calls()
         if mains:
@@ -278,6 +289,45 @@ class Session:
             main, roots = None, list(own)
         defs = tuple(self.defs[n].core for n in self.dependency_order(roots))
         return Unit(defs, own, main, filename)
+
+
+# The deepest core expression handed on: n-ary and/or, case, cond and select
+# expand to chains a few levels deep per argument, so a flat surface form can
+# nest deeply in the core; the evaluators recurse per core level.
+MAX_CORE_DEPTH = 2000
+
+
+def check_depth(e) -> None:
+    """ProtoFormError if ``e`` nests deeper than MAX_CORE_DEPTH (iteratively)."""
+    stack = [(e, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > MAX_CORE_DEPTH:
+            raise ProtoFormError(f"expression expands to more than {MAX_CORE_DEPTH} nested "
+                                 "core forms", node.span,
+                                 hint="split long and/or/case/cond/select forms with let")
+        stack.extend((c, d + 1) for c in children(node))
+
+
+# Expansion recurses a few frames per surface level; the reader bounds the
+# nesting (reader.MAX_DEPTH), and this limit leaves room for that bound.
+# Printing a core tree (to_proto, pretty) needs the same room.
+RECURSION_LIMIT = 10000
+
+
+@contextmanager
+def recursion_headroom(span: Span | None = None):
+    """Run a recursive pass over a program with room for the depth bounds;
+    a RecursionError all the same becomes a located ProtoSyntaxError."""
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old, RECURSION_LIMIT))
+    try:
+        yield
+    except RecursionError:
+        raise ProtoSyntaxError("program nested too deeply to expand", span or Span(),
+                               hint="split deep expressions with let or def") from None
+    finally:
+        sys.setrecursionlimit(old)
 
 
 def _require_main(unit: Unit, forms) -> Program:

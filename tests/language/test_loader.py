@@ -185,3 +185,33 @@ def test_every_bundled_library_file_checks_clean(cwd):
     for f in files:
         unit, _ = loader.file_unit(f)
         assert unit.defs, f
+
+
+def test_deepest_readable_ifs_expand_and_print():
+    from proto_ref.language.core import to_proto
+    from proto_ref.language.loader import recursion_headroom
+    from proto_ref.language.reader import MAX_DEPTH
+    deepest = parse("(if 1 " * MAX_DEPTH + "2" + " 3)" * MAX_DEPTH)
+    with recursion_headroom():
+        assert to_proto(deepest).count("(mux") == MAX_DEPTH
+    # printed core nests ~3 levels per if, so the round trip holds below a third
+    n = MAX_DEPTH // 4
+    p = parse("(if 1 " * n + "2" + " 3)" * n)
+    assert parse(to_proto(p)) == p
+
+
+def test_long_and_chains_are_bounded_not_recursion_errors():
+    with pytest.raises(ProtoFormError, match="more than 2000 nested core forms"):
+        parse("(or " + "(sense 1) " * 1000 + ")")
+    with pytest.raises((ProtoFormError, ProtoSyntaxError)):
+        parse("(let ((x (and " + "1 " * 5000 + "))) x)")
+    assert parse("(and " + "1 " * 300 + ")").main is not None
+
+
+def test_long_lines_show_a_window_around_the_error():
+    with pytest.raises(ProtoSyntaxError) as info:
+        parse("(tup " + "1 " * 500 + "3x)")
+    caret = info.value.caret()
+    src, marks = caret.splitlines()
+    assert len(src) < 200 and src.strip().startswith("...")
+    assert src[marks.index("^"):].startswith("3x")
