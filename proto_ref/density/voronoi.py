@@ -12,13 +12,15 @@ the set approximates well.
   boundary, and intersected with the disk in closed form (signed
   triangle ∩ disk areas summed over cell edges). Curved manifold
   boundaries (disks) are 256-gons: relative error ≤ 1e-4 on boundary cells.
-* 3D, convex manifold (box, ball) or none: cell ∩ ball ∩ M is convex and
-  star-shaped from the site, so V = ∫ ρ(u)³/3 dΩ with the exact ray
-  extent ρ(u) (bisector planes of the Voronoi neighbours from qhull, the
-  half-range sphere, M's boundary), integrated over ``samples_3d``
-  Fibonacci-sphere directions. With the default 1000 directions the
-  relative error of one weight is ≈ 5e-4 rms, ≤ 5e-3 worst seen, and of
-  the sum ≈ 1e-5.
+* 3D, convex manifold (box, ball) or none: a cell whose vertices all lie
+  within r/2 of its site and inside M (every interior cell of a fine mesh)
+  is a convex polyhedron inside its ball: its volume is exact, from the
+  Delaunay triangulation (``density/cells3d.py``). The other cells are
+  convex and star-shaped from the site, so V = ∫ ρ(u)³/3 dΩ with the exact
+  ray extent ρ(u) (bisector planes, the half-range sphere, M's boundary),
+  integrated over ``samples_3d`` Fibonacci-sphere directions: with the
+  default 1000 the relative error of such a weight is ≈ 5e-4 rms and
+  about 1 % at worst (cells barely cut by the sphere), of a sum ≈ 1e-5.
 * 3D, non-convex manifold (obstacles, unions): a lattice estimate. Points
   of one global, randomly offset (fixed seed) cubic lattice of spacing
   h ≈ r / (6·samples_3d/π)^(1/3) are assigned to their nearest site; a
@@ -211,9 +213,25 @@ def _weights_2d(pts: np.ndarray, r: float, manifold) -> np.ndarray:
 # ---- 3D -----------------------------------------------------------------------
 
 def _weights_3d(pts: np.ndarray, r: float, manifold, samples: int) -> np.ndarray:
-    if manifold is None or (manifold.convex and bool(manifold.contains(pts).all())):
+    if not (manifold is None or (manifold.convex and bool(manifold.contains(pts).all()))):
+        return _weights_3d_lattice(pts, r, manifold, samples)
+    if pts.shape[0] < 5:
         return _weights_3d_rays(pts, r, manifold, samples)
-    return _weights_3d_lattice(pts, r, manifold, samples)
+    from proto_ref.density.cells3d import Triangulation3D
+    tri = Triangulation3D(pts, r)
+    if tri.degenerate:
+        return _weights_3d_rays(pts, r, manifold, samples)
+    # Cells inside their half-range ball (and M) are exact polyhedra; the
+    # rest (sparse or boundary points) go to the ray quadrature.
+    inner = tri.inner_cells(r, manifold)
+    w = tri.cell_volumes(inner)
+    rest = ~inner
+    if rest.any():
+        pairs = tri.edges()
+        d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
+        w[rest] = _weights_3d_rays(pts, r, manifold, samples, rows=np.flatnonzero(rest),
+                                   pairs=pairs[d < r])
+    return w
 
 
 def _weights_3d_lattice(pts: np.ndarray, r: float, manifold, samples: int) -> np.ndarray:
@@ -276,23 +294,30 @@ def _neighbour_pairs_3d(pts: np.ndarray, r: float) -> np.ndarray:
     return cKDTree(pts).query_pairs(r, output_type="ndarray")
 
 
-def _padded_neighbours(pts: np.ndarray, r: float):
-    """Offsets to the relevant neighbours, as an (n, kmax, 3) zero-padded array."""
-    n = pts.shape[0]
-    pairs = _neighbour_pairs_3d(pts, r).reshape(-1, 2)
+def _padded_neighbours(pts: np.ndarray, r: float, pairs=None, rows=None):
+    """Offsets to the relevant neighbours of ``rows``, as (len(rows), kmax, 3) zero-padded."""
+    pairs = (_neighbour_pairs_3d(pts, r) if pairs is None else pairs).reshape(-1, 2)
+    rows = np.arange(pts.shape[0]) if rows is None else rows
+    n = rows.shape[0]
+    slot_of = np.full(pts.shape[0], -1)
+    slot_of[rows] = np.arange(n)
     src = np.concatenate([pairs[:, 0], pairs[:, 1]])
     dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    mine = slot_of[src] >= 0
+    src, dst = src[mine], dst[mine]
     order = np.argsort(src, kind="stable")
     src, dst = src[order], dst[order]
-    counts = np.bincount(src, minlength=n)
+    row = slot_of[src]
+    counts = np.bincount(row, minlength=n)
     kmax = int(counts.max()) if src.size else 0
     slot = np.arange(src.shape[0]) - np.repeat(np.cumsum(counts) - counts, counts)
     off = np.zeros((n, max(kmax, 1), 3))
-    off[src, slot] = pts[dst] - pts[src]
+    off[row, slot] = pts[dst] - pts[src]
     return off
 
 
-def _weights_3d_rays(pts: np.ndarray, r: float, manifold, n_dirs: int) -> np.ndarray:
+def _weights_3d_rays(pts: np.ndarray, r: float, manifold, n_dirs: int, rows=None,
+                     pairs=None) -> np.ndarray:
     """Star-shaped quadrature: V = ∫_S² ρ(u)³/3 dΩ, ρ the exact ray extent.
 
     cell ∩ ball ∩ M is convex and contains the site when M is convex, so
@@ -303,10 +328,12 @@ def _weights_3d_rays(pts: np.ndarray, r: float, manifold, n_dirs: int) -> np.nda
     box manifold adds its six faces as further planes.
     """
     from proto_ref.space.manifold import Box
+    rows = np.arange(pts.shape[0]) if rows is None else rows
+    off = _padded_neighbours(pts, r, pairs, rows)
+    pts = pts[rows]
     n = pts.shape[0]
     half = r / 2.0
     dirs = _sphere_directions(n_dirs)
-    off = _padded_neighbours(pts, r)
     sq = np.einsum("nkd,nkd->nk", off, off)
     with np.errstate(divide="ignore", invalid="ignore"):
         g = np.where(sq[..., None] > 0, 2.0 * off / sq[..., None], 0.0)

@@ -469,6 +469,12 @@ class Union(Manifold):
             out |= p.segment_hits(a, b)
         return out
 
+    def segment_enters(self, a, b, tol: float = 1e-9):
+        out = np.zeros(as_points(a, self.dim).shape[0], dtype=bool)
+        for p in self.parts:
+            out |= p.segment_enters(a, b, tol)
+        return out
+
     def shape(self):
         import shapely
         return shapely.union_all([p.shape() for p in self.parts])

@@ -137,3 +137,18 @@ def test_bad_radius_is_named():
     with pytest.raises(ScenarioError) as err:
         voronoi_weights(np.zeros((2, 2)), 0.0)
     assert err.value.key == "radius"
+
+
+def test_3d_interior_cells_are_exact_polyhedra():
+    from scipy.spatial import ConvexHull
+
+    from proto_ref.density.cells3d import Triangulation3D
+    pts = np.random.default_rng(6).random((400, 3)) * 10
+    tri = Triangulation3D(pts, 6.0)
+    inner = tri.inner_cells(6.0)
+    vol = tri.cell_volumes(inner)
+    assert inner.sum() > 100
+    for k in np.flatnonzero(inner)[:20]:
+        around = np.flatnonzero((tri.simplices == k).any(axis=1))
+        assert vol[k] == pytest.approx(ConvexHull(tri.centres[around]).volume, rel=1e-9)
+    assert voronoi_weights(pts, 6.0)[inner] == pytest.approx(vol[inner], rel=1e-12)

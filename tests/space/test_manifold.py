@@ -116,3 +116,12 @@ def test_sampling_a_negative_count_is_an_error():
     with pytest.raises(ScenarioError) as err:
         Box([0, 0], [1, 1]).sample(-1, np.random.default_rng(0))
     assert err.value.key == "n"
+
+
+def test_3d_obstacles_block_line_of_sight_but_touching_does_not():
+    cube = Box([0, 0, 0], [10, 10, 10])
+    m = with_obstacles(cube, [Union([Box([4, 0, 0], [6, 10, 5]), Ball([5, 5, 8], 1)])])
+    a = np.array([[1.0, 5, 2], [1.0, 5, 5], [1.0, 5, 8], [1.0, 5, 9.5]])
+    b = np.array([[9.0, 5, 2], [9.0, 5, 5], [9.0, 5, 8], [9.0, 5, 9.5]])
+    assert m.line_of_sight(a, b).tolist() == [False, True, False, True]
+    assert m.measure() == pytest.approx(1000 - 100 - 4 / 3 * math.pi, rel=5e-3)
