@@ -39,11 +39,10 @@ class VMExecutor:
     def step(self, batch):
         from ..runtime import RoundInput
 
-        store = batch.kernel.state
-        rows = batch.rows
+        keys = batch.state_keys()
         slots = {}
-        for key in store.keys():
-            value, valid = store.read(key, rows)
+        for key in keys:
+            value, valid = batch.read_state(key)
             if valid.any():
                 slots[key] = (value, valid)
         self.machine.state = self._BatchState(slots)
@@ -51,12 +50,12 @@ class VMExecutor:
                          received=batch.received, first=batch.first)
         out = self.machine.step(inp)
         new = self.machine.state.slots
-        for key in set(store.keys()) | set(new):
+        for key in set(keys) | set(new):
             if key in new:
                 value, mask = new[key]
-                store.write(key, rows, value, np.broadcast_to(np.asarray(mask, bool), (len(rows),)))
+                batch.write_state(key, value, mask)
             else:
-                store.valid[key][rows] = False
+                batch.drop_state(key)
         return out
 
 
@@ -83,9 +82,32 @@ def medium_weights(medium, manifold):
     return weights
 
 
+def _distribution(updates, first_executor, first_script, rng, optimise, n_total, n0, p):
+    """Program versions 0 (the program) and 1.. (``updates``), spread virally."""
+    from ..compiler.api import compile_program
+    from ..vm import isa
+    from ..vm.machine import Machine
+    from .distribution import Distribution, Version
+    from .radio import layout
+
+    def size(script):
+        return len(isa.to_bytes(script)) if script is not None else 64
+
+    versions = [Version(first_executor, size(first_script))]
+    for u in updates:
+        sc = u if isinstance(u, isa.Script) else compile_program(u, optimise=optimise)
+        versions.append(Version(VMExecutor(Machine(sc, rng)), size(sc)))
+    sizes = layout(p.name)
+    header = sizes["id"] + sizes["timestamp"] + 4          # + version and digest
+    dist = Distribution(n_total, versions, p.comm.packet_bytes - header,
+                        helper_time=p.neighbours.timeout)
+    dist.install(np.arange(n0), 0)
+    return dist
+
+
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
-                 period=None) -> Kernel:
+                 period=None, updates=None) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
     p = load_platform(platform)
     if period is not None and float(period) != p.clock.period:
@@ -119,16 +141,24 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         radius = p.comm.range
     if not float(radius) > 0:
         raise PlatformError(f"communication range must be > 0, got {radius}", key="radius")
+    dist = None
+    if updates is not None:
+        from .faults import Schedule
+
+        n_total = len(positions) + Schedule(faults).added
+        dist = _distribution(updates, executor, script, rng, optimise, n_total,
+                             len(positions), p)
     kernel = Kernel(executor, positions, platform=p, radius=float(radius),
                     weights=getattr(medium, "weights", None),
                     weights_fn=medium_weights(medium, manifold), manifold=manifold,
-                    environment=environment, rng=kernel_rng, faults=faults, record=record)
+                    environment=environment, rng=kernel_rng, faults=faults, record=record,
+                    distribution=dist)
     kernel.trace.info["script"] = script
     return kernel
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
-        record="all", script=None, optimise=True, period=None):
+        record="all", script=None, optimise=True, period=None, updates=None):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -143,6 +173,11 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         record: "all" rounds, or "final" only (large swarms).
         period: the round period (s) if not the platform's (its clock
             variance and scheduler tick scale with it).
+        updates: programs (or scripts) that are versions 1, 2, ... of the
+            program; with it the kernel distributes scripts virally
+            (``kernel.distribution``): ``distribution.Inject`` faults load a
+            version on some devices, and added devices get theirs from
+            their neighbours.
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -152,7 +187,7 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         raise ValueError("rounds must be at least 1")
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
                           faults=faults, record=record, script=script, optimise=optimise,
-                          period=period)
+                          period=period, updates=updates)
     trace = kernel.run(int(rounds))
     trace.info["kernel"] = kernel
     return trace

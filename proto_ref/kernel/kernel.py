@@ -92,6 +92,14 @@ class DeviceBatch:
     def write_state(self, key, value, mask=None) -> None:
         self.kernel.state.write(key, self.rows, value, mask)
 
+    def state_keys(self):
+        return list(self.kernel.state.keys())
+
+    def drop_state(self, key) -> None:
+        """The batch's devices forget ``key`` (a feedback not reached this round)."""
+        if key in self.kernel.state.valid:
+            self.kernel.state.valid[key][self.rows] = False
+
 
 class Kernel:
     """A swarm of devices running one program on one platform.
@@ -114,10 +122,11 @@ class Kernel:
 
     def __init__(self, executor, positions, *, platform, radius=None, weights=None,
                  weights_fn=None, manifold=None, environment=None, rng=None, faults=(),
-                 record="all"):
+                 record="all", distribution=None):
         from ..space.sensors import Environment
 
         self.executor = executor
+        self.distribution = distribution   # kernel.distribution.Distribution, or None
         self.platform = p = platform
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.schedule = Schedule(faults)
@@ -247,6 +256,13 @@ class Kernel:
         self.clocks.limit[idx] = np.maximum(self.rounds - self.round_base[idx], 1)
         self.pos_version += 1
 
+    def fresh_program(self, idx: np.ndarray) -> None:
+        """Devices ``idx`` start a newly loaded program: no state, nothing to send."""
+        for store in (self.state, self.pending, self.outbox):
+            store.clear(idx)
+        self.outbox_stamp[idx] = np.nan
+        self.backoff.reset(idx)
+
     def displace(self, idx: np.ndarray, vector: np.ndarray) -> None:
         v = np.zeros(self.dim)
         v[: min(len(vector), self.dim)] = vector[: self.dim]
@@ -305,6 +321,8 @@ class Kernel:
         """The devices ``send`` broadcast the exports of their last execution."""
         self.clocks.sent(send)
         changed = self._changed(send)
+        if self.distribution is not None:   # a helper never backs off
+            changed |= self.distribution.helping_until[send] >= t
         go = self.backoff.decide(send, changed)
         self.stats["backoff_skips"] += int((~go).sum())
         free = self.busy_until[send] <= t
@@ -315,15 +333,23 @@ class Kernel:
         numbers = sum(width(self.pending.shapes[k]) for k in self.pending.keys())
         coords = self.dim if self.platform.localisation.coordinates == "global" else 0
         k = packets_for(numbers, self.platform.comm, coords * self.sizes["coordinate"], self.sizes)
-        self.busy_until[tx] = t + airtime(k, self.platform.comm)
+        script_pkt = None
+        k_each = np.full(len(tx), k)
+        if self.distribution is not None:
+            script_pkt = self.distribution.outgoing(tx, t)
+            k_each += script_pkt >= 0
+        self.busy_until[tx] = t + np.array([airtime(int(x), self.platform.comm) for x in (k, k + 1)])[k_each - k]
         for key in self.pending.keys():
             val, ok = self.pending.read(key, tx)
             self.outbox.write(key, tx, val, ok)
         self.outbox_stamp[tx] = self.clocks.last_fire[tx]
         self.stats["messages"] += len(tx)
-        self.stats["packets"] += len(tx) * k
+        self.stats["packets"] += int(k_each.sum())
         if not self.blackboard:
-            self._deliver(tx, t, k)
+            self._deliver(tx, t, np.full(len(tx), k), script_pkt)
+        elif script_pkt is not None:   # the blackboard: everyone in range hears
+            q, j, _d = self.graph.links(self.positions, self.alive, tx, self._links_version())
+            self.fresh_program(self.distribution.heard(j, tx[q], script_pkt[q], t))
 
     def _changed(self, send: np.ndarray) -> np.ndarray:
         """Whether each sender's exports differ from what it last broadcast."""
@@ -339,9 +365,17 @@ class Kernel:
         never = np.isnan(self.outbox_stamp[send])
         return changed | never
 
-    def _deliver(self, tx: np.ndarray, t: float, packets: int) -> None:
+    def _deliver(self, tx: np.ndarray, t: float, packets: np.ndarray, script_pkt=None) -> None:
         q, j, d = self.graph.links(self.positions, self.alive, tx, self._links_version())
-        ok = deliver(self.graph, self.platform.comm, tx, q, d, np.full(len(tx), packets), self.rng)
+        ok = deliver(self.graph, self.platform.comm, tx, q, d, packets, self.rng)
+        if script_pkt is not None:
+            # the script packet travels on its own: lost or heard independently
+            # of the export packets (every packet's header carries the version)
+            got = deliver(self.graph, self.platform.comm, tx, q, d, np.ones(len(tx), np.int64),
+                          self.rng) & (script_pkt[q] >= 0)
+            any_ = ok | got
+            pkt = np.where(got, script_pkt[q], -1)[any_]
+            self.fresh_program(self.distribution.heard(j[any_], tx[q[any_]], pkt, t))
         q, j = q[ok], j[ok]
         s = tx[q]
         loc = self.localiser
@@ -365,10 +399,30 @@ class Kernel:
     # ------------------------------------------------------------ execution
     def execute(self, rows: np.ndarray, t: float) -> None:
         """Run the script once on the devices ``rows`` firing at ``t``."""
-        hood, received = self._hood(rows, t)
-        dt, first = self.clocks.fire(rows, t)
-        batch = DeviceBatch(self, rows, t, dt, first, hood, received)
-        out = self.executor.step(batch)
+        if self.distribution is None:
+            hood, received = self._hood(rows, t)
+            dt, first = self.clocks.fire(rows, t)
+            out = self.executor.step(DeviceBatch(self, rows, t, dt, first, hood, received))
+            self._executed(rows, t, hood, out)
+            return
+        # one batch per installed program version; devices without one idle
+        from .distribution import VersionView
+
+        dt_all, first_all = self.clocks.fire(rows, t)
+        version = self.distribution.installed[rows]
+        for v in np.unique(version[version >= 0]):
+            sel = version == v
+            sub = rows[sel]
+            hood, received = self._hood(sub, t)
+            # (a newly installed program starts from empty state: fresh_program)
+            batch = DeviceBatch(self, sub, t, dt_all[sel], first_all[sel], hood, received)
+            out = VersionView(batch, int(v)).step_with(self.distribution.versions[v].executor)
+            self._executed(sub, t, hood, out)
+        idle = rows[version < 0]
+        if len(idle):
+            self._record(idle, t, None)
+
+    def _executed(self, rows, t, hood, out) -> None:
         self.stats["batches"] += 1
         self.stats["executions"] += len(rows)
         self._apply(rows, out)
@@ -471,8 +525,9 @@ class Kernel:
     # ------------------------------------------------------------ records
     def _record(self, rows: np.ndarray, t: float, out) -> None:
         k_of = self.clocks.count[rows] - 1 + self.round_base[rows]
-        value = out.value
-        self.value.write("value", rows, value, np.ones(len(rows), bool))
+        value = out.value if out is not None else None   # None: a device with no program
+        if value is not None:
+            self.value.write("value", rows, value, np.ones(len(rows), bool))
         # positions of the previous round: where the device stands before this one
         prev = k_of - 1
         for k in np.unique(prev[prev >= 0]):
@@ -484,8 +539,12 @@ class Kernel:
             sel = rows[k_of == k]
             rec = self._records.get(int(k))
             if rec is None:
+                if value is None:
+                    continue
                 rec = self._new_record(int(k), value)
-            rec["block"][sel] = flatten(value, len(rows))[k_of == k]
+            if value is not None and shape_of(value) == rec["shape"]:
+                # (another program version's value of another shape stays NaN)
+                rec["block"][sel] = flatten(value, len(rows))[k_of == k]
             rec["fired"][sel] = True
             rec["t"] = max(rec["t"], t)
         self._emit_complete()
