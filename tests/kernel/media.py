@@ -36,12 +36,9 @@ class DeviceMedium:
         return DeviceMedium(new_positions, self.radius, self.manifold, self.period)
 
 
-def make_medium(positions, radius, manifold=None):
+def make_medium(positions, radius, manifold=None, weights="voronoi"):
     try:
         from proto_ref.semantics.medium import Medium
     except ImportError:
         return DeviceMedium(positions, radius, manifold)
-    try:
-        return Medium.from_points(positions, radius, manifold=manifold)
-    except TypeError:
-        return Medium.from_points(positions, radius)
+    return Medium.from_points(positions, radius, manifold=manifold, weights=weights)
