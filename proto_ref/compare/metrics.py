@@ -197,7 +197,7 @@ def scalar_bins(covariate, o, ref, edges) -> list[dict]:
     for b in range(len(edges) - 1):
         m = idx == b
         fin = m & np.isfinite(o) & np.isfinite(ref)
-        e = (o - ref)[fin]
+        e = o[fin] - ref[fin]
         nz = fin & (np.abs(ref) > 1e-12)
         out.append({
             "lo": float(edges[b]), "hi": float(edges[b + 1]), "count": int(m.sum()),

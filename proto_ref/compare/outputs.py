@@ -156,7 +156,7 @@ def _masked(value, mask):
 
 def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
     specs = list(sc.outputs) or [OutputSpec()]
-    if not sc.outputs and sc.motion:
+    if not sc.outputs and sc.motion and "mov" in _driven(program):
         specs.append(OutputSpec(name="mov", actuator="mov", kind="motion"))
     plan = []
     for i, s in enumerate(specs):
@@ -178,6 +178,12 @@ def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
     return plan
 
 
+def _driven(program) -> set:
+    """Primitive names anywhere in the program (its actuators among them)."""
+    return {n.op for r in [program.main, *(d.body for d in program.defs)]
+            for n in core.walk(r) if isinstance(n, core.Prim)}
+
+
 def check_actuators(program, sc: Scenario) -> None:
     """Before any run: every output actuator exists and the program drives it."""
     for i, s in enumerate(sc.outputs):
@@ -190,9 +196,7 @@ def _check_actuator(program, sc: Scenario, s: OutputSpec, key) -> None:
     if p is None or p.kind != "actuator":
         raise sc.error(f"'{s.actuator}' is not an actuator", (*key, "actuator"),
                        hint="actuators: mov, red, green, blue, leds, rgb, flex, ...")
-    used = {n.op for r in [program.main, *(d.body for d in program.defs)]
-            for n in core.walk(r) if isinstance(n, core.Prim)}
-    if p.name not in used:
+    if p.name not in _driven(program):
         raise sc.error(f"the program never drives the actuator '{s.actuator}'",
                        (*key, "actuator"))
     s.actuator = p.name
