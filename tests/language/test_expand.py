@@ -376,3 +376,34 @@ def test_main_is_the_last_non_definition_form():
     assert parse("1 (def f () 2) (f)").main == Call(V("f"))
     with pytest.raises(ProtoNameError):  # earlier forms are checked too
         parse("(nope) 1")
+
+
+# ---------------------------------------------------------------------------
+# robustness: random soups of special forms never crash the expander
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from proto_ref.language.errors import ProtoError  # noqa: E402
+
+_WORDS = ["if", "let", "let*", "letfed", "rep", "case", "select", "cond", "and", "or",
+          "fun", "def", "defstruct", "apply", "delay", "once", "fold-hood", "nbr", "tup",
+          "quote", "'a", "1", "#t", "x", "y", "+", "mux", "min-hood", "elt", "else", "()",
+          "restrict", "id", "inf", "e", "fold-time", "int-time", "1st", "where", "map"]
+
+
+def _soup(depth):
+    words = st.sampled_from(_WORDS)
+    if depth == 0:
+        return words
+    return st.one_of(words, st.lists(_soup(depth - 1), max_size=5)
+                     .map(lambda xs: "(" + " ".join(xs) + ")"))
+
+
+@settings(max_examples=300)
+@given(st.lists(_soup(4), min_size=1, max_size=3))
+def test_expander_raises_only_proto_errors_on_form_soup(forms):
+    try:
+        parse(" ".join(forms))
+    except ProtoError as e:
+        assert e.span.line >= 1 or e.span.file == "<expr>"
