@@ -23,7 +23,7 @@ import numpy as np
 from ..language.errors import ProtoError, ScenarioError
 from . import scenario as S
 from .outputs import check_actuators, compare_outputs, output_plan
-from .report import SCHEMA, Report
+from .report import SCHEMA, VIOLATION_SENTENCE, Report
 
 STREAMS = ("placement", "swarm", "mesh", "refined_mesh", "reference", "projections",
            "faults")
@@ -377,11 +377,13 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
     progress.done("done")
 
     lo, hi = setup.manifold.bounds()
+    violations = sorted({v for o in outputs for v in o["abstraction_violations"]})
     data = {
         "schema": SCHEMA,
         "program": {"file": prog_file, "text": prog_text,
-                    "abstraction_violations": sorted({v for o in outputs
-                                                      for v in o["abstraction_violations"]})},
+                    "abstraction_violations": violations,
+                    "abstraction_note": ("each of these primitives " + VIOLATION_SENTENCE)
+                    if violations else None},
         "scenario": sc.to_dict(),
         "reference": {"mesh_points": int(mesh.n),
                       "points_per_neighbourhood": sc.points_per_neighbourhood,
