@@ -34,7 +34,7 @@ import numpy as np
 
 from ..language import primitives as _primitives
 from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Var
-from ..language.errors import (InternalError, ProtoArityError, ProtoError, ProtoFormError,
+from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
 from ..runtime import RoundInput, RoundOutput
 from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
@@ -474,4 +474,4 @@ def _null_value(null, like, n: int):
     return zeros_like(like)
 
 
-__all__ = ["Evaluator", "path_key", "ProtoError"]
+__all__ = ["Evaluator", "path_key"]

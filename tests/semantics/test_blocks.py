@@ -1,7 +1,6 @@
 """Evaluating the medium in blocks of points changes nothing but speed."""
 
 import numpy as np
-import pytest
 
 from proto_ref.language.loader import parse
 from proto_ref.semantics import reference
