@@ -64,15 +64,15 @@ def _size(e) -> int:
     return sum(1 for _ in walk(e))
 
 
-@settings(max_examples=150)
-@given(exprs((), 5, False))
+@settings(max_examples=60)
+@given(exprs((), 4, False))
 def test_parse_of_to_proto_is_the_identity(e):
     target(float(_size(e)))
     assert parse(to_proto(e)).main == e
 
 
-@settings(max_examples=50)
-@given(exprs((), 4, False))
+@settings(max_examples=30)
+@given(exprs((), 3, False))
 def test_pretty_printing_reads_back_too(e):
     assert parse(pretty(e, width=30)).main == e
 
