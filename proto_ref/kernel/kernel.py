@@ -22,10 +22,8 @@ The kernel talks to whatever executes the program through ``DeviceBatch``
 (what one batch sees) and an *executor* with ``step(batch) ->
 runtime.RoundOutput``; the VM provides one (engine.py adapts it).
 
-Records: ``RoundRecord`` k holds every device's value after its own k-th
-execution (k from 0); its positions are those just before the device's
-next execution (after the motion that followed round k), as the
-reference records positions after each round's motion.
+Records (records.py): ``RoundRecord`` k holds every device's value after
+its own k-th execution.
 """
 
 from __future__ import annotations
@@ -34,13 +32,14 @@ import math
 
 import numpy as np
 
-from ..runtime import RoundRecord, Trace
+from ..runtime import Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
 from .neighbourhood import Localiser, NeighbourTable, edge_values, hood_from_edges
+from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
-from .store import SlotStore, flatten, shape_of, unflatten, width
+from .store import SlotStore, width
 
 # Sensors every platform answers (geometry and identity of the kernel).
 ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
@@ -175,8 +174,8 @@ class Kernel:
         self.rounds = 1
         self.stats = {"messages": 0, "packets": 0, "receipts": 0, "skipped_busy": 0,
                       "backoff_skips": 0, "batches": 0, "executions": 0, "dropped_capacity": 0}
-        self._records: dict = {}
         self.trace = Trace(engine="vm", info={"platform": p.name})
+        self.recorder = Recorder(self)
         self.clocks.start(np.arange(n0), 0.0)
 
     # ------------------------------------------------------------ running
@@ -338,7 +337,8 @@ class Kernel:
         if self.distribution is not None:
             script_pkt = self.distribution.outgoing(tx, t)
             k_each += script_pkt >= 0
-        self.busy_until[tx] = t + np.array([airtime(int(x), self.platform.comm) for x in (k, k + 1)])[k_each - k]
+        # on air for its packets (a script packet adds one)
+        self.busy_until[tx] = t + k_each * airtime(1, self.platform.comm)
         for key in self.pending.keys():
             val, ok = self.pending.read(key, tx)
             self.outbox.write(key, tx, val, ok)
@@ -524,64 +524,7 @@ class Kernel:
 
     # ------------------------------------------------------------ records
     def _record(self, rows: np.ndarray, t: float, out) -> None:
-        k_of = self.clocks.count[rows] - 1 + self.round_base[rows]
-        value = out.value if out is not None else None   # None: a device with no program
-        if value is not None:
-            self.value.write("value", rows, value, np.ones(len(rows), bool))
-        # positions of the previous round: where the device stands before this one
-        prev = k_of - 1
-        for k in np.unique(prev[prev >= 0]):
-            rec = self._records.get(int(k))
-            if rec is not None:
-                sel = rows[prev == k]
-                rec["pos"][sel] = self.positions[sel]
-        for k in np.unique(k_of):
-            sel = rows[k_of == k]
-            rec = self._records.get(int(k))
-            if rec is None:
-                if value is None:
-                    continue
-                rec = self._new_record(int(k), value)
-            if value is not None and shape_of(value) == rec["shape"]:
-                # (another program version's value of another shape stays NaN)
-                rec["block"][sel] = flatten(value, len(rows))[k_of == k]
-            rec["fired"][sel] = True
-            rec["t"] = max(rec["t"], t)
-        self._emit_complete()
-
-    def _new_record(self, k: int, value) -> dict:
-        shape = shape_of(value)
-        rec = {"block": np.full((self.n, width(shape)), np.nan), "shape": shape,
-               "fired": np.zeros(self.n, dtype=bool), "t": -np.inf,
-               "pos": np.full((self.n, self.dim), np.nan)}
-        self._records[k] = rec
-        return rec
-
-    def _emit_complete(self, final: bool = False) -> None:
-        live = self.alive[: self.n_started]
-        done = (self.clocks.count + self.round_base)[: self.n_started][live]
-        ready = int(done.min()) - 1 if done.size else 0
-        for k in sorted(self._records):
-            if k < ready or final:
-                self._emit(k, self._records.pop(k))
-
-    def _emit(self, k: int, rec: dict) -> None:
-        if self.record_mode == "final" and k < self.rounds - 1:
-            return
-        block = rec["block"]
-        missing = ~rec["fired"]
-        if missing.any() and "value" in self.value.blocks and self.value.shapes["value"] == rec["shape"]:
-            block[missing] = self.value.blocks["value"][missing]
-        pos = rec["pos"]
-        nopos = np.isnan(pos[:, 0])
-        pos[nopos] = self.positions[nopos]
-        acts = {}
-        for name in self.actuators.keys():
-            v, ok = self.actuators.read(name, np.arange(self.n))
-            acts[name] = (v, ok)
-        self.trace.rounds.append(RoundRecord(
-            t=rec["t"], value=unflatten(block, rec["shape"]), positions=pos, actuators=acts,
-            fired=rec["fired"], alive=self.alive.copy()))
+        self.recorder.record(rows, t, out)
 
     def _finish(self) -> None:
         # the motion after the last round (one period), so final positions match
@@ -589,4 +532,4 @@ class Kernel:
         if last.size and np.isfinite(last).any():
             t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
             self.advance(t_end)
-        self._emit_complete(final=True)
+        self.recorder.emit_complete(final=True)

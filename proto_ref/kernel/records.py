@@ -1,0 +1,93 @@
+"""Round records: what a run reports, one ``RoundRecord`` per round index.
+
+Record k holds every device's value after its own k-th execution (k from
+0) — with free-running clocks the devices reach round k at different times,
+so a record is complete once every live device has gone past it. Its
+positions are those just before each device's next execution (after the
+motion that followed round k), as the reference records positions after
+each round's motion; a device that did not execute a round (dead, not yet
+added, no program) shows its last value. Devices running another program
+version, whose value has another shape, show NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..runtime import RoundRecord
+from .store import flatten, shape_of, unflatten, width
+
+
+class Recorder:
+    """Collects per-device values by round index and emits finished rounds."""
+
+    def __init__(self, kernel):
+        self.kernel = kernel
+        self.pending: dict = {}
+
+    def record(self, rows: np.ndarray, t: float, out) -> None:
+        """Devices ``rows`` executed at ``t`` with output ``out`` (None: no program)."""
+        kn = self.kernel
+        k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
+        value = out.value if out is not None else None   # None: a device with no program
+        if value is not None:
+            kn.value.write("value", rows, value, np.ones(len(rows), bool))
+        # positions of the previous round: where the device stands before this one
+        prev = k_of - 1
+        for k in np.unique(prev[prev >= 0]):
+            rec = self.pending.get(int(k))
+            if rec is not None:
+                sel = rows[prev == k]
+                rec["pos"][sel] = kn.positions[sel]
+        for k in np.unique(k_of):
+            sel = rows[k_of == k]
+            rec = self.pending.get(int(k))
+            if rec is None:
+                if value is None:
+                    continue
+                rec = self._new_record(int(k), value)
+            if value is not None and shape_of(value) == rec["shape"]:
+                # (another program version's value of another shape stays NaN)
+                rec["block"][sel] = flatten(value, len(rows))[k_of == k]
+            rec["fired"][sel] = True
+            rec["t"] = max(rec["t"], t)
+        self.emit_complete()
+
+    def _new_record(self, k: int, value) -> dict:
+        kn = self.kernel
+        shape = shape_of(value)
+        rec = {"block": np.full((kn.n, width(shape)), np.nan), "shape": shape,
+               "fired": np.zeros(kn.n, dtype=bool), "t": -np.inf,
+               "pos": np.full((kn.n, kn.dim), np.nan)}
+        self.pending[k] = rec
+        return rec
+
+    def emit_complete(self, final: bool = False) -> None:
+        """Emit the records every live device is done with (all of them if final)."""
+        kn = self.kernel
+        live = kn.alive[: kn.n_started]
+        done = (kn.clocks.count + kn.round_base)[: kn.n_started][live]
+        ready = int(done.min()) - 1 if done.size else 0
+        for k in sorted(self.pending):
+            if k < ready or final:
+                self._emit(k, self.pending.pop(k))
+
+    def _emit(self, k: int, rec: dict) -> None:
+        kn = self.kernel
+        if kn.record_mode == "final" and k < kn.rounds - 1:
+            return
+        block = rec["block"]
+        missing = ~rec["fired"]
+        if missing.any() and "value" in kn.value.blocks and kn.value.shapes["value"] == rec["shape"]:
+            block[missing] = kn.value.blocks["value"][missing]
+        pos = rec["pos"]
+        nopos = np.isnan(pos[:, 0])
+        pos[nopos] = kn.positions[nopos]
+        acts = {}
+        for name in kn.actuators.keys():
+            v, ok = kn.actuators.read(name, np.arange(kn.n))
+            acts[name] = (v, ok)
+        kn.trace.rounds.append(RoundRecord(
+            t=rec["t"], value=unflatten(block, rec["shape"]), positions=pos, actuators=acts,
+            fired=rec["fired"], alive=kn.alive.copy()))
+
