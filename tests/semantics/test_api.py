@@ -101,3 +101,16 @@ def test_reference_on_a_scenario_runs_on_its_fine_mesh():
     mesh = tr.info["medium"]
     assert mesh.n > 100 and tr.final.positions.shape == (mesh.n, mesh.dim)
     assert set(np.unique(tr.final.value)) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"devices": 0}, "devices"),
+    ({"rounds": 0}, "rounds"),
+    ({"radius": 0.0, "devices": 3}, "radius"),
+    ({"positions": [[0.0, 0.0, 0.0, 0.0]]}, "positions"),
+    ({"positions": [[0.0, float("nan")]]}, "positions"),
+])
+def test_bad_parameters_are_named(kwargs, key):
+    with pytest.raises(ProtoError) as err:
+        evaluate("1", **kwargs)
+    assert err.value.key == key or key in err.value.message
