@@ -108,14 +108,21 @@ def _relative_name(name: str, span: Span) -> Path:
     return Path(*parts[:-1], parts[-1] + ".proto")
 
 
-def find(name: str, span: Span, roots) -> Path | None:
-    """The file ``name`` denotes on the search path, or None."""
+def find(name: str, span: Span, roots, exclude=frozenset()) -> Path | None:
+    """The file ``name`` denotes on the search path, or None.
+
+    ``exclude`` holds resolved paths never to return: the program file
+    itself, so ``examples/distance-to.proto`` run from ``examples/`` uses
+    the library's ``distance-to`` rather than resolving the name to itself.
+    """
     rel = _relative_name(name, span)
     for root in roots:
         candidate = Path(root) / rel
         if not os.path.lexists(candidate):
             continue
         real = candidate.resolve()
+        if real in exclude:
+            continue
         base = Path(root).resolve()
         if not real.is_relative_to(base):
             raise ProtoLoadError(f"{candidate} resolves to {real}, outside the search-path "
@@ -131,8 +138,9 @@ class Session:
     """One program being loaded: its namespace, the files read, the queue of
     def bodies still to expand, and why each file was loaded."""
 
-    def __init__(self, path=()):
+    def __init__(self, path=(), main_file=None):
         self.roots = search_roots(path)
+        self.exclude = frozenset([Path(main_file).resolve()]) if main_file else frozenset()
         self.defs: dict[str, DefInfo] = {}
         self.aliases: dict[str, str] = {}   # dir/name -> name
         self.loaded: dict[Path, str] = {}   # resolved path -> display name
@@ -156,7 +164,7 @@ class Session:
         """Load ``name.proto`` if it exists; the def name it now denotes, or None."""
         if name in self.aliases:
             return self.aliases[name]
-        p = find(name, span, self.roots)
+        p = find(name, span, self.roots, self.exclude)
         if p is None:
             return None
         key = p.resolve()
@@ -342,14 +350,15 @@ def _require_main(unit: Unit, forms) -> Program:
 def source_unit(source: str, *, filename: str = "<expr>", path=()) -> tuple:
     """(Unit, forms) of Proto text, without requiring a main expression."""
     forms = read(source, filename)
-    return Session(path).unit(forms, filename), forms
+    main_file = filename if filename.endswith(".proto") and os.path.isfile(filename) else None
+    return Session(path, main_file).unit(forms, filename), forms
 
 
 def file_unit(file, *, path=()) -> tuple:
     """(Unit, forms) of a Proto file, without requiring a main expression."""
     p = Path(file)
     name, forms = read_file(p, str(file))
-    return Session(path).unit(forms, name), forms
+    return Session(path, p).unit(forms, name), forms
 
 
 def parse(source: str, *, filename: str = "<expr>", path=()) -> Program:

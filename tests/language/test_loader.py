@@ -215,3 +215,13 @@ def test_long_lines_show_a_window_around_the_error():
     src, marks = caret.splitlines()
     assert len(src) < 200 and src.strip().startswith("...")
     assert src[marks.index("^"):].startswith("3x")
+
+
+def test_a_program_file_never_resolves_a_name_to_itself(tmp_path, monkeypatch):
+    """examples/distance-to.proto run from its own folder uses the library def."""
+    from proto_ref.language.loader import load
+
+    (tmp_path / "distance-to.proto").write_text("(distance-to (sense 1))\n")
+    monkeypatch.chdir(tmp_path)
+    program = load("distance-to.proto")
+    assert program.lookup("distance-to") is not None
