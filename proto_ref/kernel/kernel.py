@@ -43,6 +43,10 @@ from .store import SlotStore, width
 
 # Sensors every platform answers (geometry and identity of the kernel).
 ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
+# Sensors of the body itself, read from the physics where a platform lists
+# them by name (on "*" platforms they come from the Environment, as on the
+# reference side).
+BODY_SENSED = ("speed", "bearing", "radius", "wall-bump")
 
 
 def ball_measure(radius: float, dim: int) -> float:
@@ -282,7 +286,9 @@ class Kernel:
         if name == "coord" and p.localisation.coordinates == "global":
             pos = self.localiser.gps(pos)
         info = _Info(self.radius, self.weights_now()[rows], self.dim, len(rows))
-        if name in ALWAYS_SENSED or p.has_sensor(name):
+        if name in BODY_SENSED and name in p.devices.sensors:
+            value = self._body_sense(name, rows)
+        elif name in ALWAYS_SENSED or p.has_sensor(name):
             value = self.environment.values(name, args, pos, t, rows, info)
         else:  # the default result for a device the platform lacks
             value = tuple(np.zeros(len(rows)) for _ in range(self.dim)) if name == "coord" \
@@ -298,6 +304,18 @@ class Kernel:
             if m.any():
                 value = np.where(m, float(v), value) if not isinstance(value, tuple) else value
         return value
+
+    def _body_sense(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """Sensors of the robot's own body (a hardware platform lists them)."""
+        v = self.velocity[rows]
+        if name == "speed":
+            return np.sqrt(np.einsum("ij,ij->i", v, v))
+        if name == "bearing":   # heading of the motion, radians
+            return np.arctan2(v[:, 1], v[:, 0]) if self.dim > 1 else np.zeros(len(rows))
+        if name == "radius":
+            return np.full(len(rows), float(self.platform.body.radius))
+        bumped = self.physics.bumped
+        return bumped[rows].astype(float) if bumped is not None else np.zeros(len(rows))
 
     def weights_now(self) -> np.ndarray:
         """Measure weights: the medium's (recomputed after motion) or the count estimate."""

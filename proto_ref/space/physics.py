@@ -86,6 +86,7 @@ class Physics:
         self.manifold = manifold if body.walls != "none" else None
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.bumps = 0   # overlaps resolved (a counter for reports)
+        self.bumped = None   # (n,) bool: stopped by a wall or a body in the last step
 
     def velocity(self, requested: np.ndarray) -> np.ndarray:
         """The velocity bodies achieve: actuation error, then the speed cap."""
@@ -103,6 +104,7 @@ class Physics:
         pos = positions.astype(float, copy=True)
         sel = np.flatnonzero(np.any(velocity != 0, axis=1)) if moving is None else np.flatnonzero(moving)
         start = pos[sel]
+        wanted = start + velocity[sel] * dt
         new = keep_inside(self.manifold, start, velocity[sel] * dt)
         if self.body.walls == "repel" and self.manifold is not None and hasattr(self.manifold, "distance"):
             new = self._repel(new, start)
@@ -111,6 +113,9 @@ class Physics:
             pos[:, 2] = np.maximum(pos[:, 2], 0.0)
         if self.body.bump and self.body.radius > 0:
             pos = self.separate(pos)
+        # a body that ended short of where it drove has bumped into something
+        self.bumped = np.zeros(len(pos), dtype=bool)
+        self.bumped[sel] = np.linalg.norm(pos[sel] - wanted, axis=1) > 1e-9 + 1e-6 * self.body.radius
         return pos
 
     def _repel(self, new: np.ndarray, start: np.ndarray) -> np.ndarray:

@@ -235,3 +235,17 @@ def test_mov_moves_bodies_within_speed_limit():
     k = Kernel(Mover((1.0, 0.0)), line(2, 1.0), platform=p, radius=2.0, manifold=Box([0, -1], [20, 1]))
     tr = k.run(11)
     assert np.allclose(tr.final.positions[:, 0] - [0, 1], 0.08 * 11)
+
+
+def test_body_sensors_on_a_robot_platform():
+    from .fakes import Mover
+    p = load_platform("swarmbot").with_(clock={"synchronous": True, "tick": 0.0},
+                                         body={"actuation_error": 0.0})
+    k = Kernel(Mover((0.0, 1.0)), line(2, 1.0), platform=p, radius=2.0,
+               manifold=Box([-1, -0.1], [3, 0.1]))
+    k.run(3)
+    rows = np.arange(2)
+    assert np.allclose(k.sense("speed", (), rows, 3.0), 0.08)
+    assert np.allclose(k.sense("bearing", (), rows, 3.0), np.pi / 2)
+    assert np.all(k.sense("wall-bump", (), rows, 3.0) == 1)     # driven into the wall
+    assert np.all(k.sense("radius", (), rows, 3.0) == p.body.radius)
