@@ -99,9 +99,9 @@ class Evaluator:
             self._measures = {}
             self._edges = EdgeBroadcast(hood)
             self._all_valid = np.ones(hood.n_edges, dtype=bool)
+            self._self_idx = np.flatnonzero(hood.is_self)
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n
-        self._self_idx = np.flatnonzero(hood.is_self)
         self._new_state, self._exports, self._actuations = {}, {}, []
         self._fn_depth, self._in_nbr = 0, False
         mask = np.ones(hood.n, dtype=bool)
