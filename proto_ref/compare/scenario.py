@@ -38,7 +38,9 @@ import numpy as np
 
 from ..language.errors import ScenarioError, Span, remember_source
 from . import regions as R
+from .checks import Checker as _Checker, PathPoint as _PathPoint, tname as _tname
 from .locate import KeyLocator, split_key
+from .tomlout import dump_toml as _dump_toml
 
 SENSOR_NAMES = ("sense1", "sense2", "sense3", "is-light", "button")
 PERTURBATION_KINDS = ("move-source", "displace", "remove", "add")
@@ -240,120 +242,6 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------
-# Validation helpers: each takes the key path for the error message.
-
-class _Checker:
-    def __init__(self, sc: Scenario):
-        self.sc = sc
-
-    def fail(self, message, key, hint=None):
-        raise self.sc.error(message, key, hint)
-
-    def table(self, v, key, allowed) -> dict:
-        if not isinstance(v, dict):
-            self.fail(f"expected a table, got {_tname(v)}", key)
-        for k in v:
-            if k not in allowed:
-                self.fail(f"unknown key '{k}'", (*key, k),
-                          hint="expected one of: " + ", ".join(allowed))
-        return v
-
-    def number(self, v, key, *, positive=False, nonneg=False) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.fail(f"expected a number, got {_tname(v)}", key)
-        v = float(v)
-        if math.isnan(v):
-            self.fail("expected a number, got nan", key)
-        if positive and not v > 0:
-            self.fail(f"expected a positive number, got {_num(v)}", key)
-        if nonneg and v < 0:
-            self.fail(f"expected a non-negative number, got {_num(v)}", key)
-        return v
-
-    def integer(self, v, key, *, positive=False, nonneg=False) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            self.fail(f"expected an integer, got {_tname(v)}", key)
-        if positive and v <= 0:
-            self.fail(f"expected a positive integer, got {v}", key)
-        if nonneg and v < 0:
-            self.fail(f"expected a non-negative integer, got {v}", key)
-        return int(v)
-
-    def boolean(self, v, key) -> bool:
-        if not isinstance(v, bool):
-            self.fail(f"expected true or false, got {_tname(v)}", key)
-        return v
-
-    def string(self, v, key, choices=None) -> str:
-        if not isinstance(v, str):
-            self.fail(f"expected a string, got {_tname(v)}", key)
-        if choices is not None and v not in choices:
-            self.fail(f"'{v}' is not one of: {', '.join(choices)}", key)
-        return v
-
-    def vector(self, v, key, dim=None) -> tuple:
-        if not isinstance(v, list) or not v:
-            self.fail(f"expected a list of numbers, got {_tname(v)}", key)
-        out = tuple(self.number(x, (*key, i)) for i, x in enumerate(v))
-        if not 1 <= len(out) <= 3:
-            self.fail(f"expected 1 to 3 coordinates, got {len(out)}", key)
-        if dim is not None and len(out) != dim:
-            self.fail(f"expected {dim} coordinates, got {len(out)}", key)
-        return out
-
-    def region(self, v, key) -> R.Region:
-        v = self.table(v, key, ("shape", "center", "radius", "min", "max", "points"))
-        shape = self.string(v.get("shape", "disk"), (*key, "shape"), R.SHAPES)
-        need = {"disk": ("center", "radius"), "ball": ("center", "radius"),
-                "box": ("min", "max"), "interval": ("min", "max"),
-                "polygon": ("points",), "everywhere": ()}[shape]
-        for k in v:
-            if k != "shape" and k not in need:
-                self.fail(f"key '{k}' does not apply to a {shape} region", (*key, k),
-                          hint="a " + shape + " region takes: " + (", ".join(need) or "nothing"))
-        for k in need:
-            if k not in v:
-                self.fail(f"a {shape} region needs '{k}'", key)
-        if shape in ("disk", "ball"):
-            c = self.vector(v["center"], (*key, "center"))
-            return R.disk(c, self.number(v["radius"], (*key, "radius"), positive=True))
-        if shape in ("box", "interval"):
-            lo = self.vector(v["min"], (*key, "min"))
-            hi = self.vector(v["max"], (*key, "max"), dim=len(lo))
-            if any(a >= b for a, b in zip(lo, hi)):
-                self.fail("expected min < max in every coordinate", (*key, "max"))
-            return R.box(lo, hi)
-        if shape == "polygon":
-            pts = v["points"]
-            if not isinstance(pts, list) or len(pts) < 3:
-                self.fail("a polygon needs a list of at least 3 points", (*key, "points"))
-            return R.polygon([self.vector(p, (*key, "points", i), dim=2)
-                              for i, p in enumerate(pts)])
-        return R.EVERYWHERE
-
-    def when(self, v, key, target, attr) -> None:
-        """A ``round`` or ``time`` key of table ``v``: stored on ``target.attr``."""
-        has_r, has_t = "round" in v, "time" in v
-        if has_r == has_t:
-            self.fail("give exactly one of 'round' or 'time'", key)
-        if has_r:
-            setattr(target, attr, self.integer(v["round"], (*key, "round"), nonneg=True))
-        else:
-            secs = self.number(v["time"], (*key, "time"), nonneg=True)
-            setattr(target, attr, None)
-            self.sc._times.append((target, attr, secs, (*key, "time")))
-
-
-def _tname(v) -> str:
-    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-            list: "a list", dict: "a table"}.get(type(v), type(v).__name__)
-
-
-def _num(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() else str(v)
-
-
-# ---------------------------------------------------------------------------
 # Sections
 
 def _devices(ch: _Checker, sc: Scenario, v) -> None:
@@ -399,10 +287,6 @@ def _sensor_value(ch, v, key) -> float:
     if isinstance(v, bool):
         return 1.0 if v else 0.0
     return ch.number(v, key)
-
-
-class _PathPoint:
-    round = None
 
 
 def _path(ch, sc, sensor, v, key) -> tuple:
@@ -708,57 +592,3 @@ def finish_times(sc: Scenario, period: float) -> None:
         if sc.rounds is not None and p.round >= sc.rounds:
             raise sc.error(f"perturbation at round {p.round} is after the last round "
                            f"({sc.rounds - 1})", p.key)
-
-
-# ---------------------------------------------------------------------------
-# dict → TOML (so a dict scenario goes through the same validation)
-
-def _dump_toml(d: dict) -> str:
-    lines: list[str] = []
-    _dump_table(d, (), lines)
-    return "\n".join(lines) + "\n"
-
-
-def _is_table(v) -> bool:
-    return isinstance(v, dict)
-
-
-def _is_table_array(v) -> bool:
-    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
-
-
-def _dump_table(d: dict, prefix: tuple, lines: list) -> None:
-    for k, v in d.items():
-        if not _is_table(v) and not _is_table_array(v):
-            lines.append(f"{_key(k)} = {_value(v)}")
-    for k, v in d.items():
-        if _is_table(v):
-            lines.append(f"[{'.'.join(_key(x) for x in (*prefix, k))}]")
-            _dump_table(v, (*prefix, k), lines)
-        elif _is_table_array(v):
-            for item in v:
-                lines.append(f"[[{'.'.join(_key(x) for x in (*prefix, k))}]]")
-                _dump_table(item, (*prefix, k), lines)
-
-
-def _key(k) -> str:
-    import re
-
-    k = str(k)
-    return k if re.fullmatch(r"[A-Za-z0-9_\-]+", k) else '"' + k.replace('"', '\\"') + '"'
-
-
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and (math.isinf(v) or math.isnan(v)):
-            return ("-inf" if v < 0 else "inf") if math.isinf(v) else "nan"
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + " }"
-    raise ScenarioError(f"cannot use a {type(v).__name__} in a scenario")
