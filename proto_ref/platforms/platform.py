@@ -50,7 +50,7 @@ class Resources:
 @dataclass(frozen=True)
 class Comm:
     model: str = _f("unit-disk", "str", choices=COMM_MODELS, doc="communication model")
-    range: float = _f(1.0, "number", 0, doc="communication range (m), used when the medium gives none")
+    range: float = _f(1.0, "number", 1e-9, doc="communication range (m), used when the medium gives none")
     links: int = _f(4, "int", 1, 64, doc="wired: links per device (nearest first)")
     falloff: float = _f(0.7, "number", 0, 1, doc="probabilistic: fraction of range received surely")
     packet_bytes: float = _f(INF, "number", 1, doc="payload bytes per packet")
