@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..language import core
 from ..language.primitives import lookup
 from . import metrics as M
+from .cone import abstraction_violations, driven, returns_boolean
 from .scenario import OutputSpec, Scenario
 
 SCALAR_KEYS = ("rms", "max_abs_error", "mean_error", "mean_relative_error",
@@ -34,102 +34,6 @@ class Planned:
     @property
     def truth(self) -> str:
         return self.spec.truth
-
-
-# ---------------------------------------------------------------------------
-# What reaches an output
-
-def _bindings(program) -> dict:
-    """Every name bound anywhere in the program → the expressions it may hold."""
-    out: dict = {}
-    roots = [program.main, *(d.body for d in program.defs)]
-    for root in roots:
-        for n in core.walk(root):
-            if isinstance(n, core.Let):
-                for name, e in n.bindings:
-                    out.setdefault(name, []).append(e)
-            elif isinstance(n, core.Rep):
-                out.setdefault(n.var, []).extend([n.init, n.evolve])
-            elif isinstance(n, core.Call) and isinstance(n.fn, core.Var):
-                d = program.lookup(n.fn.name)
-                if d is not None:
-                    for p, a in zip(d.params, n.args):
-                        out.setdefault(p, []).append(a)
-            if isinstance(n, core.Call) and isinstance(n.fn, core.Lambda):
-                for p, a in zip(n.fn.params, n.args):
-                    out.setdefault(p, []).append(a)
-    return out
-
-
-def _cone(program, roots) -> set:
-    """Primitive names in the dependency cone of ``roots`` (over-approximate:
-    a name is followed to every expression bound to it anywhere)."""
-    binds = _bindings(program)
-    seen_nodes: set = set()
-    seen_names: set = set()
-    ops: set = set()
-    stack = list(roots)
-    while stack:
-        n = stack.pop()
-        if id(n) in seen_nodes:
-            continue
-        seen_nodes.add(id(n))
-        if isinstance(n, core.Prim):
-            ops.add(n.op)
-        if isinstance(n, core.Var) and n.name not in seen_names:
-            seen_names.add(n.name)
-            stack.extend(binds.get(n.name, ()))
-            d = program.lookup(n.name)
-            if d is not None:
-                stack.append(d.body)
-        if isinstance(n, core.Call) and isinstance(n.fn, core.Var):
-            d = program.lookup(n.fn.name)
-            if d is not None:
-                stack.append(d.body)
-        stack.extend(core.children(n))
-    return ops
-
-
-def abstraction_violations(program, actuator: str | None = None) -> list[str]:
-    """Primitives flagged non-continuous that can reach the output."""
-    if actuator is None:
-        roots = [program.main]
-    else:
-        roots = [n for r in [program.main, *(d.body for d in program.defs)]
-                 for n in core.walk(r) if isinstance(n, core.Prim) and n.op == actuator]
-    bad = set()
-    for op in _cone(program, roots):
-        p = lookup(op)
-        if p is not None and not p.continuous:
-            bad.add(p.name)
-    return sorted(bad)
-
-
-def _returns_boolean(program, e, depth=0) -> bool:
-    """Whether the expression's result is statically a Boolean."""
-    if depth > 50:
-        return False
-    if isinstance(e, core.Prim):
-        p = lookup(e.op)
-        if p is None:
-            return False
-        if p.kind == "actuator" and e.args:
-            return _returns_boolean(program, e.args[0], depth + 1)
-        if p.name == "mux" and len(e.args) == 3:
-            return all(_returns_boolean(program, a, depth + 1) for a in e.args[1:])
-        return p.signature.replace(" ", "").endswith("->bool")
-    if isinstance(e, core.Let):
-        return _returns_boolean(program, e.body, depth + 1)
-    if isinstance(e, core.Restrict):
-        return _returns_boolean(program, e.body, depth + 1)
-    if isinstance(e, core.Rep):
-        return _returns_boolean(program, e.evolve, depth + 1)
-    if isinstance(e, core.Call):
-        if isinstance(e.fn, core.Lambda):
-            return _returns_boolean(program, e.fn.body, depth + 1)
-        if isinstance(e.fn, core.Var) and program.lookup(e.fn.name) is not None:
-            return _returns_boolean(program, program.lookup(e.fn.name).body, depth + 1)
-    return False
 
 
 # ---------------------------------------------------------------------------
@@ -156,7 +60,7 @@ def _masked(value, mask):
 
 def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
     specs = list(sc.outputs) or [OutputSpec()]
-    if not sc.outputs and sc.motion and "mov" in _driven(program):
+    if not sc.outputs and sc.motion and "mov" in driven(program):
         specs.append(OutputSpec(name="mov", actuator="mov", kind="motion"))
     plan = []
     for i, s in enumerate(specs):
@@ -178,12 +82,6 @@ def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
     return plan
 
 
-def _driven(program) -> set:
-    """Primitive names anywhere in the program (its actuators among them)."""
-    return {n.op for r in [program.main, *(d.body for d in program.defs)]
-            for n in core.walk(r) if isinstance(n, core.Prim)}
-
-
 def check_actuators(program, sc: Scenario) -> None:
     """Before any run: every output actuator exists and the program drives it."""
     for i, s in enumerate(sc.outputs):
@@ -196,7 +94,7 @@ def _check_actuator(program, sc: Scenario, s: OutputSpec, key) -> None:
     if p is None or p.kind != "actuator":
         raise sc.error(f"'{s.actuator}' is not an actuator", (*key, "actuator"),
                        hint="actuators: mov, red, green, blue, leds, rgb, flex, ...")
-    if p.name not in _driven(program):
+    if p.name not in driven(program):
         raise sc.error(f"the program never drives the actuator '{s.actuator}'",
                        (*key, "actuator"))
     s.actuator = p.name
@@ -208,7 +106,7 @@ def _auto_kind(program, s: OutputSpec, sc: Scenario, swarm) -> str:
     sample = output_value(swarm.rounds[-1], s.actuator)
     if isinstance(sample, tuple):
         return "vector"
-    if s.actuator is None and _returns_boolean(program, program.main):
+    if s.actuator is None and returns_boolean(program, program.main):
         return "boolean"
     if s.actuator is not None:
         p = lookup(s.actuator)
