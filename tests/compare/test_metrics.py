@@ -113,3 +113,17 @@ def test_sliced_wasserstein_of_a_translation_and_seeding():
     assert w == pytest.approx(0.3 * 2 / math.pi, rel=0.1)
     assert M.sliced_wasserstein(a, a, np.random.default_rng(0)) == pytest.approx(0.0, abs=1e-12)
     assert w == M.sliced_wasserstein(a, b, np.random.default_rng(0), 200)
+
+
+def test_abstraction_cone_follows_definitions_and_actuators():
+    from proto_ref.compare.cone import abstraction_violations, returns_boolean
+    from proto_ref.language.loader import parse
+
+    prog = parse("(def noisy (x) (+ x (rnd 0 1)))\n"
+                 "(tup (green (< (sense 1) 1)) (noisy (mid)))")
+    assert abstraction_violations(prog) == ["mid", "rnd"]
+    assert abstraction_violations(prog, "green") == []
+    dil = parse("(dilate (sense 1) 2)")
+    assert returns_boolean(dil, dil.main)
+    dist = parse("(distance-to (sense 1))")
+    assert not returns_boolean(dist, dist.main)
