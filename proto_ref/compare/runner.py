@@ -185,19 +185,21 @@ def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
 # The runs
 
 def load_program(program, path=()):
-    """A core Program from a Program, a file path, or Proto text."""
+    """(Program, file name, source text) from a Program, a path, or Proto text.
+
+    A string is a file if it names one or ends in ``.proto``; otherwise it
+    is Proto source text.
+    """
     from ..language import loader
     from ..language.core import Program
 
     if isinstance(program, Program):
         return program, getattr(program, "filename", "<program>"), None
-    if isinstance(program, Path) or (isinstance(program, str) and "(" not in program
-                                     and "\n" not in program):
+    if isinstance(program, Path) or (isinstance(program, str) and "\n" not in program and (
+            program.endswith(".proto") or Path(program).is_file())):
         p = Path(program)
-        if not p.exists() and p.suffix == "" and Path(f"{program}.proto").exists():
-            p = Path(f"{program}.proto")
-        return loader.load(p, path=path), str(p), p.read_text(encoding="utf-8") \
-            if p.exists() else None
+        prog = loader.load(p, path=path)
+        return prog, str(p), p.read_text(encoding="utf-8")
     return loader.parse(program, filename="<program>", path=path), "<program>", program
 
 
