@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..language.errors import ScenarioError
 from ..runtime import Neighbourhood, RoundInput, RoundOutput, RoundRecord, Trace
 from .interpret import Evaluator
 from .values import take, zeros_like
@@ -187,7 +188,7 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
     from ..space.sensors import Environment
 
     if rounds < 1:
-        raise ValueError("rounds must be at least 1")
+        raise ScenarioError(f"rounds must be at least 1, got {rounds}", key="rounds")
     environment = environment if environment is not None else Environment()
     rng = rng if rng is not None else np.random.default_rng(0)
     period = float(getattr(medium, "period", 1.0))
