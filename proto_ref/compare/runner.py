@@ -299,10 +299,17 @@ def make_meshes(setup: Setup):
     from ..semantics import mesh as M
 
     sc = setup.scenario
-    coarse = M.fine_mesh(setup.manifold, setup.radius,
-                         points_per_neighbourhood=sc.points_per_neighbourhood,
-                         rng=setup.rngs["mesh"], period=setup.period)
-    refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
+    try:
+        coarse = M.fine_mesh(setup.manifold, setup.radius,
+                             points_per_neighbourhood=sc.points_per_neighbourhood,
+                             rng=setup.rngs["mesh"], period=setup.period)
+        refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
+    except ScenarioError as e:
+        # a mesh too large for memory, or none inside the manifold: the
+        # [reference] settings (or the range they follow) are the user's lever
+        key = "reference." + (e.key or "points_per_neighbourhood").split(".")[-1]
+        raise ScenarioError(f"reference mesh: {e.message}", span=sc.span(("reference",)),
+                            hint=e.hint, key=key) from None
     return coarse, refined
 
 
@@ -345,15 +352,15 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
 
     progress.step("placing devices")
     positions = _place(setup)
-    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
-    t = time.perf_counter()
-    swarm = run_swarm(prog, setup, positions, env)
-    timing["swarm_s"] = time.perf_counter() - t
-
+    # meshes first: a mesh too large for memory should fail before any run
     progress.step("building the reference meshes")
     t = time.perf_counter()
     mesh, refined = make_meshes(setup)
     timing["mesh_s"] = time.perf_counter() - t
+    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
+    t = time.perf_counter()
+    swarm = run_swarm(prog, setup, positions, env)
+    timing["swarm_s"] = time.perf_counter() - t
     progress.step(f"running the reference ({mesh.n} mesh points)")
     t = time.perf_counter()
     ref = run_reference(prog, mesh, setup, env, setup.rngs["reference"])
