@@ -169,3 +169,14 @@ def test_environment_moves_sources_along_paths_and_jumps():
     assert read("sense", 10.0).tolist() == [0.0, 1.0, 0.0]     # round 5: centre (5, 0)
     assert read("is-light", 2.0).tolist() == [1.0, 0.0, 0.0]   # round 1: not moved yet
     assert read("is-light", 4.0).tolist() == [0.0, 0.0, 1.0]   # round 2: moved
+
+
+def test_a_mesh_too_large_fails_before_any_run_at_the_reference_table():
+    pytest.importorskip("proto_ref.semantics.mesh")
+    from proto_ref.compare import compare
+
+    text = ("rounds = 3\n[manifold]\nkind = 'box'\nlo = [0.0, 0.0]\nhi = [1000.0, 1000.0]\n"
+            "[devices]\ncount = 50\nrange = 5.0\n[reference]\npoints_per_neighbourhood = 5000\n")
+    with pytest.raises(ScenarioError) as e:
+        compare("(sense 1)", text)
+    assert e.value.span.line == 9 and e.value.key.startswith("reference.")
