@@ -7,9 +7,8 @@ at its maximum speed, and integrated over the step; then
 * walls: a ``hard`` wall stops a body — it advances along its step only as
   far as stays inside the manifold (the same rule as the reference's
   ``Motion``, so an ideal platform moves exactly as the reference does); a
-  ``repel`` wall pushes a body that ended outside back to the nearest
-  inside point along its step (as hard) and adds a push away from the wall
-  over the following steps;
+  ``repel`` wall stops it the same way and then pushes a body within one
+  radius of the wall half a radius away from it;
 * bump skirt: bodies never overlap. Overlapping pairs (found with a
   cKDTree) are pushed apart along their line of centres, a few relaxation
   passes per step, so robots slide past each other instead of passing
@@ -106,7 +105,7 @@ class Physics:
         start = pos[sel]
         wanted = start + velocity[sel] * dt
         new = keep_inside(self.manifold, start, velocity[sel] * dt)
-        if self.body.walls == "repel" and self.manifold is not None and hasattr(self.manifold, "distance"):
+        if self.body.walls == "repel" and self.manifold is not None:
             new = self._repel(new, start)
         pos[sel] = new
         if self.body.floor and pos.shape[1] == 3:
@@ -119,25 +118,23 @@ class Physics:
         return pos
 
     def _repel(self, new: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """Push bodies within one radius of a wall back toward where they came from."""
-        r = max(self.body.radius, 1e-9)
-        near = self._wall_distance(new) < r
-        if not near.any():
-            return new
-        back = start[near] - new[near]
-        new[near] = keep_inside(self.manifold, new[near], 0.5 * back)
-        return new
+        """Push bodies closer than one radius to a wall away from it.
 
-    def _wall_distance(self, points: np.ndarray) -> np.ndarray:
-        # distance to the complement: probe a small stencil of offsets
+        The wall is found by probing one radius along each axis direction;
+        each probe that lands outside pushes the body half a radius the
+        other way (staying inside), so a body bounces off instead of
+        resting against the wall.
+        """
         r = max(self.body.radius, 1e-9)
-        d = points.shape[1]
-        offs = np.vstack([np.eye(d), -np.eye(d)]) * r
-        out = np.full(len(points), np.inf)
-        for o in offs:
-            outside = ~np.asarray(self.manifold.contains(points + o), dtype=bool)
-            out = np.where(outside, np.minimum(out, r * 0.5), out)
-        return out
+        d = new.shape[1]
+        push = np.zeros_like(new)
+        for e in np.vstack([np.eye(d), -np.eye(d)]):
+            outside = ~np.asarray(self.manifold.contains(new + r * e), dtype=bool)
+            push[outside] -= 0.5 * r * e
+        near = np.any(push != 0, axis=1)
+        if near.any():
+            new[near] = keep_inside(self.manifold, new[near], push[near])
+        return new
 
     def separate(self, pos: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
         """Resolve overlaps between bodies (the bump skirt): bodies slide apart."""

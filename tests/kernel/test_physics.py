@@ -52,3 +52,13 @@ def test_three_dimensions_with_floor():
     ph = Physics(Body(floor=True), None)
     pos = ph.step(np.array([[0.0, 0.0, 0.5]]), np.array([[1.0, 0.0, -2.0]]), 1.0)
     assert pos.tolist() == [[1.0, 0.0, 0.0]]
+
+
+def test_repelling_walls_push_bodies_off():
+    box = Box([0, 0], [1, 1])
+    ph = Physics(Body(radius=0.1, walls="repel"), box)
+    pos = ph.step(np.array([[0.5, 0.5]]), np.array([[1.0, 0.0]]), 1.0)
+    assert box.contains(pos).all() and 0.9 < pos[0, 0] <= 0.96
+    hard = Physics(Body(radius=0.1, walls="hard"), box).step(np.array([[0.5, 0.5]]),
+                                                               np.array([[1.0, 0.0]]), 1.0)
+    assert hard[0, 0] > 0.99
