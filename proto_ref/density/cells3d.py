@@ -59,6 +59,8 @@ class Triangulation3D:
     def cell_volumes(self, which: np.ndarray) -> np.ndarray:
         """Exact volumes of the cells of the sites marked in ``which`` (others 0)."""
         n, pts, cc = self.n, self.points, self.centres
+        if not which.any():
+            return np.zeros(n)
         e = np.sort(self.simplices[:, _EDGES].reshape(-1, 2), axis=1)
         tet = np.repeat(np.arange(self.simplices.shape[0]), 6)
         keep = (e[:, 0] < n) & which[np.minimum(e[:, 0], n - 1)] | \

@@ -152,3 +152,9 @@ def test_3d_interior_cells_are_exact_polyhedra():
         around = np.flatnonzero((tri.simplices == k).any(axis=1))
         assert vol[k] == pytest.approx(ConvexHull(tri.centres[around]).volume, rel=1e-9)
     assert voronoi_weights(pts, 6.0)[inner] == pytest.approx(vol[inner], rel=1e-12)
+
+
+def test_3d_sparse_points_with_no_interior_cell():
+    pts = np.random.default_rng(3).uniform(0, 3, (40, 3))
+    w = voronoi_weights(pts, 1.0)
+    assert np.all(w > 0) and np.all(w <= math.pi / 6 + 1e-9)
