@@ -145,3 +145,55 @@ def to_python(value, row: int):
     if isinstance(value, tuple):
         return [to_python(v, row) for v in value]
     return float(np.asarray(value)[row])
+
+
+# ---------------------------------------------------------------------------
+# Helpers every synchronous driver needs (the reference driver and the
+# perfect-kernel shim must deliver exactly the same things, so they share
+# these rather than keeping copies that could drift apart).
+
+@dataclass(frozen=True)
+class MediumInfo:
+    """What a sensor environment may know about the medium it is read on."""
+
+    radius: float
+    weights: np.ndarray
+    dim: int
+    n: int
+
+
+def take_rows(value, idx):
+    """Rows ``idx`` of a runtime value (tuples elementwise)."""
+    if isinstance(value, tuple):
+        return tuple(take_rows(v, idx) for v in value)
+    return np.asarray(value)[idx]
+
+
+def previous_round_receiver(previous: dict, hood: Neighbourhood):
+    """``received(key)`` for round k from the exports of round k−1.
+
+    ``previous[key] = (values over points, domain mask over points)``; each
+    edge (i, j) gets j's value, valid where j was in the ``nbr``'s domain.
+    The arrays are new on every call, which ``fresh`` tells the evaluator.
+    """
+    def received(key):
+        got = previous.get(key)
+        if got is None:
+            return None
+        values, mask = got
+        return take_rows(values, hood.dst), np.asarray(mask)[hood.dst]
+    received.fresh = True
+    return received
+
+
+def sensor_reader(environment, medium, t: float, b0: int = 0, b1: int | None = None):
+    """``sensors(name, args)`` reading ``environment`` at points [b0, b1) of a medium."""
+    positions = np.asarray(medium.positions)[b0:b1]
+    weights = np.asarray(medium.weights)[b0:b1]
+    index = np.arange(b0, b0 + positions.shape[0])
+    info = MediumInfo(radius=float(medium.radius), weights=weights, dim=int(medium.dim),
+                      n=int(weights.shape[0]))
+
+    def sensors(name, args):
+        return environment.values(name, args, positions, t, index, info)
+    return sensors

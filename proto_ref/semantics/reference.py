@@ -27,24 +27,14 @@ the positions after the round, and the resolved actuators.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..language.errors import ScenarioError
-from ..runtime import Neighbourhood, RoundInput, RoundOutput, RoundRecord, Trace
+from ..runtime import (Neighbourhood, RoundInput, RoundOutput, RoundRecord, Trace,
+                       previous_round_receiver, sensor_reader)
 from .interpret import Evaluator
-from .values import take, zeros_like
-
-
-@dataclass(frozen=True)
-class MediumInfo:
-    """What a sensor environment may know about the medium it is read on."""
-
-    radius: float
-    weights: np.ndarray
-    dim: int
-    n: int
+from .values import zeros_like
 
 
 # Points are evaluated in blocks of about this many edges: every edge-sized
@@ -79,34 +69,6 @@ def sub_hood(hood: Neighbourhood, b0: int, b1: int) -> Neighbourhood:
                          src=hood.src[e0:e1] - b0, dst=hood.dst[e0:e1], vec=hood.vec[e0:e1],
                          lag=hood.lag[e0:e1], weight=hood.weight[e0:e1],
                          is_self=hood.is_self[e0:e1])
-
-
-def _medium_info(medium, b0: int = 0, b1: int | None = None) -> MediumInfo:
-    w = np.asarray(medium.weights)[b0:b1]
-    return MediumInfo(radius=float(medium.radius), weights=w, dim=int(medium.dim),
-                      n=int(w.shape[0]))
-
-
-def _receiver(previous: dict, hood):
-    """``received(key)`` for round k from the exports of round k−1."""
-    def received(key):
-        got = previous.get(key)
-        if got is None:
-            return None
-        values, mask = got
-        return take(values, hood.dst), np.asarray(mask)[hood.dst]
-    received.fresh = True   # new arrays each call: the evaluator may write them
-    return received
-
-
-def _sensor_reader(environment, medium, t: float, b0: int, b1: int):
-    positions = np.asarray(medium.positions)[b0:b1]
-    index = np.arange(b0, b1)
-    info = _medium_info(medium, b0, b1)
-
-    def sensors(name, args):
-        return environment.values(name, args, positions, t, index, info)
-    return sensors
 
 
 def _concat(parts: list):
@@ -159,8 +121,8 @@ class _BlockedEvaluator:
         for (b0, b1), ev, sub in zip(self.blocks, self.evaluators, self._subs):
             m = b1 - b0
             inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub,
-                             sensors=_sensor_reader(environment, medium, t, b0, b1),
-                             received=_receiver(previous, sub), first=np.full(m, first))
+                             sensors=sensor_reader(environment, medium, t, b0, b1),
+                             received=previous_round_receiver(previous, sub), first=np.full(m, first))
             outs.append(ev.step(inp))
         sizes = [b1 - b0 for b0, b1 in self.blocks]
         return RoundOutput(value=_concat([o.value for o in outs]),

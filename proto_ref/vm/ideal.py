@@ -14,47 +14,15 @@ environment and seed, ``engine="vm", platform="ideal"`` must equal
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..language.errors import PlatformError
-from ..runtime import RoundInput, RoundRecord, Trace
+from ..runtime import (RoundInput, RoundRecord, Trace, previous_round_receiver,
+                       sensor_reader)
 from .machine import Machine
-from .values import take
 
 IDEAL_PLATFORMS = ("ideal", "sim")
-
-
-@dataclass(frozen=True)
-class MediumInfo:
-    """What a sensor environment may know about the medium it is read on."""
-
-    radius: float
-    weights: np.ndarray
-    dim: int
-    n: int
-
-
-def _receiver(previous: dict, hood):
-    def received(slot):
-        got = previous.get(slot)
-        if got is None:
-            return None
-        values, mask = got
-        return take(values, hood.dst), np.asarray(mask)[hood.dst]
-    return received
-
-
-def _sensor_reader(environment, medium, t: float):
-    positions = np.asarray(medium.positions)
-    index = np.arange(medium.n)
-    info = MediumInfo(radius=float(medium.radius), weights=np.asarray(medium.weights),
-                      dim=int(medium.dim), n=int(medium.n))
-
-    def sensors(name, args):
-        return environment.values(name, args, positions, t, index, info)
-    return sensors
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, platform: str = "ideal",
@@ -102,8 +70,8 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, platform: s
         t = k * period
         hood = medium.neighbourhood()
         dt = np.full(medium.n, 0.0 if k == 0 else period)
-        inp = RoundInput(t=t, dt=dt, hood=hood, sensors=_sensor_reader(environment, medium, t),
-                         received=_receiver(previous, hood), first=np.full(medium.n, k == 0))
+        inp = RoundInput(t=t, dt=dt, hood=hood, sensors=sensor_reader(environment, medium, t),
+                         received=previous_round_receiver(previous, hood), first=np.full(medium.n, k == 0))
         if machine.trace:
             print(f"-- round {k} (t = {t:g})", file=machine.trace_out or sys.stderr)
         out = machine.step(inp)
