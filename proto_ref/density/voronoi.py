@@ -85,8 +85,7 @@ def voronoi_weights(positions, radius, manifold=None, *, samples_3d: int = 1000)
     n, d = pts.shape
     if n == 0:
         return np.zeros(0)
-    uniq, inverse, mult = np.unique(pts, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
+    uniq, inverse, mult = _merge_coincident(pts, r)
     if d == 1:
         w = _weights_1d(uniq[:, 0], r, manifold)
     elif d == 2:
@@ -94,6 +93,27 @@ def voronoi_weights(positions, radius, manifold=None, *, samples_3d: int = 1000)
     else:
         w = _weights_3d(uniq, r, manifold, samples_3d)
     return (w / mult)[inverse]
+
+
+def _merge_coincident(pts: np.ndarray, r: float):
+    """Sites closer than 1e-9 r count as one (they split its weight).
+
+    Near-coincident sites make circumcentres ill-conditioned; merging
+    changes a weight by at most a sliver of width 1e-9 r.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    uniq, inverse, mult = np.unique(pts, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    close = cKDTree(uniq).query_pairs(1e-9 * r, output_type="ndarray")
+    if close.shape[0] == 0:
+        return uniq, inverse, mult
+    m = uniq.shape[0]
+    graph = coo_matrix((np.ones(close.shape[0]), (close[:, 0], close[:, 1])), shape=(m, m))
+    _, label = connected_components(graph, directed=False)
+    first = np.unique(label, return_index=True)[1]
+    group_mult = np.bincount(label, weights=mult)
+    return uniq[first], label[inverse], group_mult
 
 
 # ---- 1D -----------------------------------------------------------------------
