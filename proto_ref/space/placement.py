@@ -277,11 +277,9 @@ def place(kind: str, manifold: Manifold, n: int | None, rng: np.random.Generator
         names = sorted(set(_PLACEMENTS) | {"fixed", "file"})
         raise ScenarioError(f"unknown placement {kind!r}; expected one of {', '.join(names)}",
                             key="placement.kind")
-    if fn is jittered_grid:
-        extra = {k: v for k, v in opts.items() if k == "jitter"}
-        return fn(manifold, n, rng, **extra)
-    unknown = set(opts) - set()
+    allowed = {"jitter"} if fn is jittered_grid else set()
+    unknown = set(opts) - allowed
     if unknown:
         raise ScenarioError(f"placement {kind!r} takes no option {sorted(unknown)[0]!r}",
                             key=f"placement.{sorted(unknown)[0]}")
-    return fn(manifold, n, rng)
+    return fn(manifold, n, rng, **opts)

@@ -92,3 +92,9 @@ def test_bad_requests_name_the_parameter():
     with pytest.raises(ScenarioError) as err:
         place("fixed", m, 2, np.random.default_rng(0), points=[[0.5, 0.5]])
     assert err.value.key == "n"
+
+
+def test_unknown_placement_options_are_named():
+    with pytest.raises(ScenarioError) as err:
+        place("jittered", Box([0, 0], [1, 1]), 3, np.random.default_rng(0), spacing=2)
+    assert err.value.key == "placement.spacing"
