@@ -77,6 +77,21 @@ class Region:
         pts = shapely.points(p[:, 0], p[:, 1])
         return np.asarray(shapely.distance(poly, pts), float)
 
+    def geometry(self):
+        """The region's outline as a shapely geometry (2D shapes), else None."""
+        import shapely
+
+        if self.dim != 2:
+            return None
+        c = np.asarray(self.center, float)
+        if self.shape == "disk":
+            return shapely.Point(*c).buffer(self.radius, quad_segs=64)
+        if self.shape == "box":
+            return shapely.box(self.lo[0], self.lo[1], self.hi[0], self.hi[1])
+        if self.shape == "polygon":
+            return shapely.Polygon(np.asarray(self.points) + c)
+        return None
+
     def samples(self, k: int = 7) -> np.ndarray:
         """A few points of the region (centre, and a grid), to test overlap."""
         if self.shape == "everywhere":

@@ -295,6 +295,20 @@ def run_reference(program, mesh, setup: Setup, env, rng, rounds=None):
                          rng=rng, motion=_motion(setup))
 
 
+def _region_anchors(sc) -> tuple:
+    """Mesh anchors on the edges of the sensor regions where they start, so
+    the reference resolves a source's edge (see ``mesh.region_boundary``)."""
+    from ..semantics.mesh import region_boundary
+
+    out = []
+    for spec in sc.sensors.values():
+        region = spec.region_at(0.0) if hasattr(spec, "region_at") else spec.region
+        geom = region.geometry() if hasattr(region, "geometry") else None
+        if geom is not None:
+            out.append(region_boundary(region, geom))
+    return tuple(out)
+
+
 def make_meshes(setup: Setup):
     from ..semantics import mesh as M
 
@@ -302,7 +316,8 @@ def make_meshes(setup: Setup):
     try:
         coarse = M.fine_mesh(setup.manifold, setup.radius,
                              points_per_neighbourhood=sc.points_per_neighbourhood,
-                             rng=setup.rngs["mesh"], period=setup.period)
+                             rng=setup.rngs["mesh"], period=setup.period,
+                             anchors=_region_anchors(sc))
         refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
     except ScenarioError as e:
         # a mesh too large for memory, or none inside the manifold: the

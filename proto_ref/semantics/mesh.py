@@ -42,6 +42,7 @@ class MeshSpec:
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     jitter: float = 0.5
     conform: bool = True
+    anchors: tuple = ()     # callables spacing -> (m, dim) points the mesh must hold
 
     @property
     def count(self) -> int:
@@ -51,7 +52,8 @@ class MeshSpec:
 
 def fine_mesh(manifold, radius, *, points_per_neighbourhood=200, rng=None,
               method="jittered", line_of_sight=None, weights="voronoi", period=1.0,
-              memory_limit=DEFAULT_MEMORY_LIMIT, jitter=0.5, conform=True) -> Medium:
+              memory_limit=DEFAULT_MEMORY_LIMIT, jitter=0.5, conform=True,
+              anchors=()) -> Medium:
     """A quasi-uniform Medium filling the manifold.
 
     Args:
@@ -73,13 +75,19 @@ def fine_mesh(manifold, radius, *, points_per_neighbourhood=200, rng=None,
             mesh even; graph distances on it are closer to Euclidean.
         conform: in 2D non-convex manifolds, put points on the reflex
             corners (obstacle corners), where geodesics bend.
+        anchors: callables ``spacing -> (m, dim) points`` the mesh must
+            hold, e.g. ``region_boundary(region)`` for a sensor region: a
+            region's edge then lies on mesh points, so a point just outside
+            a source is not a whole mesh gap from the source's nearest
+            point (that gap is otherwise the reference's largest error).
+            Called again with the finer spacing on ``refine``.
     """
     jitter = float(jitter)
     if not 0.0 <= jitter <= 1.0:
         raise ScenarioError(f"jitter must be in [0, 1], got {jitter}", key="jitter")
     spec = MeshSpec(manifold, check_radius(radius), _check_k(points_per_neighbourhood),
                     _check_method(method), line_of_sight, weights, period, memory_limit,
-                    jitter, bool(conform))
+                    jitter, bool(conform), tuple(anchors))
     return build(spec, rng)
 
 
@@ -201,9 +209,53 @@ def _points(spec: MeshSpec, rng) -> np.ndarray:
             unit = qmc.Sobol(m.dim, scramble=True, seed=seed).random_base2(power)[:total]
         pts = lo + unit * (hi - lo)
     pts = pts[m.contains(pts)]
+    spacing = (m.measure() / max(n, 1)) ** (1.0 / m.dim)
     if spec.conform:
-        pts = _conform(pts, m, (m.measure() / max(n, 1)) ** (1.0 / m.dim))
+        pts = _conform(pts, m, spacing)
+    if spec.anchors:
+        pts = _anchor(pts, m, spec.anchors, spacing)
     return pts
+
+
+def region_boundary(region, geometry=None):
+    """An anchor for ``fine_mesh``: points along a 2D region's edge.
+
+    ``region`` has ``contains(points)``; its outline is ``geometry`` (a
+    shapely geometry) or, by default, ``region.shape()`` as the manifolds of
+    ``space`` have it. The points are spaced about one mesh spacing apart
+    and nudged inside the region by 1e-9 of the spacing, so the region's
+    sensor reads true on them.
+    """
+    def points(spacing: float) -> np.ndarray:
+        import shapely
+
+        geom = geometry if geometry is not None else region.shape()
+        lines = getattr(geom.boundary, "geoms", [geom.boundary])
+        out = []
+        for line in lines:
+            k = max(int(math.ceil(line.length / spacing)), 3)
+            at = shapely.line_interpolate_point(line, np.linspace(0, line.length, k,
+                                                                  endpoint=False))
+            xy = shapely.get_coordinates(at)
+            inward = np.asarray(geom.representative_point().coords[0]) - xy
+            norm = np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+            out.append(xy + 1e-9 * spacing * inward / norm)
+        pts = np.vstack(out) if out else np.zeros((0, 2))
+        return pts[region.contains(pts)]
+    return points
+
+
+def _anchor(pts: np.ndarray, manifold, anchors, spacing: float) -> np.ndarray:
+    """Add the anchors' points (inside the manifold); lattice points closer
+    than half a spacing to one give way, so the density stays even."""
+    extra = [np.asarray(a(spacing), dtype=float).reshape(-1, manifold.dim) for a in anchors]
+    extra = np.vstack(extra) if extra else np.zeros((0, manifold.dim))
+    extra = extra[manifold.contains(extra)] if extra.shape[0] else extra
+    if extra.shape[0] == 0:
+        return pts
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(extra).query(pts, k=1)
+    return np.vstack([pts[d >= 0.5 * spacing], extra])
 
 
 def _conform(pts: np.ndarray, manifold, spacing: float) -> np.ndarray:

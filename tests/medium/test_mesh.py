@@ -92,3 +92,22 @@ def test_mesh_points_sit_on_obstacle_corners_and_see_round_them():
     idx = [int(np.flatnonzero(np.all(m.positions == c, axis=1))[0]) for c in corners]
     row = m.dst[m.indptr[idx[0]]:m.indptr[idx[0] + 1]]
     assert idx[1] in row          # along the obstacle's top face: touching is not blocking
+
+
+def test_anchored_mesh_holds_points_on_a_region_edge_and_refine_keeps_them():
+    """A sensor region's edge lies on mesh points, at both resolutions."""
+    import numpy as np
+
+    from proto_ref.semantics.mesh import fine_mesh, refine, region_boundary
+    from proto_ref.space.manifold import Box, Disk
+
+    box, disk = Box([0, 0], [50, 50]), Disk((20.0, 20.0), 6.0)
+    m = fine_mesh(box, 8.0, points_per_neighbourhood=80, rng=np.random.default_rng(0),
+                  anchors=(region_boundary(disk),))
+    r = np.linalg.norm(m.positions - np.array([20.0, 20.0]), axis=1)
+    on_edge = np.abs(r - 6.0) < 1e-3   # on the 256-gon outline
+    assert on_edge.sum() >= 2 * np.pi * 6.0 / 2.0      # about one per spacing (~1.8)
+    assert disk.contains(m.positions[on_edge]).all()     # the sensor reads true there
+    finer = refine(m, rng=np.random.default_rng(1))
+    r2 = np.linalg.norm(finer.positions - np.array([20.0, 20.0]), axis=1)
+    assert (np.abs(r2 - 6.0) < 1e-3).sum() > on_edge.sum()

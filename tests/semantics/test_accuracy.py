@@ -7,9 +7,12 @@ of the seed paper, whose fixed point is the triangle inequality chained
 over the mesh; each run is checked to have reached that fixed point.
 
 What limits the accuracy is the mesh spacing h (1.25 m at 200 points per
-neighbourhood): a point just outside a source region is as far from the
-region's nearest *mesh* point as the local gap between mesh points, and a
-path around an obstacle's corner wraps it at about that distance. These
+neighbourhood): a point just outside a source region would be as far from
+the region's nearest *mesh* point as the local gap between mesh points
+(about 1.1 h, i.e. 1.1% of the diameter here), so the mesh is anchored on
+the source's edge (``mesh.region_boundary``), as the compare runner does
+for every sensor region; and a path around an obstacle's corner wraps it at
+about that distance, so meshes put points on reflex corners. The remaining
 O(h) errors shrink with refinement (the second half of each claim).
 """
 
@@ -22,7 +25,7 @@ import pytest
 
 from proto_ref.language.loader import parse
 from proto_ref.semantics import exact
-from proto_ref.semantics.mesh import fine_mesh, refine
+from proto_ref.semantics.mesh import fine_mesh, refine, region_boundary
 from proto_ref.semantics.reference import run
 from proto_ref.space.manifold import Box, Disk, Union, with_obstacles
 from proto_ref.space.sensors import Environment
@@ -50,7 +53,7 @@ def _converged(before, after) -> bool:
 
 @pytest.fixture(scope="module")
 def box_meshes():
-    coarse = fine_mesh(BOX, R, rng=np.random.default_rng(1))
+    coarse = fine_mesh(BOX, R, rng=np.random.default_rng(1), anchors=(region_boundary(SOURCE),))
     return coarse, refine(coarse, rng=np.random.default_rng(11))
 
 
@@ -79,11 +82,9 @@ def test_distance_to_a_disk_within_one_percent_of_the_diameter(box_meshes, coars
     coarse, refined = box_meshes
     err_c = np.asarray(coarse_run[0]) - exact.distance_to(BOX, SOURCE, coarse.positions)
     err_r = refined_distance - exact.distance_to(BOX, SOURCE, refined.positions)
-    # The default mesh: within 1% of the diameter except in the O(h) band at
-    # the source's edge, where it stays within 1.25%.
-    assert np.abs(err_c).max() <= 0.0125 * DIAMETER, np.abs(err_c).max()
-    assert np.quantile(np.abs(err_c), 0.99) <= 0.01 * DIAMETER
-    # The refined mesh: within 1% everywhere, and closer on average.
+    # The default mesh: within 1% of the diameter everywhere; the refined
+    # mesh likewise, and closer on average.
+    assert np.abs(err_c).max() <= 0.01 * DIAMETER, np.abs(err_c).max()
     assert np.abs(err_r).max() <= 0.01 * DIAMETER, np.abs(err_r).max()
     assert _weighted_mean(err_r, refined) < _weighted_mean(err_c, coarse)
     assert err_c.min() > -1e-9 and err_r.min() > -1e-9   # a mesh path is never shorter
