@@ -5,11 +5,12 @@ initial state reaches the same values as started from its initial state.
 
 Claim (healing bound): after the source moves, every device settles within
 ``B = 12·D/r + 2·D/r + 6`` rounds, where D is the network diameter in
-metres and r the range: falling values spread one hop (≥ r·½ on a
-connected medium, ≤ 2·D/r hops) per round; rising values climb at the rise
-rate v0 = r / (12·dt) of the program, so a rise of at most D takes
-12·D/r rounds; the constant covers the first round (no neighbours heard)
-and the slack of the constraint test. This is the O(diameter/c) bound of
+metres and r the range: falling values travel one hop every two rounds (a
+neighbour's export of a rep variable is one round old) and a shortest path
+of length D has about D/r hops on these grids, so 2·D/r rounds; rising
+values climb at the rise rate v0 = r / (12·dt) of the program, so a rise
+of at most D takes 12·D/r rounds; the constant covers the first round (no
+neighbours heard) and the slack of the constraint test. This is the O(diameter/c) bound of
 the paper with its constants made explicit.
 """
 
