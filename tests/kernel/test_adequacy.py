@@ -148,8 +148,8 @@ def test_obstacles_block_line_of_sight_on_both_paths():
 def test_other_dimensions(dim):
     rng = np.random.default_rng(dim)
     pts = rng.uniform(0, 3, (40, dim))
-    # MIT Proto's weights keep this a test of the kernel, not of 3D Voronoi cells
-    medium = make_medium(pts, 1.0, weights="mit")
+    # Voronoi weights (the reference's own) in 1D and 3D: int-hood sums them
+    medium = make_medium(pts, 1.0, weights="voronoi")
     env = Environment()
     env.set_region("sense", 1, lambda p: p[:, 0] < 0.5)
     assert_same(parse("(tup (distance-to (sense 1)) (int-hood (nbr (vlen (coord)))))"), medium,
