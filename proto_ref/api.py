@@ -15,6 +15,7 @@ lazily by module path, so this module imports nothing above ``semantics``.
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 from pathlib import Path
 from typing import Callable
@@ -145,7 +146,7 @@ def place_devices(devices: int, rng: np.random.Generator) -> np.ndarray:
 
 def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
              seed: int = 0, path=(), platform: str = "sim", positions=None,
-             radius: float | None = None) -> list:
+             radius: float | None = None, trace=None, trace_out=None) -> list:
     """Run a program and return each device's final-round value.
 
     Args:
@@ -159,6 +160,10 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
         platform: platform model for engines that use one.
         positions: an N x d array or a CSV file; fixes placement and devices.
         radius: communication range (default 15).
+        trace: device ids whose execution the VM prints (disassembly with
+            the top of the stack, instruction by instruction); only engines
+            that take a ``trace`` argument (``"vm"``) can trace.
+        trace_out: the stream for the trace (default stderr).
 
     Returns:
         One entry per device in device order: a float, or nested lists for tuples.
@@ -167,6 +172,12 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
     from .space.sensors import Environment
 
     run = get_engine(engine)
+    extra = {}
+    if trace is not None:
+        if "trace" not in inspect.signature(run).parameters:
+            raise ProtoError(f"engine '{engine}' cannot trace execution; tracing needs "
+                             "--engine vm", key="trace")
+        extra = {"trace": list(trace), "trace_out": trace_out}
     if rounds < 1:
         raise ScenarioError(f"rounds must be at least 1, got {rounds}", key="rounds")
     program = load_program(source, path=path)
@@ -175,11 +186,25 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
     r = DEFAULT_RANGE if radius is None else float(radius)
     if not r > 0:
         raise ScenarioError(f"radius must be > 0, got {radius}", key="radius")
+    if trace is not None:
+        _check_trace(extra["trace"], pts.shape[0])
     medium = Medium.from_points(pts, r, period=DEFAULT_PERIOD)
-    trace = run(program, medium, rounds=rounds, environment=Environment(), rng=rng,
-                platform=platform)
-    value = trace.final.value
+    result = run(program, medium, rounds=rounds, environment=Environment(), rng=rng,
+                 platform=platform, **extra)
+    value = result.final.value
     return [to_python(value, i) for i in range(pts.shape[0])]
+
+
+def _check_trace(ids, n: int) -> None:
+    """Trace ids must name devices ``0..n-1`` (before the engine runs)."""
+    for d in ids:
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
+            raise ScenarioError(f"trace devices must be integer device ids, got {d!r}",
+                                key="trace")
+        if not 0 <= int(d) < n:
+            raise ScenarioError(f"trace device {d} does not exist: there "
+                                f"{'is 1 device (0)' if n == 1 else f'are {n} devices (0..{n - 1})'}",
+                                key="trace")
 
 
 def reference(program, scenario_or_medium, rounds: int | None = None, *, seed: int = 0,

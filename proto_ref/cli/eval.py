@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 
@@ -20,8 +21,20 @@ def add_arguments(p) -> None:
     p.add_argument("--radius", type=float, help="communication range (default 15)")
     p.add_argument("--platform", default="sim", help="platform for engines that use one")
     p.add_argument("--json", action="store_true", help="print the values as JSON")
+    p.add_argument("--trace", type=_device_ids, metavar="DEVICES",
+                   help="comma-separated device ids whose execution the VM prints "
+                        "(disassembly, to stderr; needs --engine vm)")
     p.add_argument("--path", action="append", default=[], metavar="DIR",
                    help="extra library directory (repeatable)")
+
+
+def _device_ids(text: str) -> list[int]:
+    """``"0,3"`` -> [0, 3]; anything else is a usage error (exit 64)."""
+    parts = [s.strip() for s in text.split(",")]
+    if not all(s.isdigit() for s in parts):
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated device ids such as 0,3, got '{text}'")
+    return [int(s) for s in parts]
 
 
 def _fmt(v) -> str:
@@ -60,7 +73,8 @@ def run(args) -> int:
 
     values = evaluate(args.source, devices=args.devices, rounds=args.rounds,
                       engine=args.engine, seed=args.seed, path=tuple(args.path),
-                      platform=args.platform, positions=args.positions, radius=args.radius)
+                      platform=args.platform, positions=args.positions, radius=args.radius,
+                      trace=args.trace)
     if args.json:
         print(json.dumps({"ok": True, "values": [_json_safe(v) for v in values]}))
     elif len(values) == 1:

@@ -13,11 +13,35 @@ same medium (the central differential test, tests/kernel/test_adequacy.py).
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
-from ..language.errors import PlatformError
+from ..language.errors import PlatformError, ScenarioError
 from ..platforms import load_platform
+from ..vm import isa
+from ..vm.machine import Machine
 from .kernel import Kernel
+
+
+class TracingMachine(Machine):
+    """A Machine whose trace names global device ids instead of batch rows.
+
+    The kernel runs the script on batches of firing devices, so the VM's
+    ``trace`` (batch rows) changes from batch to batch; ``VMExecutor`` sets
+    ``trace`` to the rows of the traced devices and ``trace_ids`` to their
+    global ids before each batch.
+    """
+
+    trace_ids: tuple = ()
+
+    def _trace_line(self, pc, op, operands) -> None:
+        line = isa.describe_instruction(self.script, pc, op, operands)
+        top = ""
+        if self.stack:
+            top = "  top: " + ", ".join(f"[{g}] {self._show(self.stack[-1], r)}"
+                                        for r, g in zip(self.trace, self.trace_ids))
+        print(f"{line}{top}", file=self.trace_out or sys.stderr)
 
 
 class VMExecutor:
@@ -28,17 +52,36 @@ class VMExecutor:
     devices' state is handed to the machine, after it the new state is
     stored back (a slot the batch did not reach is forgotten, as the VM's
     own whole-medium state would forget it).
+
+    ``trace``: global device ids whose execution is printed (the machine
+    must then be a ``TracingMachine``); each traced batch starts with a
+    ``-- t = ...`` line naming the devices and their own round index.
     """
 
-    def __init__(self, machine):
+    def __init__(self, machine, trace=None):
         from ..vm.machine import BatchState
 
         self.machine = machine
         self._BatchState = BatchState
+        self.trace = None if trace is None else np.asarray(trace, dtype=np.int64)
+
+    def _select_trace(self, batch) -> None:
+        rows = np.asarray(batch.rows)
+        local = np.flatnonzero(np.isin(rows, self.trace))
+        self.machine.trace = local.tolist()
+        self.machine.trace_ids = tuple(int(g) for g in rows[local])
+        if len(local):
+            # clocks.fire has already counted this execution
+            k = batch.kernel.clocks.count[rows[local]] - 1
+            who = ", ".join(f"device {g} round {int(r)}"
+                            for g, r in zip(self.machine.trace_ids, k))
+            print(f"-- t = {batch.t:g}: {who}", file=self.machine.trace_out or sys.stderr)
 
     def step(self, batch):
         from ..runtime import RoundInput
 
+        if self.trace is not None:
+            self._select_trace(batch)
         keys = batch.state_keys()
         slots = {}
         for key in keys:
@@ -82,11 +125,34 @@ def medium_weights(medium, manifold):
     return weights
 
 
-def _distribution(updates, first_executor, first_script, rng, optimise, n_total, n0, p):
+def make_executor(script, rng, trace=None, trace_out=None) -> VMExecutor:
+    """A VM executor for ``script``; ``trace`` = global device ids to print."""
+    if trace is None:
+        return VMExecutor(Machine(script, rng))
+    # the rows are chosen per batch (VMExecutor._select_trace)
+    return VMExecutor(TracingMachine(script, rng, trace_out=trace_out), trace=trace)
+
+
+def check_trace(trace, n_total: int) -> np.ndarray | None:
+    """``trace`` as an array of device ids in ``0..n_total-1``, or a ScenarioError."""
+    if trace is None:
+        return None
+    ids = list(trace)
+    bad = [d for d in ids if isinstance(d, bool) or not isinstance(d, (int, np.integer))]
+    if bad:
+        raise ScenarioError(f"trace devices must be integer device ids, got {bad[0]!r}",
+                            key="trace")
+    out = [int(d) for d in ids if not 0 <= int(d) < n_total]
+    if out:
+        raise ScenarioError(f"trace device {out[0]} does not exist: the devices are "
+                            f"0..{n_total - 1}", key="trace")
+    return np.unique(np.asarray(ids, dtype=np.int64))
+
+
+def _distribution(updates, first_executor, first_script, rng, optimise, n_total, n0, p,
+                  trace=None, trace_out=None):
     """Program versions 0 (the program) and 1.. (``updates``), spread virally."""
     from ..compiler.api import compile_program
-    from ..vm import isa
-    from ..vm.machine import Machine
     from .distribution import Distribution, Version
     from .radio import layout
 
@@ -96,7 +162,7 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
     versions = [Version(first_executor, size(first_script))]
     for u in updates:
         sc = u if isinstance(u, isa.Script) else compile_program(u, optimise=optimise)
-        versions.append(Version(VMExecutor(Machine(sc, rng)), size(sc)))
+        versions.append(Version(make_executor(sc, rng, trace, trace_out), size(sc)))
     sizes = layout(p.name)
     header = sizes["id"] + sizes["timestamp"] + 4          # + version and digest
     dist = Distribution(n_total, versions, p.comm.packet_bytes - header,
@@ -107,8 +173,14 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
-                 period=None, updates=None) -> Kernel:
+                 period=None, updates=None, trace=None, trace_out=None) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
+    from .faults import Schedule
+
+    n_total = len(np.asarray(medium.positions)) + Schedule(faults).added
+    if trace is not None and executor is not None:
+        raise ValueError("trace needs the kernel's own VM executor (executor=None)")
+    trace = check_trace(trace, n_total)
     p = load_platform(platform)
     if period is not None and float(period) != p.clock.period:
         if not float(period) > 0:
@@ -120,8 +192,6 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
                            "tick": c.tick * f})
     rng = rng if rng is not None else np.random.default_rng(0)
     if executor is None:
-        from ..vm.machine import Machine
-
         if script is None:
             from ..compiler.api import compile_program
 
@@ -129,7 +199,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         # The VM draws from the caller's generator itself (so on an ideal
         # platform it sees the same stream as the reference); the kernel's
         # own randomness comes from an independent child of it.
-        executor = VMExecutor(Machine(script, rng))
+        executor = make_executor(script, rng, trace, trace_out)
     kernel_rng = rng.spawn(1)[0]
     manifold = getattr(medium, "manifold", None)
     if getattr(medium, "line_of_sight", False) and p.comm.model == "unit-disk":
@@ -143,11 +213,8 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         raise PlatformError(f"communication range must be > 0, got {radius}", key="radius")
     dist = None
     if updates is not None:
-        from .faults import Schedule
-
-        n_total = len(positions) + Schedule(faults).added
         dist = _distribution(updates, executor, script, rng, optimise, n_total,
-                             len(positions), p)
+                             len(positions), p, trace, trace_out)
     kernel = Kernel(executor, positions, platform=p, radius=float(radius),
                     weights=getattr(medium, "weights", None),
                     weights_fn=medium_weights(medium, manifold), manifold=manifold,
@@ -158,7 +225,8 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
-        record="all", script=None, optimise=True, period=None, updates=None):
+        record="all", script=None, optimise=True, period=None, updates=None, trace=None,
+        trace_out=None):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -178,6 +246,10 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
             (``kernel.distribution``): ``distribution.Inject`` faults load a
             version on some devices, and added devices get theirs from
             their neighbours.
+        trace: global device ids (added devices count on from the initial
+            ones) whose execution the VM prints, instruction by instruction
+            with the top of the stack, each batch headed by ``-- t = ...``.
+        trace_out: the stream for the trace (default stderr).
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -187,7 +259,7 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         raise ValueError("rounds must be at least 1")
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
                           faults=faults, record=record, script=script, optimise=optimise,
-                          period=period, updates=updates)
+                          period=period, updates=updates, trace=trace, trace_out=trace_out)
     trace = kernel.run(int(rounds))
     trace.info["kernel"] = kernel
     return trace
