@@ -16,8 +16,13 @@ from proto_ref.space.sensors import Environment
 from proto_ref.vm import ideal
 
 
-def medium_for(positions: np.ndarray, radius: float) -> Medium:
-    return Medium.from_points(np.asarray(positions, dtype=float), radius)
+def medium_for(positions: np.ndarray, radius: float, scenario=None) -> Medium:
+    """The devices as a medium; a scenario brings its manifold (holes block
+    line of sight, disjoint parts disconnect)."""
+    if scenario is None or scenario.manifold_name == "box":
+        return Medium.from_points(np.asarray(positions, dtype=float), radius)
+    return Medium.from_points(np.asarray(positions, dtype=float), radius,
+                              manifold=scenario.manifold(), line_of_sight=scenario.line_of_sight)
 
 
 def flat(value) -> np.ndarray:
@@ -38,22 +43,48 @@ def same(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     return ok.all(axis=1) if ok.ndim == 2 else ok
 
 
-def reproduce(text: str, positions: np.ndarray, radius: float, rounds: int) -> str:
-    pts = ";".join(",".join(f"{x:.17g}" for x in p) for p in np.asarray(positions))
-    return (f"printf '%s' \"{pts}\" | tr ';' '\\n' > /tmp/pts.csv && proto-ref eval "
-            f"-e '{text}' --positions /tmp/pts.csv --radius {radius} --rounds {rounds} "
-            f"--engine vm --platform ideal   # and --engine reference")
+def reproduce(text: str, positions: np.ndarray, radius: float, rounds: int, seed: int = 0,
+              scenario=None) -> str:
+    """Files and command lines that reproduce a failing example."""
+    pts = np.asarray(positions, dtype=float)
+    rows = ", ".join("[" + ", ".join(f"{x:.17g}" for x in p) + "]" for p in pts)
+    lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(2), np.ones(2))
+    spec = scenario.manifold_spec() if scenario is not None else {
+        "kind": "box", "lo": [float(min(lo[0], 0)), float(min(lo[1], 0))],
+        "hi": [float(max(hi[0], 1)), float(max(hi[1], 1))]}
+    manifold = "\n".join(f"{k} = {_toml(v)}" for k, v in spec.items())
+    csv = "\n".join(",".join(f"{x:.17g}" for x in p) for p in pts)
+    return (f"--- /tmp/prog.proto\n{text}\n"
+            f"--- /tmp/scenario.toml\nseed = {seed}\nplatform = \"ideal\"\nrounds = {rounds}\n"
+            f"[manifold]\n{manifold}\n[devices]\ncount = {len(pts)}\nrange = {radius}\n"
+            f"[placement]\nkind = \"fixed\"\npoints = [{rows}]\n"
+            f"--- /tmp/pts.csv\n{csv}\n---\n"
+            f"proto-ref compare /tmp/prog.proto --scenario /tmp/scenario.toml\n"
+            f"proto-ref eval /tmp/prog.proto --positions /tmp/pts.csv --radius {radius} "
+            f"--rounds {rounds} --seed {seed} --engine vm --platform ideal   "
+            f"# and --engine reference")
+
+
+def _toml(v) -> str:
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    return repr(float(v))
 
 
 def assert_same_traces(text: str, positions, radius: float, rounds: int, *, seed: int = 0,
-                       optimise: bool = True, environment=None, motion=None) -> int:
+                       optimise: bool = True, environment=None, motion=None,
+                       scenario=None) -> int:
     """Reference vs compiled path on the ideal platform, every round.
 
     Returns the number of values compared (device-rounds).
     """
     program = proto_ref.parse(text)
     env = environment if environment is not None else Environment()
-    m = medium_for(positions, radius)
+    m = medium_for(positions, radius, scenario)
     kw = {} if motion is None else {"motion": motion}
     ref = reference.run(program, m, rounds=rounds, environment=env,
                         rng=np.random.default_rng(seed), **kw)
@@ -67,14 +98,15 @@ def assert_same_traces(text: str, positions, radius: float, rounds: int, *, seed
                 f"round {k}, device {i}: reference {flat(r.value)[i].tolist()} "
                 f"vs vm {flat(v.value)[i].tolist()}\nprogram: {text}\n"
                 f"devices: {len(m.positions)} radius: {radius} seed: {seed}\n"
-                f"reproduce: {reproduce(text, positions, radius, rounds)}")
+                f"scenario: {scenario.describe() if scenario else 'fixed positions'}\n"
+                f"reproduce:\n{reproduce(text, positions, radius, rounds, seed, scenario)}")
     assert len(ref.rounds) == len(vm.rounds) == rounds
     return rounds * m.n
 
 
 def run_reference(text: str, positions, radius: float, rounds: int, *, seed: int = 0,
-                  environment=None):
+                  environment=None, scenario=None):
     program = proto_ref.parse(text)
     env = environment if environment is not None else Environment()
-    return reference.run(program, medium_for(positions, radius), rounds=rounds,
+    return reference.run(program, medium_for(positions, radius, scenario), rounds=rounds,
                          environment=env, rng=np.random.default_rng(seed))

@@ -320,9 +320,30 @@ def programs(draw, flags: Flags = Flags(), types=(SCALAR, BOOL, VEC)):
 
 # --- scenarios --------------------------------------------------------------
 
+MANIFOLDS = {
+    # a plain box, a box with a wall-like hole (line of sight blocked), and two
+    # disjoint boxes (a disconnected manifold)
+    "box": {"kind": "box", "lo": [0.0, 0.0], "hi": [1.0, 1.0]},
+    "holed": {"kind": "box", "lo": [0.0, 0.0], "hi": [1.0, 1.0],
+              "obstacles": [{"kind": "box", "lo": [0.4, 0.1], "hi": [0.6, 0.7]}]},
+    "split": {"kind": "union", "parts": [{"kind": "box", "lo": [0.0, 0.0], "hi": [0.4, 1.0]},
+                                          {"kind": "box", "lo": [0.6, 0.0], "hi": [1.0, 1.0]}]},
+}
+
+
+def _scaled(spec, k: float):
+    """A manifold spec with every coordinate multiplied by ``k``."""
+    if isinstance(spec, dict):
+        return {key: (_scaled(v, k) if key in ("lo", "hi", "obstacles", "parts") else v)
+                for key, v in spec.items()}
+    if isinstance(spec, list):
+        return [_scaled(v, k) if isinstance(v, (dict, list)) else v * k for v in spec]
+    return spec
+
+
 @dataclass(frozen=True)
 class SmallScenario:
-    """Devices in a 2D box, a range, a seed and a round count."""
+    """Devices in a 2D manifold (box, holed or disconnected), a range, a seed."""
 
     n: int
     width: float
@@ -330,9 +351,26 @@ class SmallScenario:
     rounds: int
     seed: int
     placement: str
+    manifold_name: str = "box"
+
+    def manifold_spec(self) -> dict:
+        return _scaled(MANIFOLDS[self.manifold_name], self.width)
+
+    def manifold(self):
+        from proto_ref.space.manifold import Manifold
+
+        return Manifold.from_spec(self.manifold_spec())
+
+    @property
+    def line_of_sight(self) -> bool:
+        return self.manifold_name == "holed"
 
     def positions(self) -> np.ndarray:
         rng = np.random.default_rng(self.seed)
+        if self.manifold_name != "box":
+            from proto_ref.space.placement import uniform
+
+            return uniform(self.manifold(), self.n, rng)
         if self.placement == "grid":
             k = int(np.ceil(np.sqrt(self.n)))
             xs, ys = np.meshgrid(np.arange(k), np.arange(k))
@@ -344,16 +382,20 @@ class SmallScenario:
         return rng.uniform(0.0, self.width, size=(self.n, 2))
 
     def describe(self) -> str:
-        return (f"n={self.n} width={self.width} radius={self.radius} rounds={self.rounds} "
-                f"seed={self.seed} placement={self.placement}")
+        return (f"n={self.n} manifold={self.manifold_name} width={self.width} "
+                f"radius={self.radius} rounds={self.rounds} seed={self.seed} "
+                f"placement={self.placement}")
 
 
 @st.composite
-def small_scenarios(draw, max_devices: int = 60, max_rounds: int = 6):
-    n = draw(st.integers(1, max_devices))
+def small_scenarios(draw, max_devices: int = 60, max_rounds: int = 6, manifolds=tuple(MANIFOLDS)):
+    # mostly small swarms (fast), one time in ten up to a few hundred devices
+    big = draw(st.integers(0, 9)) == 0
+    n = draw(st.integers(1, 4 * max_devices if big else max_devices))
     width = draw(st.sampled_from([10.0, 30.0, 60.0]))
     radius = draw(st.sampled_from([5.0, 10.0, 20.0]))
     rounds = draw(st.integers(1, max_rounds))
     seed = draw(st.integers(0, 2**16))
     placement = draw(st.sampled_from(["uniform", "grid", "line"]))
-    return SmallScenario(n, width, radius, rounds, seed, placement)
+    manifold = draw(st.sampled_from(manifolds))
+    return SmallScenario(n, width, radius, rounds, seed, placement, manifold)

@@ -22,7 +22,8 @@ def test_adequacy_generated(prog, sc):
     """Claim: VM on ideal == reference on the same devices, every round (1e-9)."""
     text, typ = prog
     event(f"type {typ}")
-    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed)
+    event(f"manifold {sc.manifold_name}")
+    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, scenario=sc)
 
 
 @settings(max_examples=25)
@@ -41,4 +42,5 @@ def test_adequacy_with_motion(prog, sc):
 def test_optimisation_preserves_values(prog, sc):
     """Claim: optimised and unoptimised scripts agree with the reference, hence each other."""
     text, _ = prog
-    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, optimise=False)
+    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, optimise=False,
+                       scenario=sc)

@@ -80,3 +80,25 @@ def test_ranging_error_bound(sigma, seed):
         bound = 0.0 * bound   # no noise: the platform is ideal, values are identical
     assert np.all(np.abs(b - a) <= bound), (
         sigma, np.max(np.abs(b - a)))
+
+
+@settings(max_examples=25)
+@given(st.sampled_from(["ideal", "sim", "mica2", "topobo", "swarmbot", "icreate"]),
+       st.sampled_from(["(distance-to (> (sense 1) 0))", "(mux (dilate (> (sense 1) 0) 1.5) 1 0)",
+                        "(broadcast (> (sense 1) 0) (+ 5 (1st (coord))))",
+                        "(vlen (grad (distance-to (> (sense 1) 0))))"]),
+       st.floats(0, 0.1), st.floats(0, 10), st.floats(0, 0.5), st.integers(0, 10_000))
+def test_finite_under_random_error_parameters(name, text, range_error, bearing, loss, seed):
+    """Claim: with random ranging, bearing and loss figures on any platform, values stay
+    finite wherever the ideal run's are."""
+    medium, env = _setup()
+    p = platforms.load_platform(name)
+    p = p.with_(localisation={"range_error": range_error, "bearing_error_deg": bearing},
+                comm={"rx_loss": loss})
+    program = proto_ref.parse(text)
+    ideal = engine.run(program, medium, rounds=30, environment=env,
+                       rng=np.random.default_rng(seed), platform="ideal")
+    run = engine.run(program, medium, rounds=30, environment=env,
+                     rng=np.random.default_rng(seed), platform=p)
+    a, b = np.asarray(ideal.final.value), np.asarray(run.final.value)
+    assert np.all(np.isfinite(b[np.isfinite(a)])), (name, text, range_error, bearing, loss, b)
