@@ -162,13 +162,6 @@ class MediumInfo:
     n: int
 
 
-def take_rows(value, idx):
-    """Rows ``idx`` of a runtime value (tuples elementwise)."""
-    if isinstance(value, tuple):
-        return tuple(take_rows(v, idx) for v in value)
-    return np.asarray(value)[idx]
-
-
 def previous_round_receiver(previous: dict, hood: Neighbourhood):
     """``received(key)`` for round k from the exports of round k−1.
 
@@ -181,7 +174,7 @@ def previous_round_receiver(previous: dict, hood: Neighbourhood):
         if got is None:
             return None
         values, mask = got
-        return take_rows(values, hood.dst), np.asarray(mask)[hood.dst]
+        return take(values, hood.dst), np.asarray(mask)[hood.dst]
     received.fresh = True
     return received
 
@@ -197,3 +190,134 @@ def sensor_reader(environment, medium, t: float, b0: int = 0, b1: int | None = N
     def sensors(name, args):
         return environment.values(name, args, positions, t, index, info)
     return sensors
+
+
+# ---------------------------------------------------------------------------
+# Operations on runtime values, shared by the interpreter and the VM: the
+# two paths must agree to the last bit, so they use one implementation.
+
+def constant(c, n: int):
+    """The runtime value of a literal constant over ``n`` rows."""
+    from .language.core import Symbol
+
+    if isinstance(c, tuple):
+        return tuple(constant(x, n) for x in c)
+    if isinstance(c, Symbol):
+        return np.full(n, symbol_code(c.name))
+    if isinstance(c, (bool, np.bool_)):
+        return np.full(n, 1.0 if c else 0.0)
+    return np.full(n, float(c))
+
+
+def rows(v) -> int | None:
+    """Row count of a runtime value (None for the empty tuple)."""
+    if isinstance(v, tuple):
+        for x in v:
+            r = rows(x)
+            if r is not None:
+                return r
+        return None
+    return int(np.shape(v)[0])
+
+
+def take(v, idx):
+    """Rows ``idx`` of a value (a gather; works through tuples)."""
+    if isinstance(v, tuple):
+        return tuple(take(x, idx) for x in v)
+    return np.asarray(v)[idx]
+
+
+def scatter(v, idx, n: int):
+    """A value over ``n`` rows holding ``v`` at rows ``idx`` (0 elsewhere)."""
+    if isinstance(v, tuple):
+        return tuple(scatter(x, idx, n) for x in v)
+    out = np.zeros(n)
+    out[idx] = v
+    return out
+
+
+def zeros_like(v):
+    if isinstance(v, tuple):
+        return tuple(zeros_like(x) for x in v)
+    return np.zeros_like(np.asarray(v, dtype=float))
+
+
+def pad_tuples(a: tuple, b: tuple):
+    """Pad the shorter tuple with zeros (MIT Proto's missing elements)."""
+    if len(a) < len(b):
+        a = a + tuple(zeros_like(x) for x in b[len(a):])
+    elif len(b) < len(a):
+        b = b + tuple(zeros_like(x) for x in a[len(b):])
+    return a, b
+
+
+def select(mask, a, b, *, pad: bool = False):
+    """Row-wise ``a`` where ``mask`` else ``b`` (tuples element by element).
+
+    With ``pad`` tuples of different lengths are padded with zeros (used to
+    combine actuations of ``mov``); otherwise they must have the same shape.
+    """
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        if not (isinstance(a, tuple) and isinstance(b, tuple)):
+            raise ValueError("a tuple and a scalar cannot be combined")
+        if len(a) != len(b):
+            if not pad:
+                raise ValueError(f"tuples of lengths {len(a)} and {len(b)} cannot be combined")
+            a, b = pad_tuples(a, b)
+        return tuple(select(mask, x, y, pad=pad) for x, y in zip(a, b))
+    return np.where(mask, a, b)
+
+
+def truth(v) -> np.ndarray:
+    """A boolean value as a mask (true is non-zero)."""
+    if isinstance(v, tuple):
+        raise ValueError("a tuple is not a boolean")
+    return np.asarray(v) != 0
+
+
+class Actuation:
+    """One actuation in a round: which actuator, how deep in the expression
+    tree, its order of evaluation, the value, the rows it drives."""
+
+    __slots__ = ("name", "depth", "seq", "value", "mask", "null")
+
+    def __init__(self, name, depth, seq, value, mask, null):
+        self.name, self.depth, self.seq = name, depth, seq
+        self.value, self.mask, self.null = value, mask, null
+
+
+def null_value(null, like, n: int):
+    """An actuator's null value over ``n`` rows, shaped like its actuations."""
+    if null is None:
+        return zeros_like(like)
+    c = constant(null, n)
+    if isinstance(c, tuple) == isinstance(like, tuple):
+        return c
+    return zeros_like(like)
+
+
+def resolve_actuations(actuations, n: int) -> dict:
+    """The conflict rule (the same on every platform): per row, the deepest
+    actuation wins, and among equally deep ones the rightmost (the later in
+    left-to-right evaluation order). Rows not driven read the null value.
+
+    Returns ``{name: (value over n, driven mask)}``.
+    """
+    from .language.errors import ProtoTypeError
+
+    by_name: dict = {}
+    for a in actuations:
+        by_name.setdefault(a.name, []).append(a)
+    out = {}
+    for name, acts in by_name.items():
+        acts.sort(key=lambda a: (a.depth, a.seq))
+        value = null_value(acts[0].null, acts[-1].value, n)
+        driven = np.zeros(n, dtype=bool)
+        for a in acts:
+            try:
+                value = select(a.mask, a.value, value, pad=True)
+            except ValueError:
+                raise ProtoTypeError(f"actuations of {name} disagree in shape") from None
+            driven |= a.mask
+        out[name] = (value, driven)
+    return out

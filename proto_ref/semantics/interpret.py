@@ -36,7 +36,7 @@ from ..language import primitives as _primitives
 from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Var
 from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
-from ..runtime import RoundInput, RoundOutput
+from ..runtime import Actuation, RoundInput, RoundOutput, resolve_actuations
 from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
                      scatter, select, take, truth, zeros_like)
 
@@ -56,14 +56,6 @@ def path_key(path) -> tuple:
         path, i = path
         out.append(i)
     return tuple(reversed(out))
-
-
-class _Actuation:
-    __slots__ = ("name", "depth", "seq", "value", "mask", "null")
-
-    def __init__(self, name, depth, seq, value, mask, null):
-        self.name, self.depth, self.seq = name, depth, seq
-        self.value, self.mask, self.null = value, mask, null
 
 
 class Evaluator:
@@ -364,28 +356,11 @@ class Evaluator:
             name = f"probe:{int(args[1][0])}"
             value = args[0]
         seq = len(self._actuations)
-        self._actuations.append(_Actuation(name, len(path_key(path)), seq, value, mask, p.null))
+        self._actuations.append(Actuation(name, len(path_key(path)), seq, value, mask, p.null))
         return args[0]
 
     def _resolve_actuators(self) -> dict:
-        """Apply the conflict rule: per point, the deepest actuation wins, and
-        among equally deep ones the rightmost (later in left-to-right order)."""
-        by_name: dict = {}
-        for a in self._actuations:
-            by_name.setdefault(a.name, []).append(a)
-        out = {}
-        for name, acts in by_name.items():
-            acts.sort(key=lambda a: (a.depth, a.seq))
-            value = _null_value(acts[0].null, acts[-1].value, self._n)
-            driven = np.zeros(self._n, dtype=bool)
-            for a in acts:
-                try:
-                    value = select(a.mask, a.value, value, pad=True)
-                except ValueError:
-                    raise ProtoTypeError(f"actuations of {name} disagree in shape") from None
-                driven |= a.mask
-            out[name] = (value, driven)
-        return out
+        return resolve_actuations(self._actuations, self._n)
 
     # -------------------------------------------------------------- helpers
     def _callable(self, clo: Closure, node):
@@ -462,16 +437,6 @@ def _fit_rows(v, n: int):
 
 def _mux(test, a, b):
     return select(truth(test), a, b)
-
-
-def _null_value(null, like, n: int):
-    """An actuator's null value over ``n`` points, shaped like its actuations."""
-    if null is None:
-        return zeros_like(like)
-    c = constant(null, n)
-    if isinstance(c, tuple) == isinstance(like, tuple):
-        return c
-    return zeros_like(like)
 
 
 __all__ = ["Evaluator", "path_key"]

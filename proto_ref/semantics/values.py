@@ -22,8 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from ..language.core import Symbol
-from ..runtime import symbol_code
+# value operations shared with the other path (one implementation, so the
+# reference and the VM agree to the last bit)
+from ..runtime import (constant, pad_tuples as _pad, rows, scatter, select,  # noqa: F401
+                       take, truth, zeros_like)
 
 
 @dataclass(frozen=True)
@@ -47,46 +49,8 @@ class Closure:
     name: str = "<lambda>"
 
 
-def constant(c, n: int):
-    """The runtime value of a literal constant over ``n`` rows."""
-    if isinstance(c, tuple):
-        return tuple(constant(x, n) for x in c)
-    if isinstance(c, Symbol):
-        return np.full(n, symbol_code(c.name))
-    if isinstance(c, (bool, np.bool_)):
-        return np.full(n, 1.0 if c else 0.0)
-    return np.full(n, float(c))
-
-
 def is_field(v) -> bool:
     return isinstance(v, Field)
-
-
-def rows(v) -> int | None:
-    """Row count of a runtime value (None for the empty tuple)."""
-    if isinstance(v, tuple):
-        for x in v:
-            r = rows(x)
-            if r is not None:
-                return r
-        return None
-    return int(np.shape(v)[0])
-
-
-def take(v, idx):
-    """Rows ``idx`` of a value (a gather; works through tuples)."""
-    if isinstance(v, tuple):
-        return tuple(take(x, idx) for x in v)
-    return np.asarray(v)[idx]
-
-
-def scatter(v, idx, n: int):
-    """A value over ``n`` rows holding ``v`` at rows ``idx`` (0 elsewhere)."""
-    if isinstance(v, tuple):
-        return tuple(scatter(x, idx, n) for x in v)
-    out = np.zeros(n)
-    out[idx] = v
-    return out
 
 
 def assign(dst, idx, src, *, in_place: bool = False):
@@ -111,45 +75,6 @@ def same_shape(a, b) -> bool:
         return (isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b)
                 and all(same_shape(x, y) for x, y in zip(a, b)))
     return True
-
-
-def zeros_like(v):
-    if isinstance(v, tuple):
-        return tuple(zeros_like(x) for x in v)
-    return np.zeros_like(np.asarray(v, dtype=float))
-
-
-def _pad(a: tuple, b: tuple):
-    """Pad the shorter tuple with zeros (MIT Proto's missing elements)."""
-    if len(a) < len(b):
-        a = a + tuple(zeros_like(x) for x in b[len(a):])
-    elif len(b) < len(a):
-        b = b + tuple(zeros_like(x) for x in a[len(b):])
-    return a, b
-
-
-def select(mask, a, b, *, pad: bool = False):
-    """Row-wise ``a`` where ``mask`` else ``b`` (tuples element by element).
-
-    With ``pad`` tuples of different lengths are padded with zeros (used to
-    combine actuations of ``mov``); otherwise they must have the same shape.
-    """
-    if isinstance(a, tuple) or isinstance(b, tuple):
-        if not (isinstance(a, tuple) and isinstance(b, tuple)):
-            raise ValueError("a tuple and a scalar cannot be combined")
-        if len(a) != len(b):
-            if not pad:
-                raise ValueError(f"tuples of lengths {len(a)} and {len(b)} cannot be combined")
-            a, b = _pad(a, b)
-        return tuple(select(mask, x, y, pad=pad) for x, y in zip(a, b))
-    return np.where(mask, a, b)
-
-
-def truth(v) -> np.ndarray:
-    """A boolean value as a mask (true is non-zero)."""
-    if isinstance(v, tuple):
-        raise ValueError("a tuple is not a boolean")
-    return np.asarray(v) != 0
 
 
 class EdgeBroadcast:

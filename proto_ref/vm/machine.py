@@ -32,7 +32,7 @@ import numpy as np
 from ..language import primitives as _primitives
 from ..language.errors import (InternalError, ProtoError, ProtoFormError, ProtoScriptError,
                                ProtoTypeError)
-from ..runtime import RoundInput, RoundOutput
+from ..runtime import Actuation, RoundInput, RoundOutput, resolve_actuations
 from . import isa
 from .isa import Op
 from .values import (FieldValue, Function, assign, constant, describe, lift, rows, scatter,
@@ -59,14 +59,6 @@ class BatchState:
 class _Frame:
     mask: np.ndarray
     skipped: bool
-
-
-class _Actuation:
-    __slots__ = ("name", "depth", "seq", "value", "mask", "null")
-
-    def __init__(self, name, depth, seq, value, mask, null):
-        self.name, self.depth, self.seq = name, depth, seq
-        self.value, self.mask, self.null = value, mask, null
 
 
 class _Return(Exception):
@@ -281,33 +273,7 @@ class Machine:
         return call
 
     def _resolve_actuators(self) -> dict:
-        """Per device, the deepest actuation wins; among equally deep ones the
-        rightmost (the later in evaluation order)."""
-        by_name: dict = {}
-        for a in self.actuations:
-            by_name.setdefault(a.name, []).append(a)
-        out = {}
-        for name, acts in by_name.items():
-            acts.sort(key=lambda a: (a.depth, a.seq))
-            value = _null_value(acts[0].null, acts[-1].value, self.n)
-            driven = np.zeros(self.n, dtype=bool)
-            for a in acts:
-                try:
-                    value = select(a.mask, a.value, value, pad=True)
-                except ValueError:
-                    raise ProtoTypeError(f"actuations of {name} disagree in shape") from None
-                driven |= a.mask
-            out[name] = (value, driven)
-        return out
-
-
-def _null_value(null, like, n: int):
-    if null is None:
-        return zeros_like(like)
-    c = constant(null, n)
-    if isinstance(c, tuple) == isinstance(like, tuple):
-        return c
-    return zeros_like(like)
+        return resolve_actuations(self.actuations, self.n)
 
 
 # ---------------------------------------------------------------------------
@@ -427,7 +393,7 @@ def _act(m: Machine, o, pc, t):
     if name == "probe" and len(args) == 2 and np.all(args[1] == args[1][0]):
         name = f"probe:{int(args[1][0])}"
         value = args[0]
-    m.actuations.append(_Actuation(name, o[2], len(m.actuations), value, m.mask, p.null))
+    m.actuations.append(Actuation(name, o[2], len(m.actuations), value, m.mask, p.null))
     m.stack.append(args[0])
 
 

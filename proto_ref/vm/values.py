@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from ..language.core import Symbol
-from ..runtime import symbol_code
+# value operations shared with the other path (one implementation, so the
+# reference and the VM agree to the last bit)
+from ..runtime import (constant, pad_tuples as _pad, rows, scatter, select,  # noqa: F401
+                       take, truth, zeros_like)
 
 
 @dataclass(frozen=True)
@@ -52,38 +54,6 @@ def describe(v) -> str:
     return "a scalar"
 
 
-def constant(c, n: int):
-    if isinstance(c, tuple):
-        return tuple(constant(x, n) for x in c)
-    if isinstance(c, Symbol):
-        return np.full(n, symbol_code(c.name))
-    return np.full(n, float(c))
-
-
-def rows(v) -> int | None:
-    if isinstance(v, tuple):
-        for x in v:
-            r = rows(x)
-            if r is not None:
-                return r
-        return None
-    return int(np.shape(v)[0])
-
-
-def take(v, idx):
-    if isinstance(v, tuple):
-        return tuple(take(x, idx) for x in v)
-    return np.asarray(v)[idx]
-
-
-def scatter(v, idx, n: int):
-    if isinstance(v, tuple):
-        return tuple(scatter(x, idx, n) for x in v)
-    out = np.zeros(n)
-    out[idx] = v
-    return out
-
-
 def assign(dst, idx, src):
     """A copy of ``dst`` with rows ``idx`` replaced by ``src``."""
     if isinstance(dst, tuple):
@@ -95,34 +65,6 @@ def assign(dst, idx, src):
     out = np.array(dst, dtype=float, copy=True)
     out[idx] = src
     return out
-
-
-def zeros_like(v):
-    if isinstance(v, tuple):
-        return tuple(zeros_like(x) for x in v)
-    return np.zeros_like(np.asarray(v, dtype=float))
-
-
-def select(mask, a, b, *, pad: bool = False):
-    """Row-wise ``a`` where ``mask`` else ``b``; tuples padded with zeros if ``pad``."""
-    if isinstance(a, tuple) or isinstance(b, tuple):
-        if not (isinstance(a, tuple) and isinstance(b, tuple)):
-            raise ValueError("a tuple and a scalar cannot be combined")
-        if len(a) != len(b):
-            if not pad:
-                raise ValueError(f"tuples of lengths {len(a)} and {len(b)} cannot be combined")
-            if len(a) < len(b):
-                a = a + tuple(zeros_like(x) for x in b[len(a):])
-            else:
-                b = b + tuple(zeros_like(x) for x in a[len(b):])
-        return tuple(select(mask, x, y, pad=pad) for x, y in zip(a, b))
-    return np.where(mask, a, b)
-
-
-def truth(v) -> np.ndarray:
-    if isinstance(v, tuple):
-        raise ValueError("a tuple is not a boolean")
-    return np.asarray(v) != 0
 
 
 def lift(args, src):
