@@ -16,55 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Halvings of the step when a point would leave the manifold: 2^-12 of a
-# step is far below any mesh spacing.
-_WALL_BISECTIONS = 12
-
-
-def velocity_columns(value, dim: int, n: int) -> np.ndarray:
-    """A ``mov`` value as an (n, dim) array: missing zero, extra ignored."""
-    cols = value if isinstance(value, tuple) else (value,)
-    v = np.zeros((n, dim))
-    for j, c in enumerate(cols[:dim]):
-        if isinstance(c, tuple):
-            raise ValueError("a velocity element must be a scalar")
-        v[:, j] = np.asarray(c, dtype=float)
-    return np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)
-
-
-def cap_speed(v: np.ndarray, max_speed: float) -> np.ndarray:
-    """Scale every velocity longer than ``max_speed`` down to it."""
-    if not np.isfinite(max_speed):
-        return v
-    speed = np.sqrt(np.einsum("ij,ij->i", v, v))
-    scale = np.where(speed > max_speed, max_speed / np.maximum(speed, 1e-300), 1.0)
-    return v * scale[:, None]
-
-
-def keep_inside(manifold, start: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """``start + s·step`` with the largest s in [0, 1] (to 2^-12) inside.
-
-    A point already outside (it cannot be, for a mesh of the manifold)
-    stays where it is.
-    """
-    end = start + step
-    if manifold is None:
-        return end
-    inside = np.asarray(manifold.contains(end), dtype=bool)
-    if inside.all():
-        return end
-    lo = np.zeros(len(start))
-    hi = np.ones(len(start))
-    lo[inside] = 1.0
-    out = ~inside
-    for _ in range(_WALL_BISECTIONS):
-        mid = 0.5 * (lo[out] + hi[out])
-        ok = np.asarray(manifold.contains(start[out] + mid[:, None] * step[out]), dtype=bool)
-        lo_o, hi_o = lo[out], hi[out]
-        lo_o[ok] = mid[ok]
-        hi_o[~ok] = mid[~ok]
-        lo[out], hi[out] = lo_o, hi_o
-    return start + lo[:, None] * step
+# The same motion rules as the robots' physics: the matter of the reference
+# and the bodies of the swarm move alike (speed cap, stop at a wall).
+from ..space.physics import cap_speed, keep_inside, velocity_columns  # noqa: F401
 
 
 @dataclass(frozen=True)
