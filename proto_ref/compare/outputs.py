@@ -133,6 +133,9 @@ class _Reader:
 
     def mesh_positions(self, r: int) -> np.ndarray:
         """Mesh positions at which round r's values were computed."""
+        moved = self.trace.info.get("moved_before", {})   # an outside force (displace)
+        if r in moved:
+            return np.asarray(moved[r], float)
         if not self.motion or r == 0:
             return self.initial
         return np.asarray(self.trace.rounds[r - 1].positions, float)
@@ -236,7 +239,10 @@ def compare_outputs(plan, *, setup, swarm, swarm_positions, ref, mesh, ref2, ref
 
 def _round_inputs(p, sc, swarm, initial, r):
     rec = swarm.rounds[r]
-    pos = _device_positions(swarm, r, initial, sc.motion)
+    # driven devices move with motion off too: read each device where it
+    # computed the round (the record's positions are those before the next)
+    moving = sc.motion or any(q.kind == "drive" for q in sc.perturbations)
+    pos = _device_positions(swarm, r, initial, moving)
     alive = _alive(rec)
     if alive.shape[0] != pos.shape[0]:
         alive = np.ones(pos.shape[0], bool)
@@ -448,7 +454,7 @@ def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         rec = swarm.rounds[r]
         alive = _alive(rec)
         robots = np.asarray(rec.positions, float)[alive]
-        matter = np.asarray(reader.trace.rounds[r].positions, float)
+        matter = _matter_after(reader, r)
         # the same projections every round, so the curve's wiggle is the matter's
         w.append(M.sliced_wasserstein(robots, matter, np.random.default_rng(seed), 32,
                                       None, mass))
@@ -456,7 +462,7 @@ def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         truth = reader.at(r, pos, p.actuator)
         per.append(M.vector_errors(o, truth))
         if reader2 is not None:
-            matter2 = np.asarray(reader2.trace.rounds[r].positions, float)
+            matter2 = _matter_after(reader2, r)
             w_self.append(M.sliced_wasserstein(matter2, matter, np.random.default_rng(seed),
                                                32, mass2, mass))
             self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
@@ -481,6 +487,15 @@ def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
            "mesh_positions": np.asarray(reader.trace.rounds[R - 1].positions, float),
            "mesh_values": M.as_matrix(output_value(reader.trace.rounds[R - 1], p.actuator))}
     return out, ser, arr
+
+
+def _matter_after(reader, r: int) -> np.ndarray:
+    """Where the matter stands after round r, just before round r + 1 — as
+    the swarm's records place the robots (after any displace due then)."""
+    moved = reader.trace.info.get("moved_before", {})
+    if r + 1 in moved:
+        return np.asarray(moved[r + 1], float)
+    return np.asarray(reader.trace.rounds[r].positions, float)
 
 
 def _mesh_mass(reader) -> np.ndarray | None:

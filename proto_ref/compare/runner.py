@@ -93,6 +93,7 @@ def resolve(sc: S.Scenario) -> Setup:
         if p.round >= rounds:
             raise sc.error(f"perturbation at round {p.round} is after the last round "
                            f"({rounds - 1})", p.key)
+    _check_drives(sc, manifold, count)
     seeds = np.random.SeedSequence(sc.seed).spawn(len(STREAMS))
     rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds)}
     return Setup(sc, manifold, platform, count, radius, k, period, rounds, rngs)
@@ -116,6 +117,31 @@ def _check_regions(sc: S.Scenario, manifold) -> None:
             raise sc.error("the region lies outside the manifold", key,
                            hint=f"the manifold spans {np.round(lo, 3).tolist()} to "
                                 f"{np.round(hi, 3).tolist()}")
+
+
+def _check_drives(sc: S.Scenario, manifold, count: int) -> None:
+    """A drive names existing devices and stays on the manifold."""
+    ids = count + sum(p.count or 0 for p in sc.perturbations if p.kind == "add")
+    for p in sc.perturbations:
+        if p.kind != "drive":
+            continue
+        bad = [d for d in p.devices if d >= ids]
+        if bad:
+            raise sc.error(f"no device {bad[0]}: the ids are 0 to {ids - 1}",
+                           (*p.key, "device"))
+        path = np.asarray(p.path, float)
+        if path.shape[1] != manifold.dim:
+            raise sc.error(f"the path has {path.shape[1]} coordinates but the manifold is "
+                           f"{manifold.dim}-dimensional", (*p.key, "path"))
+        if not p.relative:
+            # a relative path is an offset pattern: its points need not be inside
+            out = np.flatnonzero(~np.asarray(manifold.contains(path), bool))
+            if out.size:
+                lo, hi = manifold.bounds()
+                raise sc.error(f"path point {int(out[0])} lies outside the manifold",
+                               (*p.key, "path", int(out[0])),
+                               hint=f"the manifold spans {np.round(lo, 3).tolist()} to "
+                                    f"{np.round(hi, 3).tolist()}")
 
 
 def _devices(sc: S.Scenario, manifold, platform) -> tuple[int, float, float]:
@@ -245,9 +271,9 @@ def run_swarm(program, setup: Setup, positions, env):
 
 
 def _faults(sc: S.Scenario, setup: Setup, positions):
-    """Device perturbations (displace, add, remove) as kernel fault events,
-    applied just before the perturbed round's first execution."""
-    device = [p for p in sc.perturbations if p.kind in ("displace", "add", "remove")]
+    """Device perturbations (displace, add, remove, drive) as kernel fault
+    events, applied just before the perturbed round's first execution."""
+    device = [p for p in sc.perturbations if p.kind in ("displace", "add", "remove", "drive")]
     if not device:
         return []
     from ..kernel import faults as K
@@ -260,6 +286,9 @@ def _faults(sc: S.Scenario, setup: Setup, positions):
             events.append(K.Displace(t, vector=tuple(p.by), region=p.region))
         elif p.kind == "remove":
             events.append(_kill(K, t, p, positions, rng))
+        elif p.kind == "drive":
+            events.append(K.Drive(t, devices=tuple(p.devices), path=np.asarray(p.path, float),
+                                  speed=float(p.speed), relative=p.relative))
         else:
             events.append(K.Add(t, positions=_new_positions(setup, p, rng)))
     return events
@@ -292,7 +321,39 @@ def run_reference(program, mesh, setup: Setup, env, rng, rounds=None):
     from ..semantics import reference
 
     return reference.run(program, mesh, rounds=rounds or setup.rounds, environment=env,
-                         rng=rng, motion=_motion(setup))
+                         rng=rng, motion=_motion(setup), on_round=_matter_events(setup))
+
+
+def _matter_events(setup: Setup):
+    """The reference's side of ``displace`` when matter moves (motion on):
+    before the perturbed round the mesh points inside the region jump by
+    the same vector as the swarm's devices, in the same order.
+
+    With motion off the reference is the manifold's fixed continuum and
+    stays put (the report then measures how the swarm returns to the same
+    answer). ``add``/``remove`` change how many devices sample the
+    continuum, not the continuum, and ``drive`` carries identified devices
+    the continuum has no counterpart of: neither touches the reference.
+    """
+    sc = setup.scenario
+    shifts = [p for p in sc.perturbations if p.kind == "displace"]
+    if not sc.motion or not shifts:
+        return None
+
+    def on_round(k: int, t: float, medium):
+        due = [p for p in shifts if p.round == k]
+        if not due:
+            return None
+        pos = np.array(medium.positions, dtype=float)
+        for p in due:
+            inside = np.asarray(p.region.contains(pos), bool)
+            v = np.zeros(pos.shape[1])   # as the kernel's displace: padded or cut
+            by = np.asarray(p.by, float)[: pos.shape[1]]
+            v[: by.size] = by
+            pos[inside] += v
+        return pos
+
+    return on_round
 
 
 def _region_anchors(sc) -> tuple:

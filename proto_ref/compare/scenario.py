@@ -20,7 +20,8 @@ Top-level keys::
     [devices]                  count, neighbours (expected), range
     [placement]                kind (+ options for space.placement.place)
     [sensors.<name>]           region, value, outside, path (moving source)
-    [[perturbations]]          round|time, kind, sensor, to, by, region, count
+    [[perturbations]]          round|time, kind, sensor, to, by, region, count,
+                               device, path, speed, relative (drive)
     [reference]                points_per_neighbourhood, refine, k_interpolate
     [[outputs]]                name, actuator, kind, covariate, sensor, bins,
                                bin_width, tolerance, truth, threshold
@@ -43,7 +44,10 @@ from .locate import KeyLocator, split_key
 from .tomlout import dump_toml as _dump_toml
 
 SENSOR_NAMES = ("sense1", "sense2", "sense3", "is-light", "button")
-PERTURBATION_KINDS = ("move-source", "displace", "remove", "add")
+PERTURBATION_KINDS = ("move-source", "displace", "remove", "add", "drive")
+# what a drive's ``device = "leader"`` names: elect-leader (id) elects the
+# least identifier, and device ids are the placement's row indices
+LEADER_ID = 0
 OUTPUT_KINDS = ("auto", "scalar", "boolean", "vector", "motion")
 COVARIATES = ("source", "leader", "zero", "reference", "none")
 TRUTHS = ("reference", "covariate")
@@ -139,14 +143,21 @@ class Perturbation:
     by: tuple | None = None
     region: R.Region | None = None
     count: int | None = None
+    devices: tuple | None = None     # drive: device ids
+    path: tuple | None = None        # drive: polyline vertices
+    speed: float | None = None       # drive: along the path, units per second
+    relative: bool = False           # drive: the devices keep their offsets
     key: tuple = ()
 
     def to_dict(self) -> dict:
         d = {"kind": self.kind, "round": self.round}
-        for k in ("sensor", "to", "by", "count"):
+        for k in ("sensor", "to", "by", "count", "devices", "speed"):
             v = getattr(self, k)
             if v is not None:
                 d[k] = list(v) if isinstance(v, tuple) else v
+        if self.path is not None:
+            d["path"] = [list(c) for c in self.path]
+            d["relative"] = self.relative
         if self.region is not None:
             d["region"] = self.region.to_dict()
         return d
@@ -313,7 +324,7 @@ def _perturbations(ch: _Checker, sc: Scenario, v) -> None:
     for i, p in enumerate(v):
         key = ("perturbations", i)
         p = ch.table(p, key, ("round", "time", "kind", "sensor", "to", "by", "region",
-                              "count"))
+                              "count", "device", "path", "speed", "relative"))
         if "kind" not in p:
             ch.fail("a perturbation needs a 'kind'", key,
                     hint="one of: " + ", ".join(PERTURBATION_KINDS))
@@ -321,7 +332,8 @@ def _perturbations(ch: _Checker, sc: Scenario, v) -> None:
                           round=0, key=key)
         ch.when(p, key, pt, "round")
         allowed = {"move-source": ("sensor", "to"), "displace": ("region", "by", "to"),
-                   "remove": ("region", "count"), "add": ("region", "count")}[pt.kind]
+                   "remove": ("region", "count"), "add": ("region", "count"),
+                   "drive": ("device", "path", "speed", "relative")}[pt.kind]
         for k in p:
             if k not in ("round", "time", "kind") and k not in allowed:
                 ch.fail(f"key '{k}' does not apply to a {pt.kind} perturbation", (*key, k),
@@ -335,8 +347,41 @@ def _perturbations(ch: _Checker, sc: Scenario, v) -> None:
         for k in ("to", "by"):
             if k in p:
                 setattr(pt, k, ch.vector(p[k], (*key, k)))
+        if pt.kind == "drive":
+            _drive(ch, pt, p, key)
         _check_perturbation(ch, sc, pt, key)
         sc.perturbations.append(pt)
+
+
+def _drive(ch, pt, p, key) -> None:
+    """``device`` ("leader", an id or a list of ids), ``path`` (at least two
+    points), ``speed`` (> 0), ``relative``."""
+    for k in ("path", "speed"):
+        if k not in p:
+            ch.fail(f"a drive perturbation needs '{k}'", key,
+                    hint="e.g. path = [[0.2, 1.2], [2.2, 1.2]], speed = 0.08 (per second)")
+    dev = p.get("device", "leader")
+    if isinstance(dev, str):
+        ch.string(dev, (*key, "device"), ("leader",))
+        pt.devices = (LEADER_ID,)
+    elif isinstance(dev, list):
+        if not dev:
+            ch.fail("expected at least one device id", (*key, "device"))
+        pt.devices = tuple(ch.integer(d, (*key, "device", i), nonneg=True)
+                           for i, d in enumerate(dev))
+    else:
+        pt.devices = (ch.integer(dev, (*key, "device"), nonneg=True),)
+    path = p["path"]
+    if not isinstance(path, list) or len(path) < 2:
+        ch.fail(f"a drive path needs a list of at least two points, got {_tname(path)}"
+                if not isinstance(path, list) else "a drive path needs at least two points",
+                (*key, "path"))
+    first = ch.vector(path[0], (*key, "path", 0))
+    pt.path = (first, *(ch.vector(c, (*key, "path", i), dim=len(first))
+                        for i, c in enumerate(path[1:], 1)))
+    pt.speed = ch.number(p["speed"], (*key, "speed"), positive=True)
+    if "relative" in p:
+        pt.relative = ch.boolean(p["relative"], (*key, "relative"))
 
 
 def _check_perturbation(ch, sc, pt, key) -> None:

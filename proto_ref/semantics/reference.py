@@ -21,6 +21,13 @@ Round timing (the contract the discrete path's ideal platform reproduces):
   neighbourhoods) is rebuilt for round ``k+1``. Points keep their indices,
   so exports of round ``k`` still reach round ``k+1`` by index.
 
+An ``on_round`` callback (optional) is an outside force on the medium:
+called before round ``k`` as ``on_round(k, t_k, medium)``, it may return
+new positions for the points (same shape), and round ``k`` then runs on
+the medium moved there (e.g. a region's matter displaced, as a
+perturbation displaces the swarm's devices). The positions of such a
+round are kept in ``trace.info["moved_before"][k]``.
+
 The trace records, for each round, the program's value at every point,
 the positions after the round, and the resolved actuators.
 """
@@ -131,7 +138,7 @@ class _BlockedEvaluator:
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None,
-        record: bool = True) -> Trace:
+        record: bool = True, on_round=None) -> Trace:
     """Run ``program`` synchronously on ``medium`` for ``rounds`` rounds.
 
     Args:
@@ -143,6 +150,8 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         motion: a ``motion.Motion`` that moves the points when ``mov`` is
             actuated (None: points never move).
         record: keep every round in the trace (False keeps the last only).
+        on_round: ``(k, t, medium) -> positions | None`` called before each
+            round; positions move the medium there for that round on.
 
     Returns:
         A ``runtime.Trace`` with engine "reference".
@@ -161,6 +170,11 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
     trace.info["blocks"] = len(evaluator.blocks)
     for k in range(rounds):
         t = k * period
+        if on_round is not None:
+            moved = on_round(k, t, medium)
+            if moved is not None:
+                medium, hood = medium.moved(moved), None
+                trace.info.setdefault("moved_before", {})[k] = np.array(medium.positions)
         if hood is None:   # rebuilt only when the points have moved
             hood = medium.neighbourhood()
         out = evaluator.step(medium, hood, t, 0.0 if k == 0 else period, k == 0, environment,
