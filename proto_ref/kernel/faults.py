@@ -178,30 +178,16 @@ class Drive:
 
 
 class _Driven:
-    """The kernel moves bodies only in ``advance`` (before anything looks at
-    them: a broadcast, an execution, a fault); overriding the driven
-    devices' positions right after it means every neighbourhood, sensor
-    reading and record sees the path, not the device's own motion."""
+    """A kernel position constraint. The kernel moves bodies only in
+    ``advance`` (before anything looks at them: a broadcast, an execution, a
+    fault) and places its constraints right after, so every neighbourhood,
+    sensor reading and record sees the path, not the device's own motion."""
 
     def __init__(self, drive: Drive, idx: np.ndarray, offset: np.ndarray):
         self.drive, self.idx, self.offset = drive, idx, offset
 
     def install(self, kernel) -> None:
-        inner = kernel.advance   # a chain when several drives overlap
-
-        def advance(t: float) -> None:
-            end = self.drive.end
-            if kernel.physics_t < end < t:
-                # released in between: the path up to the end, own motion after
-                inner(end)
-                self.place(kernel, end)
-                inner(t)
-                return
-            inner(t)
-            if t <= end:
-                self.place(kernel, t)
-
-        kernel.advance = advance
+        kernel.constraints.append(self)
         self.place(kernel, kernel.t)
 
     def place(self, kernel, t: float) -> None:

@@ -160,6 +160,7 @@ class Kernel:
         self.sizes = layout(p.name)
         self.physics = Physics(p.body, manifold, self.rng)
         self.velocity = np.zeros((n, self.dim))
+        self.constraints = []   # driven devices: positions set from outside (faults.Drive)
 
         self.state = SlotStore(n)      # VM feedback state
         self.pending = SlotStore(n)    # exports of the last execution, not yet sent
@@ -221,7 +222,23 @@ class Kernel:
         self.t = t
 
     def advance(self, t: float) -> None:
-        """Move the bodies from the last instant to ``t`` (their mov velocities)."""
+        """Move the bodies from the last instant to ``t`` (their mov velocities),
+        then put driven devices (``faults.Drive``) where their drive says. A
+        drive that ends in between hands its devices back to their own motion
+        at its end, so the step is split there."""
+        ends = sorted(c.drive.end for c in self.constraints if self.physics_t < c.drive.end < t)
+        for end in ends:
+            self._move_bodies(end)
+            self._constrain(end)
+        self._move_bodies(t)
+        self._constrain(t)
+
+    def _constrain(self, t: float) -> None:
+        for c in self.constraints:
+            if t <= c.drive.end:
+                c.place(self, t)
+
+    def _move_bodies(self, t: float) -> None:
         dt = t - self.physics_t
         if dt > 0 and self.velocity.any():
             moving = self.alive & np.any(self.velocity != 0, axis=1)
