@@ -20,8 +20,17 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from hypothesis import settings
 from hypothesis import strategies as st
 from hypothesis import target
+
+
+def budget(n: int):
+    """``settings`` for a property that runs ``n`` examples under the ``ci``
+    profile, scaled with the loaded profile (``dev`` fewer, ``thorough``
+    many more), so per-test counts never pin a profile's size."""
+    scale = settings.default.max_examples / 40.0
+    return settings(max_examples=max(2, int(round(n * scale))))
 
 SCALAR, BOOL, VEC = "scalar", "bool", "vector"
 

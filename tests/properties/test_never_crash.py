@@ -4,12 +4,12 @@ import contextlib
 import io
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from proto_ref.cli import main
 from proto_ref.language.errors import ProtoError
 
-from .strategies import Flags, programs
+from .strategies import budget, Flags, programs
 
 proto = pytest.importorskip("proto_ref.language.loader")
 
@@ -27,7 +27,7 @@ def test_reader_raises_only_proto_errors(text):
         pass
 
 
-@settings(max_examples=25)
+@budget(100)
 @given(text=sexp_like)
 def test_check_exits_0_or_65(text):
     """Claim: `proto-ref check -e TEXT` exits 0 or 65 and never prints a traceback."""
@@ -38,7 +38,7 @@ def test_check_exits_0_or_65(text):
     assert "Traceback" not in err.getvalue() + out.getvalue()
 
 
-@settings(max_examples=25)
+@budget(60)
 @given(programs(Flags(max_depth=3)))
 def test_generated_programs_check_clean(prog):
     """Claim: every generated well-typed program passes `proto-ref check`."""

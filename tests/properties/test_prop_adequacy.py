@@ -9,14 +9,13 @@ Claim (optimisation): inlining, constant folding and pruning do not change
 any value: optimised and unoptimised scripts agree every round.
 """
 
-from hypothesis import event, given, settings
-from hypothesis import strategies as st
+from hypothesis import event, given
 
 from .harness import assert_same_traces
-from .strategies import Flags, programs, small_scenarios
+from .strategies import budget, Flags, programs, small_scenarios
 
 
-@settings(max_examples=60)
+@budget(400)
 @given(programs(Flags(library=True)), small_scenarios())
 def test_adequacy_generated(prog, sc):
     """Claim: VM on ideal == reference on the same devices, every round (1e-9)."""
@@ -26,7 +25,7 @@ def test_adequacy_generated(prog, sc):
     assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, scenario=sc)
 
 
-@settings(max_examples=25)
+@budget(100)
 @given(programs(Flags(library=False, motion=True, max_depth=3)), small_scenarios(max_devices=30))
 def test_adequacy_with_motion(prog, sc):
     """Claim: adequacy holds when the program moves the devices (mov)."""
@@ -37,7 +36,7 @@ def test_adequacy_with_motion(prog, sc):
                        motion=Motion(max_speed=2.0))
 
 
-@settings(max_examples=30)
+@budget(150)
 @given(programs(Flags(library=True, max_depth=3)), small_scenarios(max_devices=25))
 def test_optimisation_preserves_values(prog, sc):
     """Claim: optimised and unoptimised scripts agree with the reference, hence each other."""

@@ -7,16 +7,16 @@ brute-force count of the devices in range on the same side of the test.
 """
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from .harness import assert_same_traces, run_reference
-from .strategies import small_scenarios
+from .strategies import budget, small_scenarios
 
 PROGRAM = "(if (< (1st (coord)) {cut}) (sum-hood (nbr 1)) (neg (sum-hood (nbr 1))))"
 
 
-@settings(max_examples=40)
+@budget(100)
 @given(small_scenarios(max_devices=50), st.floats(0.1, 0.9))
 def test_nbr_in_a_branch_sees_only_that_branch(sc, frac):
     """Claim: (sum-hood (nbr 1)) in a branch counts only same-branch neighbours."""

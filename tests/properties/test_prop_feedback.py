@@ -8,17 +8,18 @@ per device.
 """
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from proto_ref.space.sensors import Environment
 
+from .strategies import budget
 from .harness import assert_same_traces, run_reference
 
 PROGRAM = "(if (> (sense 1) 0) (rep c 0 (+ c 1)) -1)"
 
 
-@settings(max_examples=30)
+@budget(80)
 @given(st.integers(1, 30), st.integers(2, 12), st.integers(0, 2**16))
 def test_feedback_restarts_on_reentry(n, rounds, seed):
     """Claim: a counter in a branch counts the rounds since the device last entered it."""

@@ -13,20 +13,19 @@ permutation claim, checked on the compiled path too.
 """
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
-from proto_ref.space.sensors import Environment
 
 from .harness import flat, run_reference, same, assert_same_traces
-from .strategies import Flags, programs, small_scenarios
+from .strategies import budget, Flags, programs, small_scenarios
 
 invariant = Flags(coords=False, ids=False, library=True, max_depth=3)
 
 
 
 
-@settings(max_examples=40)
+@budget(150)
 @given(programs(invariant), small_scenarios(max_devices=40), st.randoms(use_true_random=False))
 def test_permutation_of_device_ids(prog, sc, rnd):
     """Claim: permuting device indices permutes the outputs (no mid/rnd)."""
@@ -39,7 +38,7 @@ def test_permutation_of_device_ids(prog, sc, rnd):
     assert same(flat(a.final.value)[perm], flat(b.final.value), tol=1e-9).all(), text
 
 
-@settings(max_examples=40)
+@budget(150)
 @given(programs(invariant), small_scenarios(max_devices=40),
        st.floats(0, 2 * np.pi), st.floats(-100, 100), st.floats(-100, 100))
 def test_rotation_and_translation(prog, sc, angle, dx, dy):
@@ -59,7 +58,7 @@ def test_rotation_and_translation(prog, sc, angle, dx, dy):
     assert same(flat(a.final.value), flat(b.final.value), tol=1e-6).all(), text
 
 
-@settings(max_examples=25)
+@budget(80)
 @given(programs(invariant), small_scenarios(max_devices=30), st.randoms(use_true_random=False))
 def test_batch_row_order_on_vm(prog, sc, rnd):
     """Claim: reordering devices firing together does not change the compiled path."""

@@ -23,12 +23,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import proto_ref
 from proto_ref.semantics.medium import Medium
 from proto_ref.space.sensors import Environment
+
+from .strategies import budget
 
 engine = pytest.importorskip("proto_ref.kernel.engine")
 platforms = pytest.importorskip("proto_ref.platforms")
@@ -58,7 +60,7 @@ def test_finite_where_ideal_is_finite(name):
     assert np.all(np.isfinite(b[np.isfinite(a)])), (name, b)
 
 
-@settings(max_examples=10)
+@budget(25)
 @given(st.sampled_from([0.0, 0.005, 0.01, 0.02, 0.05]), st.integers(0, 10_000))
 def test_ranging_error_bound(sigma, seed):
     """Claim: |noisy − noiseless| ≤ (h + 4)·r/12 + 4·σ·h at h hops (σ = ranging s.d.)."""
@@ -82,7 +84,7 @@ def test_ranging_error_bound(sigma, seed):
         sigma, np.max(np.abs(b - a)))
 
 
-@settings(max_examples=25)
+@budget(60)
 @given(st.sampled_from(["ideal", "sim", "mica2", "topobo", "swarmbot", "icreate"]),
        st.sampled_from(["(distance-to (> (sense 1) 0))", "(mux (dilate (> (sense 1) 0) 1.5) 1 0)",
                         "(broadcast (> (sense 1) 0) (+ 5 (1st (coord))))",

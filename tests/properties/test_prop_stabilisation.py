@@ -15,11 +15,12 @@ the paper with its constants made explicit.
 """
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from proto_ref.space.sensors import Environment
 
+from .strategies import budget
 from .harness import run_reference
 
 CRF_RANDOM_START = """
@@ -46,7 +47,7 @@ def _source_env(center, radius):
     return env
 
 
-@settings(max_examples=12)
+@budget(25)
 @given(st.integers(4, 9), st.integers(0, 1000))
 def test_crf_from_random_state_reaches_the_same_values(n_side, seed):
     """Claim: CRF distance-to from a random start converges to the start-from-inf values."""
@@ -61,7 +62,7 @@ def test_crf_from_random_state_reaches_the_same_values(n_side, seed):
     assert np.allclose(a, b, rtol=1e-9, atol=1e-9), (a, b)
 
 
-@settings(max_examples=8)
+@budget(8)
 @given(st.integers(5, 9))
 def test_crf_heals_within_the_bound_after_a_source_move(n_side):
     """Claim: after a source move every device settles within B rounds (B above)."""
