@@ -28,21 +28,18 @@ bodies of called functions (see ``path_key``).
 
 from __future__ import annotations
 
-import sys
 
 import numpy as np
 
 from ..language import primitives as _primitives
 from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Var
+from ..language.loader import recursion_headroom
 from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
 from ..runtime import Actuation, RoundInput, RoundOutput, resolve_actuations
 from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
                      scatter, select, take, truth, zeros_like)
 
-# Deep library programs recurse two Python frames per core node.
-if sys.getrecursionlimit() < 10000:
-    sys.setrecursionlimit(10000)
 
 _ShapeError = getattr(_primitives, "PrimitiveShapeError", None)
 _SHAPE_ERRORS = ((_ShapeError,) if isinstance(_ShapeError, type) else ()) + (
@@ -97,7 +94,9 @@ class Evaluator:
         self._new_state, self._exports, self._actuations = {}, {}, []
         self._fn_depth, self._in_nbr = 0, False
         mask = np.ones(hood.n, dtype=bool)
-        with np.errstate(all="ignore"):
+        # Deep library programs recurse two Python frames per core node: the
+        # same headroom as the front end's passes, for this call only.
+        with np.errstate(all="ignore"), recursion_headroom(self.program.main.span):
             value = self.ev(self.program.main, {}, mask, ())
             if isinstance(value, (Field, Closure)):
                 raise ProtoTypeError(
