@@ -71,12 +71,12 @@ class CheckReport:
     discontinuous: list = field(default_factory=list)
 
     def text(self) -> str:
-        lines = [f"{self.filename}: ok", f"output type: {self.output_type}",
+        # `proto-ref check` has already said "ok" and named the primitives that
+        # break the continuous abstraction (with their places): not again here
+        lines = [f"output type: {self.output_type}",
                  f"script: {len(self.script.code)} bytes, {len(self.script.constants)} "
                  f"constants, {self.script.header.get('state', 0)} state slot(s), "
                  f"{self.script.header.get('exports', 0)} export slot(s)"]
-        if self.discontinuous:
-            lines.append("breaks the continuous abstraction: " + ", ".join(self.discontinuous))
         if self.memory is not None:
             lines.append(self.memory.text())
         return "\n".join(lines)
