@@ -1,0 +1,152 @@
+"""Error against device density (paper Sect. 2.1).
+
+The paper states that about 10 expected neighbours is a good threshold for
+distance measures: below it the discrete estimate strays from the continuum
+quickly, above it extra devices buy little. ``density_sweep`` measures the
+swarm's error against the fine-mesh reference at several expected
+neighbourhood sizes k (and seeds), ``fit_power_law`` fits error ∝ k^-a, and
+``plot_density`` draws it with the reference's own error (the floor below
+which a difference means nothing).
+
+Run ``python -m proto_ref.analysis.density`` to print the table.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..compare.sweep import sweep
+from .fits import format_table, least_squares_line
+
+DENSITY_COLUMNS = ("neighbours", "seed", "devices", "range", "mean_relative_error",
+                   "p95_relative_error", "reference_self_error", "wall_s")
+
+
+def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 30, 60),
+                  seeds=(0, 1, 2), scenario=None, *, output=None, **overrides) -> list[dict]:
+    """Compare ``program`` with the reference at each expected neighbourhood size and seed.
+
+    Args:
+        program: a Proto file or text.
+        neighbours: expected neighbourhood sizes k (the device count stays the
+            scenario's, so the range shrinks as k falls).
+        seeds: scenario seeds (placement and everything random).
+        scenario: a scenario path / TOML / dict (None: the default scenario).
+        output: the output to tabulate (None: the first scalar output).
+        **overrides: further ``compare`` overrides (``count``, ``rounds`` ...).
+
+    Returns:
+        One row per (k, seed): ``neighbours``, ``seed``, ``devices``,
+        ``range``, ``mean_relative_error``, ``p95_relative_error``,
+        ``reference_self_error``, ``wall_s`` (seconds for the comparison).
+    """
+    rows = []
+    for k in neighbours:
+        for seed in seeds:
+            t0 = time.perf_counter()
+            runs = sweep(program, scenario, neighbours=k, seed=seed, **overrides)
+            wall = time.perf_counter() - t0
+            run = _pick(runs, output)
+            rows.append({"neighbours": k, "seed": seed, "devices": run["devices"],
+                         "range": run["range"],
+                         "mean_relative_error": run["mean_relative_error"],
+                         "p95_relative_error": run["p95_relative_error"],
+                         "reference_self_error": run["reference_self_error"],
+                         "wall_s": wall})
+    return rows
+
+
+def _pick(runs: list[dict], output) -> dict:
+    for run in runs:
+        if (output is None and run["kind"] == "scalar") or run["output"] == output:
+            return run
+    names = ", ".join(f"{r['output']} ({r['kind']})" for r in runs)
+    raise ValueError(f"no {'scalar output' if output is None else repr(output)} "
+                     f"among the outputs: {names}")
+
+
+def _finite_positive(rows, key):
+    return [r for r in rows if r.get(key) is not None and math.isfinite(r[key]) and r[key] > 0]
+
+
+def fit_power_law(rows, x="neighbours", y="mean_relative_error") -> dict:
+    """Fit ``y ≈ prefactor · x^-exponent`` by least squares in log-log.
+
+    Every row is a point (seeds are not averaged first, so their spread
+    enters the standard error). Rows whose ``y`` is missing, zero or not
+    finite are left out (counted in ``dropped``).
+
+    Returns:
+        ``exponent`` (a, positive when the error falls with k),
+        ``exponent_stderr``, ``prefactor``, ``r2``, ``n``, ``dropped`` and
+        ``residuals`` (of log y).
+    """
+    used = _finite_positive(rows, y)
+    line = least_squares_line(np.log([r[x] for r in used]), np.log([r[y] for r in used]))
+    return {"exponent": -line["slope"], "exponent_stderr": line["slope_stderr"],
+            "prefactor": math.exp(line["intercept"]), "r2": line["r2"], "n": line["n"],
+            "dropped": len(rows) - len(used), "residuals": line["residuals"]}
+
+
+def summarise_density(rows, y="mean_relative_error") -> list[dict]:
+    """Per k: mean and spread over seeds, the reference floor, and the ratio
+    of the error to the densest setting's (how much more density would buy)."""
+    ks = sorted({r["neighbours"] for r in rows})
+    out = []
+    for k in ks:
+        ys = np.array([r[y] for r in rows if r["neighbours"] == k], float)
+        ref = np.array([r["reference_self_error"] for r in rows if r["neighbours"] == k], float)
+        out.append({"neighbours": k, "runs": int(ys.size), y: float(np.nanmean(ys)),
+                    f"{y}_std": float(np.nanstd(ys)),
+                    "reference_self_error": float(np.nanmean(ref))})
+    densest = out[-1][y]
+    for row in out:
+        row["ratio_to_densest"] = row[y] / densest if densest > 0 else math.nan
+    return out
+
+
+def plot_density(rows, ax=None, y="mean_relative_error"):
+    """Error against expected neighbours (log-log): each run, the mean over
+    seeds, the fitted power law, the reference self-error band and the
+    paper's 10-neighbour threshold. Returns the axes."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    summary = summarise_density(rows, y)
+    ks = np.array([s["neighbours"] for s in summary], float)
+    ax.scatter([r["neighbours"] for r in rows], [r[y] for r in rows], s=12, alpha=0.5,
+               label="one run")
+    ax.plot(ks, [s[y] for s in summary], "o-", label="mean over seeds")
+    ref = [[r["reference_self_error"] for r in rows if r["neighbours"] == k] for k in ks]
+    ax.fill_between(ks, [min(v) for v in ref], [max(v) for v in ref], color="grey", alpha=0.3,
+                    label="reference self-error")
+    if len(_finite_positive(rows, y)) >= 2 and len(ks) >= 2:
+        fit = fit_power_law(rows, y=y)
+        grid = np.geomspace(ks.min(), ks.max(), 50)
+        ax.plot(grid, fit["prefactor"] * grid ** -fit["exponent"], "--",
+                label=f"fit k^-{fit['exponent']:.2f}±{fit['exponent_stderr']:.2f}")
+    ax.axvline(10, color="k", lw=0.8, ls=":", label="paper: 10 neighbours")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("expected neighbours k")
+    ax.set_ylabel(y.replace("_", " "))
+    ax.legend(fontsize="small")
+    return ax
+
+
+def main() -> None:
+    rows = density_sweep()
+    print(format_table(rows, DENSITY_COLUMNS))
+    print()
+    print(format_table(summarise_density(rows)))
+    fit = fit_power_law(rows)
+    print(f"\nmean relative error ∝ k^-a: a = {fit['exponent']:.3f} ± {fit['exponent_stderr']:.3f}"
+          f" (r² = {fit['r2']:.3f}, {fit['n']} runs, {fit['dropped']} dropped)")
+
+
+if __name__ == "__main__":
+    main()
