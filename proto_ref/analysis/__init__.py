@@ -13,11 +13,19 @@ them at tiny sizes with fixed seeds.
   the paper's figure beside ours.
 """
 
-from .density import density_sweep, fit_power_law, plot_density, summarise_density
-from .fits import format_table
-from .healing import bound_rounds, fit_linear, healing_scenario, healing_sweep, plot_healing
-from .paper import paper_table
+import importlib
 
-__all__ = ["density_sweep", "fit_power_law", "plot_density", "summarise_density",
-           "healing_sweep", "healing_scenario", "fit_linear", "plot_healing", "bound_rounds",
-           "paper_table", "format_table"]
+# The studies load lazily, so ``python -m proto_ref.analysis.density`` does
+# not import its own module twice.
+_WHERE = {"density_sweep": "density", "fit_power_law": "density", "plot_density": "density",
+          "summarise_density": "density", "healing_sweep": "healing",
+          "healing_scenario": "healing", "fit_linear": "healing", "plot_healing": "healing",
+          "bound_rounds": "healing", "residual_table": "healing", "fit_rows": "fits", "paper_table": "paper", "format_table": "fits"}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)

@@ -72,18 +72,21 @@ def _finite_positive(rows, key):
     return [r for r in rows if r.get(key) is not None and math.isfinite(r[key]) and r[key] > 0]
 
 
-def fit_power_law(rows, x="neighbours", y="mean_relative_error") -> dict:
+def fit_power_law(rows, x="neighbours", y="mean_relative_error", *, at_least=None) -> dict:
     """Fit ``y ≈ prefactor · x^-exponent`` by least squares in log-log.
 
     Every row is a point (seeds are not averaged first, so their spread
     enters the standard error). Rows whose ``y`` is missing, zero or not
-    finite are left out (counted in ``dropped``).
+    finite are left out (counted in ``dropped``); ``at_least`` keeps only
+    rows with ``x >= at_least`` (the fit above a threshold, e.g. 10).
 
     Returns:
         ``exponent`` (a, positive when the error falls with k),
         ``exponent_stderr``, ``prefactor``, ``r2``, ``n``, ``dropped`` and
         ``residuals`` (of log y).
     """
+    if at_least is not None:
+        rows = [r for r in rows if r[x] >= at_least]
     used = _finite_positive(rows, y)
     line = least_squares_line(np.log([r[x] for r in used]), np.log([r[y] for r in used]))
     return {"exponent": -line["slope"], "exponent_stderr": line["slope_stderr"],
@@ -146,6 +149,9 @@ def main() -> None:
     fit = fit_power_law(rows)
     print(f"\nmean relative error ∝ k^-a: a = {fit['exponent']:.3f} ± {fit['exponent_stderr']:.3f}"
           f" (r² = {fit['r2']:.3f}, {fit['n']} runs, {fit['dropped']} dropped)")
+    above = fit_power_law(rows, at_least=10)
+    print(f"from 10 neighbours up: a = {above['exponent']:.3f} ± {above['exponent_stderr']:.3f}"
+          f" ({above['n']} runs)")
 
 
 if __name__ == "__main__":

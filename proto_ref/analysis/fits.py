@@ -57,3 +57,15 @@ def format_table(rows: list[dict], columns=None) -> str:
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
     line = lambda vals: "  ".join(v.rjust(w) for v, w in zip(vals, widths))  # noqa: E731
     return "\n".join([line(columns), line(["-" * w for w in widths]), *map(line, cells)])
+
+
+def fit_rows(named_fits: dict, keys=None) -> list[dict]:
+    """Several fits as table rows (``fit`` = the name), without the residuals.
+
+    ``keys`` picks the figures (default: every scalar figure of the first fit).
+    """
+    rows = []
+    for name, fit in named_fits.items():
+        keys = keys or [k for k, v in fit.items() if not isinstance(v, (list, tuple))]
+        rows.append({"fit": name, **{k: fit.get(k) for k in keys}})
+    return rows

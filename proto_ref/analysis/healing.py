@@ -114,6 +114,19 @@ def fit_linear(rows, x="hops", y="settle_rounds") -> dict:
     return {**fit, "dropped": len(rows) - len(used), "bound_slope": 14.0}
 
 
+def residual_table(rows) -> list[dict]:
+    """Per run: the swarm's and the reference's residual against their
+    linear fits (None where a run never settled)."""
+    out = [{k: r[k] for k in ("size", "seed", "hops", "settle_rounds", "reference_settle_rounds")}
+           for r in rows]
+    for key, col in (("settle_rounds", "swarm_residual"),
+                     ("reference_settle_rounds", "reference_residual")):
+        residuals = iter(fit_linear(rows, y=key)["residuals"])
+        for r, o in zip(rows, out):
+            o[col] = next(residuals) if r[key] is not None else None
+    return out
+
+
 def plot_healing(rows, ax=None):
     """Settle rounds against D/r for the swarm and the reference, the linear
     fits, and the bound B = 14·D/r + 6. Returns the axes."""

@@ -67,25 +67,32 @@ def fig22_rows(small: bool = False) -> list[dict]:
 
     The paper shows estimates close to the truth that grow into
     overestimates over four hops; ours: the mean ratio estimate / truth in
-    the nearest and farthest populated bands, and the growth of the mean
-    error per metre of true distance (positive: a growing overestimate).
+    the nearest and farthest populated bands, the band of the largest mean
+    error, and the least-squares slope of the band mean errors over true
+    distance (positive: a growing overestimate).
     """
-    rep, wall = _run("elect-leader-distance.proto", "fig22-swarmbot-pen.toml",
-                     **({"rounds": 30} if small else {}))
+    # Already small (40 robots): ``small`` changes nothing here.
+    rep, wall = _run("elect-leader-distance.proto", "fig22-swarmbot-pen.toml")
     out = rep.outputs[0]
-    bins = [b for b in out["bins"] if b["count"] and b["mean_ratio"] is not None and b["lo"] > 0]
+    bins = [b for b in out["bins"] if b["count"] and b["mean_ratio"] is not None]
     growth = least_squares_line([b["mean_true"] for b in bins], [b["mean_error"] for b in bins])
-    setting = _setting(rep)
-    base = {"figure": "Fig. 22", "reference": None, "setting": setting, "wall_s": wall}
+    worst = max(bins, key=lambda b: b["mean_error"])
+    base = {"figure": "Fig. 22", "reference": None, "setting": _setting(rep), "wall_s": wall}
+
+    def band(b):
+        return f"{b['lo']:.2f}-{b['hi']:.2f} m, {b['count']} robots"
+
     return [
-        {**base, "quantity": "mean estimate / true distance, nearest band",
+        {**base, "quantity": "mean error of the estimate (m; > 0: overestimate)",
+         "paper": "overestimates", "ours": out["mean_error"]},
+        {**base, "quantity": f"mean estimate / true distance, nearest band ({band(bins[0])})",
          "paper": "close to 1", "ours": bins[0]["mean_ratio"]},
-        {**base, "quantity": "mean estimate / true distance, farthest band",
+        {**base, "quantity": f"mean estimate / true distance, farthest band ({band(bins[-1])})",
          "paper": "overestimate (> 1)", "ours": bins[-1]["mean_ratio"]},
-        {**base, "quantity": "growth of the mean error (m per m of true distance)",
+        {**base, "quantity": f"largest band mean error (m) ({band(worst)})",
+         "paper": None, "ours": worst["mean_error"]},
+        {**base, "quantity": "slope of band mean error over true distance (m/m)",
          "paper": "grows over 4 hops (> 0)", "ours": growth["slope"]},
-        {**base, "quantity": "mean relative error", "paper": None,
-         "ours": out["mean_relative_error"]},
     ]
 
 
