@@ -20,7 +20,8 @@ import importlib
 _WHERE = {"density_sweep": "density", "fit_power_law": "density", "plot_density": "density",
           "summarise_density": "density", "healing_sweep": "healing",
           "healing_scenario": "healing", "fit_linear": "healing", "plot_healing": "healing",
-          "bound_rounds": "healing", "residual_table": "healing", "fit_rows": "fits", "paper_table": "paper", "format_table": "fits"}
+          "bound_rounds": "healing", "residual_table": "healing", "paper_table": "paper",
+          "format_table": "fits", "fit_rows": "fits"}
 
 __all__ = sorted(_WHERE)
 

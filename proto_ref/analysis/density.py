@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
-from ..compare.sweep import sweep
+from ..compare.runner import compare
 from .fits import format_table, least_squares_line
 
 DENSITY_COLUMNS = ("neighbours", "seed", "devices", "range", "mean_relative_error",
-                   "p95_relative_error", "reference_self_error", "wall_s")
+                   "p95_relative_error", "infinite_agreement", "reference_self_error", "wall_s")
 
 
 def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 30, 60),
@@ -41,29 +41,31 @@ def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 3
     Returns:
         One row per (k, seed): ``neighbours``, ``seed``, ``devices``,
         ``range``, ``mean_relative_error``, ``p95_relative_error``,
+        ``infinite_agreement`` (the fraction of devices that agree with the
+        reference on being reachable: below 1 the swarm is cut into pieces
+        and the error figures only cover the devices that agree),
         ``reference_self_error``, ``wall_s`` (seconds for the comparison).
     """
     rows = []
     for k in neighbours:
         for seed in seeds:
             t0 = time.perf_counter()
-            runs = sweep(program, scenario, neighbours=k, seed=seed, **overrides)
+            rep = compare(program, scenario, neighbours=k, seed=seed, **overrides)
             wall = time.perf_counter() - t0
-            run = _pick(runs, output)
-            rows.append({"neighbours": k, "seed": seed, "devices": run["devices"],
-                         "range": run["range"],
-                         "mean_relative_error": run["mean_relative_error"],
-                         "p95_relative_error": run["p95_relative_error"],
-                         "reference_self_error": run["reference_self_error"],
+            out = _pick(rep.outputs, output)
+            devices = rep.data["scenario"]["devices"]
+            rows.append({"neighbours": k, "seed": seed, "devices": devices["count"],
+                         "range": devices["range"],
+                         **{key: out[key] for key in DENSITY_COLUMNS[4:-1]},
                          "wall_s": wall})
     return rows
 
 
-def _pick(runs: list[dict], output) -> dict:
-    for run in runs:
-        if (output is None and run["kind"] == "scalar") or run["output"] == output:
-            return run
-    names = ", ".join(f"{r['output']} ({r['kind']})" for r in runs)
+def _pick(outputs: list[dict], output) -> dict:
+    for out in outputs:
+        if (output is None and out["kind"] == "scalar") or out["name"] == output:
+            return out
+    names = ", ".join(f"{o['name']} ({o['kind']})" for o in outputs)
     raise ValueError(f"no {'scalar output' if output is None else repr(output)} "
                      f"among the outputs: {names}")
 
@@ -72,13 +74,17 @@ def _finite_positive(rows, key):
     return [r for r in rows if r.get(key) is not None and math.isfinite(r[key]) and r[key] > 0]
 
 
-def fit_power_law(rows, x="neighbours", y="mean_relative_error", *, at_least=None) -> dict:
+def fit_power_law(rows, x="neighbours", y="mean_relative_error", *, at_least=None,
+                  min_agreement=None) -> dict:
     """Fit ``y ≈ prefactor · x^-exponent`` by least squares in log-log.
 
     Every row is a point (seeds are not averaged first, so their spread
     enters the standard error). Rows whose ``y`` is missing, zero or not
     finite are left out (counted in ``dropped``); ``at_least`` keeps only
-    rows with ``x >= at_least`` (the fit above a threshold, e.g. 10).
+    rows with ``x >= at_least`` (the fit above a threshold, e.g. 10);
+    ``min_agreement`` keeps only runs whose ``infinite_agreement`` is at
+    least that (a swarm cut into pieces reports the error of the devices it
+    still reaches, which can look small).
 
     Returns:
         ``exponent`` (a, positive when the error falls with k),
@@ -87,6 +93,8 @@ def fit_power_law(rows, x="neighbours", y="mean_relative_error", *, at_least=Non
     """
     if at_least is not None:
         rows = [r for r in rows if r[x] >= at_least]
+    if min_agreement is not None:
+        rows = [r for r in rows if r["infinite_agreement"] >= min_agreement]
     used = _finite_positive(rows, y)
     line = least_squares_line(np.log([r[x] for r in used]), np.log([r[y] for r in used]))
     return {"exponent": -line["slope"], "exponent_stderr": line["slope_stderr"],
@@ -102,8 +110,9 @@ def summarise_density(rows, y="mean_relative_error") -> list[dict]:
     for k in ks:
         ys = np.array([r[y] for r in rows if r["neighbours"] == k], float)
         ref = np.array([r["reference_self_error"] for r in rows if r["neighbours"] == k], float)
+        agree = [r.get("infinite_agreement", math.nan) for r in rows if r["neighbours"] == k]
         out.append({"neighbours": k, "runs": int(ys.size), y: float(np.nanmean(ys)),
-                    f"{y}_std": float(np.nanstd(ys)),
+                    f"{y}_std": float(np.nanstd(ys)), "infinite_agreement": float(np.min(agree)),
                     "reference_self_error": float(np.nanmean(ref))})
     densest = out[-1][y]
     for row in out:
@@ -121,8 +130,13 @@ def plot_density(rows, ax=None, y="mean_relative_error"):
         _, ax = plt.subplots(figsize=(6, 4))
     summary = summarise_density(rows, y)
     ks = np.array([s["neighbours"] for s in summary], float)
-    ax.scatter([r["neighbours"] for r in rows], [r[y] for r in rows], s=12, alpha=0.5,
+    whole = [r for r in rows if r.get("infinite_agreement", 1.0) == 1.0]
+    cut = [r for r in rows if r.get("infinite_agreement", 1.0) < 1.0]
+    ax.scatter([r["neighbours"] for r in whole], [r[y] for r in whole], s=12, alpha=0.5,
                label="one run")
+    if cut:
+        ax.scatter([r["neighbours"] for r in cut], [r[y] for r in cut], s=16, marker="x",
+                   label="one run, some devices unreachable")
     ax.plot(ks, [s[y] for s in summary], "o-", label="mean over seeds")
     ref = [[r["reference_self_error"] for r in rows if r["neighbours"] == k] for k in ks]
     ax.fill_between(ks, [min(v) for v in ref], [max(v) for v in ref], color="grey", alpha=0.3,

@@ -16,8 +16,6 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..compare.runner import compare
 from .fits import format_table, least_squares_line
 

@@ -35,7 +35,7 @@ def healing_rows():
 
 def test_density_rows_have_the_keys_and_the_error_falls_with_density(density_rows):
     keys = {"neighbours", "seed", "devices", "range", "mean_relative_error",
-            "p95_relative_error", "reference_self_error", "wall_s"}
+            "p95_relative_error", "infinite_agreement", "reference_self_error", "wall_s"}
     assert [set(r) for r in density_rows] == [keys, keys]
     sparse, dense = density_rows
     assert sparse["devices"] == dense["devices"] == 150
@@ -55,6 +55,16 @@ def test_power_law_fit_recovers_a_known_exponent():
     assert fit["prefactor"] == pytest.approx(2.0, rel=0.1)
     assert 0 < fit["exponent_stderr"] < 0.03
     assert fit["n"] == 15 and fit["dropped"] == 1
+    assert fit_power_law(rows, at_least=15)["n"] == 9
+
+
+def test_power_law_fit_can_leave_out_cut_swarms():
+    rows = [{"neighbours": k, "mean_relative_error": k ** -1.0, "infinite_agreement": 1.0}
+            for k in (8, 16, 32)]
+    rows.append({"neighbours": 4, "mean_relative_error": 0.01, "infinite_agreement": 0.1})
+    assert fit_power_law(rows)["exponent"] < 0.5
+    whole = fit_power_law(rows, min_agreement=1.0)
+    assert whole["exponent"] == pytest.approx(1.0) and whole["n"] == 3
 
 
 def test_exact_power_law_has_zero_residuals():
