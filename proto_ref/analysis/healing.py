@@ -144,8 +144,8 @@ def plot_healing(rows, ax=None):
         line = ax.scatter(*zip(*pts), marker=marker, label=label)
         if len({p[0] for p in pts}) >= 2:
             fit = fit_linear(rows, y=key)
-            ax.plot(grid, fit["slope"] * grid + fit["intercept"], "--", color=line.get_facecolor()[0],
-                    label=f"{label} fit {fit['slope']:.2f}·D/r + {fit['intercept']:.1f}")
+            ax.plot(grid, fit["slope"] * grid + fit["intercept"], "--",
+                    color=line.get_facecolor()[0], label=f"{label} fit {fit['slope']:.2f}·D/r + {fit['intercept']:.1f}")
     ax.plot(grid, bound_rounds(grid), "k-", lw=1, label="bound 12·D/r + 2·D/r + 6")
     ax.set_xlabel("diameter in hops D/r")
     ax.set_ylabel("rounds to settle after the move")

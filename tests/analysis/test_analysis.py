@@ -47,7 +47,8 @@ def test_density_rows_have_the_keys_and_the_error_falls_with_density(density_row
 
 def test_power_law_fit_recovers_a_known_exponent():
     rng = np.random.default_rng(3)
-    rows = [{"neighbours": k, "mean_relative_error": 2.0 * k ** -0.7 * math.exp(rng.normal(0, 0.02))}
+    noise = lambda: math.exp(rng.normal(0, 0.02))  # noqa: E731
+    rows = [{"neighbours": k, "mean_relative_error": 2.0 * k ** -0.7 * noise()}
             for k in (6, 10, 15, 30, 60) for _ in range(3)]
     rows.append({"neighbours": 8, "mean_relative_error": None})
     fit = fit_power_law(rows)
