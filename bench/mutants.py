@@ -11,8 +11,10 @@ properties fails. Run on request (minutes, not part of the test run):
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -162,7 +164,12 @@ def run(name: str) -> tuple[bool, float, str]:
                                             "-W", "ignore::DeprecationWarning", "-rf"]))
         """)
     t0 = time.time()
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    # a fresh example database: a failure found by an earlier run must not be
+    # replayed, or a weak property would look strong
+    with tempfile.TemporaryDirectory() as db:
+        env = dict(os.environ, HYPOTHESIS_STORAGE_DIRECTORY=db)
+        r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                           text=True, env=env)
     lines = (r.stdout + r.stderr).strip().splitlines()
     # name what caught it (a failed property), or show why nothing ran
     why = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))] or lines[-1:] or [""]

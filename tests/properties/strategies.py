@@ -246,6 +246,7 @@ def _field(typ, scope, flags):
     opts = [nbr]
     if typ == SCALAR:
         opts.append(st.just("(nbr-range)"))
+        opts.append(st.builds(lambda e: f"(* (nbr-range) {e})", expression(SCALAR, inner, flags)))
         opts.append(st.builds(lambda e: f"(+ (nbr {e}) (nbr-range))", expression(SCALAR, inner, flags)))
         opts.append(st.builds(lambda e, k: f"(* (nbr {e}) {k})", expression(SCALAR, inner, flags),
                               expression(SCALAR, inner, flags)))
@@ -305,11 +306,13 @@ def _library_bool(typ, scope, flags):
                      st.sampled_from(["5", "10", "20"]))
 
 
+# Neighbourhood builders are listed three times: they are what the paths
+# disagree on most easily (timing, alignment, measures), so they get weight.
 _BUILDERS = {
     SCALAR: [_arith, _unary, _mod, _mux, _if, _rep, _letfed_pair, _delay, _timer, _vlen, _elt,
-             _summary_scalar, _fold_hood, _library_scalar],
-    BOOL: [_compare, _logic, _not, _mux, _if, _rep, _summary_bool, _library_bool],
-    VEC: [_vec_make, _vec_arith, _mux, _if, _rep, _summary_vec],
+             _fold_hood, _library_scalar] + [_summary_scalar] * 3,
+    BOOL: [_compare, _logic, _not, _mux, _if, _rep, _library_bool] + [_summary_bool] * 3,
+    VEC: [_vec_make, _vec_arith, _mux, _if, _rep] + [_summary_vec] * 3,
 }
 
 

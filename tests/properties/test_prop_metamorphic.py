@@ -21,6 +21,15 @@ from .harness import flat, run_reference, same, assert_same_traces
 from .strategies import budget, Flags, programs, small_scenarios
 
 invariant = Flags(coords=False, ids=False, library=True, max_depth=3)
+# Range-only programs of the library kind, mixed in so every run checks the
+# measures themselves, not only what generated programs happen to use.
+RANGE_PROGRAMS = st.sampled_from([
+    ("(max-hood (nbr-range))", "scalar"), ("(int-hood (nbr-range))", "scalar"),
+    ("(sum-hood (* (nbr-range) (nbr-range)))", "scalar"),
+    ("(min-hood+ (+ (nbr (dt)) (nbr-range)))", "scalar"),
+    ("(distance-to (< (mid) 1))", "scalar"), ("(vlen (disperse))", "scalar"),
+])
+invariant_programs = st.one_of(programs(invariant), RANGE_PROGRAMS)
 
 
 
@@ -39,8 +48,8 @@ def test_permutation_of_device_ids(prog, sc, rnd):
 
 
 @budget(150)
-@given(programs(invariant), small_scenarios(max_devices=40),
-       st.floats(0, 2 * np.pi), st.floats(-100, 100), st.floats(-100, 100))
+@given(invariant_programs, small_scenarios(max_devices=40),
+       st.floats(0.1, 2 * np.pi - 0.1), st.floats(-100, 100), st.floats(-100, 100))
 def test_rotation_and_translation(prog, sc, angle, dx, dy):
     """Claim: a rigid motion of the scenario leaves outputs unchanged (ranges only)."""
     text, _ = prog
