@@ -45,13 +45,7 @@ _LATTICE_SEED = 20240613
 
 
 def _check_radius(radius) -> float:
-    try:
-        r = float(radius)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"radius must be a number, got {radius!r}", key="radius") from None
-    if not math.isfinite(r) or r <= 0:
-        raise ScenarioError(f"radius must be > 0, got {radius!r}", key="radius")
-    return r
+    return geo.positive(radius, "radius")
 
 
 def _as_positions(positions, manifold) -> np.ndarray:

@@ -9,7 +9,6 @@ fixed ``period``: every point evaluates once per period.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -18,7 +17,7 @@ from proto_ref.density import density as _density
 from proto_ref.density import mit_weights, voronoi_weights
 from proto_ref.language.errors import ScenarioError
 from proto_ref.runtime import Neighbourhood
-from proto_ref.space.geometry import ball_measure
+from proto_ref.space.geometry import ball_measure, positive
 
 _SIGHT_CHUNK = 500_000
 
@@ -33,14 +32,7 @@ def edge_bytes(dim: int) -> int:
 
 
 def check_radius(radius) -> float:
-    try:
-        r = float(radius)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"radius must be a number, got {radius!r}", key="radius") from None
-    if not math.isfinite(r) or r <= 0:
-        raise ScenarioError(f"radius (communication range) must be > 0, got {radius!r}",
-                            key="radius")
-    return r
+    return positive(radius, "radius", "radius (communication range)")
 
 
 def estimate_edges(tree: cKDTree, positions: np.ndarray, radius: float,
@@ -190,13 +182,7 @@ def _check_positions(positions, manifold) -> np.ndarray:
 
 
 def _check_period(period) -> float:
-    try:
-        t = float(period)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"period must be a number, got {period!r}", key="period") from None
-    if not math.isfinite(t) or t <= 0:
-        raise ScenarioError(f"period must be > 0, got {period!r}", key="period")
-    return t
+    return positive(period, "period")
 
 
 def build_edges(positions: np.ndarray, radius: float, sight_manifold=None,

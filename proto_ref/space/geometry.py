@@ -314,3 +314,17 @@ def reflex_vertices(shape) -> np.ndarray:
     cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
     scale = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1)
     return np.unique(e1[cross < -1e-12 * scale], axis=0)
+
+
+def positive(value, key: str, what: str | None = None) -> float:
+    """``value`` as a finite float > 0, else a ScenarioError naming ``key``."""
+    from proto_ref.language.errors import ScenarioError
+
+    name = what or key
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{name} must be a number, got {value!r}", key=key) from None
+    if not math.isfinite(x) or x <= 0:
+        raise ScenarioError(f"{name} must be > 0, got {value!r}", key=key)
+    return x
