@@ -327,7 +327,9 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
     settled swarm carries anyway; for the first epoch, its own final
     level), to the epoch's end.
     """
-    if sc.motion:
+    # With motion, or a device driven along a path, the answer itself keeps
+    # moving: there is no settled state to reach, so no settle time is given.
+    if sc.motion or any(q.kind == "drive" for q in sc.perturbations):
         return [], [], []
     pert = {q.round: q.kind for q in sc.perturbations}
     lo, hi = setup.manifold.bounds()

@@ -189,3 +189,13 @@ def test_reference_hook_is_bit_identical_when_it_moves_nothing():
     for a, b in zip(plain.rounds, hooked.rounds):
         assert np.array_equal(a.value, b.value) and np.array_equal(a.positions, b.positions)
     assert "moved_before" not in hooked.info
+
+
+def test_no_settle_time_while_a_device_is_driven():
+    """A driven leader keeps the answer moving: no settle rounds are reported."""
+    import proto_ref
+
+    report = proto_ref.compare("examples/elect-leader-dilate.proto",
+                               "examples/fig23-swarmbot-dilate.toml", rounds=12)
+    for o in report.to_json()["outputs"]:
+        assert not o.get("settle_rounds")
