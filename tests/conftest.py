@@ -9,8 +9,10 @@ matplotlib.use("Agg")
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("dev", max_examples=10, deadline=None)
+# ci draws the same examples on every run (derandomize): a submission's CI
+# verdict must not depend on luck; dev and thorough explore afresh each time.
 settings.register_profile(
-    "ci", max_examples=40, deadline=None,
+    "ci", max_examples=40, deadline=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 settings.register_profile(
     "thorough", max_examples=500, deadline=None,
