@@ -109,7 +109,8 @@ MUTANTS = {
             return out
         for name in ("min-hood",):
             object.__setattr__(P.TABLE[name], "impl", first)
-        """, ["test_prop_metamorphic.py::test_permutation_of_device_ids"]),
+        """, ["test_prop_metamorphic.py::test_permutation_of_device_ids",
+              "test_prop_metamorphic.py::test_permutation_on_every_summary"]),
     "range-from-x-only": ("""
         # nbr-range measures only the x component (not rotation invariant)
         from proto_ref.language import primitives as P

@@ -1,5 +1,9 @@
 """Metamorphic properties: what a program means does not depend on names or frames.
 
+Both claims are checked on generated programs mixed with a fixed set of
+neighbourhood programs (every summary over ``nbr-range``), so every run
+exercises the measures and summaries themselves.
+
 Claim (permutation): for programs that read neither ``mid`` nor ``rnd``,
 relabelling the devices permutes the outputs and changes nothing else.
 
@@ -13,6 +17,7 @@ permutation claim, checked on the compiled path too.
 """
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -23,19 +28,24 @@ from .strategies import budget, Flags, programs, small_scenarios
 invariant = Flags(coords=False, ids=False, library=True, max_depth=3)
 # Range-only programs of the library kind, mixed in so every run checks the
 # measures themselves, not only what generated programs happen to use.
-RANGE_PROGRAMS = st.sampled_from([
+_HOOD = [
     ("(max-hood (nbr-range))", "scalar"), ("(int-hood (nbr-range))", "scalar"),
     ("(sum-hood (* (nbr-range) (nbr-range)))", "scalar"),
-    ("(min-hood+ (+ (nbr (dt)) (nbr-range)))", "scalar"),
-    ("(distance-to (< (mid) 1))", "scalar"), ("(vlen (disperse))", "scalar"),
-])
-invariant_programs = st.one_of(programs(invariant), RANGE_PROGRAMS)
+    ("(min-hood+ (+ (nbr (dt)) (nbr-range)))", "scalar"), ("(min-hood (nbr-range))", "scalar"),
+    ("(min-hood+ (nbr-range))", "scalar"), ("(max-hood+ (- 0 (nbr-range)))", "scalar"),
+    ("(vlen (disperse))", "scalar"),
+]
+# id-free programs for the permutation claim; the rigid-motion claim may also
+# name a device, since a rotation keeps the indices
+permutation_programs = st.one_of(programs(invariant), st.sampled_from(_HOOD))
+invariant_programs = st.one_of(programs(invariant),
+                               st.sampled_from(_HOOD + [("(distance-to (< (mid) 1))", "scalar")]))
 
 
 
 
 @budget(150)
-@given(programs(invariant), small_scenarios(max_devices=40), st.randoms(use_true_random=False))
+@given(permutation_programs, small_scenarios(max_devices=40), st.randoms(use_true_random=False))
 def test_permutation_of_device_ids(prog, sc, rnd):
     """Claim: permuting device indices permutes the outputs (no mid/rnd)."""
     text, _ = prog
@@ -76,3 +86,16 @@ def test_batch_row_order_on_vm(prog, sc, rnd):
     perm = np.arange(len(pts))
     rnd.shuffle(perm)
     assert_same_traces(text, pts[perm], sc.radius, sc.rounds, seed=sc.seed)
+
+
+@pytest.mark.parametrize("text", [t for t, _ in _HOOD])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_permutation_on_every_summary(text, seed):
+    """Claim: the permutation property holds for each summary over measures, on
+    a swarm dense enough that every device has several neighbours."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 30, size=(30, 2))
+    perm = rng.permutation(len(pts))
+    a = run_reference(text, pts, 10.0, 3, seed=seed)
+    b = run_reference(text, pts[perm], 10.0, 3, seed=seed)
+    assert same(flat(a.final.value)[perm], flat(b.final.value), tol=1e-9).all(), text
