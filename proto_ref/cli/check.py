@@ -14,8 +14,7 @@ import json
 
 from ..language import core, primitives
 from ..language.core import Prim, Program
-from ..language.loader import recursion_headroom
-from .parse import EX_USAGE, add_source_arguments, defs_json, load_unit
+from .parse import add_source_arguments, defs_json, run_on_unit
 
 HELP = "check a Proto program: names, arity, forms (and types and memory fit)"
 
@@ -57,12 +56,7 @@ def _compiler_api():
 
 
 def run(args) -> int:
-    loaded = load_unit(args)
-    if loaded is None:
-        return EX_USAGE
-    unit, _ = loaded
-    with recursion_headroom():
-        return _report(args, unit)
+    return run_on_unit(args, _report)
 
 
 def _report(args, unit) -> int:

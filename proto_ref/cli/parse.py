@@ -41,13 +41,19 @@ def defs_json(defs) -> list:
             for d in defs]
 
 
-def run(args) -> int:
+def run_on_unit(args, report) -> int:
+    """Load the program the arguments name and hand it to ``report`` (with
+    room for deep programs); usage errors exit 64."""
     loaded = load_unit(args)
     if loaded is None:
         return EX_USAGE
     unit, _ = loaded
     with recursion_headroom():
-        return _report(args, unit)
+        return report(args, unit)
+
+
+def run(args) -> int:
+    return run_on_unit(args, _report)
 
 
 def _report(args, unit) -> int:
