@@ -1,0 +1,56 @@
+"""The run player: one self-contained HTML page that plays a run.
+
+The reference (the fine mesh) and the swarm side by side or overlaid, one
+colour scale per layer for both, a time slider, perturbations marked on
+the timeline, hover for a device's values and click to pin it. The
+JavaScript and CSS are package data files beside this module, inlined
+into the page, so it opens offline: no network, no CDN.
+
+``section(run)`` is the fragment the compare report embeds;
+``page(run)`` a whole page for ``run --html``.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from importlib import resources
+
+from .pack import MAX_MESH_POINTS, MAX_ROUNDS, Layer, Run, dequantise, pack, quantise
+
+__all__ = ["Layer", "Run", "pack", "quantise", "dequantise", "section", "page",
+           "MAX_ROUNDS", "MAX_MESH_POINTS"]
+
+
+def _asset(name: str) -> str:
+    return resources.files(__package__).joinpath(name).read_text(encoding="utf-8")
+
+
+def _script_json(doc: dict) -> str:
+    # inside <script> only "</" can end the element early; "<!--" would
+    # open a comment state in old parsers
+    return json.dumps(doc, separators=(",", ":"), allow_nan=False) \
+        .replace("</", "<\\/").replace("<!--", "<\\!--")
+
+
+def section(run: Run, *, max_rounds: int = MAX_ROUNDS,
+            max_mesh_points: int = MAX_MESH_POINTS) -> str:
+    """The player as an HTML fragment (data, style and script inline)."""
+    doc = pack(run, max_rounds=max_rounds, max_mesh_points=max_mesh_points)
+    note = ""
+    if doc["meta"]["sampled"]:
+        note = (f"<p class=pp-note>{len(doc['rounds'])} of {doc['meta']['rounds_total']} "
+                "rounds shown (raise the limit with --player-rounds).</p>")
+    return (f"<section class=pp-section><h2>Player</h2>{note}"
+            f"<style>{_asset('player.css')}</style>"
+            "<div id=proto-player></div>"
+            f"<script type=application/json id=proto-player-data>{_script_json(doc)}</script>"
+            f"<script>{_asset('player.js')}</script></section>")
+
+
+def page(run: Run, **limits) -> str:
+    """A whole page holding only the player."""
+    title = html.escape(run.title)
+    return (f"<!doctype html><html><head><meta charset=utf-8><title>{title}</title>"
+            "<style>body{font-family:sans-serif;margin:1em 2em}</style></head><body>"
+            f"<h1>{title}</h1>{section(run, **limits)}</body></html>\n")
