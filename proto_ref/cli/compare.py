@@ -32,7 +32,29 @@ def add_arguments(p) -> None:
     p.add_argument("--json", metavar="FILE", help="where to write the JSON report "
                    "(default: DIR/<program>.json)")
     p.add_argument("--no-plots", action="store_true", help="write no PNG figures")
-    p.add_argument("--html", action="store_true", help="also write one self-contained HTML page")
+    p.add_argument("--html", action="store_true",
+                   help="also write one self-contained HTML page with the run player")
+    add_player_arguments(p)
+
+
+def player_rounds(text: str) -> int:
+    """``--player-rounds``: an integer of at least 2 (a usage error otherwise)."""
+    import argparse
+
+    try:
+        k = int(text)
+    except ValueError:
+        k = 0
+    if k < 2:
+        raise argparse.ArgumentTypeError(f"expected a whole number of rounds >= 2, got '{text}'")
+    return k
+
+
+def add_player_arguments(p) -> None:
+    p.add_argument("--player-rounds", type=player_rounds, default=200, metavar="K",
+                   help="rounds the HTML player holds at most; longer runs are sampled "
+                        "evenly, perturbations kept (default 200; the page grows about "
+                        "2 bytes per device, round and layer)")
 
 
 def overrides(args) -> dict:
@@ -77,6 +99,7 @@ def run(args) -> int:
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
                          path=tuple(args.path), **overrides(args))
+    report.player_rounds = args.player_rounds
     console = Console()
     console.print(report.summary_table())
     for line in report.violation_lines():

@@ -7,9 +7,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .compare import Progress, add_scenario_arguments, overrides
+from .compare import Progress, add_player_arguments, add_scenario_arguments, overrides
 
-HELP = "run a program on the discrete swarm only; write PNG snapshots and a GIF"
+HELP = "run a program on the discrete swarm only; write PNG snapshots, a GIF, a player"
 
 
 def add_arguments(p) -> None:
@@ -18,6 +18,9 @@ def add_arguments(p) -> None:
                    help="number of PNG snapshots, evenly spread (default 4)")
     p.add_argument("--no-gif", action="store_true", help="write no animation")
     p.add_argument("--fps", type=int, default=8, help="animation frames per second")
+    p.add_argument("--html", action="store_true",
+                   help="also write a self-contained HTML page that plays the run")
+    add_player_arguments(p)
 
 
 def run(args) -> int:
@@ -55,6 +58,9 @@ def run(args) -> int:
                     os.unlink(tmp)
                 raise
             written.append(out / f"{stem}.gif")
+        if args.html:
+            written.append(atomic_write(out / f"{stem}.html", _player_page(trace, setup, args,
+                                                                           stem)))
         progress.done("done")
     print(f"ran {setup.count} devices for {setup.rounds} rounds on {setup.scenario.platform}",
           file=sys.stderr)
@@ -62,3 +68,16 @@ def run(args) -> int:
     for p in written:
         print(f"  {p}", file=sys.stderr)
     return 0
+
+
+def _player_page(trace, setup, args, stem: str) -> str:
+    """The run player over the swarm alone (no reference panel)."""
+    from ..compare.frames import swarm_frames
+    from ..viz import player
+
+    lo, hi = setup.manifold.bounds()
+    fr = swarm_frames(trace, setup, max_rounds=args.player_rounds)
+    run = player.from_frames(fr, title=f"proto-ref run: {stem}",
+                             platform=str(setup.scenario.platform), range=float(setup.radius),
+                             bounds=(list(map(float, lo)), list(map(float, hi))))
+    return player.page(run, max_rounds=args.player_rounds, sampled_of=len(trace.rounds))

@@ -119,6 +119,32 @@ class Report:
     data: dict
     arrays: dict = field(default_factory=dict)
     _figures: dict = field(default_factory=dict, repr=False)
+    runs: object = field(default=None, repr=False)   # frames.Runs, when run here
+    player_rounds: int = 200       # rounds the HTML player shows at most (sampled past it)
+
+    def frames(self, max_rounds: int | None = None):
+        """The run round by round (``frames.Frames``); needs ``runs``."""
+        from .frames import frames
+
+        if self.runs is None:
+            raise ValueError("this report holds no runs (it was read back from JSON); "
+                             "re-run compare for round-by-round frames")
+        return frames(self.runs, max_rounds=max_rounds, series=self.data.get("series"))
+
+    def player_html(self) -> str:
+        """The run player as an HTML fragment ('' without runs)."""
+        if self.runs is None:
+            return ""
+        from ..viz import player
+
+        sc = self.data["scenario"]
+        run = player.from_frames(self.frames(self.player_rounds),
+                                 title=str(self.data["program"].get("file")),
+                                 platform=str(sc["platform"]),
+                                 range=float(sc["devices"]["range"]),
+                                 bounds=self.data["manifold_bounds"])
+        return player.section(run, max_rounds=self.player_rounds,
+                              sampled_of=len(self.data["series"]["rounds"]))
 
     @property
     def figures(self) -> dict:
@@ -303,6 +329,7 @@ Reference: {ref['mesh_points']} mesh points ({ref['points_per_neighbourhood']} p
 refined mesh {ref.get('refined_mesh_points') or 'not run'}.</p>
 <table><tr><th>output</th><th>metric</th><th>value</th><th>reference uncertainty</th></tr>
 {table}</table>{notes}
+{self.player_html()}
 {imgs}
 </body></html>
 """

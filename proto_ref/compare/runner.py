@@ -482,7 +482,13 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
         "series": series,
         "manifold_bounds": [np.asarray(lo).tolist(), np.asarray(hi).tolist()],
     }
-    return Report(data=data, arrays=arrays)
+    from .frames import Runs
+
+    # the traces stay on the report for round-by-round views (the player,
+    # per-device tables); they are never written into the JSON
+    return Report(data=data, arrays=arrays,
+                  runs=Runs(setup=setup, plan=plan, swarm=swarm, reference=ref, mesh=mesh,
+                            initial_positions=positions))
 
 
 def _settled_references(prog, sc, setup, mesh, plan, progress, timing):

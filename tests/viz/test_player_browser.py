@@ -106,3 +106,46 @@ def test_player_plays_seeks_hovers_and_pins(tmp_path):
         finally:
             browser.close()
     assert errors == []
+
+
+PROBE_PROGRAM = "(probe (distance-to (sense 1)) 2)"
+
+
+def test_compare_report_player_plays_a_real_run_with_a_probe(tmp_path):
+    """The page `compare --html` writes: the player holds the output, the
+    |error| layer and the probe channel, and hovering reads the reference."""
+    _need_browser()
+    from playwright.sync_api import sync_playwright
+
+    from proto_ref.compare import compare
+
+    rep = compare(PROBE_PROGRAM, None, count=60, rounds=12, points_per_neighbourhood=40,
+                  refine=False)
+    html = rep.html()
+    f = tmp_path / "report.html"
+    f.write_text(html, encoding="utf-8")
+    errors = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        try:
+            pg = browser.new_page(viewport={"width": 1300, "height": 1000})
+            pg.on("pageerror", lambda e: errors.append(str(e)))
+            pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            pg.goto(f.as_uri())
+            pg.wait_for_function("window.protoPlayer !== undefined")
+            labels = pg.eval_on_selector_all(".pp-layer option", "os => os.map(o => o.text)")
+            assert labels[0] == "value" and "|error| of value" in labels
+            assert "probe channel 2" in labels
+            pg.locator("#proto-player").scroll_into_view_if_needed()
+            pg.locator(".pp-slider").evaluate(
+                "(s) => { s.value = 11; s.dispatchEvent(new Event('input')); }")
+            x, y = pg.evaluate("""() => { const P = window.protoPlayer, c = P.swarmCanvas,
+                  V = P._view(c), p = P.pos(P.swarmPos, P.frame, 5), b = c.getBoundingClientRect();
+                  return [b.left + V.x(p[0]) * b.width / c.width,
+                          b.top + V.y(p[1]) * b.height / c.height]; }""")
+            pg.mouse.move(x, y)
+            text = pg.locator(".pp-tip").inner_text()
+            assert "reference there:" in text
+        finally:
+            browser.close()
+    assert errors == []

@@ -110,8 +110,17 @@ class Run:
     error: dict = field(default_factory=dict)           # name -> (label, (R,) values)
 
 
+def _still(P: np.ndarray) -> np.ndarray:
+    """(R, n, d) positions that never change as (n, d): a static swarm or
+    mesh is stored once, not once per round."""
+    if P.ndim == 3 and P.shape[0] > 0 and np.array_equal(
+            np.broadcast_to(P[:1], P.shape), P, equal_nan=True):
+        return P[0]
+    return P
+
+
 def _pos(P, lo, hi, d_show):
-    P = np.asarray(P, float)[..., :d_show]
+    P = _still(np.asarray(P, float)[..., :d_show])
     return quantise(P, float(np.min(lo[:d_show])), float(np.max(hi[:d_show])))
 
 

@@ -121,7 +121,7 @@
       }
     });
     this.layers.forEach(function (L) {
-      var lo = Infinity, hi = -Infinity, mag = 0;
+      var lo = Infinity, hi = -Infinity, mags = [];
       function scan(A) {
         if (!A) return;
         var w = A.shape.length === 3 ? A.shape[2] : 1, d = A.data;
@@ -131,7 +131,7 @@
             if (isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; }
           } else {
             var m = Math.hypot(d[i], d[i + 1]);
-            if (isFinite(m) && m > mag) mag = m;
+            if (isFinite(m) && m > 0) mags.push(m);
           }
         }
       }
@@ -144,6 +144,10 @@
       } else { scan(L.swarm); scan(L.mesh); scan(L.ref); }
       if (!(lo <= hi)) { lo = 0; hi = 1; }
       if (hi === lo) hi = lo + 1;
+      // arrows: the 95th percentile of magnitudes sets the length, so a few
+      // large forces at the walls do not shrink every other arrow to a dot
+      mags.sort(function (a, b) { return a - b; });
+      var mag = mags.length ? mags[Math.min(mags.length - 1, Math.floor(0.95 * mags.length))] : 1;
       L.lo = lo; L.hi = hi; L.mag = mag || 1;
     });
   };
@@ -180,6 +184,7 @@
     el("div", {"class": "pp-title", text: D.mesh ? "reference (continuum, fine mesh)" :
       "reference not run"}, this.refBox);
     this.refCanvas = el("canvas", {"class": "pp-ref", width: 440, height: 440}, this.refBox);
+    if (!D.mesh) this.refBox.style.display = "none";
     this.swarmBox = el("div", {"class": "pp-panel"}, panels);
     this.swarmTitle = el("div", {"class": "pp-title",
       text: "swarm (" + D.meta.platform + ", " + this.count(this.swarmPos) + " devices)"},
@@ -193,6 +198,7 @@
     var eb = el("div", {"class": "pp-panel"}, lower);
     this.errTitle = el("div", {"class": "pp-title"}, eb);
     this.errCanvas = el("canvas", {"class": "pp-error", width: 520, height: 200}, eb);
+    if (!Object.keys(D.error).length) eb.style.display = "none";
     var pb = el("div", {"class": "pp-panel"}, lower);
     this.pinTitle = el("div", {"class": "pp-title", text: "click a device to pin it"}, pb);
     this.pinCanvas = el("canvas", {"class": "pp-pin", width: 420, height: 200}, pb);
@@ -361,11 +367,11 @@
   // panel), shared by both panels so lengths compare
   Player.prototype._arrow = function (ctx, x, y, v, L, V) {
     if (!v || !isFinite(v[0]) || !isFinite(v[1])) return;
-    var len = 26 / L.mag;
-    ctx.strokeStyle = "#333";
+    var len = 26 / L.mag, m = Math.hypot(v[0], v[1]), clip = m * len > 39 ? 39 / (m * len) : 1;
+    ctx.strokeStyle = clip < 1 ? "#a33" : "#333";
     ctx.beginPath();
     ctx.moveTo(x, y);
-    ctx.lineTo(x + v[0] * len, y - v[1] * len);
+    ctx.lineTo(x + v[0] * len * clip, y - v[1] * len * clip);
     ctx.stroke();
     ctx.fillStyle = "#333";
     ctx.fillRect(x - 1, y - 1, 2, 2);
@@ -435,8 +441,9 @@
     ctx.font = "11px sans-serif";
     if (L.kind === "vector") {
       ctx.fillText("arrows:", 4, 20);
-      ctx.fillText("longest = " + fmt(L.mag), 4, 36);
-      ctx.fillText("(both panels)", 4, 52);
+      ctx.fillText("26 px = " + fmt(L.mag), 4, 36);
+      ctx.fillText("(both panels;", 4, 52);
+      ctx.fillText("red: clipped)", 4, 68);
       return;
     }
     if (L.kind === "boolean") {
