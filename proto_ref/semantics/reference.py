@@ -138,7 +138,7 @@ class _BlockedEvaluator:
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None,
-        record: bool = True, on_round=None) -> Trace:
+        record: bool = True, on_round=None, watch=()) -> Trace:
     """Run ``program`` synchronously on ``medium`` for ``rounds`` rounds.
 
     Args:
@@ -152,6 +152,9 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         record: keep every round in the trace (False keeps the last only).
         on_round: ``(k, t, medium) -> positions | None`` called before each
             round; positions move the medium there for that round on.
+        watch: point indices whose round (value, probes, neighbours,
+            received exports) is kept in ``trace.info["watch"]``, one
+            ``{point: snapshot}`` per round (see ``proto_ref.watch``).
 
     Returns:
         A ``runtime.Trace`` with engine "reference".
@@ -177,9 +180,12 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
                 trace.info.setdefault("moved_before", {})[k] = np.array(medium.positions)
         if hood is None:   # rebuilt only when the points have moved
             hood = medium.neighbourhood()
+        heard = previous
         out = evaluator.step(medium, hood, t, 0.0 if k == 0 else period, k == 0, environment,
                              previous)
         previous = out.exports
+        if watch:
+            trace.info.setdefault("watch", []).append(_watched(watch, hood, heard, out))
         if motion is not None and "mov" in out.actuators:
             moved = motion.apply(medium, *out.actuators["mov"], period)
             if moved is not medium:
@@ -191,3 +197,22 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
             trace.rounds.append(rec)
     trace.info["medium"] = medium
     return trace
+
+
+def _watched(ids, hood, heard: dict, out: RoundOutput) -> dict:
+    """Snapshots of the watched points: what they heard from round k-1."""
+    from ..watch import received_from, snapshot
+
+    got = {}
+    for i in ids:
+        nbrs = hood.dst[hood.indptr[i]:hood.indptr[i + 1]]
+        nbrs = nbrs[nbrs != i]
+        got[int(i)] = snapshot(int(i), value=out.value, actuators=out.actuators, neighbours=nbrs,
+                               received=received_from(heard, nbrs, _path_name))
+    return got
+
+
+def _path_name(key) -> str:
+    """An export's alignment key as text (the path of its ``nbr`` node)."""
+    return key if isinstance(key, str) else "/".join(map(str, key)) if isinstance(
+        key, tuple) else str(key)
