@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -30,10 +31,12 @@ DEFAULT_RANGE = 15.0
 DEFAULT_PERIOD = 1.0
 
 
-def _reference_engine(program, medium, *, rounds, environment, rng, platform=None) -> Trace:
+def _reference_engine(program, medium, *, rounds, environment, rng, platform=None,
+                      watch=()) -> Trace:
     from .semantics import reference as _ref
 
-    return _ref.run(program, medium, rounds=rounds, environment=environment, rng=rng)
+    return _ref.run(program, medium, rounds=rounds, environment=environment, rng=rng,
+                    watch=watch)
 
 
 # name -> a callable, or a list of "module:function" candidates tried in order
@@ -146,7 +149,8 @@ def place_devices(devices: int, rng: np.random.Generator) -> np.ndarray:
 
 def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
              seed: int = 0, path=(), platform: str = "sim", positions=None,
-             radius: float | None = None, trace=None, trace_out=None) -> list:
+             radius: float | None = None, trace=None, trace_out=None, watch=(),
+             _run: bool = False) -> list:
     """Run a program and return each device's final-round value.
 
     Args:
@@ -164,6 +168,8 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
             the top of the stack, instruction by instruction); only engines
             that take a ``trace`` argument (``"vm"``) can trace.
         trace_out: the stream for the trace (default stderr).
+        watch: device ids whose rounds are kept (see ``evaluate_run``,
+            which returns them).
 
     Returns:
         One entry per device in device order: a float, or nested lists for tuples.
@@ -188,23 +194,58 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
         raise ScenarioError(f"radius must be > 0, got {radius}", key="radius")
     if trace is not None:
         _check_trace(extra["trace"], pts.shape[0])
+    if watch:
+        if "watch" not in inspect.signature(run).parameters:
+            raise ProtoError(f"engine '{engine}' cannot watch devices", key="watch")
+        _check_trace(list(watch), pts.shape[0], what="watch")
+        extra["watch"] = [int(i) for i in watch]
     medium = Medium.from_points(pts, r, period=DEFAULT_PERIOD)
     result = run(program, medium, rounds=rounds, environment=Environment(), rng=rng,
                  platform=platform, **extra)
+    if _run:
+        return result, pts.shape[0]
     value = result.final.value
     return [to_python(value, i) for i in range(pts.shape[0])]
 
 
-def _check_trace(ids, n: int) -> None:
-    """Trace ids must name devices ``0..n-1`` (before the engine runs)."""
+@dataclass
+class Evaluation:
+    """A whole ``evaluate`` run: final values, probes and watched devices.
+
+    ``values[i]``: device i's final value; ``probes[i]``: ``{channel:
+    value}`` device i wrote in the last round; ``watch[i]``: one snapshot
+    per execution of a watched device (value, probes, neighbours, and the
+    exports received from each neighbour; ``proto_ref.watch``).
+    """
+
+    values: list
+    probes: list
+    watch: dict
+    trace: Trace
+
+
+def evaluate_run(source, *, watch=(), **kwargs) -> Evaluation:
+    """``evaluate`` keeping what a debugger wants (same arguments, plus
+    ``watch``: device ids to follow round by round)."""
+    from .watch import probes_of
+
+    result, n = evaluate(source, watch=watch, _run=True, **kwargs)
+    final = result.final
+    return Evaluation(values=[to_python(final.value, i) for i in range(n)],
+                      probes=[probes_of(final, i) for i in range(n)],
+                      watch=dict(result.info.get("watch", {})), trace=result)
+
+
+def _check_trace(ids, n: int, what: str = "trace") -> None:
+    """Trace (or watch) ids must name devices ``0..n-1`` (before the engine runs)."""
     for d in ids:
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
-            raise ScenarioError(f"trace devices must be integer device ids, got {d!r}",
-                                key="trace")
+            raise ScenarioError(f"{what} devices must be integer device ids, got {d!r}",
+                                key=what)
         if not 0 <= int(d) < n:
-            raise ScenarioError(f"trace device {d} does not exist: there "
+            raise ScenarioError(f"{what} device {d} does not exist: there "
                                 f"{'is 1 device (0)' if n == 1 else f'are {n} devices (0..{n - 1})'}",
-                                key="trace")
+                                key=what)
 
 
 def reference(program, scenario_or_medium, rounds: int | None = None, *, seed: int = 0,

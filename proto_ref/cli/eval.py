@@ -24,6 +24,11 @@ def add_arguments(p) -> None:
     p.add_argument("--trace", type=_device_ids, metavar="DEVICES",
                    help="comma-separated device ids whose execution the VM prints "
                         "(disassembly, to stderr; needs --engine vm)")
+    p.add_argument("--watch", type=_device_ids, metavar="DEVICES",
+                   help="comma-separated device ids to follow round by round: value, "
+                        "probes, neighbours and the exports received from each (either engine)")
+    p.add_argument("--probe", action="store_true",
+                   help="also print each device's probe channels of the last round")
     p.add_argument("--path", action="append", default=[], metavar="DIR",
                    help="extra library directory (repeatable)")
 
@@ -69,15 +74,28 @@ def _summary(values) -> str:
 
 
 def run(args) -> int:
-    from ..api import evaluate
+    from ..api import evaluate_run
 
-    values = evaluate(args.source, devices=args.devices, rounds=args.rounds,
-                      engine=args.engine, seed=args.seed, path=tuple(args.path),
-                      platform=args.platform, positions=args.positions, radius=args.radius,
-                      trace=args.trace)
+    got = evaluate_run(args.source, devices=args.devices, rounds=args.rounds,
+                       engine=args.engine, seed=args.seed, path=tuple(args.path),
+                       platform=args.platform, positions=args.positions, radius=args.radius,
+                       trace=args.trace, watch=args.watch or ())
+    values = got.values
     if args.json:
-        print(json.dumps({"ok": True, "values": [_json_safe(v) for v in values]}))
-    elif len(values) == 1:
+        doc = {"ok": True, "values": [_json_safe(v) for v in values]}
+        if args.probe:
+            doc["probes"] = [{c: _json_safe(v) for c, v in p.items()} for p in got.probes]
+        if args.watch:
+            doc["watch"] = {str(d): [_json_snapshot(s) for s in snaps]
+                            for d, snaps in got.watch.items()}
+        print(json.dumps(doc))
+        return 0
+    if args.watch:
+        print(_watch_text(got.watch))
+    if args.probe:
+        print(_probe_text(values, got.probes))
+        return 0
+    if len(values) == 1:
         print(_fmt(values[0]))
     elif len(values) <= _SHOWN * 2:
         for i, v in enumerate(values):
@@ -85,3 +103,36 @@ def run(args) -> int:
     else:
         print(_summary(values))
     return 0
+
+
+def _probe_text(values, probes) -> str:
+    """Every device's value and its probe channels of the last round."""
+    lines = []
+    for i, (value, p) in enumerate(zip(values, probes)):
+        chans = "  ".join(f"probe {c} = {_fmt(v)}" for c, v in sorted(p.items()))
+        lines.append(f"{i}: {_fmt(value)}  {chans or '(no probe)'}")
+    return "\n".join(lines)
+
+
+def _watch_text(watch: dict) -> str:
+    """Each watched device, execution by execution, as indented text."""
+    lines = []
+    for d in sorted(watch):
+        for k, s in enumerate(watch[d]):
+            probes = "".join(f"  probe {c} = {_fmt(v)}" for c, v in sorted(s["probes"].items()))
+            lines.append(f"device {d}, round {k} (t = {s.get('t', 0.0):g} s): value "
+                         f"{_fmt(s['value'])}{probes}")
+            nb = s["neighbours"]
+            lines.append(f"  neighbours ({len(nb)}): {', '.join(map(str, nb)) or 'none'}")
+            for key, got in s["received"].items():
+                heard = ", ".join(f"{j}: {_fmt(v)}" for j, v in sorted(got.items()))
+                lines.append(f"  heard at nbr {key}: {heard}")
+    return "\n".join(lines)
+
+
+def _json_snapshot(s: dict) -> dict:
+    return {"t": s.get("t"), "value": _json_safe(s["value"]),
+            "probes": {c: _json_safe(v) for c, v in s["probes"].items()},
+            "neighbours": s["neighbours"],
+            "received": {k: {str(j): _json_safe(v) for j, v in got.items()}
+                         for k, got in s["received"].items()}}

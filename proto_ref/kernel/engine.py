@@ -173,7 +173,7 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
-                 period=None, updates=None, trace=None, trace_out=None) -> Kernel:
+                 period=None, updates=None, trace=None, trace_out=None, watch=()) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
     from .faults import Schedule
 
@@ -221,12 +221,14 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
                     environment=environment, rng=kernel_rng, faults=faults, record=record,
                     distribution=dist)
     kernel.trace.info["script"] = script
+    if watch:
+        kernel.watch = frozenset(int(i) for i in check_trace(list(watch), n_total))
     return kernel
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
         record="all", script=None, optimise=True, period=None, updates=None, trace=None,
-        trace_out=None):
+        trace_out=None, watch=()):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -250,6 +252,9 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
             ones) whose execution the VM prints, instruction by instruction
             with the top of the stack, each batch headed by ``-- t = ...``.
         trace_out: the stream for the trace (default stderr).
+        watch: global device ids whose every execution (value, probes,
+            neighbours, received exports) is kept in ``trace.info["watch"]``
+            (``{device: [snapshot, ...]}``, see ``proto_ref.watch``).
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -259,7 +264,8 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         raise ValueError("rounds must be at least 1")
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
                           faults=faults, record=record, script=script, optimise=optimise,
-                          period=period, updates=updates, trace=trace, trace_out=trace_out)
+                          period=period, updates=updates, trace=trace, trace_out=trace_out,
+                          watch=watch)
     trace = kernel.run(int(rounds))
     trace.info["kernel"] = kernel
     return trace

@@ -438,6 +438,7 @@ class Kernel:
             hood, received = self._hood(rows, t)
             dt, first = self.clocks.fire(rows, t)
             out = self.executor.step(DeviceBatch(self, rows, t, dt, first, hood, received))
+            self._watch(rows, t, hood, received, out)
             self._executed(rows, t, hood, out)
             return
         # one batch per installed program version; devices without one idle
@@ -452,10 +453,39 @@ class Kernel:
             # (a newly installed program starts from empty state: fresh_program)
             batch = DeviceBatch(self, sub, t, dt_all[sel], first_all[sel], hood, received)
             out = VersionView(batch, int(v)).step_with(self.distribution.versions[v].executor)
+            self._watch(sub, t, hood, received, out)
             self._executed(sub, t, hood, out)
         idle = rows[version < 0]
         if len(idle):
             self._record(idle, t, None)
+
+    watch = frozenset()   # device ids whose executions are kept (eval --watch)
+
+    def _watch(self, rows, t, hood, received, out) -> None:
+        """Keep the watched devices' executions of this batch (off the hot
+        path: nothing happens unless a device is watched)."""
+        if not self.watch:
+            return
+        from ..watch import snapshot
+
+        for r in np.flatnonzero(np.isin(rows, list(self.watch))):
+            e0, e1 = int(hood.indptr[r]), int(hood.indptr[r + 1])
+            nbrs = [int(hood.dst[e]) for e in range(e0, e1)]   # global ids
+            heard = {}
+            for key in out.exports:
+                got = received(key)
+                if got is None or got[0] is None:
+                    continue
+                values, valid = got
+                vals = {nbrs[e - e0]: _edge_value(values, e) for e in range(e0, e1)
+                        if bool(np.asarray(valid)[e]) and not bool(hood.is_self[e])}
+                if vals:
+                    heard[f"slot {key}"] = vals
+            snap = snapshot(int(r), value=out.value, actuators=out.actuators,
+                            neighbours=nbrs, received=heard)
+            snap["neighbours"] = sorted(j for j in nbrs if j != int(rows[r]))
+            snap["t"] = float(t)
+            self.trace.info.setdefault("watch", {}).setdefault(int(rows[r]), []).append(snap)
 
     def _executed(self, rows, t, hood, out) -> None:
         self.stats["batches"] += 1
@@ -568,3 +598,10 @@ class Kernel:
             t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
             self.advance(t_end)
         self.recorder.emit_complete(final=True)
+
+
+def _edge_value(values, e: int):
+    """One edge's received value as plain Python (tuples as lists)."""
+    if isinstance(values, tuple):
+        return [_edge_value(v, e) for v in values]
+    return float(np.asarray(values)[e])

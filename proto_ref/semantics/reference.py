@@ -153,8 +153,8 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         on_round: ``(k, t, medium) -> positions | None`` called before each
             round; positions move the medium there for that round on.
         watch: point indices whose round (value, probes, neighbours,
-            received exports) is kept in ``trace.info["watch"]``, one
-            ``{point: snapshot}`` per round (see ``proto_ref.watch``).
+            received exports) is kept in ``trace.info["watch"]`` as
+            ``{point: [snapshot per round]}`` (see ``proto_ref.watch``).
 
     Returns:
         A ``runtime.Trace`` with engine "reference".
@@ -185,7 +185,9 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
                              previous)
         previous = out.exports
         if watch:
-            trace.info.setdefault("watch", []).append(_watched(watch, hood, heard, out))
+            seen = trace.info.setdefault("watch", {})
+            for i, snap in _watched(watch, hood, heard, out).items():
+                seen.setdefault(i, []).append({**snap, "t": t})
         if motion is not None and "mov" in out.actuators:
             moved = motion.apply(medium, *out.actuators["mov"], period)
             if moved is not medium:
