@@ -166,8 +166,10 @@
     var self = this, D = this.D, r = this.root;
     var bar = el("div", {"class": "pp-bar"}, r);
     this.playBtn = el("button", {"class": "pp-play", text: "▶ play"}, bar);
+    var box = el("div", {"class": "pp-sliderbox"}, bar);
     this.slider = el("input", {"class": "pp-slider", type: "range", min: 0,
-      max: Math.max(this.R - 1, 0), value: 0, step: 1, "aria-label": "round"}, bar);
+      max: Math.max(this.R - 1, 0), value: 0, step: 1, "aria-label": "round"}, box);
+    this._marks(box);
     this.roundLabel = el("span", {"class": "pp-round"}, bar);
     var lab = el("label", {text: " layer "}, bar);
     this.layerSel = el("select", {"class": "pp-layer"}, lab);
@@ -232,6 +234,21 @@
       if (e.key === " ") { e.preventDefault(); self.toggle(); }
       if (e.key === "ArrowRight") self.seek(Math.min(self.R - 1, self.frame + 1));
       if (e.key === "ArrowLeft") self.seek(Math.max(0, self.frame - 1));
+    });
+  };
+
+  // perturbations as ticks under the slider, each a button that seeks there
+  Player.prototype._marks = function (box) {
+    var self = this, D = this.D;
+    var strip = el("div", {"class": "pp-marks"}, box);
+    strip.style.display = D.perturbations.length ? "" : "none";
+    D.perturbations.forEach(function (p) {
+      var k = 0;
+      while (k < self.R - 1 && D.rounds[k] < p.round) k++;
+      var m = el("button", {"class": "pp-mark", title: p.kind + " at round " + p.round,
+        text: "▲ " + p.kind + " (" + p.round + ")"}, strip);
+      m.style.left = (self.R > 1 ? 100 * k / (self.R - 1) : 0) + "%";
+      m.addEventListener("click", function () { self.seek(k); });
     });
   };
 
