@@ -286,6 +286,23 @@ class Actuation:
         self.value, self.mask, self.null = value, mask, null
 
 
+def mux_validity(test_edges, valids):
+    """Which neighbours are present in ``(mux test a b)`` over a field.
+
+    ``test_edges`` is the test over edges; ``valids`` the validity of
+    (test, a, b), None for a local argument (present everywhere). A
+    neighbour is present where the test is, and then where the branch the
+    test picks is: the branch not picked cannot drop it (so an ``if`` whose
+    two branches are both ``nbr`` fields keeps the neighbours of the branch
+    taken, as in ``(min-hood (if c (nbr x) (nbr y)))``).
+    """
+    vt, va, vb = valids
+    t = truth(test_edges)
+    ones = np.ones(t.shape[0], dtype=bool)
+    out = np.where(t, ones if va is None else va, ones if vb is None else vb)
+    return out if vt is None else out & vt
+
+
 def null_value(null, like, n: int):
     """An actuator's null value over ``n`` rows, shaped like its actuations."""
     if null is None:

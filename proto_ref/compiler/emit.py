@@ -9,7 +9,9 @@
   it again (a skipped body's value is a constant of the right shape —
   the values outside a domain are never observed);
 * each feedback gets a state slot (FEEDBACK … SETSTATE), each ``nbr`` an
-  export slot (NBR);
+  export slot (NBR), and so does each measure (MEASURE): it exports an
+  empty value whose arrival says the neighbour is present (the presence
+  rule of docs/semantics.md);
 * a lambda given to a higher-order primitive becomes an inline function
   body (FUNC jumps over it; the VM calls it from the primitive).
 
@@ -210,7 +212,11 @@ class Emitter:
         elif kind_op is Op.MEASURE:
             if argc:
                 raise InternalError(f"measure {p.name} with arguments")
-            out.emit(Op.MEASURE, k, span=n.span)
+            # A measure is a place of the program like an nbr: a neighbour
+            # is in its field iff its (empty) export for this place arrived.
+            e = self.n_exports
+            self.n_exports += 1
+            out.emit(Op.MEASURE, k, e, span=n.span)
         elif kind_op is Op.PRIM:
             out.emit(Op.PRIM, k, argc, span=n.span)
         else:

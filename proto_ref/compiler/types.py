@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..language.errors import InternalError, ProtoTypeError
+from ..language.expand import nbr_of_field_error
 from ..language.primitives import lookup, parse_signature
 from . import graph as G
 
@@ -365,9 +366,14 @@ def _summary_bool(ts, nodes):
     return BOOL
 
 
-@rule("fold-hood*", "fold-hood-plus*", "fold")
+@rule("fold-hood*", "fold")
 def _fold(ts, nodes):
     return ts[1] if len(ts) >= 2 else None
+
+
+@rule("fold-hood-plus*")
+def _fold_plus(ts, nodes):
+    return local(ts[1]) if len(ts) == 2 and isinstance(ts[1], FieldT) else None
 
 
 @rule("map")
@@ -421,7 +427,9 @@ def _infer(n: G.GNode, env: dict) -> G.GNode:
         return dataclasses.replace(n, value=v, body=body, type=body.type)
     if isinstance(n, G.Restrict):
         d = _infer(n.domain, env)
-        if isinstance(d.type, FieldT) or isinstance(d.type, Tup):
+        # A neighbourhood-field test (an `if` inside a hood computation)
+        # restricts no points: the mux after it selects per neighbour.
+        if isinstance(local(d.type), Tup):
             raise ProtoTypeError(f"restrict expects a boolean domain, got {d.type}", d.span)
         body = _infer(n.body, env)
         return dataclasses.replace(n, domain=d, body=body, type=body.type)
@@ -430,8 +438,7 @@ def _infer(n: G.GNode, env: dict) -> G.GNode:
     if isinstance(n, G.Nbr):
         body = _infer(n.body, env)
         if isinstance(body.type, FieldT):
-            raise ProtoTypeError(f"nbr expects a local value, got {body.type} "
-                                 "(nbr cannot be nested)", body.span)
+            raise nbr_of_field_error(_describe_node(body), body.span)
         if isinstance(body.type, Fn):
             raise ProtoTypeError("nbr expects a local value, got a function", body.span)
         return dataclasses.replace(n, body=body, type=FieldT(body.type))
@@ -440,6 +447,19 @@ def _infer(n: G.GNode, env: dict) -> G.GNode:
     if isinstance(n, G.Op):
         return _infer_op(n, env)
     raise InternalError(f"type inference before inlining: {n!r}")
+
+
+def _describe_node(n: G.GNode) -> str:
+    """A short name for the field an nbr was given (the error names it)."""
+    while isinstance(n, (G.Bind, G.Restrict)):
+        n = n.body
+    if isinstance(n, G.Nbr):
+        return "(nbr ...)"
+    if isinstance(n, G.Op):
+        return f"({n.op}{' ...' if n.args else ''})"
+    if isinstance(n, G.Ref):
+        return n.name.split("#")[0]
+    return f"a {n.type}"
 
 
 def _infer_lambda(n: G.Lam, env: dict, arg_types) -> G.Lam:

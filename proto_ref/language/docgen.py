@@ -46,9 +46,11 @@ nan). Shapes no primitive accepts (a vector plus a scalar, two vectors to
 
 Primitives marked **not continuous** depend on the number or identity of
 devices, so they have no continuum limit: `sum-hood` and the
-neighbourhood folds grow with the neighbour count, the `+` summaries leave
-out a single point (a set of measure zero in the continuum), `rnd` and
-`rndint` draw one sample per device, and `mid` is a device's identity.
+neighbourhood folds grow with the neighbour count, `rnd` and `rndint` draw
+one sample per device, and `mid` is a device's identity. The `+` summaries
+(`min-hood+` ...) are continuous: they leave out a single point, a set of
+measure zero, so for a field continuous at the point itself their limit is
+the plain summary's.
 `proto-ref check` and `compare` name every such primitive that reaches an
 output.
 
@@ -56,8 +58,9 @@ Special forms (`def`, `fun`, `let`, `let*`, `letfed`, `rep`, `if`,
 `where`, `select`, `case`, `cond`, `and`, `or`, `apply`, `defstruct`,
 `quote`, `once`, `delay`, `fold-time` and the other `-time` forms,
 `restrict`, `nbr`, `fold-hood`, `fold-hood-plus`, `id`) are handled by the
-expander and are not listed here; `fold-hood` and `fold-hood-plus` become
-`fold-hood*` and `fold-hood-plus*` applied to an `nbr`.
+expander and are not listed here: `(fold-hood f base v)` is
+`(fold-hood* f base (nbr v))`, and MIT Proto's `(fold-hood-plus f p v)` is
+`(fold-hood-plus* f (p (nbr v)))` (no base; the point itself included).
 """
 
 

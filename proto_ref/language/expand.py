@@ -41,8 +41,9 @@ reductions, so that every engine agrees on what a surface program means:
 ``(min-time x)``          ``(let* ((_tN x)) (rep _sN _tN (min _sN _tN)))``
 ``(int-time x)``          ``(rep _sN 0 (+ _sN (* (dt) x)))``
 ``(once x)``              ``(rep _sN x _sN)``: x's first value, held.
-``(fold-hood f base v)``  ``(fold-hood* f base (nbr v))`` (likewise
-    ``fold-hood-plus``).
+``(fold-hood f base v)``  ``(fold-hood* f base (nbr v))``.
+``(fold-hood-plus f p v)``  ``(fold-hood-plus* f (p (nbr v)))`` (MIT Proto's
+    signature: no base, the point itself included).
 ``(defstruct name f1 f2 ...)``
     defines ``(name a b ...)`` = ``(tup a b ...)`` and accessors
     ``(name-f1 s)`` = ``(elt s 0)``, ...
@@ -68,7 +69,7 @@ from dataclasses import dataclass, field
 from . import primitives
 from .core import (Call, Def, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Symbol, Var,
                    children)
-from .errors import ProtoArityError, ProtoFormError, ProtoNameError, Span
+from .errors import ProtoArityError, ProtoFormError, ProtoNameError, ProtoTypeError, Span
 from .reader import Atom, ListForm
 
 CONSTANTS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan, "e": math.e, "pi": math.pi}
@@ -139,6 +140,41 @@ def _plural(n: int, word: str = "argument") -> str:
 
 def _name_of(form) -> str | None:
     return form.value if isinstance(form, Atom) and form.is_name else None
+
+
+def field_maker(e):
+    """The sub-expression that makes ``e`` a neighbourhood field when that is
+    evident from its form (an ``nbr``, a measure, a pointwise operator or a
+    binding over one), else None. Fields reached through variables and calls
+    are found by the evaluators and the type checker instead."""
+    while True:
+        if isinstance(e, Nbr):
+            return e
+        if isinstance(e, (Let, Restrict)):
+            e = e.body
+            continue
+        if isinstance(e, Prim):
+            p = primitives.lookup(e.op)
+            if p is not None and p.kind == "measure":
+                return e
+            if p is not None and p.kind in ("pointwise", "random"):
+                for a in e.args:
+                    inner = field_maker(a)
+                    if inner is not None:
+                        return inner
+        return None
+
+
+def nbr_of_field_error(made, span) -> ProtoTypeError:
+    """The one message for an ``nbr`` whose argument is a neighbourhood field."""
+    from .core import to_proto
+
+    text = made if isinstance(made, str) else to_proto(made)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return ProtoTypeError(
+        f"the argument of nbr is a neighbourhood field, {text}; nbr shares a local value",
+        span, hint="summarise the field first (e.g. with min-hood), then share the result")
 
 
 # ---------------------------------------------------------------------------
@@ -356,20 +392,15 @@ class Expander:
     # -- effects: nbr nesting and the call graph --------------------------------
 
     def _note_nbr(self, span: Span, via: str | None = None):
-        if self._nbr_depth > 0:
-            if via is None:
-                _fail(ProtoFormError, "nbr cannot be nested inside another nbr", span,
-                      hint="compute the inner neighbourhood value with let outside the nbr")
-            _fail(ProtoFormError, f"nbr cannot be nested: '{via}' uses nbr and is called "
-                  "inside an nbr", span)
+        # An nbr inside the argument of another nbr is allowed: that argument
+        # is still a local value, and each inner nbr is its own export
+        # (SEMANTICS-MODEL.md). Only a field-valued argument is an error.
         for r in self._recorders:
             r.uses_nbr = True
 
     def _note_call(self, defname: str, span: Span):
         for r in self._recorders:
             r.calls.add(defname)
-        if self._nbr_depth > 0 and self._nbr_calls is not None:
-            self._nbr_calls.append((defname, span))
 
     def _note_effects(self, eff: Effects, span: Span, name: str):
         if eff.uses_nbr:
@@ -384,6 +415,9 @@ class Expander:
             body = self.expand(body_form, scope)
         finally:
             self._nbr_depth -= 1
+        made = field_maker(body)
+        if made is not None:
+            raise nbr_of_field_error(made, body.span)
         return Nbr(body, span=span)
 
     # -- shared pieces of the special forms ---------------------------------------
@@ -787,6 +821,18 @@ def _fold_hood(star):
     return handler
 
 
+def sf_fold_hood_plus(x, form, scope):
+    """MIT Proto's ``(fold-hood-plus folder processor value)``: share
+    ``value``, apply ``processor`` to each neighbour's value, fold the
+    results with ``folder`` from the first one (no base, the point itself
+    included): ``(fold-hood-plus* folder (processor (nbr value)))``."""
+    _need(form, 3, 3, "fold-hood-plus expects (fold-hood-plus folder processor value)")
+    fn = x.expand(form.items[1], scope)
+    field_ = x.nbr(form.items[3], scope, form.span)
+    processed = x.apply_fn(form.items[2], (field_,), form, scope)
+    return Prim(canon("fold-hood-plus*"), (fn, processed), span=form.span)
+
+
 def sf_case(x, form, scope):
     if len(form.items) < 3:
         _form_error(form, "case expects (case key (literal expr) ... [default])")
@@ -910,7 +956,7 @@ _SPECIALS = {
     "delay": sf_delay, "fold-time": sf_fold_time, "all-time": sf_all_time,
     "any-time": sf_any_time, "max-time": sf_max_time, "min-time": sf_min_time,
     "int-time": sf_int_time, "once": sf_once,
-    "fold-hood": _fold_hood("fold-hood*"), "fold-hood-plus": _fold_hood("fold-hood-plus*"),
+    "fold-hood": _fold_hood("fold-hood*"), "fold-hood-plus": sf_fold_hood_plus,
     "nbr": sf_nbr, "restrict": sf_restrict, "quote": sf_quote, "id": sf_id,
     "apply": sf_apply, "def": sf_toplevel_only, "defstruct": sf_toplevel_only,
 }

@@ -69,9 +69,11 @@ Calling conventions shared by every implementation:
 
 Continuity: ``continuous=False`` marks what depends on the number or the
 identity of devices and so has no continuum limit (SEMANTICS-MODEL.md):
-``sum-hood`` and ``fold-hood*`` grow with the neighbour count; the ``+``
-summaries exclude a single point, a set of measure zero in the continuum;
+``sum-hood`` and ``fold-hood*`` grow with the neighbour count;
 ``rnd``/``rndint`` draw one sample per device; ``mid`` is a device identity.
+The ``+`` summaries are NOT flagged: they leave out one point, a set of
+measure zero, so for a field continuous at the self edge their continuum
+limit is that of the plain summary (the CRF ``distance-to`` converges).
 """
 
 from __future__ import annotations
@@ -340,16 +342,16 @@ for _name, _doc, _cont, _impl in (
         ("any-hood", "True if some neighbour's value is true.", True, _h.any_hood),
         ("all-hood", "True if every neighbour's value is true.", True, _h.all_hood),
         ("int-hood", "Integral over the neighbourhood: sum of f(y) w(y).", True, _h.int_hood),
-        ("min-hood+", "min-hood excluding the point itself.", False, _h.min_hood_plus),
-        ("max-hood+", "max-hood excluding the point itself.", False, _h.max_hood_plus),
-        ("any-hood+", "any-hood excluding the point itself.", False, _h.any_hood_plus),
-        ("all-hood+", "all-hood excluding the point itself.", False, _h.all_hood_plus),
+        ("min-hood+", "min-hood excluding the point itself.", True, _h.min_hood_plus),
+        ("max-hood+", "max-hood excluding the point itself.", True, _h.max_hood_plus),
+        ("any-hood+", "any-hood excluding the point itself.", True, _h.any_hood_plus),
+        ("all-hood+", "all-hood excluding the point itself.", True, _h.all_hood_plus),
         ("sum-hood", "Plain sum over the neighbourhood (grows with the neighbour count).", False, _h.sum_hood)):
     _sig = "field[bool] -> bool" if _name.startswith(("any", "all")) else "field[T] -> T"
     _prim(_name, 1, _sig, _doc, family="neighbourhood", kind="summary",
           continuous=_cont, impl=_impl)
 
 _prim("fold-hood*", 3, "fn, T, field[U] -> T", "(fold-hood* f base field): f(acc, value) folded over the neighbours.", family="neighbourhood", kind="higher", continuous=False, impl=_h.fold_hood)
-_prim("fold-hood-plus*", 3, "fn, T, field[U] -> T", "fold-hood* excluding the point itself.", family="neighbourhood", kind="higher", continuous=False, impl=_h.fold_hood_plus)
+_prim("fold-hood-plus*", 2, "fn, field[T] -> T", "(fold-hood-plus* f field): f(acc, value) over the neighbours and the point, from the first (no base).", family="neighbourhood", kind="higher", continuous=False, impl=_h.fold_hood_plus)
 
 del _name, _doc, _sig, _al, _cont, _impl, _arity, _null

@@ -33,10 +33,11 @@ import numpy as np
 
 from ..language import primitives as _primitives
 from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Var
+from ..language.expand import field_maker, nbr_of_field_error
 from ..language.loader import recursion_headroom
 from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
-from ..runtime import Actuation, RoundInput, RoundOutput, resolve_actuations
+from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
 from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
                      scatter, select, take, truth, zeros_like)
 
@@ -92,7 +93,7 @@ class Evaluator:
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n
         self._new_state, self._exports, self._actuations = {}, {}, []
-        self._fn_depth, self._in_nbr = 0, False
+        self._fn_depth = 0
         mask = np.ones(hood.n, dtype=bool)
         # Deep library programs recurse two Python frames per core node: the
         # same headroom as the front end's passes, for this call only.
@@ -194,18 +195,15 @@ class Evaluator:
         return value
 
     def _nbr(self, node, env, mask, path):
-        if self._in_nbr:
-            raise ProtoFormError("nbr cannot be nested inside another nbr", node.span)
         if mask is None:
             raise ProtoFormError("nbr inside a function applied by a fold or map", node.span)
-        self._in_nbr = True
-        try:
-            value = self.ev(node.body, env, mask, (path, 0))
-        finally:
-            self._in_nbr = False
+        # The argument may itself use nbr, summaries, distance-to ...: it is a
+        # local value all the same, and every inner nbr is its own node with
+        # its own export (its path), so nothing is shared by accident.
+        value = self.ev(node.body, env, mask, (path, 0))
         if isinstance(value, Field):
-            raise ProtoFormError("nbr of a neighbourhood field (nbr cannot be nested)",
-                                 node.body.span)
+            made = field_maker(node.body)
+            raise nbr_of_field_error(made if made is not None else node.body, node.body.span)
         self._local_only(value, node.body, "the argument of nbr")
         key = path_key(path)
         self._exports[key] = (value, mask)
@@ -261,6 +259,9 @@ class Evaluator:
             impl = _mux
         if valid is None:
             return self._apply(node, p, impl, largs, mask)
+        if p.name == "mux" and len(args) == 3:
+            valid = mux_validity(largs[0], [a.valid if isinstance(a, Field) else None
+                                            for a in args])
         return Field(self._apply(node, p, impl, largs, None, rows=self._hood.n_edges), valid)
 
     def _apply(self, node, p, impl, args, mask, prefix=(), rows=None):
@@ -306,16 +307,32 @@ class Evaluator:
         if self._fn_depth:
             raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
                                  node.span)
+        if mask is None:
+            raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
+                                 node.span)
+        valid = self._presence(path_key(path), mask)
         if args:
             value = self._apply(node, p, p.impl, [self._hood, *args], None,
                                 rows=self._hood.n_edges)
-            return Field(value, self._all_valid)
-        f = self._measures.get(p.name)
-        if f is None:
-            f = Field(self._apply(node, p, p.impl, [self._hood], None, rows=self._hood.n_edges),
-                      self._all_valid)
-            self._measures[p.name] = f
-        return f
+            return Field(value, valid)
+        value = self._measures.get(p.name)
+        if value is None:
+            value = self._apply(node, p, p.impl, [self._hood], None, rows=self._hood.n_edges)
+            self._measures[p.name] = value
+        return Field(value, valid)
+
+    def _presence(self, key, mask) -> np.ndarray:
+        """A measure is a place of the program like an nbr: export an empty
+        value there, and a neighbour is present iff its export of this place
+        arrived (it was in this measure's domain at its previous evaluation);
+        the self edge always is."""
+        self._exports[key] = ((), mask)
+        got = self._inp.received(key)
+        valid = np.zeros(self._hood.n_edges, dtype=bool)
+        if got is not None and got[1] is not None:
+            valid |= np.asarray(got[1], dtype=bool)
+        valid[self._self_idx] = True
+        return valid
 
     def _summary(self, node, p, args, mask, path):
         if self._fn_depth:

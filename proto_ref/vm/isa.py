@@ -36,7 +36,7 @@ from ..language.core import Symbol
 from ..language.errors import NO_SPAN, ProtoScriptError, Span
 
 MAGIC = b"PROTOVM\0"
-VERSION = 1
+VERSION = 2   # 2: MEASURE carries the export slot of its presence
 
 
 class Op(IntEnum):
@@ -54,7 +54,7 @@ class Op(IntEnum):
     PRIM_W = 0x09
     SENSE = 0x0A       # sensor p with n arguments
     ACT = 0x0B         # actuator p with n arguments, conflict depth d (w)
-    MEASURE = 0x0C     # neighbourhood measure p (pushes a field)
+    MEASURE = 0x0C     # measure p; presence exported in slot e (w); pushes a field
     SUMMARY = 0x0D     # summary p of n arguments (field first)
     HIGHER = 0x0E      # higher-order primitive p with n arguments
     RANDOM = 0x0F      # random primitive p with n arguments
@@ -80,7 +80,7 @@ class Op(IntEnum):
 OPERANDS: dict[Op, str] = {
     Op.HALT: "", Op.LIT: "b", Op.LIT_W: "w", Op.LOAD: "b", Op.LOAD_W: "w",
     Op.STORE: "b", Op.STORE_W: "w", Op.POP: "", Op.PRIM: "bb", Op.PRIM_W: "ww",
-    Op.SENSE: "bb", Op.ACT: "bbw", Op.MEASURE: "b", Op.SUMMARY: "bb",
+    Op.SENSE: "bb", Op.ACT: "bbw", Op.MEASURE: "bw", Op.SUMMARY: "bb",
     Op.HIGHER: "bb", Op.RANDOM: "bb", Op.TIME: "bb",
     Op.NBR: "b", Op.NBR_W: "w", Op.FEEDBACK: "b", Op.FEEDBACK_W: "w",
     Op.SETSTATE: "b", Op.SETSTATE_W: "w", Op.RESTRICT: "b", Op.RESTRICT_W: "w",

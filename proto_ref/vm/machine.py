@@ -32,7 +32,7 @@ import numpy as np
 from ..language import primitives as _primitives
 from ..language.errors import (InternalError, ProtoError, ProtoFormError, ProtoScriptError,
                                ProtoTypeError)
-from ..runtime import Actuation, RoundInput, RoundOutput, resolve_actuations
+from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
 from . import isa
 from .isa import Op
 from .values import (FieldValue, Function, assign, constant, describe, lift, rows, scatter,
@@ -275,6 +275,17 @@ class Machine:
     def _resolve_actuators(self) -> dict:
         return resolve_actuations(self.actuations, self.n)
 
+    def presence(self, slot) -> np.ndarray:
+        """Export an empty value in ``slot``; the edges whose neighbour's
+        export of it has arrived (and every self edge) are present."""
+        self.exports[slot] = ((), self.mask)
+        got = self.inp.received(slot)
+        valid = np.zeros(self.hood.n_edges, dtype=bool)
+        if got is not None and got[1] is not None:
+            valid |= np.asarray(got[1], dtype=bool)
+        valid[self.self_idx] = True
+        return valid
+
 
 # ---------------------------------------------------------------------------
 # Handlers: handler(machine, operands, pc, jump_target) -> next index or None
@@ -312,6 +323,9 @@ def _prim(m: Machine, o, pc, t):
     args = m.pop_n(o[1])
     m.no_functions(pc, p, args)
     largs, valid = lift(args, m.hood.src)
+    if valid is not None and p.name == "mux" and len(args) == 3:
+        valid = mux_validity(largs[0], [a.valid if isinstance(a, FieldValue) else None
+                                        for a in args])
     result = m.apply(pc, p, largs, m.mask if valid is None else None)
     m.stack.append(FieldValue(result, valid) if valid is not None else result)
 
@@ -351,7 +365,7 @@ def _measure(m: Machine, o, pc, t):
     p = m.prims[o[0]]
     m.no_function_context(pc, p.name)
     value = m.apply(pc, p, [m.hood], None)
-    m.stack.append(FieldValue(value, np.ones(m.hood.n_edges, dtype=bool)))
+    m.stack.append(FieldValue(value, m.presence(o[1])))
 
 
 def _summary(m: Machine, o, pc, t):

@@ -48,7 +48,9 @@ def test_check_ok_and_lists_non_continuous_primitives(capsys):
     assert code == 0
     assert "<expr>: ok" in out
     assert "non-continuous primitives reaching the output: mid (<expr>:1:4)" in out
-    assert "min-hood+" in out and ABSTRACTION_NOTE in out
+    assert ABSTRACTION_NOTE in out
+    # min-hood+ leaves out one point, a set of measure zero: not flagged
+    assert "min-hood+" not in out.split("non-continuous primitives")[1].splitlines()[0]
 
 
 def test_check_json(capsys):
@@ -88,7 +90,7 @@ def test_program_errors_as_json(capsys):
     data = json.loads(out)
     assert code == 65 and not data["ok"]
     (d,) = data["diagnostics"]
-    assert d["kind"] == "ProtoFormError" and (d["line"], d["column"]) == (1, 6)
+    assert d["kind"] == "ProtoTypeError" and (d["line"], d["column"]) == (1, 6)
 
 
 def test_usage_errors_exit_64(capsys, tmp_path):

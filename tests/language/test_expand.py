@@ -8,7 +8,7 @@ from proto_ref.language import core
 from proto_ref.language.core import (Call, Def, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict,
                                      Symbol, Var)
 from proto_ref.language.errors import (NO_SPAN, ProtoArityError, ProtoFormError,
-                                       ProtoNameError)
+                                       ProtoNameError, ProtoTypeError)
 from proto_ref.language.loader import parse
 
 
@@ -248,7 +248,9 @@ def test_nbr_and_summaries():
 def test_fold_hood_takes_the_value_through_nbr():
     lam = Lambda(("_a1", "_a2"), P("+", V("_a1"), V("_a2")))
     assert main("(fold-hood + 0 1)") == P("fold-hood*", lam, L(0), Nbr(L(1)))
-    assert main("(fold-hood-plus + 0 1)") == P("fold-hood-plus*", lam, L(0), Nbr(L(1)))
+    assert main("(fold-hood-plus + (fun (x) x) 1)") == P(
+        "fold-hood-plus*", lam, Call(Lambda(("x",), V("x")), (Nbr(L(1)),)))
+    assert main("(fold-hood-plus* + (nbr 1))") == P("fold-hood-plus*", lam, Nbr(L(1)))
     assert main("(fold-hood* + 0 (nbr 1))") == P("fold-hood*", lam, L(0), Nbr(L(1)))
 
 
@@ -331,17 +333,28 @@ def test_unknown_name_hints_the_nearest_known_names():
     assert "speed-x" in info.value.hint
 
 
-@pytest.mark.parametrize("text,col", [
-    ("(nbr (+ 1 (nbr 2)))", 11),
-    ("(def f (x) (min-hood (nbr x))) (nbr (f 1))", 37),
-    ("(def g (x) (nbr x)) (def f (x) (g x)) (min-hood (nbr (f 1)))", 54),
-    ("(let ((h (fun (x) (nbr x)))) (nbr (h 1)))", 35),
-    ("(fold-hood + 0 (nbr 1))", 16),
+@pytest.mark.parametrize("text", [
+    "(min-hood (nbr (+ 1 (min-hood (nbr 2)))))",
+    "(def f (x) (min-hood (nbr x))) (min-hood (nbr (f 1)))",
+    "(def g (x) (nbr x)) (def f (x) (min-hood (g x))) (min-hood (nbr (f 1)))",
+    "(let ((h (fun (x) (min-hood (nbr x))))) (min-hood (nbr (h 1))))",
+    "(min-hood (nbr (tup (distance-to (= (mid) 0)) 3)))",
 ])
-def test_nested_nbr_is_an_error_at_the_inner_use(text, col):
-    with pytest.raises(ProtoFormError) as info:
+def test_nbr_over_a_local_computed_with_nbr_is_accepted(text):
+    # The argument of nbr is a local value however it is computed.
+    parse(text)
+
+
+@pytest.mark.parametrize("text,col,named", [
+    ("(nbr (nbr 2))", 6, "(nbr 2)"),
+    ("(min-hood (nbr (nbr-range)))", 16, "(nbr-range)"),
+    ("(min-hood (nbr (+ 1 (nbr 2))))", 16, "(nbr 2)"),
+    ("(fold-hood + 0 (nbr 1))", 16, "(nbr 1)"),
+])
+def test_nbr_of_a_field_is_a_located_error_naming_the_field(text, col, named):
+    with pytest.raises(ProtoTypeError) as info:
         parse(text)
-    assert "nbr cannot be nested" in info.value.message
+    assert f"argument of nbr is a neighbourhood field, {named}" in info.value.message
     assert info.value.span.column == col
 
 

@@ -104,8 +104,13 @@ def test_fold_hood_in_csr_order(hood3):
     order = lambda acc, x: acc * 10 + x            # noqa: E731  digits show order
     out = lookup("fold-hood*").impl(order, np.zeros(3), V, hood3, ALL)
     assert plain(out) == [31, 415, 9]
-    out = lookup("fold-hood-plus*").impl(order, np.zeros(3), V, hood3, ALL)
-    assert plain(out) == [1, 15, 0]
+    # MIT Proto's fold-hood-plus*: no base, the first value starts the fold
+    # and the point itself is included.
+    out = lookup("fold-hood-plus*").impl(order, V, hood3, ALL)
+    assert plain(out) == [31, 415, 9]
+    valid = np.array([1, 0, 1, 1, 0, 1], dtype=bool)
+    out = lookup("fold-hood-plus*").impl(order, V, hood3, valid)
+    assert plain(out) == [3, 41, 9]
     valid = np.array([1, 1, 0, 1, 1, 0], dtype=bool)
     out = lookup("fold-hood*").impl(order, np.full(3, 7.0), V, hood3, valid)
     assert plain(out) == [731, 715, 7]

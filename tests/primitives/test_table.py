@@ -28,8 +28,8 @@ SPECIAL_FORMS = """def fun let let* letfed rep if where select case cond and or 
 defstruct quote once delay fold-time all-time any-time max-time min-time
 int-time restrict nbr fold-hood fold-hood-plus id""".split()
 
-NOT_CONTINUOUS = {"sum-hood", "min-hood+", "max-hood+", "any-hood+", "all-hood+",
-                  "fold-hood*", "fold-hood-plus*", "rnd", "rndint", "mid"}
+# The + summaries leave out one point (measure zero): not flagged.
+NOT_CONTINUOUS = {"sum-hood", "fold-hood*", "fold-hood-plus*", "rnd", "rndint", "mid"}
 
 
 def test_every_language_md_primitive_is_in_the_table():

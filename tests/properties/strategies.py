@@ -49,7 +49,9 @@ class Flags:
 
 @dataclass(frozen=True)
 class Scope:
-    """Variables in scope by type; ``in_nbr`` forbids nested nbr."""
+    """Variables in scope by type; ``in_nbr`` marks the argument of an nbr
+    (which may itself use nbr and summaries: each inner nbr is its own
+    export), kept so a generated nbr argument stays shallow."""
 
     scalars: tuple = ()
     bools: tuple = ()
@@ -116,7 +118,9 @@ def expression(draw, typ: str, scope: Scope = Scope(), flags: Flags = Flags()):
 
 def _allowed(builder, scope: Scope, flags: Flags) -> bool:
     needs = getattr(builder, "needs", ())
-    if "nbr" in needs and scope.in_nbr:
+    # nbr over a local computed with nbr is legal; allow one level of it
+    # (deeper is legal too, only slower to generate and run)
+    if "nbr" in needs and scope.in_nbr and scope.depth > 2:
         return False
     if "discrete" in needs and not flags.discrete:
         return False
@@ -257,6 +261,16 @@ def _field(typ, scope, flags):
                               expression(SCALAR, inner, flags)))
     if typ == BOOL:
         opts.append(st.builds(lambda e: f"(< (nbr-range) {e})", expression(SCALAR, inner, flags)))
+    # an if on a neighbourhood-field test selects per neighbour (no restriction)
+    opts.append(st.builds(lambda k, a, b: f"(if (< (nbr-range) {k}) {a} {b})",
+                          expression(SCALAR, inner, flags), nbr, nbr))
+    # an if on a local test whose branches are both fields: the branch taken
+    # keeps its neighbours (and a measure in it sees only that branch's)
+    local_test = expression(BOOL, scope.deeper(), flags)
+    opts.append(st.builds(lambda c, a, b: f"(if {c} {a} {b})", local_test, nbr, nbr))
+    if typ == SCALAR:
+        opts.append(st.builds(lambda c, e: f"(if {c} (nbr {e}) (nbr-range))", local_test,
+                              expression(SCALAR, inner, flags)))
     return st.one_of(opts)
 
 

@@ -42,7 +42,7 @@ def test_positions_fix_placement_and_radius_overrides_range():
 def test_positions_from_csv(tmp_path):
     f = tmp_path / "pos.csv"
     f.write_text("x,y\n0,0\n3,4\n")
-    assert evaluate("(max-hood (nbr-range))", positions=str(f), radius=10) == [5.0, 5.0]
+    assert evaluate("(max-hood (nbr-range))", positions=str(f), radius=10, rounds=2) == [5.0, 5.0]
 
 
 def test_source_may_be_a_file(tmp_path):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from proto_ref.language.core import Call, Lambda, Lit, Nbr, Prim, Program, Var
-from proto_ref.language.errors import ProtoFormError
+from proto_ref.language.errors import ProtoFormError, ProtoTypeError
 from proto_ref.semantics.reference import run
 from proto_ref.space.sensors import Environment
 
@@ -59,12 +59,37 @@ def test_min_hood_plus_of_a_lonely_point_is_inf():
     ("(sum-hood (is-self))", [1.0, 1.0, 1.0]),
 ])
 def test_measures(src, expect):
-    assert final(src, weights=W) == expect
+    # Round 1: every neighbour's export of the measure's place has arrived.
+    assert final(src, weights=W, rounds=2) == expect
+
+
+def test_measures_in_round_zero_see_only_the_point_itself():
+    # Presence rule: no neighbour has exported anything yet.
+    assert values("(max-hood (nbr-range))", rounds=2) == [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
+    assert values("(min-hood+ (nbr-range))", rounds=1) == [[np.inf] * 3]
+    assert values("(sum-hood (infinitesimal))", rounds=1, weights=W) == [[1.0, 2.0, 3.0]]
+
+
+def test_measure_inside_a_branch_sees_only_that_branch():
+    # Points 0, 1 take the first branch, 2 the second: at 1 the measure of the
+    # first branch hears 0 (range 1) but not 2; at 2 the other branch's
+    # measure hears no one.
+    src = "(if (< (mid) 2) (sum-hood (nbr-range)) (+ 10 (sum-hood (nbr-range))))"
+    assert values(src, rounds=2) == [[0.0, 0.0, 10.0], [1.0, 1.0, 10.0]]
+
+
+def test_two_measures_are_two_places():
+    # The measure in the branch is a place of its own: a point that was not in
+    # that branch last round is absent there, while a measure outside it hears it.
+    env = Environment().set("sense", lambda p, t: float(t >= 1) * (p[:, 0] >= 0), index=1)
+    src = "(+ (sum-hood (nbr-range)) (if (sense 1) (* 10 (sum-hood (nbr-range))) 0))"
+    assert values(src, rounds=3, environment=env) == [[0.0, 0.0, 0.0], [1.0, 2.0, 1.0],
+                                                        [11.0, 22.0, 11.0]]
 
 
 def test_pointwise_lifts_over_fields_with_local_broadcast():
     # At edge (x, y): nbr-range + x's own mid.
-    assert final("(max-hood (+ (nbr-range) (mid)))") == [1.0, 2.0, 3.0]
+    assert final("(max-hood (+ (nbr-range) (mid)))", rounds=2) == [1.0, 2.0, 3.0]
 
 
 def test_fold_hood_with_a_lambda():
@@ -101,10 +126,19 @@ def test_neighbour_outside_domain_last_round_is_absent():
     assert got == [[-1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [2.0, 3.0, 2.0]]
 
 
-def test_nested_nbr_through_a_lambda_is_a_form_error():
+def test_nbr_of_a_field_through_a_lambda_is_a_located_type_error():
     # Built as core so the front end's static check cannot catch it first.
     f = Lambda(("x",), Nbr(Var("x")))
-    main = Prim("min-hood", (Nbr(Prim("min-hood", (Call(f, (Lit(1.0),)),))),))
+    main = Prim("min-hood", (Nbr(Call(f, (Prim("nbr-range", ()),))),))
     medium = TinyMedium(LINE3, 1.5)
-    with pytest.raises(ProtoFormError, match="nested"):
+    with pytest.raises(ProtoTypeError, match="argument of nbr is a neighbourhood field, x"):
         run(Program(defs=(), main=main), medium, rounds=1)
+
+
+def test_nbr_over_an_expression_that_uses_nbr():
+    # Each inner nbr is its own export: (min-hood (nbr (mid))) is 0, 0, 1 from
+    # round 1 on; the outer nbr shares those values one round later.
+    src = "(min-hood (nbr (min-hood (nbr (mid)))))"
+    assert values(src, rounds=3) == [[0.0, 1.0, 2.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
+
+

@@ -23,12 +23,13 @@ def has_effect(n: G.GNode) -> bool:
 
 
 def is_stateful(n: G.GNode) -> bool:
-    """Whether ``n`` contains feedback, an export or an effect (the parts
-    whose result depends on the restriction domain, not only on values)."""
+    """Whether ``n`` contains feedback, an export, a measure or an effect
+    (the parts whose result depends on the restriction domain, not only on
+    values: a measure sees only the neighbours in the same domain)."""
     for x in G.walk(n):
         if isinstance(x, (G.Feedback, G.Nbr)):
             return True
-        if isinstance(x, G.Op) and lookup(x.op).kind in EFFECT_KINDS:
+        if isinstance(x, G.Op) and lookup(x.op).kind in EFFECT_KINDS + ("measure",):
             return True
     return False
 

@@ -220,5 +220,26 @@ def fold_hood(fn, base, values, hood, valid):
 
 
 @quiet
-def fold_hood_plus(fn, base, values, hood, valid):
-    return _fold(fn, base, values, hood, valid, plus=True)
+def fold_hood_plus(fn, values, hood, valid):
+    """MIT Proto's (fold-hood-plus* f field): no base; the first present
+    value (in CSR order, the point itself included) starts the fold, and a
+    point that hears no one gets its own value back without a call of f."""
+    ok = _mask(hood, valid, False)
+    indptr = np.asarray(hood.indptr, dtype=np.int64)
+    deg = np.diff(indptr)
+    n_e = ok.size
+    # first present edge of each point (the self edge is always present)
+    rank = np.where(ok, np.arange(n_e), n_e)
+    first = np.full(deg.size, n_e, dtype=np.int64)
+    has = deg > 0
+    if n_e:
+        first[has] = np.minimum.reduceat(rank, indptr[:-1][has])
+    first = np.minimum(first, max(n_e - 1, 0))
+    acc = _gather(values, first) if n_e else values
+    for k in range(int(deg.max(initial=0))):
+        edge = np.where(deg > k, indptr[:-1] + k, 0)
+        take = (deg > k) & ok[edge] & (edge != first)
+        if not take.any():
+            continue
+        acc = select(take, fn(acc, _gather(values, edge)), acc)
+    return acc
