@@ -87,6 +87,17 @@ SAMPLE_CALLS = {
     "stoplight": "(stoplight)",
     "timer": "(timer)",
     "yellow": "(yellow (sense 1))",
+    # MIT Proto library names
+    "hop-distance-to": "(hop-distance-to (sense 1))",
+    "hop-broadcast": "(hop-broadcast (sense 1) (mid))",
+    "once-every": "(green (once-every 3))",
+    "random-subset": "(random-subset 0.3)",
+    "norm": "(norm 2 (tup 3 4))",
+    "brownian": "(mov (brownian))",
+    "toDegrees": "(toDegrees pi)",
+    "toRadians": "(toRadians 90)",
+    "position-first": "(position-first 2 (tup 1 2 2))",
+    "position-last": "(position-last 2 (tup 1 2 2))",
 }
 
 _DEF = re.compile(r"^\(def\s+([^\s()]+)", re.MULTILINE)

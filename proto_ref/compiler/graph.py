@@ -296,7 +296,7 @@ def check(g: Graph, *, inlined: bool = False, typed: bool = False) -> None:
 
     Every ``Ref`` is bound by an enclosing binder, binder names are unique,
     every ``Op`` names a primitive of the table with an accepted arity,
-    ``nbr`` is not nested; with ``inlined`` no ``Apply``/``Global`` remains
+    no ``nbr`` takes a neighbourhood field; with ``inlined`` no ``Apply``/``Global`` remains
     and a ``Lam`` appears only as an argument of a higher-order primitive;
     with ``typed`` every node has a type.
     """
@@ -329,8 +329,11 @@ def _check(n, scope, seen, in_nbr, inlined, typed, lam_ok):
         _fail("application after inlining", n)
     if isinstance(n, Lam) and inlined and not lam_ok:
         _fail("lambda outside a higher-order primitive after inlining", n)
-    if isinstance(n, Nbr) and in_nbr:
-        _fail("nested nbr", n)
+    # nbr over a local computed with nbr is fine (each inner nbr is its own
+    # export); an nbr of a neighbourhood field is not
+    if isinstance(n, Nbr) and (isinstance(n.body, Nbr) or (
+            typed and type(n.body.type).__name__ == "FieldT")):
+        _fail("nested nbr (nbr of a neighbourhood field)", n)
     if isinstance(n, Op):
         p = lookup(n.op)
         if p is None or p.name != n.op:

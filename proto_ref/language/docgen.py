@@ -64,6 +64,37 @@ expander and are not listed here: `(fold-hood f base v)` is
 """
 
 
+_LIBRARY = """\
+## MIT Proto library names
+
+A program written for MIT Proto should not fail on a name its standard
+library has. Besides the paper's programs, `proto_ref/language/library/`
+defines, written from MIT Proto's documented behaviour: `hop-distance-to`,
+`hop-broadcast`, `once-every`, `random-subset`, `brownian`, `norm`,
+`toDegrees`, `toRadians`, `position-first`, `position-last`, `gradient`,
+`gradcast`, `grad-value`, `dither`, `elect`, `flip`, `timer`; `zero?`,
+`neg?`, `pos?` are aliases of `is-zero`, `is-neg`, `is-pos`.
+
+Where the paper and MIT Proto's library define a name differently, the
+paper wins:
+
+| name | the paper (proto-ref) | MIT Proto's library |
+|---|---|---|
+| `broadcast` | carried along the self-healing CRF `distance-to` (Sect. 4.3.1) | `gradcast`: along its own gradient, which only falls |
+| `distance-to` | the CRF-Gradient of Sect. 4.2 | the library's `gradient` |
+| `dilate` | `(< (distance-to source) rad)` | `(<= (gradient src) n)`: the boundary is inside |
+| `distance` | `(broadcast region2 (distance-to region1))` | `(grad-value p1 (gradient p2))` |
+| `disperse` | the paper's spring forces, 90% of the range | the library's own force law |
+| `elect` | proto-ref's local symmetry breaking (see `elect.proto`); the paper's leader is `elect-leader` | a leader/follower state machine with random flips |
+| `grad` | the paper's empirical gradient (a vector) | no such name |
+
+Variants that depart from the paper for a semantic reason live under other
+names: `grad-finite` (leaves out neighbours with an infinite slope),
+`nav-grad-finite`, `contour-field-stable` (the sign that makes the contour
+attract).
+"""
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
@@ -95,6 +126,7 @@ def render() -> str:
         placed.update(p.name for p in entries)
     missing = set(P.TABLE) - placed
     assert not missing, f"docgen has no section for {sorted(missing)}"
+    out.append(_LIBRARY)
     return "\n".join(out).rstrip() + "\n"
 
 
