@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..language.errors import InternalError, ProtoTypeError
-from ..language.expand import nbr_of_field_error
+from ..language.expand import field_test_error, nbr_of_field_error
 from ..language.primitives import lookup, parse_signature
 from . import graph as G
 
@@ -431,6 +431,8 @@ def _infer(n: G.GNode, env: dict) -> G.GNode:
         # restricts no points: the mux after it selects per neighbour.
         if isinstance(local(d.type), Tup):
             raise ProtoTypeError(f"restrict expects a boolean domain, got {d.type}", d.span)
+        if isinstance(d.type, FieldT) and not _HOOD[0]:
+            raise field_test_error(d.span)
         body = _infer(n.body, env)
         return dataclasses.replace(n, domain=d, body=body, type=body.type)
     if isinstance(n, G.Feedback):
@@ -492,14 +494,27 @@ def _infer_feedback(n: G.Feedback, env: dict) -> G.Feedback:
     return dataclasses.replace(n, init=init, evolve=evolve, type=t)
 
 
+# How many hood computations (summary or neighbourhood fold arguments) the
+# node being typed sits in: a field-valued restriction test is legal only
+# inside one (it selects per neighbour there; elsewhere it would restrict
+# points). The lambda of a fold is typed at depth 0 but runs per edge, where
+# tests are local values, not fields.
+_HOOD = [0]
+
+
 def _infer_op(n: G.Op, env: dict) -> G.Op:
     p = lookup(n.op)
+    hood = p.kind == "summary" or (p.kind == "higher" and "hood" in p.name)
     args = []
-    for a in n.args:
-        if isinstance(a, G.Lam):
-            args.append(a)  # typed below, once the element types are known
-        else:
-            args.append(_infer(a, env))
+    _HOOD[0] += hood
+    try:
+        for a in n.args:
+            if isinstance(a, G.Lam):
+                args.append(a)  # typed below, once the element types are known
+            else:
+                args.append(_infer(a, env))
+    finally:
+        _HOOD[0] -= hood
     if p.kind == "higher":
         args = _type_higher_lambdas(p.name, args, env)
     ts = [a.type for a in args]

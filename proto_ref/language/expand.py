@@ -165,6 +165,15 @@ def field_maker(e):
         return None
 
 
+def field_test_error(span) -> ProtoTypeError:
+    """A restriction test that is a neighbourhood field outside any hood
+    computation: there it would have to restrict points, and it cannot."""
+    return ProtoTypeError(
+        "this test is a neighbourhood field outside any hood computation: it selects "
+        "per neighbour, so it must sit inside a summary (min-hood, int-hood, any-hood ...)",
+        span, hint="move the if into the summary's argument, or summarise the test first")
+
+
 def nbr_of_field_error(made, span) -> ProtoTypeError:
     """The one message for an ``nbr`` whose argument is a neighbourhood field."""
     from .core import to_proto

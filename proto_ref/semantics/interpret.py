@@ -33,7 +33,7 @@ import numpy as np
 
 from ..language import primitives as _primitives
 from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Var
-from ..language.expand import field_maker, nbr_of_field_error
+from ..language.expand import field_maker, field_test_error, nbr_of_field_error
 from ..language.loader import recursion_headroom
 from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
                                ProtoNameError, ProtoTypeError)
@@ -93,7 +93,7 @@ class Evaluator:
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n
         self._new_state, self._exports, self._actuations = {}, {}, []
-        self._fn_depth = 0
+        self._fn_depth = self._hood_depth = 0
         mask = np.ones(hood.n, dtype=bool)
         # Deep library programs recurse two Python frames per core node: the
         # same headroom as the front end's passes, for this call only.
@@ -156,6 +156,8 @@ class Evaluator:
         test = self.ev(node.domain, env, mask, (path, 0))
         if isinstance(test, Closure):
             raise ProtoTypeError("a function is not a boolean test", node.domain.span)
+        if isinstance(test, Field) and mask is not None and not self._hood_depth:
+            raise field_test_error(node.domain.span)
         if isinstance(test, Field) or mask is None:
             # A field-valued test (an `if` inside a hood computation) or a
             # test inside a function applied over a neighbourhood selects per
@@ -235,7 +237,12 @@ class Evaluator:
     # ------------------------------------------------------------ primitives
     def _prim(self, node, env, mask, path):
         p = self._primitive(node)
-        args = [self.ev(a, env, mask, (path, i)) for i, a in enumerate(node.args)]
+        hood = p.kind == "summary" or (p.kind == "higher" and "hood" in p.name)
+        self._hood_depth += hood
+        try:
+            args = [self.ev(a, env, mask, (path, i)) for i, a in enumerate(node.args)]
+        finally:
+            self._hood_depth -= hood
         return self._kinds[p.kind](node, p, args, mask, path)
 
     def _primitive(self, node):

@@ -106,6 +106,17 @@ def test_nbr_of_a_field_is_located_and_named(src, named):
         assert info.value.span.line == 1
 
 
+@pytest.mark.parametrize("src, col", [
+    ("(if (< (nbr-range) 4) 1 0)", 1),
+    ("(mov (if (< (nbr-range) 4) (tup 1 0) (tup 0 1)))", 6),
+    ("(let ((f (if (< (nbr-range) 4) 1 0))) (sum-hood f))", 10)])
+def test_field_test_outside_any_hood_computation_is_located(src, col):
+    for e, kw in ENGINES:
+        with pytest.raises(ProtoTypeError, match="outside any hood computation") as info:
+            evaluate(src, positions=T, radius=R, rounds=2, engine=e, **kw)
+        assert (info.value.span.line, info.value.span.column) == (1, col)
+
+
 @pytest.mark.parametrize("name", ["distance-to", "dilate", "broadcast"])
 def test_headline_programs_are_not_flagged_non_continuous(name):
     calls = {"distance-to": "(distance-to (sense 1))", "dilate": "(dilate (sense 1) 5)",
