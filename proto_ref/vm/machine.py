@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..language import primitives as _primitives
-from ..language.errors import (InternalError, ProtoError, ProtoFormError, ProtoScriptError,
-                               ProtoTypeError)
+from ..language.errors import (InternalError, ProtoArityError, ProtoError, ProtoFormError,
+                               ProtoScriptError, ProtoTypeError)
 from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
 from . import isa
 from .isa import Op
@@ -255,8 +255,9 @@ class Machine:
         higher-order implementations)."""
         def call(*vals):
             if len(vals) != fn.arity:
-                raise ProtoTypeError(f"a function of {fn.arity} argument(s) was applied to "
-                                     f"{len(vals)}", self._span(pc))
+                # the same error class as the reference's arity check
+                raise ProtoArityError(f"a function of {fn.arity} argument(s) was applied to "
+                                      f"{len(vals)}", self._span(pc))
             saved = (self.stack, self.rows, self.mask)
             self.rows = rows(vals) or self.rows
             self.mask = None
