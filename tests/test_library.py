@@ -98,6 +98,9 @@ SAMPLE_CALLS = {
     "toRadians": "(toRadians 90)",
     "position-first": "(position-first 2 (tup 1 2 2))",
     "position-last": "(position-last 2 (tup 1 2 2))",
+    "hsv2rgb": "(rgb (hsv2rgb (tup 120 1 1)))",
+    "waypoint-wander": "(mov (waypoint-wander 100 100 2))",
+    "reactive-levy-walk": "(mov (reactive-levy-walk (sense 1)))",
 }
 
 _DEF = re.compile(r"^\(def\s+([^\s()]+)", re.MULTILINE)

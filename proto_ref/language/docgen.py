@@ -71,7 +71,8 @@ A program written for MIT Proto should not fail on a name its standard
 library has. Besides the paper's programs, `proto_ref/language/library/`
 defines, written from MIT Proto's documented behaviour: `hop-distance-to`,
 `hop-broadcast`, `once-every`, `random-subset`, `brownian`, `norm`,
-`toDegrees`, `toRadians`, `position-first`, `position-last`, `gradient`,
+`toDegrees`, `toRadians`, `position-first`, `position-last`, `hsv2rgb`,
+`waypoint-wander`, `reactive-levy-walk`, `gradient`,
 `gradcast`, `grad-value`, `dither`, `elect`, `flip`, `timer`; `zero?`,
 `neg?`, `pos?` are aliases of `is-zero`, `is-neg`, `is-pos`.
 

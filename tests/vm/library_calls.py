@@ -46,4 +46,7 @@ CALLS = {
     "toRadians": "(toRadians (1st (coord)))",
     "position-first": "(position-first 2 (tup 1 2 2))",
     "position-last": "(position-last (mid) (tup 1 2 2))",
+    "hsv2rgb": "(hsv2rgb (tup (* 60 (mid)) 1 0.5))",
+    "waypoint-wander": "(waypoint-wander 2 2 0.1)",
+    "reactive-levy-walk": f"(reactive-levy-walk {SRC})",
 }
