@@ -125,6 +125,11 @@ def _watch_text(watch: dict) -> str:
             nb = s["neighbours"]
             lines.append(f"  neighbours ({len(nb)}): {', '.join(map(str, nb)) or 'none'}")
             for key, got in s["received"].items():
+                if all(v == [] for v in got.values()):
+                    # a measure's place: its export is presence only (no value)
+                    lines.append(f"  present at measure {key}: "
+                                 f"{', '.join(str(j) for j in sorted(got))}")
+                    continue
                 heard = ", ".join(f"{j}: {_fmt(v)}" for j, v in sorted(got.items()))
                 lines.append(f"  heard at nbr {key}: {heard}")
     return "\n".join(lines)
