@@ -116,7 +116,8 @@ class DefInfo:
     body_forms: tuple = ()
     core: Def | None = None
     effects: Effects = field(default_factory=Effects)
-    # (callee, span of the call) for each def call made inside an nbr
+    # (callee, span) of def calls inside an nbr that the loader should refuse:
+    # none since nbr may share a local computed with nbr (kept for its interface)
     nbr_calls: list = field(default_factory=list)
 
 
@@ -201,7 +202,8 @@ class Expander:
         self.on_unknown = on_unknown
         self._counter = 0
         self._recorders: list[Effects] = []
-        self._nbr_depth = 0
+        # kept for the loader's interface: no call inside an nbr is an error
+        # any more, so the list it checks stays empty
         self._nbr_calls: list | None = None
         # effects of each Lambda made, so a let-bound lambda called inside an
         # nbr is checked like a def (keyed by node identity while expanding)
@@ -250,7 +252,6 @@ class Expander:
 
     def _reset(self, nbr_calls) -> None:
         self._counter = 0
-        self._nbr_depth = 0
         self._nbr_calls = nbr_calls
 
     def fresh(self, prefix: str) -> str:
@@ -419,11 +420,7 @@ class Expander:
 
     def nbr(self, body_form, scope, span):
         self._note_nbr(span)
-        self._nbr_depth += 1
-        try:
-            body = self.expand(body_form, scope)
-        finally:
-            self._nbr_depth -= 1
+        body = self.expand(body_form, scope)
         made = field_maker(body)
         if made is not None:
             raise nbr_of_field_error(made, body.span)
