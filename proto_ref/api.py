@@ -87,6 +87,9 @@ def load_program(source, *, path=()):
 
     if isinstance(source, Program):
         return source
+    from .filekind import check_program
+
+    check_program(source)
     if isinstance(source, os.PathLike) or (
             isinstance(source, str) and source.endswith(".proto") and "(" not in source
             and "\n" not in source):
@@ -150,7 +153,7 @@ def place_devices(devices: int, rng: np.random.Generator) -> np.ndarray:
 def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
              seed: int = 0, path=(), platform: str = "sim", positions=None,
              radius: float | None = None, trace=None, trace_out=None, watch=(),
-             _run: bool = False) -> list:
+             _run: bool = False, scenario=None, sets=()) -> list:
     """Run a program and return each device's final-round value.
 
     Args:
@@ -170,6 +173,13 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
         trace_out: the stream for the trace (default stderr).
         watch: device ids whose rounds are kept (see ``evaluate_run``,
             which returns them).
+        scenario: None (no sensor defined: each reads its default), ``"default"``
+            (the sensor regions of the default scenario completed for the
+            program, on the arena above), or a scenario (TOML path or text,
+            dict): its manifold, devices, placement, range, sensors and
+            platform, with ``devices``/``rounds``/``platform``/``radius``
+            given here over it (``None`` to keep the scenario's).
+        sets: ``"key=value"`` overrides of single scenario keys.
 
     Returns:
         One entry per device in device order: a float, or nested lists for tuples.
@@ -184,9 +194,17 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
             raise ProtoError(f"engine '{engine}' cannot trace execution; tracing needs "
                              "--engine vm", key="trace")
         extra = {"trace": list(trace), "trace_out": trace_out}
+    program = load_program(source, path=path)
+    if scenario is not None and scenario != "default":
+        return _evaluate_on_scenario(program, run, extra, scenario, sets, devices=devices,
+                                     rounds=rounds, seed=seed, platform=platform,
+                                     positions=positions, radius=radius, watch=watch,
+                                     engine=engine, keep_run=_run)
+    devices = 1 if devices is None else devices
+    rounds = 1 if rounds is None else rounds
+    platform = "sim" if platform is None else platform
     if rounds < 1:
         raise ScenarioError(f"rounds must be at least 1, got {rounds}", key="rounds")
-    program = load_program(source, path=path)
     rng = np.random.default_rng(seed)
     pts = read_positions(positions) if positions is not None else place_devices(devices, rng)
     r = DEFAULT_RANGE if radius is None else float(radius)
@@ -194,18 +212,69 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
         raise ScenarioError(f"radius must be > 0, got {radius}", key="radius")
     if trace is not None:
         _check_trace(extra["trace"], pts.shape[0])
-    if watch:
-        if "watch" not in inspect.signature(run).parameters:
-            raise ProtoError(f"engine '{engine}' cannot watch devices", key="watch")
-        _check_trace(list(watch), pts.shape[0], what="watch")
-        extra["watch"] = [int(i) for i in watch]
+    _watch(run, engine, watch, pts.shape[0], extra)
     medium = Medium.from_points(pts, r, period=DEFAULT_PERIOD)
-    result = run(program, medium, rounds=rounds, environment=Environment(), rng=rng,
+    env = Environment()
+    if scenario == "default":
+        from .compare import runner as _runner
+        from .compare import scenario as _scenario
+
+        sc = _scenario.load_scenario(None, program=program, sets=sets)
+        env = _runner.build_environment(sc, DEFAULT_PERIOD)
+    result = run(program, medium, rounds=rounds, environment=env, rng=rng,
                  platform=platform, **extra)
     if _run:
         return result, pts.shape[0]
     value = result.final.value
     return [to_python(value, i) for i in range(pts.shape[0])]
+
+
+def _watch(run, engine, watch, n: int, extra: dict) -> None:
+    if watch:
+        if "watch" not in inspect.signature(run).parameters:
+            raise ProtoError(f"engine '{engine}' cannot watch devices", key="watch")
+        _check_trace(list(watch), n, what="watch")
+        extra["watch"] = [int(i) for i in watch]
+
+
+def _evaluate_on_scenario(program, run, extra, scenario, sets, *, devices, rounds, seed,
+                          platform, positions, radius, watch, engine, keep_run):
+    """``evaluate`` on a scenario's manifold, devices, sensors and platform."""
+    from .compare import runner as _runner
+    from .compare import scenario as _scenario
+    from .semantics.medium import Medium
+
+    sc = _scenario.apply_overrides(
+        _scenario.load_scenario(scenario, program=program, sets=sets),
+        count=devices, rounds=rounds, platform=platform, seed=seed, range=radius)
+    _drop_perturbations(sc)
+    setup = _runner.resolve(sc)
+    pts = read_positions(positions) if positions is not None else _runner._place(setup)
+    if "trace" in extra:
+        _check_trace(extra["trace"], pts.shape[0])
+    _watch(run, engine, watch, pts.shape[0], extra)
+    medium = Medium.from_points(pts, setup.radius, manifold=setup.manifold,
+                                period=setup.period)
+    env = _runner.build_environment(sc, setup.period)
+    result = run(program, medium, rounds=setup.rounds, environment=env,
+                 rng=setup.rngs["swarm"], platform=sc.platform, **extra)
+    if keep_run:
+        return result, pts.shape[0]
+    return [to_python(result.final.value, i) for i in range(pts.shape[0])]
+
+
+def _drop_perturbations(sc) -> None:
+    """``evaluate`` runs the scenario's setting, not its experiment: no
+    perturbation (a source's ``move-source`` jumps among them)."""
+    import copy
+
+    sc.perturbations = []
+    sensors = {}
+    for name, spec in sc.sensors.items():
+        spec = copy.copy(spec)
+        spec.jumps = ()
+        sensors[name] = spec
+    sc.sensors = sensors
 
 
 @dataclass

@@ -12,13 +12,18 @@ HELP = "compare the discrete swarm with the continuous reference on a scenario"
 def add_scenario_arguments(p) -> None:
     """The flags ``compare`` and ``run`` share (they override the file)."""
     p.add_argument("program", help="a .proto file")
-    p.add_argument("--scenario", metavar="FILE",
-                   help="scenario TOML (default: the embedded default scenario)")
+    p.add_argument("--scenario", metavar="FILE.toml",
+                   help="scenario TOML, complete or partial (default: the default "
+                        "scenario completed for the program; `proto-ref scenario "
+                        "--default` prints it)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
+                   help="override one scenario key, e.g. --set rounds=20 --set "
+                        "sensors.sense1.region.radius=5 (repeatable)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("-n", type=int, metavar="N", dest="count", help="number of devices")
     g.add_argument("--neighbours", type=float, metavar="K",
                    help="expected neighbourhood size (sets the count or the range)")
-    p.add_argument("--platform", metavar="P", help="platform name or TOML file")
+    p.add_argument("--platform", metavar="P", help=platform_help())
     p.add_argument("--rounds", type=int, metavar="R", help="number of rounds")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
     p.add_argument("-o", "--out", metavar="DIR", default="proto-ref-out",
@@ -55,6 +60,18 @@ def add_player_arguments(p) -> None:
                    help="rounds the HTML player holds at most; longer runs are sampled "
                         "evenly, perturbations kept (default 200; the page grows about "
                         "2 bytes per device, round and layer)")
+
+
+def platform_help(default: str | None = None) -> str:
+    from ..platforms import BUNDLED
+
+    tail = f" (default {default})" if default else ""
+    return f"platform: one of {', '.join(BUNDLED)}, or a platform TOML file{tail}"
+
+
+def print_warnings(lines) -> None:
+    for line in lines:
+        print(line, file=sys.stderr)
 
 
 def overrides(args) -> dict:
@@ -98,8 +115,9 @@ def run(args) -> int:
 
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
-                         path=tuple(args.path), **overrides(args))
+                         path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
     report.player_rounds = args.player_rounds
+    print_warnings(report.data.get("warnings", ()))
     console = Console()
     console.print(report.summary_table())
     for line in report.violation_lines():

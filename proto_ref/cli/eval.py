@@ -13,13 +13,26 @@ _SHOWN = 5   # devices listed before the summary when there are many
 
 def add_arguments(p) -> None:
     p.add_argument("source", metavar="EXPR|FILE", help="Proto text or a .proto file")
-    p.add_argument("-n", "--devices", type=int, default=1, help="number of devices (default 1)")
-    p.add_argument("--rounds", type=int, default=1, help="rounds to run (default 1)")
-    p.add_argument("--engine", default="reference", help="engine (default reference)")
+    from ..api import ENGINES
+    from .compare import platform_help
+
+    p.add_argument("-n", "--devices", type=int, default=None,
+                   help="number of devices (default 1, or the scenario's)")
+    p.add_argument("--rounds", type=int, default=None,
+                   help="rounds to run (default 1, or the scenario's)")
+    p.add_argument("--engine", default="reference", choices=list(ENGINES),
+                   help="engine: reference (the continuous semantics on the devices) or vm "
+                        "(compiler, VM and kernel on the platform); default reference")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--positions", metavar="FILE.csv", help="device positions, columns x,y[,z]")
     p.add_argument("--radius", type=float, help="communication range (default 15)")
-    p.add_argument("--platform", default="sim", help="platform for engines that use one")
+    p.add_argument("--platform", default=None,
+                   help=platform_help("sim, or the scenario's") + "; used by --engine vm")
+    p.add_argument("--scenario", metavar="FILE.toml",
+                   help="run on a scenario's manifold, devices, sensors and platform "
+                        "(without it, sensors read the default scenario's regions)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
+                   help="override one scenario key (repeatable)")
     p.add_argument("--json", action="store_true", help="print the values as JSON")
     p.add_argument("--trace", type=_device_ids, metavar="DEVICES",
                    help="comma-separated device ids whose execution the VM prints "
@@ -43,8 +56,13 @@ def _device_ids(text: str) -> list[int]:
 
 
 def _fmt(v) -> str:
+    from ..runtime import symbol_name
+
     if isinstance(v, list):
         return "(" + " ".join(_fmt(x) for x in v) + ")"
+    name = symbol_name(v) if math.isfinite(v) else None
+    if name is not None:
+        return f"'{name}"
     if math.isnan(v):
         return "nan"
     if math.isinf(v):
@@ -53,8 +71,12 @@ def _fmt(v) -> str:
 
 
 def _json_safe(v):
+    from ..runtime import symbol_name
+
     if isinstance(v, list):
         return [_json_safe(x) for x in v]
+    if math.isfinite(v) and symbol_name(v) is not None:
+        return {"symbol": symbol_name(v)}
     if math.isfinite(v):
         return v
     return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
@@ -73,13 +95,29 @@ def _summary(values) -> str:
     return "\n".join(lines)
 
 
+def _warnings(args) -> list[str]:
+    """What the scenario leaves undefined for the program (one line each)."""
+    from ..api import load_program
+    from ..compare import scenario as S
+    from ..compare.derive import warnings
+
+    prog = load_program(args.source, path=tuple(args.path))
+    return warnings(prog, S.load_scenario(args.scenario, program=prog, sets=args.sets))
+
+
 def run(args) -> int:
+    import sys
+
     from ..api import evaluate_run
 
+    if args.scenario is not None:
+        for line in _warnings(args):
+            print(line, file=sys.stderr)
     got = evaluate_run(args.source, devices=args.devices, rounds=args.rounds,
                        engine=args.engine, seed=args.seed, path=tuple(args.path),
                        platform=args.platform, positions=args.positions, radius=args.radius,
-                       trace=args.trace, watch=args.watch or ())
+                       trace=args.trace, watch=args.watch or (),
+                       scenario=args.scenario or "default", sets=tuple(args.sets))
     values = got.values
     if args.json:
         doc = {"ok": True, "values": [_json_safe(v) for v in values]}

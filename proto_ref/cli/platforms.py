@@ -88,15 +88,48 @@ def run(args) -> int:
                          default=str))
         return 0
     from rich.console import Console
+
+    console = Console()
+    summaries = [rows(p) for p in platforms]
+    for group in column_groups(summaries, console.width):
+        console.print(_table(group))
+    return 0
+
+
+def _longest_word(text: str) -> int:
+    return max((len(w) for w in text.split()), default=0)
+
+
+def _column_width(summary: dict) -> int:
+    # a column no narrower than its longest word, so rich wraps between words
+    return max(_longest_word(v) for v in summary.values())
+
+
+def column_groups(summaries: list, width: int) -> list[list]:
+    """Platforms split into tables that fit ``width`` columns without
+    breaking a word (one platform per table at worst)."""
+    figure = max(len(f) for f in summaries[0]) + 3
+    groups, current, used = [], [], figure + 1
+    for s in summaries:
+        w = _column_width(s) + 4      # padding, the border and rich's rounding
+        if current and used + w > width:
+            groups.append(current)
+            current, used = [], figure + 1
+        current.append(s)
+        used += w
+    if current:
+        groups.append(current)
+    return groups
+
+
+def _table(summaries: list):
     from rich.table import Table
 
     # one column per platform, one row per figure: reads like the paper's list
     table = Table(title="proto-ref platforms (seed paper Sect. 3.3.2)", show_lines=False)
-    summaries = [rows(p) for p in platforms]
-    table.add_column("figure", style="bold")
+    table.add_column("figure", style="bold", no_wrap=True)
     for r in summaries:
-        table.add_column(r["platform"], overflow="fold")
+        table.add_column(r["platform"], overflow="fold", min_width=_column_width(r))
     for fig in list(summaries[0])[1:]:
         table.add_row(fig, *(r[fig] for r in summaries))
-    Console().print(table)
-    return 0
+    return table

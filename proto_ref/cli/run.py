@@ -7,7 +7,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .compare import Progress, add_player_arguments, add_scenario_arguments, overrides
+from .compare import (Progress, add_player_arguments, add_scenario_arguments, overrides,
+                      print_warnings)
 
 HELP = "run a program on the discrete swarm only; write PNG snapshots, a GIF, a player"
 
@@ -30,7 +31,9 @@ def run(args) -> int:
 
     with Progress(total=3) as progress:
         trace, setup = swarm_only(args.program, args.scenario, progress=progress,
-                                  path=tuple(args.path), **overrides(args))
+                                  path=tuple(args.path), sets=tuple(args.sets),
+                                  **overrides(args))
+        print_warnings(setup.warnings)
         progress.step("drawing")
         frames = A.frames_from_trace(trace)
         lo, hi = setup.manifold.bounds()

@@ -30,21 +30,20 @@ def _bindings(program) -> dict:
     return out
 
 
-def _cone(program, roots) -> set:
-    """Primitive names in the dependency cone of ``roots`` (over-approximate:
-    a name is followed to every expression bound to it anywhere)."""
+def cone_nodes(program, roots) -> list:
+    """Every node in the dependency cone of ``roots`` (over-approximate: a
+    name is followed to every expression bound to it anywhere)."""
     binds = _bindings(program)
     seen_nodes: set = set()
     seen_names: set = set()
-    ops: set = set()
+    out: list = []
     stack = list(roots)
     while stack:
         n = stack.pop()
         if id(n) in seen_nodes:
             continue
         seen_nodes.add(id(n))
-        if isinstance(n, core.Prim):
-            ops.add(n.op)
+        out.append(n)
         if isinstance(n, core.Var) and n.name not in seen_names:
             seen_names.add(n.name)
             stack.extend(binds.get(n.name, ()))
@@ -56,7 +55,53 @@ def _cone(program, roots) -> set:
             if d is not None:
                 stack.append(d.body)
         stack.extend(core.children(n))
-    return ops
+    return out
+
+
+def _cone(program, roots) -> set:
+    """Primitive names in the dependency cone of ``roots``."""
+    return {n.op for n in cone_nodes(program, roots) if isinstance(n, core.Prim)}
+
+
+# sensor primitive -> the scenario's [sensors] key (sense takes its index)
+_SENSOR_PRIMS = {"is-orange": "sense1", "is-purple": "sense2", "is-light": "is-light",
+                 "button": "button"}
+
+
+def sensors_read(program, roots=None) -> set:
+    """The scenario sensor keys (``sense1``, ``is-light``, ...) the output
+    reads. ``(sense i)`` with ``i`` not a constant (nor a name bound only to
+    constants) counts as reading each of sense 1–3."""
+    roots = [program.main] if roots is None else roots
+    binds = _bindings(program)
+    out = set()
+    for n in cone_nodes(program, roots):
+        if not isinstance(n, core.Prim):
+            continue
+        if n.op in _SENSOR_PRIMS:
+            out.add(_SENSOR_PRIMS[n.op])
+        elif n.op == "sense" and n.args:
+            out |= {f"sense{int(i)}" for i in _constants(n.args[0], binds)
+                    if i in (1, 2, 3)}
+    return out
+
+
+def _constants(e, binds, depth=0) -> set:
+    """The constant values an index expression may take (1–3 when unknown)."""
+    if isinstance(e, core.Lit) and isinstance(e.value, (int, float)) \
+            and not isinstance(e.value, bool):
+        return {int(e.value)}
+    if isinstance(e, core.Var) and depth < 20 and binds.get(e.name):
+        vals = set()
+        for b in binds[e.name]:
+            vals |= _constants(b, binds, depth + 1)
+        return vals
+    return {1, 2, 3}
+
+
+def moves(program) -> bool:
+    """Whether ``mov`` reaches the program's output (the robots move)."""
+    return "mov" in _cone(program, [program.main])
 
 
 def abstraction_violations(program, actuator: str | None = None) -> list[str]:

@@ -43,6 +43,7 @@ class Setup:
     period: float
     rounds: int
     rngs: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
 
 def _relocate(sc: S.Scenario, err: ScenarioError, prefix: str) -> ScenarioError:
@@ -221,6 +222,9 @@ def load_program(program, path=()):
 
     if isinstance(program, Program):
         return program, getattr(program, "filename", "<program>"), None
+    from ..filekind import check_program
+
+    check_program(program)
     if isinstance(program, Path) or (isinstance(program, str) and "\n" not in program and (
             program.endswith(".proto") or Path(program).is_file())):
         p = Path(program)
@@ -400,7 +404,18 @@ class _NoProgress:
         pass
 
 
-def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> Report:
+def load_setup(program, scenario, path, sets, overrides):
+    """(Program, file, text, Scenario, warnings): the scenario completed for
+    the program (see ``derive.py``) and the flags over it."""
+    from .derive import warnings as scenario_warnings
+
+    prog, prog_file, prog_text = load_program(program, path)
+    sc = S.apply_overrides(S.load_scenario(scenario, program=prog, sets=sets), **overrides)
+    return prog, prog_file, prog_text, sc, scenario_warnings(prog, sc)
+
+
+def compare(program, scenario=None, *, progress=None, path=(), sets=(),
+            **overrides) -> Report:
     """Run the swarm and the reference on one scenario and compare them.
 
     Args:
@@ -410,6 +425,7 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
         progress: an object with ``step(what)`` / ``done(what)`` (the CLI's
             progress bar); None for silence.
         path: extra library search directories for the program.
+        sets: ``"key=value"`` overrides of single scenario keys (``--set``).
         **overrides: ``count``, ``neighbours``, ``range``, ``platform``,
             ``rounds``, ``duration``, ``seed``, ``motion``,
             ``points_per_neighbourhood``, ``refine`` — over the file's values.
@@ -419,8 +435,8 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
     """
     t0 = time.perf_counter()
     progress = progress or _NoProgress()
-    sc = S.apply_overrides(S.load_scenario(scenario), **overrides)
-    prog, prog_file, prog_text = load_program(program, path)
+    prog, prog_file, prog_text, sc, warnings = load_setup(program, scenario, path, sets,
+                                                          overrides)
     setup = resolve(sc)
     check_actuators(prog, sc)
     env = build_environment(sc, setup.period)
@@ -478,6 +494,7 @@ def compare(program, scenario=None, *, progress=None, path=(), **overrides) -> R
                   "info": {k: v for k, v in swarm.info.items()
                            if isinstance(v, (int, float, str, bool))}},
         "outputs": outputs,
+        "warnings": warnings,
         "timing": timing,
         "series": series,
         "manifold_bounds": [np.asarray(lo).tolist(), np.asarray(hi).tolist()],
@@ -516,12 +533,13 @@ def _settled_references(prog, sc, setup, mesh, plan, progress, timing):
     return out
 
 
-def swarm_only(program, scenario=None, *, progress=None, path=(), **overrides):
-    """Run only the discrete swarm of a scenario: (Trace, Setup)."""
+def swarm_only(program, scenario=None, *, progress=None, path=(), sets=(), **overrides):
+    """Run only the discrete swarm of a scenario: (Trace, Setup); the
+    scenario's warnings are ``setup.warnings``."""
     progress = progress or _NoProgress()
-    sc = S.apply_overrides(S.load_scenario(scenario), **overrides)
-    prog, _, _ = load_program(program, path)
+    prog, _, _, sc, warnings = load_setup(program, scenario, path, sets, overrides)
     setup = resolve(sc)
+    setup.warnings = warnings
     env = build_environment(sc, setup.period)
     positions = _place(setup)
     progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")

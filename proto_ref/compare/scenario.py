@@ -490,9 +490,12 @@ def _top(ch: _Checker, sc: Scenario, data: dict) -> None:
 # ---------------------------------------------------------------------------
 # Entry points
 
-def parse_scenario(text: str, filename: str = "<scenario>") -> Scenario:
+def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None = None,
+                   sets=()) -> Scenario:
     """Validate a scenario text. Times given in seconds stay open until
-    ``finish_times`` knows the round period."""
+    ``finish_times`` knows the round period. ``base`` is the default a
+    partial scenario (no [manifold]) completes; ``sets`` are ``key=value``
+    overrides (see ``derive.py``)."""
     remember_source(filename, text)
     sc = Scenario(file=filename, text=text)
     try:
@@ -500,6 +503,10 @@ def parse_scenario(text: str, filename: str = "<scenario>") -> Scenario:
     except tomllib.TOMLDecodeError as e:
         line, col = _toml_position(str(e))
         raise ScenarioError(f"not valid TOML: {e}", span=Span(filename, line, col)) from None
+    if base is not None or sets:
+        from .derive import apply_sets, complete
+
+        data = apply_sets(complete(data, base), sets)
     ch = _Checker(sc)
     _top(ch, sc, data)
     if "devices" in data:
@@ -528,14 +535,26 @@ def default_scenario() -> Scenario:
     return parse_scenario(DEFAULT_TOML, "<default scenario>")
 
 
-def load_scenario(scenario=None) -> Scenario:
-    """A scenario from a path, a TOML text, a dict, or None (the default)."""
+def load_scenario(scenario=None, *, program=None, sets=()) -> Scenario:
+    """A scenario from a path, a TOML text, a dict, or None (the default).
+
+    ``program`` completes the default (its sensors, motion when it moves),
+    which a partial scenario (no [manifold]) is read over; ``sets`` are
+    ``key=value`` overrides. See ``derive.py``.
+    """
+    from .derive import default_toml
+
+    base_text = default_toml(program)
     if scenario is None:
-        return default_scenario()
+        return parse_scenario(base_text, "<default scenario>", sets=sets)
     if isinstance(scenario, Scenario):
         return scenario
+    base = tomllib.loads(base_text)
     if isinstance(scenario, dict):
-        return parse_scenario(_dump_toml(scenario), "<scenario dict>")
+        return parse_scenario(_dump_toml(scenario), "<scenario dict>", base=base, sets=sets)
+    from ..filekind import check_scenario
+
+    check_scenario(scenario)
     if isinstance(scenario, Path) or (isinstance(scenario, str) and "\n" not in scenario
                                       and scenario.endswith(".toml")):
         p = Path(scenario)
@@ -546,9 +565,9 @@ def load_scenario(scenario=None) -> Scenario:
                                 span=Span(str(p))) from None
         except UnicodeDecodeError:
             raise ScenarioError("scenario file is not UTF-8 text", span=Span(str(p))) from None
-        return parse_scenario(text, str(p))
+        return parse_scenario(text, str(p), base=base, sets=sets)
     if isinstance(scenario, str):
-        return parse_scenario(scenario, "<scenario>")
+        return parse_scenario(scenario, "<scenario>", base=base, sets=sets)
     raise ScenarioError(f"a scenario is a path, TOML text or dict, not {type(scenario).__name__}")
 
 

@@ -118,6 +118,13 @@ class ProtoError(Exception):
         return f"{self.location}: {self.message}"
 
 
+
+class UsageError(ProtoError):
+    """A command used wrongly (a file of the wrong kind where another is
+    expected, a bad flag value): exit 64 like argparse's own errors."""
+
+    usage = True
+
 class ProtoSyntaxError(ProtoError):
     """Text that is not a well-formed s-expression program."""
 

@@ -91,9 +91,12 @@ def test_cli_eval_summarises_many_devices(capsys):
 
 def test_cli_eval_errors_exit_65(capsys):
     assert main(["eval", "(+ (tup 1 2) 3)"]) == 65
-    assert main(["eval", "1", "--engine", "warp"]) == 65
+    # an unknown engine is a bad flag value: a usage error listing the choices
+    with pytest.raises(SystemExit) as e:
+        main(["eval", "1", "--engine", "warp"])
+    assert e.value.code == 64
     err = capsys.readouterr().err
-    assert "Traceback" not in err and "unknown engine" in err
+    assert "Traceback" not in err and "invalid choice: 'warp'" in err and "vm" in err
 
 
 def test_reference_on_a_scenario_runs_on_its_fine_mesh():

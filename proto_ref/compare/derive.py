@@ -1,0 +1,125 @@
+"""The default scenario derived from the program, partial scenarios, and
+``--set key=value``.
+
+With no ``--scenario`` a program runs on the default scenario with what it
+needs: every sensor it reads gets a region (the default defines ``sense1``
+and ``is-light``; ``sense2``, ``sense3`` and ``button`` get disks in the
+other corners) and motion is on when ``mov`` reaches its output.
+
+A scenario file without a ``[manifold]`` table is a partial override of
+that default: each top-level key or table it leaves out comes from the
+default (a table it gives replaces the default's whole, except
+``[reference]``, merged key by key). ``--set key=value`` (dotted keys,
+TOML values) then overrides single keys of the result.
+
+``warnings`` names, in one line each, what makes a comparison empty: a
+sensor the program reads that the scenario does not define (it reads 0
+everywhere) and ``mov`` driven with motion off (the robots stay still).
+"""
+
+from __future__ import annotations
+
+import tomllib
+
+from ..language.errors import UsageError
+from . import scenario as S
+from .cone import moves, sensors_read
+
+# regions for the sensors the default leaves undefined, away from sense1
+# (lower left) and is-light (upper middle): a destination, a base, a button
+EXTRA_SENSORS = {
+    "sense2": ("the destination region (sense 2)", (85.0, 85.0), 8.0),
+    "sense3": ("a third region (sense 3)", (15.0, 85.0), 8.0),
+    "button": ("devices whose button is pressed", (85.0, 15.0), 8.0),
+}
+_MERGED_TABLES = ("reference",)
+_EXCLUSIVE = (("rounds", "duration"),)
+
+
+def default_toml(program=None) -> str:
+    """The default scenario's TOML text, completed for ``program``."""
+    text = S.DEFAULT_TOML
+    if program is None:
+        return text
+    read = sensors_read(program)
+    extra = ""
+    for name in S.SENSOR_NAMES:
+        if name in read and name in EXTRA_SENSORS and f"[sensors.{name}]" not in text:
+            what, (x, y), r = EXTRA_SENSORS[name]
+            extra += (f"\n# {what}: added because the program reads it\n[sensors.{name}]\n"
+                      f"region = {{ shape = \"disk\", center = [{x}, {y}], radius = {r} }}\n")
+    if extra:
+        text = text.replace("\n[reference]", extra + "\n[reference]", 1)
+    if moves(program):
+        text = text.replace("motion = false",
+                            "motion = true   # the program drives mov", 1)
+    return text
+
+
+def complete(data: dict, base: dict | None) -> dict:
+    """A partial scenario (no [manifold]) over the default's data."""
+    if base is None or "manifold" in data:
+        return data
+    out = {k: v for k, v in base.items()}
+    for pair in _EXCLUSIVE:
+        if any(k in data for k in pair):
+            for k in pair:
+                out.pop(k, None)
+    for k, v in data.items():
+        if k in _MERGED_TABLES and isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = {**out[k], **v}
+        else:
+            out[k] = v
+    return out
+
+
+def parse_set(item: str) -> tuple[tuple, object]:
+    """``"devices.count=200"`` -> (("devices", "count"), 200); a value that
+    is not TOML (``platform=swarmbot``) is a string."""
+    key, sep, value = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise UsageError(f"--set {item!r}: expected key=value, e.g. --set rounds=20",
+                         key="--set")
+    try:
+        v = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        v = value.strip()
+    return tuple(key.split(".")), v
+
+
+def apply_sets(data: dict, sets) -> dict:
+    """Each ``key=value`` of ``sets`` into a copy of ``data``."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for item in sets:
+        path, v = parse_set(item) if isinstance(item, str) else item
+        d = data
+        for k in path[:-1]:
+            if not isinstance(d.get(k), dict):
+                d[k] = {}
+            d = d[k]
+        d[path[-1]] = v
+        if path == ("rounds",):
+            data.pop("duration", None)
+        elif path == ("duration",):
+            data.pop("rounds", None)
+    return data
+
+
+def warnings(program, sc) -> list[str]:
+    """One line per reason the comparison would be empty or misleading."""
+    out = []
+    for name in sorted(sensors_read(program)):
+        if name not in sc.sensors:
+            out.append(f"warning: the program reads {_sensor_words(name)} but the scenario "
+                       f"defines no [sensors.{name}]: it reads 0 everywhere")
+    if moves(program) and not sc.motion:
+        out.append("warning: the program drives mov but the scenario has motion = false: "
+                   "the robots stay still (set motion = true)")
+    return out
+
+
+def _sensor_words(name: str) -> str:
+    return f"(sense {name[-1]})" if name.startswith("sense") else f"({name})"

@@ -1,0 +1,180 @@
+"""What a newcomer types gets a meaningful answer: the derived default
+scenario, warnings, file-kind errors, flags, symbols, platforms."""
+
+import glob
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from proto_ref import load, parse
+from proto_ref.cli import main
+from proto_ref.compare import scenario as S
+from proto_ref.compare.cone import moves, sensors_read
+from proto_ref.compare.derive import apply_sets, default_toml, parse_set, warnings
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# --------------------------------------------------------------- what a program needs
+
+def test_sensors_read_follow_the_cone_and_constant_indices():
+    p = parse("(def f (i) (sense i)) (tup (f 2) (is-orange) (button))")
+    assert sensors_read(p) == {"sense1", "sense2", "button"}
+    assert sensors_read(parse("(+ 1 2)")) == set()
+    assert moves(parse("(mov (tup 1 0))")) and not moves(parse("(sense 1)"))
+
+
+def test_default_is_completed_for_the_program():
+    p = parse("(mov (tup (sense 2) (sense 3)))")
+    sc = S.load_scenario(None, program=p)
+    assert {"sense1", "sense2", "sense3", "is-light"} <= set(sc.sensors)
+    assert sc.motion is True
+    # without a program the default is the plain one
+    assert S.load_scenario(None).motion is False and "sense2" not in S.load_scenario(None).sensors
+
+
+def test_every_example_runs_on_a_scenario_that_defines_what_it_reads():
+    """Each example program, on its own scenario or the derived default,
+    defines every sensor it reads and moves when it drives mov."""
+    for f in sorted(glob.glob(str(EXAMPLES / "*.proto"))):
+        prog = load(f)
+        own = Path(f).with_suffix(".toml")
+        sc = S.load_scenario(str(own) if own.exists() else None, program=prog)
+        assert warnings(prog, sc) == [], f
+
+
+def test_warnings_name_an_undefined_sensor_and_mov_without_motion():
+    p = parse("(mov (tup (sense 2) 0))")
+    sc = S.load_scenario(S.DEFAULT_TOML)     # a complete file: nothing is added
+    lines = warnings(p, sc)
+    assert any("(sense 2)" in w and "[sensors.sense2]" in w for w in lines)
+    assert any("motion = false" in w for w in lines)
+    assert all("\n" not in w for w in lines)
+
+
+# --------------------------------------------------------------- partial scenarios, --set
+
+def test_a_partial_scenario_completes_the_default():
+    sc = S.load_scenario("rounds = 20\n[reference]\nrefine = false\n")
+    assert sc.rounds == 20 and sc.manifold["kind"] == "box" and sc.count == 400
+    assert sc.refine is False and sc.points_per_neighbourhood == 100
+    sc = S.load_scenario("duration = 5.0\n")
+    assert sc.rounds is None and sc.duration == 5.0
+
+
+def test_set_overrides_single_keys():
+    assert parse_set("devices.count=50") == (("devices", "count"), 50)
+    assert parse_set("platform=swarmbot") == (("platform",), "swarmbot")
+    data = apply_sets({"rounds": 3, "devices": {"count": 1}},
+                      ["devices.count=7", "duration=2.5"])
+    assert data == {"devices": {"count": 7}, "duration": 2.5}
+    sc = S.load_scenario(None, sets=["rounds=12", "sensors.sense1.region.radius=3.0"])
+    assert sc.rounds == 12 and sc.sensors["sense1"].region.radius == 3.0
+
+
+def test_scenario_verb_prints_a_default_that_parses(capsys):
+    code, out, _ = run(capsys, "scenario", "--default", "--program",
+                       EXAMPLES / "channel.proto")
+    assert code == 0
+    data = tomllib.loads(out)
+    assert "sense2" in data["sensors"] and data["manifold"]["kind"] == "box"
+    assert S.parse_scenario(out).sensors.keys() >= {"sense1", "sense2"}
+    assert run(capsys, "scenario")[0] == 64
+
+
+# --------------------------------------------------------------- files of the wrong kind
+
+@pytest.mark.parametrize("argv,words", [
+    (["compare", EXAMPLES / "distance-to.toml"], "a scenario (TOML), not a program"),
+    (["compare", EXAMPLES], "a directory, not a program"),
+    (["compare", EXAMPLES / "distance-to.proto", "--scenario", EXAMPLES / "dilate.proto"],
+     "a program, not a scenario"),
+    (["eval", EXAMPLES / "distance-to.toml"], "a scenario (TOML), not a program"),
+])
+def test_a_file_of_the_wrong_kind_says_so(capsys, argv, words):
+    code, _, err = run(capsys, *argv)
+    assert code == 64 and words in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------- flags
+
+def test_version_and_choices(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and "proto-ref 0." in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    out = capsys.readouterr().out
+    assert "{reference,vm}" in out and "swarmbot" in out
+
+
+def test_a_mistyped_flag_gets_a_suggestion(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["compare", "--senario", "x.toml", "p.proto"])
+    assert e.value.code == 64
+    assert "did you mean --scenario?" in capsys.readouterr().err
+
+
+def test_a_bad_flag_value_is_a_usage_error(capsys):
+    code, _, err = run(capsys, "compare", EXAMPLES / "distance-to.proto", "--rounds", "0")
+    assert code == 64 and "--rounds" in err
+
+
+# --------------------------------------------------------------- eval
+
+def test_eval_prints_symbols_by_name(capsys):
+    assert run(capsys, "eval", "'stop")[1].strip() == "'stop"
+    assert run(capsys, "eval", "(tup 'go 1)")[1].strip() == "('go 1)"
+
+
+def test_eval_defines_the_sensors_a_program_reads(capsys):
+    """README tour line: distance-to on 200 devices is finite, not all inf."""
+    code, out, _ = run(capsys, "eval", "-n", "60", "--rounds", "15",
+                       EXAMPLES / "distance-to.proto")
+    assert code == 0
+    assert "min 0" in out and "max" in out
+
+
+def test_eval_on_a_scenario(capsys):
+    code, out, err = run(capsys, "eval", "--scenario", EXAMPLES / "flock.toml", "-n", "20",
+                         "--rounds", "2", "(sense 2)")
+    assert code == 0 and "[sensors.sense2]" in err and "(20 devices)" in out
+
+
+# --------------------------------------------------------------- platforms
+
+def test_platform_sensors_exist_in_the_language():
+    from proto_ref.language.primitives import all_names
+    from proto_ref.platforms import BUNDLED, load_platform
+
+    names = set(all_names()) | {"*"}
+    for b in BUNDLED:
+        p = load_platform(b)
+        assert set(p.devices.sensors) <= names, b
+        assert set(p.devices.actuators) <= names, b
+
+
+def test_platforms_wrap_between_words(monkeypatch, capsys):
+    import re
+
+    from proto_ref.cli.platforms import rows
+    from proto_ref.platforms import BUNDLED, load_platform
+
+    monkeypatch.setenv("COLUMNS", "80")
+    code, out, _ = run(capsys, "platforms")
+    assert code == 0 and max(len(line) for line in out.splitlines()) <= 80
+    words = {w for b in BUNDLED for k, v in rows(load_platform(b)).items()
+             for w in f"{k} {v}".split()}
+    words |= set("figure proto-ref platforms (seed paper Sect. 3.3.2)".split())
+    cells = {c.strip() for line in out.splitlines() for c in re.split("[│┃]", line)}
+    for cell in cells:
+        for w in cell.split():
+            assert w in words or not any(ch.isalnum() for ch in w), w   # no cut word
