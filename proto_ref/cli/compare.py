@@ -27,7 +27,10 @@ def add_scenario_arguments(p) -> None:
     p.add_argument("--rounds", type=int, metavar="R", help="number of rounds")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
     p.add_argument("-o", "--out", metavar="DIR", default="proto-ref-out",
-                   help="output directory (default: proto-ref-out)")
+                   help="output directory; each run writes its own folder "
+                        "DIR/<program>-<scenario>/ (default DIR: proto-ref-out)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the run's folder if an earlier run wrote it")
     p.add_argument("--path", metavar="DIR", action="append", default=[],
                    help="extra library directory for the program (repeatable)")
 
@@ -74,6 +77,25 @@ def print_warnings(lines) -> None:
         print(line, file=sys.stderr)
 
 
+def run_name(program: str, scenario: str | None) -> str:
+    """``<program>-<scenario>``, as ``Report.run_name`` names it."""
+    prog = Path(program).stem if Path(program).suffix == ".proto" else "program"
+    scen = Path(scenario).stem if scenario and "\n" not in scenario else "default"
+    return f"{prog or 'program'}-{scen or 'default'}"
+
+
+def run_folder(args) -> Path:
+    """DIR/<program>-<scenario>/, refused before the run if an earlier run
+    wrote it and ``--force`` is not given."""
+    from ..language.errors import UsageError
+
+    folder = Path(args.out) / run_name(args.program, args.scenario)
+    if folder.is_dir() and any(folder.iterdir()) and not args.force:
+        raise UsageError(f"{folder} holds an earlier run", key="--out",
+                         hint="pass --force to overwrite it, or -o another directory")
+    return folder
+
+
 def overrides(args) -> dict:
     return {"count": args.count, "neighbours": args.neighbours, "platform": args.platform,
             "rounds": args.rounds, "seed": args.seed}
@@ -113,6 +135,7 @@ def run(args) -> int:
 
     from ..compare import compare
 
+    folder = run_folder(args)
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
                          path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
@@ -122,9 +145,8 @@ def run(args) -> int:
     console.print(report.summary_table())
     for line in report.violation_lines():
         console.print(line, style="yellow")
-    stem = Path(args.program).stem or "report"
-    written = report.write(args.out, json_path=args.json, plots=not args.no_plots,
-                           html_page=args.html, stem=stem)
+    written = report.write(folder, json_path=args.json, plots=not args.no_plots,
+                           html_page=args.html)
     print("wrote:", file=sys.stderr)
     for p in written:
         print(f"  {p}", file=sys.stderr)

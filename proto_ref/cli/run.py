@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 
 from .compare import (Progress, add_player_arguments, add_scenario_arguments, overrides,
-                      print_warnings)
+                      print_warnings, run_folder)
 
 HELP = "run a program on the discrete swarm only; write PNG snapshots, a GIF, a player"
 
@@ -29,6 +29,7 @@ def run(args) -> int:
     from ..compare.report import atomic_write, _png_bytes
     from ..viz import animate as A
 
+    out = run_folder(args)
     with Progress(total=3) as progress:
         trace, setup = swarm_only(args.program, args.scenario, progress=progress,
                                   path=tuple(args.path), sets=tuple(args.sets),
@@ -40,7 +41,6 @@ def run(args) -> int:
         bounds = (lo, hi)
         vmin, vmax = A._limits(frames)
         stem = Path(args.program).stem or "run"
-        out = Path(args.out)
         written = []
         k = max(1, min(args.snapshots, len(frames)))
         picks = sorted({round(i * (len(frames) - 1) / max(k - 1, 1)) for i in range(k)})

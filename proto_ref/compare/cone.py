@@ -111,6 +111,11 @@ def abstraction_violations(program, actuator: str | None = None) -> list[str]:
     else:
         roots = [n for r in [program.main, *(d.body for d in program.defs)]
                  for n in core.walk(r) if isinstance(n, core.Prim) and n.op == actuator]
+    return violations_in(program, roots)
+
+
+def violations_in(program, roots) -> list[str]:
+    """Non-continuous primitives in the dependency cone of ``roots``."""
     bad = set()
     for op in _cone(program, roots):
         p = lookup(op)

@@ -30,6 +30,8 @@ class Planned:
     kind: str
     actuator: str | None
     violations: list = field(default_factory=list)
+    element: int | None = None     # one element of a tuple output, compared alone
+    sensor: str | None = None      # the sensor region the output depends on
 
     @property
     def truth(self) -> str:
@@ -39,17 +41,22 @@ class Planned:
 # ---------------------------------------------------------------------------
 # Planning
 
-def output_value(record, actuator: str | None):
+def output_value(record, actuator: str | None, element: int | None = None):
     """The compared value of one round: the program's value or an actuator
-    (its null value, zero, where it was not driven)."""
+    (its null value, zero, where it was not driven); ``element`` picks one
+    element of a tuple."""
     if actuator is None:
-        return record.value
-    got = record.actuators.get(actuator)
-    n = record.positions.shape[0]
-    if got is None:
-        return np.zeros(n)
-    value, mask = got
-    return _masked(value, np.asarray(mask, bool))
+        value = record.value
+    else:
+        got = record.actuators.get(actuator)
+        n = record.positions.shape[0]
+        if got is None:
+            return np.zeros(n)
+        value, mask = got
+        value = _masked(value, np.asarray(mask, bool))
+    if element is not None and isinstance(value, tuple):
+        return value[element]
+    return value
 
 
 def _masked(value, mask):
@@ -77,9 +84,51 @@ def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
                            (*key, "kind"), hint="use kind = 'scalar' or 'boolean'")
         if kind == "motion" and not sc.motion:
             raise sc.error("a motion output needs motion = true", (*key, "kind"))
+        sensor = s.sensor or _sensor_of(program, s, sc)
+        if kind == "elements":
+            plan += _elements(program, s, sample, sensor)
+            continue
         plan.append(Planned(s, s.name, kind, s.actuator,
-                            abstraction_violations(program, s.actuator)))
+                            abstraction_violations(program, s.actuator), sensor=sensor))
     return plan
+
+
+def _sensor_of(program, s: OutputSpec, sc: Scenario) -> str | None:
+    """The defined sensor the output reads (sense1 first), else None."""
+    from .cone import sensors_read
+    from .scenario import SENSOR_NAMES
+
+    roots = None if s.actuator is None else _actuator_roots(program, s.actuator)
+    read = sensors_read(program, roots)
+    return next((n for n in SENSOR_NAMES if n in read and n in sc.sensors), None)
+
+
+def _actuator_roots(program, actuator: str) -> list:
+    from ..language import core
+
+    return [n for r in [program.main, *(d.body for d in program.defs)]
+            for n in core.walk(r) if isinstance(n, core.Prim) and n.op == actuator]
+
+
+def _elements(program, s: OutputSpec, sample, sensor) -> list:
+    """A tuple that is not a vector (not mov, not kind = 'vector'): each
+    element is its own output, named ``<name>_<i>``."""
+    from ..language import core
+
+    parts = program.main.args if (s.actuator is None and isinstance(program.main, core.Prim)
+                                  and program.main.op == "tup") else ()
+    from .cone import violations_in
+
+    out = []
+    bad = abstraction_violations(program, s.actuator)
+    for i, v in enumerate(sample):
+        if i < len(parts):
+            bad = violations_in(program, [parts[i]])
+        kind = "vector" if isinstance(v, tuple) else (
+            "boolean" if i < len(parts) and returns_boolean(program, parts[i]) else "scalar")
+        out.append(Planned(s, f"{s.name}_{i}", kind, s.actuator, bad, element=i,
+                           sensor=sensor))
+    return out
 
 
 def check_actuators(program, sc: Scenario) -> None:
@@ -105,7 +154,9 @@ def _auto_kind(program, s: OutputSpec, sc: Scenario, swarm) -> str:
         return "motion" if sc.motion else "vector"
     sample = output_value(swarm.rounds[-1], s.actuator)
     if isinstance(sample, tuple):
-        return "vector"
+        # a geometric vector only where the program says so (mov above, or
+        # kind = 'vector' in the scenario); otherwise a tuple of results
+        return "elements"
     if s.actuator is None and returns_boolean(program, program.main):
         return "boolean"
     if s.actuator is not None:
@@ -149,8 +200,8 @@ class _Reader:
             self._key, self._weights = key, self._interp.weights_for(positions)
         return self._interp(values, positions, self._weights)
 
-    def at(self, r: int, positions, actuator):
-        return self.read(output_value(self.trace.rounds[r], actuator), r, positions)
+    def at(self, r: int, positions, actuator, element=None):
+        return self.read(output_value(self.trace.rounds[r], actuator, element), r, positions)
 
 
 def _device_positions(swarm, r: int, initial, motion: bool) -> np.ndarray:
@@ -177,15 +228,37 @@ def _rows(value, mask):
 # ---------------------------------------------------------------------------
 # Covariates and truths
 
+def sensor_words(name: str) -> str:
+    """``sense1`` -> ``(sense 1)``: the sensor as the program reads it."""
+    return f"(sense {name[-1]})" if name.startswith("sense") else f"({name})"
+
+
+def distance_like(p, cov, truth, label) -> bool:
+    """Whether y = x means agreement on the estimate-vs-covariate plot: the
+    truth is the covariate, the covariate is the reference value, or the
+    reference tracks the covariate (a distance estimate) within a tenth of
+    its span."""
+    if p.truth == "covariate" or label == "reference value":
+        return True
+    if cov is None or truth is None:
+        return False
+    c, t = np.asarray(cov, float), np.asarray(truth, float)
+    ok = np.isfinite(c) & np.isfinite(t)
+    if ok.sum() < 3 or np.ptp(c[ok]) <= 0:
+        return False
+    return bool(np.median(np.abs(t[ok] - c[ok])) <= 0.1 * np.ptp(c[ok]))
+
 def _covariate(p: Planned, sc: Scenario, r: int, positions, o):
     """(values at positions, label, function of any positions or None)."""
     cov = p.spec.covariate
     if cov == "source":
-        sensor = sc.source_sensor(p.spec.sensor)
+        # the region the output depends on; an output reading no sensor has
+        # no source, and is set against the reference value instead
+        sensor = sc.source_sensor(p.sensor) if (p.sensor or p.spec.sensor) else None
         if sensor is not None:
             region = sensor.region_at(r)
-            return region.distance(positions), f"true distance to the {sensor.name} region", \
-                region.distance
+            return region.distance(positions), \
+                f"true distance to the {sensor_words(sensor.name)} region", region.distance
         cov = "reference"
     if cov == "leader":
         # elect-leader (id) elects the least identifier: the first live row
@@ -246,7 +319,7 @@ def _round_inputs(p, sc, swarm, initial, r):
     alive = _alive(rec)
     if alive.shape[0] != pos.shape[0]:
         alive = np.ones(pos.shape[0], bool)
-    o = _rows(output_value(rec, p.actuator), alive)
+    o = _rows(output_value(rec, p.actuator, p.element), alive)
     return pos[alive], o
 
 
@@ -260,7 +333,8 @@ def _truth(p, sc, reader, r, pos, o, frozen=None):
             return (c < thr).astype(float), 1.0, cov, label
         mesh_cov = cov_fn(reader.mesh_positions(r)) if cov_fn is not None else c
         return c, M.value_range(mesh_cov), cov, label
-    values = output_value(frozen if frozen is not None else reader.trace.rounds[r], p.actuator)
+    values = output_value(frozen if frozen is not None else reader.trace.rounds[r], p.actuator,
+                          p.element)
     truth = reader.read(values, r, pos)
     if cov is None and label == "reference value":
         cov = truth
@@ -280,7 +354,7 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         truth, rng_, cov, label = _truth(p, sc, reader, r, pos, o)
         per.append(M.scalar_errors(o, truth, rng_))
         if reader2 is not None and p.truth == "reference":
-            self_per.append(M.scalar_errors(reader2.at(r, pos, p.actuator), truth, rng_))
+            self_per.append(M.scalar_errors(reader2.at(r, pos, p.actuator, p.element), truth, rng_))
     last = per[-1]
     unc = dict(self_per[-1]) if self_per else ({k: 0.0 for k in SCALAR_KEYS}
                                                 if p.truth == "covariate" else {})
@@ -297,7 +371,8 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         reference_uncertainty={k: unc.get(k) for k in SCALAR_KEYS} if unc else {},
         reference_range=rng_, settle_rounds=settle, tolerance=p.spec.tolerance,
         truth=p.truth, covariate=p.spec.covariate if cov is not None else None,
-        covariate_label=label, bins=bins, devices=int(len(o)))
+        covariate_label=label, bins=bins, devices=int(len(o)),
+        distance_like=distance_like(p, cov, truth, label))
     ser = {k: [d[k] for d in per] for k in SCALAR_KEYS}
     for k in SCALAR_KEYS:
         if self_per:
@@ -348,7 +423,7 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
                 ref_now = target
             else:
                 target, rng_, _, _ = _truth(p, sc, reader, stop - 1, pos, o, frozen=frozen)
-                ref_now = reader.at(r, pos, p.actuator)
+                ref_now = reader.at(r, pos, p.actuator, p.element)
             errs.append(err_fn(o, target, rng_))
             ref_errs.append(err_fn(ref_now, target, rng_) if p.kind == "scalar"
                             else 1.0 - M.boolean_agreement(M.ref_truthy(ref_now), target))
@@ -381,7 +456,7 @@ def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         if r in window and cov is not None:
             pooled.append((cov, o, truth))
         if reader2 is not None and p.truth == "reference":
-            r2 = reader2.at(r, pos, p.actuator)
+            r2 = reader2.at(r, pos, p.actuator, p.element)
             self_ag.append(M.boolean_agreement(M.ref_truthy(r2), truth))
     edges = _edges(p, cov)
     bins = M.boolean_bins(cov, o, truth, edges) if edges is not None else []
@@ -412,10 +487,10 @@ def _vector(p, sc, setup, swarm, initial, reader, reader2, settled, R):
     per, self_per = [], []
     for r in range(R):
         pos, o = _round_inputs(p, sc, swarm, initial, r)
-        truth = reader.at(r, pos, p.actuator)
+        truth = reader.at(r, pos, p.actuator, p.element)
         per.append(M.vector_errors(o, truth))
         if reader2 is not None:
-            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
+            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator, p.element), truth))
     out = _vector_summary(per, self_per, R, last_only=not sc.motion)
     out["devices"] = int(pos.shape[0])
     ser = {k: [d[k] for d in per] for k in ("mean_angle_error", "magnitude_ratio", "rms")}
@@ -461,13 +536,13 @@ def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         w.append(M.sliced_wasserstein(robots, matter, np.random.default_rng(seed), 32,
                                       None, mass))
         pos, o = _round_inputs(p, sc, swarm, initial, r)
-        truth = reader.at(r, pos, p.actuator)
+        truth = reader.at(r, pos, p.actuator, p.element)
         per.append(M.vector_errors(o, truth))
         if reader2 is not None:
             matter2 = _matter_after(reader2, r)
             w_self.append(M.sliced_wasserstein(matter2, matter, np.random.default_rng(seed),
                                                32, mass2, mass))
-            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator), truth))
+            self_per.append(M.vector_errors(reader2.at(r, pos, p.actuator, p.element), truth))
     win = _window(R, last_only=False)
     out = _vector_summary(per, self_per, R, last_only=False)
     lo, hi = setup.manifold.bounds()
@@ -487,7 +562,7 @@ def _motion(p, sc, setup, swarm, initial, reader, reader2, settled, R):
     arr = {"positions": np.asarray(rec.positions, float)[_alive(rec)],
            "output": M.as_matrix(o), "truth": M.as_matrix(truth), "covariate": None,
            "mesh_positions": np.asarray(reader.trace.rounds[R - 1].positions, float),
-           "mesh_values": M.as_matrix(output_value(reader.trace.rounds[R - 1], p.actuator))}
+           "mesh_values": M.as_matrix(output_value(reader.trace.rounds[R - 1], p.actuator, p.element))}
     return out, ser, arr
 
 
@@ -511,7 +586,7 @@ def _arrays(p, reader, R, pos, o, truth, cov, sc=None):
     value, e.g. of an id-elected leader, would mislead)."""
     mesh_pos = reader.mesh_positions(R - 1) if not reader.motion else \
         np.asarray(reader.trace.rounds[R - 1].positions, float)
-    values = output_value(reader.trace.rounds[R - 1], p.actuator)
+    values = output_value(reader.trace.rounds[R - 1], p.actuator, p.element)
     label = "reference"
     if sc is not None and p.truth == "covariate" and not isinstance(o, tuple):
         _, _, fn = _covariate(p, sc, R - 1, pos, o)

@@ -92,6 +92,57 @@ def _umask() -> int:
     return mask
 
 
+# what each figure shows, in words (file names keep the short keys)
+FIGURE_CAPTIONS = {
+    "error_over_time": "error over time, perturbations marked",
+    "vs_distance": "swarm estimate against the covariate",
+    "agreement_bands": "agreement of the Boolean decision per band",
+    "side_by_side": "the reference and the swarm on the manifold at the last round",
+}
+
+# per-round curve key -> words for the legend
+CURVE_WORDS = {
+    "mean_relative_error": "mean |error| / range",
+    "disagreement": "fraction of devices disagreeing",
+    "mean_angle_error": "mean angle error (rad)",
+    "wasserstein": "distance between swarm and matter (sliced Wasserstein, m)",
+}
+
+
+def caption(figure: str) -> str:
+    """The figure's caption in words: '<output>: <what it shows>'."""
+    for key, words in FIGURE_CAPTIONS.items():
+        if figure == key:
+            return words
+        if figure.endswith("_" + key):
+            return f"{figure[: -len(key) - 1]}: {words}"
+    return figure.replace("_", " ")
+
+
+def _unc(o: dict, key: str) -> str:
+    """The uncertainty cell: ± the reference's mesh-to-refined difference,
+    n/a where there is none (an exact truth, or no refined run)."""
+    if o.get("truth") == "covariate":
+        return "n/a"
+    v = (o.get("reference_uncertainty") or {}).get(key)
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return "±" + _fmt(abs(v))
+
+
+def _settle_rows(o: dict):
+    """(label, value, uncertainty) rows for rounds to settle: the reference's
+    own settle time is a row of its own, not an uncertainty."""
+    for s in o.get("settle_rounds") or ():
+        when = "start" if s["perturbation"] is None else \
+            f"{s['perturbation']} @ round {s['after_round']}"
+        rounds = "not settled" if s["rounds"] is None else str(s["rounds"])
+        yield f"rounds to settle ({when})", rounds, "n/a"
+        if o.get("truth") != "covariate":
+            ref = "not settled" if s["reference_rounds"] is None else str(s["reference_rounds"])
+            yield f"  the reference's own ({when})", ref, "n/a"
+
+
 def _fmt(v) -> str:
     if v is None:
         return "—"
@@ -146,6 +197,35 @@ class Report:
         return player.section(run, max_rounds=self.player_rounds,
                               sampled_of=len(self.data["series"]["rounds"]))
 
+    _devices: dict | None = field(default=None, repr=False)
+
+    def devices(self) -> dict | None:
+        """The per-device series as a tidy table (column -> array; see
+        ``compare/devices.py``), or None for a report built without runs."""
+        if self._devices is None and self.runs is not None:
+            from .devices import device_table
+
+            r = self.runs
+            self._devices = device_table(r.plan, r.setup, r.swarm, r.initial_positions,
+                                         r.reference, r.mesh)
+        return self._devices
+
+    @property
+    def stem(self) -> str:
+        """The program's file name without ``.proto`` (``program`` for text):
+        every file of the report is named after it."""
+        f = self.data.get("program", {}).get("file") or ""
+        name = Path(f).stem if f and not f.startswith("<") else ""
+        return name or "program"
+
+    @property
+    def run_name(self) -> str:
+        """``<program>-<scenario>``: the folder a run is written to."""
+        sc = self.data.get("scenario", {})
+        f = sc.get("file") or ""
+        scen = Path(f).stem if f and not f.startswith("<") else (sc.get("name") or "default")
+        return f"{self.stem}-{scen}"
+
     @property
     def figures(self) -> dict:
         if not self._figures:
@@ -181,17 +261,11 @@ class Report:
             t.add_column(col, justify="left" if col in ("output", "metric") else "right")
         for o in self.outputs:
             first = True
-            unc = o.get("reference_uncertainty", {})
             for key, label in TABLE_ROWS.get(o["kind"], ()):
-                t.add_row(o["name"] if first else "", label, _fmt(o.get(key)),
-                          _fmt(unc.get(key)))
+                t.add_row(o["name"] if first else "", label, _fmt(o.get(key)), _unc(o, key))
                 first = False
-            for s in o.get("settle_rounds") or ():
-                when = f"start" if s["perturbation"] is None else \
-                    f"{s['perturbation']} @ round {s['after_round']}"
-                rounds = "not settled" if s["rounds"] is None else str(s["rounds"])
-                ref = "not settled" if s["reference_rounds"] is None else str(s["reference_rounds"])
-                t.add_row("", f"rounds to settle ({when})", rounds, ref)
+            for label, value, unc in _settle_rows(o):
+                t.add_row("", label, value, unc)
         return t
 
     def summary(self) -> str:
@@ -230,11 +304,12 @@ class Report:
             key = {"scalar": "mean_relative_error", "boolean": "disagreement",
                    "vector": "mean_angle_error", "motion": "wasserstein"}[o["kind"]]
             if key in s:
-                curves[f"{o['name']}: {key}"] = s[key]
+                curves[f"{o['name']}: {CURVE_WORDS[key]}"] = s[key]
             if "reference_" + key in s:
-                curves[f"{o['name']}: reference self-error"] = s["reference_" + key]
+                curves[f"{o['name']}: reference, mesh against refined mesh"] = \
+                    s["reference_" + key]
             if "settle_error" in s:
-                curves[f"{o['name']}: error vs settled truth"] = s["settle_error"]
+                curves[f"{o['name']}: error against the settled answer"] = s["settle_error"]
         if curves:
             figs["error_over_time"] = F.error_over_time(series["rounds"], curves, perts)
         bounds = self.data.get("manifold_bounds")
@@ -249,7 +324,8 @@ class Report:
                     f"{o.get('covariate_label', 'covariate')}",
                     xlabel=o.get("covariate_label", "covariate"),
                     reference_label="reference" if o.get("truth") == "reference"
-                    else "true value")
+                    else "true value", diagonal=o.get("distance_like", True),
+                    ylabel=f"{name} (swarm and reference)")
             if o["kind"] == "boolean" and (o.get("pooled_bins") or o.get("bins")):
                 pooled = bool(o.get("pooled_bins"))
                 a0, a1 = o.get("pooled_rounds", (None, None))
@@ -268,10 +344,14 @@ class Report:
 
     # ------------------------------------------------------------ writing
     def write(self, out_dir, *, json_path=None, plots: bool = True, html_page: bool = False,
-              stem: str = "report") -> list[Path]:
-        """Write the JSON (and PNGs, and the HTML page) under ``out_dir``."""
+              stem: str | None = None, devices: bool = True) -> list[Path]:
+        """Write the JSON (and PNGs, the per-device table, and the HTML page)
+        under ``out_dir``, each named after ``stem`` (default: the program's)."""
+        stem = stem or self.stem
         out_dir = Path(out_dir)
         written = []
+        for name, data in (self.device_files(stem) if devices else {}).items():
+            written.append(atomic_write(out_dir / name, data))
         pngs = {}
         if plots or html_page:
             figs = {n: f for n, f in self.figures.items() if not isinstance(f, Path)} \
@@ -291,6 +371,20 @@ class Report:
             written.append(atomic_write(out_dir / f"{stem}.html", self.html(pngs)))
         return written
 
+    def device_files(self, stem: str | None = None) -> dict:
+        """``<stem>-devices.csv`` (and ``.parquet`` with pyarrow): name -> bytes."""
+        from .devices import to_csv, to_parquet
+
+        table = self.devices()
+        if table is None:
+            return {}
+        stem = stem or self.stem
+        out = {f"{stem}-devices.csv": to_csv(table)}
+        pq = to_parquet(table)
+        if pq is not None:
+            out[f"{stem}-devices.parquet"] = pq
+        return out
+
     def html(self, pngs: dict | None = None) -> str:
         """One self-contained page: summary table, notes, embedded PNGs."""
         if pngs is None:
@@ -298,20 +392,17 @@ class Report:
         d = self.data
         rows = []
         for o in self.outputs:
-            unc = o.get("reference_uncertainty", {})
             for key, label in TABLE_ROWS.get(o["kind"], ()):
-                rows.append((o["name"], label, _fmt(o.get(key)), _fmt(unc.get(key))))
-            for s in o.get("settle_rounds") or ():
-                rows.append((o["name"], f"rounds to settle after round {s['after_round']}",
-                             _fmt(s["rounds"]) if s["rounds"] is not None else "not settled",
-                             _fmt(s["reference_rounds"]) if s["reference_rounds"] is not None
-                             else "not settled"))
+                rows.append((o["name"], label, _fmt(o.get(key)), _unc(o, key)))
+            for label, value, unc in _settle_rows(o):
+                rows.append((o["name"], label.strip(), value, unc))
         table = "\n".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
                           for r in rows)
         notes = "".join(f"<p class=note>{html.escape(n)}</p>" for n in self.violation_lines())
         imgs = "".join(
-            f"<figure><img alt='{html.escape(n)}' src='data:image/png;base64,"
-            f"{base64.b64encode(b).decode()}'><figcaption>{html.escape(n)}</figcaption></figure>"
+            f"<figure><img alt='{html.escape(caption(n))}' src='data:image/png;base64,"
+            f"{base64.b64encode(b).decode()}'><figcaption>{html.escape(caption(n))}"
+            "</figcaption></figure>"
             for n, b in pngs.items())
         sc = d["scenario"]
         ref = d["reference"]

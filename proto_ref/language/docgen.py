@@ -131,13 +131,51 @@ def render() -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
+_FORMS_INTRO = """\
+# Special forms
+
+Generated from the expander's table of forms (`proto_ref/language/expand.py`,
+`_SPECIALS`) and their descriptions (`proto_ref/language/formdocs.py`) by
+`python -m proto_ref.language.docgen`; do not edit by hand. Each example's
+core form is the expander's own output, as `proto-ref parse -e` prints it.
+
+The core language the forms expand to has `let*`, `fun`, `rep` (feedback),
+`restrict` (evaluation on a region), `nbr` (a neighbourhood field) and the
+primitives of [the primitive reference](language.md); `mux` evaluates both
+branches, so `if` is a `mux` of two restricted branches. Names such as
+`_c1` are fresh names made by the expander.
+"""
+
+
+def render_forms() -> str:
+    """``docs/forms.md``: one section per special form of the expander."""
+    from . import core
+    from .expand import SPECIAL_FORMS
+    from .formdocs import FORMS
+    from .loader import parse
+
+    missing = set(SPECIAL_FORMS) ^ set(FORMS)
+    assert not missing, f"formdocs and the expander differ on {sorted(missing)}"
+    out = [_FORMS_INTRO]
+    for name in sorted(FORMS, key=lambda n: (n.lstrip("-"), n)):
+        syntax, meaning, example = FORMS[name]
+        out += [f"## `{name}`", "", f"`{syntax}`", "", meaning, ""]
+        if example:
+            expanded = core.to_proto(parse(example).main)
+            out += ["```scheme", f"{example}", f"; core: {expanded}", "```", ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
 DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "language.md"
+FORMS_PATH = DOC_PATH.with_name("forms.md")
 
 
 def main(argv=None) -> int:
     path = Path(argv[0]) if argv else DOC_PATH
     path.write_text(render(), encoding="utf-8")
-    print(f"wrote {path} ({len(P.TABLE)} primitives)")
+    forms = Path(argv[1]) if argv and len(argv) > 1 else FORMS_PATH
+    forms.write_text(render_forms(), encoding="utf-8")
+    print(f"wrote {path} ({len(P.TABLE)} primitives) and {forms}")
     return 0
 
 

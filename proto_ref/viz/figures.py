@@ -45,9 +45,12 @@ def error_over_time(rounds, curves: dict, perturbations=(), title: str = "") -> 
 
 def error_vs_distance(distance, estimate, reference=None, title: str = "",
                       xlabel: str = "true distance to source",
-                      reference_label: str = "reference") -> Figure:
-    """Scatter of the swarm's estimate against true distance, as Fig. 22,
-    with the reference read at the same devices and the line y = x."""
+                      reference_label: str = "reference", diagonal: bool = True,
+                      ylabel: str = "value") -> Figure:
+    """Scatter of the swarm's estimate against a covariate (true distance,
+    as Fig. 22), with the reference read at the same devices; the line
+    y = x only where it means agreement (``diagonal``: a distance-like
+    output, or the reference value on the x axis)."""
     fig = Figure(figsize=(5.2, 4.4), dpi=100)
     ax = fig.add_subplot()
     d = np.asarray(distance, float)
@@ -58,11 +61,11 @@ def error_vs_distance(distance, estimate, reference=None, title: str = "",
         r = np.asarray(reference, float)
         okr = np.isfinite(d) & np.isfinite(r)
         ax.scatter(d[okr], r[okr], s=4, color="tab:blue", alpha=0.5, label=reference_label)
-    if ok.any():
-        hi = float(np.nanmax(d[ok]))
-        ax.plot([0, hi], [0, hi], color="0.3", lw=1, label="y = x")
+    if ok.any() and diagonal:
+        lo, hi = float(min(0.0, np.nanmin(d[ok]))), float(np.nanmax(d[ok]))
+        ax.plot([lo, hi], [lo, hi], color="0.3", lw=1, label="y = x (exact agreement)")
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("value")
+    ax.set_ylabel(ylabel)
     ax.set_title(title or "estimate vs true distance")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -107,6 +110,21 @@ def _finite_limits(*arrays):
     return (lo, hi if hi > lo else lo + 1.0)
 
 
+def arrow_scale(mv, dv, bounds, mp, dp) -> float:
+    """Vector units per plot unit shared by both panels: the largest finite
+    arrow of either spans a twentieth of the plot."""
+    mags = np.concatenate([np.hypot(mv[:, 0], mv[:, 1]), np.hypot(dv[:, 0], dv[:, 1])])
+    mags = mags[np.isfinite(mags)]
+    top = float(mags.max()) if mags.size and mags.max() > 0 else 1.0
+    if bounds is not None:
+        lo, hi = (_plane(np.asarray(b)[None, :])[0] for b in bounds)
+        span = float(np.max(hi - lo))
+    else:
+        pts = np.vstack([mp, dp])
+        span = float(np.ptp(pts, axis=0).max()) if len(pts) else 1.0
+    return top / (max(span, 1e-12) / 20.0)
+
+
 def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
                  bounds=None, vectors: bool = False, left_label: str = "reference") -> Figure:
     """The reference on its mesh and the swarm on its devices, same colours.
@@ -123,9 +141,12 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     if vectors:
         mv, dv = _plane(mesh_val), _plane(dev_val)
         step = max(1, len(mp) // 1500)
+        # one arrow scale for both panels, so equal lengths mean equal vectors
+        scale = arrow_scale(mv, dv, bounds, mp, dp)
         axes[0].quiver(mp[::step, 0], mp[::step, 1], mv[::step, 0], mv[::step, 1],
-                       color="tab:blue", angles="xy")
-        axes[1].quiver(dp[:, 0], dp[:, 1], dv[:, 0], dv[:, 1], color="tab:red", angles="xy")
+                       color="tab:blue", angles="xy", scale_units="xy", scale=scale)
+        axes[1].quiver(dp[:, 0], dp[:, 1], dv[:, 0], dv[:, 1], color="tab:red", angles="xy",
+                       scale_units="xy", scale=scale)
     else:
         mval = np.asarray(mesh_val, float)
         dval = np.asarray(dev_val, float)

@@ -21,7 +21,8 @@ def default_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("out")
     t = time.perf_counter()
     code = main(["compare", DIST, "-o", str(out)])
-    return code, time.perf_counter() - t, out
+    # each run writes its own folder <program>-<scenario>
+    return code, time.perf_counter() - t, out / "distance-to-default"
 
 
 def test_default_compare_runs_under_a_minute_and_writes_json_and_figures(default_run):
@@ -93,6 +94,7 @@ def test_run_verb_writes_snapshots_and_a_gif(tmp_path):
     code = main(["run", "examples/flock.proto", "--scenario", "examples/flock.toml",
                  "--rounds", "3", "-n", "30", "-o", str(tmp_path)])
     assert code == 0
-    assert len(list(tmp_path.glob("flock-round*.png"))) == 3
-    gif = tmp_path / "flock.gif"
+    folder = tmp_path / "flock-flock"
+    assert len(list(folder.glob("flock-round*.png"))) == 3
+    gif = folder / "flock.gif"
     assert gif.exists() and gif.read_bytes()[:3] == b"GIF"

@@ -144,7 +144,9 @@ def test_cli_flags_json_no_plots_html(tmp_path, fake_paths, capsys):
                  "--html", "--json", str(tmp_path / "x.json"), "--seed", "5"])
     assert code == 0
     assert json.loads((tmp_path / "x.json").read_text())["scenario"]["seed"] == 5
-    assert (out / "p.html").exists() and not list(out.glob("*.png"))
+    run = out / "p-s"
+    assert (run / "p.html").exists() and not list(run.glob("*.png"))
+    assert (run / "p-devices.csv").read_text().startswith("round,t,device,x,y,value,")
     err = capsys.readouterr().err
     assert "wrote:" in err and "x.json" in err
 
