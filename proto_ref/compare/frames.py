@@ -96,11 +96,17 @@ def _probe_names(trace) -> list[str]:
     return sorted(names, key=lambda a: (len(a), a))
 
 
+def _out(rec, which):
+    """``output_value`` for an actuator name, or (actuator, element) for one
+    element of a tuple output compared element by element."""
+    return output_value(rec, *which) if isinstance(which, tuple) else output_value(rec, which)
+
+
 def _width(trace, rounds, actuator) -> int:
     w = 1
     for r in rounds:
         rec = trace.rounds[r]
-        v = _as_columns(output_value(rec, actuator), rec.positions.shape[0])
+        v = _as_columns(_out(rec, actuator), rec.positions.shape[0])
         if v.ndim == 2:
             w = max(w, v.shape[1])
     return w
@@ -129,7 +135,8 @@ def frames(runs: Runs, *, max_rounds: int | None = None, max_mesh_points: int = 
         a = _alive(swarm.rounds[r])
         alive[j, :a.shape[0]] = a
         mesh_pos[j] = reader.mesh_positions(r)[mesh_idx]
-    wanted = [(pl.name, pl.name, pl.kind, pl.actuator) for pl in runs.plan]
+    wanted = [(pl.name, pl.name, pl.kind, pl.actuator if pl.element is None
+               else (pl.actuator, pl.element)) for pl in runs.plan]
     wanted += [(a, f"probe channel {a.split(':', 1)[1]}", None, a) for a in _probe_names(swarm)]
     layers = []
     for name, label, kind, actuator in wanted:
@@ -157,8 +164,8 @@ def _layer(name, label, kind, actuator, swarm, ref, reader, ks, pos, mesh_idx, N
     me = np.full((len(ks), len(mesh_idx)) + (() if w == 1 else (w,)), np.nan)
     for j, r in enumerate(ks):
         rec = swarm.rounds[r]
-        _put(sw, j, _as_columns(output_value(rec, actuator), rec.positions.shape[0]))
-        rv = output_value(ref.rounds[r], actuator)
+        _put(sw, j, _as_columns(_out(rec, actuator), rec.positions.shape[0]))
+        rv = _out(ref.rounds[r], actuator)
         mv = _as_columns(rv, ref.rounds[r].positions.shape[0])
         me[j] = _fit(mv[mesh_idx], w)
         p = pos[j]
