@@ -5,6 +5,7 @@ import glob
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from proto_ref import load, parse
@@ -178,3 +179,58 @@ def test_platforms_wrap_between_words(monkeypatch, capsys):
     for cell in cells:
         for w in cell.split():
             assert w in words or not any(ch.isalnum() for ch in w), w   # no cut word
+
+
+# --------------------------------------------------------------- memory and progress
+
+def test_memory_estimate_counts_the_refined_mesh_and_the_limit_works():
+    from proto_ref.compare.runner import check_mesh_memory, mesh_estimate, resolve
+    from proto_ref.language.errors import ScenarioError
+
+    setup = resolve(S.load_scenario(None, sets=["devices.count=50000"]))
+    n, n2, need = mesh_estimate(setup)
+    assert n2 is not None and n2 > 1.9 * n
+    with pytest.raises(ScenarioError) as e:
+        check_mesh_memory(setup)
+    assert e.value.key == "reference.memory_limit"
+    assert "--no-refine" in e.value.hint and "memory_limit" in e.value.hint
+    big = resolve(S.load_scenario(None, sets=["devices.count=50000",
+                                              'reference.memory_limit="64 GiB"']))
+    check_mesh_memory(big)                       # no error: the key is honoured
+    alone = resolve(S.load_scenario(None, sets=["devices.count=50000",
+                                                "reference.refine=false"]))
+    assert mesh_estimate(alone)[1] is None and mesh_estimate(alone)[2] < need / 2
+
+
+def test_mesh_flags_override_the_scenario():
+    from proto_ref.cli import build_parser
+    from proto_ref.cli.compare import overrides
+
+    args = build_parser().parse_args(["compare", "p.proto", "--points-per-neighbourhood",
+                                      "40", "--no-refine"])
+    sc = S.apply_overrides(S.load_scenario(None), **overrides(args))
+    assert sc.points_per_neighbourhood == 40 and sc.refine is False
+
+
+def test_the_swarm_reports_rounds_as_they_complete():
+    from proto_ref.kernel import engine
+    from proto_ref.semantics.medium import Medium
+
+    seen = []
+    pts = np.random.default_rng(0).uniform(0, 10, (30, 2))
+    engine.run(parse("(min-hood (nbr-range))"), Medium.from_points(pts, 3.0), rounds=6,
+               progress=lambda done, total: seen.append((done, total)))
+    assert seen[0] == (0, 6) and seen[-1] == (6, 6)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_progress_bar_counts_rounds():
+    from proto_ref.cli.compare import Progress
+
+    with Progress() as p:
+        feed = p.rounds("swarm (3 devices)", 10)
+        feed(4, 10)
+        task = p._p.tasks[-1]
+        assert (task.completed, task.total) == (4, 10) and task.description.endswith("rounds")
+        p.step("next")
+        assert len(p._p.tasks) == 1

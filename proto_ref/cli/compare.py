@@ -26,6 +26,12 @@ def add_scenario_arguments(p) -> None:
     p.add_argument("--platform", metavar="P", help=platform_help())
     p.add_argument("--rounds", type=int, metavar="R", help="number of rounds")
     p.add_argument("--seed", type=int, metavar="S", help="random seed")
+    p.add_argument("--points-per-neighbourhood", type=int, metavar="K",
+                   help="reference mesh density: mesh points per neighbourhood "
+                        "([reference] points_per_neighbourhood)")
+    p.add_argument("--no-refine", action="store_true",
+                   help="skip the refined (x2) reference mesh: half the memory, but no "
+                        "reference uncertainty")
     p.add_argument("-o", "--out", metavar="DIR", default="proto-ref-out",
                    help="output directory; each run writes its own folder "
                         "DIR/<program>-<scenario>/ (default DIR: proto-ref-out)")
@@ -98,22 +104,28 @@ def run_folder(args) -> Path:
 
 def overrides(args) -> dict:
     return {"count": args.count, "neighbours": args.neighbours, "platform": args.platform,
-            "rounds": args.rounds, "seed": args.seed}
+            "rounds": args.rounds, "seed": args.seed,
+            "points_per_neighbourhood": getattr(args, "points_per_neighbourhood", None),
+            "refine": False if getattr(args, "no_refine", False) else None}
 
 
 class Progress:
-    """A rich progress display on stderr, one step per phase of the run."""
+    """A rich progress display on stderr: the phase of the run, and for each
+    phase that runs rounds a counter (rounds done / total, rounds per
+    second, time left)."""
 
     def __init__(self, total: int = 8):
         from rich.console import Console
-        from rich.progress import BarColumn, Progress as RichProgress, SpinnerColumn, \
-            TextColumn, TimeElapsedColumn
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress as RichProgress,
+                                   SpinnerColumn, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
 
         self._p = RichProgress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                               TimeElapsedColumn(), console=Console(stderr=True),
-                               transient=True)
+                               MofNCompleteColumn(), _RateColumn(), TimeElapsedColumn(),
+                               TextColumn("eta"), TimeRemainingColumn(),
+                               console=Console(stderr=True), transient=True)
         self._task = self._p.add_task("starting", total=total)
-        self._started = False
+        self._rounds = None
 
     def __enter__(self):
         self._p.start()
@@ -123,11 +135,44 @@ class Progress:
         self._p.stop()
 
     def step(self, what: str) -> None:
+        self._close_rounds()
         self._p.update(self._task, description=what, advance=1)
 
+    def rounds(self, what: str, total: int):
+        """Start a phase of ``total`` rounds; returns ``feed(done, total)``."""
+        self.step(f"running the {what}")
+        self._rounds = self._p.add_task(f"  {what}: rounds", total=total)
+        task = self._rounds
+
+        def feed(done: int, total_: int) -> None:
+            self._p.update(task, completed=done, total=total_)
+
+        return feed
+
+    def _close_rounds(self) -> None:
+        if self._rounds is not None:
+            self._p.remove_task(self._rounds)
+            self._rounds = None
+
     def done(self, what: str) -> None:
+        self._close_rounds()
         self._p.update(self._task, description=what,
                        completed=self._p.tasks[0].total)
+
+
+def _RateColumn():
+    from rich.progress import ProgressColumn
+    from rich.text import Text
+
+    class RateColumn(ProgressColumn):
+        """Rounds per second of a round counter (blank for the phase bar)."""
+
+        def render(self, task):
+            if not task.description.endswith("rounds") or not task.speed:
+                return Text("")
+            return Text(f"{task.speed:.1f}/s")
+
+    return RateColumn()
 
 
 def run(args) -> int:

@@ -44,6 +44,8 @@ class Setup:
     rounds: int
     rngs: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    # (done, total) -> None: the current stage's round counter (progress bar)
+    feed: object = field(default=None, repr=False)
 
 
 def _relocate(sc: S.Scenario, err: ScenarioError, prefix: str) -> ScenarioError:
@@ -271,7 +273,7 @@ def run_swarm(program, setup: Setup, positions, env):
         platform = platform.with_(body={"max_speed": 0.0})
     return engine.run(program, _medium(positions, setup), rounds=setup.rounds,
                       environment=env, rng=setup.rngs["swarm"], platform=platform,
-                      faults=_faults(setup.scenario, setup, positions))
+                      faults=_faults(setup.scenario, setup, positions), progress=setup.feed)
 
 
 def _faults(sc: S.Scenario, setup: Setup, positions):
@@ -325,7 +327,31 @@ def run_reference(program, mesh, setup: Setup, env, rng, rounds=None):
     from ..semantics import reference
 
     return reference.run(program, mesh, rounds=rounds or setup.rounds, environment=env,
-                         rng=rng, motion=_motion(setup), on_round=_matter_events(setup))
+                         rng=rng, motion=_motion(setup),
+                         on_round=_counting(_matter_events(setup), setup.feed,
+                                            rounds or setup.rounds))
+
+
+def _counting(on_round, feed, total: int):
+    """``on_round`` that also feeds the progress bar (rounds done / total)."""
+    if feed is None:
+        return on_round
+
+    def hook(k: int, t: float, medium):
+        feed(k, total)
+        return on_round(k, t, medium) if on_round is not None else None
+
+    return hook
+
+
+def _stage(progress, setup: Setup, what: str, total: int) -> None:
+    """Start a progress stage; with a round counter when the bar has one."""
+    rounds = getattr(progress, "rounds", None)
+    if rounds is not None:
+        setup.feed = rounds(what, total)
+    else:
+        setup.feed = None
+        progress.step(what)
 
 
 def _matter_events(setup: Setup):
@@ -374,22 +400,71 @@ def _region_anchors(sc) -> tuple:
     return tuple(out)
 
 
+def mesh_estimate(setup: Setup) -> tuple[int, int | None, float]:
+    """(mesh points, refined mesh points or None, bytes both take at once),
+    estimated before anything is allocated."""
+    from dataclasses import replace
+
+    from ..semantics import mesh as M
+
+    sc = setup.scenario
+    spec = M.MeshSpec(setup.manifold, setup.radius,
+                      points_per_neighbourhood=float(sc.points_per_neighbourhood),
+                      period=setup.period)
+    need = M.estimate_bytes(spec)
+    refined = None
+    if sc.refine:
+        finer = replace(spec, points_per_neighbourhood=spec.points_per_neighbourhood * 2)
+        refined = finer.count
+        need += M.estimate_bytes(finer)
+    return spec.count, refined, need
+
+
+def _size(b: float) -> str:
+    for unit, f in (("GiB", 2 ** 30), ("MiB", 2 ** 20)):
+        if b >= f:
+            return f"{b / f:.1f} {unit}"
+    return f"{b / 2 ** 10:.0f} KiB"
+
+
+def check_mesh_memory(setup: Setup) -> None:
+    """The two reference meshes (default and refined) fit ``[reference]
+    memory_limit``, or a ScenarioError naming the three levers."""
+    n, n2, need = mesh_estimate(setup)
+    sc = setup.scenario
+    if need <= sc.memory_limit:
+        return
+    what = f"{n:,} points" + (f" and the refined mesh's {n2:,}" if n2 else "")
+    raise ScenarioError(
+        f"reference mesh: {what} at {sc.points_per_neighbourhood:g} per neighbourhood "
+        f"need about {need / 2 ** 30:.1f} GiB, over the {sc.memory_limit / 2 ** 30:.1f} GiB "
+        "memory limit", span=sc.span(("reference",)), key="reference.memory_limit",
+        hint=MEMORY_HINT)
+
+
+MEMORY_HINT = ("lower [reference] points_per_neighbourhood (--points-per-neighbourhood K), "
+               "skip the refined mesh (--no-refine), or raise [reference] memory_limit "
+               "(bytes, or e.g. \"16 GiB\")")
+
+
 def make_meshes(setup: Setup):
     from ..semantics import mesh as M
 
     sc = setup.scenario
+    check_mesh_memory(setup)
     try:
         coarse = M.fine_mesh(setup.manifold, setup.radius,
                              points_per_neighbourhood=sc.points_per_neighbourhood,
                              rng=setup.rngs["mesh"], period=setup.period,
-                             anchors=_region_anchors(sc))
+                             anchors=_region_anchors(sc), memory_limit=sc.memory_limit)
         refined = M.refine(coarse, rng=setup.rngs["refined_mesh"]) if sc.refine else None
     except ScenarioError as e:
         # a mesh too large for memory, or none inside the manifold: the
         # [reference] settings (or the range they follow) are the user's lever
         key = "reference." + (e.key or "points_per_neighbourhood").split(".")[-1]
         raise ScenarioError(f"reference mesh: {e.message}", span=sc.span(("reference",)),
-                            hint=e.hint, key=key) from None
+                            hint=MEMORY_HINT if "GiB" in e.message else e.hint,
+                            key=key) from None
     return coarse, refined
 
 
@@ -445,21 +520,23 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     progress.step("placing devices")
     positions = _place(setup)
     # meshes first: a mesh too large for memory should fail before any run
-    progress.step("building the reference meshes")
+    n, n2, need = mesh_estimate(setup)
+    progress.step(f"building the reference meshes ({n:,}" + (f" + {n2:,}" if n2 else "")
+                  + f" points, about {_size(need)})")
     t = time.perf_counter()
     mesh, refined = make_meshes(setup)
     timing["mesh_s"] = time.perf_counter() - t
-    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
+    _stage(progress, setup, f"swarm ({setup.count} devices)", setup.rounds)
     t = time.perf_counter()
     swarm = run_swarm(prog, setup, positions, env)
     timing["swarm_s"] = time.perf_counter() - t
-    progress.step(f"running the reference ({mesh.n} mesh points)")
+    _stage(progress, setup, f"reference ({mesh.n} mesh points)", setup.rounds)
     t = time.perf_counter()
     ref = run_reference(prog, mesh, setup, env, setup.rngs["reference"])
     timing["reference_s"] = time.perf_counter() - t
     ref2 = None
     if refined is not None:
-        progress.step(f"running the refined reference ({refined.n} mesh points)")
+        _stage(progress, setup, f"refined reference ({refined.n} mesh points)", setup.rounds)
         t = time.perf_counter()
         ref2 = run_reference(prog, refined, setup, env, np.random.default_rng(
             setup.rngs["reference"].bit_generator.seed_seq.spawn(1)[0]))
@@ -468,6 +545,7 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     plan = output_plan(prog, sc, swarm, ref)
     settled = _settled_references(prog, sc, setup, mesh, plan, progress, timing)
 
+    setup.feed = None
     progress.step("computing the approximation error")
     t = time.perf_counter()
     outputs, series, arrays = compare_outputs(
@@ -524,7 +602,8 @@ def _settled_references(prog, sc, setup, mesh, plan, progress, timing):
     for start, stop in epochs(setup.rounds, sc.perturbation_rounds()):
         if start not in moves:
             continue
-        progress.step(f"settling the reference with the source moved (round {start})")
+        _stage(progress, setup, f"settled reference, source moved at round {start}",
+               setup.rounds)
         env = build_environment(sc, setup.period, frozen_at=stop - 1)
         out[start] = run_reference(prog, mesh, setup, env,
                                    np.random.default_rng(sc.seed + 7919 * (start + 1)))
@@ -542,5 +621,5 @@ def swarm_only(program, scenario=None, *, progress=None, path=(), sets=(), **ove
     setup.warnings = warnings
     env = build_environment(sc, setup.period)
     positions = _place(setup)
-    progress.step(f"running the swarm ({setup.count} devices, {setup.rounds} rounds)")
+    _stage(progress, setup, f"swarm ({setup.count} devices)", setup.rounds)
     return run_swarm(prog, setup, positions, env), setup

@@ -204,6 +204,7 @@ class Scenario:
     points_per_neighbourhood: int = 200
     refine: bool = True
     k_interpolate: int = 4
+    memory_limit: float = 4 * 2 ** 30     # bytes both reference meshes may take
     outputs: list = field(default_factory=list)
     _times: list = field(default_factory=list, repr=False)   # (obj, attr, seconds, key)
     overridden: dict = field(default_factory=dict)   # setting -> command-line flag
@@ -247,7 +248,8 @@ class Scenario:
                         for n, s in self.sensors.items()},
             "perturbations": [p.to_dict() for p in self.perturbations],
             "reference": {"points_per_neighbourhood": self.points_per_neighbourhood,
-                          "refine": self.refine, "k_interpolate": self.k_interpolate},
+                          "refine": self.refine, "k_interpolate": self.k_interpolate,
+                          "memory_limit": self.memory_limit},
             "outputs": [o.to_dict() for o in self.outputs],
         }
 
@@ -413,7 +415,10 @@ def _check_perturbation(ch, sc, pt, key) -> None:
 
 
 def _reference(ch: _Checker, sc: Scenario, v) -> None:
-    v = ch.table(v, ("reference",), ("points_per_neighbourhood", "refine", "k_interpolate"))
+    v = ch.table(v, ("reference",), ("points_per_neighbourhood", "refine", "k_interpolate",
+                                     "memory_limit"))
+    if "memory_limit" in v:
+        sc.memory_limit = _bytes(ch, v["memory_limit"], ("reference", "memory_limit"))
     if "points_per_neighbourhood" in v:
         sc.points_per_neighbourhood = ch.integer(
             v["points_per_neighbourhood"], ("reference", "points_per_neighbourhood"),
@@ -423,6 +428,23 @@ def _reference(ch: _Checker, sc: Scenario, v) -> None:
     if "k_interpolate" in v:
         sc.k_interpolate = ch.integer(v["k_interpolate"], ("reference", "k_interpolate"),
                                       positive=True)
+
+
+_UNITS = {"b": 1, "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12, "kib": 2 ** 10,
+          "mib": 2 ** 20, "gib": 2 ** 30, "tib": 2 ** 40}
+
+
+def _bytes(ch: _Checker, v, key) -> float:
+    """A size: a number of bytes, or text such as "8 GiB" or "500 MB"."""
+    import re
+
+    if isinstance(v, str):
+        m = re.fullmatch(r"\s*([0-9.]+(?:e[0-9]+)?)\s*([a-zA-Z]*)\s*", v)
+        unit = m.group(2).lower() if m else None
+        if not m or unit not in (*_UNITS, ""):
+            ch.fail(f"expected a size such as 8e9 or \"8 GiB\", got {v!r}", key)
+        return float(m.group(1)) * _UNITS.get(unit or "b", 1)
+    return float(ch.number(v, key, positive=True))
 
 
 def _outputs(ch: _Checker, sc: Scenario, v) -> None:
@@ -574,7 +596,7 @@ def load_scenario(scenario=None, *, program=None, sets=()) -> Scenario:
 _OVERRIDES = {"count": "-n", "n": "-n", "neighbours": "--neighbours", "platform": "--platform",
               "rounds": "--rounds", "seed": "--seed", "motion": "--motion",
               "points_per_neighbourhood": "--points-per-neighbourhood",
-              "refine": "--refine", "range": "--range", "duration": "--duration"}
+              "refine": "--no-refine", "range": "--range", "duration": "--duration"}
 
 
 def apply_overrides(sc: Scenario, **overrides) -> Scenario:

@@ -228,7 +228,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
         record="all", script=None, optimise=True, period=None, updates=None, trace=None,
-        trace_out=None, watch=()):
+        trace_out=None, progress=None, watch=()):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -252,6 +252,8 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
             ones) whose execution the VM prints, instruction by instruction
             with the top of the stack, each batch headed by ``-- t = ...``.
         trace_out: the stream for the trace (default stderr).
+        progress: ``(done, rounds)`` called as the slowest device completes
+            rounds (a progress bar's feed); None for none.
         watch: global device ids whose every execution (value, probes,
             neighbours, received exports) is kept in ``trace.info["watch"]``
             (``{device: [snapshot, ...]}``, see ``proto_ref.watch``).
@@ -266,6 +268,6 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
                           faults=faults, record=record, script=script, optimise=optimise,
                           period=period, updates=updates, trace=trace, trace_out=trace_out,
                           watch=watch)
-    trace = kernel.run(int(rounds))
+    trace = kernel.run(int(rounds), progress=progress)
     trace.info["kernel"] = kernel
     return trace

@@ -184,13 +184,20 @@ class Kernel:
         self.clocks.start(np.arange(n0), 0.0)
 
     # ------------------------------------------------------------ running
-    def run(self, rounds: int) -> Trace:
-        """Run until every live device has executed ``rounds`` times."""
+    def run(self, rounds: int, progress=None) -> Trace:
+        """Run until every live device has executed ``rounds`` times.
+        ``progress(done, rounds)`` is called whenever the slowest live
+        device completes a round (a progress bar's feed)."""
         self.clocks.limit[:] = np.maximum(rounds - self.round_base, 1)
         self.rounds = rounds
+        shown = -1
         while True:
             live = self.alive
-            if not live.any() or (self.clocks.count + self.round_base)[live].min() >= rounds:
+            done = int((self.clocks.count + self.round_base)[live].min()) if live.any() else rounds
+            if progress is not None and done != shown:
+                shown = done
+                progress(min(done, rounds), rounds)
+            if not live.any() or done >= rounds:
                 break
             t = min(self.clocks.next_instant(), self.schedule.next_time())
             if not np.isfinite(t):

@@ -150,11 +150,18 @@ def _box_fraction(manifold) -> float:
     return float(np.prod(hi - lo)) / float(manifold.measure())
 
 
-def _check_memory(spec: MeshSpec) -> None:
+def estimate_bytes(spec: MeshSpec) -> float:
+    """Bytes the mesh of ``spec`` takes while built (edges, candidates,
+    per-point arrays), estimated before anything is allocated."""
     n = spec.count
     candidates = n * _box_fraction(spec.manifold)
-    need = (n * spec.points_per_neighbourhood * edge_bytes(spec.manifold.dim)
+    return (n * spec.points_per_neighbourhood * edge_bytes(spec.manifold.dim)
             + candidates * 8 * spec.manifold.dim * 3 + n * _POINT_BYTES)
+
+
+def _check_memory(spec: MeshSpec) -> None:
+    n = spec.count
+    need = estimate_bytes(spec)
     if need > spec.memory_limit:
         raise ScenarioError(
             f"a mesh of {n:,} points at {spec.points_per_neighbourhood:g} per "
