@@ -149,13 +149,34 @@ def _check_actuator(program, sc: Scenario, s: OutputSpec, key) -> None:
     s.actuator = p.name
 
 
+def _drives_mov(program, e, depth: int = 0) -> bool:
+    """Whether the expression's result is the velocity given to ``mov``."""
+    from ..language import core
+
+    if depth > 50:
+        return False
+    if isinstance(e, core.Prim):
+        return e.op == "mov"
+    if isinstance(e, (core.Let, core.Restrict)):
+        return _drives_mov(program, e.body, depth + 1)
+    if isinstance(e, core.Call):
+        if isinstance(e.fn, core.Lambda):
+            return _drives_mov(program, e.fn.body, depth + 1)
+        if isinstance(e.fn, core.Var) and program.lookup(e.fn.name) is not None:
+            return _drives_mov(program, program.lookup(e.fn.name).body, depth + 1)
+    return False
+
+
 def _auto_kind(program, s: OutputSpec, sc: Scenario, swarm) -> str:
     if s.actuator == "mov":
         return "motion" if sc.motion else "vector"
     sample = output_value(swarm.rounds[-1], s.actuator)
     if isinstance(sample, tuple):
-        # a geometric vector only where the program says so (mov above, or
-        # kind = 'vector' in the scenario); otherwise a tuple of results
+        # a geometric vector only where the program says so (a value that
+        # drives mov, or kind = 'vector' in the scenario); otherwise a tuple
+        # of results, compared element by element
+        if s.actuator is None and _drives_mov(program, program.main):
+            return "vector"
         return "elements"
     if s.actuator is None and returns_boolean(program, program.main):
         return "boolean"

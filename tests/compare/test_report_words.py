@@ -102,3 +102,10 @@ def test_both_arrow_panels_share_one_scale():
                        bounds=([0, 0], [10, 10]))
     scales = [c.scale for ax in fig.axes for c in ax.collections if hasattr(c, "scale")]
     assert len(scales) == 2 and scales[0] == scales[1]
+
+
+def test_a_value_that_drives_mov_is_a_vector():
+    sc = S.load_scenario(None)
+    plan = output_plan(parse("(mov (tup (sense 1) 0))"), sc,
+                       _swarm((np.zeros(3), np.zeros(3))), None)
+    assert [(p.name, p.kind) for p in plan] == [("value", "vector")]
