@@ -25,8 +25,10 @@ ABSTRACTION_NOTE = ("these depend on device count or identity, so comparing this
 
 def add_arguments(p) -> None:
     add_source_arguments(p)
+    from .compare import platform_help
+
     p.add_argument("--platform", default="sim",
-                   help="platform for the memory-fit check (default sim)")
+                   help=platform_help("sim") + ", for the memory-fit check")
 
 
 def non_continuous(unit) -> list:

@@ -44,7 +44,7 @@ def add_scenario_arguments(p) -> None:
 def add_arguments(p) -> None:
     add_scenario_arguments(p)
     p.add_argument("--json", metavar="FILE", help="where to write the JSON report "
-                   "(default: DIR/<program>.json)")
+                   "(default: DIR/<program>-<scenario>/<program>.json)")
     p.add_argument("--no-plots", action="store_true", help="write no PNG figures")
     p.add_argument("--html", action="store_true",
                    help="also write one self-contained HTML page with the run player")

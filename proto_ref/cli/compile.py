@@ -15,8 +15,10 @@ def add_arguments(p) -> None:
                    help="switch off the optimisation passes (folding, pruning, propagation)")
     p.add_argument("--path", action="append", default=[], metavar="DIR",
                    help="extra library directory (repeatable)")
+    from .compare import platform_help
+
     p.add_argument("--platform", default=None,
-                   help="also check that the script fits this platform's memory")
+                   help=platform_help() + "; also check that the script fits its memory")
 
 
 def load_program(file: str, path) -> object:
