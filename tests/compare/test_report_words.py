@@ -109,3 +109,13 @@ def test_a_value_that_drives_mov_is_a_vector():
     plan = output_plan(parse("(mov (tup (sense 1) 0))"), sc,
                        _swarm((np.zeros(3), np.zeros(3))), None)
     assert [(p.name, p.kind) for p in plan] == [("value", "vector")]
+
+
+def test_parquet_holds_the_same_table_when_pyarrow_is_installed(report):
+    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow as pa
+
+    data = report.device_files()["program-devices.parquet"]
+    table = pq.read_table(pa.BufferReader(data))
+    assert table.column_names == list(report.devices())
+    assert table.num_rows == len(report.devices()["round"])
