@@ -234,3 +234,46 @@ def test_progress_bar_counts_rounds():
         assert (task.completed, task.total) == (4, 10) and task.description.endswith("rounds")
         p.step("next")
         assert len(p._p.tasks) == 1
+
+
+# --------------------------------------------------------------- the README tour
+
+def _tour_lines():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("## A short tour", 1)[1].split("```sh", 1)[1].split("```", 1)[0]
+    return [ln.split("#")[0].strip() for ln in block.splitlines() if ln.strip()]
+
+
+def test_every_tour_line_parses_and_names_files_of_the_right_kind():
+    """Each tour command is accepted by the parser, its programs are .proto
+    files that exist and its --scenario files are TOML files that exist."""
+    import shlex
+
+    from proto_ref.cli import build_parser
+
+    lines = _tour_lines()
+    assert len(lines) >= 9
+    for line in lines:
+        for part in line.split("&&"):
+            argv = shlex.split(part)[1:]
+            args = build_parser().parse_args(argv)
+            for w in argv:
+                if w.startswith("examples/"):
+                    assert (ROOT / w).is_file(), (line, w)
+            if getattr(args, "scenario", None):
+                assert args.scenario.endswith(".toml"), line
+            prog = getattr(args, "program", None)
+            if prog is not None:
+                assert prog.endswith(".proto"), line
+
+
+def test_the_readme_test_command_shows_the_summary():
+    """pytest's summary line needs no -q in addopts beside the command's -q,
+    and CI runs the README's command exactly."""
+    import tomllib as t
+
+    cfg = t.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "-q" not in cfg.get("addopts", "")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert "python -m pytest -q tests" in readme and "python -m pytest -q tests" in ci
