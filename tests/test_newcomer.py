@@ -277,3 +277,15 @@ def test_the_readme_test_command_shows_the_summary():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert "python -m pytest -q tests" in readme and "python -m pytest -q tests" in ci
+
+
+def test_a_program_beside_its_own_scenario_gets_a_note():
+    from proto_ref.cli import build_parser
+    from proto_ref.cli.compare import sibling_note
+
+    args = build_parser().parse_args(["compare", str(EXAMPLES / "dilate.proto")])
+    note = sibling_note(args)
+    assert note and "dilate.toml" in note and "\n" not in note
+    args = build_parser().parse_args(["compare", str(EXAMPLES / "dilate.proto"),
+                                      "--scenario", str(EXAMPLES / "dilate.toml")])
+    assert sibling_note(args) is None

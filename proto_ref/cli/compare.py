@@ -83,6 +83,18 @@ def print_warnings(lines) -> None:
         print(line, file=sys.stderr)
 
 
+def sibling_note(args) -> str | None:
+    """A program run without --scenario beside a scenario of its own name
+    (examples/dilate.proto, examples/dilate.toml): one line saying so."""
+    if getattr(args, "scenario", None) or not str(args.program).endswith(".proto"):
+        return None
+    own = Path(args.program).with_suffix(".toml")
+    if own.is_file():
+        return (f"note: {own} is this program's scenario (its geometry and sensors); "
+                f"the default scenario is used unless you pass --scenario {own}")
+    return None
+
+
 def run_name(program: str, scenario: str | None) -> str:
     """``<program>-<scenario>``, as ``Report.run_name`` names it."""
     prog = Path(program).stem if Path(program).suffix == ".proto" else "program"
@@ -181,6 +193,7 @@ def run(args) -> int:
     from ..compare import compare
 
     folder = run_folder(args)
+    print_warnings([n for n in (sibling_note(args),) if n])
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
                          path=tuple(args.path), sets=tuple(args.sets), **overrides(args))

@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 
 from .compare import (Progress, add_player_arguments, add_scenario_arguments, overrides,
-                      print_warnings, run_folder)
+                      print_warnings, run_folder, sibling_note)
 
 HELP = "run a program on the discrete swarm only; write PNG snapshots, a GIF, a player"
 
@@ -30,6 +30,7 @@ def run(args) -> int:
     from ..viz import animate as A
 
     out = run_folder(args)
+    print_warnings([n for n in (sibling_note(args),) if n])
     with Progress(total=3) as progress:
         trace, setup = swarm_only(args.program, args.scenario, progress=progress,
                                   path=tuple(args.path), sets=tuple(args.sets),
