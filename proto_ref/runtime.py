@@ -174,7 +174,10 @@ def previous_round_receiver(previous: dict, hood: Neighbourhood):
         if got is None:
             return None
         values, mask = got
-        return take(values, hood.dst), np.asarray(mask)[hood.dst]
+        mask = np.asarray(mask)
+        # every point in the domain (the common case): no gather needed
+        valid = np.ones(hood.dst.shape[0], dtype=bool) if mask.all() else mask[hood.dst]
+        return take(values, hood.dst), valid
     received.fresh = True
     return received
 

@@ -335,11 +335,16 @@ class Evaluator:
         the self edge always is."""
         self._exports[key] = ((), mask)
         got = self._inp.received(key)
-        valid = np.zeros(self._hood.n_edges, dtype=bool)
-        if got is not None and got[1] is not None:
-            valid |= np.asarray(got[1], dtype=bool)
+        if got is None or got[1] is None:
+            valid = np.zeros(self._hood.n_edges, dtype=bool)
+        elif getattr(self._inp.received, "fresh", False):
+            valid = np.asarray(got[1], dtype=bool)      # ours to write
+        else:
+            valid = np.array(got[1], dtype=bool)
         valid[self._self_idx] = True
-        return valid
+        # everyone present (the common case): the shared mask, so that lifting
+        # over several such fields skips the conjunctions
+        return self._all_valid if valid.all() else valid
 
     def _summary(self, node, p, args, mask, path):
         if self._fn_depth:
