@@ -201,6 +201,8 @@ def build_environment(sc: S.Scenario, period: float, frozen_at: float | None = N
 
 
 def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
+    if spec.carried:
+        return carried_region(spec.region)
     if frozen_at is not None or not spec.moves():
         region = spec.region_at(frozen_at if frozen_at is not None else 0.0)
         return lambda positions, t: region.contains(positions)
@@ -208,6 +210,30 @@ def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
     # reference at its start): the floor of t / period is the round; the
     # epsilon guards k·period / period rounding just below k
     return lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions)
+
+
+def carried_region(region):
+    """A region carried by the points inside it when each is first read.
+
+    A point's membership is fixed at its first reading (a device's first
+    execution, a mesh point's first round, an added device's arrival), so
+    it travels with the device; one reader serves one run (the indices of
+    a swarm and of a mesh are different points).
+    """
+    member = np.zeros(0, dtype=np.int8)          # 0 unknown, 1 in, -1 out
+
+    def read(positions, t, index):
+        nonlocal member
+        index = np.asarray(index, dtype=np.int64)
+        if index.size and index.max() >= member.size:
+            member = np.concatenate([member, np.zeros(index.max() + 1 - member.size, np.int8)])
+        new = member[index] == 0
+        if new.any():
+            inside = region.contains(np.asarray(positions)[new])
+            member[index[new]] = np.where(inside, 1, -1)
+        return member[index] == 1
+    read.by_index = True
+    return read
 
 
 # ---------------------------------------------------------------------------
@@ -532,13 +558,16 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     timing["swarm_s"] = time.perf_counter() - t
     _stage(progress, setup, f"reference ({mesh.n} mesh points)", setup.rounds)
     t = time.perf_counter()
-    ref = run_reference(prog, mesh, setup, env, setup.rngs["reference"])
+    # each run its own environment: a carried sensor remembers its points
+    ref = run_reference(prog, mesh, setup, build_environment(sc, setup.period),
+                        setup.rngs["reference"])
     timing["reference_s"] = time.perf_counter() - t
     ref2 = None
     if refined is not None:
         _stage(progress, setup, f"refined reference ({refined.n} mesh points)", setup.rounds)
         t = time.perf_counter()
-        ref2 = run_reference(prog, refined, setup, env, np.random.default_rng(
+        ref2 = run_reference(prog, refined, setup, build_environment(sc, setup.period),
+                             np.random.default_rng(
             setup.rngs["reference"].bit_generator.seed_seq.spawn(1)[0]))
         timing["refined_reference_s"] = time.perf_counter() - t
 

@@ -19,7 +19,7 @@ Top-level keys::
     [manifold]                 passed to space.manifold.Manifold.from_spec
     [devices]                  count, neighbours (expected), range
     [placement]                kind (+ options for space.placement.place)
-    [sensors.<name>]           region, value, outside, path (moving source)
+    [sensors.<name>]           region, value, outside, path (moving source), carried
     [[perturbations]]          round|time, kind, sensor, to, by, region, count,
                                device, path, speed, relative (drive)
     [reference]                points_per_neighbourhood, refine, k_interpolate
@@ -109,6 +109,10 @@ class SensorSpec:
     path: tuple = ()
     jumps: tuple = ()
     key: tuple = ()
+    # carried: the devices (and the reference's matter) inside the region
+    # when first read keep the sensor wherever they go -- a property of
+    # those robots (the paper's movers and rescuers), not of a place
+    carried: bool = False
 
     def center_at(self, round_: float) -> np.ndarray:
         c = np.asarray(self.region.center, float)
@@ -243,7 +247,7 @@ class Scenario:
                         "range": self.range},
             "placement": copy.deepcopy(self.placement),
             "sensors": {n: {"region": s.region.to_dict(), "value": s.value,
-                            "outside": s.outside,
+                            "outside": s.outside, "carried": s.carried,
                             "path": [{"round": r, "center": list(c)} for r, c in s.path]}
                         for n, s in self.sensors.items()},
             "perturbations": [p.to_dict() for p in self.perturbations],
@@ -283,7 +287,7 @@ def _sensors(ch: _Checker, sc: Scenario, v) -> None:
     v = ch.table(v, ("sensors",), SENSOR_NAMES)
     for name, spec in v.items():
         key = ("sensors", name)
-        spec = ch.table(spec, key, ("region", "value", "outside", "path"))
+        spec = ch.table(spec, key, ("region", "value", "outside", "path", "carried"))
         if "region" not in spec:
             ch.fail("a sensor needs a 'region'", key)
         s = SensorSpec(name=name, region=ch.region(spec["region"], (*key, "region")), key=key)
@@ -293,6 +297,11 @@ def _sensors(ch: _Checker, sc: Scenario, v) -> None:
             s.outside = _sensor_value(ch, spec["outside"], (*key, "outside"))
         if "path" in spec:
             s.path = _path(ch, sc, s, spec["path"], (*key, "path"))
+        if "carried" in spec:
+            s.carried = ch.boolean(spec["carried"], (*key, "carried"))
+            if s.carried and s.path:
+                ch.fail("a carried sensor moves with its devices: it cannot also have a "
+                        "'path'", (*key, "carried"))
         sc.sensors[name] = s
 
 
@@ -395,6 +404,9 @@ def _check_perturbation(ch, sc, pt, key) -> None:
             ch.fail(f"no sensor '{name}' to move (define it under [sensors])",
                     (*key, "sensor") if pt.sensor else key)
         pt.sensor = name
+        if sc.sensors[name].carried:
+            ch.fail(f"sensor '{name}' is carried by its devices; move them with "
+                    "'displace' or 'drive' instead", key)
         if len(pt.to) != sc.sensors[name].region.dim:
             ch.fail(f"expected {sc.sensors[name].region.dim} coordinates", (*key, "to"))
         sc.sensors[name].jumps += ((pt, pt.to),)

@@ -61,9 +61,11 @@ def _call_space_time(fn, positions, t):
     return fn(positions, t) if n_params >= 2 else fn(positions)
 
 
-def _region_mask(region, positions, t) -> np.ndarray:
+def _region_mask(region, positions, t, index=None) -> np.ndarray:
     if hasattr(region, "contains"):
         return np.asarray(region.contains(positions), dtype=bool)
+    if getattr(region, "by_index", False):   # a region carried by its points
+        return np.asarray(region(positions, t, index), dtype=bool)
     return np.asarray(_call_space_time(region, positions, t), dtype=bool)
 
 
@@ -178,7 +180,7 @@ class Environment:
             if layer.region is None:
                 value = v
             else:
-                value = _overwrite(value, _region_mask(layer.region, positions, t), v)
+                value = _overwrite(value, _region_mask(layer.region, positions, t, index), v)
         return value
 
     @staticmethod
