@@ -25,7 +25,7 @@ PAPER_COLUMNS = ("figure", "quantity", "paper", "ours", "reference", "setting", 
 
 def _run(program, scenario, **overrides):
     t0 = time.perf_counter()
-    rep = compare(str(EXAMPLES / program), str(EXAMPLES / scenario), **overrides)
+    rep = compare(str(EXAMPLES / program), str(EXAMPLES / "paper" / scenario), **overrides)
     return rep, time.perf_counter() - t0
 
 

@@ -12,7 +12,7 @@ from proto_ref.compare.scenario import parse_scenario  # noqa: E402
 from proto_ref.kernel.faults import path_point  # noqa: E402
 from proto_ref.language.errors import ScenarioError  # noqa: E402
 
-FIG23 = "examples/fig23-swarmbot-dilate.toml"
+FIG23 = "examples/paper/fig23-swarmbot-dilate.toml"
 LEADER = "examples/elect-leader-dilate.proto"
 
 BOX = """\
@@ -196,6 +196,6 @@ def test_no_settle_time_while_a_device_is_driven():
     import proto_ref
 
     report = proto_ref.compare("examples/elect-leader-dilate.proto",
-                               "examples/fig23-swarmbot-dilate.toml", rounds=12)
+                               "examples/paper/fig23-swarmbot-dilate.toml", rounds=12)
     for o in report.to_json()["outputs"]:
         assert not o.get("settle_rounds")

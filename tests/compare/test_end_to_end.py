@@ -82,7 +82,7 @@ def test_motion_outputs_report_wasserstein_over_the_last_quarter():
 
 
 def test_covariate_truth_compares_with_true_distance_to_the_leader():
-    rep = compare("examples/elect-leader-distance.proto", "examples/fig22-swarmbot-pen.toml")
+    rep = compare("examples/elect-leader-distance.proto", "examples/paper/fig22-swarmbot-pen.toml")
     out = rep.output("value")
     assert out["truth"] == "covariate" and out["reference_self_error"] == 0.0
     assert "mid" in out["abstraction_violations"]
