@@ -1,109 +1,88 @@
-"""A few rows of the paper's experiments (docs: PAPER-EXPERIMENTS.md), ours beside theirs.
+"""The seed paper's experiments (docs: PAPER-EXPERIMENTS.md), ours beside theirs.
 
-``paper_table()`` runs the bundled scenarios of Fig. 12 (self-healing
-settle rounds), Fig. 16 (dilate at 100 and 1,000 robots) and Fig. 22
-(SwarmBot distance-to against true distance). ``small=True`` shrinks the
-device counts (keeping the density) so a test runs them in seconds; the
-paper's figure is then beside a smaller experiment, which the ``setting``
-column says.
+``paper_table()`` runs every experiment of the paper (Figs. 10-20, 22-24)
+on the scenarios under ``examples/paper/`` and the theory rows beside
+them, and returns one or more rows per figure: ``figure`` ("Fig. N"),
+``quantity``, ``paper``, ``ours`` (measured), ``reference`` (the continuous
+reference's own figure where there is one), ``setting``, ``wall_s`` and
+``note`` (why ours differs, from a measurement). ``small=True`` shrinks
+counts, rounds and trials so a test runs it in seconds; the ``setting``
+column says what ran.
 
-Run ``python -m proto_ref.analysis.paper`` to print the table.
+    python -m proto_ref.analysis.paper [--small] [--json out.json] [--only "Fig. 24"]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
-import time
-from pathlib import Path
+import sys
 
-from ..compare.runner import compare
-from .fits import format_table, least_squares_line
+from .experiments import EXPERIMENTS, Experiment
+from .fits import format_table
 
-EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-PAPER_COLUMNS = ("figure", "quantity", "paper", "ours", "reference", "setting", "wall_s")
-
-
-def _run(program, scenario, **overrides):
-    t0 = time.perf_counter()
-    rep = compare(str(EXAMPLES / program), str(EXAMPLES / "paper" / scenario), **overrides)
-    return rep, time.perf_counter() - t0
+PAPER_COLUMNS = ("figure", "quantity", "paper", "ours", "reference", "setting", "wall_s",
+                 "note")
 
 
-def _setting(rep) -> str:
-    d = rep.data["scenario"]["devices"]
-    return f"{d['count']} devices, k≈{d['neighbours']:.1f}, {rep.data['scenario']['platform']}"
+def paper_runs(small: bool = False, only=None) -> dict:
+    """``{"Fig. N": Experiment}`` for every experiment (or those in ``only``),
+    the theory rows folded into the figures they anchor."""
+    from .theory import theory_rows
+
+    names = list(EXPERIMENTS) if only is None else [n for n in EXPERIMENTS if n in only]
+    runs = {name: EXPERIMENTS[name](small) for name in names}
+    if only is None or "theory" in only:
+        for row in theory_rows(small):
+            runs.setdefault(row["figure"], Experiment()).rows.append(row)
+    return runs
 
 
-def fig12_rows(small: bool = False) -> list[dict]:
-    """Rounds to re-settle after the source jumps (paper: 74 on ~19 hops)."""
-    # Small: a quarter of the devices at the same density (half the hops).
-    over = {"count": 250, "neighbours": 1000 * math.pi * 7.5 ** 2 / 100 ** 2} if small else {}
-    rep, wall = _run("distance-to.proto", "fig12-source-move.toml", **over)
-    moved = [s for s in rep.outputs[0]["settle_rounds"] if s["perturbation"]][0]
-    setting = f"{_setting(rep)}, {moved['diameter_hops']} hops across"
-    return [{"figure": "Fig. 12", "quantity": "rounds to settle after the source moves",
-             "paper": 74, "ours": moved["rounds"], "reference": moved["reference_rounds"],
-             "setting": setting, "wall_s": wall}]
+def rows_of(runs: dict) -> list[dict]:
+    return [row for ex in runs.values() for row in ex.rows]
 
 
-def fig16_rows(small: bool = False) -> list[dict]:
-    """Dilate agreement with the 0.5 m disk at 100 and 1,000 robots."""
-    rows = []
-    for scenario, over in (("fig16-dilate-100.toml", {}),
-                           ("fig16-dilate-1000.toml", {"count": 300} if small else {})):
-        rep, wall = _run("dilate.proto", scenario, **over)
-        out = rep.outputs[0]
-        rows.append({"figure": "Fig. 16", "quantity": "in/out agreement of green with the reference",
-                     "paper": "agrees at both densities", "ours": out["agreement"],
-                     "reference": 1.0 - out["reference_self_error"],
-                     "setting": _setting(rep), "wall_s": wall})
-    return rows
+def paper_table(small: bool = False, only=None) -> list[dict]:
+    """The rows of every experiment (see the module docstring)."""
+    return rows_of(paper_runs(small, only))
 
 
-def fig22_rows(small: bool = False) -> list[dict]:
-    """SwarmBot distance estimates against the true distance to the leader.
-
-    The paper shows estimates close to the truth that grow into
-    overestimates over four hops; ours: the mean ratio estimate / truth in
-    the nearest and farthest populated bands, the band of the largest mean
-    error, and the least-squares slope of the band mean errors over true
-    distance (positive: a growing overestimate).
-    """
-    # Already small (40 robots): ``small`` changes nothing here.
-    rep, wall = _run("elect-leader-distance.proto", "fig22-swarmbot-pen.toml")
-    out = rep.outputs[0]
-    bins = [b for b in out["bins"] if b["count"] and b["mean_ratio"] is not None]
-    growth = least_squares_line([b["mean_true"] for b in bins], [b["mean_error"] for b in bins])
-    worst = max(bins, key=lambda b: b["mean_error"])
-    base = {"figure": "Fig. 22", "reference": None, "setting": _setting(rep), "wall_s": wall}
-
-    def band(b):
-        return f"{b['lo']:.2f}-{b['hi']:.2f} m, {b['count']} robots"
-
-    return [
-        {**base, "quantity": "mean error of the estimate (m; > 0: overestimate)",
-         "paper": "overestimates", "ours": out["mean_error"]},
-        {**base, "quantity": f"mean estimate / true distance, nearest band ({band(bins[0])})",
-         "paper": "close to 1", "ours": bins[0]["mean_ratio"]},
-        {**base, "quantity": f"mean estimate / true distance, farthest band ({band(bins[-1])})",
-         "paper": "overestimate (> 1)", "ours": bins[-1]["mean_ratio"]},
-        {**base, "quantity": f"largest band mean error (m) ({band(worst)})",
-         "paper": None, "ours": worst["mean_error"]},
-        {**base, "quantity": "slope of band mean error over true distance (m/m)",
-         "paper": "grows over 4 hops (> 0)", "ours": growth["slope"]},
-    ]
+def _plain(v):
+    """JSON-safe: NaN and infinities become None, numpy scalars floats."""
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if hasattr(v, "item"):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
 
 
-def paper_table(small: bool = False) -> list[dict]:
-    """Rows ``figure``, ``quantity``, ``paper``, ``ours``, ``reference`` (the
-    continuous reference's own figure where there is one), ``setting`` and
-    ``wall_s`` for Fig. 12, Fig. 16 and Fig. 22 from the bundled examples."""
-    return [*fig12_rows(small), *fig16_rows(small), *fig22_rows(small)]
-
-
-def main() -> None:
-    print(format_table(paper_table(), PAPER_COLUMNS))
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m proto_ref.analysis.paper",
+        description="Run the seed paper's experiments and print ours beside the paper's "
+                    "numbers (full size takes several minutes).")
+    ap.add_argument("--small", action="store_true",
+                    help="fewer robots, rounds and trials (seconds, not minutes)")
+    ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON to FILE")
+    ap.add_argument("--only", action="append", metavar="FIG",
+                    help='run only this figure ("Fig. 24"; repeatable; "theory" for the '
+                         "theory rows)")
+    args = ap.parse_args(argv)
+    if args.only:
+        unknown = [o for o in args.only if o not in EXPERIMENTS and o != "theory"]
+        if unknown:
+            ap.error(f"unknown figure {unknown[0]!r}; expected one of "
+                     f"{', '.join(EXPERIMENTS)}, theory")
+    rows = paper_table(small=args.small, only=args.only)
+    print(format_table(rows, PAPER_COLUMNS))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump([{k: _plain(r.get(k)) for k in PAPER_COLUMNS} for r in rows], f, indent=1)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -17,6 +17,7 @@ from proto_ref.analysis import (  # noqa: E402
     bound_rounds, density_sweep, fit_linear, fit_power_law, format_table, healing_scenario,
     healing_sweep, paper_table, plot_density, plot_healing, residual_table, summarise_density)
 from proto_ref.analysis.fits import fit_rows  # noqa: E402
+from proto_ref.analysis.paper import PAPER_COLUMNS  # noqa: E402
 from proto_ref.analysis import fits  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -139,20 +140,51 @@ def test_plot_healing_draws_the_bound(healing_rows):
     matplotlib.pyplot.close(ax.figure)
 
 
-def test_paper_table_small():
-    rows = paper_table(small=True)
+PAPER_FIGURES = [f"Fig. {n}" for n in (10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 22, 23, 24)]
+
+
+def test_every_experiment_of_the_paper_has_a_run_and_a_scenario():
+    from proto_ref.analysis.experiments import EXPERIMENTS, SCENARIOS
+
+    assert list(EXPERIMENTS) == PAPER_FIGURES
+    named = {p.name.split("-")[0].rstrip("abcde") for p in SCENARIOS.glob("fig*.toml")}
+    assert named == {f"fig{f.split()[1]}" for f in PAPER_FIGURES}
+
+
+def test_paper_table_small_rows_are_measured_and_written_as_json(tmp_path, capsys):
+    from proto_ref.analysis.paper import main
+
+    out = tmp_path / "rows.json"
+    assert main(["--small", "--only", "Fig. 12", "--only", "Fig. 22", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert "Fig. 22" in capsys.readouterr().out
     figures = [r["figure"] for r in rows]
-    assert figures.count("Fig. 12") == 1 and figures.count("Fig. 16") == 2
-    assert "Fig. 22" in figures
+    assert figures.count("Fig. 12") == 1 and figures.count("Fig. 22") == 5
     for r in rows:
-        assert {"figure", "quantity", "paper", "ours", "setting"} <= set(r)
+        assert set(r) == set(PAPER_COLUMNS)
         assert r["ours"] is not None
     fig12 = rows[0]
     assert fig12["paper"] == 74 and 0 < fig12["ours"] < 200
-    for r in rows[1:3]:
-        assert 0.5 < r["ours"] <= 1.0
-    text = format_table(rows)
-    assert "Fig. 22" in text and "74" in text
+    leaders = [r for r in rows if r["quantity"].startswith("robots with estimate 0")]
+    assert leaders and leaders[0]["ours"] == 1
+    assert "74" in format_table(rows)
+
+
+def test_paper_main_help_does_not_run(capsys):
+    from proto_ref.analysis.paper import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    assert "--json" in capsys.readouterr().out
+
+
+def test_paper_main_rejects_an_unknown_figure(capsys):
+    from proto_ref.analysis.paper import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--only", "Fig. 21"])
+    assert e.value.code == 2 and "unknown figure" in capsys.readouterr().err
 
 
 def test_format_table_aligns_and_marks_missing():
