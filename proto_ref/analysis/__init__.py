@@ -9,8 +9,9 @@ them at tiny sizes with fixed seeds.
   about 10 expected neighbours suffice for distance measures).
 * ``healing`` — rounds to re-settle after a source move against the
   diameter in hops (the O(diameter / c) self-healing claim, Fig. 12).
-* ``paper`` — small versions of a few rows of the paper's experiments,
-  the paper's figure beside ours.
+* ``paper`` — every experiment of the seed paper (``experiments``, on the
+  scenarios under ``examples/paper/``) and the theory rows (``theory``),
+  the paper's figure beside ours, measured with ``measures``.
 """
 
 import importlib

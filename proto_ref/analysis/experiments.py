@@ -435,9 +435,10 @@ def fig20(small: bool = False) -> Experiment:
     # rescuers: the first ones (carried from the start) and the added ones,
     # which appear inside the rescuer disk at the perturbation
     sense1 = setup.scenario.sensors["sense1"].region
-    start = np.where(np.isfinite(tr[0]).all(axis=1)[:, None], tr[0], tr[at + 1])
-    resc = np.asarray(sense1.contains(start), bool)
-    added = ~np.isfinite(tr[0]).all(axis=1)
+    seen = np.isfinite(tr).all(axis=2)                    # (rounds + 1, n) alive
+    added = ~seen[0] & seen.any(axis=0)
+    first_seen = tr[seen.argmax(axis=0), np.arange(tr.shape[1])]   # where each appeared
+    resc = np.asarray(sense1.contains(np.nan_to_num(first_seen, nan=-1e9)), bool)
     reached_first = M.first_arrival(tr[: at + 1, resc & ~added], first.contains) >= 0
     after = M.first_arrival(tr[at + 1:, resc], new.contains)
     heal = int(after[after >= 0].min()) if (after >= 0).any() else None

@@ -132,15 +132,20 @@ def angle_errors(a, b, eps: float = 1e-9) -> np.ndarray:
 
 def track(trace, initial=None) -> np.ndarray:
     """``(rounds + 1, n, d)`` true positions: the start, then after each
-    round; devices added later are NaN before they appear."""
+    round; a device is NaN while it is not alive (added later, removed)."""
     recs = trace.rounds
     n = max(r.positions.shape[0] for r in recs)
     d = recs[0].positions.shape[1]
-    first = np.asarray(initial, float) if initial is not None else recs[0].positions
     out = np.full((len(recs) + 1, n, d), np.nan)
-    out[0, : first.shape[0]] = first
+
+    def put(k, pos, alive):
+        pos = np.asarray(pos, float)
+        live = np.ones(pos.shape[0], bool) if alive is None else np.asarray(alive, bool)
+        out[k, : pos.shape[0]][live] = pos[live]
+
+    put(0, recs[0].positions if initial is None else initial, recs[0].alive)
     for k, r in enumerate(recs, start=1):
-        out[k, : r.positions.shape[0]] = r.positions
+        put(k, r.positions, r.alive)
     return out
 
 

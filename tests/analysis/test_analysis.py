@@ -151,6 +151,22 @@ def test_every_experiment_of_the_paper_has_a_run_and_a_scenario():
     assert named == {f"fig{f.split()[1]}" for f in PAPER_FIGURES}
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "examples" / "paper").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_paper_scenario_loads_and_names_a_program_that_exists(path):
+    import re
+
+    from proto_ref.compare import scenario as S
+
+    sc = S.load_scenario(str(path))
+    assert sc.name == path.stem
+    text = path.read_text(encoding="utf-8")
+    m = re.search(r"proto-ref (?:compare|run) (examples/[\w-]+\.proto) --scenario "
+                  r"examples/paper/([\w-]+)\.toml", text)
+    assert m and m.group(2) == path.stem, "the file says how to run it"
+    assert (ROOT / m.group(1)).is_file()
+
+
 def test_paper_table_small_rows_are_measured_and_written_as_json(tmp_path, capsys):
     from proto_ref.analysis.paper import main
 
