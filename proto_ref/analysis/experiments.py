@@ -191,7 +191,8 @@ def fig13(small: bool = False) -> Experiment:
         # round 2: every device has fired and heard its neighbours at least once
         mags[n] = np.linalg.norm(_mov(trace.rounds[2], 2), axis=1)
         ks[n] = setup.neighbours
-        ex.data[n] = {"magnitudes": mags[n], "positions": trace.rounds[2].positions,
+        ex.data[n] = {"magnitudes": mags[n], "count": setup.count,
+                      "positions": trace.rounds[2].positions,
                       "mov": _mov(trace.rounds[2], 2)}
     med = {n: float(np.median(mags[n])) for n in mags}
     setting = f"100 and 1000 devices, one range ({setup.radius:g}), k≈{ks[100]:.0f} and " \

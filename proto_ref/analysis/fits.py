@@ -69,3 +69,11 @@ def fit_rows(named_fits: dict, keys=None) -> list[dict]:
         keys = keys or [k for k, v in fit.items() if not isinstance(v, (list, tuple))]
         rows.append({"fit": name, **{k: fit.get(k) for k in keys}})
     return rows
+
+
+def small_size() -> bool:
+    """Whether a notebook should run at its small size: the environment
+    variable PROTO_REF_NOTEBOOK_SMALL=1 (the test suite sets it)."""
+    import os
+
+    return os.environ.get("PROTO_REF_NOTEBOOK_SMALL", "0") == "1"

@@ -226,11 +226,12 @@ def _called_names(tree):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_is_unexecuted_v4_and_only_calls_the_analysis_functions(path):
+    """Every number and picture comes from code under test."""
     nb = json.loads(path.read_text(encoding="utf-8"))
     assert nb["nbformat"] == 4
     code = [c for c in nb["cells"] if c["cell_type"] == "code"]
     assert code and any(c["cell_type"] == "markdown" for c in nb["cells"])
-    imported, allowed = set(), {"print"}
+    imported, allowed = set(), {"print", "display"}   # display: IPython's, for figures
     for cell in code:
         assert cell.get("outputs") == [] and cell.get("execution_count") is None, \
             "notebooks are committed without outputs"
@@ -240,7 +241,9 @@ def test_notebook_is_unexecuted_v4_and_only_calls_the_analysis_functions(path):
                 assert all(a.name == "matplotlib.pyplot" for a in node.names), ast.unparse(node)
                 imported |= {a.asname or a.name for a in node.names}
             elif isinstance(node, ast.ImportFrom):
-                assert node.module.startswith("proto_ref.analysis"), ast.unparse(node)
+                # the studies, and the pictures drawn from their arrays
+                assert node.module.startswith(("proto_ref.analysis", "proto_ref.viz")), \
+                    ast.unparse(node)
                 imported |= {a.asname or a.name for a in node.names}
         assigned = {t.id for n in ast.walk(tree) if isinstance(n, ast.Assign)
                     for t in n.targets if isinstance(t, ast.Name)}
