@@ -327,8 +327,8 @@ def _fig17_note(setup, settle) -> str:
     jump = float(np.linalg.norm(np.subtract(spec.center_at(10 ** 6), spec.center_at(0))))
     rise = 12 * jump / setup.radius
     return (f"the whole region jumps {jump:.0f} m, so the broadcast's distance-to toward it "
-            f"must rise {jump:.0f} m at the CRF rate r/12 a round: 12·{jump:.0f}/{setup.radius:.3g}"
-            f" = {rise:.0f} rounds (measured {settle}); in the paper one device moves and the "
+            f"must rise {jump:.0f} m at the CRF rate r/12 a round: "
+            f"12·{jump:.0f}/{setup.radius:.3g} = {rise:.0f} rounds (measured {settle}); in the paper one device moves and the "
             "rest of the region stays, so estimates only fall, at a hop a round")
 
 
@@ -402,7 +402,6 @@ def fig19(small: bool = False) -> Experiment:
         ex.data[n]["rescuers_final_mean"] = last
     setting = f"{', '.join(map(str, counts))} devices, k≈15, pick-up at round 120"
     r, b, a = M.spread(reached_frac), M.spread(back_frac), M.spread(arrive_round)
-    base = ex.data[counts[0]]
     note_back = None
     if b["max"] < 0.5:
         m = ", ".join(f"({v[0]:.0f}, {v[1]:.0f})" for v in
@@ -410,7 +409,6 @@ def fig19(small: bool = False) -> Experiment:
         note_back = ("after the pick-up the rescuers do not head for the base (12, 12): "
                      f"their mean final positions are {m}, near a far corner; measured, "
                      "not explained yet")
-    del base
     ex.rows += [
         _row("Fig. 19", "fraction of rescuers that reach the victims", "equivalent at all counts",
              r["mean"], setting, wall_all, note=f"over counts: {M.format_spread(r)}"),

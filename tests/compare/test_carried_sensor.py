@@ -61,9 +61,11 @@ def test_membership_is_fixed_at_each_points_first_reading():
 
 
 @pytest.mark.parametrize("extra, message", [
-    ('carried = true\npath = [ {round = 0, center = [5.0, 10.0]}, {round = 5, center = [9.0, 10.0]} ]',
+    ('carried = true\npath = [ {round = 0, center = [5.0, 10.0]},\n'
+     '         {round = 5, center = [9.0, 10.0]} ]',
      "cannot also have a 'path'"),
-    ('carried = true\n[[perturbations]]\nround = 2\nkind = "move-source"\nsensor = "sense1"\nto = [9.0, 9.0]',
+    ('carried = true\n[[perturbations]]\nround = 2\nkind = "move-source"\n'
+     'sensor = "sense1"\nto = [9.0, 9.0]',
      "carried by its devices"),
     ('carried = 3', "carried"),
 ])
