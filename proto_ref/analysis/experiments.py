@@ -328,8 +328,9 @@ def _fig17_note(setup, settle) -> str:
     rise = 12 * jump / setup.radius
     return (f"the whole region jumps {jump:.0f} m, so the broadcast's distance-to toward it "
             f"must rise {jump:.0f} m at the CRF rate r/12 a round: "
-            f"12·{jump:.0f}/{setup.radius:.3g} = {rise:.0f} rounds (measured {settle}); in the paper one device moves and the "
-            "rest of the region stays, so estimates only fall, at a hop a round")
+            f"12·{jump:.0f}/{setup.radius:.3g} = {rise:.0f} rounds (measured {settle}); in the "
+            "paper one device moves and the rest of the region stays, so estimates only "
+            "fall, at a hop a round")
 
 
 # ---------------------------------------------------------------- Fig. 18
