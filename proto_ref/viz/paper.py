@@ -20,6 +20,9 @@ from matplotlib.patches import Circle
 
 
 def _xy(v) -> np.ndarray:
+    """The first two columns of an (n, d) array or of a runtime tuple of columns."""
+    if isinstance(v, tuple):
+        v = np.column_stack([np.asarray(c, float) for c in v])
     m = np.asarray(v, float)
     return m[:, :2] if m.ndim == 2 else np.column_stack([m, np.zeros_like(m)])
 
