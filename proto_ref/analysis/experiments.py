@@ -232,6 +232,9 @@ def fig14(small: bool = False) -> Experiment:
     note = (f"spacing before {spacing[before]:.3g}, just after {spacing[after]:.3g}, "
             f"final {spacing[-1]:.3g}; still changing {100 * drift:+.1f} % over the 20 rounds "
             f"before the displacement")
+    if rec is None:
+        note += (f"; it settles {100 * (spacing[-1] / spacing[before] - 1):+.1f} % from before "
+                 "instead of returning (a new equilibrium, not the old one)")
     rows = [_row("Fig. 14", "robots displaced by the perturbation", 30, int(jumped.sum()),
                  setting, wall),
             _row("Fig. 14", "rounds to recover mean spacing within 5 % of before",
@@ -327,7 +330,7 @@ def _fig17_note(setup, settle) -> str:
     jump = float(np.linalg.norm(np.subtract(spec.center_at(10 ** 6), spec.center_at(0))))
     rise = 12 * jump / setup.radius
     return (f"the whole region jumps {jump:.0f} m, so the broadcast's distance-to toward it "
-            f"must rise {jump:.0f} m at the CRF rate r/12 a round: "
+            f"must rise by up to {jump:.0f} m at the CRF rate r/12 a round: at most "
             f"12·{jump:.0f}/{setup.radius:.3g} = {rise:.0f} rounds (measured {settle}); in the "
             "paper one device moves and the rest of the region stays, so estimates only "
             "fall, at a hop a round")
@@ -469,6 +472,7 @@ def fig22(small: bool = False) -> Experiment:
     arr = rep.arrays["value"]
     bins = [b for b in out["bins"] if b["count"] and b["mean_ratio"] is not None]
     growth = least_squares_line([b["mean_true"] for b in bins], [b["mean_error"] for b in bins])
+    worst = max(bins, key=lambda b: b["mean_error"])
     est = np.asarray(arr["output"], float)
     leaders = int(np.sum(est == 0.0))
     setting = _rep_setting(rep)
@@ -489,7 +493,7 @@ def fig22(small: bool = False) -> Experiment:
              note=None if growth["slope"] > 0 else
              "band mean errors (m) from near to far: " + ", ".join(
                  f"{b['mean_error']:.2f}" for b in bins) + "; the error does not grow with "
-             "distance: it is largest in the bands nearest the leader"),
+             f"distance: it is largest in the {band(worst)} band"),
     ]
     return Experiment(rows, {"truth": arr["truth"], "estimate": est})
 
