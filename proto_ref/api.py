@@ -35,8 +35,32 @@ def _reference_engine(program, medium, *, rounds, environment, rng, platform=Non
                       watch=()) -> Trace:
     from .semantics import reference as _ref
 
+    static_check(program)
     return _ref.run(program, medium, rounds=rounds, environment=environment, rng=rng,
-                    watch=watch)
+                    watch=watch, motion=_reference_motion(medium, platform))
+
+
+def static_check(program) -> None:
+    """Reject a statically ill-typed program before the reference runs it.
+
+    The compiled path type-checks every program before it runs, so an
+    ill-typed part is an error even where no device ever evaluates it (a
+    branch never taken). The reference applies the same check so the two
+    engines give the same located error on every input.
+    """
+    from .compiler.api import type_check
+
+    type_check(program)
+
+
+def _reference_motion(medium, platform):
+    """The reference's points move under ``mov`` as the platform's bodies do
+    (the VM's kernel moves them; the semantics moves the matter alike)."""
+    from .platforms import load_platform
+    from .semantics.motion import Motion
+
+    body = load_platform(platform if platform is not None else "sim").body
+    return Motion(getattr(medium, "manifold", None), max_speed=float(body.max_speed))
 
 
 # name -> a callable, or a list of "module:function" candidates tried in order

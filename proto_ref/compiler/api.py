@@ -48,6 +48,15 @@ def lower(program: core.Program, *, optimise: bool = True, on_pass=None) -> G.Gr
     return g
 
 
+def type_check(program: core.Program) -> G.Graph:
+    """The typed, inlined graph (no optimisation): ``ProtoError`` on a static
+    fault. The reference engine calls this too, so both engines reject the
+    same ill-typed programs."""
+    g = T.infer(inline(G.build(program), propagate=True))
+    _local_output(g)
+    return g
+
+
 def _local_output(g: G.Graph) -> None:
     t = g.main.type
     if isinstance(t, (T.FieldT, T.Fn)):
@@ -104,4 +113,4 @@ def check_program(program: core.Program, platform: str | None = None) -> CheckRe
     return CheckReport(program.filename, str(g.main.type), script, table, flagged)
 
 
-__all__ = ["compile_program", "check_program", "lower", "CheckReport", "ProtoError"]
+__all__ = ["compile_program", "check_program", "lower", "type_check", "CheckReport", "ProtoError"]

@@ -302,13 +302,10 @@ def _tup(ts, nodes):
 
 @rule("+", "-")
 def _add(ts, nodes):
-    if all(_scalarish(t) for t in ts):
-        return SCALAR
-    tups = [t for t in ts if isinstance(t, Tup)]
-    if len(tups) == len(ts):
-        lens = [t.length for t in tups]
-        return VECTOR if None in lens else vector(max(lens))
-    return None
+    out = ts[0] if ts else None
+    for t in ts[1:]:
+        out = padded(out, t)
+    return out if not isinstance(out, AnyT) else None
 
 
 @rule("*")
@@ -331,7 +328,32 @@ def _same_last(ts, nodes):
 
 @rule("mux")
 def _mux(ts, nodes):
-    return join(ts[1], ts[2]) if len(ts) == 3 else None
+    return padded(ts[1], ts[2]) if len(ts) == 3 else None
+
+
+class ShapeClash(Exception):
+    """Two values that ``mux``/``+``/``-`` certainly cannot combine."""
+
+
+def padded(a: Type, b: Type) -> Type:
+    """The type of combining ``a`` and ``b`` elementwise as ``mux``, ``+`` and
+    ``-`` do at run time: the shorter tuple is padded with scalar zeros, a
+    tuple never combines with a scalar. Raises ``ShapeClash`` only where
+    every value of the types clashes (an unknown length may be anything)."""
+    if isinstance(a, FieldT) or isinstance(b, FieldT):
+        return FieldT(padded(local(a), local(b)))
+    if isinstance(a, (AnyT, Fn)) or isinstance(b, (AnyT, Fn)):
+        return ANY
+    if _scalarish(a) and _scalarish(b):
+        return join(a, b)
+    if not (isinstance(a, Tup) and isinstance(b, Tup)):
+        tup, other = (a, b) if isinstance(a, Tup) else (b, a)
+        raise ShapeClash(f"cannot combine {tup} and {other}")
+    if a.elems is None or b.elems is None:
+        return Tup(None, join(a.element(None), b.element(None)))
+    n = max(len(a.elems), len(b.elems))
+    return Tup(tuple(padded(a.elems[i] if i < len(a.elems) else SCALAR,
+                            b.elems[i] if i < len(b.elems) else SCALAR) for i in range(n)))
 
 
 @rule("min", "max")
@@ -533,7 +555,11 @@ def _infer_op(n: G.Op, env: dict) -> G.Op:
                 f"{p.name} expects {describe(pat)} as argument {i + 1}, got {t}", a.span)
     locals_ = [local(t) if lifted else t for t in ts]
     r = RULES.get(p.name)
-    out = r(locals_, tuple(args)) if r else None
+    try:
+        out = r(locals_, tuple(args)) if r else None
+    except ShapeClash as e:
+        # at the operator, where the run-time fault of both engines is located
+        raise ProtoTypeError(f"{p.name}: {e}", n.span) from None
     if out is None:
         out = result_type(sig.result, tvars)
     if lifted and not isinstance(out, FieldT):

@@ -15,6 +15,7 @@ from ...language.core import Symbol
 from ...language.primitives import lookup
 from ...runtime import symbol_code, symbol_name
 from .. import graph as G
+from .. import types as T
 from .effects import has_effect
 
 
@@ -39,7 +40,7 @@ def _fold_op(n: G.Op) -> G.GNode:
         t = _truth(n.args[0])
         if t is not None:
             keep, drop = (n.args[1], n.args[2]) if t else (n.args[2], n.args[1])
-            if not has_effect(drop) and not has_effect(n.args[0]):
+            if _may_drop(drop) and not has_effect(n.args[0]) and _same_shape(keep, drop):
                 return keep
     if not all(isinstance(a, G.Const) for a in n.args):
         return n
@@ -52,6 +53,41 @@ def _fold_op(n: G.Op) -> G.GNode:
     if value is None:
         return n
     return G.Const(value, span=n.span, type=n.type, depth=n.depth)
+
+
+def _may_drop(n: G.GNode) -> bool:
+    """Whether the branch a constant test rejects can go without changing
+    what the program does: no effect, and nothing in it that the reference
+    evaluates on a non-empty domain (where a type fault would be raised).
+    That is a constant, a variable, or a restriction to a constant-false
+    domain (the untaken branch of an ``if``)."""
+    if isinstance(n, (G.Const, G.Ref)):
+        return True
+    return (isinstance(n, G.Restrict) and _truth(n.domain) is False
+            and not has_effect(n.body))
+
+
+def shape(t):
+    """The shape ``mux`` sees in a value of type ``t`` (None: not static).
+
+    A scalar, boolean or symbol is one float; a tuple its elements' shapes;
+    a field is marked as one (a local branch would drop the lifting)."""
+    if isinstance(t, T.FieldT):
+        inner = shape(t.elem)
+        return None if inner is None else ("field", inner)
+    if isinstance(t, (T.Scalar, T.Bool, T.Sym)):
+        return "s"
+    if isinstance(t, T.Tup) and t.elems is not None:
+        parts = tuple(shape(e) for e in t.elems)
+        return None if any(p is None for p in parts) else ("tup", parts)
+    return None
+
+
+def _same_shape(a: G.GNode, b: G.GNode) -> bool:
+    """Whether choosing ``a`` alone gives what ``mux`` would: ``mux`` pads
+    the shorter tuple with zeros, so the branches must have one shape."""
+    sa = shape(a.type)
+    return sa is not None and sa == shape(b.type)
 
 
 def _truth(n: G.GNode):
