@@ -200,6 +200,11 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         # platform it sees the same stream as the reference); the kernel's
         # own randomness comes from an independent child of it.
         executor = make_executor(script, rng, trace, trace_out)
+    if script is not None:
+        # the machine verified the code; the header must also fit this platform
+        from ..vm.verify import header_fits
+
+        header_fits(script, p)
     kernel_rng = rng.spawn(1)[0]
     manifold = getattr(medium, "manifold", None)
     if getattr(medium, "line_of_sight", False) and p.comm.model == "unit-disk":

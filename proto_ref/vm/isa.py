@@ -464,7 +464,9 @@ def _read_body(r: _Reader, filename: str, end: int, strict: bool = True) -> Scri
         raise ProtoScriptError(f"{filename}: span table covers {len(spans)} of "
                                f"{len(code)} code bytes")
     script = Script(code, consts, prims, spans, header, filename=files[0] if files else filename)
-    validate(script, filename)
+    from .verify import verify   # (verify builds on this module)
+
+    verify(script, filename)
     return script
 
 

@@ -35,6 +35,7 @@ from ..language.errors import (InternalError, ProtoArityError, ProtoError, Proto
 from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
 from . import isa
 from .isa import Op
+from .verify import verify
 from .values import (FieldValue, Function, assign, constant, describe, lift, rows, scatter,
                      select, take, truth, zeros_like)
 
@@ -78,7 +79,9 @@ class Machine:
 
     def __init__(self, script: isa.Script, rng: np.random.Generator | None = None, *,
                  trace=None, trace_out=None):
-        isa.validate(script, script.filename)
+        # once per script load (never per round): a script is not trusted
+        # for its checksum, it is proved safe to execute
+        verify(script, script.filename)
         self.script = script
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.trace = list(trace) if trace else []
