@@ -9,10 +9,12 @@ emit → memory sections.
 from __future__ import annotations
 
 import json
+import sys
+import threading
 from dataclasses import dataclass, field
 
 from ..language import core
-from ..language.errors import ProtoError, ProtoTypeError
+from ..language.errors import ProtoError, ProtoFormError, ProtoTypeError
 from ..language.primitives import lookup
 from ..vm.isa import Script
 from . import graph as G
@@ -24,15 +26,84 @@ from .passes.inline import inline
 from .passes.prune import prune
 
 
+# The deepest graph the passes take. A graph is deeper than the core tree it
+# comes from: every binding of a let* nests one Bind, and inlining puts a
+# def's body under its call site. The reader bounds source nesting
+# (reader.MAX_DEPTH) and the expander core nesting (loader.MAX_CORE_DEPTH);
+# this bound leaves room for thousands of let bindings on top of those.
+MAX_GRAPH_DEPTH = 20_000
+
+# The passes recurse a few Python frames per graph level; they run on a
+# thread of their own whose stack and recursion limit hold MAX_GRAPH_DEPTH
+# levels (the main thread's 8 MB and 1,000 frames do not).
+_FRAMES_PER_LEVEL = 8
+_STACK_BYTES = 512 * 1024 * 1024
+_local = threading.local()
+
+
+def deep(fn, span=None):
+    """``fn()`` with recursion headroom for a graph of ``MAX_GRAPH_DEPTH``
+    levels; a RecursionError all the same becomes a located ProtoFormError."""
+    if getattr(_local, "deep", False):
+        return fn()
+    box: dict = {}
+
+    def target():
+        _local.deep = True
+        try:
+            box["value"] = fn()
+        except BaseException as e:  # noqa: BLE001 - re-raised on the caller's thread
+            box["error"] = e
+
+    old_limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old_limit, MAX_GRAPH_DEPTH * _FRAMES_PER_LEVEL + 2000))
+    try:
+        old_size = threading.stack_size(_STACK_BYTES)
+        try:
+            worker = threading.Thread(target=target, name="proto-ref-compiler", daemon=True)
+            worker.start()
+        finally:
+            threading.stack_size(old_size)
+        worker.join()
+    finally:
+        sys.setrecursionlimit(old_limit)
+    if "error" in box:
+        e = box.pop("error")
+        if isinstance(e, RecursionError):
+            raise ProtoFormError("program nested too deeply to compile", span,
+                                 hint="split deep expressions with let or def") from None
+        raise e
+    return box["value"]
+
+
+def check_depth(g: G.Graph, stage: str) -> None:
+    """Refuse a graph deeper than ``MAX_GRAPH_DEPTH`` (counted iteratively),
+    at its deepest node, before any recursive pass walks it."""
+    stack = [(g.main, 1)]
+    while stack:
+        n, d = stack.pop()
+        if d > MAX_GRAPH_DEPTH:
+            where = f" {stage}" if stage else ""
+            raise ProtoFormError(f"the program nests more than {MAX_GRAPH_DEPTH:,} levels "
+                                 f"deep{where}", n.span,
+                                 hint="split deep expressions and long let* chains with def")
+        stack.extend((c, d + 1) for c in G.children(n))
+
+
 def lower(program: core.Program, *, optimise: bool = True, on_pass=None) -> G.Graph:
     """The typed, inlined (and optionally optimised) graph of a program.
 
     ``on_pass(name, graph)`` is called after every pass (tests check there).
     """
+    return deep(lambda: _lower(program, optimise, on_pass), program.span)
+
+
+def _lower(program: core.Program, optimise: bool, on_pass) -> G.Graph:
     hook = on_pass or (lambda name, g: None)
-    g = G.build(program)
+    g = build(program)
     hook("build", g)
     g = inline(g, propagate=optimise)
+    check_depth(g, "once its calls are inlined")
     hook("inline", g)
     # types first, so a type error is reported on the program as written
     g = T.infer(g)
@@ -52,8 +123,20 @@ def type_check(program: core.Program) -> G.Graph:
     """The typed, inlined graph (no optimisation): ``ProtoError`` on a static
     fault. The reference engine calls this too, so both engines reject the
     same ill-typed programs."""
-    g = T.infer(inline(G.build(program), propagate=True))
-    _local_output(g)
+    def run():
+        g = inline(build(program), propagate=True)
+        check_depth(g, "once its calls are inlined")
+        g = T.infer(g)
+        _local_output(g)
+        return g
+    return deep(run, program.span)
+
+
+def build(program: core.Program) -> G.Graph:
+    g = G.build(program)
+    check_depth(g, "")
+    for lam in g.defs.values():
+        check_depth(G.Graph({}, lam), "in a definition")
     return g
 
 
@@ -66,7 +149,12 @@ def _local_output(g: G.Graph) -> None:
 
 def compile_program(program: core.Program, *, optimise: bool = True) -> Script:
     """Compile a loaded program to a script (``ProtoError`` on a bad program)."""
-    return emit(lower(program, optimise=optimise))
+    return deep(lambda: emit(lower(program, optimise=optimise)), program.span)
+
+
+def _lower_and_emit(program):
+    g = lower(program, optimise=True)
+    return g, emit(g)
 
 
 @dataclass
@@ -105,8 +193,7 @@ def check_program(program: core.Program, platform: str | None = None) -> CheckRe
 
     Raises ``ProtoTypeError``/``ProtoFitError`` (``ProtoError``) on failure.
     """
-    g = lower(program, optimise=True)
-    script = emit(g)
+    g, script = deep(lambda: _lower_and_emit(program), program.span)
     table = memory.fit(script, platform, program.span) if platform else None
     flagged = sorted({n.op for n in G.walk(g.main)
                       if isinstance(n, G.Op) and not lookup(n.op).continuous})

@@ -122,6 +122,7 @@ class Emitter:
         self.export_cells = (0, 0)
         self.env_peak = 0
         self.env_cells_peak = (0, 0)
+        self.env_total = (0, 0)
         self.stack_peak = 0
         self.stack_cells_peak = (0, 0)
         self.functions = 0
@@ -157,13 +158,17 @@ class Emitter:
         if _weight(total) > _weight(self.stack_cells_peak):
             self.stack_cells_peak = total
 
-    def _env(self, env_types: list) -> None:
-        self.env_peak = max(self.env_peak, len(env_types))
-        total = (0, 0)
-        for c in env_types:
-            total = _add(total, c)
-        if _weight(total) > _weight(self.env_cells_peak):
-            self.env_cells_peak = total
+    def _enter(self, env: list, c) -> None:
+        """Push one binding's cells on the environment (running totals)."""
+        self.env_total = _add(self.env_total, c)
+        env.append(c)
+        self.env_peak = max(self.env_peak, len(env))
+        if _weight(self.env_total) > _weight(self.env_cells_peak):
+            self.env_cells_peak = self.env_total
+
+    def _leave(self, env: list) -> None:
+        c = env.pop()
+        self.env_total = (self.env_total[0] - c[0], self.env_total[1] - c[1])
 
     def node(self, n: G.GNode, out: _Code, slots: dict, env: list, stack: list) -> None:
         s = n.span
@@ -178,9 +183,12 @@ class Emitter:
             slot = len(env)
             out.emit(Op.STORE, slot, span=s)
             stack.pop()
-            env2 = env + [cells(n.value.type)]
-            self._env(env2)
-            self.node(n.body, out, {**slots, n.name: slot}, env2, stack)
+            # binder names are unique, so one slot map serves every scope;
+            # the environment is a stack (memory linear in the bindings)
+            slots[n.name] = slot
+            self._enter(env, cells(n.value.type))
+            self.node(n.body, out, slots, env, stack)
+            self._leave(env)
         elif isinstance(n, G.Op):
             self.op(n, out, slots, env, stack)
         elif isinstance(n, G.Restrict):
@@ -257,19 +265,18 @@ class Emitter:
         slot = len(env)
         out.emit(Op.STORE, slot, span=n.span)
         stack.pop()
-        env2 = env + [cells(n.type)]
-        self._env(env2)
-        self.node(n.evolve, out, {**slots, n.var: slot}, env2, stack)
+        slots[n.var] = slot
+        self._enter(env, cells(n.type))
+        self.node(n.evolve, out, slots, env, stack)
+        self._leave(env)
         out.emit(Op.SETSTATE, s, span=n.span)
 
     def function(self, n: G.Lam, out, slots, env, stack) -> None:
         body = _Code()
-        inner = dict(slots)
-        env2 = list(env)
+        inner = slots
         for p in n.params:
-            inner[p] = len(env2)
-            env2.append(cells(T.SCALAR))
-        self._env(env2)
+            inner[p] = len(env)
+            self._enter(env, cells(T.SCALAR))
         # the caller pushes the arguments in order; the body stores them last first
         for p in reversed(n.params):
             body.emit(Op.STORE, inner[p], span=n.span)
@@ -282,7 +289,9 @@ class Emitter:
         for _ in n.params:
             self._push(fstack, T.SCALAR, base)
         fstack.clear()
-        self.node(n.body, body, inner, env2, fstack)
+        self.node(n.body, body, inner, env, fstack)
+        for _ in n.params:
+            self._leave(env)
         body.emit(Op.RET, span=n.span)
         self.stack_peak = max(saved_peak, len(stack) + self.stack_peak)
         self.functions += 1

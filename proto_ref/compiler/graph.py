@@ -232,15 +232,18 @@ class _Builder:
 
     def let(self, bindings, body, env, depth, span) -> GNode:
         # (let* ((a x) (b y)) body): every binding and the body sit one level
-        # below the let, as in the core tree.
-        if not bindings:
-            return self.build(body, env, depth + 1)
-        (name, value), rest = bindings[0], bindings[1:]
-        v = self.build(value, env, depth + 1)
+        # below the let, as in the core tree. One scope per let form, built
+        # in a loop: memory and stack stay linear in the number of bindings.
         inner = dict(env)
-        inner[name] = self.namer.fresh(name)
-        return Bind(inner[name], v, self.let(rest, body, inner, depth, span),
-                    span=getattr(value, "span", span), depth=depth)
+        built = []
+        for name, value in bindings:
+            v = self.build(value, inner, depth + 1)
+            inner[name] = self.namer.fresh(name)
+            built.append((inner[name], v, getattr(value, "span", span)))
+        out = self.build(body, inner, depth + 1)
+        for name, v, s in reversed(built):
+            out = Bind(name, v, out, span=s, depth=depth)
+        return out
 
 
 # ---------------------------------------------------------------------------

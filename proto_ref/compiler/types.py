@@ -435,6 +435,9 @@ def infer(g: G.Graph) -> G.Graph:
     Raises ``ProtoTypeError`` naming the operator, the argument position,
     the type found and the type expected, at the argument's span.
     """
+    # Binder names are unique after building and inlining, so one mutable
+    # environment serves the whole graph (a copy per binding would make
+    # memory quadratic in the number of let bindings).
     return g.replace_main(_infer(g.main, {}))
 
 
@@ -445,7 +448,8 @@ def _infer(n: G.GNode, env: dict) -> G.GNode:
         return G.with_type(n, env.get(n.name, ANY))
     if isinstance(n, G.Bind):
         v = _infer(n.value, env)
-        body = _infer(n.body, {**env, n.name: v.type})
+        env[n.name] = v.type
+        body = _infer(n.body, env)
         return dataclasses.replace(n, value=v, body=body, type=body.type)
     if isinstance(n, G.Restrict):
         d = _infer(n.domain, env)
@@ -488,8 +492,8 @@ def _describe_node(n: G.GNode) -> str:
 
 def _infer_lambda(n: G.Lam, env: dict, arg_types) -> G.Lam:
     arg_types = arg_types or [ANY] * len(n.params)
-    inner = {**env, **dict(zip(n.params, arg_types))}
-    body = _infer(n.body, inner)
+    env.update(zip(n.params, arg_types))
+    body = _infer(n.body, env)
     return dataclasses.replace(n, body=body, type=Fn(len(n.params)))
 
 
@@ -501,7 +505,8 @@ def _infer_feedback(n: G.Feedback, env: dict) -> G.Feedback:
     # initial value's and the evolved value's (tuple lengths settle at once).
     t = init.type
     for _ in range(4):
-        evolve = _infer(n.evolve, {**env, n.var: t})
+        env[n.var] = t
+        evolve = _infer(n.evolve, env)
         if isinstance(evolve.type, FieldT):
             raise ProtoTypeError(f"feedback expects a local value to evolve, got {evolve.type}",
                                  evolve.span)

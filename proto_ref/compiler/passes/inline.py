@@ -21,9 +21,18 @@ from ...language.errors import ProtoArityError, ProtoFormError, ProtoTypeError
 from .. import graph as G
 
 
+# The largest program the inliner builds, in graph nodes. Every call is
+# expanded, so a chain of defs that each call the previous one twice grows
+# exponentially: a few hundred bytes of source could otherwise ask for
+# millions of nodes (and minutes). The bundled programs inline to a few
+# hundred nodes at most.
+MAX_INLINED_NODES = 100_000
+
+
 class _Fresh:
     def __init__(self):
         self.count = 0
+        self.nodes = 0
 
     def __call__(self, name: str) -> str:
         self.count += 1
@@ -46,24 +55,32 @@ def shift(n: G.GNode, k: int) -> G.GNode:
 
 
 def rename(n: G.GNode, fresh, mapping: dict | None = None) -> G.GNode:
-    """A copy of ``n`` whose binders (and their references) have fresh names."""
-    m = dict(mapping or {})
+    """A copy of ``n`` whose binders (and their references) have fresh names.
+
+    Binder names are unique in the graph, so one mapping serves the whole
+    copy (no copy per scope: memory stays linear in the number of binders).
+    """
+    return _rename(n, fresh, dict(mapping or {}))
+
+
+def _rename(n: G.GNode, fresh, m: dict) -> G.GNode:
+    fresh.nodes += 1
     if isinstance(n, G.Ref):
         return dataclasses.replace(n, name=m.get(n.name, n.name))
     if isinstance(n, G.Bind):
-        v = rename(n.value, fresh, m)
+        v = _rename(n.value, fresh, m)
         m[n.name] = fresh(n.name)
-        return dataclasses.replace(n, name=m[n.name], value=v, body=rename(n.body, fresh, m))
+        return dataclasses.replace(n, name=m[n.name], value=v, body=_rename(n.body, fresh, m))
     if isinstance(n, G.Feedback):
-        init = rename(n.init, fresh, m)
+        init = _rename(n.init, fresh, m)
         m[n.var] = fresh(n.var)
-        return dataclasses.replace(n, var=m[n.var], init=init, evolve=rename(n.evolve, fresh, m))
+        return dataclasses.replace(n, var=m[n.var], init=init, evolve=_rename(n.evolve, fresh, m))
     if isinstance(n, G.Lam):
         for p in n.params:
             m[p] = fresh(p)
         return dataclasses.replace(n, params=tuple(m[p] for p in n.params),
-                                   body=rename(n.body, fresh, m))
-    return G.rebuild(n, tuple(rename(c, fresh, m) for c in G.children(n)))
+                                   body=_rename(n.body, fresh, m))
+    return G.rebuild(n, tuple(_rename(c, fresh, m) for c in G.children(n)))
 
 
 class _Inliner:
@@ -78,7 +95,9 @@ class _Inliner:
             fn = self.function(n, fns, stack)
             if fn is not None:
                 lam, stack2 = fn
-                return self.run(rename(lam, self.fresh), fns, stack2)
+                lam = rename(lam, self.fresh)
+                self.budget(n)
+                return self.run(lam, fns, stack2)
             return n
         if isinstance(n, G.Bind):
             fn = self.function_value(n.value, fns, stack)
@@ -87,6 +106,18 @@ class _Inliner:
             return dataclasses.replace(n, value=self.run(n.value, fns, stack),
                                        body=self.run(n.body, fns, stack))
         return G.rebuild(n, tuple(self.run(c, fns, stack) for c in G.children(n)))
+
+    def budget(self, n: G.GNode) -> None:
+        """Stop, at the call that crosses it, once inlining has copied more
+        than ``MAX_INLINED_NODES`` nodes."""
+        if self.fresh.nodes > MAX_INLINED_NODES:
+            name = n.fn.name if isinstance(n, G.Apply) and isinstance(
+                n.fn, (G.Global, G.Ref)) else getattr(n, "name", "a function")
+            raise ProtoFormError(
+                f"the program is too large once every call is inlined: more than "
+                f"{MAX_INLINED_NODES:,} graph nodes by this call of {name}", n.span,
+                hint="every call of a def is expanded in place; a def that calls another "
+                     "several times multiplies its size (pass a shared value with let)")
 
     def function_value(self, n, fns, stack):
         if isinstance(n, G.Lam):
@@ -118,6 +149,7 @@ class _Inliner:
             raise ProtoArityError(f"{name} takes {len(lam.params)} argument(s), given "
                                   f"{len(n.args)}", n.span)
         lam = rename(lam, self.fresh)
+        self.budget(n)
         body = shift(lam.body, n.depth + 1)
         inner_fns = dict(fns)
         binds = []
@@ -135,13 +167,18 @@ class _Inliner:
 
 def propagate_values(n: G.GNode, subst: dict | None = None) -> G.GNode:
     """Substitute bindings of constants and variables into their uses."""
-    subst = subst or {}
+    # binder names are unique: one substitution serves the whole graph
+    return _propagate(n, dict(subst or {}))
+
+
+def _propagate(n: G.GNode, subst: dict) -> G.GNode:
     if isinstance(n, G.Ref):
         got = subst.get(n.name)
         return dataclasses.replace(got, span=n.span, depth=n.depth) if got is not None else n
     if isinstance(n, G.Bind):
-        v = propagate_values(n.value, subst)
+        v = _propagate(n.value, subst)
         if isinstance(v, (G.Const, G.Ref)):
-            return propagate_values(n.body, {**subst, n.name: v})
-        return dataclasses.replace(n, value=v, body=propagate_values(n.body, subst))
-    return G.rebuild(n, tuple(propagate_values(c, subst) for c in G.children(n)))
+            subst[n.name] = v
+            return _propagate(n.body, subst)
+        return dataclasses.replace(n, value=v, body=_propagate(n.body, subst))
+    return G.rebuild(n, tuple(_propagate(c, subst) for c in G.children(n)))
