@@ -36,3 +36,32 @@ def is_stateful(n: G.GNode) -> bool:
 
 def uses(n: G.GNode, name: str) -> bool:
     return any(isinstance(x, G.Ref) and x.name == name for x in G.walk(n))
+
+
+# Pointwise primitives that fault only on shapes (never on values), so with
+# scalar arguments they never fault: numpy gives inf/nan where C would trap.
+_VALUE_FAULTS = {"elt", "slice", "1st", "2nd", "3rd"}
+
+
+def may_fault(n: G.GNode) -> bool:
+    """Whether evaluating ``n`` may raise a run-time error (a type fault of a
+    primitive). The reference evaluates every binding and every part of an
+    ``all``, so a part that may fault must be kept even when its value is not
+    used: dropping it would turn an error into a value on one engine only.
+    Safe: constants, variables, tuples of safe parts, and pointwise
+    primitives applied to safe scalar arguments."""
+    from .. import types as T
+
+    for x in G.walk(n):
+        if isinstance(x, (G.Const, G.Ref, G.Nbr)):   # (nbr's body is walked too)
+            continue
+        if not isinstance(x, G.Op):
+            return True
+        p = lookup(x.op)
+        if x.op == "tup":
+            continue
+        if p.kind != "pointwise" or x.op in _VALUE_FAULTS:
+            return True
+        if not all(isinstance(a.type, (T.Scalar, T.Bool, T.Sym)) for a in x.args):
+            return True
+    return False
