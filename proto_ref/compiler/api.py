@@ -54,17 +54,28 @@ def deep(fn, span=None):
             box["value"] = fn()
         except BaseException as e:  # noqa: BLE001 - re-raised on the caller's thread
             box["error"] = e
+        finally:
+            _local.deep = False
 
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old_limit, MAX_GRAPH_DEPTH * _FRAMES_PER_LEVEL + 2000))
     try:
-        old_size = threading.stack_size(_STACK_BYTES)
+        try:
+            old_size = threading.stack_size(_STACK_BYTES)
+        except (ValueError, RuntimeError):     # no settable thread stacks here
+            old_size = None
         try:
             worker = threading.Thread(target=target, name="proto-ref-compiler", daemon=True)
             worker.start()
+        except RuntimeError:                   # cannot start a thread: run here,
+            sys.setrecursionlimit(max(old_limit, 10_000))  # with the loader's room
+            target()
+            worker = None
         finally:
-            threading.stack_size(old_size)
-        worker.join()
+            if old_size is not None:
+                threading.stack_size(old_size)
+        if worker is not None:
+            worker.join()
     finally:
         sys.setrecursionlimit(old_limit)
     if "error" in box:

@@ -22,7 +22,9 @@ File format (all integers big-endian)::
     crc32   u32 of everything before it
 
 A file that is truncated, has a bad magic, version or checksum, or whose
-code does not decode is rejected with ``ProtoScriptError``.
+code does not decode is rejected with ``ProtoScriptError``; so is one whose
+code the verifier (``vm.verify``) cannot prove safe to execute: a checksum
+says the bytes arrived as sent, not that a compiler made them.
 """
 
 from __future__ import annotations
