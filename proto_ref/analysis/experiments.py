@@ -346,7 +346,7 @@ def _movers(setup, start):
 def fig18(small: bool = False) -> Experiment:
     """Movers guided to a destination: arrival and path efficiency."""
     ex = Experiment()
-    over = {"count": 100, "rounds": 90} if small else {}
+    over = {"count": 80, "rounds": 80} if small else {}
     for tag, program, scenario in (("18a", "nav-grad", "fig18a-nav-grad"),
                                    ("18b", "flock-nav-grad", "fig18b-flock-nav-grad")):
         trace, setup, wall = swarm_run(program, scenario, **over)
@@ -387,13 +387,13 @@ def _rescue(setup, tr, after=0, victims=None):
 def fig19(small: bool = False) -> Experiment:
     """Search and rescue at 100, 300 and 1,000 robots."""
     ex = Experiment()
-    counts = (60, 120) if small else (100, 300, 1000)
+    counts = (60, 100) if small else (100, 300, 1000)
     reached_frac, back_frac, arrive_round = [], [], []
     wall_all = 0.0
     for n in counts:
         name = f"fig19-search-and-rescue-{n if n in (100, 300, 1000) else 300}"
         trace, setup, wall = swarm_run("search-and-rescue", name, count=n,
-                                       **({"rounds": 200} if small else {}))
+                                       **({"rounds": 125} if small else {}))
         wall_all += wall
         tr = M.track(trace)
         resc, reached, back = _rescue(setup, tr)
@@ -428,7 +428,7 @@ def fig19(small: bool = False) -> Experiment:
 def fig20(small: bool = False) -> Experiment:
     """Search and rescue re-converging after new victims, rescuers and
     displaced scouts (500 robots)."""
-    over = {"count": 150, "rounds": 200} if small else {}
+    over = {"count": 100, "rounds": 140} if small else {}
     trace, setup, wall = swarm_run("search-and-rescue", "fig20-search-and-rescue-perturbed",
                                    **over)
     tr = M.track(trace)
