@@ -289,3 +289,15 @@ def test_a_program_beside_its_own_scenario_gets_a_note():
     args = build_parser().parse_args(["compare", str(EXAMPLES / "dilate.proto"),
                                       "--scenario", str(EXAMPLES / "dilate.toml")])
     assert sibling_note(args) is None
+
+
+def test_a_mesh_too_large_fails_before_any_run(capsys, tmp_path):
+    """5e4 devices: the two meshes' estimate is refused at once (the issue
+    saw 18 s of work first), naming the key that raises the limit."""
+    import time
+
+    t = time.perf_counter()
+    code, _, err = run(capsys, "compare", EXAMPLES / "distance-to.proto", "-n", "50000",
+                       "--no-plots", "-o", tmp_path / "out")
+    assert code == 65 and "memory_limit" in err and "--no-refine" in err
+    assert time.perf_counter() - t < 10

@@ -539,6 +539,7 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     prog, prog_file, prog_text, sc, warnings = load_setup(program, scenario, path, sets,
                                                           overrides)
     setup = resolve(sc)
+    check_mesh_memory(setup)      # before placing a device or running a round
     check_actuators(prog, sc)
     env = build_environment(sc, setup.period)
     timing = {}
