@@ -51,12 +51,16 @@ def mutated_scenarios(draw):
         if not isinstance(parent, dict):
             continue
         action = draw(st.sampled_from(["set", "delete", "unknown"]))
+        # deepcopy: st.just hands out the same dict every time; mutating it
+        # in place made it contain itself (a RecursionError in dump_toml)
+        # and leaked one example's changes into the next (flaky)
         if action == "set":
-            parent[path[-1]] = draw(values)
+            parent[path[-1]] = copy.deepcopy(draw(values))
         elif action == "delete":
             parent.pop(path[-1], None)
         else:
-            parent[draw(st.sampled_from(["colour", "count2", "periodd", "x"]))] = draw(values)
+            parent[draw(st.sampled_from(["colour", "count2", "periodd", "x"]))] = \
+                copy.deepcopy(draw(values))
     text = dump_toml(d)
     if draw(st.integers(0, 4)) == 0:    # corrupt the text itself
         i = draw(st.integers(0, len(text)))
