@@ -2,7 +2,8 @@
 
 Each verb module defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``. ``main`` turns every ``ProtoError`` into a located
-diagnostic and exit 65, usage errors into 64, and our own bugs into 70 —
+diagnostic and exit 65 (an output that cannot be written: 73 cannot create,
+74 input/output error), usage errors into 64, and our own bugs into 70 —
 a user never sees a Python traceback for a fault of their program.
 """
 
@@ -132,6 +133,8 @@ def main(argv=None) -> int:
         return int(args._run(args) or 0)
     except ProtoError as err:
         report_error(err, getattr(args, "json", False) is True)
+        if hasattr(err, "exit_code"):       # an output that cannot be written: 73/74
+            return err.exit_code
         # a bad flag value (its key is the flag) or a file of the wrong kind
         # is a usage error, not a fault in a program or scenario file
         return EX_USAGE if is_usage_error(err) else EX_DATAERR

@@ -79,8 +79,10 @@ def platform_help(default: str | None = None) -> str:
 
 
 def print_warnings(lines) -> None:
+    from ..io.text import printable
+
     for line in lines:
-        print(line, file=sys.stderr)
+        print(printable(line), file=sys.stderr)
 
 
 def sibling_note(args) -> str | None:
@@ -191,8 +193,11 @@ def run(args) -> int:
     from rich.console import Console
 
     from ..compare import compare
+    from ..io import preflight
+    from ..io.text import printable
 
     folder = run_folder(args)
+    preflight(files=[args.json], dirs=[folder])   # before the run, not after it
     print_warnings([n for n in (sibling_note(args),) if n])
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
@@ -202,10 +207,10 @@ def run(args) -> int:
     console = Console()
     console.print(report.summary_table())
     for line in report.violation_lines():
-        console.print(line, style="yellow")
+        console.print(printable(line), style="yellow", markup=False)
     written = report.write(folder, json_path=args.json, plots=not args.no_plots,
                            html_page=args.html)
     print("wrote:", file=sys.stderr)
     for p in written:
-        print(f"  {p}", file=sys.stderr)
+        print(f"  {printable(p)}", file=sys.stderr)
     return 0

@@ -35,12 +35,15 @@ def run(args) -> int:
     from ..compiler.api import compile_program
     from ..vm.isa import to_bytes
 
+    from ..io import preflight_file, write_file
+
+    out = Path(args.output) if args.output else Path(args.file).with_suffix(".script")
+    preflight_file(out)
     program = load_program(args.file, args.path)
     script = compile_program(program, optimise=not args.no_opt)
     if args.platform:
         memory.fit(script, args.platform, program.span)
-    out = Path(args.output) if args.output else Path(args.file).with_suffix(".script")
-    out.write_bytes(to_bytes(script))
+    write_file(out, to_bytes(script))   # atomic: a full disk keeps the old script
     print(f"{out}: {len(script.code)} bytes of code, {len(script.constants)} constants, "
           f"{script.header['state']} state slot(s), {script.header['exports']} export slot(s)",
           file=sys.stderr)

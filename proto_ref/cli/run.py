@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from .compare import (Progress, add_player_arguments, add_scenario_arguments, overrides,
@@ -15,21 +13,40 @@ HELP = "run a program on the discrete swarm only; write PNG snapshots, a GIF, a 
 
 def add_arguments(p) -> None:
     add_scenario_arguments(p)
-    p.add_argument("--snapshots", type=int, default=4, metavar="K",
+    p.add_argument("--snapshots", type=_count(0, 1000), default=4, metavar="K",
                    help="number of PNG snapshots, evenly spread (default 4)")
     p.add_argument("--no-gif", action="store_true", help="write no animation")
-    p.add_argument("--fps", type=int, default=8, help="animation frames per second")
+    p.add_argument("--fps", type=_count(1, 100), default=8,
+                   help="animation frames per second, 1 to 100 (default 8)")
     p.add_argument("--html", action="store_true",
                    help="also write a self-contained HTML page that plays the run")
     add_player_arguments(p)
 
 
+def _count(least: int, most: int):
+    """An argparse type: a whole number in [least, most] (else a usage error, 64)."""
+    import argparse
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        if not least <= v <= most:
+            raise argparse.ArgumentTypeError(f"expected {least} to {most}, got {v}")
+        return v
+    return parse
+
+
 def run(args) -> int:
+    from ..compare.report import _png_bytes
     from ..compare.runner import swarm_only
-    from ..compare.report import atomic_write, _png_bytes
+    from ..io import preflight, write_folder
+    from ..io.text import printable
     from ..viz import animate as A
 
     out = run_folder(args)
+    preflight(dirs=[out])                 # before the run, not after it
     print_warnings([n for n in (sibling_note(args),) if n])
     with Progress(total=3) as progress:
         trace, setup = swarm_only(args.program, args.scenario, progress=progress,
@@ -42,35 +59,25 @@ def run(args) -> int:
         bounds = (lo, hi)
         vmin, vmax = A._limits(frames)
         stem = Path(args.program).stem or "run"
-        written = []
+        files = {}
         k = max(1, min(args.snapshots, len(frames)))
         picks = sorted({round(i * (len(frames) - 1) / max(k - 1, 1)) for i in range(k)})
         for i in picks:
             fig = A.snapshot(frames[i], vmin=vmin, vmax=vmax, bounds=bounds,
                              title=f"{stem}: round {i} (t = {frames[i]['t']:g} s)")
-            written.append(atomic_write(out / f"{stem}-round{i:04d}.png", _png_bytes(fig)))
+            files[f"{stem}-round{i:04d}.png"] = _png_bytes(fig)
         if not args.no_gif:
-            out.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=".gif", dir=out)
-            os.close(fd)
-            os.chmod(tmp, 0o644)
-            try:
-                A.animate(frames, tmp, bounds=bounds, fps=args.fps, title=stem)
-                os.replace(tmp, out / f"{stem}.gif")
-            except BaseException:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
-                raise
-            written.append(out / f"{stem}.gif")
+            files[f"{stem}.gif"] = lambda tmp: A.animate(frames, tmp, bounds=bounds,
+                                                         fps=args.fps, title=stem)
         if args.html:
-            written.append(atomic_write(out / f"{stem}.html", _player_page(trace, setup, args,
-                                                                           stem)))
+            files[f"{stem}.html"] = _player_page(trace, setup, args, stem)
+        written = write_folder(out, files)      # the run's folder, swapped in whole
         progress.done("done")
     print(f"ran {setup.count} devices for {setup.rounds} rounds on {setup.scenario.platform}",
           file=sys.stderr)
     print("wrote:", file=sys.stderr)
     for p in written:
-        print(f"  {p}", file=sys.stderr)
+        print(f"  {printable(p)}", file=sys.stderr)
     return 0
 
 

@@ -3,8 +3,8 @@
 ``Report.data`` is the JSON document (schema 1, ``docs/report-schema.md``);
 ``Report.arrays`` keeps the last round's arrays the pictures need (device
 and mesh positions and values), which the JSON leaves out. Every file is
-written atomically (a temporary file in the same directory, then
-``os.replace``), so an interrupted run never leaves half a report.
+written through ``proto_ref.io`` (atomic per file, or as one set into a
+folder of its own), so an interrupted run never leaves half a report.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,31 +64,10 @@ def json_safe(x):
 
 
 def atomic_write(path, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; a report is for sharing
-        with os.fdopen(fd, "wb") as f:
-            f.write(raw)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    """Write ``data`` to ``path`` atomically (``proto_ref.io.write_file``)."""
+    from ..io import write_file
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    return write_file(path, data)
 
 
 # what each figure shows, in words (file names keep the short keys)
@@ -344,31 +322,48 @@ class Report:
 
     # ------------------------------------------------------------ writing
     def write(self, out_dir, *, json_path=None, plots: bool = True, html_page: bool = False,
-              stem: str | None = None, devices: bool = True) -> list[Path]:
+              stem: str | None = None, devices: bool = True,
+              as_set: bool | None = None) -> list[Path]:
         """Write the JSON (and PNGs, the per-device table, and the HTML page)
-        under ``out_dir``, each named after ``stem`` (default: the program's)."""
+        under ``out_dir``, each named after ``stem`` (default: the program's).
+
+        The JSON comes first (on a nearly full disk it is the part that
+        matters). As a set, the folder ``out_dir`` is the report's own:
+        everything is written into a temporary folder beside it and moved into
+        place as a whole (``proto_ref.io.write_set``), so a reader never sees
+        new figures beside an old JSON; otherwise ``out_dir`` is shared and
+        each file is replaced atomically on its own. ``as_set=None`` writes a
+        set when the folder is new, empty, or this stem's set from before
+        (never when it holds anything else). A ``json_path`` outside the
+        folder is written first, on its own.
+        """
+        from ..io import replaceable, set_members, write_file, write_many, write_set
+
         stem = stem or self.stem
         out_dir = Path(out_dir)
+        if as_set is None:
+            mine = set_members(out_dir) or []
+            as_set = replaceable(out_dir) and all(
+                n.startswith((f"{stem}.", f"{stem}-")) for n in mine)
+        files: dict = {}
         written = []
-        for name, data in (self.device_files(stem) if devices else {}).items():
-            written.append(atomic_write(out_dir / name, data))
+        if json_path:
+            written.append(write_file(json_path, self.json_text()))
+        else:
+            files[f"{stem}.json"] = self.json_text()
         pngs = {}
         if plots or html_page:
             figs = {n: f for n, f in self.figures.items() if not isinstance(f, Path)} \
                 or self.make_figures()
-            paths = {}
-            for name, fig in figs.items():
-                png = _png_bytes(fig)
-                pngs[name] = png
-                if plots:
-                    paths[name] = atomic_write(out_dir / f"{stem}-{name}.png", png)
-                    written.append(paths[name])
-            if paths:
-                self._figures = paths
-        jp = Path(json_path) if json_path else out_dir / f"{stem}.json"
-        written.append(atomic_write(jp, self.json_text()))
+            pngs = {name: _png_bytes(fig) for name, fig in figs.items()}
+            if plots:
+                files.update({f"{stem}-{name}.png": png for name, png in pngs.items()})
         if html_page:
-            written.append(atomic_write(out_dir / f"{stem}.html", self.html(pngs)))
+            files[f"{stem}.html"] = self.html(pngs)
+        files.update(self.device_files(stem) if devices else {})
+        written += (write_set if as_set else write_many)(out_dir, files)
+        if plots and pngs:
+            self._figures = {name: out_dir / f"{stem}-{name}.png" for name in pngs}
         return written
 
     def device_files(self, stem: str | None = None) -> dict:
