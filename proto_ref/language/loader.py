@@ -12,12 +12,16 @@ and no nbr contains a call to a def that uses nbr.
 
 A name never reaches outside the search-path roots: absolute names, ``..``
 and symlinks that resolve outside a root are refused with ProtoLoadError.
-Files are read once per (resolved path, mtime, size).
+A file is opened once and what was opened is checked (its inode against
+the path resolved inside the root), so no race reads outside the roots.
+Files are read once per (resolved path, inode, mtime, size).
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,7 +35,7 @@ from .reader import read
 
 LIBRARY = Path(__file__).resolve().parent / "library"
 
-# resolved path -> (mtime_ns, size, display name, forms)
+# (resolved path, device, inode) -> (mtime_ns, size, display name, forms, text)
 _CACHE: dict[Path, tuple] = {}
 
 
@@ -48,8 +52,27 @@ class Unit:
 
 
 def search_roots(path=()) -> list[Path]:
-    roots = [Path.cwd(), *(Path(p) for p in path), LIBRARY]
-    return [r for r in roots]
+    """The current directory, the ``--path`` entries, the bundled library.
+
+    A ``--path`` entry that is missing or not a directory is an error: a
+    typo would otherwise silently fall through to the bundled library.
+    """
+    if isinstance(path, (str, bytes, os.PathLike)):
+        path = (path,)
+    for p in path:
+        if not os.path.isdir(p):
+            what = "does not exist" if not os.path.lexists(p) else "is not a directory"
+            raise ProtoLoadError(f"search-path entry '{os.fsdecode(p)}' {what}",
+                                 Span(os.fsdecode(p)), hint="check the --path argument")
+    return [Path.cwd(), *(Path(os.fsdecode(p)) for p in path), LIBRARY]
+
+
+def real_path(p: Path, span: Span) -> Path:
+    """``p`` with every symlink resolved; a loop is a located ProtoLoadError."""
+    real = Path(os.path.realpath(p))
+    if os.path.islink(real):     # realpath stops where a loop starts
+        raise ProtoLoadError(f"{display_name(p)} is a symlink loop", span)
+    return real
 
 
 def display_name(p: Path) -> str:
@@ -73,22 +96,65 @@ def decode(data: bytes, filename: str) -> str:
                              hint="save the file as UTF-8") from None
 
 
-def read_file(p: Path, filename: str | None = None) -> tuple:
-    """(display name, forms) of a Proto file, cached by path, mtime and size."""
+def _open_checked(p: Path, name: str, root: Path | None) -> tuple:
+    """(fd, fstat, real path) of ``p``, opened once and then verified.
+
+    With a ``root``, what was opened must be the file that ``p`` resolves
+    to inside the root *now*: the resolved path is checked against the root
+    and its inode against the open descriptor's, so a symlink flipped
+    between the check and the open cannot make us read outside the roots.
+    """
+    fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    try:
+        st = os.fstat(fd)
+        real = real_path(p, Span(name))
+        if root is not None:
+            base = real_path(root, Span(name))
+            if not real.is_relative_to(base):
+                raise ProtoLoadError(f"{name} resolves to {real}, outside the search-path "
+                                     f"root {base}", Span(name),
+                                     hint="links out of the search path are refused")
+            now = os.stat(real)
+            if (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+                raise ProtoLoadError(f"{name} changed while it was being opened", Span(name),
+                                     hint="a link on the search path is being changed")
+        return fd, st, real
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_file(p: Path, filename: str | None = None, root: Path | None = None) -> tuple:
+    """(display name, forms) of a Proto file, cached by file, mtime and size.
+
+    The file is opened once; the bytes parsed are the bytes of the file that
+    was checked (see ``_open_checked``), and at most the program size limit.
+    """
+    from ..io.read import NotRegular, TooLarge, read_fd
+
     name = filename or display_name(p)
     try:
-        st = p.stat()
-        if not p.is_file():
-            raise ProtoLoadError(f"{name} is not a regular file", Span(name))
-        key = p.resolve()
-        hit = _CACHE.get(key)
-        if hit and hit[0] == st.st_mtime_ns and hit[1] == st.st_size and hit[2] == name:
-            remember_source(name, hit[4])
-            return name, hit[3]
-        data = p.read_bytes()
+        fd, st, real = _open_checked(p, name, root)
+        try:
+            if not stat.S_ISREG(st.st_mode):
+                raise ProtoLoadError(f"{name} is not a regular file", Span(name))
+            key = (real, st.st_dev, st.st_ino)
+            hit = _CACHE.get(key)
+            if hit and hit[0] == st.st_mtime_ns and hit[1] == st.st_size and hit[2] == name:
+                remember_source(name, hit[4])
+                return name, hit[3]
+            data = read_fd(fd, "program")
+        finally:
+            os.close(fd)
     except FileNotFoundError:
         raise ProtoLoadError(f"cannot open {name}: no such file", Span(name)) from None
+    except TooLarge as e:
+        raise ProtoLoadError(f"{name} is {e}", Span(name), hint=e.hint) from None
+    except NotRegular:
+        raise ProtoLoadError(f"{name} is not a regular file", Span(name)) from None
     except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise ProtoLoadError(f"cannot open {name}: symlink loop", Span(name)) from None
         raise ProtoLoadError(f"cannot read {name}: {e.strerror or e}", Span(name)) from None
     text = decode(data, name)
     forms = read(text, name)
@@ -108,29 +174,30 @@ def _relative_name(name: str, span: Span) -> Path:
     return Path(*parts[:-1], parts[-1] + ".proto")
 
 
-def find(name: str, span: Span, roots, exclude=frozenset()) -> Path | None:
-    """The file ``name`` denotes on the search path, or None.
+def find(name: str, span: Span, roots, exclude=frozenset()) -> tuple | None:
+    """(candidate, root) for the file ``name`` denotes on the search path, or None.
 
     ``exclude`` holds resolved paths never to return: the program file
     itself, so ``examples/distance-to.proto`` run from ``examples/`` uses
     the library's ``distance-to`` rather than resolving the name to itself.
+    This is a first look; ``read_file`` checks again what it opened.
     """
     rel = _relative_name(name, span)
     for root in roots:
         candidate = Path(root) / rel
         if not os.path.lexists(candidate):
             continue
-        real = candidate.resolve()
+        real = real_path(candidate, span)
         if real in exclude:
             continue
-        base = Path(root).resolve()
+        base = real_path(Path(root), span)
         if not real.is_relative_to(base):
             raise ProtoLoadError(f"{candidate} resolves to {real}, outside the search-path "
                                  f"root {base}", span, hint="links out of the search path "
                                  "are refused")
         if not real.exists():
             raise ProtoLoadError(f"{candidate} is a broken link", span)
-        return candidate
+        return candidate, Path(root)
     return None
 
 
@@ -140,7 +207,8 @@ class Session:
 
     def __init__(self, path=(), main_file=None):
         self.roots = search_roots(path)
-        self.exclude = frozenset([Path(main_file).resolve()]) if main_file else frozenset()
+        self.exclude = frozenset([real_path(Path(main_file), Span(str(main_file)))]) \
+            if main_file else frozenset()
         self.defs: dict[str, DefInfo] = {}
         self.aliases: dict[str, str] = {}   # dir/name -> name
         self.loaded: dict[Path, str] = {}   # resolved path -> display name
@@ -164,12 +232,18 @@ class Session:
         """Load ``name.proto`` if it exists; the def name it now denotes, or None."""
         if name in self.aliases:
             return self.aliases[name]
-        p = find(name, span, self.roots, self.exclude)
-        if p is None:
+        found = find(name, span, self.roots, self.exclude)
+        if found is None:
             return None
-        key = p.resolve()
+        p, root = found
+        key = real_path(p, span)
         if key not in self.loaded:
-            fname, forms = read_file(p)
+            try:
+                fname, forms = read_file(p, root=root)
+            except ProtoLoadError as e:
+                if e.span.line == 0:     # a file-level problem: say where it was needed
+                    raise ProtoLoadError(e.message, span, hint=e.hint) from None
+                raise
             self.loaded[key] = fname
             # a library file's own expressions are checked later, never
             # in the middle of the expansion that asked for the file

@@ -134,13 +134,13 @@ def test_broken_link_and_directory_are_load_errors(cwd):
 
 def test_unreadable_library_file(cwd, monkeypatch):
     write(cwd / "locked.proto", "(def locked () 1)")
-    real = Path.read_bytes
+    real = os.open
 
-    def deny(self):
-        if self.name == "locked.proto":
+    def deny(path, *a, **k):
+        if Path(path).name == "locked.proto":
             raise PermissionError(13, "Permission denied")
-        return real(self)
-    monkeypatch.setattr(Path, "read_bytes", deny)
+        return real(path, *a, **k)
+    monkeypatch.setattr(os, "open", deny)
     with pytest.raises(ProtoLoadError, match="cannot read locked.proto: Permission denied"):
         parse("(locked)")
 
@@ -225,3 +225,116 @@ def test_a_program_file_never_resolves_a_name_to_itself(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     program = load("distance-to.proto")
     assert program.lookup("distance-to") is not None
+
+
+# ------------------------------------------------------------------ issue 16
+def _flippable(cwd, tmp_path_factory):
+    """lib/f.proto -> inside.proto (in the root); outside.proto is elsewhere."""
+    out = tmp_path_factory.mktemp("outside")
+    write(out / "f.proto", "(def f () 666)")
+    write(cwd / "inside.proto", "(def f () 1)")
+    link = cwd / "f.proto"
+    link.symlink_to(cwd / "inside.proto")
+    return link, cwd / "inside.proto", out / "f.proto"
+
+
+def _flip(link, to):
+    tmp = link.with_name(".flip")
+    tmp.symlink_to(to)
+    os.replace(tmp, link)
+
+
+def test_a_link_flipped_out_after_the_check_is_never_read(cwd, tmp_path_factory,
+                                                          monkeypatch):
+    link, inside, outside = _flippable(cwd, tmp_path_factory)
+    real_find = loader.find
+
+    def find_then_flip(*a, **k):
+        got = real_find(*a, **k)        # the check sees the inside file
+        _flip(link, outside)            # ... and the attacker moves the link
+        return got
+
+    monkeypatch.setattr(loader, "find", find_then_flip)
+    with pytest.raises(ProtoLoadError, match="outside the search-path root"):
+        parse("(f)")
+
+
+def test_a_link_flipped_back_after_the_open_is_caught_by_its_inode(cwd, tmp_path_factory,
+                                                                   monkeypatch):
+    link, inside, outside = _flippable(cwd, tmp_path_factory)
+    real_open = os.open
+
+    def open_between_flips(path, *a, **k):
+        if Path(path) == link:
+            _flip(link, outside)
+            try:
+                return real_open(path, *a, **k)
+            finally:
+                _flip(link, inside)
+        return real_open(path, *a, **k)
+
+    monkeypatch.setattr(os, "open", open_between_flips)
+    with pytest.raises(ProtoLoadError, match="changed while it was being opened"):
+        parse("(f)")
+
+
+def test_a_racing_link_never_reads_outside_the_root(cwd, tmp_path_factory):
+    import threading
+
+    link, inside, outside = _flippable(cwd, tmp_path_factory)
+    stop = threading.Event()
+
+    def flipper():
+        while not stop.is_set():
+            _flip(link, outside)
+            _flip(link, inside)
+
+    t = threading.Thread(target=flipper)
+    t.start()
+    try:
+        for _ in range(150):
+            loader._CACHE.clear()
+            try:
+                assert parse("(f)").defs[0].body == Lit(1.0)
+            except ProtoLoadError:
+                pass
+    finally:
+        stop.set()
+        t.join()
+
+
+def test_a_symlink_loop_on_the_path_is_a_located_load_error(cwd):
+    (cwd / "a.proto").symlink_to(cwd / "b.proto")
+    (cwd / "b.proto").symlink_to(cwd / "a.proto")
+    with pytest.raises(ProtoLoadError, match="symlink loop") as e:
+        parse("(+ 1 (a))")
+    assert (e.value.span.line, e.value.span.column) == (1, 7)
+    with pytest.raises(ProtoLoadError, match="symlink loop"):
+        load(cwd / "a.proto")
+
+
+def test_a_missing_path_entry_is_an_error_not_ignored(cwd):
+    with pytest.raises(ProtoLoadError, match="'nope' does not exist"):
+        parse("(+ 1 2)", path=("nope",))
+    write(cwd / "file", "")
+    with pytest.raises(ProtoLoadError, match="not a directory"):
+        parse("(+ 1 2)", path=[str(cwd / "file")])
+
+
+def test_a_path_given_as_one_string_is_one_entry(cwd):
+    write(cwd / "lib" / "k.proto", "(def k () 2)")
+    assert parse("(k)", path=str(cwd / "lib")).defs[0].body == Lit(2.0)
+
+
+def test_a_fifo_library_file_is_refused_without_hanging(cwd):
+    os.mkfifo(cwd / "pipe.proto")
+    with pytest.raises(ProtoLoadError, match="not a regular file"):
+        parse("(pipe)")
+
+
+def test_program_files_over_the_size_limit_are_refused_with_the_knob(cwd, monkeypatch):
+    monkeypatch.setenv("PROTO_REF_MAX_PROGRAM_BYTES", "100")
+    big = write(cwd / "big.proto", "(+ 1 2)" + " " * 200)
+    with pytest.raises(ProtoLoadError, match="larger than 100 bytes") as e:
+        load(big)
+    assert "PROTO_REF_MAX_PROGRAM_BYTES" in e.value.hint
