@@ -341,3 +341,45 @@ def resolve_actuations(actuations, n: int) -> dict:
             driven |= a.mask
         out[name] = (value, driven)
     return out
+
+
+# ---------------------------------------------------------------------------
+# Channels: (sense i) reads user sensor i in 1..3; (probe v i) exposes v on
+# debug channel i, a whole number. Both engines check them here, so a bad
+# channel is the same error on both (each engine adds the span).
+
+SENSE_CHANNELS = (1, 2, 3)
+
+
+class ChannelError(ValueError):
+    """A sensor or probe channel that names no channel (message for the user)."""
+
+
+def _shown(x: float) -> str:
+    if np.isnan(x):
+        return "nan"
+    if np.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+
+def check_sense_channels(which) -> None:
+    """ChannelError unless every row of ``which`` is 1, 2 or 3."""
+    w = np.asarray(which, dtype=float)
+    bad = ~np.isin(w, SENSE_CHANNELS)
+    if np.any(bad):
+        x = w[bad].flat[0]
+        raise ChannelError(f"sense reads user sensor 1, 2 or 3, not {_shown(x)}")
+
+
+def probe_channel(ch) -> int | None:
+    """The single debug channel of a probe (None when rows name several);
+    ChannelError for a channel that is not a finite whole number."""
+    c = np.asarray(ch, dtype=float)
+    bad = ~(np.isfinite(c) & (c == np.round(c)) & (np.abs(c) < 2.0 ** 53))
+    if np.any(bad):
+        raise ChannelError(f"probe channel must be a whole number, not {_shown(c[bad].flat[0])}")
+    if c.size and np.all(c == c.flat[0]):
+        return int(c.flat[0])
+    return None
+

@@ -149,8 +149,9 @@ class Progress:
         self._p.stop()
 
     def step(self, what: str) -> None:
+        from ..io.text import markup
         self._close_rounds()
-        self._p.update(self._task, description=what, advance=1)
+        self._p.update(self._task, description=markup(what), advance=1)
 
     def rounds(self, what: str, total: int):
         """Start a phase of ``total`` rounds; returns ``feed(done, total)``."""
@@ -169,8 +170,9 @@ class Progress:
             self._rounds = None
 
     def done(self, what: str) -> None:
+        from ..io.text import markup
         self._close_rounds()
-        self._p.update(self._task, description=what,
+        self._p.update(self._task, description=markup(what),
                        completed=self._p.tasks[0].total)
 
 

@@ -19,14 +19,20 @@ def add_arguments(p) -> None:
 
 
 def read_script(file: str):
+    from ..io.read import NotRegular, TooLarge, read_bytes
     from ..language.errors import ProtoLoadError, ProtoScriptError, Span
     from ..vm.isa import from_bytes
 
     p = Path(file)
     try:
-        data = p.read_bytes()
+        data = read_bytes(p, "script")     # bounded: disasm /dev/zero is refused at once
     except OSError as e:
-        raise ProtoLoadError(f"cannot read '{file}': {e.strerror}") from None
+        raise ProtoLoadError(f"cannot read '{file}': {e.strerror}", Span(str(p))) from None
+    except NotRegular as e:
+        raise ProtoLoadError(f"cannot read '{file}': {e}", Span(str(p))) from None
+    except TooLarge as e:
+        raise ProtoLoadError(f"'{file}' is {e}; a script is far smaller", Span(str(p)),
+                             hint=e.hint) from None
     try:
         return from_bytes(data, filename=str(p))
     except ProtoScriptError as e:

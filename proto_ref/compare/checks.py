@@ -7,9 +7,15 @@ type or range, an unknown key, or a malformed region.
 
 from __future__ import annotations
 
+import difflib
 import math
 
 from . import regions as R
+
+# The largest coordinate, length or speed a scenario may give (metres, m/s):
+# a million kilometres is far beyond any swarm, and squares of it stay exact
+# enough in float64 (1e300 overflows distances and transport costs).
+COORD_MAX = 1e9
 
 
 class PathPoint:
@@ -33,25 +39,46 @@ class Checker:
             self.fail(f"expected a table, got {tname(v)}", key)
         for k in v:
             if k not in allowed:
-                self.fail(f"unknown key '{k}'", (*key, k),
-                          hint="expected one of: " + ", ".join(allowed))
+                self.fail(f"unknown key '{k}'", (*key, k), hint=suggest(k, allowed))
         return v
 
-    def number(self, v, key, *, positive=False, nonneg=False) -> float:
+    def number(self, v, key, *, positive=False, nonneg=False, at_most=COORD_MAX,
+               at_least=None, finite=True) -> float:
+        """A number; finite and within ±``at_most`` unless ``finite=False``."""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.fail(f"expected a number, got {tname(v)}", key)
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:
+            self.fail(f"expected a number of at most {num(at_most)}, got {v}", key)
         if math.isnan(v):
             self.fail("expected a number, got nan", key)
+        if finite and math.isinf(v):
+            self.fail(f"expected a finite number, got {num(v)}", key)
         if positive and not v > 0:
             self.fail(f"expected a positive number, got {num(v)}", key)
         if nonneg and v < 0:
             self.fail(f"expected a non-negative number, got {num(v)}", key)
+        if finite and at_most is not None and abs(v) > at_most:
+            self.fail(f"expected a number of magnitude at most {num(at_most)}, got {num(v)}",
+                      key)
+        if at_least is not None and v < at_least:
+            self.fail(f"expected a number of at least {num(at_least)}, got {num(v)}", key)
         return v
 
-    def integer(self, v, key, *, positive=False, nonneg=False) -> int:
+    def integer(self, v, key, *, positive=False, nonneg=False, at_most=None,
+                limit=None) -> int:
+        """An integer; at most ``at_most``, or the resource limit named ``limit``
+        (``proto_ref.limits``: the refusal names the knob that raises it)."""
         if isinstance(v, bool) or not isinstance(v, int):
             self.fail(f"expected an integer, got {tname(v)}", key)
+        if limit is not None:
+            from .. import limits
+            bad = limits.exceeded(limit, v)
+            if bad:
+                self.fail(bad, key, hint=limits.hint(limit))
+        if at_most is not None and v > at_most:
+            self.fail(f"expected an integer of at most {at_most}, got {v}", key)
         if positive and v <= 0:
             self.fail(f"expected a positive integer, got {v}", key)
         if nonneg and v < 0:
@@ -129,4 +156,16 @@ def tname(v) -> str:
 
 
 def num(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() else str(v)
+    v = float(v)
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    if v.is_integer() and abs(v) < 1e15:
+        return str(int(v))
+    return f"{v:g}"
+
+
+def suggest(k: str, allowed) -> str:
+    """``did you mean 'obstacles'?`` for a near miss, then the keys allowed."""
+    close = difflib.get_close_matches(str(k), [str(a) for a in allowed], n=1, cutoff=0.6)
+    also = "expected one of: " + ", ".join(allowed) if allowed else "no keys are allowed here"
+    return f"did you mean '{close[0]}'? ({also})" if close else also

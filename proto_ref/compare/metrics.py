@@ -164,6 +164,15 @@ def _mean(x) -> float:
 # ---------------------------------------------------------------------------
 # Binning by a covariate
 
+# The most bins a covariate is cut into (a tiny bin_width over a wide span
+# would otherwise allocate without bound).
+MAX_BINS = 10_000
+
+
+class TooManyBins(ValueError):
+    """``bin_width`` cuts the covariate's span into more than MAX_BINS bins."""
+
+
 def bin_edges(covariate, bins: int = 10, bin_width: float | None = None) -> np.ndarray:
     c = np.asarray(covariate, float)
     c = c[np.isfinite(c)]
@@ -174,8 +183,12 @@ def bin_edges(covariate, bins: int = 10, bin_width: float | None = None) -> np.n
     if hi <= lo:
         hi = lo + (bin_width or 1.0)
     if bin_width:
-        n = int(np.ceil((hi - lo) / bin_width - 1e-9)) or 1
-        return lo + bin_width * np.arange(n + 1)
+        n = float(np.ceil((hi - lo) / bin_width - 1e-9)) or 1.0
+        if not n <= MAX_BINS:
+            raise TooManyBins(f"bin_width {bin_width:g} cuts the covariate's span "
+                              f"[{lo:g}, {hi:g}] into {n:.3g} bins, over the limit of "
+                              f"{MAX_BINS}")
+        return lo + bin_width * np.arange(int(n) + 1)
     return np.linspace(lo, hi, int(bins) + 1)
 
 

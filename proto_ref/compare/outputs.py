@@ -362,10 +362,23 @@ def _truth(p, sc, reader, r, pos, o, frozen=None):
     return truth, (M.value_range(values) if not isinstance(values, tuple) else np.nan), cov, label
 
 
-def _edges(p, cov):
+def _edges(p, cov, sc=None):
     if cov is None:
         return None
-    return M.bin_edges(cov, p.spec.bins, p.spec.bin_width)
+    try:
+        return M.bin_edges(cov, p.spec.bins, p.spec.bin_width)
+    except M.TooManyBins as e:
+        raise _bin_error(p, sc, e) from None
+
+
+def _bin_error(p, sc, e):
+    from ..language.errors import ScenarioError
+
+    if sc is None:
+        return ScenarioError(str(e), key="bin_width")
+    idx = next((i for i, o in enumerate(sc.outputs) if o is p.spec), None)
+    key = ("outputs",) if idx is None else ("outputs", idx, "bin_width")
+    return sc.error(str(e), key, hint="use a wider bin_width, or bins = N")
 
 
 def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
@@ -382,7 +395,7 @@ def _scalar(p, sc, setup, swarm, initial, reader, reader2, settled, R):
     if self_per:
         # beside an agreement, the uncertainty is the reference's disagreement
         unc["infinite_agreement"] = 1.0 - unc["infinite_agreement"]
-    edges = _edges(p, cov)
+    edges = _edges(p, cov, sc)
     bins = M.scalar_bins(cov, o, truth, edges) if edges is not None else []
     settle, s_err, s_ref = _settle(p, sc, setup, swarm, initial, reader, settled, R,
                                    _scalar_err)
@@ -479,13 +492,13 @@ def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):
         if reader2 is not None and p.truth == "reference":
             r2 = reader2.at(r, pos, p.actuator, p.element)
             self_ag.append(M.boolean_agreement(M.ref_truthy(r2), truth))
-    edges = _edges(p, cov)
+    edges = _edges(p, cov, sc)
     bins = M.boolean_bins(cov, o, truth, edges) if edges is not None else []
     pooled_bins = []
     if edges is not None and pooled:
         # Fig. 23c pools every measurement over time: the last quarter here
         c, oo, tt = (np.concatenate([x[i] for x in pooled]) for i in range(3))
-        pooled_bins = M.boolean_bins(c, oo, tt, M.bin_edges(c, p.spec.bins, p.spec.bin_width))
+        pooled_bins = M.boolean_bins(c, oo, tt, _edges(p, c, sc))
     self_err = (1.0 - self_ag[-1]) if self_ag else (0.0 if p.truth == "covariate" else None)
     settle, s_err, s_ref = _settle(p, sc, setup, swarm, initial, reader, settled, R,
                                    _boolean_err)

@@ -232,15 +232,17 @@ class Report:
     def summary_table(self):
         from rich.table import Table
 
+        from ..io.text import markup as esc
+
         prog = self.data["program"].get("file", "program")
-        t = Table(title=f"proto-ref compare: {prog} — scenario "
-                        f"{self.data['scenario'].get('name') or self.data['scenario'].get('file')}")
+        scen = self.data["scenario"].get("name") or self.data["scenario"].get("file")
+        t = Table(title=f"proto-ref compare: {esc(prog)} — scenario {esc(scen)}")
         for col in ("output", "metric", "value", "reference uncertainty"):
             t.add_column(col, justify="left" if col in ("output", "metric") else "right")
         for o in self.outputs:
             first = True
             for key, label in TABLE_ROWS.get(o["kind"], ()):
-                t.add_row(o["name"] if first else "", label, _fmt(o.get(key)), _unc(o, key))
+                t.add_row(esc(o["name"]) if first else "", label, _fmt(o.get(key)), _unc(o, key))
                 first = False
             for label, value, unc in _settle_rows(o):
                 t.add_row("", label, value, unc)
@@ -253,7 +255,7 @@ class Report:
         console = Console(record=True, width=110, file=io.StringIO())
         console.print(self.summary_table())
         for line in self.violation_lines():
-            console.print(line)
+            console.print(line, markup=False)
         return console.export_text()
 
     def violation_lines(self) -> list[str]:

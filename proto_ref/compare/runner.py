@@ -91,6 +91,7 @@ def resolve(sc: S.Scenario) -> Setup:
     _check_regions(sc, manifold)
     count, radius, k = _devices(sc, manifold, platform)
     rounds = sc.rounds or _auto_rounds(manifold, radius)
+    S.check_resources(sc, count, rounds)     # before any allocation
     sc.rounds, sc.count, sc.range, sc.neighbours = rounds, count, radius, k
     for p in sc.perturbations:
         if p.round >= rounds:

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..language.errors import ScenarioError, Span, remember_source
 from . import regions as R
-from .checks import Checker as _Checker, PathPoint as _PathPoint, tname as _tname
+from .checks import COORD_MAX, Checker as _Checker, PathPoint as _PathPoint, tname as _tname
 from .locate import KeyLocator, split_key
 from .tomlout import dump_toml as _dump_toml
 
@@ -84,6 +84,21 @@ region = { shape = "disk", center = [70.0, 70.0], radius = 10.0 }
 points_per_neighbourhood = 100
 refine = true
 """
+
+# Documented ranges (docs/guide.md): lengths (range, bin widths) from a
+# micrometre, round periods from a microsecond; coordinates, lengths and
+# speeds at most checks.COORD_MAX; a seed fits numpy's 64 bits. Device and
+# round counts are resource limits (proto_ref.limits), raised by their knob.
+MIN_LENGTH = 1e-6
+MIN_PERIOD = 1e-6
+MIN_NEIGHBOURS = 1e-3
+MAX_SEED = 2**64 - 1
+MAX_BINS = 10_000
+
+# the keys of a [manifold] table per kind; any kind may carry obstacles
+MANIFOLD_KEYS = {"interval": ("a", "b", "lo", "hi"), "box": ("lo", "hi"),
+                 "disk": ("center", "r", "radius"), "ball": ("center", "r", "radius"),
+                 "polygon": ("shell", "holes"), "union": ("parts",)}
 
 _TOP_KEYS = ("name", "description", "seed", "platform", "rounds", "duration",
              "round_period", "motion", "manifold", "devices", "placement", "sensors",
@@ -264,11 +279,14 @@ class Scenario:
 def _devices(ch: _Checker, sc: Scenario, v) -> None:
     v = ch.table(v, ("devices",), ("count", "neighbours", "range"))
     if "count" in v:
-        sc.count = ch.integer(v["count"], ("devices", "count"), positive=True)
+        sc.count = ch.integer(v["count"], ("devices", "count"), positive=True,
+                              limit="devices")
     if "neighbours" in v:
-        sc.neighbours = ch.number(v["neighbours"], ("devices", "neighbours"), positive=True)
+        sc.neighbours = ch.number(v["neighbours"], ("devices", "neighbours"), positive=True,
+                                  at_least=MIN_NEIGHBOURS)
     if "range" in v:
-        sc.range = ch.number(v["range"], ("devices", "range"), positive=True)
+        sc.range = ch.number(v["range"], ("devices", "range"), positive=True,
+                             at_least=MIN_LENGTH)
     if len(v) == 3:
         ch.fail("give at most two of count, neighbours and range (the third follows)",
                 ("devices", "range"))
@@ -308,7 +326,7 @@ def _sensors(ch: _Checker, sc: Scenario, v) -> None:
 def _sensor_value(ch, v, key) -> float:
     if isinstance(v, bool):
         return 1.0 if v else 0.0
-    return ch.number(v, key)
+    return ch.number(v, key, finite=False)     # a sensor may read inf
 
 
 def _path(ch, sc, sensor, v, key) -> tuple:
@@ -354,7 +372,7 @@ def _perturbations(ch: _Checker, sc: Scenario, v) -> None:
         if "region" in p:
             pt.region = ch.region(p["region"], (*key, "region"))
         if "count" in p:
-            pt.count = ch.integer(p["count"], (*key, "count"), nonneg=True)
+            pt.count = ch.integer(p["count"], (*key, "count"), nonneg=True, limit="devices")
         for k in ("to", "by"):
             if k in p:
                 setattr(pt, k, ch.vector(p[k], (*key, k)))
@@ -378,10 +396,10 @@ def _drive(ch, pt, p, key) -> None:
     elif isinstance(dev, list):
         if not dev:
             ch.fail("expected at least one device id", (*key, "device"))
-        pt.devices = tuple(ch.integer(d, (*key, "device", i), nonneg=True)
+        pt.devices = tuple(ch.integer(d, (*key, "device", i), nonneg=True, limit="devices")
                            for i, d in enumerate(dev))
     else:
-        pt.devices = (ch.integer(dev, (*key, "device"), nonneg=True),)
+        pt.devices = (ch.integer(dev, (*key, "device"), nonneg=True, limit="devices"),)
     path = p["path"]
     if not isinstance(path, list) or len(path) < 2:
         ch.fail(f"a drive path needs a list of at least two points, got {_tname(path)}"
@@ -434,12 +452,12 @@ def _reference(ch: _Checker, sc: Scenario, v) -> None:
     if "points_per_neighbourhood" in v:
         sc.points_per_neighbourhood = ch.integer(
             v["points_per_neighbourhood"], ("reference", "points_per_neighbourhood"),
-            positive=True)
+            positive=True, limit="devices")
     if "refine" in v:
         sc.refine = ch.boolean(v["refine"], ("reference", "refine"))
     if "k_interpolate" in v:
         sc.k_interpolate = ch.integer(v["k_interpolate"], ("reference", "k_interpolate"),
-                                      positive=True)
+                                      positive=True, at_most=1000)
 
 
 _UNITS = {"b": 1, "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12, "kib": 2 ** 10,
@@ -482,9 +500,10 @@ def _outputs(ch: _Checker, sc: Scenario, v) -> None:
         if "sensor" in o:
             out.sensor = ch.string(o["sensor"], (*key, "sensor"), tuple(sc.sensors))
         if "bins" in o:
-            out.bins = ch.integer(o["bins"], (*key, "bins"), positive=True)
+            out.bins = ch.integer(o["bins"], (*key, "bins"), positive=True, at_most=MAX_BINS)
         if "bin_width" in o:
-            out.bin_width = ch.number(o["bin_width"], (*key, "bin_width"), positive=True)
+            out.bin_width = ch.number(o["bin_width"], (*key, "bin_width"), positive=True,
+                                      at_least=MIN_LENGTH)
         if "tolerance" in o:
             out.tolerance = ch.number(o["tolerance"], (*key, "tolerance"), positive=True)
         if "truth" in o:
@@ -504,21 +523,57 @@ def _top(ch: _Checker, sc: Scenario, data: dict) -> None:
         if k in data:
             setattr(sc, k, ch.string(data[k], (k,)))
     if "seed" in data:
-        sc.seed = ch.integer(data["seed"], ("seed",), nonneg=True)
+        sc.seed = ch.integer(data["seed"], ("seed",), nonneg=True, at_most=MAX_SEED)
     if "rounds" in data and "duration" in data:
         ch.fail("give 'rounds' or 'duration', not both", ("duration",))
     if "rounds" in data:
-        sc.rounds = ch.integer(data["rounds"], ("rounds",), positive=True)
+        sc.rounds = ch.integer(data["rounds"], ("rounds",), positive=True, limit="rounds")
     if "duration" in data:
         sc.duration = ch.number(data["duration"], ("duration",), positive=True)
     if "round_period" in data:
-        sc.round_period = ch.number(data["round_period"], ("round_period",), positive=True)
+        sc.round_period = ch.number(data["round_period"], ("round_period",), positive=True,
+                                    at_least=MIN_PERIOD)
     if "motion" in data:
         sc.motion = ch.boolean(data["motion"], ("motion",))
     if "manifold" in data:
-        sc.manifold = copy.deepcopy(ch.table(data["manifold"], ("manifold",),
-                                             tuple(data["manifold"]) if
-                                             isinstance(data["manifold"], dict) else ()))
+        _manifold_keys(ch, data["manifold"], ("manifold",))
+        sc.manifold = copy.deepcopy(data["manifold"])
+
+
+def _manifold_keys(ch: _Checker, v, key) -> None:
+    """Unknown keys anywhere in a manifold (its obstacles and union parts too)
+    are errors: ``obstacle = [...]`` must not run without the obstacle."""
+    if not isinstance(v, dict):
+        ch.fail(f"expected a table, got {_tname(v)}", key)
+    kind = v.get("kind")
+    if kind not in MANIFOLD_KEYS:
+        return              # Manifold.from_spec names the kinds
+    ch.table(v, key, ("kind", *MANIFOLD_KEYS[kind], "obstacles"))
+    for sub in ("obstacles", "parts"):
+        if isinstance(v.get(sub), list):
+            for i, o in enumerate(v[sub]):
+                if isinstance(o, dict):
+                    _manifold_keys(ch, o, (*key, sub, i))
+
+
+def check_resources(sc: "Scenario", count: float, rounds: float) -> None:
+    """Refuse a run whose device count or rounds are over the limits, before
+    anything is allocated (a derived count may come from tiny ranges)."""
+    from .. import limits
+
+    for name, value, what, key in (("devices", count, "the device count", ("devices",)),
+                                   ("rounds", rounds, "the number of rounds", ("rounds",)),
+                                   ("device_rounds", count * rounds,
+                                    "devices x rounds", ("rounds",))):
+        bad = limits.exceeded(name, value, what)
+        if bad:
+            flag = sc.overridden.get("count" if name == "devices" else "rounds")
+            hint = limits.hint(name)
+            if flag:
+                raise ScenarioError(f"{flag}: {bad}", key=flag, hint=hint)
+            if "duration" in sc.overridden or sc.duration is not None:
+                key = ("duration",) if name != "devices" else key
+            raise sc.error(bad, key, hint=hint)
 
 
 # ---------------------------------------------------------------------------
@@ -530,6 +585,8 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
     ``finish_times`` knows the round period. ``base`` is the default a
     partial scenario (no [manifold]) completes; ``sets`` are ``key=value``
     overrides (see ``derive.py``)."""
+    if text.startswith("\ufeff"):        # a byte-order mark is not TOML, but harmless
+        text = text[1:]
     remember_source(filename, text)
     sc = Scenario(file=filename, text=text)
     try:
@@ -591,18 +648,28 @@ def load_scenario(scenario=None, *, program=None, sets=()) -> Scenario:
     check_scenario(scenario)
     if isinstance(scenario, Path) or (isinstance(scenario, str) and "\n" not in scenario
                                       and scenario.endswith(".toml")):
-        p = Path(scenario)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise ScenarioError(f"cannot read scenario file: {e.strerror}",
-                                span=Span(str(p))) from None
-        except UnicodeDecodeError:
-            raise ScenarioError("scenario file is not UTF-8 text", span=Span(str(p))) from None
-        return parse_scenario(text, str(p), base=base, sets=sets)
+        return parse_scenario(_read_scenario_file(Path(scenario)), str(scenario),
+                              base=base, sets=sets)
     if isinstance(scenario, str):
         return parse_scenario(scenario, "<scenario>", base=base, sets=sets)
     raise ScenarioError(f"a scenario is a path, TOML text or dict, not {type(scenario).__name__}")
+
+
+def _read_scenario_file(p: Path) -> str:
+    from ..io.read import NotRegular, TooLarge, read_bytes
+
+    try:
+        data = read_bytes(p, "scenario")
+    except OSError as e:
+        raise ScenarioError(f"cannot read scenario file: {e.strerror}",
+                            span=Span(str(p))) from None
+    except (NotRegular, TooLarge) as e:
+        raise ScenarioError(f"cannot read scenario file: {e}", span=Span(str(p)),
+                            hint=getattr(e, "hint", None)) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise ScenarioError("scenario file is not UTF-8 text", span=Span(str(p))) from None
 
 
 _OVERRIDES = {"count": "-n", "n": "-n", "neighbours": "--neighbours", "platform": "--platform",
@@ -630,6 +697,21 @@ def apply_overrides(sc: Scenario, **overrides) -> Scenario:
 def _override(sc, k, v, flag) -> None:
     def bad(expected):
         raise ScenarioError(f"{flag}: expected {expected}, got {v!r}", key=flag)
+
+    if isinstance(v, np.integer):           # numpy integers are integers
+        v = int(v)
+    elif isinstance(v, np.floating):
+        v = float(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        bad("a finite number")
+    if k in ("neighbours", "duration") and isinstance(v, (int, float)) and v > COORD_MAX:
+        bad(f"a number of at most {COORD_MAX:g}")
+    if k == "neighbours" and isinstance(v, (int, float)) and 0 < v < MIN_NEIGHBOURS:
+        bad(f"at least {MIN_NEIGHBOURS:g} expected neighbours")
+    if k == "range" and isinstance(v, (int, float)) and not MIN_LENGTH <= v <= COORD_MAX:
+        bad(f"a length between {MIN_LENGTH:g} and {COORD_MAX:g}")
+    if k == "seed" and isinstance(v, int) and v > MAX_SEED:
+        bad("a seed below 2**64")
 
     if k in ("count", "n"):
         if isinstance(v, bool) or not isinstance(v, int) or v <= 0:

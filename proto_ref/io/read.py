@@ -2,8 +2,8 @@
 regular file, and read up to a size limit (``disasm /dev/zero`` is refused
 at once instead of reading gigabytes).
 
-A limit is a default here and the knob to raise it is an environment
-variable, named in the refusal: ``PROTO_REF_MAX_<WHAT>_BYTES``.
+The limits and their knobs (``PROTO_REF_MAX_<WHAT>_BYTES``) are in
+``proto_ref.limits``; a refusal names the knob.
 """
 
 from __future__ import annotations
@@ -11,27 +11,16 @@ from __future__ import annotations
 import os
 import stat
 
-LIMITS = {
-    "program": 4 << 20,     # a .proto file (the library's largest is a few kB)
-    "script": 16 << 20,     # a compiled script (a platform's memory is far less)
-    "scenario": 4 << 20,    # a scenario or platform TOML
-    "positions": 256 << 20,  # a positions CSV
-}
+from .. import limits
 
 
 def limit(what: str) -> int:
-    """The byte limit for ``what``, raised by ``PROTO_REF_MAX_<WHAT>_BYTES``."""
-    env = os.environ.get(knob(what))
-    if env:
-        try:
-            return max(int(env), 0)
-        except ValueError:
-            pass
-    return LIMITS[what]
+    """The byte limit for files of kind ``what`` (program, script, scenario, positions)."""
+    return limits.limit(f"{what}_bytes")
 
 
 def knob(what: str) -> str:
-    return f"PROTO_REF_MAX_{what.upper()}_BYTES"
+    return limits.knob(f"{what}_bytes")
 
 
 class TooLarge(Exception):

@@ -75,6 +75,8 @@ class ProtoError(Exception):
 
     def caret(self) -> str | None:
         """The offending source line with a caret under the column."""
+        from ..io.text import printable_line
+
         line = source_line(self.span)
         if line is None:
             return None
@@ -82,6 +84,12 @@ class ProtoError(Exception):
         width = 1
         if self.span.end_line == self.span.line and self.span.end_column > col:
             width = min(self.span.end_column - col, max(len(line) - col + 1, 1))
+        # control and bidi characters are shown as escapes; the caret follows
+        shown = printable_line(line)
+        if shown != line:
+            before = len(printable_line(line[:col - 1]))
+            width = max(len(printable_line(line[:col - 1 + width])) - before, 1)
+            line, col = shown, before + 1
         if len(line) > CARET_WINDOW:  # show a window of a very long line
             start = max(col - 1 - CARET_WINDOW // 3, 0)
             shown = line[start:start + CARET_WINDOW]
@@ -92,12 +100,16 @@ class ProtoError(Exception):
         return f"  {line}\n  {' ' * (col - 1)}{'^' * width}"
 
     def format(self) -> str:
-        out = f"{self.location}: error: {self.message}"
+        """The diagnostic for a terminal: user text (names, file names, source)
+        with control characters and bidi overrides shown as escapes."""
+        from ..io.text import printable
+
+        out = f"{printable(self.location)}: error: {printable(self.message)}"
         c = self.caret()
         if c:
             out += "\n" + c
         if self.hint:
-            out += f"\n  hint: {self.hint}"
+            out += f"\n  hint: {printable(self.hint)}"
         return out
 
     def to_json(self) -> dict:

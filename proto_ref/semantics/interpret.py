@@ -36,8 +36,9 @@ from ..language.core import Call, Lambda, Let, Lit, Nbr, Prim, Rep, Restrict, Va
 from ..language.expand import field_maker, field_test_error, nbr_of_field_error
 from ..language.loader import recursion_headroom
 from ..language.errors import (InternalError, ProtoArityError, ProtoFormError,
-                               ProtoNameError, ProtoTypeError)
-from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
+                               ProtoNameError, ProtoRuntimeError, ProtoTypeError)
+from ..runtime import (Actuation, ChannelError, RoundInput, RoundOutput, mux_validity,
+                       probe_channel, resolve_actuations)
 from .values import (Closure, EdgeBroadcast, Field, assign, constant, describe, lift_args, rows,
                      scatter, select, take, truth, zeros_like)
 
@@ -308,7 +309,15 @@ class Evaluator:
         self._no_closures(node, p, args)
         for a in args:
             self._local_only(a, node, f"the argument of {p.name}")
-        return self._adapt(self._inp.sensors(p.name, tuple(args)), node)
+        if p.name == "sense" and args and isinstance(args[0], tuple):
+            # the type error the compiler reports for the VM, at the same place
+            raise ProtoTypeError(f"sense expects a scalar as argument 1, got "
+                                 f"{describe(args[0])}", node.span)
+        try:
+            v = self._inp.sensors(p.name, tuple(args))
+        except ChannelError as e:
+            raise ProtoRuntimeError(str(e), node.span) from None
+        return self._adapt(v, node)
 
     def _measure(self, node, p, args, mask, path):
         if self._fn_depth:
@@ -380,9 +389,13 @@ class Evaluator:
             self._local_only(a, node, f"the argument of {p.name}")
         value = args[0] if len(args) == 1 else tuple(args)
         name = p.name
-        if name == "probe" and len(args) == 2 and np.all(args[1] == args[1][0]):
-            name = f"probe:{int(args[1][0])}"
-            value = args[0]
+        if name == "probe" and len(args) == 2:
+            try:
+                channel = probe_channel(args[1])
+            except ChannelError as e:
+                raise ProtoRuntimeError(str(e), node.span) from None
+            if channel is not None:
+                name, value = f"probe:{channel}", args[0]
         seq = len(self._actuations)
         self._actuations.append(Actuation(name, len(path_key(path)), seq, value, mask, p.null))
         return args[0]

@@ -33,6 +33,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..runtime import ChannelError, check_sense_channels
+
 ALIASES = {"is-orange": ("sense", 1), "is-purple": ("sense", 2),
            "radio-range": ("hood-radius", None), "comm-range": ("hood-radius", None)}
 INDEXED = ("sense",)
@@ -156,6 +158,9 @@ class Environment:
         name, alias_index = self._canonical(name, None)
         if name in INDEXED:
             which = args[0] if args else np.full(n, float(alias_index or 1))
+            if isinstance(which, tuple):
+                raise ChannelError("sense reads user sensor 1, 2 or 3, not a tuple")
+            check_sense_channels(which)
             return self._indexed(name, np.asarray(which), positions, t, index, medium_info)
         return self._read(name, None, positions, t, index, medium_info)
 

@@ -31,8 +31,9 @@ import numpy as np
 
 from ..language import primitives as _primitives
 from ..language.errors import (InternalError, ProtoArityError, ProtoError, ProtoFormError,
-                               ProtoScriptError, ProtoTypeError)
-from ..runtime import Actuation, RoundInput, RoundOutput, mux_validity, resolve_actuations
+                               ProtoRuntimeError, ProtoScriptError, ProtoTypeError)
+from ..runtime import (Actuation, ChannelError, RoundInput, RoundOutput, mux_validity,
+                       probe_channel, resolve_actuations)
 from . import isa
 from .isa import Op
 from .verify import verify
@@ -361,7 +362,10 @@ def _sense(m: Machine, o, pc, t):
     m.no_functions(pc, p, args)
     for a in args:
         m.local_only(a, pc, f"the argument of {p.name}")
-    v = m.inp.sensors(p.name, tuple(args))
+    try:
+        v = m.inp.sensors(p.name, tuple(args))
+    except ChannelError as e:
+        raise ProtoRuntimeError(str(e), m._span(pc)) from None
     m.stack.append(m.adapt(v, pc) if m.fn_depth else v)
 
 
@@ -408,9 +412,13 @@ def _act(m: Machine, o, pc, t):
         m.local_only(a, pc, f"the argument of {p.name}")
     value = args[0] if len(args) == 1 else tuple(args)
     name = p.name
-    if name == "probe" and len(args) == 2 and np.all(args[1] == args[1][0]):
-        name = f"probe:{int(args[1][0])}"
-        value = args[0]
+    if name == "probe" and len(args) == 2:
+        try:
+            channel = probe_channel(args[1])
+        except ChannelError as e:
+            raise ProtoRuntimeError(str(e), m._span(pc)) from None
+        if channel is not None:
+            name, value = f"probe:{channel}", args[0]
     m.actuations.append(Actuation(name, o[2], len(m.actuations), value, m.mask, p.null))
     m.stack.append(args[0])
 
