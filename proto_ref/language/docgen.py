@@ -171,10 +171,12 @@ FORMS_PATH = DOC_PATH.with_name("forms.md")
 
 
 def main(argv=None) -> int:
+    from ..io import write_file
+
     path = Path(argv[0]) if argv else DOC_PATH
-    path.write_text(render(), encoding="utf-8")
+    write_file(path, render())
     forms = Path(argv[1]) if argv and len(argv) > 1 else FORMS_PATH
-    forms.write_text(render_forms(), encoding="utf-8")
+    write_file(forms, render_forms())
     print(f"wrote {path} ({len(P.TABLE)} primitives) and {forms}")
     return 0
 
