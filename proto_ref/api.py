@@ -102,6 +102,80 @@ def get_engine(name: str) -> Callable:
     return fn
 
 
+# ---------------------------------------------------------------- arguments
+
+class ArgumentValueError(ScenarioError, ValueError):
+    """A bad argument value: a ``ValueError`` for API callers, a located
+    ``ProtoError`` (key = the argument) for the CLI, which exits 65."""
+
+
+class ArgumentTypeError(ScenarioError, TypeError):
+    """An argument of the wrong type (a ``TypeError`` and a ``ProtoError``)."""
+
+
+def _int_arg(name: str, v, *, least: int = 0, most: int | None = None,
+             limit: str | None = None) -> int:
+    """``v`` as an int (numpy integers too), in ``[least, most]`` and the limit."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        raise ArgumentTypeError(f"{name} must be an integer, got {type(v).__name__} {v!r}",
+                                key=name)
+    v = int(v)
+    if v < least or (most is not None and v > most):
+        where = f"at least {least}" if most is None else f"between {least} and {most}"
+        raise ArgumentValueError(f"{name} must be {where}, got {v}", key=name)
+    if limit is not None:
+        from . import limits
+
+        bad = limits.exceeded(limit, v, name)
+        if bad:
+            raise ArgumentValueError(bad, key=name, hint=limits.hint(limit))
+    return v
+
+
+def _float_arg(name: str, v, *, least: float, most: float) -> float:
+    """``v`` as a finite float in ``[least, most]`` (numpy numbers too)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                             np.floating)):
+        raise ArgumentTypeError(f"{name} must be a number, got {type(v).__name__} {v!r}",
+                                key=name)
+    f = float(v)
+    if not (least <= f <= most):        # also refuses nan and inf
+        raise ArgumentValueError(f"{name} must be a finite number between {least:g} and "
+                                 f"{most:g}, got {f:g}", key=name)
+    return f
+
+
+def _path_arg(path) -> tuple:
+    """Search-path entries: one path (a string is one entry, never its
+    characters) or an iterable of paths."""
+    if path is None:
+        return ()
+    if isinstance(path, (str, bytes, os.PathLike)):
+        return (os.fsdecode(path),)
+    try:
+        entries = tuple(path)
+    except TypeError:
+        raise ArgumentTypeError(f"path must be a directory or a list of directories, got "
+                                f"{type(path).__name__}", key="path") from None
+    for e in entries:
+        if not isinstance(e, (str, bytes, os.PathLike)):
+            raise ArgumentTypeError(f"path entries must be directories (str or Path), got "
+                                    f"{type(e).__name__} {e!r}", key="path")
+    return tuple(os.fsdecode(e) for e in entries)
+
+
+def _str_arg(name: str, v) -> str:
+    if not isinstance(v, str):
+        raise ArgumentTypeError(f"{name} must be a string, got {type(v).__name__} {v!r}",
+                                key=name)
+    return v
+
+
+# the largest communication range, the smallest (metres); as in scenarios
+_RANGE = (1e-6, 1e9)
+_MAX_SEED = 2**64 - 1
+
+
 # ---------------------------------------------------------------- inputs
 
 def load_program(source, *, path=()):
@@ -111,6 +185,10 @@ def load_program(source, *, path=()):
 
     if isinstance(source, Program):
         return source
+    if not isinstance(source, (str, os.PathLike)):
+        raise ArgumentTypeError(f"source must be Proto text, a .proto path or a Program, got "
+                                f"{type(source).__name__}", key="source")
+    path = _path_arg(path)
     from .filekind import check_program
 
     check_program(source)
@@ -127,11 +205,19 @@ def load_program(source, *, path=()):
 def read_positions(positions) -> np.ndarray:
     """An (N, d) float array from an array or a CSV file (columns x,y[,z])."""
     if isinstance(positions, (str, os.PathLike)):
+        from .io.read import NotRegular, TooLarge, read_bytes
+
         p = Path(positions)
         try:
-            text = p.read_text(encoding="utf-8")
+            text = read_bytes(p, "positions").decode("utf-8-sig")   # a BOM is harmless
         except OSError as e:
             raise ScenarioError(f"cannot read positions file '{p}': {e.strerror}",
+                                key="positions") from None
+        except (NotRegular, TooLarge) as e:
+            raise ScenarioError(f"cannot read positions file '{p}': {e}", key="positions",
+                                hint=getattr(e, "hint", None)) from None
+        except UnicodeDecodeError:
+            raise ScenarioError(f"positions file '{p}' is not UTF-8 text",
                                 key="positions") from None
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         if lines and not _numeric(lines[0]):
@@ -142,7 +228,11 @@ def read_positions(positions) -> np.ndarray:
             raise ScenarioError(f"{p}: positions must be numbers in columns x,y[,z]",
                                 key="positions") from None
     else:
-        arr = np.asarray(positions, dtype=float)
+        try:
+            arr = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentTypeError("positions must be an N x d array of numbers or a CSV "
+                                    "file", key="positions") from None
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] == 0 or not 1 <= arr.shape[1] <= 3:
@@ -211,12 +301,26 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
     from .semantics.medium import Medium
     from .space.sensors import Environment
 
+    engine = _str_arg("engine", engine)
+    if platform is not None:                  # None: the scenario's
+        platform = _str_arg("platform", platform)
+    if devices is not None:
+        devices = _int_arg("devices", devices, least=1, limit="devices")
+    if rounds is not None:
+        rounds = _int_arg("rounds", rounds, least=1, limit="rounds")
+    seed = _int_arg("seed", seed, least=0, most=_MAX_SEED)
+    path = _path_arg(path)
+    if radius is not None:
+        radius = _float_arg("radius", radius, least=_RANGE[0], most=_RANGE[1])
     run = get_engine(engine)
     extra = {}
     if trace is not None:
         if "trace" not in inspect.signature(run).parameters:
             raise ProtoError(f"engine '{engine}' cannot trace execution; tracing needs "
                              "--engine vm", key="trace")
+        if isinstance(trace, (str, bytes)) or not hasattr(trace, "__iter__"):
+            raise ArgumentTypeError(f"trace must be a list of device ids, got {trace!r}",
+                                    key="trace")
         extra = {"trace": list(trace), "trace_out": trace_out}
     program = load_program(source, path=path)
     if scenario is not None and scenario != "default":
@@ -234,6 +338,12 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
     r = DEFAULT_RANGE if radius is None else float(radius)
     if not r > 0:
         raise ScenarioError(f"radius must be > 0, got {radius}", key="radius")
+    from . import limits
+
+    bad = limits.exceeded("device_rounds", pts.shape[0] * rounds,
+                          "devices x rounds (every round is kept)")
+    if bad:
+        raise ArgumentValueError(bad, key="rounds", hint=limits.hint("device_rounds"))
     if trace is not None:
         _check_trace(extra["trace"], pts.shape[0])
     _watch(run, engine, watch, pts.shape[0], extra)
@@ -254,6 +364,9 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
 
 
 def _watch(run, engine, watch, n: int, extra: dict) -> None:
+    if isinstance(watch, (str, bytes)) or not hasattr(watch, "__iter__"):
+        raise ArgumentTypeError(f"watch must be a list of device ids, got {watch!r}",
+                                key="watch")
     if watch:
         if "watch" not in inspect.signature(run).parameters:
             raise ProtoError(f"engine '{engine}' cannot watch devices", key="watch")
@@ -360,6 +473,9 @@ def reference(program, scenario_or_medium, rounds: int | None = None, *, seed: i
     from .semantics import reference as _ref
 
     prog = load_program(program)
+    seed = _int_arg("seed", seed, least=0, most=_MAX_SEED)
+    if rounds is not None:
+        rounds = _int_arg("rounds", rounds, least=1, limit="rounds")
     rng = np.random.default_rng(seed)
     medium = scenario_or_medium
     if not hasattr(medium, "neighbourhood"):

@@ -15,7 +15,7 @@ import os
 DEFAULTS = {
     "devices": 1_000_000,           # devices in one swarm (or mesh points)
     "rounds": 1_000_000,            # rounds of one run
-    "device_rounds": 200_000_000,   # devices x rounds a run keeps (values per round)
+    "device_rounds": 20_000_000,    # devices x rounds a run keeps (~50 bytes each per round)
     "program_bytes": 4 << 20,       # a .proto file
     "script_bytes": 16 << 20,       # a compiled script file
     "scenario_bytes": 4 << 20,      # a scenario or platform TOML file

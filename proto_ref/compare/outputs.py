@@ -76,6 +76,7 @@ def output_plan(program, sc: Scenario, swarm, ref) -> list[Planned]:
         if kind == "auto":
             kind = _auto_kind(program, s, sc, swarm)
         sample = output_value(swarm.rounds[-1], s.actuator)
+        _comparable(sc, s, sample, key, kind)
         if kind in ("scalar", "boolean") and isinstance(sample, tuple):
             raise sc.error(f"output '{s.name}' is a tuple, not a {kind}", (*key, "kind"),
                            hint="use kind = 'vector' (or 'motion' for mov)")
@@ -129,6 +130,30 @@ def _elements(program, s: OutputSpec, sample, sensor) -> list:
         out.append(Planned(s, f"{s.name}_{i}", kind, s.actuator, bad, element=i,
                            sensor=sensor))
     return out
+
+
+def _comparable(sc: Scenario, s: OutputSpec, sample, key, kind: str) -> None:
+    """A compared value is a number, a boolean or a flat vector of numbers
+    (per element, for a tuple compared element by element): a deeper tuple
+    or a symbol has no error metric (refused, not a crash)."""
+    from ..runtime import symbol_name
+
+    parts = sample if isinstance(sample, tuple) else (sample,)
+    for i, c in enumerate(parts):
+        name = f"{s.name}_{i}" if kind == "elements" else s.name
+        if isinstance(c, tuple) and (kind != "elements" or
+                                     any(isinstance(x, tuple) for x in c)):
+            raise sc.error(f"output '{name}' is a nested tuple; compare measures numbers, "
+                           "booleans and flat vectors", key,
+                           hint="compare one element, e.g. (elt v 0), or a flat tuple")
+        for x in (c if isinstance(c, tuple) else (c,)):
+            x = np.asarray(x, float)
+            if x.size and np.isfinite(x.flat[0]) and symbol_name(x.flat[0]) is not None:
+                raise sc.error(f"output '{name}' holds the symbol "
+                               f"'{symbol_name(x.flat[0])}'; a symbol has no error metric",
+                               key, hint="compare a number computed from it, e.g. with mux")
+
+
 
 
 def check_actuators(program, sc: Scenario) -> None:

@@ -174,7 +174,7 @@ def from_file(path, manifold: Manifold | None = None) -> np.ndarray:
     """
     path = os.fspath(path)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:   # a BOM is no data
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise ScenarioError(f"cannot read positions file: {exc.strerror}",
