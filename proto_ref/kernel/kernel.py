@@ -36,10 +36,11 @@ from ..runtime import Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
-from .neighbourhood import Localiser, NeighbourTable, edge_values, hood_from_edges
+from .neighbourhood import Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, width
+from .topology import Topology, TopologyCache
 
 # Sensors every platform answers (geometry and identity of the kernel).
 ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
@@ -156,6 +157,7 @@ class Kernel:
         self.localiser = Localiser(p.localisation, self.radius, self.rng)
         self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
         self.blackboard = p.neighbours.discovery == "blackboard"
+        self.topologies = TopologyCache()   # batch edge structure between rounds
         self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
         self.sizes = layout(p.name)
         self.physics = Physics(p.body, manifold, self.rng)
@@ -504,60 +506,89 @@ class Kernel:
         self._record(rows, t, out)
 
     def _hood(self, rows: np.ndarray, t: float):
+        """The batch's neighbourhood and its ``received`` reader.
+
+        The edge structure is kept between rounds (topology.py) while the
+        links or tables it came from are unchanged; the measurements and
+        received values are read into edge order every batch."""
         loc = self.platform.localisation
         if self.blackboard:
-            q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
-            lens = np.bincount(q, minlength=len(rows))
-            indptr = np.zeros(len(rows) + 1, dtype=np.int64)
-            np.cumsum(lens, out=indptr[1:])
-            obs = rows[q]
-            vec = self.localiser.measure(self.positions[j] - self.positions[obs])
-            stamp = self.outbox_stamp[j]
-            # a neighbour not heard yet: its next value will be one period old
-            lag = np.where(np.isnan(stamp), self.clocks.period[obs], t - stamp)
-            nbr = j
-            source = ("outbox", j)
+            version = self._links_version()
+            topo = self.topologies.get(None if version is None else ("board", version), rows,
+                                       lambda: self._board_topology(rows))
+            board, stamps = self.outbox, self.outbox_stamp
+            vec = self._fire_vectors(topo)
+            lag = self._board_lag(topo, stamps, t)
         else:
             self.table.expire(t)
             if self.platform.neighbours.prune_out_of_range:
                 self._prune()
-            indptr, entries = self.table.entries_of(rows)
-            nbr = self.table.sender[entries]
-            obs = self.table.receiver[entries]
+            table = self.table
+            topo = self.topologies.get(("table", table.code), rows,
+                                       lambda: self._table_topology(rows))
             if loc.measure_at == "fire":
-                vec = self.localiser.measure(self.positions[nbr] - self.positions[obs])
+                vec = self._fire_vectors(topo)
             elif loc.coordinates == "global":
-                vec = self.table.cols["vec"][entries] - self.localiser.gps(self.positions[obs])
+                vec = topo.scatter(table.cols["vec"][topo.entries]
+                                   - self.localiser.gps(self.positions[topo.obs]))
             else:
-                vec = self.table.cols["vec"][entries]
-            lag = t - self.table.cols["stamp"][entries]
-            source = ("table", entries)
+                vec = topo.gather(table.cols["vec"], topo.hood_entries)
+            lag = t - topo.gather(table.cols["stamp"], topo.hood_entries, t)
         weights = self.weights_now()
         if loc.weights == "medium":
-            w_nbr = weights[nbr]
-        elif self.blackboard:
-            w_nbr = self.est_weight[nbr]
+            w = topo.cached("weight", (weights,), lambda: weights[topo.dst])
+        elif self.blackboard:   # the count estimate; the self edge's is its own
+            w = self.est_weight[topo.dst]
         else:
-            w_nbr = self.table.cols["weight"][source[1]]
-        hood, where = hood_from_edges(rows, indptr, nbr, vec, lag, w_nbr, weights[rows], self.dim)
-        e_total = hood.n_edges
-        is_self = hood.is_self
+            w = topo.gather(self.table.cols["weight"], topo.hood_entries)
+            w[topo.self_idx] = weights[rows]
+        hood = topo.hood(vec, lag, w)
 
         def received(key):
-            if source[0] == "outbox":
-                if key not in self.outbox.blocks:
+            if self.blackboard:
+                if key not in board.blocks:
                     return None
-                block = self.outbox.blocks[key][source[1]]
-                valid = self.outbox.valid[key][source[1]]
-                shape = self.outbox.shapes[key]
-            else:
-                if key not in self.table.data:
-                    return None
-                block, valid = self.table.received(key, source[1])
-                shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
-            return edge_values(block, valid, shape, e_total, where, is_self)
+                return topo.values(board.blocks[key], board.valid[key], board.shapes[key],
+                                   topo.dst)
+            if key not in self.table.data:
+                return None
+            block, valid = self.table.data[key]
+            shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
+            return topo.values(block, valid, shape, topo.hood_entries)
 
         return hood, received
+
+    def _board_topology(self, rows) -> Topology:
+        q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
+        indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(q, minlength=len(rows)), out=indptr[1:])
+        return Topology.build(rows, indptr, j)
+
+    def _table_topology(self, rows) -> Topology:
+        indptr, entries = self.table.entries_of(rows)
+        return Topology.build(rows, indptr, self.table.sender[entries], entries)
+
+    def _fire_vectors(self, topo: Topology) -> np.ndarray:
+        """Observer → neighbour vectors measured now (exact ones kept while
+        nothing moved; noisy ones drawn afresh, in the given edges' order)."""
+        if self.localiser.noisy:
+            return topo.scatter(self.localiser.measure(self.positions[topo.nbr]
+                                                       - self.positions[topo.obs]))
+        pos = self.positions
+        return topo.cached("vec", (pos, self.pos_version),
+                           lambda: pos[topo.dst] - pos[topo.rows][topo.src])
+
+    def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
+        """Age of each neighbour's posted value; a neighbour not heard yet: its
+        next value will be one period old (the observer's period)."""
+        never = np.isnan(stamps)
+        period = self.clocks.period
+        if never.any() and period.min() != period.max():
+            st = stamps[topo.nbr]
+            return topo.scatter(np.where(np.isnan(st), period[topo.obs], t - st))
+        # the age depends on the neighbour only: one value per device, one gather
+        per_device = np.where(never, period[0] if len(period) else 0.0, t - stamps)
+        return topo.gather(per_device, topo.dst)
 
     def _links_version(self):
         """Cache key of the link graph: positions unchanged since the last

@@ -1,0 +1,316 @@
+"""Side by side: hand-written numpy against each proto-ref path, one process, one run.
+
+Every row times the same update on the same devices and edges:
+
+* ``numpy``      CRF ``distance-to`` hand-vectorised (``np.minimum.reduceat``
+  and ``np.maximum.reduceat`` over a CSR edge list), synchronous rounds;
+* ``ideal``      the VM + kernel on the ideal platform (one batch a round);
+* ``sim``        the paper's simulator (random phases, 0.1 s scheduler tick);
+* ``swarmbot``   tables, loss, ranging noise, backoff, line of sight;
+* ``reference``  the reference interpreter on the devices as its medium;
+* ``mobile``     ``(mov (disperse))`` on ideal against its own hand-numpy
+  update (neighbours rebuilt every round in both);
+* ``fine-mesh``  the reference on a fine mesh (about 200 points per
+  neighbourhood) against a hand-numpy CRF on that mesh's edges.
+
+Devices are uniform in a square sized for about 15 neighbours (range 1 m);
+the source is the strip x < 1. Times are wall seconds of the rounds only:
+placement, edge building and compilation are outside both sides (the
+mobile rows include the per-round neighbour rebuild on both sides).
+Memory is the process's peak RSS after the row (sizes run ascending, so a
+row's figure is an upper bound of what it needed). The hand-numpy result
+is checked against ``ideal`` (same values) so the baseline is the real
+update, not a cheaper one.
+
+    python bench/side_by_side.py                       # 10^3..10^5, all paths
+    python bench/side_by_side.py --sizes 1000 10000 --paths ideal sim
+    python bench/side_by_side.py --sizes 1000000 --paths ideal --rounds 100
+    python bench/side_by_side.py --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform as _platform
+import resource
+import sys
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+NEIGHBOURS = 15
+RADIUS = 1.0
+PROGRAM = "(distance-to (sense 1))"
+MOBILE = "(mov (disperse))"
+PATHS = ("ideal", "sim", "swarmbot", "reference", "mobile", "fine-mesh")
+
+
+# ------------------------------------------------------------------ scenes
+
+def scene(n: int, seed: int = 0, neighbours: float = NEIGHBOURS):
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(n * math.pi * RADIUS ** 2 / neighbours)
+    pos = rng.uniform(0.0, side, (n, 2))
+    return pos, side
+
+
+def edges(pos, radius=RADIUS):
+    """Non-self CSR edges (indptr, dst) and their ranges."""
+    from proto_ref.semantics.medium import build_edges
+
+    indptr, src, dst = build_edges(pos, radius, None, memory_limit=1 << 40)
+    keep = src != dst
+    src, dst = src[keep], dst[keep]
+    indptr = np.zeros(len(pos) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=len(pos)), out=indptr[1:])
+    rng_ = np.linalg.norm(pos[dst] - pos[src], axis=1)
+    return indptr, src, dst, rng_
+
+
+def peak_rss_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+# ------------------------------------------------------------- hand numpy
+
+def _seg(reduce, values, indptr, empty):
+    """reduceat over CSR runs, ``empty`` where a run has no edge."""
+    n = len(indptr) - 1
+    out = np.full(n, empty, dtype=values.dtype)
+    has = indptr[1:] > indptr[:-1]
+    if values.size:
+        out[has] = reduce(values, indptr[:-1][has])
+    return out
+
+
+def crf_numpy(indptr, src, dst, rng_, source, rounds, radius=RADIUS, period=1.0):
+    """CRF distance-to, synchronous rounds, exactly the library's update."""
+    n = len(indptr) - 1
+    d = np.full(n, np.inf)
+    v = np.zeros(n)
+    rise = radius / 12.0
+    for k in range(rounds):
+        dt = 0.0 if k == 0 else period
+        if k == 0:   # nothing received yet: hood+ is empty
+            ok = np.zeros(n, dtype=bool)
+            best = np.full(n, np.inf)
+        else:
+            dn = d[dst] + rng_
+            ok = _seg(np.logical_or.reduceat, dn + v[src] * (period + dt) <= d[src],
+                      indptr, False)
+            best = _seg(np.minimum.reduceat, dn, indptr, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v_rise = np.float64(radius) / (dt * 12.0)
+        nd = np.where(ok, best, d + rise)
+        nv = np.where(ok, 0.0, v_rise)
+        d = np.where(source, 0.0, nd)
+        v = np.where(source, 0.0, nv)
+    return d
+
+
+def disperse_numpy(pos, rounds, radius=RADIUS, period=1.0):
+    """``(mov (disperse))`` with MIT weights, neighbours rebuilt every round."""
+    from scipy.spatial import cKDTree
+
+    pos = pos.copy()
+    n, dim = pos.shape
+    ball = math.pi * radius ** 2
+    for _ in range(rounds):
+        pairs = cKDTree(pos).query_pairs(radius, output_type="ndarray")
+        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        size = np.bincount(i, minlength=n) + 1.0
+        w = ball / size
+        vec = pos[j] - pos[i]
+        r = np.sqrt(np.einsum("ij,ij->i", vec, vec))
+        unit = np.divide(vec, r[:, None], out=np.zeros_like(vec), where=r[:, None] > 0)
+        f = (w[j] * (r - 0.9 * radius))[:, None] * unit
+        total = np.stack([np.bincount(i, f[:, c], minlength=n) for c in range(dim)], 1)
+        measure = np.bincount(i, w[j], minlength=n) + w
+        pos += period * total / measure[:, None]
+    return pos
+
+
+# ------------------------------------------------------------ proto-ref side
+
+def medium_for(pos, side, weights="mit"):
+    from proto_ref.semantics.medium import Medium
+
+    return Medium.from_points(pos, RADIUS, weights=weights, memory_limit=1 << 40)
+
+
+def environment(x_max=1.0):
+    from proto_ref.space.sensors import Environment
+
+    return Environment().set_region("sense", 1, lambda p: p[:, 0] < x_max)
+
+
+def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None):
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+
+    kernel = build_kernel(parse(program_text), medium, environment=environment_,
+                          rng=np.random.default_rng(seed), platform=platform, record="final")
+    t0 = time.perf_counter()
+    trace = kernel.run(rounds)
+    return time.perf_counter() - t0, trace, kernel
+
+
+def run_reference(program_text, medium, rounds, seed=0, environment_=None, motion=None):
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics import reference
+
+    t0 = time.perf_counter()
+    trace = reference.run(parse(program_text), medium, rounds=rounds,
+                          environment=environment_, rng=np.random.default_rng(seed),
+                          motion=motion, record=False)
+    return time.perf_counter() - t0, trace
+
+
+def _final(trace):
+    return np.asarray(trace.final.value, dtype=float)
+
+
+# ------------------------------------------------------------------- rows
+
+def crf_rows(n, rounds, paths, seed, out):
+    pos, side = scene(n, seed)
+    indptr, src, dst, rng_ = edges(pos)
+    source = pos[:, 0] < 1.0
+    t0 = time.perf_counter()
+    d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
+    t_np = time.perf_counter() - t0
+    base = {"devices": n, "rounds": rounds, "edges": int(len(dst)),
+            "neighbours": len(dst) / n}
+    out.append({**base, "path": "numpy", "seconds": t_np, "ratio": 1.0,
+                "device_rounds_per_s": n * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    report(out[-1])
+    medium = None
+    for path in paths:
+        if path not in ("ideal", "sim", "swarmbot", "reference"):
+            continue
+        if medium is None:
+            medium = medium_for(pos, side)
+        env = environment()
+        extra = {}
+        if path == "reference":
+            secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
+        else:
+            secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env)
+            extra["batches"] = int(kernel.stats["batches"])
+        value = _final(trace)
+        if path in ("ideal", "reference"):
+            diff = np.abs(np.where(np.isfinite(value), value, 0) - np.where(np.isfinite(d_np), d_np, 0))
+            extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9
+                                               and (np.isfinite(value) == np.isfinite(d_np)).all())
+        out.append({**base, "path": path, "seconds": secs, "ratio": secs / t_np,
+                    "device_rounds_per_s": n * rounds / secs, "peak_rss": peak_rss_bytes(),
+                    **extra})
+        report(out[-1])
+
+
+def mobile_rows(n, rounds, seed, out):
+    pos, side = scene(n, seed)
+    t0 = time.perf_counter()
+    disperse_numpy(pos, rounds)
+    t_np = time.perf_counter() - t0
+    base = {"devices": n, "rounds": rounds}
+    out.append({**base, "path": "mobile-numpy", "seconds": t_np, "ratio": 1.0,
+                "device_rounds_per_s": n * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    report(out[-1])
+    medium = medium_for(pos, side)
+    secs, trace, kernel = run_vm(MOBILE, medium, "ideal", rounds, seed)
+    out.append({**base, "path": "mobile", "seconds": secs, "ratio": secs / t_np,
+                "device_rounds_per_s": n * rounds / secs, "peak_rss": peak_rss_bytes()})
+    report(out[-1])
+
+
+def fine_mesh_rows(points, rounds, seed, out, per_hood=200.0):
+    radius = 10.0
+    side = math.sqrt(points * math.pi * radius ** 2 / per_hood)
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, side, (points, 2))
+    from proto_ref.semantics.medium import Medium
+
+    medium = Medium.from_points(pos, radius, weights="mit", memory_limit=1 << 40)
+    indptr, src, dst, rng_ = edges(pos, radius)
+    source = pos[:, 0] < radius
+    t0 = time.perf_counter()
+    crf_numpy(indptr, src, dst, rng_, source, rounds, radius=radius)
+    t_np = time.perf_counter() - t0
+    base = {"devices": points, "rounds": rounds, "edges": int(len(dst)),
+            "neighbours": len(dst) / points}
+    out.append({**base, "path": "fine-mesh-numpy", "seconds": t_np, "ratio": 1.0,
+                "device_rounds_per_s": points * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    report(out[-1])
+    secs, _trace = run_reference(PROGRAM, medium, rounds, seed, environment(radius))
+    out.append({**base, "path": "fine-mesh", "seconds": secs, "ratio": secs / t_np,
+                "device_rounds_per_s": points * rounds / secs, "peak_rss": peak_rss_bytes()})
+    report(out[-1])
+
+
+# ------------------------------------------------------------------ output
+
+def report(row) -> None:
+    extra = ""
+    if "batches" in row:
+        extra += f"  batches {row['batches']}"
+    if "agrees_with_numpy" in row:
+        extra += f"  agrees {row['agrees_with_numpy']}"
+    print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['seconds']:>9.3f} s "
+          f"{row['ratio']:>7.2f}x {row['device_rounds_per_s'] / 1e6:>8.3f} M dev-rnd/s "
+          f"{row['peak_rss'] / 2 ** 30:>6.2f} GiB{extra}", flush=True)
+
+
+def machine() -> dict:
+    import os
+
+    info = {"python": sys.version.split()[0], "numpy": np.__version__,
+            "platform": _platform.platform(), "cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    info["cpu"] = line.split(":", 1)[1].strip()
+                    break
+        info["load_average"] = os.getloadavg()
+    except OSError:
+        pass
+    return info
+
+
+def default_rounds(n: int) -> int:
+    return {1000: 200, 10_000: 200, 100_000: 50}.get(n, 20 if n >= 1_000_000 else 100)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10_000, 100_000])
+    ap.add_argument("--paths", nargs="+", choices=PATHS, default=list(PATHS))
+    ap.add_argument("--rounds", type=int, default=None, help="rounds (default by size)")
+    ap.add_argument("--mobile-sizes", type=int, nargs="+", default=[1000, 10_000])
+    ap.add_argument("--mesh-points", type=int, default=100_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None, help="write the rows and the machine here")
+    args = ap.parse_args(argv)
+    rows: list = []
+    print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'time':>11} {'ratio':>8} {'rate':>19} "
+          f"{'peak':>10}")
+    for n in sorted(args.sizes):
+        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows)
+    if "mobile" in args.paths:
+        for n in sorted(args.mobile_sizes):
+            mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)
+    if "fine-mesh" in args.paths:
+        fine_mesh_rows(args.mesh_points, args.rounds or 20, args.seed, rows)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine(), "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

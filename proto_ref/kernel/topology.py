@@ -1,0 +1,177 @@
+"""The structure of a batch's neighbourhood, kept between rounds.
+
+Building a batch's ``Neighbourhood`` from its links or neighbour tables
+(merging in the self edges, scattering measurements into edge order) is
+the same work every round while nothing moved and no table changed. This
+module keeps that structure — which edges a batch has, in which order,
+where each given edge lands — keyed by what it depends on:
+
+* a blackboard batch: the link graph's version (positions and liveness,
+  ``Kernel._links_version``: None while anything moves, so a moving swarm
+  is rebuilt every batch) and the batch's rows;
+* a table batch: the table's entry array (replaced by every insertion,
+  expiry, prune or fault, refreshed entries keep it) and the rows.
+
+What changes every round is then read straight into edge order by one
+gather per column (the self edge fixed afterwards), instead of an
+allocation and a scatter. Exact measurements (vectors, the medium's
+weights) are cached too while their inputs are the same objects; noisy
+ones are drawn afresh, in the same order as before, so a run consumes its
+random stream exactly as an uncached one.
+
+Every array a hood shares between rounds (indptr, src, dst, is_self, vec,
+weight) is never written after construction; ``lag`` is always a fresh
+array (a timing policy may rewrite it in place).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..runtime import Neighbourhood
+from .neighbourhood import merge_self
+from .store import unflatten
+
+# distinct batches kept per version (free-running clocks with a tick fire
+# in about period / tick recurring batches; beyond this the cache restarts)
+MAX_BATCHES = 64
+
+
+class KernelHood(Neighbourhood):
+    """A Neighbourhood whose ranges are computed once per vector array."""
+
+    _memo: list = None
+
+    @property
+    def range(self) -> np.ndarray:
+        memo = self._memo
+        if memo is not None and memo[0] is self.vec:
+            return memo[1]
+        r = np.sqrt(np.einsum("ij,ij->i", self.vec, self.vec))
+        if memo is not None:
+            memo[:] = [self.vec, r]
+        return r
+
+
+@dataclass
+class Topology:
+    """Which edges a batch has: the merged CSR and where the given edges go."""
+
+    rows: np.ndarray        # observers (global ids)
+    indptr: np.ndarray      # (b+1,) merged, self edges included
+    src: np.ndarray         # (E,) observer row
+    dst: np.ndarray         # (E,) neighbour global id (the observer on self edges)
+    is_self: np.ndarray     # (E,) bool
+    self_idx: np.ndarray    # (b,) position of each self edge
+    where: np.ndarray       # (E - b,) position of each given edge
+    nbr: np.ndarray         # (E - b,) neighbour of each given edge
+    obs: np.ndarray         # (E - b,) observer global id of each given edge
+    entries: np.ndarray = None       # table source: entry of each given edge
+    hood_entries: np.ndarray = None  # table source: entry of each edge (self: 0)
+    memo: dict = field(default_factory=dict)              # name -> (key, value)
+    range_memo: list = field(default_factory=lambda: [None, None])   # (vec, range)
+
+    @classmethod
+    def build(cls, rows, indptr, nbr, entries=None) -> "Topology":
+        rows = np.asarray(rows, dtype=np.int64)
+        new_indptr, dst, is_self, where, src = merge_self(rows, indptr, nbr)
+        obs = rows[np.repeat(np.arange(len(rows)), np.diff(indptr))]
+        hood_entries = None
+        if entries is not None:
+            hood_entries = np.zeros(len(dst), dtype=np.int64)
+            hood_entries[where] = entries
+        return cls(rows, new_indptr, src, dst, is_self, np.flatnonzero(is_self), where, nbr,
+                   obs, entries, hood_entries)
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.dst.shape[0])
+
+    # ---- per-round columns in edge order
+    def scatter(self, given, self_value=0.0) -> np.ndarray:
+        """A column over the given edges in edge order (self edges ``self_value``)."""
+        given = np.asarray(given, dtype=float)
+        out = np.empty((self.n_edges,) + given.shape[1:])
+        out[self.self_idx] = self_value
+        out[self.where] = given
+        return out
+
+    def gather(self, column, index, self_value=0.0) -> np.ndarray:
+        """``column[index]`` (an index over every edge), self edges set to ``self_value``."""
+        if len(column) == 0:   # only self edges (an empty table)
+            return np.full((self.n_edges,) + column.shape[1:], self_value, dtype=float)
+        out = column[index]
+        out[self.self_idx] = self_value
+        return out
+
+    def cached(self, name, key, make):
+        """``make()`` once while ``key`` is the same (arrays by identity, the rest
+        by equality)."""
+        hit = self.memo.get(name)
+        if hit is not None and _same_version(hit[0], key):
+            return hit[1]
+        value = make()
+        self.memo[name] = (tuple(key), value)
+        return value
+
+    def hood(self, vec, lag, weight) -> KernelHood:
+        h = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=self.dst,
+                       vec=vec, lag=lag, weight=weight, is_self=self.is_self)
+        h._memo = self.range_memo
+        return h
+
+    # ---- received exports in edge order
+    def values(self, block, valid, shape, index):
+        """(value, present) over edges of a store's ``block``/``valid`` gathered at
+        ``index`` (every edge); the self edge holds 0 and is not present (the
+        VM puts the device's own value there)."""
+        if block.shape[0] == 0:
+            full = np.zeros((self.n_edges, block.shape[1]))
+            return unflatten(full, shape), np.zeros(self.n_edges, dtype=bool)
+        full = block[index]
+        full[self.self_idx] = 0.0
+        ok = valid[index]
+        ok[self.self_idx] = False
+        return unflatten(full, shape), ok
+
+
+class TopologyCache:
+    """Topologies of recurring batches, valid while their version holds."""
+
+    def __init__(self):
+        self.version = None
+        self.batches: dict = {}
+
+    def get(self, version, rows, build) -> Topology:
+        """The batch ``rows``' topology under ``version`` (objects compared by
+        identity or equality), built by ``build()`` when not kept."""
+        if version is None:
+            return build()
+        if self.version is None or not _same_version(self.version, version):
+            self.version = version
+            self.batches = {}
+        key = np.asarray(rows, dtype=np.int64).tobytes()
+        topo = self.batches.get(key)
+        if topo is None:
+            if len(self.batches) >= MAX_BATCHES:
+                self.batches = {}
+            topo = self.batches[key] = build()
+        return topo
+
+    def clear(self) -> None:
+        self.version = None
+        self.batches = {}
+
+
+def _same_version(a, b) -> bool:
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if x is not y:
+                return False
+        elif x != y:
+            return False
+    return True
