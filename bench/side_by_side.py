@@ -70,6 +70,21 @@ def edges(pos, radius=RADIUS):
     return indptr, src, dst, rng_
 
 
+class Timer:
+    """Wall and CPU seconds of a block. Ratios use CPU seconds: every path is
+    single-threaded, and on a shared machine CPU time is what the work cost
+    (wall time also counts the other processes' turns)."""
+
+    def __enter__(self):
+        self.w0, self.c0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.w0
+        self.cpu = time.process_time() - self.c0
+        return False
+
+
 def peak_rss_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
@@ -87,10 +102,14 @@ def _seg(reduce, values, indptr, empty):
 
 
 def crf_numpy(indptr, src, dst, rng_, source, rounds, radius=RADIUS, period=1.0):
-    """CRF distance-to, synchronous rounds, exactly the library's update."""
+    """CRF distance-to, synchronous rounds, exactly the library's update.
+
+    ``nbr d`` exports the rep's state as the round found it, so what a
+    device receives in round k is its neighbour's estimate of round k - 2."""
     n = len(indptr) - 1
     d = np.full(n, np.inf)
     v = np.zeros(n)
+    sent = d
     rise = radius / 12.0
     for k in range(rounds):
         dt = 0.0 if k == 0 else period
@@ -98,12 +117,13 @@ def crf_numpy(indptr, src, dst, rng_, source, rounds, radius=RADIUS, period=1.0)
             ok = np.zeros(n, dtype=bool)
             best = np.full(n, np.inf)
         else:
-            dn = d[dst] + rng_
+            dn = sent[dst] + rng_
             ok = _seg(np.logical_or.reduceat, dn + v[src] * (period + dt) <= d[src],
                       indptr, False)
             best = _seg(np.minimum.reduceat, dn, indptr, np.inf)
         with np.errstate(divide="ignore", invalid="ignore"):
             v_rise = np.float64(radius) / (dt * 12.0)
+        sent = d
         nd = np.where(ok, best, d + rise)
         nv = np.where(ok, 0.0, v_rise)
         d = np.where(source, 0.0, nd)
@@ -154,20 +174,20 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None):
 
     kernel = build_kernel(parse(program_text), medium, environment=environment_,
                           rng=np.random.default_rng(seed), platform=platform, record="final")
-    t0 = time.perf_counter()
-    trace = kernel.run(rounds)
-    return time.perf_counter() - t0, trace, kernel
+    with Timer() as tm:
+        trace = kernel.run(rounds)
+    return tm, trace, kernel
 
 
 def run_reference(program_text, medium, rounds, seed=0, environment_=None, motion=None):
     from proto_ref.language.loader import parse
     from proto_ref.semantics import reference
 
-    t0 = time.perf_counter()
-    trace = reference.run(parse(program_text), medium, rounds=rounds,
-                          environment=environment_, rng=np.random.default_rng(seed),
-                          motion=motion, record=False)
-    return time.perf_counter() - t0, trace
+    with Timer() as tm:
+        trace = reference.run(parse(program_text), medium, rounds=rounds,
+                              environment=environment_, rng=np.random.default_rng(seed),
+                              motion=motion, record=False)
+    return tm, trace
 
 
 def _final(trace):
@@ -176,17 +196,22 @@ def _final(trace):
 
 # ------------------------------------------------------------------- rows
 
+def make_row(base, path, tm, baseline, **extra) -> dict:
+    work = base["devices"] * base["rounds"]
+    return {**base, "path": path, "cpu_seconds": tm.cpu, "wall_seconds": tm.wall,
+            "ratio": tm.cpu / baseline.cpu, "wall_ratio": tm.wall / baseline.wall,
+            "device_rounds_per_cpu_s": work / tm.cpu, "peak_rss": peak_rss_bytes(), **extra}
+
+
 def crf_rows(n, rounds, paths, seed, out):
     pos, side = scene(n, seed)
     indptr, src, dst, rng_ = edges(pos)
     source = pos[:, 0] < 1.0
-    t0 = time.perf_counter()
-    d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
-    t_np = time.perf_counter() - t0
+    with Timer() as t_np:
+        d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
     base = {"devices": n, "rounds": rounds, "edges": int(len(dst)),
             "neighbours": len(dst) / n}
-    out.append({**base, "path": "numpy", "seconds": t_np, "ratio": 1.0,
-                "device_rounds_per_s": n * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    out.append(make_row(base, "numpy", t_np, t_np))
     report(out[-1])
     medium = None
     for path in paths:
@@ -206,25 +231,20 @@ def crf_rows(n, rounds, paths, seed, out):
             diff = np.abs(np.where(np.isfinite(value), value, 0) - np.where(np.isfinite(d_np), d_np, 0))
             extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9
                                                and (np.isfinite(value) == np.isfinite(d_np)).all())
-        out.append({**base, "path": path, "seconds": secs, "ratio": secs / t_np,
-                    "device_rounds_per_s": n * rounds / secs, "peak_rss": peak_rss_bytes(),
-                    **extra})
+        out.append(make_row(base, path, secs, t_np, **extra))
         report(out[-1])
 
 
 def mobile_rows(n, rounds, seed, out):
     pos, side = scene(n, seed)
-    t0 = time.perf_counter()
-    disperse_numpy(pos, rounds)
-    t_np = time.perf_counter() - t0
+    with Timer() as t_np:
+        disperse_numpy(pos, rounds)
     base = {"devices": n, "rounds": rounds}
-    out.append({**base, "path": "mobile-numpy", "seconds": t_np, "ratio": 1.0,
-                "device_rounds_per_s": n * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    out.append(make_row(base, "mobile-numpy", t_np, t_np))
     report(out[-1])
     medium = medium_for(pos, side)
     secs, trace, kernel = run_vm(MOBILE, medium, "ideal", rounds, seed)
-    out.append({**base, "path": "mobile", "seconds": secs, "ratio": secs / t_np,
-                "device_rounds_per_s": n * rounds / secs, "peak_rss": peak_rss_bytes()})
+    out.append(make_row(base, "mobile", secs, t_np))
     report(out[-1])
 
 
@@ -238,17 +258,14 @@ def fine_mesh_rows(points, rounds, seed, out, per_hood=200.0):
     medium = Medium.from_points(pos, radius, weights="mit", memory_limit=1 << 40)
     indptr, src, dst, rng_ = edges(pos, radius)
     source = pos[:, 0] < radius
-    t0 = time.perf_counter()
-    crf_numpy(indptr, src, dst, rng_, source, rounds, radius=radius)
-    t_np = time.perf_counter() - t0
+    with Timer() as t_np:
+        crf_numpy(indptr, src, dst, rng_, source, rounds, radius=radius)
     base = {"devices": points, "rounds": rounds, "edges": int(len(dst)),
             "neighbours": len(dst) / points}
-    out.append({**base, "path": "fine-mesh-numpy", "seconds": t_np, "ratio": 1.0,
-                "device_rounds_per_s": points * rounds / t_np, "peak_rss": peak_rss_bytes()})
+    out.append(make_row(base, "fine-mesh-numpy", t_np, t_np))
     report(out[-1])
     secs, _trace = run_reference(PROGRAM, medium, rounds, seed, environment(radius))
-    out.append({**base, "path": "fine-mesh", "seconds": secs, "ratio": secs / t_np,
-                "device_rounds_per_s": points * rounds / secs, "peak_rss": peak_rss_bytes()})
+    out.append(make_row(base, "fine-mesh", secs, t_np))
     report(out[-1])
 
 
@@ -260,8 +277,9 @@ def report(row) -> None:
         extra += f"  batches {row['batches']}"
     if "agrees_with_numpy" in row:
         extra += f"  agrees {row['agrees_with_numpy']}"
-    print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['seconds']:>9.3f} s "
-          f"{row['ratio']:>7.2f}x {row['device_rounds_per_s'] / 1e6:>8.3f} M dev-rnd/s "
+    print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['cpu_seconds']:>9.3f} s "
+          f"{row['ratio']:>7.2f}x {row['wall_seconds']:>9.3f} s {row['wall_ratio']:>7.2f}x "
+          f"{row['device_rounds_per_cpu_s'] / 1e6:>8.3f} M dev-rnd/s "
           f"{row['peak_rss'] / 2 ** 30:>6.2f} GiB{extra}", flush=True)
 
 
@@ -297,8 +315,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the rows and the machine here")
     args = ap.parse_args(argv)
     rows: list = []
-    print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'time':>11} {'ratio':>8} {'rate':>19} "
-          f"{'peak':>10}")
+    print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'cpu':>11} {'ratio':>8} {'wall':>11} "
+          f"{'ratio':>8} {'rate (cpu)':>19} {'peak':>10}")
     for n in sorted(args.sizes):
         crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows)
     if "mobile" in args.paths:

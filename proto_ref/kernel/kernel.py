@@ -556,6 +556,7 @@ class Kernel:
             shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
             return topo.values(block, valid, shape, topo.hood_entries)
 
+        received.fresh = True   # new arrays on every call: the evaluator may write them
         return hood, received
 
     def _board_topology(self, rows) -> Topology:

@@ -32,7 +32,6 @@ import numpy as np
 
 from ..runtime import Neighbourhood
 from .neighbourhood import merge_self
-from .store import unflatten
 
 # distinct batches kept per version (free-running clocks with a tick fire
 # in about period / tick recurring batches; beyond this the cache restarts)
@@ -102,7 +101,7 @@ class Topology:
         """``column[index]`` (an index over every edge), self edges set to ``self_value``."""
         if len(column) == 0:   # only self edges (an empty table)
             return np.full((self.n_edges,) + column.shape[1:], self_value, dtype=float)
-        out = column[index]
+        out = np.take(column, index, axis=0)
         out[self.self_idx] = self_value
         return out
 
@@ -126,15 +125,32 @@ class Topology:
     def values(self, block, valid, shape, index):
         """(value, present) over edges of a store's ``block``/``valid`` gathered at
         ``index`` (every edge); the self edge holds 0 and is not present (the
-        VM puts the device's own value there)."""
+        VM puts the device's own value there). One gather per column, straight
+        into the contiguous columns a runtime value is made of."""
+        e = self.n_edges
         if block.shape[0] == 0:
-            full = np.zeros((self.n_edges, block.shape[1]))
-            return unflatten(full, shape), np.zeros(self.n_edges, dtype=bool)
-        full = block[index]
-        full[self.self_idx] = 0.0
-        ok = valid[index]
+            cols = [np.zeros(e) for _ in range(block.shape[1])]
+            return _build(cols, shape), np.zeros(e, dtype=bool)
+        cols = []
+        for c in range(block.shape[1]):
+            col = np.take(block[:, c], index)
+            col[self.self_idx] = 0.0
+            cols.append(col)
+        ok = np.take(valid, index)
         ok[self.self_idx] = False
-        return unflatten(full, shape), ok
+        return _build(cols, shape), ok
+
+
+def _build(cols: list, shape):
+    """Columns back into a (nested) runtime value of ``shape`` (store.unflatten's order)."""
+    it = iter(cols)
+
+    def build(s):
+        if s is None:
+            return next(it)
+        return tuple(build(x) for x in s)
+
+    return build(shape)
 
 
 class TopologyCache:

@@ -37,8 +37,8 @@ from ..runtime import (Actuation, ChannelError, RoundInput, RoundOutput, mux_val
 from . import isa
 from .isa import Op
 from .verify import verify
-from .values import (FieldValue, Function, assign, constant, describe, lift, rows, scatter,
-                     select, take, truth, zeros_like)
+from .values import (FieldValue, Function, assign, assign_in_place, constant, describe, lift,
+                     rows, scatter, select, take, truth, zeros_like)
 
 _ShapeError = getattr(_primitives, "PrimitiveShapeError", None)
 _SHAPE_ERRORS = ((_ShapeError,) if isinstance(_ShapeError, type) else ()) + (
@@ -128,7 +128,9 @@ class Machine:
         hood = inp.hood
         self.inp, self.hood, self.n = inp, hood, hood.n
         self.rows = hood.n
-        self.self_idx = np.flatnonzero(hood.is_self)
+        if getattr(self, "_self_of", None) is not hood.is_self:   # kept while the hood's edges are
+            self._self_of, self._self_idx = hood.is_self, np.flatnonzero(hood.is_self)
+        self.self_idx = self._self_idx
         self.first = (np.asarray(inp.first, dtype=bool) if inp.first is not None
                       else np.zeros(hood.n, dtype=bool))
         self.mask = np.ones(hood.n, dtype=bool)
@@ -137,6 +139,7 @@ class Machine:
         self.exports, self.new_state, self.actuations = {}, {}, []
         self.fn_depth = 0
         self._consts: dict = {}
+        self._lifted: dict = {}
         with np.errstate(all="ignore"):
             value = self._run(0, [])
             if isinstance(value, (FieldValue, Function)):
@@ -213,7 +216,18 @@ class Machine:
     def as_field(self, v) -> FieldValue:
         if isinstance(v, FieldValue):
             return v
-        return FieldValue(take(v, self.hood.src), np.ones(self.hood.n_edges, dtype=bool))
+        return FieldValue(self.edges_of(v), np.ones(self.hood.n_edges, dtype=bool))
+
+    def edges_of(self, v):
+        """A local value over the edges (``take`` by ``hood.src``), once per value
+        and round: values are never written in place, so a value read twice
+        (a variable, an argument of several fields) is lifted once."""
+        hit = self._lifted.get(id(v))
+        if hit is not None and hit[0] is v:
+            return hit[1]
+        out = take(v, self.hood.src)
+        self._lifted[id(v)] = (v, out)
+        return out
 
     def apply(self, pc, p, args, mask, prefix=()):
         try:
@@ -327,7 +341,7 @@ def _prim(m: Machine, o, pc, t):
     p = m.prims[o[0]]
     args = m.pop_n(o[1])
     m.no_functions(pc, p, args)
-    largs, valid = lift(args, m.hood.src)
+    largs, valid = lift(args, m.hood.src, m.edges_of)
     if valid is not None and p.name == "mux" and len(args) == 3:
         valid = mux_validity(largs[0], [a.valid if isinstance(a, FieldValue) else None
                                         for a in args])
@@ -433,14 +447,18 @@ def _nbr(m: Machine, o, pc, t):
     hood, idx = m.hood, m.self_idx
     own = take(value, hood.src[idx])
     got = m.inp.received(slot)
+    # a driver whose arrays are new on every call (``received.fresh``) lets
+    # the self edges be written in place instead of copying the field
+    fresh = getattr(m.inp.received, "fresh", False)
     if got is None or got[0] is None:
-        vals = take(value, hood.src)
+        vals = m.edges_of(value)
         valid = np.zeros(hood.n_edges, dtype=bool)
+        fresh = False
     else:
         vals, valid = got
-        valid = np.array(valid, dtype=bool, copy=True)
+        valid = valid if fresh else np.array(valid, dtype=bool, copy=True)
     try:
-        vals = assign(vals, idx, own)
+        vals = assign_in_place(vals, idx, own) if fresh else assign(vals, idx, own)
     except ValueError:
         raise ProtoTypeError("a neighbour's value of nbr has a different shape from this "
                              "device's", m._span(pc)) from None

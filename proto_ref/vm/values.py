@@ -67,10 +67,25 @@ def assign(dst, idx, src):
     return out
 
 
-def lift(args, src):
+def assign_in_place(dst, idx, src):
+    """``dst`` (arrays the caller owns) with rows ``idx`` replaced by ``src``."""
+    if isinstance(dst, tuple):
+        if not isinstance(src, tuple) or len(src) != len(dst):
+            raise ValueError("tuple shapes differ")
+        return tuple(assign_in_place(d, idx, s) for d, s in zip(dst, src))
+    if isinstance(src, tuple):
+        raise ValueError("tuple shapes differ")
+    if not (isinstance(dst, np.ndarray) and dst.dtype == np.float64 and dst.flags.writeable):
+        return assign(dst, idx, src)
+    dst[idx] = src
+    return dst
+
+
+def lift(args, src, to_edges=None):
     """Bring arguments to common rows: locals to edges if any is a field.
 
-    Returns (values, validity over edges or None).
+    ``to_edges(v)`` lifts a local (default ``take(v, src)``). Returns
+    (values, validity over edges or None).
     """
     fields = [a for a in args if isinstance(a, FieldValue)]
     if not fields:
@@ -78,4 +93,5 @@ def lift(args, src):
     valid = fields[0].valid
     for f in fields[1:]:
         valid = valid & f.valid
-    return [a.value if isinstance(a, FieldValue) else take(a, src) for a in args], valid
+    up = to_edges if to_edges is not None else (lambda a: take(a, src))
+    return [a.value if isinstance(a, FieldValue) else up(a) for a in args], valid
