@@ -444,11 +444,21 @@ class Kernel:
     def execute(self, rows: np.ndarray, t: float) -> None:
         """Run the script once on the devices ``rows`` firing at ``t``."""
         if self.distribution is None:
-            hood, received = self._hood(rows, t)
+            # a large batch runs in blocks of edges (topology.BLOCK_EDGES); every
+            # block is read before any runs and applied after all ran, so no
+            # block sees another's results, as in one batch
+            parts = self._hood(rows, t, blocked=True)
             dt, first = self.clocks.fire(rows, t)
-            out = self.executor.step(DeviceBatch(self, rows, t, dt, first, hood, received))
-            self._watch(rows, t, hood, received, out)
-            self._executed(rows, t, hood, out)
+            outs = []
+            for sub, (b0, b1), hood, received in parts:
+                out = self.executor.step(DeviceBatch(self, sub, t, dt[b0:b1], first[b0:b1],
+                                                     hood, received))
+                self._watch(sub, t, hood, received, out)
+                outs.append(out)
+            last = len(parts) - 1
+            for i, ((sub, _b, hood, _r), out) in enumerate(zip(parts, outs)):
+                self._executed(sub, t, hood, out, emit=i == last)
+            self.stats["batches"] -= len(parts) - 1   # one batch, however many blocks
             return
         # one batch per installed program version; devices without one idle
         from .distribution import VersionView
@@ -496,17 +506,18 @@ class Kernel:
             snap["t"] = float(t)
             self.trace.info.setdefault("watch", {}).setdefault(int(rows[r]), []).append(snap)
 
-    def _executed(self, rows, t, hood, out) -> None:
+    def _executed(self, rows, t, hood, out, emit: bool = True) -> None:
         self.stats["batches"] += 1
         self.stats["executions"] += len(rows)
         self._apply(rows, out)
         if self.platform.localisation.weights == "count":
             sizes = np.diff(hood.indptr)
             self.est_weight[rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
-        self._record(rows, t, out)
+        self._record(rows, t, out, emit)
 
-    def _hood(self, rows: np.ndarray, t: float):
-        """The batch's neighbourhood and its ``received`` reader.
+    def _hood(self, rows: np.ndarray, t: float, blocked: bool = False):
+        """The batch's neighbourhood and its ``received`` reader; ``blocked``:
+        a list of (rows, (b0, b1), hood, received) of its blocks instead.
 
         The edge structure is kept between rounds (topology.py) while the
         links or tables it came from are unchanged; the measurements and
@@ -520,6 +531,7 @@ class Kernel:
             vec = self._fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
         else:
+            board = None
             self.table.expire(t)
             if self.platform.neighbours.prune_out_of_range:
                 self._prune()
@@ -542,10 +554,24 @@ class Kernel:
         else:
             w = topo.gather(self.table.cols["weight"], topo.hood_entries)
             w[topo.self_idx] = weights[rows]
-        hood = topo.hood(vec, lag, w)
+        if not blocked:
+            return topo.hood(vec, lag, w), self._reader(topo, board)
+        parts = []
+        for b0, b1 in topo.blocks():
+            sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
+            if sub is topo:
+                hood = topo.hood(vec, lag, w)
+            else:
+                e0, e1 = sub.span
+                hood = sub.hood(sub.part("vec", vec), lag[e0:e1], sub.part("weight", w))
+            parts.append((sub.rows, (b0, b1), hood,
+                          self._reader(sub, board)))
+        return parts
 
+    def _reader(self, topo: Topology, board):
+        """``received(key)`` of a batch (or block) over its edges."""
         def received(key):
-            if self.blackboard:
+            if board is not None:
                 if key not in board.blocks:
                     return None
                 return topo.values(board.blocks[key], board.valid[key], board.shapes[key],
@@ -557,7 +583,7 @@ class Kernel:
             return topo.values(block, valid, shape, topo.hood_entries)
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
-        return hood, received
+        return received
 
     def _board_topology(self, rows) -> Topology:
         q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
@@ -627,8 +653,8 @@ class Kernel:
                 self.actuators.write(name, rows, value, mask)
 
     # ------------------------------------------------------------ records
-    def _record(self, rows: np.ndarray, t: float, out) -> None:
-        self.recorder.record(rows, t, out)
+    def _record(self, rows: np.ndarray, t: float, out, emit: bool = True) -> None:
+        self.recorder.record(rows, t, out, emit)
 
     def _finish(self) -> None:
         # the motion after the last round (one period), so final positions match

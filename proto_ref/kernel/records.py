@@ -25,8 +25,11 @@ class Recorder:
         self.kernel = kernel
         self.pending: dict = {}
 
-    def record(self, rows: np.ndarray, t: float, out) -> None:
-        """Devices ``rows`` executed at ``t`` with output ``out`` (None: no program)."""
+    def record(self, rows: np.ndarray, t: float, out, emit: bool = True) -> None:
+        """Devices ``rows`` executed at ``t`` with output ``out`` (None: no program).
+
+        ``emit=False``: more of the same batch follows (its blocks); the
+        finished rounds are emitted after the last."""
         kn = self.kernel
         k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         value = out.value if out is not None else None   # None: a device with no program
@@ -51,7 +54,8 @@ class Recorder:
                 rec["block"][sel] = flatten(value, len(rows))[k_of == k]
             rec["fired"][sel] = True
             rec["t"] = max(rec["t"], t)
-        self.emit_complete()
+        if emit:
+            self.emit_complete()
 
     def _new_record(self, k: int, value) -> dict:
         kn = self.kernel

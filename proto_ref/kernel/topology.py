@@ -33,6 +33,14 @@ import numpy as np
 from ..runtime import Neighbourhood
 from .neighbourhood import merge_self
 
+# A batch is executed in blocks of about this many edges, exactly as the
+# reference interpreter blocks a medium (semantics/reference.py: BLOCK_EDGES
+# and blocks_of, whose rule block_bounds repeats): every edge-sized
+# temporary then stays small enough for the allocator to reuse and for the
+# caches, instead of a fresh page-faulted mapping per instruction; and
+# random primitives draw in the same order as the reference's blocks.
+BLOCK_EDGES = 1 << 18
+
 # distinct batches kept per version (free-running clocks with a tick fire
 # in about period / tick recurring batches; beyond this the cache restarts)
 MAX_BATCHES = 64
@@ -69,6 +77,7 @@ class Topology:
     obs: np.ndarray         # (E - b,) observer global id of each given edge
     entries: np.ndarray = None       # table source: entry of each given edge
     hood_entries: np.ndarray = None  # table source: entry of each edge (self: 0)
+    span: tuple = None               # a block: its edges [e0, e1) in its batch
     memo: dict = field(default_factory=dict)              # name -> (key, value)
     range_memo: list = field(default_factory=lambda: [None, None])   # (vec, range)
 
@@ -87,6 +96,34 @@ class Topology:
     @property
     def n_edges(self) -> int:
         return int(self.dst.shape[0])
+
+    # ---- blocks
+    def blocks(self) -> list:
+        """Row ranges [b0, b1) the batch executes in (one unless it is large)."""
+        hit = self.memo.get("blocks")
+        if hit is None:
+            hit = self.memo["blocks"] = ((), block_bounds(self.indptr))
+        return hit[1]
+
+    def block(self, b0: int, b1: int) -> "Topology":
+        """Rows [b0, b1) as a topology of views (observers renumbered)."""
+        key = ("block", b0, b1)
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit[1]
+        e0, e1 = int(self.indptr[b0]), int(self.indptr[b1])
+        he = None if self.hood_entries is None else self.hood_entries[e0:e1]
+        sub = Topology(self.rows[b0:b1], self.indptr[b0:b1 + 1] - e0, self.src[e0:e1] - b0,
+                       self.dst[e0:e1], self.is_self[e0:e1], self.self_idx[b0:b1] - e0,
+                       None, None, None, None, he, (e0, e1))
+        self.memo[key] = (key, sub)
+        return sub
+
+    def part(self, name, column):
+        """This block's slice of its batch's ``column`` (the same view object
+        while the column is, so what is cached on it stays cached)."""
+        e0, e1 = self.span
+        return self.cached(name, (column,), lambda: column[e0:e1])
 
     # ---- per-round columns in edge order
     def scatter(self, given, self_value=0.0) -> np.ndarray:
@@ -151,6 +188,18 @@ def _build(cols: list, shape):
         return tuple(build(x) for x in s)
 
     return build(shape)
+
+
+def block_bounds(indptr: np.ndarray, block_edges: int = BLOCK_EDGES) -> list:
+    """Contiguous row ranges [b0, b1) of about ``block_edges`` edges each; one
+    range up to twice that (the reference's ``blocks_of`` rule)."""
+    n = indptr.shape[0] - 1
+    total = int(indptr[-1])
+    if total <= 2 * block_edges or n <= 1:
+        return [(0, n)]
+    cuts = np.searchsorted(indptr, np.arange(block_edges, total, block_edges))
+    bounds = np.unique(np.concatenate([[0], np.clip(cuts, 1, n - 1), [n]]))
+    return [(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:])]
 
 
 class TopologyCache:

@@ -118,6 +118,19 @@ class Machine:
         self._code = [tuple(x) for x in decoded]
         self._pc_index = index_of
 
+    def _self_edges(self, is_self) -> np.ndarray:
+        """Positions of the self edges, found once per ``is_self`` array (a
+        driver that keeps its hoods' edges between rounds reuses them)."""
+        memo = self.__dict__.setdefault("_self_memo", {})
+        hit = memo.get(id(is_self))
+        if hit is not None and hit[0] is is_self:
+            return hit[1]
+        if len(memo) >= 64:
+            memo.clear()
+        idx = np.flatnonzero(is_self)
+        memo[id(is_self)] = (is_self, idx)
+        return idx
+
     def _index_after(self, pc: int) -> int:
         """Instruction index following the instruction at byte ``pc``."""
         return self._pc_index[pc] + 1
@@ -128,9 +141,7 @@ class Machine:
         hood = inp.hood
         self.inp, self.hood, self.n = inp, hood, hood.n
         self.rows = hood.n
-        if getattr(self, "_self_of", None) is not hood.is_self:   # kept while the hood's edges are
-            self._self_of, self._self_idx = hood.is_self, np.flatnonzero(hood.is_self)
-        self.self_idx = self._self_idx
+        self.self_idx = self._self_edges(hood.is_self)
         self.first = (np.asarray(inp.first, dtype=bool) if inp.first is not None
                       else np.zeros(hood.n, dtype=bool))
         self.mask = np.ones(hood.n, dtype=bool)

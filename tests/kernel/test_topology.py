@@ -1,0 +1,72 @@
+"""Kept topologies and blocked batches change no result (topology.py).
+
+The kernel keeps each batch's edge structure between rounds and runs a
+large batch in blocks of edges; both are performance structure only, so a
+run must be bit-identical with the cache disabled and with the batch
+unblocked, on every kind of neighbourhood (blackboard and tables) and
+across the faults that invalidate the cache (motion, kill, add, displace).
+"""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import topology
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.kernel.faults import Add, Displace, Kill
+from proto_ref.language.loader import parse
+from proto_ref.semantics.reference import blocks_of
+from proto_ref.space.sensors import Environment
+
+from proto_ref.semantics.medium import Medium
+
+PROGRAMS = ["(distance-to (sense 1))", "(mov (disperse))", "(sum-hood (nbr-lag))",
+            "(max-hood (nbr (mid)))"]
+FAULTS = (Kill(2.2, devices=(3, 4)), Displace(3.4, vector=(0.3, 0.0), devices=(5, 6, 7)),
+          Add(4.1, positions=np.array([[1.0, 1.0], [2.0, 0.5]])))
+
+
+def _run(program, platform, faults=(), rounds=7, n=60, seed=3):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 4, (n, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    k = build_kernel(parse(program), Medium.from_points(pos, 1.0, weights="mit"), environment=env,
+                     rng=np.random.default_rng(seed), platform=platform, faults=faults)
+    tr = k.run(rounds)
+    return [np.asarray(r.value, dtype=float) for r in tr.rounds], tr.final.positions, k.stats
+
+
+def _same(a, b):
+    va, pa, sa = a
+    vb, pb, sb = b
+    assert len(va) == len(vb)
+    for x, y in zip(va, vb):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(pa, pb)
+    assert sa == sb
+
+
+@pytest.mark.parametrize("platform", ["ideal", "sim", "swarmbot", "mica2"])
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_kept_topology_changes_nothing(monkeypatch, platform, program):
+    kept = _run(program, platform, FAULTS)
+    monkeypatch.setattr(topology.TopologyCache, "get",
+                        lambda self, version, rows, build: build())
+    _same(kept, _run(program, platform, FAULTS))
+
+
+@pytest.mark.parametrize("platform", ["ideal", "sim", "swarmbot"])
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_blocked_batches_change_nothing(monkeypatch, platform, program):
+    whole = _run(program, platform, FAULTS)
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (40,))   # many blocks
+    _same(whole, _run(program, platform, FAULTS))
+
+
+def test_blocks_are_the_references():
+    """The same blocks as the reference's, so random primitives draw alike."""
+    rng = np.random.default_rng(0)
+    for n, size in [(1, 5), (10, 3), (500, 7), (3000, 40)]:
+        indptr = np.concatenate([[0], np.cumsum(rng.integers(1, 30, n))])
+        assert topology.block_bounds(indptr, size) == blocks_of(indptr, size)
+    assert topology.BLOCK_EDGES == __import__("proto_ref.semantics.reference",
+                                              fromlist=["x"]).BLOCK_EDGES
