@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..runtime import Trace
+from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
@@ -105,6 +105,44 @@ class DeviceBatch:
             self.kernel.state.valid[key][self.rows] = False
 
 
+def _reader(get):
+    """A ``received`` over a segment's values as they were read."""
+    def received(key):
+        return get(key)
+    received.fresh = True
+    return received
+
+
+class GroupBatch(DeviceBatch):
+    """Several instants' batches as one: each segment's sensors read at its own
+    instant (grouping.py)."""
+
+    def __init__(self, kernel, segments, rows, hood, received):
+        dt = np.concatenate([s.dt for s in segments])
+        first = np.concatenate([s.first for s in segments])
+        super().__init__(kernel, rows, segments[-1].t, dt, first, hood, received)
+        self.segments = segments
+
+    def sensors(self, name: str, args: tuple = ()):
+        from .grouping import _concat
+
+        parts, a = [], 0
+        for s in self.segments:
+            b = a + s.n
+            sub = tuple(_slice_rows(x, a, b, self.n) for x in args)
+            parts.append(self.kernel.sense(name, sub, s.rows, s.t))
+            a = b
+        return _concat(parts)
+
+
+def _slice_rows(v, a, b, n):
+    """Rows [a, b) of a value over the batch's ``n`` rows (others as they are)."""
+    if isinstance(v, tuple):
+        return tuple(_slice_rows(x, a, b, n) for x in v)
+    arr = np.asarray(v)
+    return arr[a:b] if arr.ndim and arr.shape[0] == n else v
+
+
 class Kernel:
     """A swarm of devices running one program on one platform.
 
@@ -163,6 +201,10 @@ class Kernel:
         self.physics = Physics(p.body, manifold, self.rng)
         self.velocity = np.zeros((n, self.dim))
         self.constraints = []   # driven devices: positions set from outside (faults.Drive)
+        from .grouping import Group
+
+        self.group = Group(n)          # deferred executions (grouping.py)
+        self._groupable = None
 
         self.state = SlotStore(n)      # VM feedback state
         self.pending = SlotStore(n)    # exports of the last execution, not yet sent
@@ -180,7 +222,8 @@ class Kernel:
         self.round_base = np.zeros(n, dtype=np.int64)   # newcomers' first round index
         self.rounds = 1
         self.stats = {"messages": 0, "packets": 0, "receipts": 0, "skipped_busy": 0,
-                      "backoff_skips": 0, "batches": 0, "executions": 0, "dropped_capacity": 0}
+                      "backoff_skips": 0, "batches": 0, "executions": 0, "dropped_capacity": 0,
+                      "groups": 0}
         self.trace = Trace(engine="vm", info={"platform": p.name})
         self.recorder = Recorder(self)
         self.clocks.start(np.arange(n0), 0.0)
@@ -205,6 +248,7 @@ class Kernel:
             if not np.isfinite(t):
                 break
             self.instant(t)
+        self.flush()
         self._finish()
         self.trace.info.update(self.stats)
         self.trace.info["rounds"] = rounds
@@ -214,21 +258,96 @@ class Kernel:
         # Bodies move lazily: only when something at this instant looks at
         # them, so a synchronous platform integrates each period in one step
         # exactly as the reference's motion does.
+        # Deferred executions (grouping.py) run before anything could see
+        # their results: a fault, a member's broadcast, a member firing again.
         due = self.schedule.due(t)
         if due:
+            self.flush()
             self.advance(t)
         for ev in due:
             ev.apply(self)
         send = self.clocks.due_send(t)
         if len(send):
+            if self.group.has_any(send):
+                self.flush()
             if not self.blackboard:
                 self.advance(t)
             self.broadcast(send, t)
         fire = self.clocks.due_fire(t)
         if len(fire):
             self.advance(t)
-            self.execute(fire, t)
+            if self.group.has_any(fire):
+                self.flush()
+            if self._can_group():
+                self._defer(fire, t)
+            else:
+                self.flush()
+                self.execute(fire, t)
         self.t = t
+
+    # ------------------------------------------------------------ grouping
+    def _can_group(self) -> bool:
+        """Whether executions may be deferred and run together (grouping.py)."""
+        if self._groupable is None:
+            self._groupable = self._static_groupable()
+        return self._groupable and not self.constraints
+
+    def _static_groupable(self) -> bool:
+        p = self.platform
+        machine = getattr(self.executor, "machine", None)
+        script = getattr(machine, "script", None)
+        if (script is None or not self.blackboard or p.clock.synchronous
+                or self.distribution is not None or p.localisation.weights != "medium"
+                or getattr(self.executor, "trace", None) is not None):
+            return False
+        if getattr(getattr(self, "timing", None), "exports", None) == "live":
+            return False   # a live board changes with every execution
+        from ..vm import isa
+
+        ops = {op for _pc, op, _o in isa.instructions(script.code)}
+        if isa.Op.RANDOM in ops:
+            return False   # a group would draw in another order
+        return not ("mov" in script.prims and p.has_actuator("mov"))
+
+    def _defer(self, rows: np.ndarray, t: float) -> None:
+        """Read the batch's inputs now; run it with the group later."""
+        from .grouping import Segment
+
+        from .topology import BLOCK_EDGES
+
+        hood, received = self._hood(rows, t)
+        if self.group.edges + hood.n_edges > 2 * BLOCK_EDGES:
+            self.flush()   # a group stays within the size of one block
+        dt, first = self.clocks.fire(rows, t)
+        board = {key: received(key) for key in list(self.outbox.keys())}
+        self.group.add(Segment(rows, t, hood, board.get, dt, first))
+
+    def flush(self) -> None:
+        """Run the deferred batches as one, then apply each at its instant."""
+        g = self.group
+        if not len(g):
+            return
+        segs = list(g.segments)
+        if len(segs) == 1:
+            s = segs[0]
+            out = self.executor.step(DeviceBatch(self, s.rows, s.t, s.dt, s.first, s.hood,
+                                                 _reader(s.received)))
+            g.clear()
+            self.stats["groups"] += 1
+            self._executed(s.rows, s.t, s.hood, out)
+            return
+        rows = g.rows()
+        out = self.executor.step(GroupBatch(self, segs, rows, g.hood(), g.received()))
+        values = g.split_values(out.value)
+        g.clear()
+        self.stats["groups"] += 1
+        self.stats["batches"] += len(segs)
+        self.stats["executions"] += len(rows)
+        # the members' rows are disjoint: applying the group at once is
+        # applying each segment; each is recorded at its own instant
+        self._apply(rows, out)
+        for i, (s, value) in enumerate(zip(segs, values)):
+            self._record(s.rows, s.t, RoundOutput(value=value), emit=i == len(segs) - 1)
 
     def advance(self, t: float) -> None:
         """Move the bodies from the last instant to ``t`` (their mov velocities),

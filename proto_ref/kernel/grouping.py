@@ -1,0 +1,163 @@
+"""Async firing in a few batches: executions deferred and run together.
+
+On a free-running platform the devices fire at about period / tick
+instants a round, each instant a small batch, and a batch pays the VM's
+per-instruction overhead whatever its size. Yet what a device's execution
+produces is not seen by anyone until it broadcasts, half a period later:
+its exports wait in ``pending``, its state is its own. So the executions of
+consecutive instants can run as ONE batch — as long as each device's
+*inputs* are read at its own instant and nothing the group produces is
+read before the group runs.
+
+A ``Group`` collects, per instant, what the batch reads there (its
+neighbourhood, the board's values over its edges, dt, first); sensors are
+read when the group runs, at each member's instant (nothing they depend
+on can have changed: see ``Kernel._can_group``). The kernel runs the group
+(``flush``) before anything could see its results or change its inputs'
+meaning: a member's broadcast, a member firing again, a fault, the end of
+the run. The group's results are applied at once (the members' rows are
+disjoint) and recorded per member at its own instant. Each member sees
+exactly what it would have seen in its own instant's batch, so a run is
+bit-identical to an ungrouped one (tests/kernel/test_grouping.py). A group
+holds at most two blocks' worth of edges (topology.BLOCK_EDGES).
+
+Only used where that reasoning holds (``Kernel._can_group``): a
+blackboard, the medium's weights (a count estimate changes with every
+execution), no motion the program drives, no drive constraints, no
+program distribution or trace, no random primitive (a group draws in
+another order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .topology import KernelHood
+
+
+class Segment:
+    """One instant's batch, read at its instant, run later."""
+
+    def __init__(self, rows, t, hood, received, dt, first):
+        self.rows, self.t, self.hood, self.dt, self.first = rows, t, hood, dt, first
+        self.received = received       # key -> (value, valid) | None, read at t
+        self.n = len(rows)
+
+
+class Group:
+    """Deferred batches of consecutive instants (each device at most once)."""
+
+    def __init__(self, n_devices: int):
+        self.segments: list = []
+        self.edges = 0
+        self.member = np.zeros(n_devices, dtype=bool)
+        self._joined = {}          # combined edge structure of recurring groups
+
+    def __len__(self) -> int:
+        return len(self.segments)
+
+    def has_any(self, rows) -> bool:
+        return bool(len(self.segments)) and bool(self.member[rows].any())
+
+    def add(self, seg: Segment) -> None:
+        self.segments.append(seg)
+        self.edges += seg.hood.n_edges
+        self.member[seg.rows] = True
+
+    def clear(self) -> None:
+        for seg in self.segments:
+            self.member[seg.rows] = False
+        self.segments = []
+        self.edges = 0
+
+    # ---- the combined batch
+    def rows(self) -> np.ndarray:
+        return np.concatenate([s.rows for s in self.segments])
+
+    def bounds(self) -> list:
+        edges = np.cumsum([0] + [s.n for s in self.segments])
+        return list(zip(edges[:-1], edges[1:]))
+
+    def hood(self) -> KernelHood:
+        """The segments' neighbourhoods side by side (observers renumbered)."""
+        hoods = [s.hood for s in self.segments]
+        key = tuple(id(h.dst) for h in hoods)
+        hit = self._joined.get(key)
+        if hit is None or any(a is not h.dst for a, h in zip(hit[0], hoods)):
+            if len(self._joined) >= 16:
+                self._joined = {}
+            e_off = np.cumsum([0] + [h.n_edges for h in hoods])
+            n_off = np.cumsum([0] + [h.n for h in hoods])
+            indptr = np.concatenate([h.indptr[:-1] + e for h, e in zip(hoods, e_off)]
+                                    + [[e_off[-1]]]).astype(np.int64)
+            src = np.concatenate([h.src + o for h, o in zip(hoods, n_off)])
+            dst = np.concatenate([h.dst for h in hoods])
+            is_self = np.concatenate([h.is_self for h in hoods])
+            hit = self._joined[key] = ([h.dst for h in hoods], (indptr, src, dst, is_self), {})
+        indptr, src, dst, is_self = hit[1]
+        memo = hit[2]
+        vec = _joined_column(memo, "vec", [h.vec for h in hoods])
+        weight = _joined_column(memo, "weight", [h.weight for h in hoods])
+        lag = np.concatenate([h.lag for h in hoods])
+        h = KernelHood(n=int(indptr.shape[0] - 1), indptr=indptr, src=src, dst=dst, vec=vec,
+                       lag=lag, weight=weight, is_self=is_self)
+        h._memo = memo.setdefault("range", [None, None])
+        return h
+
+    def received(self):
+        """``received(key)`` over the combined edges: each segment's as read."""
+        segments = self.segments
+
+        def received(key):
+            got = [s.received(key) for s in segments]
+            like = next((g for g in got if g is not None), None)
+            if like is None:
+                return None
+            parts_v, parts_ok = [], []
+            for g, s in zip(got, segments):
+                if g is None:   # not on the board yet at that instant: nothing present
+                    parts_v.append(_zeros_like(like[0], s.hood.n_edges))
+                    parts_ok.append(np.zeros(s.hood.n_edges, dtype=bool))
+                else:
+                    parts_v.append(g[0])
+                    parts_ok.append(g[1])
+            return _concat(parts_v), np.concatenate(parts_ok)
+
+        received.fresh = True
+        return received
+
+    def split_values(self, value) -> list:
+        """The group's value as one per segment."""
+        return [_rows(value, a, b) for a, b in self.bounds()]
+
+
+def _joined_column(memo: dict, name: str, parts: list):
+    """The parts concatenated, kept while they are the same arrays."""
+    hit = memo.get(name)
+    if hit is not None and len(hit[0]) == len(parts) and all(a is b for a, b in zip(hit[0], parts)):
+        return hit[1]
+    value = np.concatenate(parts)
+    memo[name] = (parts, value)
+    return value
+
+
+def _rows(v, a: int, b: int):
+    """Rows [a, b) of a runtime value (arrays and tuples; other objects as they are)."""
+    if isinstance(v, tuple):
+        return tuple(_rows(x, a, b) for x in v)
+    arr = np.asarray(v)
+    if arr.ndim == 0:
+        return v
+    return arr[a:b]
+
+
+def _concat(parts: list):
+    if isinstance(parts[0], tuple):
+        return tuple(_concat([p[i] for p in parts]) for i in range(len(parts[0])))
+    return np.concatenate([np.asarray(p, dtype=float) for p in parts])
+
+
+def _zeros_like(v, n: int):
+    if isinstance(v, tuple):
+        return tuple(_zeros_like(x, n) for x in v)
+    return np.zeros(n)

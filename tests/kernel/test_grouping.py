@@ -1,0 +1,60 @@
+"""Grouped async firing changes no result (grouping.py).
+
+On a free-running blackboard platform the kernel defers the batches of
+consecutive instants and runs them as one; every device must see what it
+would have seen in its own instant's batch, so a grouped run is
+bit-identical to an ungrouped one — across faults, sensors read per
+instant, tuples, restriction and several exports.
+"""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.kernel.faults import Add, Displace, Kill, Poke
+from proto_ref.kernel.kernel import Kernel
+from proto_ref.language.loader import parse
+from proto_ref.semantics.medium import Medium
+from proto_ref.space.sensors import Environment
+
+PROGRAMS = [
+    "(distance-to (sense 1))",
+    "(if (sense 1) (sum-hood (nbr-lag)) (max-hood (nbr (1st (coord)))))",
+    "(tup (min-hood+ (+ (nbr (dt)) (nbr-range))) (vlen (disperse)))",
+    "(rep x 0 (+ (max-hood (nbr x)) (sense 1)))",
+]
+FAULTS = (Kill(2.25, devices=(3, 4)), Displace(3.45, vector=(0.3, 0.0), devices=(5, 6, 7)),
+          Add(4.15, positions=np.array([[1.0, 1.0], [2.0, 0.5]])),
+          Poke(2.65, sensor="sense", value=1.0, devices=(10, 11), index=1))
+
+
+def _run(program, platform="sim", faults=FAULTS, rounds=7, n=60, seed=5):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 4, (n, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    k = build_kernel(parse(program), Medium.from_points(pos, 1.0, weights="mit"),
+                     environment=env, rng=np.random.default_rng(seed), platform=platform,
+                     faults=faults)
+    tr = k.run(rounds)
+    values = [np.asarray(r.value, dtype=float) for r in tr.rounds]
+    stats = {key: v for key, v in k.stats.items() if key != "groups"}
+    return values, [r.t for r in tr.rounds], tr.final.positions, stats, k.stats["groups"]
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_grouped_firing_is_bit_identical(monkeypatch, program):
+    grouped = _run(program)
+    assert grouped[4] < grouped[3]["batches"] / 2      # batches did run together
+    monkeypatch.setattr(Kernel, "_static_groupable", lambda self: False)
+    alone = _run(program)
+    assert alone[4] == 0
+    for a, b in zip(grouped[0], alone[0]):
+        np.testing.assert_array_equal(a, b)
+    assert grouped[1] == alone[1] and grouped[3] == alone[3]
+    np.testing.assert_array_equal(grouped[2], alone[2])
+
+
+def test_random_programs_and_synchronous_platforms_are_not_grouped():
+    assert _run("(rnd 0 1)", faults=())[4] == 0
+    assert _run("(distance-to (sense 1))", platform="ideal", faults=())[4] == 0
+    assert _run("(mov (disperse))", faults=())[4] == 0   # motion the program drives
