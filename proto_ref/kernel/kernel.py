@@ -290,7 +290,8 @@ class Kernel:
         """Whether executions may be deferred and run together (grouping.py)."""
         if self._groupable is None:
             self._groupable = self._static_groupable()
-        return self._groupable and not self.constraints
+        # (watched devices are snapshotted batch by batch: not grouped)
+        return self._groupable and not self.constraints and not self.watch
 
     def _static_groupable(self) -> bool:
         p = self.platform
