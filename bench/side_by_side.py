@@ -301,7 +301,7 @@ def machine() -> dict:
 
 
 def default_rounds(n: int) -> int:
-    return {1000: 200, 10_000: 200, 100_000: 50}.get(n, 20 if n >= 1_000_000 else 100)
+    return {1000: 200, 10_000: 100, 100_000: 20}.get(n, 10 if n >= 1_000_000 else 100)
 
 
 def main(argv=None) -> int:

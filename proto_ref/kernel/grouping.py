@@ -15,23 +15,25 @@ read when the group runs, at each member's instant (nothing they depend
 on can have changed: see ``Kernel._can_group``). The kernel runs the group
 (``flush``) before anything could see its results or change its inputs'
 meaning: a member's broadcast, a member firing again, a fault, the end of
-the run. The group's results are applied at once (the members' rows are
-disjoint) and recorded per member at its own instant. Each member sees
+the run. The group's exports are applied at once (the members' rows are
+disjoint); actuators and records member by member, in instant order. Each member sees
 exactly what it would have seen in its own instant's batch, so a run is
 bit-identical to an ungrouped one (tests/kernel/test_grouping.py). A group
 holds at most two blocks' worth of edges (topology.BLOCK_EDGES).
 
-Only used where that reasoning holds (``Kernel._can_group``): a
-blackboard, the medium's weights (a count estimate changes with every
-execution), no motion the program drives, no drive constraints, no
-program distribution or trace, no random primitive (a group draws in
-another order).
+Only used where that reasoning holds (``Kernel._can_group``): free-running
+clocks, no motion the program drives, no drive constraints, no program
+distribution, trace or watch, no random primitive (a group draws in
+another order). Neighbour tables change between a group's instants only
+by receipts, which no member's result reaches before the member sends;
+count weights change only with a device's own execution.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..runtime import RoundOutput
 from .topology import KernelHood
 
 
@@ -126,9 +128,12 @@ class Group:
         received.fresh = True
         return received
 
-    def split_values(self, value) -> list:
-        """The group's value as one per segment."""
-        return [_rows(value, a, b) for a, b in self.bounds()]
+    def split(self, out) -> list:
+        """The group's value and actuators as one ``RoundOutput`` per segment."""
+        return [RoundOutput(value=_rows(out.value, a, b),
+                            actuators={k: (_rows(v, a, b), _rows(m, a, b))
+                                       for k, (v, m) in out.actuators.items()})
+                for a, b in self.bounds()]
 
 
 def _joined_column(memo: dict, name: str, parts: list):

@@ -297,12 +297,13 @@ class Kernel:
         p = self.platform
         machine = getattr(self.executor, "machine", None)
         script = getattr(machine, "script", None)
-        if (script is None or not self.blackboard or p.clock.synchronous
-                or self.distribution is not None or p.localisation.weights != "medium"
+        if (script is None or p.clock.synchronous or self.distribution is not None
                 or getattr(self.executor, "trace", None) is not None):
             return False
         if getattr(getattr(self, "timing", None), "exports", None) == "live":
             return False   # a live board changes with every execution
+        if p.localisation.coordinates == "global" and p.localisation.gps_error > 0:
+            return False   # a coord reading draws a GPS fix: it must happen at its instant
         from ..vm import isa
 
         ops = {op for _pc, op, _o in isa.instructions(script.code)}
@@ -320,7 +321,8 @@ class Kernel:
         if self.group.edges + hood.n_edges > 2 * BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
         dt, first = self.clocks.fire(rows, t)
-        board = {key: received(key) for key in list(self.outbox.keys())}
+        keys = set(self.outbox.keys()) | (set() if self.blackboard else set(self.table.data))
+        board = {key: received(key) for key in keys}
         self.group.add(Segment(rows, t, hood, board.get, dt, first))
 
     def flush(self) -> None:
@@ -339,16 +341,25 @@ class Kernel:
             return
         rows = g.rows()
         out = self.executor.step(GroupBatch(self, segs, rows, g.hood(), g.received()))
-        values = g.split_values(out.value)
+        parts = g.split(out)
         g.clear()
         self.stats["groups"] += 1
         self.stats["batches"] += len(segs)
         self.stats["executions"] += len(rows)
-        # the members' rows are disjoint: applying the group at once is
-        # applying each segment; each is recorded at its own instant
-        self._apply(rows, out)
-        for i, (s, value) in enumerate(zip(segs, values)):
-            self._record(s.rows, s.t, RoundOutput(value=value), emit=i == len(segs) - 1)
+        # The exports of the members (disjoint rows, read by no one before
+        # the members send) are applied at once. What a finished round's
+        # record reads (actuators, values, weights) is applied and recorded
+        # member by member, in instant order, as the batches would have been.
+        self._apply(rows, RoundOutput(value=None, exports=out.exports, actuators={}))
+        behind = np.zeros(self.n, dtype=np.int64)   # fired, not yet recorded
+        behind[rows] = 1
+        for s, part in zip(segs, parts):
+            behind[s.rows] = 0
+            self._actuate(s.rows, part.actuators)
+            if self.platform.localisation.weights == "count":
+                sizes = np.diff(s.hood.indptr)
+                self.est_weight[s.rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
+            self.recorder.record(s.rows, s.t, part, behind=behind)
 
     def advance(self, t: float) -> None:
         """Move the bodies from the last instant to ``t`` (their mov velocities),
@@ -760,15 +771,18 @@ class Kernel:
                 self.pending.valid[key][rows] = False
         for key in self.pending.keys():
             self.table.shapes[key] = self.pending.shapes[key]
+        self._actuate(rows, out.actuators)
+
+    def _actuate(self, rows: np.ndarray, actuators: dict) -> None:
         p = self.platform
-        mov = out.actuators.get("mov") if p.has_actuator("mov") else None
+        mov = actuators.get("mov") if p.has_actuator("mov") else None
         self.velocity[rows] = 0.0
         if mov is not None:
             value, mask = mov
             v = velocity_columns(value, self.dim, len(rows))
             v[~np.asarray(mask, dtype=bool)] = 0.0
             self.velocity[rows] = self.physics.velocity(v)
-        for name, (value, mask) in out.actuators.items():
+        for name, (value, mask) in actuators.items():
             if p.has_actuator(name):
                 self.actuators.write(name, rows, value, mask)
 

@@ -25,11 +25,13 @@ class Recorder:
         self.kernel = kernel
         self.pending: dict = {}
 
-    def record(self, rows: np.ndarray, t: float, out, emit: bool = True) -> None:
+    def record(self, rows: np.ndarray, t: float, out, emit: bool = True, behind=None) -> None:
         """Devices ``rows`` executed at ``t`` with output ``out`` (None: no program).
 
         ``emit=False``: more of the same batch follows (its blocks); the
-        finished rounds are emitted after the last."""
+        finished rounds are emitted after the last. ``behind``: (n,) executions
+        the clocks have counted that are not recorded yet (a group's later
+        members), so rounds finish when they would have."""
         kn = self.kernel
         k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         value = out.value if out is not None else None   # None: a device with no program
@@ -55,7 +57,7 @@ class Recorder:
             rec["fired"][sel] = True
             rec["t"] = max(rec["t"], t)
         if emit:
-            self.emit_complete()
+            self.emit_complete(behind=behind)
 
     def _new_record(self, k: int, value) -> dict:
         kn = self.kernel
@@ -66,11 +68,12 @@ class Recorder:
         self.pending[k] = rec
         return rec
 
-    def emit_complete(self, final: bool = False) -> None:
+    def emit_complete(self, final: bool = False, behind=None) -> None:
         """Emit the records every live device is done with (all of them if final)."""
         kn = self.kernel
         live = kn.alive[: kn.n_started]
-        done = (kn.clocks.count + kn.round_base)[: kn.n_started][live]
+        count = kn.clocks.count if behind is None else kn.clocks.count - behind
+        done = (count + kn.round_base)[: kn.n_started][live]
         ready = int(done.min()) - 1 if done.size else 0
         for k in sorted(self.pending):
             if k < ready or final:

@@ -4,7 +4,8 @@ On a free-running blackboard platform the kernel defers the batches of
 consecutive instants and runs them as one; every device must see what it
 would have seen in its own instant's batch, so a grouped run is
 bit-identical to an ungrouped one — across faults, sensors read per
-instant, tuples, restriction and several exports.
+instant, tuples, restriction and several exports, on a blackboard and on
+neighbour tables (loss, noise, backoff, count weights).
 """
 
 import numpy as np
@@ -41,12 +42,13 @@ def _run(program, platform="sim", faults=FAULTS, rounds=7, n=60, seed=5):
     return values, [r.t for r in tr.rounds], tr.final.positions, stats, k.stats["groups"]
 
 
+@pytest.mark.parametrize("platform", ["sim", "swarmbot", "topobo"])
 @pytest.mark.parametrize("program", PROGRAMS)
-def test_grouped_firing_is_bit_identical(monkeypatch, program):
-    grouped = _run(program)
-    assert grouped[4] < grouped[3]["batches"] / 2      # batches did run together
+def test_grouped_firing_is_bit_identical(monkeypatch, program, platform):
+    grouped = _run(program, platform)
+    assert 0 < grouped[4] < grouped[3]["batches"] / 2      # batches did run together
     monkeypatch.setattr(Kernel, "_static_groupable", lambda self: False)
-    alone = _run(program)
+    alone = _run(program, platform)
     assert alone[4] == 0
     for a, b in zip(grouped[0], alone[0]):
         np.testing.assert_array_equal(a, b)
@@ -58,3 +60,4 @@ def test_random_programs_and_synchronous_platforms_are_not_grouped():
     assert _run("(rnd 0 1)", faults=())[4] == 0
     assert _run("(distance-to (sense 1))", platform="ideal", faults=())[4] == 0
     assert _run("(mov (disperse))", faults=())[4] == 0   # motion the program drives
+    assert _run("(1st (coord))", platform="mica2", faults=())[4] == 0   # GPS fixes draw
