@@ -18,6 +18,7 @@ nav:
       - Primitives: language.md
   - Semantics: semantics.md
   - Report schema: report-schema.md
+  - Performance: performance.md
 markdown_extensions:
   - admonition
   - attr_list
