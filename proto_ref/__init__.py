@@ -8,6 +8,8 @@ Public API (each name is imported lazily so ``import proto_ref`` stays fast):
 * ``evaluate(source, *, devices=1, rounds=1, engine="reference", ...) -> list``
 * ``reference(program, scenario_or_medium, rounds) -> Trace``
 * ``compare(program, scenario=None, **overrides) -> Report``
+* ``sweep(sweep_file, out=None, *, executor="pool", ...) -> SweepResult``
+* ``budget(program, scenario=None, *, seeds=3, ...) -> Budget``
 """
 
 __version__ = "0.1.0"
@@ -18,6 +20,8 @@ _LAZY = {
     "evaluate": "proto_ref.api",
     "reference": "proto_ref.api",
     "compare": "proto_ref.compare",
+    "sweep": "proto_ref.sweep",
+    "budget": "proto_ref.sweep",
 }
 
 

@@ -28,6 +28,8 @@ VERBS = {
     "compare": "compare",
     "run": "run",
     "scenario": "scenario",
+    "sweep": "sweep",
+    "budget": "budget",
 }
 
 EX_OK, EX_USAGE, EX_DATAERR, EX_SOFTWARE = 0, 64, 65, 70

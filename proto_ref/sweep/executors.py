@@ -1,0 +1,141 @@
+"""Where cells run: in this process, on a local process pool, or on Dask.
+
+Each executor takes tasks and yields their records as they finish, in
+whatever order; the caller files them by cell id, so the table does not
+depend on the order. The pool is the default (one worker per core);
+Dask (``--scheduler tcp://host:port`` for a running cluster, or
+``--dask-local N`` for a ``LocalCluster`` of N worker processes) is the
+optional extra ``proto-ref[dask]``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from ..language.errors import ProtoError
+from .work import run_task
+
+EXECUTORS = ("serial", "pool", "dask")
+
+
+class ExecutorError(ProtoError):
+    """An executor that cannot start (no dask, no scheduler at the address)."""
+
+
+@dataclass
+class Executor:
+    """How to run cells: ``kind`` is serial, pool or dask."""
+
+    kind: str = "pool"
+    workers: int | None = None        # pool size (default: one per core)
+    scheduler: str | None = None      # dask: a running scheduler's address
+    dask_local: int | None = None     # dask: start a LocalCluster of this many workers
+
+    @classmethod
+    def make(cls, executor=None, *, workers=None, scheduler=None, dask_local=None):
+        if isinstance(executor, Executor):
+            return executor
+        kind = executor or ("dask" if scheduler or dask_local else "pool")
+        if kind not in EXECUTORS:
+            raise ExecutorError(f"unknown executor '{kind}'",
+                                hint="one of: " + ", ".join(EXECUTORS))
+        if kind == "dask" and not (scheduler or dask_local):
+            raise ExecutorError("the dask executor needs a scheduler address or a local "
+                                "cluster size", hint="--scheduler tcp://host:8786 or "
+                                "--dask-local 4")
+        return cls(kind, workers, scheduler, dask_local)
+
+    def describe(self) -> str:
+        if self.kind == "pool":
+            return f"process pool of {self.workers or _cores()} workers"
+        if self.kind == "dask":
+            return f"Dask at {self.scheduler}" if self.scheduler else \
+                f"Dask LocalCluster of {self.dask_local} workers"
+        return "serial"
+
+    def run(self, tasks):
+        """Yield each task's record as it finishes."""
+        if not tasks:
+            return iter(())
+        if self.kind == "serial" or (self.kind == "pool" and len(tasks) == 1):
+            return (run_task(t) for t in tasks)
+        if self.kind == "pool":
+            return _pool(tasks, self.workers or _cores())
+        return _dask(tasks, self.scheduler, self.dask_local)
+
+
+def _cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def _failed(task, err: BaseException) -> dict:
+    """A cell whose worker failed (died, or could not unpickle the task)."""
+    return {"id": task.id, "index": task.index, "values": task.values, "status": "error",
+            "rows": [], "error": f"worker failed: {type(err).__name__}: {err}", "wall_s": 0.0}
+
+
+def _pool(tasks, workers: int):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # forkserver: workers start from a clean process, not a fork of one
+    # that runs a progress thread
+    ctx = mp.get_context("forkserver")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
+    try:
+        futures = {pool.submit(run_task, t): t for t in tasks}
+        for fut in as_completed(futures):
+            try:
+                yield fut.result()
+            except Exception as e:       # noqa: BLE001 — a broken worker is the cell's error
+                yield _failed(futures[fut], e)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise ExecutorError("the Dask executor needs dask[distributed], which is not "
+                            "installed", hint="pip install 'proto-ref[dask]'") from None
+    return distributed
+
+
+def _dask(tasks, scheduler, dask_local):
+    distributed = _import_distributed()
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = distributed.Client(scheduler, timeout=10)
+            except (OSError, TimeoutError) as e:
+                raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler}: {e}",
+                                    hint="start one with: dask scheduler; dask worker "
+                                    "<address>") from None
+        else:
+            cluster = distributed.LocalCluster(n_workers=int(dask_local), threads_per_worker=1,
+                                               processes=True, host="127.0.0.1",
+                                               dashboard_address=None)
+            client = distributed.Client(cluster)
+    except ValueError as e:
+        raise ExecutorError(f"bad Dask scheduler address '{scheduler}': {e}") from None
+    try:
+        # keys name the cell (its content hash): the dashboard shows which cell runs
+        futures = {client.submit(run_task, t, key=f"proto-ref-cell-{t.id}-{t.index}",
+                                 pure=False): t for t in tasks}
+        for fut in distributed.as_completed(list(futures)):
+            try:
+                yield fut.result()
+            except Exception as e:       # noqa: BLE001
+                yield _failed(futures[fut], e)
+    finally:
+        for fut in list(locals().get("futures", ())):
+            fut.cancel()
+        client.close()
+        if cluster is not None:
+            cluster.close()
