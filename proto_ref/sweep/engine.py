@@ -111,11 +111,12 @@ def run_tasks(tasks: list[Task], store: Store, executor: Executor, *, force=Fals
 
     pending = [t for t in unique.values() if needed(t)]
     cached = len(unique) - len(pending)
+    stream = executor.run(pending)        # workers start before the progress thread
     progress.start(len(pending), cached, executor.describe())
     computed = 0
     last = time.monotonic()
     try:
-        for rec in executor.run(pending):
+        for rec in stream:
             store.put(rec)
             computed += 1
             progress.advance(rec)
@@ -124,6 +125,9 @@ def run_tasks(tasks: list[Task], store: Store, executor: Executor, *, force=Fals
                 last = time.monotonic()
     finally:
         progress.close()
+        close = getattr(stream, "close", None)
+        if close is not None:
+            close()                         # the pool's or the cluster's shutdown
     failed = [store.get(i) for i in unique if store.get(i) and store.get(i)["status"] != "ok"]
     return computed, cached, failed
 

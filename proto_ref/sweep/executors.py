@@ -79,15 +79,26 @@ def _failed(task, err: BaseException) -> dict:
 
 
 def _pool(tasks, workers: int):
+    """Start the pool and submit every task now (before any progress thread
+    runs), then yield records as they finish."""
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
 
-    # forkserver: workers start from a clean process, not a fork of one
-    # that runs a progress thread
-    ctx = mp.get_context("forkserver")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
+    # fork is cheap (the workers inherit the imported modules) but unsafe
+    # once other threads run; then forkserver starts workers from a clean one
+    method = "fork" if threading.active_count() == 1 and \
+        "fork" in mp.get_all_start_methods() else "forkserver"
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
+                               mp_context=mp.get_context(method))
+    futures = {pool.submit(run_task, t): t for t in tasks}
+    return _drain(pool, futures)
+
+
+def _drain(pool, futures):
+    from concurrent.futures import as_completed
+
     try:
-        futures = {pool.submit(run_task, t): t for t in tasks}
         for fut in as_completed(futures):
             try:
                 yield fut.result()
@@ -107,6 +118,7 @@ def _import_distributed():
 
 
 def _dask(tasks, scheduler, dask_local):
+    """Connect (or start a LocalCluster) and submit now; yield as they finish."""
     distributed = _import_distributed()
     cluster = None
     try:
@@ -124,17 +136,21 @@ def _dask(tasks, scheduler, dask_local):
             client = distributed.Client(cluster)
     except ValueError as e:
         raise ExecutorError(f"bad Dask scheduler address '{scheduler}': {e}") from None
+    # keys name the cell (its content hash): the dashboard shows which cell runs
+    futures = {client.submit(run_task, t, key=f"proto-ref-cell-{t.id}-{t.index}",
+                             pure=False): t for t in tasks}
+    return _dask_drain(distributed, client, cluster, futures)
+
+
+def _dask_drain(distributed, client, cluster, futures):
     try:
-        # keys name the cell (its content hash): the dashboard shows which cell runs
-        futures = {client.submit(run_task, t, key=f"proto-ref-cell-{t.id}-{t.index}",
-                                 pure=False): t for t in tasks}
         for fut in distributed.as_completed(list(futures)):
             try:
                 yield fut.result()
             except Exception as e:       # noqa: BLE001
                 yield _failed(futures[fut], e)
     finally:
-        for fut in list(locals().get("futures", ())):
+        for fut in futures:
             fut.cancel()
         client.close()
         if cluster is not None:

@@ -45,6 +45,13 @@ def run_task(task: Task) -> dict:
 def _describe(e: Exception) -> str:
     from ..language.errors import ProtoError
 
+    if isinstance(e, ProtoError) and e.key and e.span.file.startswith("<scenario"):
+        # the cell's scenario is a dict dumped to TOML: its lines mean nothing
+        # to the user, the key does
+        msg = e.message
+        cut = msg.rfind(" (key '")
+        msg = msg[:cut] if cut > 0 and msg.endswith("')") else msg
+        return f"scenario key '{e.key}': {msg}" + (f"\n  hint: {e.hint}" if e.hint else "")
     if isinstance(e, ProtoError):
         return e.format()
     last = traceback.extract_tb(e.__traceback__)[-1:] if e.__traceback__ else []
