@@ -49,6 +49,11 @@ def add_arguments(p) -> None:
     p.add_argument("--html", action="store_true",
                    help="also write one self-contained HTML page with the run player")
     add_player_arguments(p)
+    p.add_argument("--budget", action="store_true", help="also the error budget (see "
+                   "proto-ref budget): JSON key 'budget', a waterfall figure")
+    from .budget import add_budget_arguments
+
+    add_budget_arguments(p.add_argument_group("error budget (with --budget)"))
 
 
 def player_rounds(text: str) -> int:
@@ -207,7 +212,15 @@ def run(args) -> int:
     report.player_rounds = args.player_rounds
     print_warnings(report.data.get("warnings", ()))
     console = Console()
+    if args.budget:
+        from . import budget as B
+
+        b = B.compute(args, cells_dir=Path(args.out) / f"{Path(args.program).stem}-budget-cells")
+        report.data["budget"] = b.to_json()
+        report.figures["budget_waterfall"] = b.waterfall().figure
     console.print(report.summary_table())
+    if args.budget:
+        console.print(B.table(b))
     for line in report.violation_lines():
         console.print(printable(line), style="yellow", markup=False)
     written = report.write(folder, json_path=args.json, plots=not args.no_plots,

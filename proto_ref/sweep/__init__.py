@@ -6,7 +6,7 @@ of a grid of scenario keys and gathers their headline figures in a tidy
 table, ``DIR/results.csv``. Cells run serially, on a local process pool
 (the default) or on a Dask cluster; each is written as it finishes, so a
 rerun resumes. ``budget`` splits a scenario's error into its sources the
-same way (``proto_ref.sweep.budget``).
+same way (``proto_ref.sweep.error_budget``).
 
 * ``spec`` — the sweep file (program, base scenario, axes, zip);
 * ``cells`` — the grid as self-contained tasks with content ids;
@@ -53,8 +53,8 @@ def sweep(spec, out=None, *, executor=None, workers=None, scheduler=None, dask_l
 
 
 def budget(*args, **kwargs):
-    """The error budget (see ``proto_ref.sweep.budget.budget``)."""
-    from .budget import budget as _budget
+    """The error budget (see ``proto_ref.sweep.error_budget.budget``)."""
+    from .error_budget import budget as _budget
 
     return _budget(*args, **kwargs)
 

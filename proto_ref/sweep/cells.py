@@ -60,7 +60,9 @@ def cell_id(task: Task) -> str:
 
     platform = task.platform
     if platform is not None:
-        platform = {k: v for k, v in dataclasses.asdict(platform).items() if k != "source"}
+        # the error model only: two stages with the same figures are one cell
+        platform = {k: v for k, v in dataclasses.asdict(platform).items()
+                    if k not in ("name", "description", "source")}
     doc = {"format": FORMAT, "version": __version__, "program": task.program,
            "scenario": task.scenario, "kind": task.kind, "outputs": list(task.outputs),
            "platform": platform}
