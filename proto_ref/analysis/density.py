@@ -14,11 +14,9 @@ Run ``python -m proto_ref.analysis.density`` to print the table.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-from ..compare.runner import compare
 from .fits import format_table, least_squares_line
 
 DENSITY_COLUMNS = ("neighbours", "seed", "devices", "range", "mean_relative_error",
@@ -26,8 +24,13 @@ DENSITY_COLUMNS = ("neighbours", "seed", "devices", "range", "mean_relative_erro
 
 
 def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 30, 60),
-                  seeds=(0, 1, 2), scenario=None, *, output=None, **overrides) -> list[dict]:
+                  seeds=(0, 1, 2), scenario=None, *, output=None, executor=None, workers=None,
+                  scheduler=None, dask_local=None, out=None, **overrides) -> list[dict]:
     """Compare ``program`` with the reference at each expected neighbourhood size and seed.
+
+    The runs are cells of a sweep (``proto_ref.sweep``) over
+    ``devices.neighbours`` × ``seed``: they run on a local process pool by
+    default, or serially, or on Dask, with the same rows.
 
     Args:
         program: a Proto file or text.
@@ -36,6 +39,9 @@ def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 3
         seeds: scenario seeds (placement and everything random).
         scenario: a scenario path / TOML / dict (None: the default scenario).
         output: the output to tabulate (None: the first scalar output).
+        executor, workers, scheduler, dask_local: where the runs go (see
+            ``proto_ref.sweep``).
+        out: a directory that keeps the runs (a rerun reads them back).
         **overrides: further ``compare`` overrides (``count``, ``rounds`` ...).
 
     Returns:
@@ -46,26 +52,44 @@ def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 3
         and the error figures only cover the devices that agree),
         ``reference_self_error``, ``wall_s`` (seconds for the comparison).
     """
+    from ..compare.sweep import KEYS
+    from ..sweep import run_sweep
+    from ..sweep.spec import SweepSpec, scenario_dict, set_key, split
+
+    base = scenario_dict(scenario)
+    for k, v in overrides.items():
+        if k not in KEYS:
+            raise ValueError(f"unknown override '{k}': expected one of {', '.join(KEYS)}")
+        if v is not None:
+            set_key(base, split(KEYS[k]), v)
+    spec = SweepSpec(program=str(program), base=base, name="density",
+                     axes={"devices.neighbours": list(neighbours), "seed": list(seeds)})
+    result = run_sweep(spec, out, executor=executor, workers=workers, scheduler=scheduler,
+                       dask_local=dask_local)
+    cells: dict = {}
+    for r in result.rows_with_wall():
+        if r["status"] != "ok":
+            raise RuntimeError(f"the run at k = {r['devices.neighbours']}, seed {r['seed']} "
+                               f"failed: {r['error']}")
+        cells.setdefault(r["cell"], []).append(r)
     rows = []
-    for k in neighbours:
-        for seed in seeds:
-            t0 = time.perf_counter()
-            rep = compare(program, scenario, neighbours=k, seed=seed, **overrides)
-            wall = time.perf_counter() - t0
-            out = _pick(rep.outputs, output)
-            devices = rep.data["scenario"]["devices"]
-            rows.append({"neighbours": k, "seed": seed, "devices": devices["count"],
-                         "range": devices["range"],
-                         **{key: out[key] for key in DENSITY_COLUMNS[4:-1]},
-                         "wall_s": wall})
+    for cell in sorted(cells):
+        out_row = _pick(cells[cell], output)
+        rows.append({"neighbours": out_row["devices.neighbours"], "seed": out_row["seed"],
+                     "devices": out_row["devices"], "range": out_row["range"],
+                     **{key: out_row[key] for key in DENSITY_COLUMNS[4:-1]},
+                     "wall_s": out_row["wall_s"]})
     return rows
 
 
 def _pick(outputs: list[dict], output) -> dict:
+    """The first scalar output's row, or the named one's (rows carry
+    ``output`` and ``kind``)."""
     for out in outputs:
-        if (output is None and out["kind"] == "scalar") or out["name"] == output:
+        name = out.get("output", out.get("name"))
+        if (output is None and out["kind"] == "scalar") or name == output:
             return out
-    names = ", ".join(f"{o['name']} ({o['kind']})" for o in outputs)
+    names = ", ".join(f"{o.get('output', o.get('name'))} ({o['kind']})" for o in outputs)
     raise ValueError(f"no {'scalar output' if output is None else repr(output)} "
                      f"among the outputs: {names}")
 

@@ -16,11 +16,9 @@ Run ``python -m proto_ref.analysis.healing`` to print the table.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-from ..compare.runner import compare
 from .fits import format_table, least_squares_line
 
 HEALING_COLUMNS = ("size", "seed", "devices", "range", "hops", "move_round", "settle_rounds",
@@ -69,8 +67,13 @@ def healing_scenario(size: float, *, neighbours: float = 15.0, seed: int = 0,
 
 
 def healing_sweep(sizes=(20, 40, 60, 80), seeds=(0, 1), *, program="examples/distance-to.proto",
-                  neighbours: float = 15.0, **scenario_args) -> list[dict]:
+                  neighbours: float = 15.0, executor=None, workers=None, scheduler=None,
+                  dask_local=None, out=None, **scenario_args) -> list[dict]:
     """Settle rounds after a source move on boxes of side ``sizes`` (m).
+
+    The runs are cells of a sweep (``proto_ref.sweep``): a local process
+    pool by default, or ``executor="serial"``, or Dask (``scheduler``,
+    ``dask_local``); ``out`` keeps them for a rerun.
 
     Returns:
         One row per (size, seed): ``size``, ``seed``, ``devices``, ``range``,
@@ -78,27 +81,35 @@ def healing_sweep(sizes=(20, 40, 60, 80), seeds=(0, 1), *, program="examples/dis
         (swarm; None if it never settled), ``reference_settle_rounds``,
         ``epoch_rounds``, ``bound`` (B for that D/r) and ``wall_s``.
     """
+    from ..sweep.engine import run_scenarios
+
+    cells = [({"size": size, "seed": seed},
+              healing_scenario(size, neighbours=neighbours, seed=seed, **scenario_args))
+             for size in sizes for seed in seeds]
+    result = run_scenarios(program, cells, out, executor=executor, workers=workers,
+                           scheduler=scheduler, dask_local=dask_local)
     rows = []
-    for size in sizes:
-        for seed in seeds:
-            sc = healing_scenario(size, neighbours=neighbours, seed=seed, **scenario_args)
-            t0 = time.perf_counter()
-            rep = compare(program, sc)
-            wall = time.perf_counter() - t0
-            out = rep.outputs[0]
-            moved = [s for s in out["settle_rounds"] if s["perturbation"] == "move-source"]
-            if not moved:
-                raise RuntimeError(f"the {size:g} m run reports no move-source epoch")
-            devices = rep.data["scenario"]["devices"]
-            hops = math.sqrt(2.0) * size / devices["range"]
-            rows.append({"size": size, "seed": seed, "devices": devices["count"],
-                         "range": devices["range"], "hops": hops,
-                         "move_round": moved[0]["after_round"],
-                         "settle_rounds": moved[0]["rounds"],
-                         "reference_settle_rounds": moved[0]["reference_rounds"],
-                         "epoch_rounds": moved[0]["epoch_rounds"],
-                         "bound": bound_rounds(hops), "wall_s": wall})
+    for t in result.tasks:
+        rows.append(_healing_row(t.values["size"], t.values["seed"], result.store.get(t.id)))
     return rows
+
+
+def _healing_row(size, seed, rec) -> dict:
+    """One run's row from its sweep cell: the first output's move-source epoch."""
+    if rec["status"] != "ok":
+        raise RuntimeError(f"the {size:g} m run (seed {seed}) failed: {rec['error']}")
+    first = rec["rows"][0]
+    settle = rec["details"][first["output"]]["settle_rounds"] or []
+    moved = [s for s in settle if s["perturbation"] == "move-source"]
+    if not moved:
+        raise RuntimeError(f"the {size:g} m run reports no move-source epoch")
+    hops = math.sqrt(2.0) * size / first["range"]
+    return {"size": size, "seed": seed, "devices": first["devices"], "range": first["range"],
+            "hops": hops, "move_round": moved[0]["after_round"],
+            "settle_rounds": moved[0]["rounds"],
+            "reference_settle_rounds": moved[0]["reference_rounds"],
+            "epoch_rounds": moved[0]["epoch_rounds"], "bound": bound_rounds(hops),
+            "wall_s": rec["wall_s"]}
 
 
 def fit_linear(rows, x="hops", y="settle_rounds") -> dict:

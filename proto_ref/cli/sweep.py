@@ -35,8 +35,7 @@ def add_arguments(p) -> None:
 
 
 def executor_kwargs(args) -> dict:
-    return {"executor": args.executor, "workers": args.workers, "scheduler": args.scheduler,
-            "dask_local": args.dask_local}
+    return {k: getattr(args, k, None) for k in ("executor", "workers", "scheduler", "dask_local")}
 
 
 class CellProgress:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .spec import SweepSpec, set_key, split
 
-FORMAT = 1     # bump when a cell's record changes meaning
+FORMAT = 2     # bump when a cell's record changes meaning
 
 
 @dataclass

@@ -35,6 +35,12 @@ class SweepResult:
     failed: list = field(default_factory=list)   # records with status "error"
     written: list = field(default_factory=list)  # table files
     out: Path | None = None
+    store: Store | None = None                   # every cell's record, by id
+
+    def rows_with_wall(self) -> list:
+        """The table with each cell's seconds (``wall_s``), which results.csv
+        leaves out so that it does not depend on the machine."""
+        return table_rows(self.tasks, self.store, wall=True)
 
     @property
     def axes(self) -> list:
@@ -132,6 +138,33 @@ def run_tasks(tasks: list[Task], store: Store, executor: Executor, *, force=Fals
     return computed, cached, failed
 
 
+def run_scenarios(program, cells, out=None, *, path=(), kind="compare", executor=None,
+                  workers=None, scheduler=None, dask_local=None, force=False, redo=False,
+                  progress=None) -> SweepResult:
+    """A sweep over whole scenarios rather than axes: ``cells`` is a list of
+    (values, scenario dict); ``values`` become the table's first columns.
+    For studies whose settings move together in ways no single key says
+    (a box whose size sets its count, rounds and source positions)."""
+    from .cells import program_text
+
+    text, file = program_text(str(program))
+    tasks = [Task(i, dict(values), text, file, sc, kind, (), tuple(path))
+             for i, (values, sc) in enumerate(cells)]
+    ex = Executor.make(executor, workers=workers, scheduler=scheduler, dask_local=dask_local)
+    store = Store(out)
+    result = SweepResult(None, tasks, [], out=Path(out) if out is not None else None,
+                         store=store)
+    axes = list(tasks[0].values) if tasks else []
+    try:
+        result.computed, result.cached, result.failed = run_tasks(
+            tasks, store, ex, force=force, redo=redo, progress=progress)
+    finally:
+        result.rows = table_rows(tasks, store)
+        if store.out is not None:
+            result.written = write_table(store.out, result.rows, axes)
+    return result
+
+
 def run_sweep(spec, out=None, *, executor=None, workers=None, scheduler=None,
               dask_local=None, force=False, redo=False, progress=None) -> SweepResult:
     """Run a sweep (see ``proto_ref.sweep``); ``out`` None keeps it in memory."""
@@ -140,7 +173,8 @@ def run_sweep(spec, out=None, *, executor=None, workers=None, scheduler=None,
     tasks = make_tasks(spec)
     check_cells(spec, tasks)
     store = Store(out)
-    result = SweepResult(spec, tasks, [], out=Path(out) if out is not None else None)
+    result = SweepResult(spec, tasks, [], out=Path(out) if out is not None else None,
+                         store=store)
 
     def tabulate():
         result.rows = table_rows(tasks, store)

@@ -64,23 +64,41 @@ DEFAULT_METRIC = {"scalar": "rms", "boolean": "disagreement", "vector": "mean_an
 # ---------------------------------------------------------------------------
 # The ladder of platforms
 
+def _sources():
+    """``SOURCES`` with any platform section they do not name yet: a round
+    timing section (how exports are read each round) belongs to the clocks."""
+    from ..platforms.platform import SECTIONS
+
+    out = [(name, dict(secs)) for name, secs in SOURCES]
+    if "timing" in SECTIONS:
+        out[2][1]["timing"] = tuple(f.name for f in dataclasses.fields(SECTIONS["timing"]))
+    return out
+
+
 def base_platform(target):
-    """The ideal platform with the target's range, period, sensors and resources."""
+    """The ideal platform for every figure a source claims; the target's for
+    the rest (range, period, sensors, resources), so the ladder ends at the
+    target whatever sections a platform has."""
     from ..platforms import load_platform
+    from ..platforms.platform import SECTIONS
 
     ideal = load_platform("ideal")
-    return dataclasses.replace(
-        ideal.with_(comm={"range": target.comm.range},
-                    clock={"period": target.clock.period}),
-        resources=target.resources, devices=target.devices,
-        name=f"{target.name} (discretisation)", source=target.source)
+    claimed = {(sec, f) for _, secs in _sources() for sec, fs in secs.items() for f in fs}
+    keep = {}
+    for sec, cls in SECTIONS.items():
+        vals = {f.name: getattr(getattr(target, sec), f.name) for f in dataclasses.fields(cls)
+                if (sec, f.name) not in claimed}
+        if vals:
+            keep[sec] = vals
+    return dataclasses.replace(ideal.with_(**keep), name=f"{target.name} (discretisation)",
+                               source=target.source)
 
 
 def stage_platform(target, sources):
     """The base platform with the named sources switched on (in ``SOURCES`` order)."""
     p = base_platform(target)
     on = [s for s in NAMES if s in sources]
-    for name, sections in SOURCES:
+    for name, sections in _sources():
         if name not in on:
             continue
         if name == "message loss and packets" and target.neighbours.discovery == "table":
@@ -98,8 +116,9 @@ def stage_platform(target, sources):
 
 
 def _same_model(a, b) -> bool:
-    return all(getattr(a, s) == getattr(b, s) for s in
-               ("resources", "comm", "localisation", "clock", "neighbours", "body", "devices"))
+    from ..platforms.platform import SECTIONS
+
+    return all(getattr(a, s) == getattr(b, s) for s in SECTIONS)
 
 
 def stages() -> list[tuple[str, tuple]]:

@@ -27,14 +27,15 @@ def run_task(task: Task) -> dict:
     ("ok" or "error"), ``rows`` (one per output), ``error``, ``wall_s``."""
     t0 = time.perf_counter()
     record = {"id": task.id, "index": task.index, "values": task.values, "status": "ok",
-              "rows": [], "error": None}
+              "rows": [], "error": None, "details": {}}
+
     try:
         program = _program(task)
         sc = _scenario(task)
         if task.kind == "run":
             record["rows"] = _run_rows(program, sc, task)
         else:
-            record["rows"] = _compare_rows(program, sc, task)
+            record["rows"], record["details"] = _compare_rows(program, sc, task)
     except Exception as e:   # noqa: BLE001 — a cell's failure is data, not a crash
         record["status"] = "error"
         record["error"] = _describe(e)
@@ -77,12 +78,15 @@ def _scenario(task: Task):
     return sc
 
 
-def _compare_rows(program, sc, task: Task) -> list[dict]:
+def _compare_rows(program, sc, task: Task) -> tuple[list[dict], dict]:
+    """One row per output, and per output what a study needs beyond the
+    table's columns (the whole settle record), kept in the cell file."""
+    from ..compare.report import json_safe
     from ..compare.runner import compare
 
     rep = compare(program, sc, path=task.path)
     devices = rep.data["scenario"]["devices"]
-    rows = []
+    rows, details = [], {}
     for o in rep.outputs:
         if task.outputs and o["name"] not in task.outputs:
             continue
@@ -90,12 +94,13 @@ def _compare_rows(program, sc, task: Task) -> list[dict]:
                "range": devices["range"], "neighbours_expected": devices["neighbours"]}
         row.update({k: _num(o[k]) for k in METRICS if k in o})
         settle = [s for s in o.get("settle_rounds") or () if s.get("perturbation")]
+        details[o["name"]] = json_safe({"settle_rounds": o.get("settle_rounds")})
         for i, s in enumerate(settle):        # one pair of columns per perturbation
             tail = f"_{i + 1}" if i else ""
             row["settle_rounds" + tail] = s["rounds"]
             row["reference_settle_rounds" + tail] = s.get("reference_rounds")
         rows.append(row)
-    return rows
+    return rows, details
 
 
 def _run_rows(program, sc, task: Task) -> list[dict]:
