@@ -113,3 +113,17 @@ def test_an_undefined_error_stops_after_the_full_platform_runs(tmp_path):
         B.budget(prog, PEN, seeds=1, executor="serial", out=tmp_path)
     assert "sensors" in e.value.hint
     assert len(list(tmp_path.glob("cells/*.json"))) == 1
+
+
+def test_compare_budget_adds_the_budget_to_the_report(pen):
+    from proto_ref.cli import main
+
+    b, out = pen
+    # the budget's cells are the fixture's (same directory): only compare runs
+    rc = main(["compare", LEADER, "--scenario", PEN, "--budget", "--seeds", "1", "-o", str(out),
+               "--html"])
+    assert rc == 0
+    d = json.loads((out / "elect-leader-distance.json").read_text())
+    assert d["budget"]["total"] == b.total == d["outputs"][0]["rms"]
+    assert (out / "elect-leader-distance-budget_waterfall.png").exists()
+    assert "budget_waterfall" in (out / "elect-leader-distance.html").read_text()
