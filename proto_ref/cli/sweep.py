@@ -110,8 +110,13 @@ def run(args) -> int:
 
     spec = load_sweep(args.sweep)
     check_plots(args.plot, [])                 # the syntax now, the columns once run
-    result = run_sweep(spec, args.out, force=args.force, redo=args.redo,
-                       progress=CellProgress(quiet=args.quiet), **executor_kwargs(args))
+    try:
+        result = run_sweep(spec, args.out, force=args.force, redo=args.redo,
+                           progress=CellProgress(quiet=args.quiet), **executor_kwargs(args))
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished cells are kept in {args.out}; the same command "
+              "resumes", file=sys.stderr)
+        raise
     written = list(result.written)
     plots = check_plots(args.plot, columns(result.rows, result.axes))
     for metric, axis in plots:

@@ -13,14 +13,18 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from ..language.errors import ProtoError
+from ..language.errors import ProtoError, Span
 from .work import run_task
 
 EXECUTORS = ("serial", "pool", "dask")
 
 
 class ExecutorError(ProtoError):
-    """An executor that cannot start (no dask, no scheduler at the address)."""
+    """An executor that cannot start (no dask, no scheduler at the address);
+    located at the command-line flag that asked for it."""
+
+    def __init__(self, message, flag="--executor", hint=None):
+        super().__init__(message, span=Span(flag), hint=hint)
 
 
 @dataclass
@@ -38,7 +42,7 @@ class Executor:
             return executor
         kind = executor or ("dask" if scheduler or dask_local else "pool")
         if kind not in EXECUTORS:
-            raise ExecutorError(f"unknown executor '{kind}'",
+            raise ExecutorError(f"unknown executor '{kind}'", "--executor",
                                 hint="one of: " + ", ".join(EXECUTORS))
         if kind == "dask" and not (scheduler or dask_local):
             raise ExecutorError("the dask executor needs a scheduler address or a local "
@@ -113,7 +117,7 @@ def _import_distributed():
         import distributed
     except ImportError:
         raise ExecutorError("the Dask executor needs dask[distributed], which is not "
-                            "installed", hint="pip install 'proto-ref[dask]'") from None
+                            "installed", "--scheduler", hint="pip install 'proto-ref[dask]'") from None
     return distributed
 
 
@@ -127,7 +131,7 @@ def _dask(tasks, scheduler, dask_local):
                 client = distributed.Client(scheduler, timeout=10)
             except (OSError, TimeoutError) as e:
                 raise ExecutorError(f"cannot reach the Dask scheduler at {scheduler}: {e}",
-                                    hint="start one with: dask scheduler; dask worker "
+                                    "--scheduler", hint="start one with: dask scheduler; dask worker "
                                     "<address>") from None
         else:
             cluster = distributed.LocalCluster(n_workers=int(dask_local), threads_per_worker=1,
@@ -135,7 +139,8 @@ def _dask(tasks, scheduler, dask_local):
                                                dashboard_address=None)
             client = distributed.Client(cluster)
     except ValueError as e:
-        raise ExecutorError(f"bad Dask scheduler address '{scheduler}': {e}") from None
+        raise ExecutorError(f"bad Dask scheduler address '{scheduler}': {e}",
+                            "--scheduler") from None
     # keys name the cell (its content hash): the dashboard shows which cell runs
     futures = {client.submit(run_task, t, key=f"proto-ref-cell-{t.id}-{t.index}",
                              pure=False): t for t in tasks}

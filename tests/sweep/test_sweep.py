@@ -210,3 +210,22 @@ def test_a_dask_cluster_of_two_worker_processes_gives_the_serial_table(serial, t
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
+
+
+def test_a_run_sweep_tabulates_the_swarm_alone(tmp_path):
+    text = TINY.replace("[axes]", 'kind = "run"\n[axes]').replace("seed = [0, 1]", "seed = [3]")
+    result = run_sweep(text, None, executor="serial")
+    assert [r["kind"] for r in result.rows] == ["run", "run"]
+    r = result.rows[0]
+    assert r["devices"] == 40 and r["rounds"] == 8 and r["alive"] == 40
+    assert 0 < r["finite_fraction"] <= 1 and r["value_min"] == 0.0   # sources read 0
+    assert "rms" not in r
+
+
+def test_parquet_beside_the_csv_when_pyarrow_is_there(serial, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    from proto_ref.sweep.store import write_table
+
+    write_table(tmp_path, serial[0].rows, serial[0].axes)
+    table = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    assert [r["seed"] for r in table] == [0, 1, 0, 1]
