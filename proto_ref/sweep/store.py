@@ -20,10 +20,14 @@ from ..language.errors import ScenarioError, Span
 
 
 def write_file(path: Path, data: str | bytes) -> Path:
-    """Every file of a sweep goes through here: whole or not at all."""
-    from ..compare.report import atomic_write
-
-    return atomic_write(path, data)
+    """Every file of a sweep goes through here: whole or not at all (the
+    project's safe writer where it exists, else the report's atomic one)."""
+    try:
+        from ..io import write_file as safe_write
+    except ImportError:
+        from ..compare.report import atomic_write as safe_write
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return safe_write(path, data)
 
 
 class Store:
