@@ -209,7 +209,11 @@ def test_a_dask_cluster_of_two_worker_processes_gives_the_serial_table(serial, t
         for p in procs[::-1]:
             p.terminate()
         for p in procs:
-            p.wait(timeout=30)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:     # a worker still closing: stop it
+                p.kill()
+                p.wait(timeout=20)
 
 
 def test_a_run_sweep_tabulates_the_swarm_alone(tmp_path):
