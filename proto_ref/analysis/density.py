@@ -56,7 +56,7 @@ def density_sweep(program="examples/distance-to.proto", neighbours=(6, 10, 15, 3
     from ..sweep import run_sweep
     from ..sweep.spec import SweepSpec, scenario_dict, set_key, split
 
-    base = scenario_dict(scenario)
+    base = scenario_dict(scenario, str(program))
     for k, v in overrides.items():
         if k not in KEYS:
             raise ValueError(f"unknown override '{k}': expected one of {', '.join(KEYS)}")

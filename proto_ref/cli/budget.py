@@ -33,7 +33,7 @@ def add_arguments(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
-def compute(args, *, cells_dir=None):
+def compute(args, *, cells_dir=None, force=None):
     """The budget for parsed arguments (``budget`` or ``compare --budget``)."""
     from ..language.errors import ScenarioError, Span
     from ..sweep.error_budget import budget
@@ -42,7 +42,9 @@ def compute(args, *, cells_dir=None):
         raise ScenarioError(f"expected at least 1 seed, got {args.seeds}", span=Span("--seeds"))
     return budget(args.program, args.scenario, seeds=args.seeds, metric=args.metric,
                   output=args.output, path=tuple(args.path), out=cells_dir,
-                  force=getattr(args, "force", False), redo=getattr(args, "redo", False),
+                  sets=tuple(getattr(args, "sets", ())),
+                  force=getattr(args, "force", False) if force is None else force,
+                  redo=getattr(args, "redo", False),
                   progress=CellProgress("budget cells", quiet=getattr(args, "quiet", False)),
                   **{k: v for k, v in executor_kwargs(args).items()},
                   **overrides(args))

@@ -215,7 +215,9 @@ def run(args) -> int:
     if args.budget:
         from . import budget as B
 
-        b = B.compute(args, cells_dir=Path(args.out) / f"{Path(args.program).stem}-budget-cells")
+        # compare's --force is about the run's folder, not the budget's cells
+        b = B.compute(args, cells_dir=Path(args.out) / f"{Path(args.program).stem}-budget-cells",
+                      force=False)
         report.data["budget"] = b.to_json()
         report.figures["budget_waterfall"] = b.waterfall().figure
     console.print(report.summary_table())

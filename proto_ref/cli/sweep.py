@@ -20,7 +20,8 @@ def add_executor_arguments(p) -> None:
                         "needs pip install 'proto-ref[dask]'")
     g.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster of N worker processes")
-    p.add_argument("--force", action="store_true", help="recompute every cell")
+    if "--force" not in p._option_string_actions:     # compare's flags may have it
+        p.add_argument("--force", action="store_true", help="recompute every cell")
     p.add_argument("--redo", action="store_true", help="recompute the cells that failed")
 
 

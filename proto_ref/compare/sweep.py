@@ -46,7 +46,8 @@ def sweep(program, scenario=None, *, progress=None, path=(), executor="serial",
                                 hint="expected one of: " + ", ".join(sorted(KEYS)))
     values = {KEYS[k]: list(v) if isinstance(v, (list, tuple)) else [v]
               for k, v in axes.items()}
-    spec = SweepSpec(program=str(program), base=scenario_dict(scenario), axes=values,
+    spec = SweepSpec(program=str(program), base=scenario_dict(scenario, str(program), path),
+                     axes=values,
                      path=tuple(path))
     result = run_sweep(spec, None, executor=executor)
     names = {KEYS[k]: k for k in axes}

@@ -248,7 +248,7 @@ def close_sum(total: float, parts: list[float]) -> tuple[list[float], float]:
 
 def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=(),
            executor=None, workers=None, scheduler=None, dask_local=None, out=None,
-           force=False, redo=False, progress=None, **overrides) -> Budget:
+           force=False, redo=False, progress=None, sets=(), **overrides) -> Budget:
     """Split the scenario's error into its sources (see the module doc).
 
     Args:
@@ -262,6 +262,7 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
         out: a directory for the cells (a rerun reads them back; ``force``
             recomputes them all, ``redo`` the failed ones).
         executor, workers, scheduler, dask_local: as for ``sweep``.
+        sets: ``"key=value"`` overrides of single scenario keys (``--set``).
         **overrides: ``compare``'s overrides (count, neighbours, platform ...).
 
     Returns:
@@ -272,7 +273,12 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
     from ..platforms import load_platform
     from .spec import set_key, split
 
-    base = scenario_dict(scenario)
+    base = scenario_dict(scenario, str(program), path)
+    for item in sets:
+        from ..compare.derive import parse_set
+
+        key, value = parse_set(item) if isinstance(item, str) else item
+        set_key(base, tuple(int(p) if str(p).isdigit() else p for p in key), value)
     for k, v in overrides.items():
         if v is None:
             continue

@@ -128,12 +128,12 @@ def _from_dict(data: dict, file: str, text: str, where: Path) -> SweepSpec:
     spec.kind = _string(spec, data.get("kind", "compare"), ("kind",))
     if spec.kind not in KINDS:
         raise spec.error(f"expected one of {', '.join(KINDS)}, got '{spec.kind}'", ("kind",))
+    spec.path = tuple(str(_resolve(p, where)) for p in
+                      _strings(spec, data.get("path", []), ("path",)))
     spec.base, spec.base_file = _base(spec, data.get("scenario"), where)
     spec.axes = _axes(spec, data.get("axes", {}))
     spec.zip_groups = _zip(spec, data.get("zip", False))
     spec.outputs = tuple(_strings(spec, data.get("outputs", []), ("outputs",)))
-    spec.path = tuple(str(_resolve(p, where)) for p in
-                      _strings(spec, data.get("path", []), ("path",)))
     return spec
 
 
@@ -183,7 +183,7 @@ def _base(spec, v, where) -> tuple[dict, str | None]:
     elif v is not None:
         raise spec.error("expected a scenario file name or a [scenario] table", ("scenario",))
     if file is None:
-        return merge(tomllib.loads(DEFAULT_TOML), overrides), None
+        return merge(scenario_dict(None, spec.program, spec.path), overrides), None
     path = _resolve(file, where)
     key = ("scenario",) if isinstance(v, str) else ("scenario", "file")
     try:
@@ -195,19 +195,43 @@ def _base(spec, v, where) -> tuple[dict, str | None]:
 
         load_scenario(str(path))         # raises the located TOML error
         raise
-    return merge(base, overrides), str(path)
+    return merge(_complete(base, spec.program, spec.path), overrides), str(path)
 
 
-def scenario_dict(scenario=None) -> dict:
-    """A scenario as a TOML dict: from a path, TOML text, a dict, or None (the default)."""
-    if scenario is None:
+def default_dict(program=None, path=()) -> dict:
+    """The default scenario as a TOML dict, completed for ``program`` as
+    ``compare`` completes it (the sensors it reads, motion if it moves)."""
+    try:
+        from ..compare.derive import default_toml
+    except ImportError:
         return tomllib.loads(DEFAULT_TOML)
+    if program is None:
+        return tomllib.loads(default_toml(None))
+    from ..compare.runner import load_program
+
+    return tomllib.loads(default_toml(load_program(program, path)[0]))
+
+
+def _complete(data: dict, program=None, path=()) -> dict:
+    """A partial scenario (no [manifold]) over the program's default."""
+    try:
+        from ..compare.derive import complete
+    except ImportError:
+        return data
+    return complete(data, default_dict(program, path)) if "manifold" not in data else data
+
+
+def scenario_dict(scenario=None, program=None, path=()) -> dict:
+    """A scenario as a TOML dict: from a path, TOML text, a dict, or None
+    (the default); partial ones are completed over the program's default."""
+    if scenario is None:
+        return default_dict(program, path)
     if isinstance(scenario, dict):
-        return copy.deepcopy(scenario)
+        return _complete(copy.deepcopy(scenario), program, path)
     from ..compare.scenario import load_scenario
 
     sc = load_scenario(scenario)           # validated, errors located in the file
-    return tomllib.loads(sc.text)
+    return _complete(tomllib.loads(sc.text), program, path)
 
 
 def merge(base: dict, overrides: dict) -> dict:

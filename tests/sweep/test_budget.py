@@ -121,9 +121,9 @@ def test_compare_budget_adds_the_budget_to_the_report(pen):
     b, out = pen
     # the budget's cells are the fixture's (same directory): only compare runs
     rc = main(["compare", LEADER, "--scenario", PEN, "--budget", "--seeds", "1", "-o", str(out),
-               "--html"])
+               "--html", "--force"])
     assert rc == 0
-    d = json.loads((out / "elect-leader-distance.json").read_text())
+    d = json.loads(next(out.glob("**/elect-leader-distance.json")).read_text())
     assert d["budget"]["total"] == b.total == d["outputs"][0]["rms"]
-    assert (out / "elect-leader-distance-budget_waterfall.png").exists()
-    assert "budget_waterfall" in (out / "elect-leader-distance.html").read_text()
+    assert list(out.glob("**/*budget_waterfall.png"))
+    assert "budget waterfall" in next(out.glob("*/elect-leader-distance.html")).read_text()
