@@ -60,3 +60,10 @@ def test_reference_moves_devices_under_mov():
     assert ref == vm == [[3.0, 0.0]]
     ref, vm = both(src, rounds=4, devices=5, seed=3)
     assert ref == vm
+
+
+def test_unrestricting_a_body_keeps_its_value_dependent_faults():
+    # the elt index differs between devices only outside the branch's domain
+    src = "(if (> (mid) 2) (elt (tup 1 2 3 4) (mid)) 0)"
+    ref, vm = both(src, devices=4, seed=7, radius=60.0)
+    assert ref == vm == [0.0, 0.0, 0.0, 4.0]

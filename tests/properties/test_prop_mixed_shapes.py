@@ -45,7 +45,7 @@ def mixed(draw, depth: int = 3, scope: tuple = ()):
     if kind == "tup":
         return "(tup " + " ".join(sub() for _ in range(draw(st.integers(0, 3)))) + ")"
     if kind == "elt":
-        return f"(elt {sub()} {draw(st.sampled_from(('0', '1', '2')))})"
+        return f"(elt {sub()} {draw(st.sampled_from(('0', '1', '2', '(mid)', '(- (mid) 2)')))})"
     if kind == "let":
         name = f"v{depth}"
         body = draw(mixed(depth - 1, scope + (name,)))

@@ -4,7 +4,9 @@
   dropped (the reference evaluates it: a fault there is the program's);
 * a restriction whose body neither keeps state, exports nor acts is the
   body itself: a pure computation gives the same value on the domain
-  whatever the domain is (the reference computes every row too);
+  whatever the domain is (the reference computes every row too) — unless
+  it may fault: a value-dependent fault (an ``elt`` index that differs
+  between devices) may come only from rows outside the domain;
 * ``(all a ... z)`` keeps only the parts with effects or that may fault,
   and ``z``.
 """
@@ -26,7 +28,8 @@ def prune_node(n: G.GNode) -> G.GNode:
     if isinstance(n, G.Bind) and not uses(n.body, n.name) and not has_effect(n.value) \
             and not may_fault(n.value):
         return n.body
-    if isinstance(n, G.Restrict) and not is_stateful(n.body) and not has_effect(n.domain):
+    if isinstance(n, G.Restrict) and not is_stateful(n.body) and not has_effect(n.domain) \
+            and not may_fault(n.body):
         return n.body
     if isinstance(n, G.Op) and n.op == "all" and len(n.args) > 1:
         kept = tuple(a for a in n.args[:-1] if has_effect(a) or may_fault(a)) + (n.args[-1],)
