@@ -57,8 +57,11 @@ def test_warnings_name_an_undefined_sensor_and_mov_without_motion():
     sc = S.load_scenario(S.DEFAULT_TOML)     # a complete file: nothing is added
     lines = warnings(p, sc)
     assert any("(sense 2)" in w and "[sensors.sense2]" in w for w in lines)
-    assert any("motion = false" in w for w in lines)
+    assert any(w.startswith("note: motion = false") for w in lines)   # set on purpose
     assert all("\n" not in w for w in lines)
+    text = S.DEFAULT_TOML.replace("motion = false\n", "")
+    lines = warnings(p, S.load_scenario(text))
+    assert any(w.startswith("warning:") and "motion off" in w for w in lines)
 
 
 # --------------------------------------------------------------- partial scenarios, --set

@@ -116,9 +116,25 @@ def warnings(program, sc) -> list[str]:
             out.append(f"warning: the program reads {_sensor_words(name)} but the scenario "
                        f"defines no [sensors.{name}]: it reads 0 everywhere")
     if moves(program) and not sc.motion:
-        out.append("warning: the program drives mov but the scenario has motion = false: "
-                   "the robots stay still (set motion = true)")
+        if _says_motion(sc):
+            # a deliberate choice (the paper's Fig. 10 fields are read where
+            # the robots stand): say what it means, not that it is wrong
+            out.append("note: motion = false: the program drives mov but the robots stay "
+                       "still, so its velocity is compared where they stand")
+        else:
+            out.append("warning: the program drives mov but the scenario leaves motion off: "
+                       "the robots stay still (set motion = true to move them)")
     return out
+
+
+def _says_motion(sc) -> bool:
+    """Whether the scenario's own text sets ``motion`` (or --set did)."""
+    if "motion" in sc.overridden:
+        return True
+    try:
+        return "motion" in tomllib.loads(sc.text or "")
+    except tomllib.TOMLDecodeError:
+        return False
 
 
 def _sensor_words(name: str) -> str:
