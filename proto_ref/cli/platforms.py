@@ -69,6 +69,9 @@ def rows(platform) -> dict:
         "neighbours": f"{n.discovery}, {_num(n.capacity)} slots, timeout {_num(n.timeout, ' s')}",
         "body": (f"r {_num(b.radius, ' m')}, ≤ {_num(b.max_speed, ' m/s')}"
                  + (", bump skirt" if b.bump else "")),
+        "timing": (f"{p.timing.exports} exports" + (", dt = period at start"
+                   if p.timing.first_dt == "period" else "")
+                   + (", nbr-lag = dt" if p.timing.nbr_lag == "period" else "")),
         "sensors": ", ".join(p.devices.sensors),
         "actuators": ", ".join(p.devices.actuators),
     }

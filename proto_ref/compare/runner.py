@@ -86,6 +86,13 @@ def resolve(sc: S.Scenario) -> Setup:
             raise ScenarioError(f"{flag}: {e.message}", hint=e.hint, key=flag) from None
         raise ScenarioError(f"platform: {e.message}", span=sc.span(("platform",)),
                             hint=e.hint, key="platform") from None
+    if sc.exports is not None and sc.exports != platform.timing.exports:
+        if sc.exports == "live" and platform.neighbours.discovery != "blackboard":
+            raise sc.error(f"exports = \"live\" needs a blackboard platform; "
+                           f"{platform.name} keeps neighbour tables", ("exports",),
+                           hint="use \"broadcast\" or \"triple\", or platform = \"sim\"")
+        platform = platform.with_(timing={"exports": sc.exports})
+    sc.exports = platform.timing.exports     # resolved: the report says which ran
     period = sc.round_period or float(platform.clock.period)
     S.finish_times(sc, period)
     _check_regions(sc, manifold)

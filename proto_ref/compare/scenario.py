@@ -13,6 +13,8 @@ Top-level keys::
     name, description          free text
     seed                       int >= 0
     platform                   platform name or file (sim, swarmbot, ...)
+    exports                    round timing: broadcast, live or triple (default: the
+                               platform's [timing] exports; kernel/timing.py)
     rounds | duration          rounds (int > 0) or seconds (float > 0)
     round_period               seconds per round (default: the platform's)
     motion                     bool: robots move (mov) and the reference's matter too
@@ -100,7 +102,7 @@ MANIFOLD_KEYS = {"interval": ("a", "b", "lo", "hi"), "box": ("lo", "hi"),
                  "disk": ("center", "r", "radius"), "ball": ("center", "r", "radius"),
                  "polygon": ("shell", "holes"), "union": ("parts",)}
 
-_TOP_KEYS = ("name", "description", "seed", "platform", "rounds", "duration",
+_TOP_KEYS = ("name", "description", "seed", "platform", "exports", "rounds", "duration",
              "round_period", "motion", "manifold", "devices", "placement", "sensors",
              "perturbations", "reference", "outputs")
 
@@ -209,6 +211,7 @@ class Scenario:
     description: str = ""
     seed: int = 0
     platform: str = "sim"
+    exports: str | None = None      # overrides the platform's [timing] exports
     rounds: int | None = None
     duration: float | None = None
     round_period: float | None = None
@@ -255,7 +258,8 @@ class Scenario:
         """The resolved settings, as the report's ``scenario`` key."""
         return {
             "file": self.file, "name": self.name, "description": self.description,
-            "seed": self.seed, "platform": self.platform, "rounds": self.rounds,
+            "seed": self.seed, "platform": self.platform, "exports": self.exports,
+            "rounds": self.rounds,
             "round_period": self.round_period, "motion": self.motion,
             "manifold": copy.deepcopy(self.manifold),
             "devices": {"count": self.count, "neighbours": self.neighbours,
@@ -522,6 +526,10 @@ def _top(ch: _Checker, sc: Scenario, data: dict) -> None:
     for k in ("name", "description", "platform"):
         if k in data:
             setattr(sc, k, ch.string(data[k], (k,)))
+    if "exports" in data:
+        from ..platforms.platform import EXPORTS
+
+        sc.exports = ch.string(data["exports"], ("exports",), EXPORTS)
     if "seed" in data:
         sc.seed = ch.integer(data["seed"], ("seed",), nonneg=True, at_most=MAX_SEED)
     if "rounds" in data and "duration" in data:

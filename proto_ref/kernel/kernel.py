@@ -41,6 +41,7 @@ from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, width
 from .topology import Topology, TopologyCache
+from .timing import RoundTiming
 
 # Sensors every platform answers (geometry and identity of the kernel).
 ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
@@ -196,6 +197,7 @@ class Kernel:
         self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
         self.blackboard = p.neighbours.discovery == "blackboard"
         self.topologies = TopologyCache()   # batch edge structure between rounds
+        self.timing = RoundTiming(p.timing)   # exports, first dt, nbr-lag (timing.py)
         self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
         self.sizes = layout(p.name)
         self.physics = Physics(p.body, manifold, self.rng)
@@ -579,11 +581,12 @@ class Kernel:
             # block is read before any runs and applied after all ran, so no
             # block sees another's results, as in one batch
             parts = self._hood(rows, t, blocked=True)
-            dt, first = self.clocks.fire(rows, t)
+            dt, first = self._fire(rows, t)
             outs = []
             for sub, (b0, b1), hood, received in parts:
-                out = self.executor.step(DeviceBatch(self, sub, t, dt[b0:b1], first[b0:b1],
-                                                     hood, received))
+                self.timing.lag(hood, dt[b0:b1])
+                out = self.timing.step(lambda d, f: self.executor.step(
+                    DeviceBatch(self, sub, t, d, f, hood, received)), dt[b0:b1], first[b0:b1])
                 self._watch(sub, t, hood, received, out)
                 outs.append(out)
             last = len(parts) - 1
@@ -594,15 +597,18 @@ class Kernel:
         # one batch per installed program version; devices without one idle
         from .distribution import VersionView
 
-        dt_all, first_all = self.clocks.fire(rows, t)
+        dt_all, first_all = self._fire(rows, t)
         version = self.distribution.installed[rows]
         for v in np.unique(version[version >= 0]):
             sel = version == v
             sub = rows[sel]
             hood, received = self._hood(sub, t)
+            self.timing.lag(hood, dt_all[sel])
             # (a newly installed program starts from empty state: fresh_program)
-            batch = DeviceBatch(self, sub, t, dt_all[sel], first_all[sel], hood, received)
-            out = VersionView(batch, int(v)).step_with(self.distribution.versions[v].executor)
+            ex = self.distribution.versions[v].executor
+            out = self.timing.step(lambda d, f: VersionView(
+                DeviceBatch(self, sub, t, d, f, hood, received), int(v)).step_with(ex),
+                dt_all[sel], first_all[sel])
             self._watch(sub, t, hood, received, out)
             self._executed(sub, t, hood, out)
         idle = rows[version < 0]
@@ -637,6 +643,14 @@ class Kernel:
             snap["t"] = float(t)
             self.trace.info.setdefault("watch", {}).setdefault(int(rows[r]), []).append(snap)
 
+    def _fire(self, rows, t, hood=None):
+        """Clock the batch: (dt, first) as the timing policy gives them."""
+        dt, first = self.clocks.fire(rows, t)
+        dt = self.timing.first_dt(dt, first, self.clocks.period[rows])
+        if hood is not None:
+            self.timing.lag(hood, dt)
+        return dt, first
+
     def _executed(self, rows, t, hood, out, emit: bool = True) -> None:
         self.stats["batches"] += 1
         self.stats["executions"] += len(rows)
@@ -658,7 +672,7 @@ class Kernel:
             version = self._links_version()
             topo = self.topologies.get(None if version is None else ("board", version), rows,
                                        lambda: self._board_topology(rows))
-            board, stamps = self.outbox, self.outbox_stamp
+            board, stamps = self.timing.board(self)
             vec = self._fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
         else:

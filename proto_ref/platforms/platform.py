@@ -20,7 +20,7 @@ from pathlib import Path
 from ..language.errors import PlatformError, Span, remember_source
 
 HERE = Path(__file__).resolve().parent
-BUNDLED = ("ideal", "sim", "mica2", "topobo", "swarmbot", "icreate")
+BUNDLED = ("ideal", "sim", "mica2", "topobo", "swarmbot", "icreate", "mit2010")
 
 COMM_MODELS = ("unit-disk", "line-of-sight", "wired", "probabilistic")
 COORDINATES = ("relative", "global", "connectivity")
@@ -28,6 +28,10 @@ MEASURE_AT = ("fire", "receive")
 WEIGHTS = ("medium", "count")
 WALLS = ("hard", "repel", "none")
 DISCOVERY = ("blackboard", "table")
+# round timing policies (kernel/timing.py, docs/semantics.md "Relation to MIT Proto")
+EXPORTS = ("broadcast", "live", "triple")
+FIRST_DT = ("zero", "period")
+NBR_LAG = ("age", "period")
 INF = math.inf
 
 
@@ -107,8 +111,24 @@ class Devices:
     actuators: tuple = _f(("*",), "strlist", doc="actuators present (* = all); others are ignored")
 
 
+@dataclass(frozen=True)
+class Timing:
+    exports: str = _f("broadcast", "str", choices=EXPORTS,
+                      doc="what a neighbour reads: broadcast (the exports of the sender's last "
+                          "execution, sent at fire + period/2), live (the sender's latest "
+                          "exports at the moment of reading: MIT Proto 2010 simulator; needs a "
+                          "blackboard) or triple (the VM runs three times a round, the extra "
+                          "two with dt = 0, so the export is the updated value: MIT Proto HEAD)")
+    first_dt: str = _f("zero", "str", choices=FIRST_DT,
+                       doc="dt at a device's first execution: zero, or its period (MIT Proto 2010)")
+    nbr_lag: str = _f("age", "str", choices=NBR_LAG,
+                      doc="nbr-lag: age (time since the value was computed; 0 on the self edge) or "
+                          "period (the receiver's own dt on every edge, as MIT Proto 2010)")
+
+
 SECTIONS = {"resources": Resources, "comm": Comm, "localisation": Localisation,
-            "clock": Clock, "neighbours": Neighbours, "body": Body, "devices": Devices}
+            "clock": Clock, "neighbours": Neighbours, "body": Body, "devices": Devices,
+            "timing": Timing}
 
 
 @dataclass(frozen=True)
@@ -124,6 +144,7 @@ class Platform:
     neighbours: Neighbours = field(default_factory=Neighbours)
     body: Body = field(default_factory=Body)
     devices: Devices = field(default_factory=Devices)
+    timing: Timing = field(default_factory=Timing)
     source: str = "<defaults>"
 
     @property
@@ -134,7 +155,7 @@ class Platform:
                 and c.model == "unit-disk" and l.coordinates == "relative"
                 and l.range_error == 0 and l.bearing_error_deg == 0
                 and math.isinf(self.neighbours.capacity) and not c.backoff
-                and math.isinf(c.packet_bytes))
+                and math.isinf(c.packet_bytes) and self.timing == Timing())
 
     def has_sensor(self, name: str) -> bool:
         return "*" in self.devices.sensors or name in self.devices.sensors
@@ -259,8 +280,13 @@ def parse_platform(text: str, file: str = "<platform>") -> Platform:
 
 
 def _check_consistent(r: "_Reader", p: Platform) -> None:
-    """Cross-key rules: a blackboard is exact, so its links cannot be lossy."""
+    """Cross-key rules: a blackboard is exact, so its links cannot be lossy;
+    live exports are read off the blackboard."""
     if p.neighbours.discovery != "blackboard":
+        if p.timing.exports == "live":
+            raise r.error("timing", "exports", "\"live\" needs neighbours.discovery = "
+                          "\"blackboard\" (a receiver reads the sender's export array itself)",
+                          hint="use exports = \"broadcast\" or \"triple\" with a table")
         return
     c = p.comm
     for sec, key, bad in (("comm", "tx_loss", c.tx_loss > 0), ("comm", "rx_loss", c.rx_loss > 0),
