@@ -5,7 +5,9 @@ rounds (Fig. 12: 74 rounds on ~19 hops). ``healing_sweep`` moves the
 source across square boxes of growing side at a fixed expected
 neighbourhood size, so the diameter in hops D/r grows while everything
 local stays the same, and reads the settle rounds of the swarm and of the
-continuous reference from ``compare``. ``fit_linear`` fits
+continuous reference from ``compare`` (``compare.metrics.settle_epoch``:
+each run against its own settled value, the same criterion for both, so
+the two counts are comparable; docs/report-schema.md). ``fit_linear`` fits
 rounds ≈ a·D/r + b; ``plot_healing`` draws it beside the proved bound
 ``B = 12·D/r + 2·D/r + 6`` (docs/semantics.md §8.1: rising at r/12 per
 round, falling at one hop per two rounds, plus a constant).
@@ -21,8 +23,8 @@ import numpy as np
 
 from .fits import format_table, least_squares_line
 
-HEALING_COLUMNS = ("size", "seed", "devices", "range", "hops", "move_round", "settle_rounds",
-                   "reference_settle_rounds", "bound", "wall_s")
+HEALING_COLUMNS = ("size", "seed", "devices", "range", "hops", "move_round", "first_converged",
+                   "settle_rounds", "reference_settle_rounds", "bound", "wall_s")
 
 # The base of every box: examples/distance-to.toml's 40 m box holds 150
 # devices at 15 expected neighbours; boxes keep that density.
@@ -78,8 +80,10 @@ def healing_sweep(sizes=(20, 40, 60, 80), seeds=(0, 1), *, program="examples/dis
     Returns:
         One row per (size, seed): ``size``, ``seed``, ``devices``, ``range``,
         ``hops`` (diagonal / range, D/r), ``move_round``, ``settle_rounds``
-        (swarm; None if it never settled), ``reference_settle_rounds``,
-        ``epoch_rounds``, ``bound`` (B for that D/r) and ``wall_s``.
+        (swarm; None if it never converged), ``reference_settle_rounds``,
+        ``first_converged`` (whether the first gradient had converged when
+        the source moved: the move must come after it), ``epoch_rounds``,
+        ``bound`` (B for that D/r) and ``wall_s``.
     """
     from ..sweep.engine import run_scenarios
 
@@ -106,6 +110,8 @@ def _healing_row(size, seed, rec) -> dict:
     hops = math.sqrt(2.0) * size / first["range"]
     return {"size": size, "seed": seed, "devices": first["devices"], "range": first["range"],
             "hops": hops, "move_round": moved[0]["after_round"],
+            "first_converged": bool(settle[0].get("converged")
+                                    and settle[0].get("reference_converged")),
             "settle_rounds": moved[0]["rounds"],
             "reference_settle_rounds": moved[0]["reference_rounds"],
             "epoch_rounds": moved[0]["epoch_rounds"], "bound": bound_rounds(hops),

@@ -223,6 +223,8 @@ def run(args) -> int:
     console.print(report.summary_table())
     if args.budget:
         console.print(B.table(b))
+    for line in report.settle_lines():
+        console.print(line, style="dim", markup=False)
     for line in report.violation_lines():
         console.print(printable(line), style="yellow", markup=False)
     written = report.write(folder, json_path=args.json, plots=not args.no_plots,

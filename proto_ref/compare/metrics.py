@@ -289,6 +289,55 @@ def _pad_cols(m: np.ndarray, d: int) -> np.ndarray:
 
 # ---------------------------------------------------------------------------
 # Time: settling after each perturbation
+#
+# A run has settled when it stops changing, whatever it settles to: each
+# run (the swarm, the reference) is measured against its OWN settled value,
+# its value at the epoch's last round (the end of the run for the last
+# epoch). How right that value is, is a separate figure (final_error).
+# Measuring both runs the same way is what makes their counts comparable;
+# measuring against the other run's value, or against a threshold taken
+# from a previous epoch that had not converged, is not.
+
+def settle_distance(o, settled, scale: float, *, boolean: bool = False,
+                    reference: bool = False) -> float:
+    """How far one round is from the settled value, per device on average.
+
+    Scalars: mean over devices of |o - settled| / ``scale`` (capped at 1);
+    a device that is finite in one and not in the other counts 1, one that
+    is infinite in both counts 0. Booleans: the fraction of devices whose
+    decision differs from the settled one (``reference``: the interpolated
+    reference, true above 1/2). nan when there are no devices.
+    """
+    if boolean:
+        truth = ref_truthy if reference else truthy
+        a, b = truth(o), truth(settled)
+        return float(np.mean(a != b)) if a.size else float("nan")
+    if not (scale and np.isfinite(scale) and scale > 0):
+        scale = 1.0     # a constant settled field: the change in its own units
+    return settle_error(o, settled, scale)
+
+
+def hold_rounds(epoch_rounds: int, diameter_hops: int) -> int:
+    """Rounds an epoch must end still for, to count as converged: the
+    diameter in hops (a change anywhere has had time to cross the manifold
+    at one hop a round), at most half the epoch, at least one."""
+    return max(1, min(int(diameter_hops), int(epoch_rounds) // 2))
+
+
+def settle_epoch(distances, tolerance: float, hold: int) -> dict:
+    """The settle count of one epoch from its per-round ``settle_distance``.
+
+    ``stable_rounds``: how many rounds at the epoch's end stay within
+    ``tolerance`` of the settled value; ``converged``: at least ``hold``
+    of them; ``rounds``: rounds from the epoch's start until it stays
+    within tolerance to the end — None when it never converged.
+    """
+    n = settle_round(distances, 0, len(distances), tolerance)
+    stable = 0 if n is None else len(distances) - n
+    converged = n is not None and stable >= hold
+    return {"rounds": n if converged else None, "converged": bool(converged),
+            "stable_rounds": int(stable)}
+
 
 def settle_round(errors, start: int, stop: int, tolerance: float) -> int | None:
     """Rounds after ``start`` until ``errors`` stays at or below

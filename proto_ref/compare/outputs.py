@@ -451,15 +451,18 @@ def _boolean_err(o, target, _rng) -> float:
 
 
 def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
-    """Rounds to settle after the start and after each perturbation.
+    """Rounds to settle after the start and after each perturbation
+    (``metrics.settle_epoch``; criterion in docs/report-schema.md).
 
-    The error of each round is taken against the epoch's settled truth (the
-    reference at the epoch's end; after a source move, the reference re-run
-    from scratch with the source where it ends). An epoch is settled from
-    the first round after which that error stays within ``tolerance`` of
-    its level just before the perturbation (the discretisation error a
-    settled swarm carries anyway; for the first epoch, its own final
-    level), to the epoch's end.
+    The swarm and the reference (read at the same device positions) are
+    each measured against their *own* settled value, their value at the
+    epoch's last round: the count is the rounds until the distance from it
+    (``metrics.settle_distance``) stays within ``tolerance`` to the epoch's
+    end, and an epoch that did not then hold still for ``hold`` rounds never
+    converged (rounds null). Both distances are relative to the same scale,
+    the range of the epoch's settled truth. ``final_error`` says how far
+    the settled swarm is from that truth (after a source move, the
+    reference re-run from scratch with the source where it ends).
     """
     # With motion, or a device driven along a path, the answer itself keeps
     # moving: there is no settled state to reach, so no settle time is given.
@@ -470,39 +473,54 @@ def _settle(p, sc, setup, swarm, initial, reader, settled, R, err_fn):
     # the O(diameter / c) scale: rounds to cross the manifold at one hop a round
     bound = int(math.ceil(float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
                           / setup.radius))
+    boolean = p.kind == "boolean"
     out, all_errs, all_ref = [], [], []
-    floor = ref_floor = None
     for start, stop in M.epochs(R, sc.perturbation_rounds()):
         frozen = settled[start].rounds[-1] if start in settled else reader.trace.rounds[stop - 1]
+        alive_end, o_end, ref_end, pos_end = _device_round(p, sc, swarm, initial, reader, stop - 1)
+        if p.truth == "covariate":
+            target, scale, _, _ = _truth(p, sc, reader, stop - 1, pos_end, o_end[alive_end])
+        else:
+            target, scale, _, _ = _truth(p, sc, reader, stop - 1, pos_end, o_end[alive_end],
+                                         frozen=frozen)
+        if boolean:
+            scale = 1.0
         errs, ref_errs = [], []
         for r in range(start, stop):
-            pos, o = _round_inputs(p, sc, swarm, initial, r)
-            if p.truth == "covariate":
-                target, rng_, _, _ = _truth(p, sc, reader, r, pos, o)
-                ref_now = target
-            else:
-                target, rng_, _, _ = _truth(p, sc, reader, stop - 1, pos, o, frozen=frozen)
-                ref_now = reader.at(r, pos, p.actuator, p.element)
-            errs.append(err_fn(o, target, rng_))
-            ref_errs.append(err_fn(ref_now, target, rng_) if p.kind == "scalar"
-                            else 1.0 - M.boolean_agreement(M.ref_truthy(ref_now), target))
-        tol = p.spec.tolerance
-        base = errs[-1] if floor is None else floor
-        ref_base = ref_errs[-1] if ref_floor is None else ref_floor
-        n = M.settle_round(errs, 0, len(errs), _finite(base) + tol)
-        nr = M.settle_round(ref_errs, 0, len(ref_errs), _finite(ref_base) + tol)
+            alive, o, ref_now, _ = _device_round(p, sc, swarm, initial, reader, r)
+            m = alive & alive_end
+            errs.append(M.settle_distance(o[m], o_end[m], scale, boolean=boolean))
+            ref_errs.append(M.settle_distance(ref_now[m], ref_end[m], scale, boolean=boolean,
+                                              reference=True))
+        hold = M.hold_rounds(stop - start, bound)
+        sw = M.settle_epoch(errs, p.spec.tolerance, hold)
+        rf = M.settle_epoch(ref_errs, p.spec.tolerance, hold)
         out.append({"after_round": start, "perturbation": pert.get(start) if start else None,
-                    "rounds": n, "reference_rounds": nr, "epoch_rounds": stop - start,
-                    "diameter_hops": bound,
-                    "baseline_error": base, "final_error": errs[-1] if errs else None})
-        floor, ref_floor = errs[-1], ref_errs[-1]
+                    "rounds": sw["rounds"], "reference_rounds": rf["rounds"],
+                    "converged": sw["converged"], "reference_converged": rf["converged"],
+                    "stable_rounds": sw["stable_rounds"],
+                    "reference_stable_rounds": rf["stable_rounds"], "hold_rounds": hold,
+                    "epoch_rounds": stop - start, "diameter_hops": bound,
+                    "final_error": err_fn(o_end[alive_end], target, scale)})
         all_errs += errs
         all_ref += ref_errs
     return out, all_errs, all_ref
 
 
-def _finite(x) -> float:
-    return float(x) if x is not None and np.isfinite(x) else 0.0
+def _device_round(p, sc, swarm, initial, reader, r):
+    """(alive mask, output, reference at the devices, positions of the live
+    ones) of round r over every device row, so that two rounds of one epoch
+    line up device by device."""
+    rec = swarm.rounds[r]
+    moving = sc.motion or any(q.kind == "drive" for q in sc.perturbations)
+    pos = _device_positions(swarm, r, initial, moving)
+    alive = _alive(rec)
+    if alive.shape[0] != pos.shape[0]:
+        alive = np.ones(pos.shape[0], bool)
+    o = np.asarray(output_value(rec, p.actuator, p.element), float)
+    ref = np.full(pos.shape[0], np.nan)
+    ref[alive] = reader.at(r, pos[alive], p.actuator, p.element)
+    return alive, o, ref, pos[alive]
 
 
 def _boolean(p, sc, setup, swarm, initial, reader, reader2, settled, R):

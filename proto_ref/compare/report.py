@@ -114,11 +114,16 @@ def _settle_rows(o: dict):
     for s in o.get("settle_rounds") or ():
         when = "start" if s["perturbation"] is None else \
             f"{s['perturbation']} @ round {s['after_round']}"
-        rounds = "not settled" if s["rounds"] is None else str(s["rounds"])
-        yield f"rounds to settle ({when})", rounds, "n/a"
+        yield f"rounds to settle ({when})", _settled(s, ""), "n/a"
         if o.get("truth") != "covariate":
-            ref = "not settled" if s["reference_rounds"] is None else str(s["reference_rounds"])
-            yield f"  the reference's own ({when})", ref, "n/a"
+            yield f"  the reference's own ({when})", _settled(s, "reference_"), "n/a"
+
+
+def _settled(s: dict, who: str) -> str:
+    """A settle row's cell: rounds, or why there are none."""
+    if s.get(who + "rounds") is not None:
+        return str(s[who + "rounds"])
+    return "not settled" if s.get(who + "stable_rounds", 0) == 0 else "not converged"
 
 
 def _fmt(v) -> str:
@@ -254,9 +259,21 @@ class Report:
 
         console = Console(record=True, width=110, file=io.StringIO())
         console.print(self.summary_table())
-        for line in self.violation_lines():
+        for line in self.settle_lines() + self.violation_lines():
             console.print(line, markup=False)
         return console.export_text()
+
+    def settle_lines(self) -> list[str]:
+        """The settle criterion, under the table when a settle row is in it."""
+        tol = [o.get("tolerance") for o in self.outputs if o.get("settle_rounds")]
+        if not tol:
+            return []
+        tols = ", ".join(sorted({f"{100 * x:g} %" for x in tol if x is not None}))
+        return [f"rounds to settle: after the start or a perturbation, rounds until the "
+                f"output stays within {tols} of the range (mean over devices of |o - o_end|,"
+                f" a change of finiteness counting 1) of its own value at the epoch's end, "
+                f"the same for the swarm and the reference (its own row); 'not converged': it did "
+                f"not then hold for min(diameter in hops, half the epoch) rounds"]
 
     def violation_lines(self) -> list[str]:
         out = []
@@ -289,7 +306,7 @@ class Report:
                 curves[f"{o['name']}: reference, mesh against refined mesh"] = \
                     s["reference_" + key]
             if "settle_error" in s:
-                curves[f"{o['name']}: error against the settled answer"] = s["settle_error"]
+                curves[f"{o['name']}: change from its settled value"] = s["settle_error"]
         if curves:
             figs["error_over_time"] = F.error_over_time(series["rounds"], curves, perts)
         bounds = self.data.get("manifold_bounds")

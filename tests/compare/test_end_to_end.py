@@ -49,15 +49,18 @@ def test_overestimate_is_a_few_percent_and_shrinks_with_density(default_run):
     assert at15["reference_self_error"] < over15 / 3, at15["reference_self_error"]
 
 
-def test_source_move_settles_for_crf_and_not_for_the_simple_version():
+def test_source_move_heals_for_crf_and_settles_wrong_for_the_simple_version():
     crf = compare(DIST, MOVE).output("value")["settle_rounds"]
     simple = compare(SIMPLE, MOVE).output("value")["settle_rounds"]
     assert crf[1]["perturbation"] == "move-source"
-    assert crf[1]["rounds"] is not None
+    assert crf[1]["rounds"] is not None and crf[1]["converged"]
     epoch = crf[1]["epoch_rounds"]
-    assert simple[1]["rounds"] is None or simple[1]["rounds"] > 3 * crf[1]["rounds"], \
-        (crf[1], simple[1])
     assert crf[1]["rounds"] < epoch
+    # the simple version stops changing at once (each run is measured against
+    # its own settled value) but what it settles to is wrong far from the
+    # new source: the settled error says so
+    assert simple[1]["rounds"] < crf[1]["rounds"], (crf[1], simple[1])
+    assert simple[1]["final_error"] > 2 * crf[1]["final_error"], (crf[1], simple[1])
 
 
 def test_boolean_actuator_output_with_agreement_bands():

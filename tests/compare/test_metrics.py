@@ -103,6 +103,31 @@ def test_settle_round_counts_rounds_until_it_stays_below():
     assert M.epochs(10, [3, 7]) == [(0, 3), (3, 7), (7, 10)]
 
 
+def test_settle_distance_is_against_the_runs_own_settled_value():
+    settled = np.array([0.0, 5.0, 10.0, np.inf])
+    assert M.settle_distance(settled, settled, 10.0) == 0.0
+    # one device 2 off (0.2 of the scale), one still infinite: (0.2 + 1) / 4
+    o = np.array([0.0, 7.0, np.inf, np.inf])
+    assert M.settle_distance(o, settled, 10.0) == pytest.approx(1.2 / 4)
+    assert M.settle_distance(np.array([1.0, 0.0]), np.array([1.0, 1.0]), 1.0,
+                             boolean=True) == 0.5
+    # the reference's decision is its interpolated value above 1/2
+    assert M.settle_distance(np.array([0.6, 0.4]), np.array([0.9, 0.9]), 1.0,
+                             boolean=True, reference=True) == 0.5
+
+
+def test_an_epoch_converged_only_if_it_then_held_still():
+    d = [0.9, 0.5, 0.2, 0.04, 0.03, 0.01, 0.0, 0.0, 0.0, 0.0]
+    assert M.settle_epoch(d, 0.05, hold=5) == {"rounds": 3, "converged": True,
+                                               "stable_rounds": 7}
+    # still moving when the next perturbation came: not a settle time
+    late = [0.9, 0.8, 0.6, 0.4, 0.2, 0.1, 0.07, 0.04, 0.01, 0.0]
+    assert M.settle_epoch(late, 0.05, hold=5) == {"rounds": None, "converged": False,
+                                                  "stable_rounds": 3}
+    assert M.hold_rounds(200, 19) == 19 and M.hold_rounds(30, 19) == 15
+    assert M.hold_rounds(1, 19) == 1
+
+
 def test_sliced_wasserstein_of_a_translation_and_seeding():
     rng = np.random.default_rng(1)
     a = rng.random((300, 2))
