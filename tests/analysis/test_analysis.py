@@ -109,6 +109,11 @@ def test_healing_rows_grow_with_the_diameter_and_stay_under_the_bound(healing_ro
         assert {"hops", "settle_rounds", "reference_settle_rounds", "bound"} <= set(r)
         assert r["bound"] == pytest.approx(bound_rounds(r["hops"]))
         assert r["settle_rounds"] is not None and r["settle_rounds"] <= r["bound"]
+        # the move comes after the first gradient converged, and swarm and
+        # reference, measured the same way, heal in about the same time
+        assert r["first_converged"]
+        assert abs(r["settle_rounds"] - r["reference_settle_rounds"]) \
+            <= max(4, 0.2 * r["reference_settle_rounds"]), r
     near, far = healing_rows
     assert far["hops"] > 2.5 * near["hops"]
     assert far["settle_rounds"] > near["settle_rounds"]
