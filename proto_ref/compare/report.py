@@ -269,7 +269,7 @@ class Report:
         if not tol:
             return []
         tols = ", ".join(sorted({f"{100 * x:g} %" for x in tol if x is not None}))
-        return [f"rounds to settle: after the start or a perturbation, rounds until the "
+        return [f"settle criterion: the rounds after the start or a perturbation until the "
                 f"output stays within {tols} of the range (mean over devices of |o - o_end|,"
                 f" a change of finiteness counting 1) of its own value at the epoch's end, "
                 f"the same for the swarm and the reference (its own row); 'not converged': it did "
