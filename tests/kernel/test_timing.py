@@ -71,8 +71,10 @@ def test_mit2010_dt_is_the_period_at_start_and_nbr_lag_is_dt():
     assert np.allclose(dt, 1.0)
     _, sim_dt = _values("(dt)", "sim", rounds=3, n=6)
     assert np.all(sim_dt[0] == 0.0) and np.allclose(sim_dt[1:], 1.0)
-    _, lag = _values("(max-hood+ (nbr-lag))", "mit2010", rounds=4, n=6)
-    assert np.allclose(lag, 1.0)
+    # every edge, the self edge too, from the first round on
+    _, lag = _values("(tup (min-hood (nbr-lag)) (max-hood (nbr-lag)))", "mit2010",
+                     rounds=4, n=6)
+    assert np.allclose(np.asarray(lag), 1.0)
     _, age = _values("(max-hood+ (nbr-lag))", "sim", rounds=4, n=6)
     assert np.all((age[1:] > 0) & (age[1:] <= 1.5))
 
