@@ -1,5 +1,5 @@
 """Rounds to settle on the Fig. 12 scenario, checked against a count made
-here from the swarm's per-device values (examples/fig12-source-move.toml
+here from the swarm's per-device values (examples/paper/fig12-source-move.toml
 scaled down: same range and density, the move before the first gradient
 has converged)."""
 
@@ -18,7 +18,7 @@ TOLERANCE = 0.05
 def fig12(scale=0.45, move=15, rounds=75):
     """The Fig. 12 scenario on a box ``scale`` times the side (and
     ``scale**2`` the devices), the source moving at round ``move``."""
-    with open("examples/fig12-source-move.toml", "rb") as f:
+    with open("examples/paper/fig12-source-move.toml", "rb") as f:
         sc = tomllib.load(f)
     sc["manifold"]["hi"] = [scale * x for x in sc["manifold"]["hi"]]
     sc["devices"]["count"] = round(sc["devices"]["count"] * scale ** 2)
