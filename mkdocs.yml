@@ -17,6 +17,7 @@ nav:
       - Special forms: forms.md
       - Primitives: language.md
   - Semantics: semantics.md
+  - MIT Proto comparison: mit-proto-comparison.md
   - Report schema: report-schema.md
   - Performance: performance.md
 markdown_extensions:
