@@ -394,7 +394,7 @@ def _evaluate_on_scenario(program, run, extra, scenario, sets, *, devices, round
                                 period=setup.period)
     env = _runner.build_environment(sc, setup.period)
     result = run(program, medium, rounds=setup.rounds, environment=env,
-                 rng=setup.rngs["swarm"], platform=sc.platform, **extra)
+                 rng=setup.rngs["swarm"], platform=setup.platform, **extra)
     if keep_run:
         return result, pts.shape[0]
     return [to_python(result.final.value, i) for i in range(pts.shape[0])]
