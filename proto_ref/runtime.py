@@ -383,3 +383,29 @@ def probe_channel(ch) -> int | None:
         return int(c.flat[0])
     return None
 
+
+# ---------------------------------------------------------------------------
+# Blocking a large batch (the reference and the kernel share the rule, so
+# random primitives draw in the same order on both)
+
+# Points are evaluated in blocks of about this many edges: every edge-sized
+# temporary then stays small enough for the allocator to reuse (large ones
+# are fresh mmaps, page-faulted on every use) and for the caches. The
+# meaning does not depend on the blocking — each point's round depends only
+# on its own edges and on the previous round's exports — except for the
+# order in which random primitives draw, so media up to twice this size are
+# evaluated in one block (bit-identical to an unblocked run).
+BLOCK_EDGES = 1 << 18
+
+
+def blocks_of(indptr: np.ndarray, block_edges: int | None = None) -> list:
+    """Contiguous point ranges [b0, b1) of about ``block_edges`` edges each
+    (default ``BLOCK_EDGES``)."""
+    block_edges = BLOCK_EDGES if block_edges is None else int(block_edges)
+    n = indptr.shape[0] - 1
+    total = int(indptr[-1])
+    if total <= 2 * block_edges or n <= 1:
+        return [(0, n)]
+    cuts = np.searchsorted(indptr, np.arange(block_edges, total, block_edges))
+    bounds = np.unique(np.concatenate([[0], np.clip(cuts, 1, n - 1), [n]]))
+    return [(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:])]

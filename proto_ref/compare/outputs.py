@@ -356,15 +356,21 @@ def compare_outputs(plan, *, setup, swarm, swarm_positions, ref, mesh, ref2, ref
     return outputs, series, arrays
 
 
-def _round_inputs(p, sc, swarm, initial, r):
-    rec = swarm.rounds[r]
+def _where_and_alive(sc, swarm, initial, r):
+    """Round r's device positions (where each computed it) and liveness."""
     # driven devices move with motion off too: read each device where it
     # computed the round (the record's positions are those before the next)
     moving = sc.motion or any(q.kind == "drive" for q in sc.perturbations)
     pos = _device_positions(swarm, r, initial, moving)
-    alive = _alive(rec)
+    alive = _alive(swarm.rounds[r])
     if alive.shape[0] != pos.shape[0]:
         alive = np.ones(pos.shape[0], bool)
+    return pos, alive
+
+
+def _round_inputs(p, sc, swarm, initial, r):
+    rec = swarm.rounds[r]
+    pos, alive = _where_and_alive(sc, swarm, initial, r)
     o = _rows(output_value(rec, p.actuator, p.element), alive)
     return pos[alive], o
 
@@ -512,11 +518,7 @@ def _device_round(p, sc, swarm, initial, reader, r):
     ones) of round r over every device row, so that two rounds of one epoch
     line up device by device."""
     rec = swarm.rounds[r]
-    moving = sc.motion or any(q.kind == "drive" for q in sc.perturbations)
-    pos = _device_positions(swarm, r, initial, moving)
-    alive = _alive(rec)
-    if alive.shape[0] != pos.shape[0]:
-        alive = np.ones(pos.shape[0], bool)
+    pos, alive = _where_and_alive(sc, swarm, initial, r)
     o = np.asarray(output_value(rec, p.actuator, p.element), float)
     ref = np.full(pos.shape[0], np.nan)
     ref[alive] = reader.at(r, pos[alive], p.actuator, p.element)

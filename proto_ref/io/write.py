@@ -293,7 +293,8 @@ def write_file(path, data: Data) -> Path:
     clean_stale(target.parent, target.name)
     tmp = target.parent / _tmp_name(target.name, "tmp")
     mode = stat.S_IMODE(st.st_mode) if st is not None else 0o666 & ~_umask()
-    try:
+
+    def fill(tmp):
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         try:
             os.fchmod(fd, mode)
@@ -303,6 +304,18 @@ def write_file(path, data: Data) -> Path:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+    _swap_in(tmp, target, path, fill)
+    _fsync_dir(target.parent)
+    return Path(path)
+
+
+def _swap_in(tmp: Path, target: Path, path, fill: Callable[[Path], None]) -> None:
+    """``fill(tmp)``, then move ``tmp`` over ``target`` in one rename. On any
+    failure or interruption the temporary goes and the old target stays; an
+    OSError becomes the output error naming ``path``."""
+    try:
+        fill(tmp)
         os.replace(tmp, target)
     except BaseException as e:
         try:
@@ -312,8 +325,6 @@ def write_file(path, data: Data) -> Path:
         if isinstance(e, OSError):
             raise _from_oserror(path, e) from None
         raise
-    _fsync_dir(target.parent)
-    return Path(path)
 
 
 # ------------------------------------------------------------------ a set
@@ -481,16 +492,10 @@ def _write_via(path, writer: Callable[[Path], None]) -> Path:
         raise _from_oserror(path, e) from None
     clean_stale(target.parent, target.name)
     tmp = target.parent / _tmp_name(target.name, "tmp", target.suffix)
-    try:
+
+    def fill(tmp):
         writer(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, target)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise _from_oserror(path, e) from None
-        raise
+
+    _swap_in(tmp, target, path, fill)
     return Path(path)

@@ -30,16 +30,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..runtime import Neighbourhood
+from ..runtime import BLOCK_EDGES, Neighbourhood, blocks_of
 from .neighbourhood import merge_self
 
-# A batch is executed in blocks of about this many edges, exactly as the
-# reference interpreter blocks a medium (semantics/reference.py: BLOCK_EDGES
-# and blocks_of, whose rule block_bounds repeats): every edge-sized
-# temporary then stays small enough for the allocator to reuse and for the
-# caches, instead of a fresh page-faulted mapping per instruction; and
-# random primitives draw in the same order as the reference's blocks.
-BLOCK_EDGES = 1 << 18
+# A batch is executed in blocks of about BLOCK_EDGES edges by the one rule
+# the reference interpreter blocks a medium with (runtime.blocks_of): every
+# edge-sized temporary then stays small enough for the allocator to reuse
+# and for the caches, instead of a fresh page-faulted mapping per
+# instruction; and random primitives draw in the same order as the
+# reference's blocks.
 
 # distinct batches kept per version (free-running clocks with a tick fire
 # in about period / tick recurring batches; beyond this the cache restarts)
@@ -191,15 +190,9 @@ def _build(cols: list, shape):
 
 
 def block_bounds(indptr: np.ndarray, block_edges: int = BLOCK_EDGES) -> list:
-    """Contiguous row ranges [b0, b1) of about ``block_edges`` edges each; one
-    range up to twice that (the reference's ``blocks_of`` rule)."""
-    n = indptr.shape[0] - 1
-    total = int(indptr[-1])
-    if total <= 2 * block_edges or n <= 1:
-        return [(0, n)]
-    cuts = np.searchsorted(indptr, np.arange(block_edges, total, block_edges))
-    bounds = np.unique(np.concatenate([[0], np.clip(cuts, 1, n - 1), [n]]))
-    return [(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:])]
+    """Contiguous row ranges [b0, b1) of about ``block_edges`` edges each (the
+    reference's rule, ``runtime.blocks_of``)."""
+    return blocks_of(indptr, block_edges)
 
 
 class TopologyCache:

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from proto_ref import runtime
 from proto_ref.language.loader import parse
 from proto_ref.semantics import reference
 from proto_ref.semantics.motion import Motion
@@ -20,7 +21,7 @@ SRC = """
 
 
 def _run(block_edges, monkeypatch):
-    monkeypatch.setattr(reference, "BLOCK_EDGES", block_edges)
+    monkeypatch.setattr(runtime, "BLOCK_EDGES", block_edges)   # the rule lives there
     pts = np.random.default_rng(0).uniform(0, 8, (40, 2))
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1)
     tr = reference.run(parse(SRC), TinyMedium(pts, 2.5), rounds=8, environment=env,

@@ -22,11 +22,12 @@ def test_other_seed_other_trace():
 
 def test_same_seed_same_trace_when_blocked(monkeypatch):
     from proto_ref.language.loader import parse
+    from proto_ref import runtime
     from proto_ref.semantics import reference
     from proto_ref.semantics.mesh import fine_mesh
     from proto_ref.space.manifold import Box
 
-    monkeypatch.setattr(reference, "BLOCK_EDGES", 500)
+    monkeypatch.setattr(runtime, "BLOCK_EDGES", 500)   # the blocking rule lives there
     mesh = fine_mesh(Box([0.0, 0.0], [20.0, 20.0]), 4.0, points_per_neighbourhood=30,
                      rng=np.random.default_rng(0))
 
