@@ -127,7 +127,10 @@ def test_a_mistyped_flag_gets_a_suggestion(capsys):
     assert "did you mean --scenario?" in capsys.readouterr().err
 
 
-def test_a_bad_flag_value_is_a_usage_error(capsys):
+def test_a_bad_flag_value_is_a_usage_error(capsys, tmp_path, monkeypatch):
+    # in a fresh folder: an earlier run in ./proto-ref-out (the README's
+    # first command makes one) is refused first, by design
+    monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, "compare", EXAMPLES / "distance-to.proto", "--rounds", "0")
     assert code == 64 and "--rounds" in err
 

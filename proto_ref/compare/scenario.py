@@ -554,8 +554,8 @@ def _manifold_keys(ch: _Checker, v, key) -> None:
     if not isinstance(v, dict):
         ch.fail(f"expected a table, got {_tname(v)}", key)
     kind = v.get("kind")
-    if kind not in MANIFOLD_KEYS:
-        return              # Manifold.from_spec names the kinds
+    if not isinstance(kind, str) or kind not in MANIFOLD_KEYS:
+        return              # Manifold.from_spec names the kinds (and a kind not a string)
     ch.table(v, key, ("kind", *MANIFOLD_KEYS[kind], "obstacles"))
     for sub in ("obstacles", "parts"):
         if isinstance(v.get(sub), list):
