@@ -118,7 +118,6 @@ class DefInfo:
     effects: Effects = field(default_factory=Effects)
     # (callee, span) of def calls inside an nbr that the loader should refuse:
     # none since nbr may share a local computed with nbr (kept for its interface)
-    nbr_calls: list = field(default_factory=list)
 
 
 def _fail(kind, message, span, hint=None):
@@ -202,9 +201,6 @@ class Expander:
         self.on_unknown = on_unknown
         self._counter = 0
         self._recorders: list[Effects] = []
-        # kept for the loader's interface: no call inside an nbr is an error
-        # any more, so the list it checks stays empty
-        self._nbr_calls: list | None = None
         # effects of each Lambda made, so a let-bound lambda called inside an
         # nbr is checked like a def (keyed by node identity while expanding)
         self._lambda_effects: dict[int, Effects] = {}
@@ -236,7 +232,7 @@ class Expander:
     def expand_def(self, info: DefInfo) -> Def:
         if info.core is not None:
             return info.core
-        self._reset(info.nbr_calls)
+        self._counter = 0
         scope = {p: ParamVar() for p in info.params}
         self._recorders = [info.effects]
         body = self._body(info.body_forms, scope, info.span)
@@ -244,15 +240,11 @@ class Expander:
         return info.core
 
     def expand_main(self, form) -> tuple:
-        """Expand a non-definition top-level form: (core, effects, nbr calls)."""
-        effects, nbr_calls = Effects(), []
-        self._reset(nbr_calls)
-        self._recorders = [effects]
-        return self.expand(form, {}), effects, nbr_calls
-
-    def _reset(self, nbr_calls) -> None:
+        """Expand a non-definition top-level form: (core, effects)."""
+        effects = Effects()
         self._counter = 0
-        self._nbr_calls = nbr_calls
+        self._recorders = [effects]
+        return self.expand(form, {}), effects
 
     def fresh(self, prefix: str) -> str:
         self._counter += 1

@@ -6,9 +6,10 @@ a primitive) is looked up as ``name.proto`` (``dir/name`` as
 ``--path`` entries, then the bundled library (``language/library/``).
 Loading a file declares all of its defs at once (so a def may use one
 defined later in the same file, and two files may use each other's defs);
-bodies are expanded afterwards. Two checks run on the whole program at the
-end: no def reaches itself (Proto has no recursion: the compiler inlines),
-and no nbr contains a call to a def that uses nbr.
+bodies are expanded afterwards. One check runs on the whole program at the
+end: no def reaches itself (Proto has no recursion: the compiler inlines).
+(An nbr may contain a call to a def that uses nbr: its argument is still a
+local value, and each inner nbr is its own export.)
 
 A name never reaches outside the search-path roots: absolute names, ``..``
 and symlinks that resolve outside a root are refused with ProtoLoadError.
@@ -215,7 +216,6 @@ class Session:
         self.origin: dict[str, str] = {}    # def name -> display file name
         self.pending: list[DefInfo] = []
         self.pending_loose: list = []
-        self.nbr_calls: list = []
         self.expander = Expander(self.defs, on_unknown=self.load_name)
 
     # -- loading --------------------------------------------------------------
@@ -261,8 +261,7 @@ class Session:
         """Expand non-definition forms (checked, then the caller keeps the last)."""
         out = []
         for f in forms:
-            core, effects, nbr_calls = self.expander.expand_main(f)
-            self.nbr_calls.extend(nbr_calls)
+            core, effects = self.expander.expand_main(f)
             out.append((core, effects))
         return out
 
@@ -271,7 +270,6 @@ class Session:
             if self.pending:
                 info = self.pending.pop(0)
                 self.expander.expand_def(info)
-                self.nbr_calls.extend(info.nbr_calls)
             else:
                 self.expand_loose([self.pending_loose.pop(0)])
 
@@ -307,23 +305,6 @@ class Session:
         raise ProtoFormError(f"{kind}: {chain}", first.span,
                              hint="Proto does not allow recursion: the compiler inlines every "
                              "function; use rep or letfed to iterate over time")
-
-    def uses_nbr(self) -> dict:
-        """Whether each def uses nbr, directly or through the defs it calls."""
-        memo: dict[str, bool] = {}
-        for name in self.dependency_order(self.defs):
-            info = self.defs[name]
-            memo[name] = info.effects.uses_nbr or any(memo.get(c, False)
-                                                      for c in info.effects.calls)
-        return memo
-
-    def check_nbr_calls(self) -> None:
-        memo = self.uses_nbr()
-        for callee, span in self.nbr_calls:
-            if memo.get(callee):
-                raise ProtoFormError(f"nbr cannot be nested: '{callee}' uses nbr and is "
-                                     "called inside an nbr", span,
-                                     hint=f"compute ({callee} ...) with let outside the nbr")
 
     def dependency_order(self, names) -> list:
         """Defs reachable from ``names``, callees before callers (acyclic)."""
@@ -363,7 +344,6 @@ class Session:
         for core, _ in mains:
             check_depth(core)
         self.check_recursion()
-        self.check_nbr_calls()
         if mains:
             main, effects = mains[-1]
             roots = sorted(effects.calls)

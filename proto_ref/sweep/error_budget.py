@@ -335,8 +335,11 @@ def _errors(tasks, store, output, metric):
         value = 1.0 - row["agreement"] if metric == "disagreement" and "agreement" in row \
             else row.get(metric)
         if value is None or not math.isfinite(value):
+            stage = t.values["stage"]
+            if stage == f"cumulative: {NAMES[-1]}":
+                stage = "full platform"   # the ladder's last rung is the platform itself
             raise ScenarioError(
-                f"output '{output}' has no finite {metric} on the {t.values['stage']} run "
+                f"output '{output}' has no finite {metric} on the {stage} run "
                 f"(seed {t.values['seed']}); infinite agreement "
                 f"{row.get('infinite_agreement')}", key="outputs",
                 hint="an estimate that is infinite where the truth is finite (or the "

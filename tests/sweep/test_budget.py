@@ -109,7 +109,7 @@ def test_the_cli_writes_the_json_and_the_waterfall(pen, tmp_path):
 def test_an_undefined_error_stops_after_the_full_platform_runs(tmp_path):
     # distance-to of (sense 1) with no sense1 in the scenario: infinite everywhere
     prog = str(ROOT / "examples" / "distance-to.proto")
-    with pytest.raises(ScenarioError, match="no finite rms") as e:
+    with pytest.raises(ScenarioError, match="no finite rms on the full platform run") as e:
         B.budget(prog, PEN, seeds=1, executor="serial", out=tmp_path)
     assert "sensors" in e.value.hint
     assert len(list(tmp_path.glob("cells/*.json"))) == 1
