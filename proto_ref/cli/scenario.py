@@ -44,7 +44,7 @@ def run(args) -> int:
         return 0
     # validate as compare would, then print the data it reads
     sc = S.load_scenario(None if args.default else args.file, program=prog, sets=args.sets)
-    text = base_text if args.default else sc.text
-    data = apply_sets(complete(tomllib.loads(text), tomllib.loads(base_text)), args.sets)
+    data = tomllib.loads(base_text) if args.default else sc.data   # extends folded in
+    data = apply_sets(complete(data, tomllib.loads(base_text)), args.sets)
     print(dump_toml(data), end="")
     return 0

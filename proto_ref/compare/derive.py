@@ -60,6 +60,14 @@ def complete(data: dict, base: dict | None) -> dict:
     """A partial scenario (no [manifold]) over the default's data."""
     if base is None or "manifold" in data:
         return data
+    return overlay(base, data)
+
+
+def overlay(base: dict, data: dict) -> dict:
+    """``data``'s keys over ``base``: a top-level key or table replaces the
+    base's whole, except ``[reference]`` (merged key by key); ``rounds``
+    and ``duration`` replace each other. The one rule for a partial
+    scenario over the default and for ``extends``."""
     out = {k: v for k, v in base.items()}
     for pair in _EXCLUSIVE:
         if any(k in data for k in pair):
@@ -131,6 +139,8 @@ def _says_motion(sc) -> bool:
     """Whether the scenario's own text sets ``motion`` (or --set did)."""
     if "motion" in sc.overridden:
         return True
+    if sc.data:
+        return "motion" in sc.data     # the file or a file it extends
     try:
         return "motion" in tomllib.loads(sc.text or "")
     except tomllib.TOMLDecodeError:

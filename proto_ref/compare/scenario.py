@@ -10,6 +10,7 @@ manifold and the platform.
 
 Top-level keys::
 
+    extends                    a scenario file this one changes (extends.py)
     name, description          free text
     seed                       int >= 0
     platform                   platform name or file (sim, swarmbot, ...)
@@ -42,6 +43,7 @@ import numpy as np
 from ..language.errors import ScenarioError, Span, remember_source
 from . import regions as R
 from .checks import COORD_MAX, Checker as _Checker, PathPoint as _PathPoint, tname as _tname
+from .extends import KEY as EXTENDS, resolve as resolve_extends
 from .locate import KeyLocator, split_key
 from .tomlout import dump_toml as _dump_toml
 
@@ -230,12 +232,21 @@ class Scenario:
     outputs: list = field(default_factory=list)
     _times: list = field(default_factory=list, repr=False)   # (obj, attr, seconds, key)
     overridden: dict = field(default_factory=dict)   # setting -> command-line flag
+    # the file's keys with its extends chain folded in (before the default
+    # completes it and --set applies), and the chain's files, this one first
+    data: dict = field(default_factory=dict, repr=False)
+    layers: list = field(default_factory=list, repr=False)
 
     def span(self, key) -> Span:
         if isinstance(key, str):
             key = split_key(key)
-        line, col = KeyLocator(self.text).find(key) if self.text else (0, 0)
-        return Span(self.file, line, col)
+        file, text = self.file, self.text
+        for layer in self.layers:       # an inherited key is in the file it came from
+            if layer.owns(tuple(key)):
+                file, text = layer.file, layer.text
+                break
+        line, col = KeyLocator(text).find(key) if text else (0, 0)
+        return Span(file, line, col)
 
     def error(self, message: str, key, hint: str | None = None) -> ScenarioError:
         dotted = ".".join(str(k) for k in key)
@@ -597,15 +608,15 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
         text = text[1:]
     remember_source(filename, text)
     sc = Scenario(file=filename, text=text)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        line, col = _toml_position(str(e))
-        raise ScenarioError(f"not valid TOML: {e}", span=Span(filename, line, col)) from None
+    data, sc.layers = _data(text, filename)
+    sc.data = copy.deepcopy(data)
     if base is not None or sets:
         from .derive import apply_sets, complete
 
         data = apply_sets(complete(data, base), sets)
+    if EXTENDS in data:
+        raise ScenarioError("--set extends: the base file is read before --set applies; "
+                            "name it in the scenario file", key="--set")
     ch = _Checker(sc)
     _top(ch, sc, data)
     if "devices" in data:
@@ -621,6 +632,27 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
     if "outputs" in data:
         _outputs(ch, sc, data["outputs"])
     return sc
+
+
+def _data(text: str, filename: str) -> tuple[dict, list]:
+    """A scenario text's TOML data with its extends chain folded in, and the
+    chain's layers (none when it extends nothing)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        line, col = _toml_position(str(e))
+        raise ScenarioError(f"not valid TOML: {e}", span=Span(filename, line, col)) from None
+    if EXTENDS in data:
+        return resolve_extends(data, text, filename)
+    return data, []
+
+
+def scenario_data(path) -> dict:
+    """A scenario file's TOML data, its extends chain folded in (not yet
+    validated, nor completed by the default): what a sweep cell carries."""
+    text = _read_scenario_file(Path(path))
+    remember_source(str(path), text)
+    return _data(text, str(path))[0]
 
 
 def _toml_position(msg: str) -> tuple[int, int]:

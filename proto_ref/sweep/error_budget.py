@@ -183,7 +183,8 @@ class Budget:
             colour = "tab:grey" if i == len(values) - 1 else ("tab:red" if v >= 0
                                                              else "tab:green")
             ax.bar(i, v, bottom=start, color=colour, yerr=sd if sd else None, capsize=3)
-            ax.text(i, start + max(v, 0), f"{v:.3g}", ha="center", va="bottom",
+            # the label above the bar and its error bar, so neither hides it
+            ax.text(i, start + max(v, 0) + (sd or 0), f"{v:.3g}", ha="center", va="bottom",
                     fontsize="x-small")
             start += v
         ax.bar(len(values), self.total, color="tab:blue")

@@ -182,19 +182,20 @@ def _base(spec, v, where) -> tuple[dict, str | None]:
             raise spec.error("expected a scenario file name", ("scenario", "file"))
     elif v is not None:
         raise spec.error("expected a scenario file name or a [scenario] table", ("scenario",))
+    if "extends" in overrides:
+        raise spec.error("the inline [scenario] overrides name their base file as "
+                         "[scenario] file = \"...\"", ("scenario", "extends"))
     if file is None:
         return merge(scenario_dict(None, spec.program, spec.path), overrides), None
     path = _resolve(file, where)
     key = ("scenario",) if isinstance(v, str) else ("scenario", "file")
-    try:
-        base = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise spec.error(f"cannot read scenario file '{file}': {e.strerror}", key) from None
-    except tomllib.TOMLDecodeError:
-        from ..compare.scenario import load_scenario
+    if not path.is_file():
+        raise spec.error(f"cannot read scenario file '{file}': no such file", key)
+    from ..compare.scenario import scenario_data
 
-        load_scenario(str(path))         # raises the located TOML error
-        raise
+    # its extends chain folded in: a cell carries the whole scenario,
+    # whatever directory a worker runs in (check_cells validates it)
+    base = scenario_data(path)
     return merge(_complete(base, spec.program, spec.path), overrides), str(path)
 
 
@@ -231,7 +232,7 @@ def scenario_dict(scenario=None, program=None, path=()) -> dict:
     from ..compare.scenario import load_scenario
 
     sc = load_scenario(scenario)           # validated, errors located in the file
-    return _complete(tomllib.loads(sc.text), program, path)
+    return _complete(copy.deepcopy(sc.data), program, path)   # its extends folded in
 
 
 def merge(base: dict, overrides: dict) -> dict:

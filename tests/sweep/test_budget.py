@@ -127,3 +127,29 @@ def test_compare_budget_adds_the_budget_to_the_report(pen):
     assert d["budget"]["total"] == b.total == d["outputs"][0]["rms"]
     assert list(out.glob("**/*budget_waterfall.png"))
     assert "budget waterfall" in next(out.glob("*/elect-leader-distance.html")).read_text()
+
+
+def test_the_issue_command_splits_distance_to_in_the_fig22_pen(tmp_path, monkeypatch):
+    """`proto-ref budget examples/distance-to.proto --scenario
+    examples/fig22-swarmbot-pen.toml` (the top-level file extends the paper's
+    pen with a sense-1 source): its total is the full platform's own
+    comparison, and the shares with the interaction add up to it. Fewer
+    rounds and a coarse reference keep it cheap."""
+    from proto_ref.cli import main
+    from proto_ref.compare import compare
+
+    monkeypatch.chdir(ROOT)                  # the issue's relative paths, as typed
+    sets = ["--set", "rounds=10", "--set", "reference.points_per_neighbourhood=12",
+            "--set", "reference.refine=false"]
+    j = tmp_path / "b.json"
+    rc = main(["budget", "examples/distance-to.proto", "--scenario",
+               "examples/fig22-swarmbot-pen.toml", *sets, "--seeds", "1", "--executor",
+               "serial", "-o", str(tmp_path), "--json", str(j), "--no-plots", "--quiet"])
+    assert rc == 0
+    d = json.loads(j.read_text())
+    assert sum(s["share"] for s in d["shares"]) + d["interaction"] == d["total"]
+    full = compare("examples/distance-to.proto", "examples/fig22-swarmbot-pen.toml",
+                   sets=sets[1::2]).output("value")["rms"]
+    assert d["total"] == full and d["totals"] == [full] and 0 < full < 1
+    shares = {s["source"]: s["share"] for s in d["shares"]}
+    assert shares["discretisation"] > 0 and shares["ranging and localisation noise"] > 0
