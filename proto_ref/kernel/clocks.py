@@ -36,6 +36,29 @@ class Clocks:
         self.send_at = np.full(n, np.inf)             # pending broadcast (true time)
         self.running = np.zeros(n, dtype=bool)
         self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+        # the snapped next execution and broadcast of every device, kept up to
+        # date row by row (every instant asks for them; only the rows that
+        # fired, sent, started or stopped change)
+        self._fire_at = np.full(n, np.inf)
+        self._send_at = np.full(n, np.inf)
+
+    def _refresh(self, idx=None) -> None:
+        if idx is None:
+            self._fire_at = self.snap(self.scheduled())
+            self._send_at = self.snap(self.send_at)
+            return
+        t = self.phase[idx] + self.count[idx] * self.period[idx]
+        t = np.where(self.running[idx] & (self.count[idx] < self.limit[idx]), t, np.inf)
+        self._fire_at[idx] = self.snap(t)
+        self._send_at[idx] = self.snap(self.send_at[idx])
+
+    def set_limit(self, idx, limit) -> None:
+        """Devices ``idx`` stop after ``limit`` executions (``idx`` None: all)."""
+        if idx is None:
+            self.limit[:] = limit
+        else:
+            self.limit[idx] = limit
+        self._refresh(None if idx is None else np.asarray(idx))
 
     def start(self, idx: np.ndarray, t: float) -> None:
         """Start the clocks of devices ``idx`` at time ``t`` (random phases)."""
@@ -57,10 +80,12 @@ class Clocks:
         self.last_fire[idx] = np.nan
         self.send_at[idx] = np.inf
         self.running[idx] = True
+        self._refresh(idx)
 
     def stop(self, idx: np.ndarray) -> None:
         self.running[idx] = False
         self.send_at[idx] = np.inf
+        self._refresh(idx)
 
     def scheduled(self) -> np.ndarray:
         """True time of each device's next execution (inf when idle or done)."""
@@ -75,15 +100,14 @@ class Clocks:
         return np.ceil(np.asarray(t) / tick - 1e-9) * tick
 
     def next_instant(self) -> float:
-        fire = self.snap(self.scheduled())
-        send = self.snap(self.send_at)
-        return float(min(np.min(fire, initial=np.inf), np.min(send, initial=np.inf)))
+        return float(min(np.min(self._fire_at, initial=np.inf),
+                         np.min(self._send_at, initial=np.inf)))
 
     def due_fire(self, t: float) -> np.ndarray:
-        return np.flatnonzero(self.snap(self.scheduled()) <= t)
+        return np.flatnonzero(self._fire_at <= t)
 
     def due_send(self, t: float) -> np.ndarray:
-        return np.flatnonzero(self.snap(self.send_at) <= t)
+        return np.flatnonzero(self._send_at <= t)
 
     def fire(self, idx: np.ndarray, t: float):
         """Mark ``idx`` as executing at ``t``; return (dt, first) for the batch.
@@ -101,7 +125,9 @@ class Clocks:
         self.last_fire[idx] = t
         self.count[idx] += 1
         self.send_at[idx] = t + self.period[idx] / 2
+        self._refresh(idx)
         return dt, first
 
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf
+        self._send_at[idx] = np.inf

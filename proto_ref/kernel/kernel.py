@@ -184,6 +184,9 @@ class Kernel:
         self.radius = float(p.comm.range if radius is None else radius)
         self.manifold = manifold
         self.environment = environment if environment is not None else Environment()
+        from .sensing import SensorCache
+
+        self.sensor_cache = SensorCache(self.environment)   # static readings (sensing.py)
         self.record_mode = record
         self.weights_fn = weights_fn
         self.weights = np.full(n, ball_measure(self.radius / 2, self.dim))
@@ -235,7 +238,7 @@ class Kernel:
         """Run until every live device has executed ``rounds`` times.
         ``progress(done, rounds)`` is called whenever the slowest live
         device completes a round (a progress bar's feed)."""
-        self.clocks.limit[:] = np.maximum(rounds - self.round_base, 1)
+        self.clocks.set_limit(None, np.maximum(rounds - self.round_base, 1))
         self.rounds = rounds
         shown = -1
         while True:
@@ -415,7 +418,7 @@ class Kernel:
         done = (self.clocks.count + self.round_base)[older]
         self.round_base[idx] = int(done.min()) if done.size else 0
         self.clocks.start(idx, self.t)
-        self.clocks.limit[idx] = np.maximum(self.rounds - self.round_base[idx], 1)
+        self.clocks.set_limit(idx, np.maximum(self.rounds - self.round_base[idx], 1))
         self.pos_version += 1
 
     def fresh_program(self, idx: np.ndarray) -> None:
@@ -441,14 +444,25 @@ class Kernel:
     # ------------------------------------------------------------ sensing
     def sense(self, name: str, args: tuple, rows: np.ndarray, t: float):
         p = self.platform
-        pos = self.positions[rows]
-        if name == "coord" and p.localisation.coordinates == "global":
-            pos = self.localiser.gps(pos)
-        info = _Info(self.radius, self.weights_now()[rows], self.dim, len(rows))
+        gps = name == "coord" and p.localisation.coordinates == "global"
+        # (a GPS fix is drawn, and the weights refreshed when due, on every
+        # reading, whichever branch answers: the random stream and the
+        # weights' refresh times do not depend on the branch)
+        fix = self.localiser.gps(self.positions[rows]) if gps else None
+        weights = self.weights_now()
+
+        def read():
+            pos = fix if gps else self.positions[rows]
+            info = _Info(self.radius, weights[rows], self.dim, len(rows))
+            return self.environment.values(name, args, pos, t, rows, info)
+
         if name in BODY_SENSED and name in p.devices.sensors:
             value = self._body_sense(name, rows)
         elif name in ALWAYS_SENSED or p.has_sensor(name):
-            value = self.environment.values(name, args, pos, t, rows, info)
+            if gps or (name in ("area", "density") and p.localisation.weights != "medium"):
+                value = read()   # a fresh fix; count weights change in place
+            else:
+                value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), read)
         else:  # the default result for a device the platform lacks
             value = tuple(np.zeros(len(rows)) for _ in range(self.dim)) if name == "coord" \
                 else np.zeros(len(rows))
@@ -496,10 +510,13 @@ class Kernel:
     def broadcast(self, send: np.ndarray, t: float) -> None:
         """The devices ``send`` broadcast the exports of their last execution."""
         self.clocks.sent(send)
-        changed = self._changed(send)
-        if self.distribution is not None:   # a helper never backs off
-            changed |= self.distribution.helping_until[send] >= t
-        go = self.backoff.decide(send, changed)
+        if self.backoff.enabled:   # only backoff asks whether the exports changed
+            changed = self._changed(send)
+            if self.distribution is not None:   # a helper never backs off
+                changed |= self.distribution.helping_until[send] >= t
+            go = self.backoff.decide(send, changed)
+        else:
+            go = np.ones(len(send), dtype=bool)
         self.stats["backoff_skips"] += int((~go).sum())
         free = self.busy_until[send] <= t
         self.stats["skipped_busy"] += int((go & ~free).sum())
@@ -517,8 +534,7 @@ class Kernel:
         # on air for its packets (a script packet adds one)
         self.busy_until[tx] = t + k_each * airtime(1, self.platform.comm)
         for key in self.pending.keys():
-            val, ok = self.pending.read(key, tx)
-            self.outbox.write(key, tx, val, ok)
+            self.outbox.copy_rows(self.pending, key, tx)
         self.outbox_stamp[tx] = self.clocks.last_fire[tx]
         self.stats["messages"] += len(tx)
         self.stats["packets"] += int(k_each.sum())
@@ -760,6 +776,11 @@ class Kernel:
             return topo.scatter(np.where(np.isnan(st), period[topo.obs], t - st))
         # the age depends on the neighbour only: one value per device, one gather
         per_device = np.where(never, period[0] if len(period) else 0.0, t - stamps)
+        if per_device.size and per_device.min() == per_device.max():
+            # every value the same age (synchronous clocks): no gather
+            lag = np.full(topo.n_edges, per_device[0])
+            lag[topo.self_idx] = 0.0
+            return lag
         return topo.gather(per_device, topo.dst)
 
     def _links_version(self):
@@ -790,7 +811,8 @@ class Kernel:
     def _actuate(self, rows: np.ndarray, actuators: dict) -> None:
         p = self.platform
         mov = actuators.get("mov") if p.has_actuator("mov") else None
-        self.velocity[rows] = 0.0
+        if mov is not None or self.velocity.any():
+            self.velocity[rows] = 0.0
         if mov is not None:
             value, mask = mov
             v = velocity_columns(value, self.dim, len(rows))

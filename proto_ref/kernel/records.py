@@ -18,6 +18,17 @@ from ..runtime import RoundRecord
 from .store import flatten, shape_of, unflatten, width
 
 
+def _by_round(k_of: np.ndarray):
+    """(round index, selector of the rows at it) for each index present; one
+    index (the common case: a whole batch in the same round) without a sort."""
+    if k_of.shape[0] == 0:
+        return []
+    lo, hi = int(k_of.min()), int(k_of.max())
+    if lo == hi:
+        return [(lo, slice(None))]
+    return [(int(k), k_of == k) for k in np.unique(k_of)]
+
+
 class Recorder:
     """Collects per-device values by round index and emits finished rounds."""
 
@@ -36,24 +47,29 @@ class Recorder:
         k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         value = out.value if out is not None else None   # None: a device with no program
         if value is not None:
-            kn.value.write("value", rows, value, np.ones(len(rows), bool))
+            kn.value.write("value", rows, value)
         # positions of the previous round: where the device stands before this one
         prev = k_of - 1
-        for k in np.unique(prev[prev >= 0]):
-            rec = self.pending.get(int(k))
+        for k, sel_k in _by_round(prev):
+            rec = self.pending.get(k) if k >= 0 else None
             if rec is not None:
-                sel = rows[prev == k]
+                sel = rows[sel_k]
                 rec["pos"][sel] = kn.positions[sel]
-        for k in np.unique(k_of):
-            sel = rows[k_of == k]
-            rec = self.pending.get(int(k))
+        flat = None
+        for k, sel_k in _by_round(k_of):
+            if kn.record_mode == "final" and k < kn.rounds - 1:
+                continue   # never emitted (_emit): not kept either
+            sel = rows[sel_k]
+            rec = self.pending.get(k)
             if rec is None:
                 if value is None:
                     continue
-                rec = self._new_record(int(k), value)
+                rec = self._new_record(k, value)
             if value is not None and shape_of(value) == rec["shape"]:
                 # (another program version's value of another shape stays NaN)
-                rec["block"][sel] = flatten(value, len(rows))[k_of == k]
+                if flat is None:
+                    flat = flatten(value, len(rows))
+                rec["block"][sel] = flat[sel_k]
             rec["fired"][sel] = True
             rec["t"] = max(rec["t"], t)
         if emit:

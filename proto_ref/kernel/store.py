@@ -57,11 +57,48 @@ def unflatten(block: np.ndarray, shape):
     return build(shape)
 
 
+def span_of(rows: np.ndarray):
+    """``slice(a, b)`` when ``rows`` is exactly ``a, a+1, ..., b-1`` (the whole
+    swarm firing, a block of it), else None: a slice copies where a fancy
+    index gathers."""
+    m = rows.shape[0]
+    if m == 0:
+        return None
+    a, b = int(rows[0]), int(rows[-1])
+    if b - a != m - 1:
+        return None
+    if m > 2 and not bool((rows[1:] > rows[:-1]).all()):
+        return None
+    return slice(a, b + 1)
+
+
+class _Spans:
+    """``span_of`` remembered for the last few row arrays (a round passes the
+    same rows array to every store; the array is held, so its id is not
+    reused while remembered)."""
+
+    def __init__(self):
+        self.memo: list = []
+
+    def __call__(self, rows):
+        for r, s in self.memo:
+            if r is rows:
+                return s
+        s = span_of(rows)
+        self.memo = [(rows, s)] + self.memo[:3]
+        return s
+
+
+spans = _Spans()
+
+
 class SlotStore:
     """Values by key over a fixed set of rows, each with a validity mask.
 
     Used for per-device VM state (rows = devices) and for the latest export
     of each device (its outbox). Keys are whatever the VM names its slots.
+    Rows that are a contiguous range (the whole swarm) are read and written
+    by slices.
     """
 
     def __init__(self, n: int):
@@ -71,27 +108,68 @@ class SlotStore:
         self.shapes: dict = {}
 
     def read(self, key, rows: np.ndarray):
-        """(value over rows, valid mask over rows); (None, all False) if never written."""
+        """(value over rows, valid mask over rows); (None, all False) if never written.
+        Always fresh arrays (the reader may keep them)."""
         if key not in self.blocks:
             return None, np.zeros(len(rows), dtype=bool)
-        return unflatten(self.blocks[key][rows], self.shapes[key]), self.valid[key][rows].copy()
+        sl = spans(rows)
+        idx = rows if sl is None else sl
+        block = self.blocks[key]
+        if self.shapes[key] is None:   # a scalar: one column, copied straight out
+            return block[idx, 0].copy(), self.valid[key][idx].copy()
+        rows_block = block[rows] if sl is None else np.array(block[sl])   # a copy either way
+        return unflatten(rows_block, self.shapes[key]), self.valid[key][idx].copy()
 
     def write(self, key, rows: np.ndarray, value, mask=None):
         """Store ``value`` (over ``rows``) where ``mask``; rows outside mask become invalid."""
         m = len(rows)
-        if mask is None:
-            mask = np.ones(m, dtype=bool)
-        mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
-        if key not in self.blocks or self.shapes[key] != shape_of(value):
-            self.shapes[key] = shape_of(value)
-            self.blocks[key] = np.zeros((self.n, width(self.shapes[key])))
+        shape = shape_of(value)
+        if key not in self.blocks or self.shapes[key] != shape:
+            self.shapes[key] = shape
+            self.blocks[key] = np.zeros((self.n, width(shape)))
             self.valid[key] = np.zeros(self.n, dtype=bool)
         if m == 0:
             return
-        block = flatten(value, m)
+        if mask is None:
+            every = True
+        else:
+            mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
+            every = bool(mask.all())
+        sl = spans(rows)
+        block = self.blocks[key]
+        if every:
+            idx = rows if sl is None else sl
+            if shape is None:
+                block[idx, 0] = value
+            elif block.shape[1]:
+                block[idx] = flatten(value, m)
+            self.valid[key][idx] = True
+            return
         sel = rows[mask]
-        self.blocks[key][sel] = block[mask]
-        self.valid[key][rows] = mask
+        if block.shape[1]:
+            block[sel] = flatten(value, m)[mask]
+        self.valid[key][rows if sl is None else sl] = mask
+
+    def copy_rows(self, other: "SlotStore", key, rows: np.ndarray) -> None:
+        """``rows`` of ``other``'s ``key`` into this store (value and validity),
+        as ``write(key, rows, *other.read(key, rows))`` would store them."""
+        shape = other.shapes[key]
+        if key not in self.blocks or self.shapes[key] != shape:
+            self.shapes[key] = shape
+            self.blocks[key] = np.zeros((self.n, width(shape)))
+            self.valid[key] = np.zeros(self.n, dtype=bool)
+        if len(rows) == 0:
+            return
+        sl = spans(rows)
+        idx = rows if sl is None else sl
+        ok = other.valid[key][idx]
+        if self.blocks[key].shape[1]:
+            if sl is not None and ok.all():
+                self.blocks[key][sl] = other.blocks[key][sl]
+            else:   # only the valid rows' values are stored (write's rule)
+                sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
+                self.blocks[key][sel] = other.blocks[key][sel]
+        self.valid[key][idx] = ok
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget every value of ``rows`` (a new device joins with empty state)."""

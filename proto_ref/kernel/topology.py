@@ -172,9 +172,19 @@ class Topology:
             col = np.take(block[:, c], index)
             col[self.self_idx] = 0.0
             cols.append(col)
-        ok = np.take(valid, index)
-        ok[self.self_idx] = False
+        if valid.all():   # every sender present (the common case): no gather
+            ok = self.not_self()
+        else:
+            ok = np.take(valid, index)
+            ok[self.self_idx] = False
         return _build(cols, shape), ok
+
+    def not_self(self) -> np.ndarray:
+        """A fresh mask of the edges that are not self edges."""
+        hit = self.memo.get("not_self")
+        if hit is None:
+            hit = self.memo["not_self"] = ((), ~self.is_self)
+        return hit[1].copy()
 
 
 def _build(cols: list, shape):

@@ -1,0 +1,132 @@
+"""Sensor readings kept between rounds while nothing they depend on changed.
+
+A sensor is a field over space and time (``space.sensors.Environment``):
+its reading on a batch depends on the devices' positions, their ids, the
+measure weights, the environment's sources and the time. Most scenarios
+read sources that do not depend on time — a region that contains the
+source, a constant — on devices that do not move, so every round reads
+the same values again (with a region test, a ``np.unique`` of the channel
+and a signature inspection of the region's callable each time).
+
+``SensorCache`` keeps a reading per (sensor, channel, batch rows) while
+the positions (``Kernel.pos_version``), the weights array and the
+environment's sources for that sensor are the same objects, and only
+when every source is static: a constant value over everywhere, a
+manifold, or a callable region of the positions alone. Readings that
+draw random numbers (GPS fixes), read the body (speed, bearing) or
+depend on time are never kept. Pokes are applied after the cache, as
+before. A kept reading is handed out as a copy, so no reader can change
+it.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+
+# sensors whose default reading depends on positions, ids, weights or nothing
+STATIC_DEFAULTS = ("coord", "mid", "hood-radius", "area", "density", "sense", "is-light",
+                   "button")
+WEIGHTED = ("area", "density")
+MAX_KEPT = 256
+
+
+def _static_region(region) -> bool:
+    if region is None or hasattr(region, "contains"):
+        return True
+    if getattr(region, "by_index", False) or not callable(region):
+        return False
+    try:
+        return len(inspect.signature(region).parameters) == 1
+    except (TypeError, ValueError):
+        return False
+
+
+def _static_layers(layers) -> bool:
+    return all(not callable(layer.value) and _static_region(layer.region) for layer in layers)
+
+
+def _copy(v):
+    if isinstance(v, tuple):
+        return tuple(_copy(x) for x in v)
+    return np.array(v, copy=True)
+
+
+class SensorCache:
+    """Static sensor readings of recurring batches (see the module docstring)."""
+
+    def __init__(self, environment):
+        from ..space.sensors import Environment
+
+        self.environment = environment
+        # a user's own environment class may read time in any way: never kept
+        self.enabled = type(environment) is Environment
+        self.kept: dict = {}
+        self._static: dict = {}   # (name, index) -> (layers tuple, static?)
+
+    def read(self, name: str, args: tuple, rows: np.ndarray, version, compute):
+        """The reading ``compute()`` of sensor ``name`` on ``rows``, kept while
+        ``version`` (positions, weights: compared by identity or equality) and
+        the sensor's sources are the same."""
+        found = self._key(name, args, rows)
+        if found is None:
+            return compute()
+        key, layers = found
+        hit = self.kept.get(key)
+        if hit is not None:
+            kept_rows, kept_layers, kept_version, value = hit
+            if (_same_objects(kept_layers, layers) and _same(kept_version, version)
+                    and (kept_rows is rows or np.array_equal(kept_rows, rows))):
+                return _copy(value)
+        value = compute()
+        if len(self.kept) >= MAX_KEPT:
+            self.kept = {}
+        self.kept[key] = (np.array(rows, copy=True), layers, version, _copy(value))
+        return value
+
+    def _key(self, name: str, args: tuple, rows: np.ndarray):
+        """(cache key, the sensor's sources) of a reading, or None when it may
+        not be kept."""
+        if not self.enabled or name not in STATIC_DEFAULTS:
+            return None
+        env = self.environment
+        canon, alias_index = env._canonical(name, None)
+        index = None
+        if args:
+            if canon != "sense" or len(args) != 1 or isinstance(args[0], tuple):
+                return None
+            a = np.asarray(args[0], dtype=float)
+            if a.ndim != 1 or a.shape[0] != rows.shape[0] or not a.size:
+                return None
+            lo = float(a.min())
+            if lo != float(a.max()) or lo not in (1.0, 2.0, 3.0):
+                return None   # several channels, or a bad one (its error comes from the read)
+            index = int(lo)
+        elif canon == "sense":
+            index = int(alias_index or 1)
+        layers = tuple(env.layers.get((canon, index), ()))
+        hit = self._static.get((canon, index))
+        if hit is None or not _same_objects(hit[0], layers):
+            hit = self._static[(canon, index)] = (layers, _static_layers(layers))
+        if not hit[1]:
+            return None
+        m = rows.shape[0]
+        head = (int(rows[0]), int(rows[-1])) if m else (0, 0)
+        return (name, index, m) + head, layers
+
+
+def _same_objects(a: tuple, b: tuple) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Tuples of the same objects (arrays by identity, the rest by equality)."""
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if x is y:
+            continue
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray) or x != y:
+            return False
+    return True

@@ -1,0 +1,120 @@
+"""The kernel's fast paths change no result.
+
+Slices for contiguous rows in the slot stores, readings of static sensors
+kept between rounds (sensing.py), and the gathers skipped when every
+sender is present or every value is the same age are performance only:
+each is compared here with the general path, bit for bit.
+"""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.kernel.faults import Add, Displace, Kill, MoveSource, Poke
+from proto_ref.kernel.store import SlotStore, span_of
+from proto_ref.language.loader import parse
+from proto_ref.semantics.medium import Medium
+from proto_ref.space.sensors import Environment
+
+
+def _stores(rows, value, mask, n=12):
+    """The same writes through the fast path (rows as given) and the general
+    one (a permutation of them: no slice applies)."""
+    fast, slow = SlotStore(n), SlotStore(n)
+    order = np.arange(len(rows))[::-1]
+    fast.write("k", rows, value, mask)
+    flip = tuple(v[order] for v in value) if isinstance(value, tuple) else value[order]
+    slow.write("k", rows[order], flip, None if mask is None else mask[order])
+    return fast, slow
+
+
+# a scalar, a pair, a 1-tuple, and the empty tuple a measure's presence exports
+@pytest.mark.parametrize("value", [np.arange(5.0), (np.arange(5.0), -np.arange(5.0)),
+                                   (np.arange(5.0),), ()])
+@pytest.mark.parametrize("mask", [None, np.array([1, 0, 1, 1, 0], bool)])
+def test_slot_store_slices_agree_with_fancy_indexing(value, mask):
+    rows = np.arange(3, 8)
+    assert span_of(rows) == slice(3, 8) and span_of(rows[::-1]) is None
+    fast, slow = _stores(rows, value, mask)
+    np.testing.assert_array_equal(fast.blocks["k"], slow.blocks["k"])
+    np.testing.assert_array_equal(fast.valid["k"], slow.valid["k"])
+    a, va = fast.read("k", rows)
+    b, vb = slow.read("k", rows)
+    np.testing.assert_array_equal(va, vb)
+    for x, y in zip(a if isinstance(a, tuple) else (a,), b if isinstance(b, tuple) else (b,)):
+        np.testing.assert_array_equal(x, y)
+        x[:] = 99.0   # a read is a copy: the store does not change
+    np.testing.assert_array_equal(fast.blocks["k"], slow.blocks["k"])
+    # copy_rows stores what a read and a write would
+    out1, out2 = SlotStore(12), SlotStore(12)
+    out1.write("k", np.arange(12), tuple(np.full(12, 7.0) for _ in value)
+               if isinstance(value, tuple) else np.full(12, 7.0))
+    out2.write("k", np.arange(12), tuple(np.full(12, 7.0) for _ in value)
+               if isinstance(value, tuple) else np.full(12, 7.0))
+    for sel in (rows, np.array([7, 3, 5])):
+        out1.copy_rows(slow, "k", sel)
+        out2.write("k", sel, *slow.read("k", sel))
+        np.testing.assert_array_equal(out1.blocks["k"], out2.blocks["k"])
+        np.testing.assert_array_equal(out1.valid["k"], out2.valid["k"])
+
+
+class _Uncached:
+    """A sensor cache that never keeps a reading (the general path)."""
+
+    def read(self, name, args, rows, version, compute):
+        return compute()
+
+
+PROGRAM = "(tup (distance-to (sense 1)) (sum-hood (nbr (area))) (1st (coord)) (mid) (sense 2))"
+
+
+def _run(platform, faults, cached, env_fn, rounds=8):
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(0, 4, (70, 2))
+    k = build_kernel(parse(PROGRAM), Medium.from_points(pos, 1.0, weights="mit"),
+                     environment=env_fn(), rng=np.random.default_rng(4), platform=platform,
+                     faults=faults)
+    if not cached:
+        k.sensor_cache = _Uncached()
+    tr = k.run(rounds)
+    return tr, k
+
+
+def _static_env():
+    return (Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+            .set("sense", 0.5, 2))
+
+
+def _timed_env():
+    # a source that moves with time: never kept
+    return Environment().set_region("sense", 1, lambda p, t: p[:, 0] < 0.5 + 0.3 * t)
+
+
+FAULTS = (Kill(2.25, devices=(3, 4)), Displace(3.45, vector=(0.3, 0.0), devices=(5, 6, 7)),
+          Add(4.15, positions=np.array([[1.0, 1.0], [2.0, 0.5]])),
+          Poke(2.65, sensor="sense", value=1.0, devices=(10, 11), index=1),
+          MoveSource(5.05, sensor="sense", index=1, region=lambda p: p[:, 0] > 3.0))
+
+
+@pytest.mark.parametrize("platform", ["ideal", "sim", "swarmbot", "mica2"])
+@pytest.mark.parametrize("env_fn", [_static_env, _timed_env])
+def test_kept_sensor_readings_are_bit_identical(platform, env_fn):
+    a, ka = _run(platform, FAULTS, True, env_fn)
+    b, kb = _run(platform, FAULTS, False, env_fn)
+    assert ka.stats == kb.stats and len(a.rounds) == len(b.rounds)
+    for ra, rb in zip(a.rounds, b.rounds):
+        for x, y in zip(ra.value, rb.value):
+            np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(ra.positions, rb.positions)
+    if env_fn is _static_env:
+        assert ka.sensor_cache.kept   # readings were kept
+
+
+def test_a_moved_source_is_read_afresh():
+    # the cache must not hide MoveSource: devices right of x = 3 become sources
+    tr, _k = _run("ideal", (MoveSource(3.5, sensor="sense", index=1,
+                                       region=lambda p: p[:, 0] > 3.0),), True, _static_env)
+    pos = tr.final.positions
+    d = np.asarray(tr.final.value[0])
+    np.testing.assert_array_equal(d[pos[:, 0] > 3.0], 0.0)
+    assert (d[pos[:, 0] < 1.0] > 0).all()
