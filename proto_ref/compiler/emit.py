@@ -104,6 +104,18 @@ class _Code:
         return len(self.code)
 
 
+def _summarised_arg(p, args) -> int | None:
+    """Which argument of ``p`` is summarised over the neighbourhood: the
+    first of a summary, the last of a neighbourhood fold; None otherwise."""
+    if not args:
+        return None
+    if p.kind == "summary":
+        return 0
+    if p.kind == "higher" and "hood" in p.name:
+        return len(args) - 1
+    return None
+
+
 def _narrow_ok(op: Op, operands) -> bool:
     if op is Op.UNRESTRICT:
         return operands[0] < NO_CONST
@@ -210,8 +222,14 @@ class Emitter:
 
     def op(self, n: G.Op, out, slots, env, stack) -> None:
         p = lookup(n.op)
-        for a in n.args:
+        lifted = _summarised_arg(p, n.args)
+        for i, a in enumerate(n.args):
             self.node(a, out, slots, env, stack)
+            if i == lifted and not T.is_field(a.type):
+                # a local summarised is a place of the program (its own
+                # presence, like a measure): docs/semantics.md §3.2
+                out.emit(Op.PRESENT, self.n_exports, span=n.span)
+                self.n_exports += 1
         k = self.prim(p.name)
         kind_op = KIND_OPS[p.kind]
         argc = len(n.args)

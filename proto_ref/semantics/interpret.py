@@ -360,8 +360,16 @@ class Evaluator:
             raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
                                  node.span)
         self._no_closures(node, p, args)
-        f = self._as_field(args[0])
+        f = self._summarised(args[0], mask, path)
         return self._apply(node, p, p.impl, [f.value, self._hood, f.valid, *args[1:]], None)
+
+    def _summarised(self, v, mask, path) -> Field:
+        """The field a summary takes. A local summarised is a place of the
+        program with its own presence, as a measure is (§3.2): its value at
+        every neighbour present there, whose empty export of it arrived."""
+        if isinstance(v, Field):
+            return v
+        return Field(self._edges(v), self._presence(path_key(path), mask))
 
     def _higher(self, node, p, args, mask, path):
         fns = [self._callable(a, node) if isinstance(a, Closure) else a for a in args]
@@ -369,7 +377,8 @@ class Evaluator:
             if self._fn_depth:
                 raise ProtoFormError(f"{p.name} inside a function applied by a fold or map",
                                      node.span)
-            f = self._as_field(fns[-1])
+            f = (self._as_field(fns[-1]) if callable(fns[-1])
+                 else self._summarised(fns[-1], mask, path))
             call = [*fns[:-1], f.value, self._hood, f.valid]
         else:
             call = fns

@@ -38,7 +38,7 @@ from ..language.core import Symbol
 from ..language.errors import NO_SPAN, ProtoScriptError, Span
 
 MAGIC = b"PROTOVM\0"
-VERSION = 2   # 2: MEASURE carries the export slot of its presence
+VERSION = 3   # 2: MEASURE carries the export slot of its presence; 3: PRESENT
 
 
 class Op(IntEnum):
@@ -76,6 +76,8 @@ class Op(IntEnum):
     RET = 0x1D         # end of a function body: the top of the stack is its value
     JUMP = 0x1E        # jump forward +j
     JUMP_W = 0x1F
+    PRESENT = 0x20     # pop a local, export an empty value in slot e (w), push the
+                       # local as a field over the neighbours present at this place
 
 
 # Operand layout per opcode: a string of 'b' (1 byte) and 'w' (2 bytes).
@@ -87,7 +89,7 @@ OPERANDS: dict[Op, str] = {
     Op.NBR: "b", Op.NBR_W: "w", Op.FEEDBACK: "b", Op.FEEDBACK_W: "w",
     Op.SETSTATE: "b", Op.SETSTATE_W: "w", Op.RESTRICT: "b", Op.RESTRICT_W: "w",
     Op.UNRESTRICT: "b", Op.UNRESTRICT_W: "w", Op.FUNC: "bb", Op.FUNC_W: "bw",
-    Op.RET: "", Op.JUMP: "b", Op.JUMP_W: "w",
+    Op.RET: "", Op.JUMP: "b", Op.JUMP_W: "w", Op.PRESENT: "w",
 }
 
 # The wide form of each narrow opcode (used when an operand exceeds 255).
@@ -416,7 +418,8 @@ def from_bytes(data: bytes, filename: str = "<script>") -> Script:
     r.take(len(MAGIC))
     (version,) = r.unpack(">H")
     if version != VERSION:
-        raise ProtoScriptError(f"{filename}: script version {version}, this VM reads {VERSION}")
+        raise ProtoScriptError(f"{filename}: script version {version}, this VM reads {VERSION}",
+                               hint="compile the program again with `proto-ref compile`")
     if zlib.crc32(body) != crc:
         # distinguish a cut-off file from a damaged one for the message
         _check_truncation(r, filename)

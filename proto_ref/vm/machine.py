@@ -401,6 +401,16 @@ def _measure(m: Machine, o, pc, t):
     m.stack.append(FieldValue(value, m.presence(o[1])))
 
 
+def _present(m: Machine, o, pc, t):
+    """A local summarised over the neighbourhood is a place of the program:
+    its field holds the local at every neighbour present there (whose empty
+    export of this place arrived, and the self edge), as MIT Proto does."""
+    value = m.stack[-1]
+    if m.fn_depth or isinstance(value, (FieldValue, Function)):
+        return    # left for the summary to refuse (or to take as it is)
+    m.stack[-1] = FieldValue(m.edges_of(value), m.presence(o[0]))
+
+
 def _summary(m: Machine, o, pc, t):
     p = m.prims[o[0]]
     m.no_function_context(pc, p.name)
@@ -548,6 +558,7 @@ _HANDLERS = {
     Op.HALT: _halt, Op.LIT: _lit, Op.LIT_W: _lit, Op.LOAD: _load, Op.LOAD_W: _load,
     Op.STORE: _store, Op.STORE_W: _store, Op.POP: _pop, Op.PRIM: _prim, Op.PRIM_W: _prim,
     Op.SENSE: _sense, Op.ACT: _act, Op.MEASURE: _measure, Op.SUMMARY: _summary,
+    Op.PRESENT: _present,
     Op.HIGHER: _higher, Op.RANDOM: _random, Op.TIME: _time, Op.NBR: _nbr, Op.NBR_W: _nbr,
     Op.FEEDBACK: _feedback, Op.FEEDBACK_W: _feedback, Op.SETSTATE: _setstate,
     Op.SETSTATE_W: _setstate, Op.RESTRICT: _restrict, Op.RESTRICT_W: _restrict,

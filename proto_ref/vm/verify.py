@@ -140,7 +140,7 @@ class _Verifier:
                     log.append(o[0])
             elif op is Op.POP:
                 self.pop(pc, op, stack, floor, 1, None)
-            elif op in _NBRS:
+            elif op in _NBRS or op is Op.PRESENT:
                 self.slot(pc, op, o[0], self.exports, "export")
                 self.pop(pc, op, stack, floor, 1, "a value")
                 stack.append(_VAL)

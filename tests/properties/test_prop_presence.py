@@ -8,9 +8,11 @@ first round a device sees itself alone (docs/semantics.md §3.2).
 The adequacy property only says the two engines agree; here the expected
 values are computed directly from the positions and a test that changes
 from round to round, by numpy on the distance matrix, with no evaluator in
-the loop. Three programs: a measure inside a branch, an `if` whose two
-branches are both `nbr` fields, and a `+` summary of a measure in the first
-rounds.
+the loop. Four programs: a measure inside a branch, an `if` whose two
+branches are both `nbr` fields, a `+` summary of a measure in the first
+rounds, and a summary of a local inside both branches of an `if` (a local
+summarised is a place of the program with its own presence, as in MIT
+Proto).
 """
 
 import numpy as np
@@ -115,3 +117,29 @@ def test_first_round_sees_itself_alone(pos, rounds):
         expect = np.full(len(pos), np.inf) if k == 0 else d.min(axis=1)
         np.testing.assert_allclose(ref[k], expect, rtol=1e-12)
         np.testing.assert_allclose(vm[k], expect, rtol=1e-12)
+
+
+@budget(40)
+@given(layouts, st.integers(0, 999), st.integers(1, 4))
+def test_a_summarised_local_counts_the_neighbours_heard_at_that_place(pos, seed, rounds):
+    """(if c (sum-hood 1) (+ 100 (max-hood (mid)))): the count of the
+    device and the neighbours that took the same branch last round; the
+    largest id among them in the other branch."""
+    radius = 8.0
+    bits = _test_bits(seed)
+    env = Environment().set("sense", bits, index=1)
+    text = "(if (sense 1) (sum-hood 1) (+ 100 (max-hood (mid))))"
+    n = len(pos)
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    hood = (d <= radius) & ~np.eye(n, dtype=bool)
+    ids = np.arange(n, dtype=float)
+    prev = None
+    ref, vm = _engines(text, pos, radius, rounds, env)
+    for k in range(rounds):
+        s = bits(pos, float(k)) > 0
+        same = np.zeros_like(hood) if prev is None else hood & (prev[None, :] == s[:, None])
+        # a local lifted is the device's own value at every present neighbour
+        expect = np.where(s, 1.0 + same.sum(axis=1), 100.0 + ids)
+        prev = s
+        assert np.array_equal(ref[k], expect), f"reference, round {k}"
+        assert np.array_equal(vm[k], expect), f"vm, round {k}"

@@ -108,10 +108,11 @@ def test_int_hood_one_on_the_default_mesh_is_the_ball_area_on_average(box_meshes
 
 def test_int_hood_one_at_interior_points_within_two_percent_of_pi_r2():
     # Pointwise 2% needs the Voronoi cells cut by the ball's rim to average
-    # out: about 600 points per neighbourhood (one round, so cheap).
+    # out: about 600 points per neighbourhood. Two rounds: a local summarised
+    # is a place with its own presence (§3.2), so round 1 sees itself alone.
     square = Box([0.0, 0.0], [40.0, 40.0])
     m = fine_mesh(square, R, points_per_neighbourhood=600, rng=np.random.default_rng(5))
-    area = np.asarray(run(parse("(int-hood 1)"), m, rounds=1).final.value)
+    area = np.asarray(run(parse("(int-hood 1)"), m, rounds=2).final.value)
     p = np.asarray(m.positions)
     interior = np.all((p > R) & (p < 40 - R), axis=1)
     assert interior.sum() > 200
