@@ -16,14 +16,17 @@ def add_arguments(p) -> None:
     from ..api import ENGINES
     from .compare import platform_help
 
-    p.add_argument("-n", "--devices", type=int, default=None,
+    from .run import _count
+
+    p.add_argument("-n", "--devices", type=_count(1, None), default=None,
                    help="number of devices (default 1, or the scenario's)")
-    p.add_argument("--rounds", type=int, default=None,
+    p.add_argument("--rounds", type=_count(1, None), default=None,
                    help="rounds to run (default 1, or the scenario's)")
     p.add_argument("--engine", default="reference", choices=list(ENGINES),
                    help="engine: reference (the continuous semantics on the devices) or vm "
                         "(compiler, VM and kernel on the platform); default reference")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=_count(0, 2**64 - 1), default=0,
+                   help="random seed, 0 to 2^64-1 (default 0)")
     p.add_argument("--positions", metavar="FILE.csv", help="device positions, columns x,y[,z]")
     p.add_argument("--radius", type=float, help="communication range (default 15)")
     p.add_argument("--platform", default=None,

@@ -23,8 +23,9 @@ def add_arguments(p) -> None:
     add_player_arguments(p)
 
 
-def _count(least: int, most: int):
-    """An argparse type: a whole number in [least, most] (else a usage error, 64)."""
+def _count(least: int, most: int | None):
+    """An argparse type: a whole number in [least, most] (no upper bound when
+    ``most`` is None), else a usage error (exit 64)."""
     import argparse
 
     def parse(text: str) -> int:
@@ -32,7 +33,9 @@ def _count(least: int, most: int):
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-        if not least <= v <= most:
+        if most is None and v < least:
+            raise argparse.ArgumentTypeError(f"expected at least {least}, got {v}")
+        if most is not None and not least <= v <= most:
             raise argparse.ArgumentTypeError(f"expected {least} to {most}, got {v}")
         return v
     return parse

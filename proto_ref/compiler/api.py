@@ -15,7 +15,9 @@ from dataclasses import dataclass, field
 
 from ..language import core
 from ..language.errors import ProtoError, ProtoFormError, ProtoTypeError
+from ..language.core import Symbol
 from ..language.primitives import lookup
+from ..runtime import ChannelError, check_sense_channels, probe_channel
 from ..vm.isa import Script
 from . import graph as G
 from . import memory
@@ -177,6 +179,8 @@ class CheckReport:
     script: Script
     memory: memory.MemoryTable | None = None
     discontinuous: list = field(default_factory=list)
+    # (message, span) of faults certain wherever the node is evaluated
+    faults: list = field(default_factory=list)
 
     def text(self) -> str:
         # `proto-ref check` has already said "ok" and named the primitives that
@@ -185,6 +189,9 @@ class CheckReport:
                  f"script: {len(self.script.code)} bytes, {len(self.script.constants)} "
                  f"constants, {self.script.header.get('state', 0)} state slot(s), "
                  f"{self.script.header.get('exports', 0)} export slot(s)"]
+        for message, span in self.faults:
+            lines.append(f"warning: {span}: {message} (a runtime error wherever this "
+                         "is evaluated, on both engines)")
         if self.memory is not None:
             lines.append(self.memory.text())
         return "\n".join(lines)
@@ -193,6 +200,8 @@ class CheckReport:
         return {"ok": True, "file": self.filename, "output_type": self.output_type,
                 "script_bytes": len(self.script.code), "header": dict(self.script.header),
                 "discontinuous": list(self.discontinuous),
+                "faults": [{"message": m, "file": sp.file, "line": sp.line,
+                            "column": sp.column} for m, sp in self.faults],
                 "memory": self.memory.to_json() if self.memory else None}
 
     def json(self) -> str:
@@ -208,7 +217,28 @@ def check_program(program: core.Program, platform: str | None = None) -> CheckRe
     table = memory.fit(script, platform, program.span) if platform else None
     flagged = sorted({n.op for n in G.walk(g.main)
                       if isinstance(n, G.Op) and not lookup(n.op).continuous})
-    return CheckReport(program.filename, str(g.main.type), script, table, flagged)
+    return CheckReport(program.filename, str(g.main.type), script, table, flagged,
+                       static_faults(g))
+
+
+def static_faults(g: G.Graph) -> list:
+    """Channel faults the program's constants make certain: ``(sense 7)``,
+    ``(probe v 0.5)``. They are warnings, not errors: the node may sit in a
+    branch that never runs, and where it runs both engines raise the same
+    located error."""
+    found = []
+    for n in G.walk(g.main):
+        if not isinstance(n, G.Op):
+            continue
+        arg = (n.args[0] if n.op == "sense" and n.args else
+               n.args[1] if n.op == "probe" and len(n.args) == 2 else None)
+        if not isinstance(arg, G.Const) or isinstance(arg.value, (tuple, Symbol)):
+            continue
+        try:
+            (check_sense_channels if n.op == "sense" else probe_channel)(arg.value)
+        except ChannelError as e:
+            found.append((str(e), n.span))
+    return sorted(found, key=lambda f: (f[1].file, f[1].line, f[1].column))
 
 
 __all__ = ["compile_program", "check_program", "lower", "type_check", "CheckReport", "ProtoError"]

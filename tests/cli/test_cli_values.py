@@ -35,7 +35,6 @@ def test_good_channels_still_work(capsys):
 
 
 @pytest.mark.parametrize("argv,says", [
-    (["--seed", "-1"], "seed must be between 0"),
     (["--radius", "1e308", "--engine", "vm"], "radius must be a finite number"),
     (["--radius", "nan"], "radius must be a finite number"),
     (["--rounds", "9000000000000000000"], "over the limit"),
@@ -44,6 +43,18 @@ def test_good_channels_still_work(capsys):
 def test_eval_arguments_out_of_range_are_errors(capsys, argv, says):
     code, _, err = _run(capsys, "eval", "(+ 1 2)", *argv)
     assert code == 65 and says in err
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["--seed", "-1"], "argument --seed: expected 0 to 18446744073709551615, got -1"),
+    (["--seed", str(2 ** 64)], "argument --seed: expected 0 to"),
+    (["--rounds", "-3"], "argument --rounds: expected at least 1, got -3"),
+    (["-n", "0"], "argument -n/--devices: expected at least 1, got 0"),
+])
+def test_eval_flags_out_of_range_are_usage_errors(capsys, argv, says):
+    with pytest.raises(SystemExit) as e:
+        main(["eval", "(+ 1 2)", *argv])
+    assert e.value.code == 64 and says in capsys.readouterr().err
 
 
 def test_eval_missing_path_entry_is_an_error(capsys, tmp_path):
@@ -78,3 +89,17 @@ def test_diagnostics_show_terminal_and_bidi_controls_as_escapes(capsys, tmp_path
     assert "\\x1b[2Jred\\u202e" in err
     line, caret = err.splitlines()[1:3]
     assert caret.index("^") == line.index("\\x1b") and caret.count("^") == len("\\x1b[2Jred\\u202e")
+
+
+def test_check_warns_of_channel_faults_its_constants_make_certain(capsys, tmp_path):
+    prog = tmp_path / "p.proto"
+    prog.write_text("(def f (x) (sense x))\n(+ (f 7) (probe 1 (/ 1 2)) (sense 2))\n")
+    code, out, _ = _run(capsys, "check", str(prog))
+    assert code == 0
+    assert f"warning: {prog}:1:12: sense reads user sensor 1, 2 or 3, not 7" in out
+    assert f"warning: {prog}:2:10: probe channel must be a whole number, not 0.5" in out
+    # the place is where either engine raises it at run time
+    code, _, err = _run(capsys, "eval", str(prog), "--engine", "vm")
+    assert code == 65 and err.startswith(f"{prog}:1:12: error: sense reads")
+    prog.write_text("(+ (sense 3) (probe 1 2))\n")
+    assert "warning" not in _run(capsys, "check", str(prog))[1]
