@@ -140,6 +140,14 @@ MUTANTS = {
         N.Localiser.measure = measure
         N.Localiser.noisy = property(lambda self: True)
         """, ["test_prop_consistency.py"]),
+    "summarised-local-everyone": ("""
+        # a local given to a summary is a field over every neighbour in range
+        # (no presence of its own): the behaviour MIT Proto disagreed with
+        from proto_ref.semantics import interpret as I
+        def _summarised(self, v, mask, path):
+            return self._as_field(v)
+        I.Evaluator._summarised = _summarised
+        """, ["test_prop_presence.py", "test_prop_adequacy.py::test_adequacy_generated"]),
     "reader-leaks-lark-errors": ("""
         # the reader lets lark's own exceptions escape
         from proto_ref.language import reader as R
