@@ -32,6 +32,7 @@ class Planned:
     violations: list = field(default_factory=list)
     element: int | None = None     # one element of a tuple output, compared alone
     sensor: str | None = None      # the sensor region the output depends on
+    expression: str | None = None  # an element's source text (for titles)
 
     @property
     def truth(self) -> str:
@@ -127,8 +128,9 @@ def _elements(program, s: OutputSpec, sample, sensor) -> list:
             bad = violations_in(program, [parts[i]])
         kind = "vector" if isinstance(v, tuple) else (
             "boolean" if i < len(parts) and returns_boolean(program, parts[i]) else "scalar")
+        text = core.to_proto(parts[i]) if i < len(parts) else None
         out.append(Planned(s, f"{s.name}_{i}", kind, s.actuator, bad, element=i,
-                           sensor=sensor))
+                           sensor=sensor, expression=text))
     return out
 
 
@@ -349,6 +351,7 @@ def compare_outputs(plan, *, setup, swarm, swarm_positions, ref, mesh, ref2, ref
         out, ser, arr = fn(p, sc, setup, swarm, swarm_positions, reader, reader2, settled, R)
         out = {"name": p.name, "kind": p.kind,
                "source": f"actuator {p.actuator}" if p.actuator else "value",
+               **({"expression": p.expression} if p.expression else {}),
                **out, "abstraction_violations": p.violations}
         outputs.append(out)
         series["outputs"][p.name] = ser

@@ -87,6 +87,17 @@ CURVE_WORDS = {
 }
 
 
+def output_label(o: dict, width: int = 48) -> str:
+    """An output's name for a figure title: an element of a tuple output
+    (``value_0``) also shows the expression it is, shortened to ``width``."""
+    expr = o.get("expression")
+    if not expr:
+        return o["name"]
+    if len(expr) > width:
+        expr = expr[:width - 1] + "…"
+    return f"{o['name']} = {expr}"
+
+
 def caption(figure: str) -> str:
     """The figure's caption in words: '<output>: <what it shows>'."""
     for key, words in FIGURE_CAPTIONS.items():
@@ -314,10 +325,10 @@ class Report:
             a = self.arrays.get(o["name"])
             if a is None:
                 continue
-            name = o["name"]
+            name, label = o["name"], output_label(o)
             if o["kind"] == "scalar" and a.get("covariate") is not None:
                 figs[f"{name}_vs_distance"] = F.error_vs_distance(
-                    a["covariate"], a["output"], a["truth"], title=f"{name}: estimate vs "
+                    a["covariate"], a["output"], a["truth"], title=f"{label}: estimate vs "
                     f"{o.get('covariate_label', 'covariate')}",
                     xlabel=o.get("covariate_label", "covariate"),
                     reference_label="reference" if o.get("truth") == "reference"
@@ -328,13 +339,13 @@ class Report:
                 a0, a1 = o.get("pooled_rounds", (None, None))
                 figs[f"{name}_agreement_bands"] = F.agreement_bands(
                     o["pooled_bins"] if pooled else o["bins"],
-                    title=f"{name}: agreement per band" +
+                    title=f"{label}: agreement per band" +
                     (f" (rounds {a0}–{a1} pooled)" if pooled else ""),
                     xlabel=o.get("covariate_label", "covariate"))
             if a.get("mesh_positions") is not None:
                 figs[f"{name}_side_by_side"] = F.side_by_side(
                     a["mesh_positions"], a["mesh_values"], a["positions"], a["output"],
-                    title=f"{name} at the last round", bounds=bounds,
+                    title=f"{label} at the last round", bounds=bounds,
                     vectors=o["kind"] in ("vector", "motion"),
                     left_label=a.get("mesh_label", "reference"))
         return figs

@@ -79,6 +79,13 @@ def test_a_tuple_is_compared_element_by_element():
     plan = output_plan(prog, sc, _swarm((np.zeros(3), np.zeros(3))), None)
     assert [(p.name, p.kind, p.element) for p in plan] == \
         [("value_0", "scalar", 0), ("value_1", "boolean", 1)]
+    # figure titles say which element is which
+    from proto_ref.compare.report import output_label
+    assert [p.expression for p in plan] == ["(distance-to (sense 1))", "(> (sense 1) 0)"]
+    assert output_label({"name": "value_0", "expression": plan[0].expression}) == \
+        "value_0 = (distance-to (sense 1))"
+    assert output_label({"name": "value", "expression": None}) == "value"
+    assert len(output_label({"name": "v_1", "expression": "(+ 1 " * 30})) == len("v_1 = ") + 48
     # marked a vector by the scenario: one output
     sc = S.load_scenario('[[outputs]]\nname = "v"\nkind = "vector"\n')
     plan = output_plan(prog, sc, _swarm((np.zeros(3), np.zeros(3))), None)
