@@ -26,6 +26,11 @@ update, not a cheaper one.
     python bench/side_by_side.py --sizes 1000 10000 --paths ideal sim
     python bench/side_by_side.py --sizes 1000000 --paths ideal --rounds 100
     python bench/side_by_side.py --json out.json
+    python bench/side_by_side.py --paths ideal --backend interp fused
+
+The discrete rows are labelled path/backend and also print the CPU time
+spent inside ``Machine.step`` (the VM's share of the row; the rest is the
+kernel's).
 """
 
 from __future__ import annotations
@@ -168,14 +173,28 @@ def environment(x_max=1.0):
     return Environment().set_region("sense", 1, lambda p: p[:, 0] < x_max)
 
 
-def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None):
+def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None):
+    """(timer, trace, kernel); ``tm.vm_cpu`` is the CPU time inside ``Machine.step``
+    (the VM's share; the rest is the kernel's)."""
     from proto_ref.kernel.engine import build_kernel
     from proto_ref.language.loader import parse
 
     kernel = build_kernel(parse(program_text), medium, environment=environment_,
-                          rng=np.random.default_rng(seed), platform=platform, record="final")
+                          rng=np.random.default_rng(seed), platform=platform, record="final",
+                          backend=backend)
+    machine = kernel.executor.machine
+    inner, spent = machine.step, [0.0]
+
+    def step(inp):
+        c0 = time.process_time()
+        try:
+            return inner(inp)
+        finally:
+            spent[0] += time.process_time() - c0
+    machine.step = step
     with Timer() as tm:
         trace = kernel.run(rounds)
+    tm.vm_cpu = spent[0]
     return tm, trace, kernel
 
 
@@ -203,7 +222,7 @@ def make_row(base, path, tm, baseline, **extra) -> dict:
             "device_rounds_per_cpu_s": work / tm.cpu, "peak_rss": peak_rss_bytes(), **extra}
 
 
-def crf_rows(n, rounds, paths, seed, out):
+def crf_rows(n, rounds, paths, seed, out, backends=("auto",)):
     pos, side = scene(n, seed)
     indptr, src, dst, rng_ = edges(pos)
     source = pos[:, 0] < 1.0
@@ -219,20 +238,25 @@ def crf_rows(n, rounds, paths, seed, out):
             continue
         if medium is None:
             medium = medium_for(pos, side)
-        env = environment()
-        extra = {}
-        if path == "reference":
-            secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
-        else:
-            secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env)
-            extra["batches"] = int(kernel.stats["batches"])
-        value = _final(trace)
-        if path in ("ideal", "reference"):
-            diff = np.abs(np.where(np.isfinite(value), value, 0) - np.where(np.isfinite(d_np), d_np, 0))
-            extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9
-                                               and (np.isfinite(value) == np.isfinite(d_np)).all())
-        out.append(make_row(base, path, secs, t_np, **extra))
-        report(out[-1])
+        for backend in (backends if path != "reference" else (None,)):
+            env = environment()
+            extra = {}
+            if path == "reference":
+                secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
+            else:
+                secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend)
+                extra["batches"] = int(kernel.stats["batches"])
+                extra["backend"] = backend
+                extra["vm_cpu_seconds"] = secs.vm_cpu
+            value = _final(trace)
+            if path in ("ideal", "reference"):
+                diff = np.abs(np.where(np.isfinite(value), value, 0)
+                              - np.where(np.isfinite(d_np), d_np, 0))
+                extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9 and
+                                                  (np.isfinite(value) == np.isfinite(d_np)).all())
+            label = path if backend is None else f"{path}/{backend}"
+            out.append(make_row(base, label, secs, t_np, **extra))
+            report(out[-1])
 
 
 def mobile_rows(n, rounds, seed, out):
@@ -243,7 +267,7 @@ def mobile_rows(n, rounds, seed, out):
     out.append(make_row(base, "mobile-numpy", t_np, t_np))
     report(out[-1])
     medium = medium_for(pos, side)
-    secs, trace, kernel = run_vm(MOBILE, medium, "ideal", rounds, seed)
+    secs, trace, kernel = run_vm(MOBILE, medium, "ideal", rounds, seed)  # default backend
     out.append(make_row(base, "mobile", secs, t_np))
     report(out[-1])
 
@@ -273,6 +297,8 @@ def fine_mesh_rows(points, rounds, seed, out, per_hood=200.0):
 
 def report(row) -> None:
     extra = ""
+    if "vm_cpu_seconds" in row:
+        extra += f"  vm {row['vm_cpu_seconds']:.3f} s ({100 * row['vm_cpu_seconds'] / row['cpu_seconds']:.0f}%)"
     if "batches" in row:
         extra += f"  batches {row['batches']}"
     if "agrees_with_numpy" in row:
@@ -312,13 +338,19 @@ def main(argv=None) -> int:
     ap.add_argument("--mobile-sizes", type=int, nargs="+", default=[1000, 10_000])
     ap.add_argument("--mesh-points", type=int, default=100_000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--backend", nargs="+", default=None, metavar="B",
+                    help="VM backends of the discrete rows, one row each (default: every "
+                         "backend this install runs; see proto_ref.vm.backends)")
     ap.add_argument("--json", default=None, help="write the rows and the machine here")
     args = ap.parse_args(argv)
+    from proto_ref.vm.backends import available, check
+
+    backends = tuple(check(b) for b in (args.backend or available()))
     rows: list = []
     print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'cpu':>11} {'ratio':>8} {'wall':>11} "
           f"{'ratio':>8} {'rate (cpu)':>19} {'peak':>10}")
     for n in sorted(args.sizes):
-        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows)
+        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows, backends)
     if "mobile" in args.paths:
         for n in sorted(args.mobile_sizes):
             mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)

@@ -264,10 +264,19 @@ def place_devices(devices: int, rng: np.random.Generator) -> np.ndarray:
 
 # ---------------------------------------------------------------- public
 
-def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
-             seed: int = 0, path=(), platform: str = "sim", positions=None,
-             radius: float | None = None, trace=None, trace_out=None, watch=(),
-             _run: bool = False, scenario=None, sets=()) -> list:
+def evaluate(source, *, backend: str | None = None, **kwargs) -> list:
+    from .vm.backends import check, using
+
+    if backend is not None:
+        check(_str_arg("backend", backend))
+    with using(backend):
+        return _evaluate(source, **kwargs)
+
+
+def _evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "reference",
+              seed: int = 0, path=(), platform: str = "sim", positions=None,
+              radius: float | None = None, trace=None, trace_out=None, watch=(),
+              _run: bool = False, scenario=None, sets=()) -> list:
     """Run a program and return each device's final-round value.
 
     Args:
@@ -294,6 +303,8 @@ def evaluate(source, *, devices: int = 1, rounds: int = 1, engine: str = "refere
             platform, with ``devices``/``rounds``/``platform``/``radius``
             given here over it (``None`` to keep the scenario's).
         sets: ``"key=value"`` overrides of single scenario keys.
+        backend: the VM backend of engine ``"vm"`` (``vm.backends.BACKENDS``;
+            None: the default, ``"auto"``); every backend gives the same values.
 
     Returns:
         One entry per device in device order: a float, or nested lists for tuples.
@@ -428,6 +439,9 @@ class Evaluation:
     probes: list
     watch: dict
     trace: Trace
+
+
+evaluate.__doc__ = _evaluate.__doc__
 
 
 def evaluate_run(source, *, watch=(), **kwargs) -> Evaluation:

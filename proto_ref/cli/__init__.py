@@ -132,7 +132,10 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EX_USAGE
     try:
-        return int(args._run(args) or 0)
+        from ..vm.backends import using
+
+        with using(getattr(args, "backend", None)):
+            return int(args._run(args) or 0)
     except ProtoError as err:
         report_error(err, getattr(args, "json", False) is True)
         if hasattr(err, "exit_code"):       # an output that cannot be written: 73/74

@@ -6,6 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..vm.backends import BACKENDS
+
 HELP = "compare the discrete swarm with the continuous reference on a scenario"
 
 
@@ -39,6 +41,10 @@ def add_scenario_arguments(p) -> None:
                    help="overwrite the run's folder if an earlier run wrote it")
     p.add_argument("--path", metavar="DIR", action="append", default=[],
                    help="extra library directory for the program (repeatable)")
+    p.add_argument("--backend", choices=list(BACKENDS), default=None,
+                   help="VM backend of the compiled path: auto (default), interp (the "
+                        "interpreting VM) or fused (the script translated into one "
+                        "function per round); all give the same values")
 
 
 def add_arguments(p) -> None:

@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from ..vm.backends import BACKENDS
+
 HELP = "evaluate a Proto expression or file on devices and print the final values"
 
 _SHOWN = 5   # devices listed before the summary when there are many
@@ -27,6 +29,10 @@ def add_arguments(p) -> None:
                         "(compiler, VM and kernel on the platform); default reference")
     p.add_argument("--seed", type=_count(0, 2**64 - 1), default=0,
                    help="random seed, 0 to 2^64-1 (default 0)")
+    p.add_argument("--backend", choices=list(BACKENDS), default=None,
+                   help="VM backend of the compiled path (--engine vm): auto (default), interp (the "
+                        "interpreting VM) or fused (the script translated into one "
+                        "function per round); all give the same values")
     p.add_argument("--positions", metavar="FILE.csv", help="device positions, columns x,y[,z]")
     p.add_argument("--radius", type=float, help="communication range (default 15)")
     p.add_argument("--platform", default=None,

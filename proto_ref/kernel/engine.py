@@ -125,10 +125,13 @@ def medium_weights(medium, manifold):
     return weights
 
 
-def make_executor(script, rng, trace=None, trace_out=None) -> VMExecutor:
-    """A VM executor for ``script``; ``trace`` = global device ids to print."""
+def make_executor(script, rng, trace=None, trace_out=None, backend=None) -> VMExecutor:
+    """A VM executor for ``script``; ``trace`` = global device ids to print;
+    ``backend`` = the VM backend (``vm.backends``; None: the default)."""
     if trace is None:
-        return VMExecutor(Machine(script, rng))
+        from ..vm.backends import make_machine
+
+        return VMExecutor(make_machine(script, rng, backend=backend))
     # the rows are chosen per batch (VMExecutor._select_trace)
     return VMExecutor(TracingMachine(script, rng, trace_out=trace_out), trace=trace)
 
@@ -150,7 +153,7 @@ def check_trace(trace, n_total: int) -> np.ndarray | None:
 
 
 def _distribution(updates, first_executor, first_script, rng, optimise, n_total, n0, p,
-                  trace=None, trace_out=None):
+                  trace=None, trace_out=None, backend=None):
     """Program versions 0 (the program) and 1.. (``updates``), spread virally."""
     from ..compiler.api import compile_program
     from .distribution import Distribution, Version
@@ -162,7 +165,7 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
     versions = [Version(first_executor, size(first_script))]
     for u in updates:
         sc = u if isinstance(u, isa.Script) else compile_program(u, optimise=optimise)
-        versions.append(Version(make_executor(sc, rng, trace, trace_out), size(sc)))
+        versions.append(Version(make_executor(sc, rng, trace, trace_out, backend), size(sc)))
     sizes = layout(p.name)
     header = sizes["id"] + sizes["timestamp"] + 4          # + version and digest
     dist = Distribution(n_total, versions, p.comm.packet_bytes - header,
@@ -173,7 +176,8 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
-                 period=None, updates=None, trace=None, trace_out=None, watch=()) -> Kernel:
+                 period=None, updates=None, trace=None, trace_out=None, watch=(),
+                 backend=None) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
     from .faults import Schedule
 
@@ -199,7 +203,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         # The VM draws from the caller's generator itself (so on an ideal
         # platform it sees the same stream as the reference); the kernel's
         # own randomness comes from an independent child of it.
-        executor = make_executor(script, rng, trace, trace_out)
+        executor = make_executor(script, rng, trace, trace_out, backend)
     if script is not None:
         # the machine verified the code; the header must also fit this platform
         from ..vm.verify import header_fits
@@ -219,7 +223,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
     dist = None
     if updates is not None:
         dist = _distribution(updates, executor, script, rng, optimise, n_total,
-                             len(positions), p, trace, trace_out)
+                             len(positions), p, trace, trace_out, backend)
     kernel = Kernel(executor, positions, platform=p, radius=float(radius),
                     weights=getattr(medium, "weights", None),
                     weights_fn=medium_weights(medium, manifold), manifold=manifold,
@@ -233,7 +237,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
         record="all", script=None, optimise=True, period=None, updates=None, trace=None,
-        trace_out=None, progress=None, watch=()):
+        trace_out=None, progress=None, watch=(), backend=None):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -262,6 +266,7 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
         watch: global device ids whose every execution (value, probes,
             neighbours, received exports) is kept in ``trace.info["watch"]``
             (``{device: [snapshot, ...]}``, see ``proto_ref.watch``).
+        backend: the VM backend (``vm.backends.BACKENDS``; None: the default).
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -272,7 +277,7 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
                           faults=faults, record=record, script=script, optimise=optimise,
                           period=period, updates=updates, trace=trace, trace_out=trace_out,
-                          watch=watch)
+                          watch=watch, backend=backend)
     trace = kernel.run(int(rounds), progress=progress)
     trace.info["kernel"] = kernel
     return trace

@@ -20,14 +20,14 @@ import numpy as np
 from ..language.errors import PlatformError
 from ..runtime import (RoundInput, RoundRecord, Trace, previous_round_receiver,
                        sensor_reader)
-from .machine import Machine
+from .backends import make_machine
 
 IDEAL_PLATFORMS = ("ideal", "sim")
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, platform: str = "ideal",
         motion=None, record: bool = True, optimise: bool = True, script=None,
-        trace=None, trace_out=None) -> Trace:
+        trace=None, trace_out=None, backend=None) -> Trace:
     """Compile ``program`` and run it on ``medium`` with a perfect kernel.
 
     Args:
@@ -43,6 +43,7 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, platform: s
         script: run this compiled script instead of compiling ``program``.
         trace: device indices whose execution the VM prints.
         trace_out: stream for the trace (default stderr).
+        backend: the VM backend (``vm.backends.BACKENDS``; None: the default).
 
     Returns:
         A ``runtime.Trace`` with engine "vm".
@@ -61,7 +62,7 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, platform: s
         script = compile_program(program, optimise=optimise)
     environment = environment if environment is not None else Environment()
     rng = rng if rng is not None else np.random.default_rng(0)
-    machine = Machine(script, rng, trace=trace, trace_out=trace_out)
+    machine = make_machine(script, rng, backend=backend, trace=trace, trace_out=trace_out)
     period = float(getattr(medium, "period", 1.0))
     out_trace = Trace(engine="vm", info={"period": period, "rounds": rounds,
                                          "platform": platform, "script": script})
@@ -84,4 +85,5 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, platform: s
         if record or k == rounds - 1:
             out_trace.rounds.append(rec)
     out_trace.info["medium"] = medium
+    out_trace.info["machine"] = machine
     return out_trace

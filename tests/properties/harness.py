@@ -77,8 +77,9 @@ def _toml(v) -> str:
 
 def assert_same_traces(text: str, positions, radius: float, rounds: int, *, seed: int = 0,
                        optimise: bool = True, environment=None, motion=None,
-                       scenario=None) -> int:
-    """Reference vs compiled path on the ideal platform, every round.
+                       scenario=None, backend=None) -> int:
+    """Reference vs compiled path on the ideal platform, every round
+    (``backend``: the VM backend, None for the default).
 
     Returns the number of values compared (device-rounds).
     """
@@ -89,7 +90,7 @@ def assert_same_traces(text: str, positions, radius: float, rounds: int, *, seed
     ref = reference.run(program, m, rounds=rounds, environment=env,
                         rng=np.random.default_rng(seed), **kw)
     vm = ideal.run(program, m, rounds=rounds, environment=env,
-                   rng=np.random.default_rng(seed), optimise=optimise, **kw)
+                   rng=np.random.default_rng(seed), optimise=optimise, backend=backend, **kw)
     for k, (r, v) in enumerate(zip(ref.rounds, vm.rounds)):
         ok = same(flat(r.value), flat(v.value))
         if not ok.all():

@@ -1,0 +1,88 @@
+"""Backends of the VM: interchangeable implementations of ``Machine``.
+
+Every backend is a ``Machine`` (same constructor, ``step(RoundInput) ->
+RoundOutput``, ``state``), so a driver (the kernel, the ideal shim) runs any
+of them; they differ only in how a round is executed, never in its result:
+
+* ``interp`` — the interpreting stack VM (``vm.machine``), one numpy
+  operation per instruction; the reference the others are tested against;
+* ``fused``  — the script translated once into one straight-line Python
+  function over whole-batch arrays (``fused.py``), bit-identical to
+  ``interp``; scripts it does not cover run on ``interp``;
+* ``auto``   — ``fused`` (its translation falls back to the interpreter by
+  itself); the interpreter where a trace is asked for.
+
+``make_machine(script, rng, backend=...)`` builds one; ``BACKENDS`` names
+the choices (for ``--backend``), ``available()`` those this install runs;
+``backend=None`` means the process default, ``using(name)`` sets it for a
+block (the CLI's ``--backend`` does, for the command it runs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+from ...language.errors import ScenarioError
+
+BACKENDS = ("auto", "interp", "fused")
+DEFAULT = "auto"
+_current = [DEFAULT]
+
+
+def check(backend: str) -> str:
+    """``backend`` if it names a backend, else a ScenarioError (key ``backend``)."""
+    if backend not in BACKENDS:
+        raise ScenarioError(f"unknown VM backend '{backend}': the backends are "
+                            f"{', '.join(BACKENDS)}", key="backend")
+    return backend
+
+
+def default() -> str:
+    """The backend ``backend=None`` stands for."""
+    return _current[-1]
+
+
+@contextlib.contextmanager
+def using(backend: str | None):
+    """``backend`` as the default inside the block (None: unchanged)."""
+    if backend is None:
+        yield
+        return
+    _current.append(check(backend))
+    try:
+        yield
+    finally:
+        _current.pop()
+
+
+def available() -> tuple:
+    """The concrete backends this install can run (the tests run each)."""
+    return ("interp", "fused")
+
+
+def machine_class(backend: str | None):
+    """The ``Machine`` class of ``backend`` (None: the default)."""
+    from ..machine import Machine
+
+    backend = check(default() if backend is None else backend)
+    if backend == "interp":
+        return Machine
+    from .fused import FusedMachine
+
+    return FusedMachine
+
+
+def make_machine(script, rng=None, *, backend: str | None = None, trace=None,
+                 trace_out=None):
+    """A machine for ``script`` on ``backend``; a traced machine interprets
+    (the trace prints the interpreter's instructions)."""
+    from ..machine import Machine
+
+    cls = machine_class(backend)
+    if trace:
+        cls = Machine
+    return cls(script, rng, trace=trace, trace_out=trace_out)
+
+
+__all__ = ["BACKENDS", "DEFAULT", "available", "check", "default", "machine_class",
+           "make_machine", "using"]

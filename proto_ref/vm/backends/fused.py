@@ -1,0 +1,481 @@
+"""The fused backend: a script translated once into one Python function per round.
+
+The interpreting ``Machine`` pays, on every instruction of every round, a
+Python dispatch, a stack push and pop, the lifting and validity bookkeeping
+of ``vm.values`` and a fresh allocation for every edge-sized temporary.
+``FusedMachine`` translates the script once (per script load) into
+straight-line Python over whole-batch arrays, in which
+
+* the stack is gone: every stack value is a Python local, its kind (local
+  value or neighbourhood field) known at translation time;
+* a local is lifted to the edges once per round however many fields use it
+  (``dt``, a ``let`` variable), constants are built once per round;
+* a field whose neighbours are all present carries no validity array
+  (``None``), so the ANDs of validities and the masking ``where`` of the
+  summaries are skipped: a ``+`` summary then only overwrites the self
+  edges with the identity;
+* edge-sized temporaries of arithmetic and comparisons are written into
+  buffers kept between rounds (``out=``; a field never outlives its round:
+  exports, state and the value are locals), which spares the allocator a
+  fresh mapping (and its page faults) per operation;
+* a comparison consumed only by a min/max/any/all summary stays boolean and
+  is reduced with ``logical_or.reduceat`` instead of being converted to
+  floats and reduced with a float ``maximum.reduceat``.
+
+Every fast path computes the same float operations in the same order as
+the table's implementation it replaces (checked at run time: a value that
+is not a plain float64 column, a tuple for instance, takes the table's
+implementation), so results are bit-identical to the interpreter's.
+
+Scripts with instructions the translation does not cover (functions and
+higher-order primitives, restriction) run on the
+interpreter, as does a traced run. Any exception inside a fused round
+re-runs that batch on the interpreter, which raises the located error the
+interpreter raises (same class, same span) or, should the fused code have
+failed where the interpreter does not, gives the interpreter's result;
+``fallbacks`` counts such rounds.
+"""
+
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...runtime import RoundOutput, resolve_actuations
+from ..isa import Op
+from ..machine import BatchState, Machine
+from . import fused_rt as rt
+
+# Opcodes the translation covers; any other makes the script run on the
+# interpreter (restriction, functions, higher-order primitives).
+_COVERED = {Op.HALT, Op.LIT, Op.LIT_W, Op.LOAD, Op.LOAD_W, Op.STORE, Op.STORE_W, Op.POP,
+            Op.PRIM, Op.PRIM_W, Op.SENSE, Op.ACT, Op.MEASURE, Op.SUMMARY, Op.TIME,
+            Op.NBR, Op.NBR_W, Op.FEEDBACK, Op.FEEDBACK_W, Op.SETSTATE, Op.SETSTATE_W,
+            Op.RANDOM}
+
+_LOCAL, _FIELD = "L", "F"
+
+
+class Uncovered(Exception):
+    """The script uses something the fused translation does not cover."""
+
+
+@dataclass(eq=False)
+class _Val:
+    name: str
+    kind: str                 # _LOCAL or _FIELD
+    uses: int = 0
+    buffered: bool = False    # values live in one of the machine's edge buffers
+    cmp: tuple = None         # (ufunc name, a, b) for a comparison kept boolean
+    lifted: str = None        # name of this local lifted to the edges
+
+
+@dataclass(eq=False)
+class _Node:
+    op: str
+    pc: int
+    args: list
+    out: _Val = None
+    info: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- translation
+
+class _Builder:
+    """Script → list of nodes over named values (the stack resolved)."""
+
+    def __init__(self, script, prims):
+        self.script, self.prims = script, prims
+        self.nodes: list = []
+        self.count = 0
+        self.consts: dict = {}
+        self.dt: _Val | None = None
+        self.random = False      # the script draws from the machine's generator
+
+    def new(self, kind, prefix="v") -> _Val:
+        self.count += 1
+        return _Val(f"{prefix}{self.count}", kind)
+
+    def build(self) -> list:
+        from ..isa import instructions
+
+        stack: list = []
+        env: dict = {}
+        for pc, op, o in instructions(self.script.code):
+            if op not in _COVERED:
+                raise Uncovered(op.name)
+            getattr(self, "op_" + op.name.removesuffix("_W").lower())(pc, o, stack, env)
+            if op is Op.HALT:
+                break
+        return self.nodes
+
+    def emit(self, op, pc, args, kind=None, **info) -> _Val:
+        out = self.new(kind) if kind else None
+        for a in args:
+            a.uses += 1
+        self.nodes.append(_Node(op, pc, list(args), out, info))
+        return out
+
+    @staticmethod
+    def pop(stack, n):
+        if n == 0:
+            return []
+        args = stack[-n:]
+        del stack[-n:]
+        return args
+
+    # -- one method per opcode
+    def op_halt(self, pc, o, stack, env):
+        v = stack[-1]
+        if v.kind != _LOCAL:
+            raise Uncovered("a field as the program's value")
+        self.emit("halt", pc, [v])
+
+    def op_lit(self, pc, o, stack, env):
+        v = self.consts.get(o[0])
+        if v is None:
+            v = self.consts[o[0]] = self.emit("lit", pc, [], _LOCAL, k=o[0])
+        stack.append(v)
+
+    def op_load(self, pc, o, stack, env):
+        if o[0] not in env:
+            raise Uncovered("environment slot read before written")
+        stack.append(env[o[0]])
+
+    def op_store(self, pc, o, stack, env):
+        env[o[0]] = stack.pop()
+
+    def op_pop(self, pc, o, stack, env):
+        stack.pop()
+
+    def op_prim(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        kind = _FIELD if any(a.kind == _FIELD for a in args) else _LOCAL
+        stack.append(self.emit("prim", pc, args, kind, p=p))
+
+    def op_sense(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        if any(a.kind != _LOCAL for a in args):
+            raise Uncovered("a field as a sensor argument")
+        stack.append(self.emit("sense", pc, args, _LOCAL, p=p))
+
+    def op_act(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        if any(a.kind != _LOCAL for a in args):
+            raise Uncovered("a field as an actuator argument")
+        self.emit("act", pc, args, None, p=p, depth=o[2])
+        stack.append(args[0])
+
+    def op_measure(self, pc, o, stack, env):
+        stack.append(self.emit("measure", pc, [], _FIELD, p=self.prims[o[0]], slot=o[1]))
+
+    def op_summary(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        if any(a.kind != _LOCAL for a in args[1:]):
+            raise Uncovered("a field as a summary's extra argument")
+        stack.append(self.emit("summary", pc, args, _LOCAL, p=p))
+
+    def op_time(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        if p.name == "dt":
+            if self.dt is None:
+                self.dt = self.emit("dt", pc, [], _LOCAL)
+            stack.append(self.dt)
+            return
+        if p.impl is None or any(a.kind != _LOCAL for a in args):
+            raise Uncovered(f"time primitive {p.name}")
+        stack.append(self.emit("time", pc, args, _LOCAL, p=p))
+
+    def op_random(self, pc, o, stack, env):
+        p = self.prims[o[0]]
+        args = self.pop(stack, o[1])
+        if any(a.kind != _LOCAL for a in args):
+            raise Uncovered("a field as a random primitive's argument")
+        self.random = True
+        stack.append(self.emit("random", pc, args, _LOCAL, p=p))
+
+    def op_nbr(self, pc, o, stack, env):
+        v = stack.pop()
+        if v.kind != _LOCAL:
+            raise Uncovered("nbr of a field")
+        stack.append(self.emit("nbr", pc, [v], _FIELD, slot=o[0]))
+
+    def op_feedback(self, pc, o, stack, env):
+        v = stack.pop()
+        if v.kind != _LOCAL:
+            raise Uncovered("a field as a feedback's initial value")
+        stack.append(self.emit("feedback", pc, [v], _LOCAL, slot=o[0]))
+
+    def op_setstate(self, pc, o, stack, env):
+        v = stack[-1]
+        if v.kind != _LOCAL:
+            raise Uncovered("a field as a feedback value")
+        self.emit("setstate", pc, [v], None, slot=o[0])
+
+
+_ARITH = {"+": "add", "-": "subtract", "*": "multiply", "/": "true_divide",
+          "max": "maximum", "min": "minimum"}
+_CMP = {"<": "less", "<=": "less_equal", ">": "greater", ">=": "greater_equal",
+        "=": "equal"}
+# summaries the boolean path reduces: name -> (reduction, plus)
+_BOOL_SUMMARIES = {"max-hood": ("max", False), "max-hood+": ("max", True),
+                   "min-hood": ("min", False), "min-hood+": ("min", True),
+                   "any-hood": ("any", False), "any-hood+": ("any", True),
+                   "all-hood": ("all", False), "all-hood+": ("all", True)}
+# summaries of scalar fields the fast path reduces: name -> (ufunc, identity, plus)
+_SUMMARIES = {"max-hood": ("maximum", "-inf", False), "max-hood+": ("maximum", "-inf", True),
+              "min-hood": ("minimum", "inf", False), "min-hood+": ("minimum", "inf", True),
+              "sum-hood": ("add", "0.0", False)}
+
+
+class _Emitter:
+    """Nodes → the source of ``_round(M, inp)``."""
+
+    def __init__(self, nodes, prims):
+        self.nodes, self.prims = nodes, prims
+        self.lines: list = []
+        self.n_buffers = 0
+        self.n_bool_buffers = 0
+        self.globals: dict = {"np": np, "rt": rt}
+
+    def line(self, text):
+        self.lines.append("    " + text)
+
+    def const(self, obj, prefix):
+        name = f"_{prefix}{len(self.globals)}"
+        self.globals[name] = obj
+        return name
+
+    def buffer(self) -> str:
+        self.n_buffers += 1
+        return str(self.n_buffers - 1)
+
+    def bool_buffer(self) -> str:
+        self.n_bool_buffers += 1
+        return str(self.n_bool_buffers - 1)
+
+    def on_edges(self, v: _Val) -> tuple:
+        """(values name, validity name) of an argument of a field operation."""
+        if v.kind == _FIELD:
+            return v.name, v.name + "_k"
+        if v.lifted is None:
+            v.lifted = "E_" + v.name
+            self.line(f"{v.lifted} = rt.lift(M, {v.name})")
+        return v.lifted, "None"
+
+    def source(self) -> str:
+        body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n"]
+        for node in self.nodes:
+            getattr(self, "n_" + node.op)(node)
+        return "\n".join(body + self.lines) + "\n"
+
+    # -- one method per node kind
+    def n_halt(self, node):
+        self.line(f"return {node.args[0].name}")
+
+    def n_lit(self, node):
+        c = self.const(self._script.constants[node.info["k"]], "c")
+        self.line(f"{node.out.name} = rt.constant({c}, n)")
+
+    def n_dt(self, node):
+        self.line(f"{node.out.name} = np.array(inp.dt, dtype=float)")
+
+    def n_time(self, node):
+        impl = self.const(node.info["p"].impl, "f")
+        args = ", ".join(a.name for a in node.args)
+        self.line(f"{node.out.name} = {impl}(inp.dt, {args})" if args else
+                  f"{node.out.name} = {impl}(inp.dt)")
+
+    def n_random(self, node):
+        impl = self.const(node.info["p"].impl, "f")
+        args = ", ".join(a.name for a in node.args) or "np.zeros(n)"
+        self.line(f"{node.out.name} = {impl}(M.rng, {args})")
+
+    def n_sense(self, node):
+        name = node.info["p"].name
+        args = "".join(a.name + ", " for a in node.args)
+        self.line(f"{node.out.name} = inp.sensors({name!r}, ({args}))")
+
+    def n_act(self, node):
+        p = self.const(node.info["p"], "p")
+        args = "".join(a.name + ", " for a in node.args)
+        self.line(f"rt.act(M, {p}, {node.info['depth']}, ({args}))")
+
+    def n_measure(self, node):
+        impl = self.const(node.info["p"].impl, "f")
+        o = node.out.name
+        self.line(f"{o} = {impl}(hood)")
+        self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
+
+    def n_nbr(self, node):
+        o = node.out.name
+        self.line(f"{o}, {o}_k = rt.nbr(M, inp, {node.info['slot']}, {node.args[0].name})")
+
+    def n_feedback(self, node):
+        self.line(f"{node.out.name} = rt.feedback(M, {node.info['slot']}, "
+                  f"{node.args[0].name})")
+
+    def n_setstate(self, node):
+        self.line(f"M.new_state[{node.info['slot']}] = ({node.args[0].name}, M.mask)")
+
+    def n_prim(self, node):
+        p, o, args = node.info["p"], node.out, node.args
+        impl = self.const(p.impl, "f")
+        if o.kind == _LOCAL:
+            names = ", ".join(a.name for a in args)
+            if p.name in _ARITH and len(args) >= 2:
+                self.line(f"{o.name} = rt.arith(np.{_ARITH[p.name]}, {impl}, None, "
+                          f"{names})")
+            else:
+                self.line(f"{o.name} = {impl}({names})")
+            return
+        edges = [self.on_edges(a) for a in args]
+        vals = ", ".join(e[0] for e in edges)
+        oks = [e[1] for e in edges]
+        if p.name == "mux" and len(args) == 3:
+            self.line(f"{o.name}_k = rt.mux_valid({edges[0][0]}, {', '.join(oks)})")
+        else:
+            self.line(f"{o.name}_k = rt.both({', '.join(oks)})" if len(oks) > 1 else
+                      f"{o.name}_k = {oks[0]}")
+        if p.name in _CMP and len(args) == 2 and self._bool_consumer(o):
+            o.cmp = (_CMP[p.name], impl, vals)
+            self.line(f"{o.name}_b, {o.name} = rt.compare_bool(M, {self.bool_buffer()}, "
+                      f"np.{_CMP[p.name]}, {impl}, {vals})")
+            return
+        if p.name in _ARITH and len(args) >= 2:
+            o.buffered = True
+            self.line(f"{o.name} = rt.arith(np.{_ARITH[p.name]}, {impl}, "
+                      f"M.buf({self.buffer()}), {vals})")
+        elif p.name in _CMP and len(args) == 2:
+            o.buffered = True
+            self.line(f"{o.name} = rt.compare(M, {self.bool_buffer()}, "
+                      f"M.buf({self.buffer()}), np.{_CMP[p.name]}, {impl}, {vals})")
+        else:
+            self.line(f"{o.name} = {impl}({vals})")
+
+    def _bool_consumer(self, v: _Val) -> bool:
+        if v.uses != 1:
+            return False
+        for node in self.nodes:
+            if node.op == "summary" and node.args and node.args[0] is v:
+                return node.info["p"].name in _BOOL_SUMMARIES and len(node.args) == 1
+        return False
+
+    def n_summary(self, node):
+        p, o, args = node.info["p"], node.out, node.args
+        impl = self.const(p.impl, "f")
+        f = args[0]
+        fv, fk = self.on_edges(f)
+        rest = "".join(", " + a.name for a in args[1:])
+        if f.cmp is not None:
+            how, plus = _BOOL_SUMMARIES[p.name]
+            self.line(f"{o.name} = rt.summary_bool(M, {how!r}, {plus}, {fv}_b, {fk}, "
+                      f"{impl}, {fv})")
+        elif p.name in _SUMMARIES and len(args) == 1:
+            ufunc, ident, plus = _SUMMARIES[p.name]
+            own = f.buffered and f.uses == 1
+            self.line(f"{o.name} = rt.summary(M, np.{ufunc}, float({ident!r}), {plus}, "
+                      f"{own}, {impl}, {fv}, {fk})")
+        else:
+            self.line(f"{o.name} = rt.summary_generic(M, {impl}, {fv}, {fk}{rest})")
+
+
+def translate(script, prims):
+    """``(function, buffers, bool buffers, source, draws)`` of a script, or
+    raise ``Uncovered``."""
+    builder = _Builder(script, prims)
+    nodes = builder.build()
+    em = _Emitter(nodes, prims)
+    em._script = script
+    src = em.source()
+    namespace = dict(em.globals)
+    exec(compile(src, f"<fused {script.filename}>", "exec"), namespace)  # noqa: S102
+    return namespace["_round"], em.n_buffers, em.n_bool_buffers, src, builder.random
+
+
+# ---------------------------------------------------------------- the machine
+
+class FusedMachine(Machine):
+    """A ``Machine`` whose rounds run the script's fused translation.
+
+    Same constructor, same ``step(RoundInput) -> RoundOutput``, same
+    ``state``; ``covered`` tells whether the script was translated
+    (otherwise every round runs on the interpreter), ``fallbacks`` how many
+    rounds were re-run on the interpreter.
+    """
+
+    backend = "fused"
+
+    def __init__(self, script, rng=None, *, trace=None, trace_out=None):
+        super().__init__(script, rng, trace=trace, trace_out=trace_out)
+        self.fallbacks = 0
+        self.fused_rounds = 0
+        self._buffers: list = []
+        self._bool_buffers: list = []
+        try:
+            self._fn, nb, nbb, self.fused_source, self._draws = translate(script, self.prims)
+        except Uncovered as e:
+            self._fn, nb, nbb, self.fused_source, self._draws = None, 0, 0, None, False
+            self.uncovered = str(e)
+        else:
+            self.uncovered = None
+        self._n_buf, self._n_bool = nb, nbb
+
+    @property
+    def covered(self) -> bool:
+        return self._fn is not None
+
+    def buf(self, i: int) -> np.ndarray:
+        """Edge buffer ``i`` (float64) for this batch's edges."""
+        b = self._buffers[i]
+        return b[: self.n_edges]
+
+    def bool_buf(self, i: int) -> np.ndarray:
+        b = self._bool_buffers[i]
+        return b[: self.n_edges]
+
+    def _prepare(self, inp) -> None:
+        hood = inp.hood
+        e = hood.n_edges
+        if self._n_buf and (not self._buffers or self._buffers[0].shape[0] < e):
+            self._buffers = [np.empty(e) for _ in range(self._n_buf)]
+        if self._n_bool and (not self._bool_buffers or self._bool_buffers[0].shape[0] < e):
+            self._bool_buffers = [np.empty(e, dtype=bool) for _ in range(self._n_bool)]
+        self.inp, self.hood, self.n, self.rows = inp, hood, hood.n, hood.n
+        self.n_edges = e
+        self.hood_info = rt.hood_info(self, hood)
+        self.self_idx = self.hood_info.self_idx
+        self.first = (np.asarray(inp.first, dtype=bool) if inp.first is not None
+                      else np.zeros(hood.n, dtype=bool))
+        self.mask = np.ones(hood.n, dtype=bool)
+        self.exports, self.new_state, self.actuations = {}, {}, []
+        self.fn_depth = 0
+
+    def step(self, inp):
+        if self._fn is None or self.trace or inp.hood.n == 0:
+            return super().step(inp)
+        # a round re-run on the interpreter must draw the same random numbers
+        saved = self.rng.bit_generator.state if self._draws else None
+        try:
+            self._prepare(inp)
+            with np.errstate(all="ignore"):
+                value = self._fn(self, inp)
+                actuators = resolve_actuations(self.actuations, self.n)
+        except Exception:   # noqa: BLE001 - the interpreter gives the located error
+            self.fallbacks += 1
+            if saved is not None:
+                self.rng.bit_generator.state = saved
+            return super().step(inp)
+        self.fused_rounds += 1
+        self.state = BatchState(self.new_state)
+        return RoundOutput(value=value, exports=self.exports, actuators=actuators)
+
+
+__all__ = ["FusedMachine", "translate", "Uncovered"]

@@ -1,0 +1,250 @@
+"""Run-time helpers of the fused backend (``fused.py``): what its generated
+code calls. Each does what the interpreter's handler does (``vm.machine``),
+for the statically known kinds of its arguments, with the fast paths the
+module docstring of ``fused`` describes; a value a fast path does not take
+(a tuple, an integer array) goes to the table's implementation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...runtime import (Actuation, constant, mux_validity, probe_channel,  # noqa: F401
+                        select, take)
+from ..values import assign, assign_in_place
+
+_F64 = np.dtype(np.float64)
+
+
+class HoodInfo:
+    """What the fused code needs of a neighbourhood, computed once per hood
+    structure (drivers that keep a topology between rounds hand the same
+    ``indptr``/``is_self`` arrays back)."""
+
+    def __init__(self, hood):
+        self.indptr, self.is_self = hood.indptr, hood.is_self
+        is_self = np.asarray(hood.is_self, dtype=bool)
+        indptr = np.asarray(hood.indptr, dtype=np.int64)
+        self.self_idx = np.flatnonzero(is_self)
+        self.self_src = np.asarray(hood.src)[self.self_idx]
+        self.notself = ~is_self
+        deg = np.diff(indptr)
+        self.nonempty = deg > 0
+        self.all_nonempty = bool(self.nonempty.all())
+        self.any_nonempty = bool(self.nonempty.any())
+        self.starts = indptr[:-1]
+        self.starts_ne = indptr[:-1][self.nonempty]
+        selfs = np.zeros(deg.size, dtype=np.int64)
+        if self.self_idx.size:
+            np.add.at(selfs, self.self_src, 1)
+        self.has_other = (deg - selfs) > 0
+        self.ones = np.ones(is_self.shape[0], dtype=bool)
+        self.ones.flags.writeable = False
+
+
+def hood_info(m, hood) -> HoodInfo:
+    memo = m.__dict__.setdefault("_hood_memo", {})
+    key = (id(hood.indptr), id(hood.is_self))
+    hit = memo.get(key)
+    if hit is not None and hit.indptr is hood.indptr and hit.is_self is hood.is_self:
+        return hit
+    if len(memo) >= 64:
+        memo.clear()
+    info = memo[key] = HoodInfo(hood)
+    return info
+
+
+def _plain(*vs) -> bool:
+    """All plain float64 columns of one length (what a fast path takes)."""
+    shape = None
+    for v in vs:
+        if type(v) is not np.ndarray or v.dtype != _F64 or v.ndim != 1:
+            return False
+        if shape is None:
+            shape = v.shape
+        elif v.shape != shape:
+            return False
+    return True
+
+
+def lift(m, v):
+    """A local over the edges (``take`` by ``hood.src``, as ``Machine.edges_of``)."""
+    return take(v, m.hood.src)
+
+
+def both(*ks):
+    """Validity of a pointwise operation on fields: the AND of its
+    arguments' (None: every neighbour present)."""
+    out = None
+    for k in ks:
+        if k is None:
+            continue
+        out = k if out is None else out & k
+    return out
+
+
+def mux_valid(test, kt, ka, kb):
+    if kt is None and ka is None and kb is None:
+        return None
+    out = mux_validity(test, (kt, ka, kb))
+    return None if out.all() else out
+
+
+def presence(m, inp, slot):
+    """Export an empty value in ``slot``; validity of the edges whose
+    neighbour's export arrived (the self edge always), None if all."""
+    m.exports[slot] = ((), m.mask)
+    got = inp.received(slot)
+    e = m.n_edges
+    g = None if got is None else got[1]
+    if (g is not None and getattr(inp.received, "fresh", False)
+            and type(g) is np.ndarray and g.dtype == np.bool_ and g.shape == (e,)):
+        valid = g
+    else:
+        valid = np.zeros(e, dtype=bool)
+        if g is not None:
+            valid |= np.asarray(g, dtype=bool)
+    valid[m.self_idx] = True
+    return None if valid.all() else valid
+
+
+def nbr(m, inp, slot, value):
+    """``(values, validity)`` of ``(nbr value)``, as ``machine._nbr``."""
+    m.exports[slot] = (value, m.mask)
+    info = m.hood_info
+    idx = info.self_idx
+    own = take(value, info.self_src)
+    got = inp.received(slot)
+    fresh = getattr(inp.received, "fresh", False)
+    if got is None or got[0] is None:
+        vals = take(value, m.hood.src)
+        valid = np.zeros(m.n_edges, dtype=bool)
+        fresh = False
+    else:
+        vals, valid = got
+        valid = valid if fresh else np.array(valid, dtype=bool, copy=True)
+    vals = assign_in_place(vals, idx, own) if fresh else assign(vals, idx, own)
+    valid[idx] = True
+    return vals, (None if valid.all() else valid)
+
+
+def feedback(m, slot, init):
+    prev = m.state.slots.get(slot)
+    if prev is None:
+        return init
+    keep = prev[1] & m.mask & ~m.first
+    return select(keep, prev[0], init, pad=True)
+
+
+def act(m, p, depth, args):
+    value = args[0] if len(args) == 1 else tuple(args)
+    name = p.name
+    if name == "probe" and len(args) == 2:
+        channel = probe_channel(args[1])
+        if channel is not None:
+            name, value = f"probe:{channel}", args[0]
+    m.actuations.append(Actuation(name, depth, len(m.actuations), value, m.mask, p.null))
+
+
+def arith(ufunc, impl, out, *args):
+    """An n-ary ``+ - * / max min``: left to right as ``functools.reduce`` of
+    the table's binary operation, into ``out`` (an edge buffer) if given."""
+    if not _plain(*args) or (out is not None and out.shape != args[0].shape):
+        return impl(*args)
+    if out is None:
+        out = ufunc(args[0], args[1])
+    else:
+        ufunc(args[0], args[1], out=out)
+    for c in args[2:]:
+        ufunc(out, c, out=out)
+    return out
+
+
+def compare_bool(m, bi, ufunc, impl, a, b):
+    """A comparison over edges kept boolean for the summary that consumes it:
+    ``(bool values, None)``, or ``(None, float values)`` off the fast path."""
+    if _plain(a, b) and a.shape[0] == m.n_edges:
+        out = m.bool_buf(bi)
+        ufunc(a, b, out=out)
+        return out, None
+    return None, impl(a, b)
+
+
+def compare(m, bi, out, ufunc, impl, a, b):
+    if _plain(a, b) and a.shape == out.shape:
+        bb = m.bool_buf(bi)
+        ufunc(a, b, out=bb)
+        np.copyto(out, bb)
+        return out
+    return impl(a, b)
+
+
+def _or_segments(m, x):
+    """Per point, whether any of its edges holds true."""
+    info = m.hood_info
+    if info.all_nonempty:
+        return np.logical_or.reduceat(x, info.starts)
+    out = np.zeros(m.n, dtype=bool)
+    if info.any_nonempty:
+        out[info.nonempty] = np.logical_or.reduceat(x, info.starts_ne)
+    return out
+
+
+def _reduce_segments(m, ufunc, x, ident):
+    """``hood._segment_reduce`` with the hood's segments found once."""
+    info = m.hood_info
+    if info.all_nonempty:
+        return ufunc.reduceat(x, info.starts)
+    out = np.full(m.n, ident, dtype=np.float64)
+    if info.any_nonempty:
+        out[info.nonempty] = ufunc.reduceat(x, info.starts_ne)
+    return out
+
+
+def summary_generic(m, impl, vals, k, *rest):
+    return impl(vals, m.hood, m.hood_info.ones if k is None else k, *rest)
+
+
+def summary(m, ufunc, ident, plus, own, impl, vals, k):
+    """min/max/sum-hood(+) of a scalar field: the table's ``where`` and
+    ``reduceat`` on the same values, the mask skipped where all are present."""
+    if not _plain(vals) or vals.shape[0] != m.n_edges:
+        return summary_generic(m, impl, vals, k)
+    info = m.hood_info
+    if k is None:
+        if plus:
+            x = vals if own else vals.copy()
+            x[info.self_idx] = ident
+        else:
+            x = vals
+    else:
+        ok = k & info.notself if plus else k
+        x = np.where(ok, vals, ident)
+    return _reduce_segments(m, ufunc, x, ident)
+
+
+def summary_bool(m, how, plus, b, k, impl, fvals):
+    """min/max/any/all-hood(+) of a comparison kept boolean (``b``, this
+    summary's own buffer): the same 0.0/1.0 (or identity) per point as the
+    table's float reduction, by ``logical_or.reduceat``."""
+    if b is None:
+        return summary_generic(m, impl, fvals, k)
+    info = m.hood_info
+    has = None
+    if how in ("max", "min"):
+        if k is None:
+            has = info.has_other if plus else info.nonempty
+        else:
+            has = _or_segments(m, k & info.notself if plus else k)
+    if how in ("min", "all"):
+        np.logical_not(b, out=b)         # a present edge that fails the test
+    if k is not None:
+        np.logical_and(b, k, out=b)
+    if plus:
+        b[info.self_idx] = False
+    hit = _or_segments(m, b)
+    if how in ("min", "all"):
+        hit = ~hit
+    out = hit.astype(np.float64)
+    if has is not None:
+        out[~has] = -np.inf if how == "max" else np.inf
+    return out

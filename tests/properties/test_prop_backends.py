@@ -1,0 +1,83 @@
+"""Backends: every VM backend is the interpreter, bit for bit.
+
+Claim: on generated programs (the typed generator, library calls included,
+and the untyped mixed-shape one) every backend of ``vm.backends`` gives the
+interpreting VM's trace exactly — every value, actuator and driven mask of
+every round, same bits — or the same located error (class, message, span).
+With the adequacy property (run on the default backend, and here on every
+other one) every backend computes what the program means.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+
+import proto_ref
+from proto_ref.language.errors import ProtoError
+from proto_ref.vm import ideal
+from proto_ref.vm.backends import available, default
+
+from .harness import assert_same_traces, medium_for
+from .strategies import Flags, budget, programs, small_scenarios
+from .test_prop_mixed_shapes import mixed
+
+OTHERS = [b for b in available() if b != "interp"]
+NOT_DEFAULT = [b for b in available() if b != default() and not (default() == "auto"
+                                                                   and b == "fused")]
+
+
+def _bits(v):
+    if isinstance(v, tuple):
+        return [x for e in v for x in _bits(e)]
+    a = np.asarray(v, dtype=float)
+    return [(a.shape, a.tobytes())]
+
+
+def _trace(text, sc, backend):
+    try:
+        tr = ideal.run(proto_ref.parse(text), medium_for(sc.positions(), sc.radius, sc),
+                       rounds=sc.rounds, rng=np.random.default_rng(sc.seed), backend=backend)
+    except ProtoError as e:
+        return ("error", type(e).__name__, e.message, e.span)
+    return [(_bits(r.value), sorted((k, _bits(v), m.tobytes())
+                                    for k, (v, m) in r.actuators.items()))
+            for r in tr.rounds]
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+@budget(80)
+@given(programs(Flags(library=True)), small_scenarios(max_devices=40))
+def test_backend_is_the_interpreter(backend, prog, sc):
+    """Claim: backend trace == interpreter trace, bit for bit (or the same error)."""
+    text, _ = prog
+    assert _trace(text, sc, backend) == _trace(text, sc, "interp"), text
+
+
+def _outcome(text, backend):
+    try:
+        return proto_ref.evaluate(text, engine="vm", platform="ideal", devices=4, rounds=3,
+                                  seed=7, radius=60.0, backend=backend)
+    except ProtoError as e:
+        return (type(e).__name__, e.message, e.span)
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+@budget(80)
+@given(mixed())
+def test_backend_mixed_shapes(backend, text):
+    """Claim: on untyped shapes (errors included) a backend is the interpreter."""
+    a, b = _outcome(text, backend), _outcome(text, "interp")
+    assert repr(a) == repr(b), text
+
+
+@pytest.mark.parametrize("backend", NOT_DEFAULT)
+@budget(60)
+@given(programs(Flags(library=True)), small_scenarios())
+def test_adequacy_on_other_backends(backend, prog, sc):
+    """Claim: adequacy (VM on ideal == reference) holds on the backends the
+    default-backend properties do not run."""
+    text, _ = prog
+    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, scenario=sc,
+                       backend=backend)
