@@ -30,7 +30,8 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=_count(0, 2**64 - 1), default=0,
                    help="random seed, 0 to 2^64-1 (default 0)")
     p.add_argument("--backend", choices=list(BACKENDS), default=None,
-                   help="VM backend of the compiled path (--engine vm): auto (default), interp (the "
+                   help="VM backend of the compiled path (--engine vm): auto (default), "
+                        "interp (the "
                         "interpreting VM) or fused (the script translated into one "
                         "function per round); all give the same values")
     p.add_argument("--positions", metavar="FILE.csv", help="device positions, columns x,y[,z]")
