@@ -570,19 +570,26 @@ class Kernel:
             pkt = np.where(got, script_pkt[q], -1)[any_]
             self.fresh_program(self.distribution.heard(j[any_], tx[q[any_]], pkt, t))
         q, j = q[ok], j[ok]
-        s = tx[q]
         loc = self.localiser
+        # measurements are drawn in link order (the random stream's order)
         if self.platform.localisation.coordinates == "global":
             fix = loc.gps(self.positions[tx])
             vec = fix[q]   # the sender's global fix; made relative at the receiver's execution
         else:
-            vec = loc.measure(self.positions[s] - self.positions[j])
+            pos = self.positions
+            vec = loc.measure(np.take(pos, tx[q], axis=0) - np.take(pos, j, axis=0))
+        # The table takes the messages by receiver, each receiver's in arrival
+        # order (a stable sort: admission is unchanged), so its lookups and
+        # writes run in entry order.
+        by = np.argsort(j, kind="stable")
+        q, j, vec = q[by], j[by], np.take(vec, by, axis=0)
+        s = tx[q]
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it.
         period = self.clocks.period[s]
-        gap = 2 * (self.backoff.interval(s) + 1) * period
+        gap = 2 * (self.backoff.interval(tx)[q] + 1) * period
         expires = t + np.maximum(self.platform.neighbours.timeout, gap)
-        payload = {key: (self.outbox.blocks[key][s], self.outbox.valid[key][s])
+        payload = {key: (_rows_of(self.outbox.blocks[key], s), self.outbox.valid[key][s])
                    for key in self.outbox.keys()}
         stored = self.table.receive(j, s, t, self.outbox_stamp[s], expires, vec,
                                     self.est_weight[s], payload)
@@ -833,6 +840,16 @@ class Kernel:
             t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
             self.advance(t_end)
         self.recorder.emit_complete(final=True)
+
+
+def _rows_of(block: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``block[idx]`` of an (n, w) block; one column by a 1-D take, none not at all."""
+    w = block.shape[1]
+    if w == 0:
+        return np.zeros((len(idx), 0))
+    if w == 1:
+        return np.take(block[:, 0], idx)[:, None]
+    return np.take(block, idx, axis=0)
 
 
 def _edge_value(values, e: int):

@@ -55,11 +55,19 @@ class NeighbourTable:
 
     @property
     def receiver(self) -> np.ndarray:
-        return self.code // self.n
+        return self._split()[0]
 
     @property
     def sender(self) -> np.ndarray:
-        return self.code % self.n
+        return self._split()[1]
+
+    def _split(self):
+        """(receiver, sender) of every entry, kept while the entry array is."""
+        hit = getattr(self, "_split_memo", None)
+        if hit is None or hit[0] is not self.code:
+            r, s = np.divmod(self.code, self.n)
+            hit = self._split_memo = (self.code, r, s)
+        return hit[1], hit[2]
 
     def entries_of(self, rows: np.ndarray):
         """(indptr over rows, entry indices) of the tables of devices ``rows``."""
@@ -91,7 +99,7 @@ class NeighbourTable:
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
         m = len(receiver)
-        where = self.lookup(receiver, sender)
+        where = self.lookup(receiver, sender)   # (fastest when the messages come by receiver)
         known = where >= 0
         admit = ~known
         if not math.isinf(self.capacity) and admit.any():
@@ -108,12 +116,13 @@ class NeighbourTable:
         fields = {"heard": np.full(m, float(t)), "expires": expires, "stamp": stamp,
                   "vec": vec, "weight": weight}
         self._ensure_keys(payload)
-        k = where[known]
+        every = bool(known.all())
+        k = where if every else where[known]
         for name, v in fields.items():
-            self.cols[name][k] = np.asarray(v)[known]
+            _put_rows(self.cols[name], k, _rows_where(np.asarray(v), known, every))
         for key, (block, valid) in self._full_payload(payload, m).items():
-            self.data[key][0][k] = block[known]
-            self.data[key][1][k] = valid[known]
+            _set_rows(self.data[key][0], k, block, known, every)
+            self.data[key][1][k] = _rows_where(valid, known, every)
         if admit.any():
             self._insert(receiver[admit] * self.n + sender[admit],
                          {name: np.asarray(v)[admit] for name, v in fields.items()},
@@ -139,9 +148,22 @@ class NeighbourTable:
         """Merge new entries into the sorted arrays (an insertion, not a re-sort)."""
         order = np.argsort(codes, kind="stable")
         at = np.searchsorted(self.code, codes[order])
+        # where the new and the old entries land in the merged arrays
+        # (np.insert's rule: a new entry goes before the old entry at ``at``),
+        # computed once for every column
+        a = len(codes)
+        size = self.size + a
+        new_at = at + np.arange(a)
+        old_at = np.arange(self.size) + np.searchsorted(at, np.arange(self.size), side="right")
+        new_rows = order
 
-        def merged(a, b):
-            return np.insert(a, at, b[order], axis=0)
+        def merged(old, new):
+            out = np.empty((size,) + old.shape[1:], dtype=old.dtype)
+            if out.ndim == 2 and out.shape[1] == 0:
+                return out
+            _put_rows(out, new_at, np.take(new, new_rows, axis=0))
+            _put_rows(out, old_at, old)
+            return out
 
         self.code = merged(self.code, codes)
         for name in self.cols:
@@ -157,13 +179,13 @@ class NeighbourTable:
         if not mask.any():
             return
         np.subtract.at(self.count, self.code[mask] // self.n, 1)
-        keep = ~mask
-        self.code = self.code[keep]
+        keep = np.flatnonzero(~mask)   # one index for every column: np.take copies rows
+        self.code = np.take(self.code, keep)
         for name in self.cols:
-            self.cols[name] = self.cols[name][keep]
+            self.cols[name] = np.take(self.cols[name], keep, axis=0)
         for key in self.data:
             b, v = self.data[key]
-            self.data[key] = (b[keep], v[keep])
+            self.data[key] = (np.take(b, keep, axis=0), np.take(v, keep))
 
     def expire(self, t: float, rows=None) -> int:
         """Drop entries not heard within their timeout (of ``rows``' tables, or all)."""
@@ -187,6 +209,31 @@ class NeighbourTable:
             return None, np.zeros(len(entries), dtype=bool)
         b, v = self.data[key]
         return b[entries], v[entries]
+
+
+def _put_rows(out: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
+    """``out[idx] = values`` over rows; a 2-D array column by column (1-D
+    scatters are several times cheaper than a 2-D fancy assignment)."""
+    if out.ndim == 1:
+        out[idx] = values
+        return
+    for c in range(out.shape[1]):
+        out[:, c][idx] = values[:, c]
+
+
+def _rows_where(v: np.ndarray, known: np.ndarray, every: bool) -> np.ndarray:
+    return v if every else v[known]
+
+
+def _set_rows(block: np.ndarray, k: np.ndarray, values: np.ndarray, known: np.ndarray,
+              every: bool) -> None:
+    """``block[k] = values[known]`` for a (E, w) block; a one-column block by
+    its column (a 1-D gather and scatter, several times cheaper than 2-D), an
+    empty one (a measure's presence) not at all."""
+    w = block.shape[1]
+    if w == 0:
+        return
+    _put_rows(block, k, values if every else values[known])
 
 
 # ------------------------------------------------------------ measurement
