@@ -47,6 +47,7 @@ class Clocks:
             self._fire_at = self.snap(self.scheduled())
             self._send_at = self.snap(self.send_at)
             return
+        idx = _index(idx)
         t = self.phase[idx] + self.count[idx] * self.period[idx]
         t = np.where(self.running[idx] & (self.count[idx] < self.limit[idx]), t, np.inf)
         self._fire_at[idx] = self.snap(t)
@@ -116,6 +117,7 @@ class Clocks:
         its own clock, 0 at its first. Without a tick the interval is the
         device's period exactly (no rounding from ``k * period`` sums).
         """
+        idx = _index(idx)
         first = self.count[idx] == 0
         if self.spec.tick <= 0:
             interval = self.period[idx]
@@ -131,3 +133,15 @@ class Clocks:
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf
         self._send_at[idx] = np.inf
+
+
+def _index(idx):
+    """A slice for a contiguous range of devices (the whole swarm firing): the
+    same rows, read and written without a gather."""
+    from .store import spans
+
+    if isinstance(idx, np.ndarray) and idx.ndim == 1 and idx.dtype.kind in "iu":
+        sl = spans(idx)
+        if sl is not None:
+            return sl
+    return idx
