@@ -4,6 +4,7 @@ settings and gather them in DIR/results.csv (resumable)."""
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 HELP = "run a grid of comparisons (a sweep file) into one table, resumably"
@@ -33,6 +34,26 @@ def add_arguments(p) -> None:
     p.add_argument("--plot", metavar="METRIC:AXIS", action="append", default=[],
                    help="draw METRIC against AXIS with its spread over seeds (repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+@contextmanager
+def term_as_interrupt():
+    """``kill PID`` stops a sweep as Ctrl-C does: the finished cells are
+    filed, the table of what is done is written, the workers are shut down."""
+    import signal
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, stop)
+    except ValueError:              # not the main thread (a sweep called from one)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def executor_kwargs(args) -> dict:
@@ -112,8 +133,10 @@ def run(args) -> int:
     spec = load_sweep(args.sweep)
     check_plots(args.plot, [])                 # the syntax now, the columns once run
     try:
-        result = run_sweep(spec, args.out, force=args.force, redo=args.redo,
-                           progress=CellProgress(quiet=args.quiet), **executor_kwargs(args))
+        with term_as_interrupt():
+            result = run_sweep(spec, args.out, force=args.force, redo=args.redo,
+                               progress=CellProgress(quiet=args.quiet),
+                               **executor_kwargs(args))
     except KeyboardInterrupt:
         print(f"interrupted: the finished cells are kept in {args.out}; the same command "
               "resumes", file=sys.stderr)

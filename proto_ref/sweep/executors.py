@@ -10,6 +10,7 @@ optional extra ``proto-ref[dask]``.
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass
 
@@ -40,6 +41,14 @@ class Executor:
     def make(cls, executor=None, *, workers=None, scheduler=None, dask_local=None):
         if isinstance(executor, Executor):
             return executor
+        for value, flag in ((workers, "--workers"), (dask_local, "--dask-local")):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or value < 1):
+                raise ExecutorError("expected a whole number of workers of at least "
+                                    f"1, got {value!r}", flag)
+        if scheduler is not None and dask_local is not None:
+            raise ExecutorError("give --scheduler (a running cluster) or --dask-local (start "
+                                "one), not both", "--dask-local")
         kind = executor or ("dask" if scheduler or dask_local else "pool")
         if kind not in EXECUTORS:
             raise ExecutorError(f"unknown executor '{kind}'", "--executor",
@@ -94,9 +103,51 @@ def _pool(tasks, workers: int):
     method = "fork" if threading.active_count() == 1 and \
         "fork" in mp.get_all_start_methods() else "forkserver"
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                               mp_context=mp.get_context(method))
+                               mp_context=mp.get_context(method),
+                               initializer=watch_parent, initargs=(os.getpid(),))
     futures = {pool.submit(run_task, t): t for t in tasks}
     return _drain(pool, futures)
+
+
+PARENT_CHECK_S = 1.0
+
+
+def watch_parent(sweep: int) -> None:
+    """In a pool worker: exit once the sweep's process (pid ``sweep``) is
+    gone. A killed sweep (SIGKILL, a lost terminal) would otherwise leave
+    its workers computing cells nobody files (a rerun resumes without
+    them). Under fork the worker is reparented; under forkserver its parent
+    is the server, which outlives the sweep, so the sweep itself is watched."""
+    import signal
+    import threading
+    import time
+
+    # a forked worker inherits the sweep's SIGTERM handler: a worker stopped
+    # by the pool simply ends
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent and _alive(sweep):
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="proto-ref-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rsplit(") ", 1)[1][:1] not in ("Z", "X")
+    except (OSError, IndexError):
+        return True           # no /proc: kill(0) is all there is
 
 
 def _drain(pool, futures):
@@ -108,6 +159,12 @@ def _drain(pool, futures):
                 yield fut.result()
             except Exception as e:       # noqa: BLE001 — a broken worker is the cell's error
                 yield _failed(futures[fut], e)
+    except BaseException:
+        # stopped before the end (Ctrl-C, kill): the running cells' work is
+        # lost anyway, so stop their workers now rather than wait for them
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -134,9 +191,7 @@ def _dask(tasks, scheduler, dask_local):
                                     "--scheduler", hint="start one with: dask scheduler; dask worker "
                                     "<address>") from None
         else:
-            cluster = distributed.LocalCluster(n_workers=int(dask_local), threads_per_worker=1,
-                                               processes=True, host="127.0.0.1",
-                                               dashboard_address=None)
+            cluster = _local_cluster(distributed, int(dask_local))
             client = distributed.Client(cluster)
     except ValueError as e:
         raise ExecutorError(f"bad Dask scheduler address '{scheduler}': {e}",
@@ -145,6 +200,18 @@ def _dask(tasks, scheduler, dask_local):
     futures = {client.submit(run_task, t, key=f"proto-ref-cell-{t.id}-{t.index}",
                              pure=False): t for t in tasks}
     return _dask_drain(distributed, client, cluster, futures)
+
+
+def _local_cluster(distributed, n: int):
+    try:
+        return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address=None,
+                                        silence_logs=logging.ERROR)
+    except (RuntimeError, OSError) as e:
+        raise ExecutorError(f"cannot start a Dask LocalCluster of {n} workers: {e}",
+                            "--dask-local", hint="from a Python script, run the sweep under "
+                            "if __name__ == '__main__': (Dask's workers re-import the "
+                            "script)") from None
 
 
 def _dask_drain(distributed, client, cluster, futures):

@@ -178,7 +178,23 @@ def _start(args, env):
                             stderr=subprocess.DEVNULL)
 
 
+def test_a_dask_scheduler_over_tcp_gives_the_serial_table(serial, tmp_path):
+    """The Dask executor against a scheduler at a tcp:// address (an
+    in-process cluster, one worker thread: cheap; the test below runs
+    separate processes)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        result = run_sweep(TINY, tmp_path, scheduler=address)
+    assert result.computed == 4 and not result.failed
+    assert _csv(tmp_path) == _csv(serial[1])
+
+
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("PROTO_REF_SLOW"), reason="set PROTO_REF_SLOW=1 (~40 s)")
 def test_a_dask_cluster_of_two_worker_processes_gives_the_serial_table(serial, tmp_path):
     pytest.importorskip("distributed")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get(
@@ -205,15 +221,72 @@ def test_a_dask_cluster_of_two_worker_processes_gives_the_serial_table(serial, t
         result = run_sweep(TINY, tmp_path / "out", scheduler=address)
         assert result.computed == 4 and not result.failed
         assert _csv(tmp_path / "out") == _csv(serial[1])
+        local = run_sweep(TINY, tmp_path / "local", dask_local=2)     # --dask-local 2
+        assert _csv(tmp_path / "local") == _csv(serial[1]) and local.computed == 4
     finally:
-        for p in procs[::-1]:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:     # a worker still closing: stop it
-                p.kill()
-                p.wait(timeout=20)
+        # the workers first: a worker whose scheduler is gone first retries
+        # its goodbye for many seconds
+        for group in (procs[1:], procs[:1]):
+            for p in group:
+                p.terminate()
+            for p in group:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:     # still closing: stop it
+                    p.kill()
+                    p.wait(timeout=20)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(x) for x in text.split()]
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] in "ZX"
+    except (OSError, IndexError):
+        return True
+
+
+def test_a_killed_sweep_stops_its_workers_and_resumes_without_recomputing(serial, tmp_path):
+    """A real interruption: the CLI sweep on a pool is killed (SIGKILL, no
+    chance to clean up) once its first cell is filed; its workers stop by
+    themselves, and a rerun reads back every filed cell and completes the
+    same table."""
+    import signal
+
+    f = tmp_path / "s.toml"
+    f.write_text(TINY)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get(
+        "PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-m", "proto_ref", "sweep", str(f), "-o", str(out),
+                             "-j", "2", "--quiet"], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not list((out / "cells").glob("*.json")) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        workers = _children(proc.pid)
+        proc.send_signal(signal.SIGKILL)
+        assert proc.wait(timeout=20) == -signal.SIGKILL
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 10           # the workers watch their parent each second
+    while not all(_gone(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert all(_gone(w) for w in workers), "a killed sweep's pool workers kept running"
+    filed = {p.name: p.stat().st_mtime_ns for p in (out / "cells").glob("*.json")}
+    assert 1 <= len(filed) < 4
+    resumed = run_sweep(f, out, executor="serial")
+    assert (resumed.cached, resumed.computed) == (len(filed), 4 - len(filed))
+    assert all((out / "cells" / n).stat().st_mtime_ns == t for n, t in filed.items())
+    assert _csv(out) == _csv(serial[1])
 
 
 def test_a_run_sweep_tabulates_the_swarm_alone(tmp_path):
@@ -233,3 +306,18 @@ def test_parquet_beside_the_csv_when_pyarrow_is_there(serial, tmp_path):
     write_table(tmp_path, serial[0].rows, serial[0].axes)
     table = pq.read_table(tmp_path / "results.parquet").to_pylist()
     assert [r["seed"] for r in table] == [0, 1, 0, 1]
+
+
+@pytest.mark.parametrize("kwargs, flag", [
+    ({"workers": 0}, "--workers"), ({"workers": -1}, "--workers"),
+    ({"dask_local": 0}, "--dask-local"), ({"dask_local": -2}, "--dask-local"),
+    ({"dask_local": 2, "scheduler": "tcp://127.0.0.1:8786"}, "--dask-local"),
+    ({"executor": "dask"}, "--executor"), ({"executor": "gpu"}, "--executor"),
+])
+def test_executor_flags_are_checked_before_anything_runs(tmp_path, kwargs, flag):
+    from proto_ref.sweep.executors import ExecutorError
+
+    with pytest.raises(ExecutorError) as e:
+        run_sweep(TINY, tmp_path, **kwargs)
+    assert e.value.span.file == flag
+    assert not list(tmp_path.glob("cells/*.json"))
