@@ -90,7 +90,7 @@ class VMExecutor:
                 slots[key] = (value, valid)
         self.machine.state = self._BatchState(slots)
         inp = RoundInput(t=batch.t, dt=batch.dt, hood=batch.hood, sensors=batch.sensors,
-                         received=batch.received, first=batch.first)
+                         received=_received(batch), first=batch.first)
         out = self.machine.step(inp)
         new = self.machine.state.slots
         for key in set(keys) | set(new):
@@ -100,6 +100,19 @@ class VMExecutor:
             else:
                 batch.drop_state(key)
         return out
+
+
+def _received(batch):
+    """The batch's ``received``, as the function the kernel made when that says
+    its arrays are new on every call (``fresh``: the VM may then write the
+    self edges in place instead of copying every field); a bound method
+    cannot carry the flag."""
+    from .kernel import DeviceBatch
+
+    inner = getattr(batch, "_received", None)
+    if getattr(inner, "fresh", False) and type(batch).received is DeviceBatch.received:
+        return inner
+    return batch.received
 
 
 def medium_weights(medium, manifold):

@@ -23,8 +23,11 @@ from .harness import assert_same_traces, medium_for
 from .strategies import Flags, budget, programs, small_scenarios
 from .test_prop_mixed_shapes import mixed
 
-OTHERS = [b for b in available() if b != "interp"]
-NOT_DEFAULT = [b for b in available() if b != default() and not (default() == "auto"
+# numba compiles a kernel per summary of each generated program (about a
+# second each): it runs fewer examples
+OTHERS = [b for b in available() if b not in ("interp", "numba")]
+JIT = [b for b in available() if b == "numba"]
+NOT_DEFAULT = [b for b in OTHERS + ["interp"] if b != default() and not (default() == "auto"
                                                                    and b == "fused")]
 
 
@@ -51,6 +54,15 @@ def _trace(text, sc, backend):
 @given(programs(Flags(library=True)), small_scenarios(max_devices=40))
 def test_backend_is_the_interpreter(backend, prog, sc):
     """Claim: backend trace == interpreter trace, bit for bit (or the same error)."""
+    text, _ = prog
+    assert _trace(text, sc, backend) == _trace(text, sc, "interp"), text
+
+
+@pytest.mark.parametrize("backend", JIT)
+@budget(12)
+@given(programs(Flags(library=True)), small_scenarios(max_devices=40))
+def test_jit_backend_is_the_interpreter(backend, prog, sc):
+    """Claim: the numba backend's trace == the interpreter's, bit for bit."""
     text, _ = prog
     assert _trace(text, sc, backend) == _trace(text, sc, "interp"), text
 

@@ -76,6 +76,29 @@ def test_backend_names():
         make_machine(compile_program(parse("1")), backend="gpu")
 
 
+def test_numba_backend_needs_numba():
+    from proto_ref.vm.backends import have_numba
+
+    if have_numba():
+        pytest.skip("numba is installed here")
+    with pytest.raises(ScenarioError, match="proto-ref\\[fast\\]"):
+        make_machine(compile_program(parse("(min-hood (nbr 1))")), backend="numba")
+
+
+def test_numba_kernels_are_used():
+    from proto_ref.vm.backends.jit import JitMachine
+
+    pytest.importorskip("numba")
+    script = compile_program(parse("(distance-to (< (vlen (coord)) 0.25))"))
+    m = JitMachine(script)
+    assert m.covered and m.fused_source.count("rt_jit_ready") == 2
+    tr = ideal.run(None, make_medium(60, 3), rounds=6, script=script, backend="numba")
+    ref = ideal.run(None, make_medium(60, 3), rounds=6, script=script, backend="interp")
+    assert tr.info["machine"].fallbacks == 0
+    for a, b in zip(tr.rounds, ref.rounds):
+        assert_identical(a.value, b.value)
+
+
 @pytest.mark.parametrize("backend", OTHERS)
 @pytest.mark.parametrize("name", sorted(CALLS))
 def test_library_program_identical(name, backend):

@@ -9,8 +9,12 @@ of them; they differ only in how a round is executed, never in its result:
 * ``fused``  — the script translated once into one straight-line Python
   function over whole-batch arrays (``fused.py``), bit-identical to
   ``interp``; scripts it does not cover run on ``interp``;
-* ``auto``   — ``fused`` (its translation falls back to the interpreter by
-  itself); the interpreter where a trace is asked for.
+* ``numba``  — ``fused`` with each min/max/any/all summary's edge work
+  compiled by numba into one loop (``jit.py``; the optional extra
+  ``pip install 'proto-ref[fast]'``);
+* ``auto``   — ``numba`` on batches of at least 2^14 edges where numba is
+  installed (kernels compiled on first use), else ``fused``; the
+  interpreter where a trace is asked for.
 
 ``make_machine(script, rng, backend=...)`` builds one; ``BACKENDS`` names
 the choices (for ``--backend``), ``available()`` those this install runs;
@@ -24,7 +28,7 @@ import contextlib
 
 from ...language.errors import ScenarioError
 
-BACKENDS = ("auto", "interp", "fused")
+BACKENDS = ("auto", "interp", "fused", "numba")
 DEFAULT = "auto"
 _current = [DEFAULT]
 
@@ -55,9 +59,17 @@ def using(backend: str | None):
         _current.pop()
 
 
+def have_numba() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def available() -> tuple:
     """The concrete backends this install can run (the tests run each)."""
-    return ("interp", "fused")
+    return ("interp", "fused", "numba") if have_numba() else ("interp", "fused")
 
 
 def machine_class(backend: str | None):
@@ -67,6 +79,10 @@ def machine_class(backend: str | None):
     backend = check(default() if backend is None else backend)
     if backend == "interp":
         return Machine
+    if backend == "numba" or (backend == "auto" and have_numba()):
+        from .jit import AutoMachine, JitMachine
+
+        return JitMachine if backend == "numba" else AutoMachine
     from .fused import FusedMachine
 
     return FusedMachine

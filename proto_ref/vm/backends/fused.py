@@ -53,7 +53,7 @@ from . import fused_rt as rt
 _COVERED = {Op.HALT, Op.LIT, Op.LIT_W, Op.LOAD, Op.LOAD_W, Op.STORE, Op.STORE_W, Op.POP,
             Op.PRIM, Op.PRIM_W, Op.SENSE, Op.ACT, Op.MEASURE, Op.SUMMARY, Op.TIME,
             Op.NBR, Op.NBR_W, Op.FEEDBACK, Op.FEEDBACK_W, Op.SETSTATE, Op.SETSTATE_W,
-            Op.RANDOM}
+            Op.RANDOM, Op.PRESENT}
 
 _LOCAL, _FIELD = "L", "F"
 
@@ -201,6 +201,11 @@ class _Builder:
         self.random = True
         stack.append(self.emit("random", pc, args, _LOCAL, p=p))
 
+    def op_present(self, pc, o, stack, env):
+        v = stack[-1]
+        if v.kind == _LOCAL:      # (a field is left as it is, as the interpreter does)
+            stack[-1] = self.emit("present", pc, [v], _FIELD, slot=o[0])
+
     def op_nbr(self, pc, o, stack, env):
         v = stack.pop()
         if v.kind != _LOCAL:
@@ -244,9 +249,10 @@ class _Emitter:
         self.n_buffers = 0
         self.n_bool_buffers = 0
         self.globals: dict = {"np": np, "rt": rt}
+        self.indent = "    "
 
     def line(self, text):
-        self.lines.append("    " + text)
+        self.lines.append(self.indent + text)
 
     def const(self, obj, prefix):
         name = f"_{prefix}{len(self.globals)}"
@@ -272,9 +278,16 @@ class _Emitter:
 
     def source(self) -> str:
         body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n"]
+        self.prepare()
         for node in self.nodes:
-            getattr(self, "n_" + node.op)(node)
+            self.node(node)
         return "\n".join(body + self.lines) + "\n"
+
+    def prepare(self) -> None:
+        """Hook: a subclass plans before emitting (``jit`` finds its regions)."""
+
+    def node(self, node) -> None:
+        getattr(self, "n_" + node.op)(node)
 
     # -- one method per node kind
     def n_halt(self, node):
@@ -312,6 +325,12 @@ class _Emitter:
         impl = self.const(node.info["p"].impl, "f")
         o = node.out.name
         self.line(f"{o} = {impl}(hood)")
+        self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
+
+    def n_present(self, node):
+        o = node.out.name
+        vals, _ = self.on_edges(node.args[0])
+        self.line(f"{o} = {vals}")
         self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
 
     def n_nbr(self, node):
@@ -387,12 +406,12 @@ class _Emitter:
             self.line(f"{o.name} = rt.summary_generic(M, {impl}, {fv}, {fk}{rest})")
 
 
-def translate(script, prims):
+def translate(script, prims, emitter=None):
     """``(function, buffers, bool buffers, source, draws)`` of a script, or
     raise ``Uncovered``."""
     builder = _Builder(script, prims)
     nodes = builder.build()
-    em = _Emitter(nodes, prims)
+    em = (emitter or _Emitter)(nodes, prims)
     em._script = script
     src = em.source()
     namespace = dict(em.globals)
@@ -420,13 +439,17 @@ class FusedMachine(Machine):
         self._buffers: list = []
         self._bool_buffers: list = []
         try:
-            self._fn, nb, nbb, self.fused_source, self._draws = translate(script, self.prims)
+            self._fn, nb, nbb, self.fused_source, self._draws = translate(
+                script, self.prims, self._emitter())
         except Uncovered as e:
             self._fn, nb, nbb, self.fused_source, self._draws = None, 0, 0, None, False
             self.uncovered = str(e)
         else:
             self.uncovered = None
         self._n_buf, self._n_bool = nb, nbb
+
+    def _emitter(self):
+        return _Emitter
 
     @property
     def covered(self) -> bool:

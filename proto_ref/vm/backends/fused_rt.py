@@ -37,8 +37,8 @@ class HoodInfo:
         if self.self_idx.size:
             np.add.at(selfs, self.self_src, 1)
         self.has_other = (deg - selfs) > 0
-        self.ones = np.ones(is_self.shape[0], dtype=bool)
-        self.ones.flags.writeable = False
+        self.ones = np.ones(is_self.shape[0], dtype=bool)   # (read only by convention:
+        # a read-only array would be another type to numba, compiled again)
 
 
 def hood_info(m, hood) -> HoodInfo:

@@ -1,0 +1,361 @@
+"""The numba backend: the fused translation with each summary's edge work
+compiled into one loop (optional: ``pip install 'proto-ref[fast]'``).
+
+In the fused numpy code a summary such as ``(min-hood+ (+ (nbr d)
+(nbr-range)))`` is still a numpy pass per operation over the edges (the
+addition, the mask, the ``reduceat``), each reading and writing an
+edge-sized array. Here the *region* of a summary — its field argument and,
+recursively, every pointwise field operation that feeds only it — becomes
+one numba-compiled function that visits each device's edges once, computes
+the expression per edge in registers (a local operand is read at the
+device's row: no lift to the edges) and reduces as it goes.
+
+Same results: the per-edge expression does the table's float operations in
+the table's order (n-ary operators fold left to right; ``max``/``min`` keep
+numpy's NaN rule; comparisons give 1.0/0.0; ``error_model="numpy"`` so a
+division by zero is inf/nan, never an exception), and the reduction is the
+table's ``where`` + ``reduceat`` done sequentially (the identity where a
+neighbour is absent, the first edge starting the accumulator). One
+difference is possible: numpy's vectorised ``minimum``/``maximum``
+reductions may pick either zero among equal ``0.0``/``-0.0``; this loop
+keeps the earlier one, so a min/max-hood whose extremum is a zero of both
+signs may differ in the sign of that zero (equal as numbers). Only min/max,
+any/all summaries are compiled: ``sum-hood`` and ``int-hood`` keep numpy's
+pairwise summation on the fused path.
+
+Regions whose operands turn out not to be plain float columns (tuples) run
+the fused numpy code for that round. Kernels are compiled once per distinct
+source and cached on disk (``PROTO_REF_NUMBA_CACHE``, default
+``~/.cache/proto-ref/numba``), so a later process loads them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import fused as F
+from . import fused_rt as rt
+
+try:                       # optional dependency
+    import numba  # noqa: F401
+    HAVE_NUMBA = True
+except ImportError:        # pragma: no cover - depends on the install
+    HAVE_NUMBA = False
+
+# pointwise operations a region computes per edge: name -> (min args, max args)
+_OPS = {"+": (2, None), "-": (1, None), "*": (2, None), "/": (1, None), "max": (2, None),
+        "min": (2, None), "<": (2, 2), "<=": (2, 2), ">": (2, 2), ">=": (2, 2), "=": (2, 2),
+        "abs": (1, 1), "not": (1, 1)}
+# summaries compiled: name -> (reduction, plus)
+_SUMMARIES = {"min-hood": ("min", False), "min-hood+": ("min", True),
+              "max-hood": ("max", False), "max-hood+": ("max", True),
+              "any-hood": ("any", False), "any-hood+": ("any", True),
+              "all-hood": ("all", False), "all-hood+": ("all", True)}
+_IDENT = {"min": "np.inf", "max": "-np.inf"}
+
+
+def _expr(name: str, a: list) -> str:
+    """The per-edge expression of one operation on operand names ``a``."""
+    if name in ("+", "*") or (name in ("-", "/") and len(a) > 1):
+        out = a[0]
+        for x in a[1:]:
+            out = f"({out} {name} {x})"
+        return out
+    if name == "-":
+        return f"(-{a[0]})"
+    if name == "/":
+        return f"(1.0 / {a[0]})"
+    if name in ("max", "min"):
+        out = a[0]
+        for x in a[1:]:
+            # numpy's maximum/minimum: the first if it wins or is nan, else the second
+            out = f"_{name}({out}, {x})"
+        return out
+    if name in ("<", "<=", ">", ">="):
+        return f"(1.0 if {a[0]} {name} {a[1]} else 0.0)"
+    if name == "=":
+        return f"(1.0 if {a[0]} == {a[1]} else 0.0)"
+    if name == "abs":
+        return f"abs({a[0]})"
+    return f"(1.0 if {a[0]} == 0.0 else 0.0)"          # not
+
+
+_PRELUDE = '''import numpy as np
+from numba import njit
+
+
+@njit(inline="always")
+def _max(a, b):
+    return a if (a >= b or a != a) else b
+
+
+@njit(inline="always")
+def _min(a, b):
+    return a if (a <= b or a != a) else b
+
+'''
+
+
+class _Region:
+    def __init__(self, root, how, plus):
+        self.root, self.how, self.plus = root, how, plus
+        self.interior: list = []      # nodes in program order
+        self.fields: list = []        # field leaves (values over edges)
+        self.locals: list = []        # local leaves (read at the device's row)
+
+    def kernel_source(self, producer) -> str:
+        """The numba source of the region's kernel (``_kernel``)."""
+        names = {}
+        for j, v in enumerate(self.fields):
+            names[id(v)] = f"f{j}[e]"
+        for j, v in enumerate(self.locals):
+            names[id(v)] = f"l{j}[i]"
+        body = []
+        for k, node in enumerate(self.interior):
+            args = [names[id(a)] for a in node.args]
+            body.append(f"t{k} = {_expr(node.info['p'].name, args)}")
+            names[id(node.out)] = f"t{k}"
+        value = names[id(self.root.args[0])]
+        params = (["indptr", "is_self"] + [f"f{j}" for j in range(len(self.fields))]
+                  + [f"k{j}" for j in range(len(self.fields))]
+                  + [f"l{j}" for j in range(len(self.locals))])
+        ok = " and ".join(f"k{j}[e]" for j in range(len(self.fields))) or "True"
+        if self.plus:
+            ok = f"(not is_self[e]) and {ok}"
+        ind = " " * 16
+        lines = [f"@njit(error_model='numpy', cache=True, nogil=True)",
+                 f"def _kernel({', '.join(params)}):",
+                 "    n = indptr.shape[0] - 1",
+                 "    out = np.empty(n)",
+                 "    for i in range(n):"]
+        if self.how in ("min", "max"):
+            # starting from the identity and skipping absent edges is the
+            # table's where + reduceat: op(ident, x) is x, op(r, ident) is r
+            # (nan included), so the fold over a segment is the same
+            ident = _IDENT[self.how]
+            lines += [f"        r = {ident}",
+                      "        for e in range(indptr[i], indptr[i + 1]):",
+                      f"            if {ok}:",
+                      *[ind + b for b in body],
+                      f"{ind}r = _{self.how}(r, {value})",
+                      "        out[i] = r"]
+        else:     # any / all: over the present edges, of value != 0
+            hit, miss = ("1.0", "0.0") if self.how == "any" else ("0.0", "1.0")
+            test = "!=" if self.how == "any" else "=="
+            lines += [f"        r = {miss}",
+                      "        for e in range(indptr[i], indptr[i + 1]):",
+                      f"            if {ok}:",
+                      *[ind + b for b in body],
+                      f"{ind}if {value} {test} 0.0:",
+                      f"{ind}    r = {hit}",
+                      f"{ind}    break",
+                      "        out[i] = r"]
+        lines.append("    return out")
+        return _PRELUDE + "\n".join(lines) + "\n"
+
+
+_KERNELS: dict = {}
+
+
+def _cache_dir() -> Path:
+    d = os.environ.get("PROTO_REF_NUMBA_CACHE")
+    return Path(d) if d else Path.home() / ".cache" / "proto-ref" / "numba"
+
+
+def load_kernel(source: str):
+    """The compiled kernel of ``source`` (a module file in the cache
+    directory, so numba's own cache keeps the machine code between runs)."""
+    hit = _KERNELS.get(source)
+    if hit is not None:
+        return hit
+    digest = hashlib.sha1(source.encode("utf-8")).hexdigest()[:20]
+    d = _cache_dir()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        path = d / f"k{digest}.py"
+        if not path.exists() or path.read_text(encoding="utf-8") != source:
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(source, encoding="utf-8")
+            os.replace(tmp, path)
+        name = f"proto_ref_kernel_{digest}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod        # numba's cache finds the module by name
+        spec.loader.exec_module(mod)
+        fn = mod._kernel
+    except OSError:                     # no writable cache: compile in memory
+        ns: dict = {}
+        exec(compile(source.replace("cache=True", "cache=False"), "<numba kernel>",  # noqa: S102
+                     "exec"), ns)
+        fn = ns["_kernel"]
+    _KERNELS[source] = fn
+    return fn
+
+
+def warm(fn, n_fields: int, n_locals: int) -> None:
+    """Compile ``fn`` for the argument types every round passes."""
+    indptr = np.zeros(2, dtype=np.int64)
+    indptr[1] = 1
+    fn(indptr, np.ones(1, dtype=bool), *[np.zeros(1)] * n_fields,
+       *[np.ones(1, dtype=bool)] * n_fields, *[np.zeros(1)] * n_locals)
+
+
+class _JitEmitter(F._Emitter):
+    """The fused emitter, with each compilable summary region as one kernel call."""
+
+    def prepare(self) -> None:
+        producer = {id(n.out): n for n in self.nodes if n.out is not None}
+        self.regions: dict = {}           # id(summary node) -> _Region
+        self.absorbed: set = set()        # ids of nodes computed inside a region
+        self.kernels: list = []
+        for node in self.nodes:
+            if node.op != "summary" or len(node.args) != 1:
+                continue
+            how = _SUMMARIES.get(node.info["p"].name)
+            if how is None or node.args[0].kind != F._FIELD:
+                continue
+            region = _Region(node, *how)
+            self._grow(region, node.args[0], producer)
+            region.interior.sort(key=self.nodes.index)
+            self.regions[id(node)] = region
+            self.absorbed.update(id(n) for n in region.interior)
+
+    def _grow(self, region, v, producer):
+        node = producer.get(id(v))
+        if (v.kind == F._FIELD and node is not None and node.op == "prim"
+                and node.info["p"].name in _OPS and v.uses == 1
+                and _OPS[node.info["p"].name][0] <= len(node.args)
+                and (_OPS[node.info["p"].name][1] is None
+                     or len(node.args) <= _OPS[node.info["p"].name][1])
+                and id(node) not in self.absorbed):
+            if node not in region.interior:
+                region.interior.append(node)
+            for a in node.args:
+                self._grow(region, a, producer)
+            return
+        leaves = region.fields if v.kind == F._FIELD else region.locals
+        if not any(x is v for x in leaves):
+            leaves.append(v)
+
+    def node(self, node) -> None:
+        if id(node) in self.absorbed:
+            return
+        region = self.regions.get(id(node))
+        if region is None:
+            return super().node(node)
+        src = region.kernel_source(None)
+        fn = load_kernel(src) if self.compile_now else None
+        k = self.const(_Lazy(src, fn, len(region.fields), len(region.locals)), "k")
+        fields = ", ".join(v.name for v in region.fields)
+        locs = ", ".join(v.name for v in region.locals)
+        self.line(f"if rt_jit_ready(M, ({fields}{',' if fields else ''}), "
+                  f"({locs}{',' if locs else ''})):")
+        call = ", ".join(x for x in (
+            "M.hood_info.indptr_i64", "M.hood_info.is_self_b", fields,
+            ", ".join(f"rt_ones(M, {v.name}_k)" for v in region.fields), locs) if x)
+        self.line(f"    {node.out.name} = {k}.fn({call})")
+        self.line("else:")
+        # the fused numpy code of the region, for a round whose operands are not plain
+        saved = {id(v): v.lifted for v in region.locals}
+        saved_indent = self.indent
+        self.indent += "    "
+        for n in region.interior:
+            super().node(n)
+        super().node(node)
+        self.indent = saved_indent
+        for v in region.locals:
+            v.lifted = saved[id(v)]
+
+
+class _Lazy:
+    """A region's kernel, compiled on first use (``auto``) or at load (``numba``)."""
+
+    def __init__(self, source, fn, n_fields, n_locals):
+        self.source, self._fn = source, fn
+        self.n_fields, self.n_locals = n_fields, n_locals
+
+    @property
+    def fn(self):
+        if self._fn is None:
+            self._fn = load_kernel(self.source)
+        return self._fn
+
+
+def _jit_ready(m, fields, locals_) -> bool:
+    """Whether a region's operands are what its kernel takes (plain columns)."""
+    if not m.use_jit:
+        return False
+    e, n = m.n_edges, m.n
+    for v in fields:
+        if type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (e,):
+            return False
+    for v in locals_:
+        if type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (n,):
+            return False
+    return m.hood_info.indptr_i64 is not None
+
+
+def _ones(m, k):
+    return m.hood_info.ones if k is None else k
+
+
+class JitMachine(F.FusedMachine):
+    """The fused machine with compiled summary regions (``backend="numba"``).
+
+    ``min_edges``: batches with fewer edges run the fused numpy code (a
+    kernel's call costs more than numpy's passes there); 0 always compiles.
+    """
+
+    backend = "numba"
+    min_edges = 0
+    compile_at_load = True
+
+    def _emitter(self):
+        compile_now = self.compile_at_load
+
+        class Emitter(_JitEmitter):
+            pass
+        Emitter.compile_now = compile_now
+        return Emitter
+
+    def __init__(self, script, rng=None, *, trace=None, trace_out=None):
+        if not HAVE_NUMBA:
+            from ...language.errors import ScenarioError
+
+            raise ScenarioError("the numba backend needs numba: pip install "
+                                "'proto-ref[fast]'", key="backend")
+        super().__init__(script, rng, trace=trace, trace_out=trace_out)
+        if self._fn is not None:
+            g = self._fn.__globals__
+            g["rt_jit_ready"], g["rt_ones"] = _jit_ready, _ones
+            if self.compile_at_load:
+                for obj in list(g.values()):
+                    if isinstance(obj, _Lazy):
+                        warm(obj.fn, obj.n_fields, obj.n_locals)
+
+    def _prepare(self, inp) -> None:
+        super()._prepare(inp)
+        info = self.hood_info
+        if not hasattr(info, "is_self_b"):
+            info.is_self_b = np.ascontiguousarray(info.is_self, dtype=bool)
+            ip = np.asarray(info.indptr)
+            info.indptr_i64 = ip if ip.dtype == np.int64 else None
+        self.use_jit = self.n_edges >= self.min_edges
+
+
+class AutoMachine(JitMachine):
+    """``auto`` with numba installed: kernels compiled lazily, used only on
+    batches of at least ``min_edges`` edges (below, the fused numpy code)."""
+
+    backend = "auto"
+    min_edges = 1 << 14
+    compile_at_load = False
+
+
+__all__ = ["HAVE_NUMBA", "JitMachine", "AutoMachine", "load_kernel"]
