@@ -109,8 +109,10 @@ class _Region:
         self.fields: list = []        # field leaves (values over edges)
         self.locals: list = []        # local leaves (read at the device's row)
 
-    def kernel_source(self, producer) -> str:
-        """The numba source of the region's kernel (``_kernel``)."""
+    def kernel_source(self, present) -> str:
+        """The numba source of the region's kernel (``_kernel``) for fields whose
+        validity arrays are ``present`` (a tuple of bools: a field whose every
+        neighbour is present passes none, and its test is not compiled in)."""
         names = {}
         for j, v in enumerate(self.fields):
             names[id(v)] = f"f{j}[e]"
@@ -123,11 +125,12 @@ class _Region:
             names[id(node.out)] = f"t{k}"
         value = names[id(self.root.args[0])]
         params = (["indptr", "is_self"] + [f"f{j}" for j in range(len(self.fields))]
-                  + [f"k{j}" for j in range(len(self.fields))]
+                  + [f"k{j}" for j in range(len(self.fields)) if present[j]]
                   + [f"l{j}" for j in range(len(self.locals))])
-        ok = " and ".join(f"k{j}[e]" for j in range(len(self.fields))) or "True"
+        tests = ([f"k{j}[e]" for j in range(len(self.fields)) if present[j]])
         if self.plus:
-            ok = f"(not is_self[e]) and {ok}"
+            tests.insert(0, "not is_self[e]")
+        ok = " and ".join(tests) or "True"
         ind = " " * 16
         lines = [f"@njit(error_model='numpy', cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
@@ -198,12 +201,12 @@ def load_kernel(source: str):
     return fn
 
 
-def warm(fn, n_fields: int, n_locals: int) -> None:
+def warm(fn, n_fields: int, n_valids: int, n_locals: int) -> None:
     """Compile ``fn`` for the argument types every round passes."""
     indptr = np.zeros(2, dtype=np.int64)
     indptr[1] = 1
     fn(indptr, np.ones(1, dtype=bool), *[np.zeros(1)] * n_fields,
-       *[np.ones(1, dtype=bool)] * n_fields, *[np.zeros(1)] * n_locals)
+       *[np.ones(1, dtype=bool)] * n_valids, *[np.zeros(1)] * n_locals)
 
 
 class _JitEmitter(F._Emitter):
@@ -249,17 +252,18 @@ class _JitEmitter(F._Emitter):
         region = self.regions.get(id(node))
         if region is None:
             return super().node(node)
-        src = region.kernel_source(None)
-        fn = load_kernel(src) if self.compile_now else None
-        k = self.const(_Lazy(src, fn, len(region.fields), len(region.locals)), "k")
+        k = self.const(_Lazy(region), "k")
+        if self.compile_now:
+            k_obj = self.globals[k]
+            for present in {(False,) * len(region.fields), (True,) * len(region.fields)}:
+                k_obj.variant(present)
         fields = ", ".join(v.name for v in region.fields)
         locs = ", ".join(v.name for v in region.locals)
         self.line(f"if rt_jit_ready(M, ({fields}{',' if fields else ''}), "
                   f"({locs}{',' if locs else ''})):")
-        call = ", ".join(x for x in (
-            "M.hood_info.indptr_i64", "M.hood_info.is_self_b", fields,
-            ", ".join(f"rt_ones(M, {v.name}_k)" for v in region.fields), locs) if x)
-        self.line(f"    {node.out.name} = {k}.fn({call})")
+        valids = ", ".join(f"{v.name}_k" for v in region.fields)
+        self.line(f"    {node.out.name} = {k}.call(M, ({fields}{',' if fields else ''}), "
+                  f"({valids}{',' if valids else ''}), ({locs}{',' if locs else ''}))")
         self.line("else:")
         # the fused numpy code of the region, for a round whose operands are not plain
         saved = {id(v): v.lifted for v in region.locals}
@@ -274,17 +278,27 @@ class _JitEmitter(F._Emitter):
 
 
 class _Lazy:
-    """A region's kernel, compiled on first use (``auto``) or at load (``numba``)."""
+    """A region's kernels, one per pattern of absent validity arrays, each
+    compiled on first use (``auto``) or at load (``numba``, the patterns of
+    a first round and of a round where every neighbour is present)."""
 
-    def __init__(self, source, fn, n_fields, n_locals):
-        self.source, self._fn = source, fn
-        self.n_fields, self.n_locals = n_fields, n_locals
+    def __init__(self, region):
+        self.region = region
+        self.n_fields, self.n_locals = len(region.fields), len(region.locals)
+        self.kernels: dict = {}
 
-    @property
-    def fn(self):
-        if self._fn is None:
-            self._fn = load_kernel(self.source)
-        return self._fn
+    def variant(self, present: tuple):
+        fn = self.kernels.get(present)
+        if fn is None:
+            fn = self.kernels[present] = load_kernel(self.region.kernel_source(present))
+            warm(fn, self.n_fields, sum(present), self.n_locals)
+        return fn
+
+    def call(self, m, fields, valids, locals_):
+        present = tuple(k is not None for k in valids)
+        info = m.hood_info
+        return self.variant(present)(info.indptr_i64, info.is_self_b, *fields,
+                                     *[k for k in valids if k is not None], *locals_)
 
 
 def _jit_ready(m, fields, locals_) -> bool:
@@ -299,10 +313,6 @@ def _jit_ready(m, fields, locals_) -> bool:
         if type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (n,):
             return False
     return m.hood_info.indptr_i64 is not None
-
-
-def _ones(m, k):
-    return m.hood_info.ones if k is None else k
 
 
 class JitMachine(F.FusedMachine):
@@ -332,12 +342,7 @@ class JitMachine(F.FusedMachine):
                                 "'proto-ref[fast]'", key="backend")
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
         if self._fn is not None:
-            g = self._fn.__globals__
-            g["rt_jit_ready"], g["rt_ones"] = _jit_ready, _ones
-            if self.compile_at_load:
-                for obj in list(g.values()):
-                    if isinstance(obj, _Lazy):
-                        warm(obj.fn, obj.n_fields, obj.n_locals)
+            self._fn.__globals__["rt_jit_ready"] = _jit_ready
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)
