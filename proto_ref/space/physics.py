@@ -7,8 +7,12 @@ at its maximum speed, and integrated over the step; then
 * walls: a ``hard`` wall stops a body — it advances along its step only as
   far as stays inside the manifold (the same rule as the reference's
   ``Motion``, so an ideal platform moves exactly as the reference does); a
-  ``repel`` wall stops it the same way and then pushes a body within one
-  radius of the wall half a radius away from it;
+  ``slide`` wall stops the step the same way and then lets the rest of it
+  go on axis by axis, so a body pressed against a wall slides along it (as
+  MIT Proto's simulator bodies do against its walls, which push back only
+  along their normal) instead of sticking where it hit; a ``repel`` wall
+  stops it as ``hard`` does and then pushes a body within one radius of the
+  wall half a radius away from it;
 * bump skirt: bodies never overlap. Overlapping pairs (found with a
   cKDTree) are pushed apart along their line of centres, a few relaxation
   passes per step, so robots slide past each other instead of passing
@@ -69,6 +73,25 @@ def keep_inside(manifold, start: np.ndarray, step: np.ndarray) -> np.ndarray:
     return start + lo[:, None] * step
 
 
+def slide_inside(manifold, start: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``keep_inside``, then what the wall stopped of each step is taken one
+    axis at a time, each as far as stays inside: the step's component along
+    a wall goes on, the one into it does not (an axis-aligned box: the end
+    clipped to the box)."""
+    end = keep_inside(manifold, start, step)
+    if manifold is None or len(start) == 0:
+        return end
+    rest = start + step - end
+    hit = np.flatnonzero(np.any(rest != 0, axis=1))
+    for axis in range(start.shape[1]):
+        if hit.size == 0:
+            break
+        along = np.zeros((hit.size, start.shape[1]))
+        along[:, axis] = rest[hit, axis]
+        end[hit] = keep_inside(manifold, end[hit], along)
+    return end
+
+
 class Physics:
     """Moves bodies under a platform's ``Body`` figures in a manifold.
 
@@ -104,7 +127,8 @@ class Physics:
         sel = np.flatnonzero(np.any(velocity != 0, axis=1)) if moving is None else np.flatnonzero(moving)
         start = pos[sel]
         wanted = start + velocity[sel] * dt
-        new = keep_inside(self.manifold, start, velocity[sel] * dt)
+        inside = slide_inside if self.body.walls == "slide" else keep_inside
+        new = inside(self.manifold, start, velocity[sel] * dt)
         if self.body.walls == "repel" and self.manifold is not None:
             new = self._repel(new, start)
         pos[sel] = new

@@ -31,6 +31,26 @@ def test_hard_walls_stop_bodies_inside():
     assert np.all(box.contains(pos)) and pos[1, 0] > 0.99 and pos[0, 0] == 0.5
 
 
+def test_sliding_walls_keep_the_step_along_the_wall():
+    box = Box([0, 0], [1, 1])
+    start = np.array([[0.9, 0.5], [0.5, 0.5], [0.95, 0.95]])
+    v = np.array([[1.0, 0.2], [0.1, 0.1], [1.0, 1.0]])   # into the wall, inside, a corner
+    slide = Physics(Body(walls="slide"), box).step(start, v, 1.0)
+    hard = Physics(Body(walls="hard"), box).step(start, v, 1.0)
+    assert np.all(box.contains(slide))
+    # hard: the diagonal step stops where it meets the wall (y barely moves);
+    # slide: x stops at the wall and y takes its whole step, as clipping would
+    assert hard[0, 1] < 0.53 and np.allclose(slide[0], [1.0, 0.7], atol=1e-3)
+    assert np.array_equal(slide[1], hard[1]) and np.allclose(slide[1], [0.6, 0.6])
+    assert np.allclose(slide[2], [1.0, 1.0], atol=1e-3)
+    # a body held against the wall keeps sliding, round after round
+    pos = np.array([[1.0, 0.1]])
+    ph = Physics(Body(walls="slide"), box)
+    for _ in range(5):
+        pos = ph.step(pos, np.array([[1.0, 0.1]]), 1.0)
+    assert np.allclose(pos, [[1.0, 0.6]], atol=1e-3)
+
+
 def test_bump_skirt_keeps_bodies_apart_and_they_slide():
     rng = np.random.default_rng(1)
     ph = Physics(Body(radius=0.05, bump=True), Box([0, 0], [2, 2]), rng)
