@@ -91,8 +91,9 @@ paper wins:
 
 Variants that depart from the paper for a semantic reason live under other
 names: `grad-finite` (leaves out neighbours with an infinite slope),
-`nav-grad-finite`, `contour-field-stable` (the sign that makes the contour
-attract).
+`nav-grad-finite`, `flock-nav-grad-finite` and `search-and-rescue-finite`
+(that gradient, and the flock run only on the movers), `contour-field-stable`
+(the sign that makes the contour attract).
 """
 
 
