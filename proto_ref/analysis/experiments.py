@@ -338,34 +338,67 @@ def _fig17_note(setup, settle) -> str:
 
 # ---------------------------------------------------------------- Fig. 18
 
+def _start(setup) -> np.ndarray:
+    """The devices' positions before the first round: the scenario's own
+    placement drawn again from its seed (a track's first record is after
+    round 1, by when a mover may have left its start region)."""
+    from ..compare.runner import _place, resolve
+
+    return _place(resolve(setup.scenario))
+
+
 def _movers(setup, start):
     spec = setup.scenario.sensors["sense1"]
     return np.asarray(spec.region.contains(start), bool)
 
 
+def _nan_rounds(trace, who) -> np.ndarray:
+    """Per round, how many of the devices ``who`` asked ``mov`` for a
+    non-finite velocity (the kernel moves them at zero velocity)."""
+    return np.array([int((~np.isfinite(_mov(r, 2)[who])).any(axis=1).sum())
+                     for r in trace.rounds])
+
+
+FIG18 = (("18a", "nav-grad", "fig18a-nav-grad", "as printed"),
+         ("18b", "flock-nav-grad", "fig18b-flock-nav-grad", "as printed"),
+         ("18b", "flock-nav-grad-finite", "fig18b-flock-nav-grad",
+          "variant: finite gradient, flock on the movers only"))
+
+
 def fig18(small: bool = False) -> Experiment:
-    """Movers guided to a destination: arrival and path efficiency."""
+    """Movers guided to a destination: arrival and path efficiency, the
+    printed programs and the variant that lets the flock arrive."""
     ex = Experiment()
     over = {"count": 80, "rounds": 80} if small else {}
-    for tag, program, scenario in (("18a", "nav-grad", "fig18a-nav-grad"),
-                                   ("18b", "flock-nav-grad", "fig18b-flock-nav-grad")):
+    for tag, program, scenario, how in FIG18:
         trace, setup, wall = swarm_run(program, scenario, **over)
-        tr = M.track(trace)
-        movers = _movers(setup, tr[0])
+        start = _start(setup)
+        tr = M.track(trace, initial=start)
+        movers = _movers(setup, start)
         dest = setup.scenario.sensors["sense2"].region
         arrived = M.first_arrival(tr[:, movers], dest.contains) >= 0
         eff = M.path_efficiency(tr[:, movers], dest)
         s = M.spread(eff)
+        nans = _nan_rounds(trace, movers)
         setting = _setup_setting(setup, f"{int(movers.sum())} movers, {setup.rounds} rounds")
-        ex.data[tag] = {"track": tr, "movers": movers, "destination": dest.to_dict(),
-                        "efficiency": eff}
+        key = tag if how == "as printed" else f"{tag}-finite"
+        ex.data[key] = {"track": tr, "movers": movers, "destination": dest.to_dict(),
+                        "efficiency": eff, "program": program, "how": how}
+        note = (f"{int(arrived.sum())} of {int(movers.sum())}; movers' mean distance to the "
+                f"destination {np.mean(dest.distance(tr[0, movers])):.1f} m at the start, "
+                f"{np.nanmean(dest.distance(tr[-1, movers])):.1f} m at the end")
+        if nans.any():
+            first = int(np.flatnonzero(nans)[0])
+            note += (f"; from round {first} on up to {int(nans[first:].max())} movers ask mov "
+                     f"for a NaN velocity ({int(nans[-1])} at the end; the kernel moves them at "
+                     "zero): the printed grad is infinite where the distance front crosses "
+                     "the movers and normalize makes that NaN; ")
+            note += ("flock's rep keeps the NaN and passes it on through nbr" if "flock" in program
+                     else "nav-grad holds no state, so a mover recovers the next round")
         ex.rows += [
-            _row("Fig. 18", f"{tag} {program}: movers that reach the destination",
-                 "movers reach it", float(arrived.mean()), setting, wall,
-                 note=f"{int(arrived.sum())} of {int(movers.sum())}; movers' mean distance to "
-                      f"the destination {np.mean(dest.distance(tr[0, movers])):.1f} m at the "
-                      f"start, {np.mean(dest.distance(tr[-1, movers])):.1f} m at the end"),
-            _row("Fig. 18", f"{tag} {program}: path efficiency (actual / shortest)",
+            _row("Fig. 18", f"{tag} {program} ({how}): movers that reach the destination",
+                 "movers reach it", float(arrived.mean()), setting, wall, note=note),
+            _row("Fig. 18", f"{tag} {program} ({how}): path efficiency (actual / shortest)",
                  "not given", s["mean"], setting, 0.0, note=f"over movers: {M.format_spread(s)}"),
         ]
     return ex
