@@ -8,9 +8,10 @@ at its maximum speed, and integrated over the step; then
   far as stays inside the manifold (the same rule as the reference's
   ``Motion``, so an ideal platform moves exactly as the reference does); a
   ``slide`` wall stops the step the same way and then lets the rest of it
-  go on axis by axis, so a body pressed against a wall slides along it (as
-  MIT Proto's simulator bodies do against its walls, which push back only
-  along their normal) instead of sticking where it hit; a ``repel`` wall
+  go on axis by axis, so a body pressed against a wall slides along it
+  instead of sticking where it hit (MIT Proto's simulator walls, with -w,
+  only add a restoring velocity along their normal, leaving the step's
+  component along the wall as it was); a ``repel`` wall
   stops it as ``hard`` does and then pushes a body within one radius of the
   wall half a radius away from it;
 * bump skirt: bodies never overlap. Overlapping pairs (found with a
