@@ -83,17 +83,26 @@ def overlay(base: dict, data: dict) -> dict:
 
 def parse_set(item: str) -> tuple[tuple, object]:
     """``"devices.count=200"`` -> (("devices", "count"), 200); a value that
-    is not TOML (``platform=swarmbot``) is a string."""
+    is not TOML (``platform=swarmbot``) is a string; a part that is a whole
+    number indexes an array (``outputs.0.kind``)."""
     key, sep, value = item.partition("=")
     key = key.strip()
     if not sep or not key:
         raise UsageError(f"--set {item!r}: expected key=value, e.g. --set rounds=20",
                          key="--set")
+    parts = tuple(p.strip() for p in key.split("."))
+    if any(p == "" for p in parts):
+        raise UsageError(f"--set {item!r}: an empty part in the dotted key", key="--set")
     try:
         v = tomllib.loads(f"v = {value.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         v = value.strip()
-    return tuple(key.split(".")), v
+    return tuple(int(p) if p.isdigit() else p for p in parts), v
+
+
+def set_paths(sets) -> list[tuple]:
+    """The key path of each ``--set`` item, in order."""
+    return [parse_set(item)[0] if isinstance(item, str) else tuple(item[0]) for item in sets]
 
 
 def apply_sets(data: dict, sets) -> dict:
@@ -104,16 +113,37 @@ def apply_sets(data: dict, sets) -> dict:
     for item in sets:
         path, v = parse_set(item) if isinstance(item, str) else item
         d = data
-        for k in path[:-1]:
-            if not isinstance(d.get(k), dict):
-                d[k] = {}
-            d = d[k]
-        d[path[-1]] = v
+        for i, k in enumerate(path[:-1]):
+            d = _step(d, k, path, i)
+        last = path[-1]
+        if isinstance(d, list):
+            _index(d, last, path, len(path) - 1)
+        d[last] = v
         if path == ("rounds",):
             data.pop("duration", None)
         elif path == ("duration",):
             data.pop("rounds", None)
     return data
+
+
+def _step(d, k, path, i):
+    """One part of a --set key: into a table (made if absent) or an array."""
+    if isinstance(d, list):
+        _index(d, k, path, i)
+        return d[k]
+    if not isinstance(d.get(k), (dict, list)):
+        d[k] = {}
+    return d[k]
+
+
+def _index(arr: list, k, path, i) -> None:
+    dotted = ".".join(str(p) for p in path)
+    if not isinstance(k, int) or not 0 <= k < len(arr):
+        where = ".".join(str(p) for p in path[:i]) or "the scenario"
+        want = (f"an index from 0 to {len(arr) - 1}" if arr else
+                "nothing (it is empty, so no index exists)")
+        raise UsageError(f"--set {dotted}: {where} is an array of {len(arr)}; expected "
+                         f"{want} at part {i + 1}", key="--set") from None
 
 
 def warnings(program, sc) -> list[str]:

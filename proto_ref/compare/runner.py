@@ -53,8 +53,9 @@ def _relocate(sc: S.Scenario, err: ScenarioError, prefix: str) -> ScenarioError:
     key = err.key or prefix
     if not key.startswith(prefix):
         key = f"{prefix}.{key}"
-    return ScenarioError(f"{err.message} (key '{key}')", span=sc.span(key), hint=err.hint,
-                         key=key)
+    from .locate import split_key
+
+    return sc.error(err.message, split_key(key), hint=err.hint)
 
 
 def _density():
@@ -84,8 +85,7 @@ def resolve(sc: S.Scenario) -> Setup:
         if "platform" in sc.overridden:
             flag = sc.overridden["platform"]
             raise ScenarioError(f"{flag}: {e.message}", hint=e.hint, key=flag) from None
-        raise ScenarioError(f"platform: {e.message}", span=sc.span(("platform",)),
-                            hint=e.hint, key="platform") from None
+        raise sc.error(f"platform: {e.message}", ("platform",), hint=e.hint) from None
     if sc.exports is not None and sc.exports != platform.timing.exports:
         if sc.exports == "live" and platform.neighbours.discovery != "blackboard":
             raise sc.error(f"exports = \"live\" needs a blackboard platform; "
@@ -278,6 +278,10 @@ def _place(setup: Setup) -> np.ndarray:
         return place(sc.placement.get("kind", "uniform"), setup.manifold, setup.count,
                      setup.rngs["placement"], **opts)
     except ScenarioError as e:
+        if e.span.line > 0 and e.span.file != sc.file:
+            # a line of the positions file: that is where the mistake is
+            raise ScenarioError(e.message, span=e.span, hint=e.hint,
+                                key="placement.path") from None
         raise _relocate(sc, e, "placement") from None
 
 

@@ -236,10 +236,16 @@ class Scenario:
     # completes it and --set applies), and the chain's files, this one first
     data: dict = field(default_factory=dict, repr=False)
     layers: list = field(default_factory=list, repr=False)
+    set_keys: list = field(default_factory=list, repr=False)   # --set key paths, in order
 
     def span(self, key) -> Span:
         if isinstance(key, str):
             key = split_key(key)
+        key = tuple(key)
+        for path in reversed(self.set_keys):   # a value --set gave is the flag's
+            n = min(len(path), len(key))
+            if path[:n] == key[:n]:
+                return Span("--set " + ".".join(str(p) for p in path))
         file, text = self.file, self.text
         for layer in self.layers:       # an inherited key is in the file it came from
             if layer.owns(tuple(key)):
@@ -250,8 +256,13 @@ class Scenario:
 
     def error(self, message: str, key, hint: str | None = None) -> ScenarioError:
         dotted = ".".join(str(k) for k in key)
-        return ScenarioError(f"{message} (key '{dotted}')", span=self.span(key), hint=hint,
-                             key=dotted)
+        span = self.span(key)
+        if span.file.startswith("--set "):
+            # the value came from the command line: name the flag, not a file line
+            given = span.file[len("--set "):]
+            extra = "" if given == dotted else f" (from --set {given})"
+            return ScenarioError(message + extra, span=Span("--set"), hint=hint, key=dotted)
+        return ScenarioError(f"{message} (key '{dotted}')", span=span, hint=hint, key=dotted)
 
     def source_sensor(self, name: str | None = None) -> SensorSpec | None:
         """The sensor whose region is the default source (sense1 first)."""
@@ -611,8 +622,9 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
     data, sc.layers = _data(text, filename)
     sc.data = copy.deepcopy(data)
     if base is not None or sets:
-        from .derive import apply_sets, complete
+        from .derive import apply_sets, complete, set_paths
 
+        sc.set_keys = set_paths(sets)
         data = apply_sets(complete(data, base), sets)
     if EXTENDS in data:
         raise ScenarioError("--set extends: the base file is read before --set applies; "

@@ -9,6 +9,7 @@ manifold cannot hold raise ``ScenarioError`` naming the parameter.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 
@@ -172,16 +173,23 @@ def from_file(path, manifold: Manifold | None = None) -> np.ndarray:
 
     Errors name the file and line.
     """
+    from ..io.read import NotRegular, TooLarge, read_bytes
+
     path = os.fspath(path)
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:   # a BOM is no data
-            rows = list(csv.reader(fh))
+        # bounded (PROTO_REF_MAX_POSITIONS_BYTES): /dev/zero or a huge file is
+        # refused before it is read, not after it fills the memory
+        text = read_bytes(path, "positions").decode("utf-8-sig")   # a BOM is no data
     except OSError as exc:
-        raise ScenarioError(f"cannot read positions file: {exc.strerror}",
-                            span=Span(file=path), key="positions") from None
+        raise ScenarioError(f"cannot read positions file '{path}': {exc.strerror}",
+                            span=Span(file=path), key="path") from None
+    except (NotRegular, TooLarge) as exc:
+        raise ScenarioError(f"cannot read positions file '{path}': {exc}", span=Span(file=path),
+                            key="path", hint=getattr(exc, "hint", None)) from None
     except UnicodeDecodeError:
-        raise ScenarioError("positions file is not UTF-8 text", span=Span(file=path),
-                            key="positions") from None
+        raise ScenarioError(f"positions file '{path}' is not UTF-8 text", span=Span(file=path),
+                            key="path") from None
+    rows = list(csv.reader(io.StringIO(text, newline="")))
     data, width = [], None
     for lineno, row in enumerate(rows, start=1):
         cells = [c.strip() for c in row]
@@ -195,32 +203,32 @@ def from_file(path, manifold: Manifold | None = None) -> np.ndarray:
                 continue
             raise ScenarioError(f"expected numbers x,y[,z], got {','.join(cells)!r}",
                                 span=Span(file=path, line=lineno, column=1),
-                                key="positions") from None
+                                key="path") from None
         if width is None:
             width = len(values)
         if len(values) != width or width not in (1, 2, 3):
             raise ScenarioError(f"expected {width if width in (1, 2, 3) else '1 to 3'} "
                                 f"columns, got {len(values)}",
-                                span=Span(file=path, line=lineno, column=1), key="positions")
+                                span=Span(file=path, line=lineno, column=1), key="path")
         if not all(math.isfinite(v) for v in values):
             raise ScenarioError("coordinates must be finite",
-                                span=Span(file=path, line=lineno, column=1), key="positions")
+                                span=Span(file=path, line=lineno, column=1), key="path")
         data.append((lineno, values))
     if not data:
-        raise ScenarioError("positions file holds no points", span=Span(file=path),
-                            key="positions")
+        raise ScenarioError(f"positions file '{path}' holds no points", span=Span(file=path),
+                            key="path")
     pts = np.array([v for _, v in data], dtype=float)
     if manifold is not None:
         if pts.shape[1] != manifold.dim:
             raise ScenarioError(f"positions have {pts.shape[1]} columns, the manifold is "
                                 f"{manifold.dim}-dimensional",
-                                span=Span(file=path, line=data[0][0], column=1), key="positions")
+                                span=Span(file=path, line=data[0][0], column=1), key="path")
         inside = manifold.contains(pts)
         if not inside.all():
             bad = int(np.flatnonzero(~inside)[0])
             raise ScenarioError(f"point {pts[bad].tolist()} lies outside the manifold",
                                 span=Span(file=path, line=data[bad][0], column=1),
-                                key="positions")
+                                key="path")
     return pts
 
 

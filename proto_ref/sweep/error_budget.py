@@ -269,25 +269,30 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
     Returns:
         A ``Budget``.
     """
-    from ..compare.scenario import load_scenario
+    from ..compare.scenario import apply_overrides, load_scenario
     from ..compare.sweep import KEYS
     from ..platforms import load_platform
     from .spec import set_key, split
 
     base = scenario_dict(scenario, str(program), path)
-    for item in sets:
-        from ..compare.derive import parse_set
+    sets = tuple(sets)
+    # --set and the flags are checked as compare checks them: an error names
+    # the flag, not a line of the dict the cells carry
+    sc = load_scenario(copy.deepcopy(base), sets=sets)
+    if sets:
+        from ..compare.derive import apply_sets
 
-        key, value = parse_set(item) if isinstance(item, str) else item
-        set_key(base, tuple(int(p) if str(p).isdigit() else p for p in key), value)
-    for k, v in overrides.items():
-        if v is None:
-            continue
+        base = apply_sets(base, sets)
+    given = {k: v for k, v in overrides.items() if v is not None}
+    for k in given:
         if k not in KEYS:
             raise ScenarioError(f"unknown scenario override '{k}'", key=k,
                                 hint="expected one of: " + ", ".join(sorted(KEYS)))
-        set_key(base, split(KEYS[k]), v)
-    sc = load_scenario(copy.deepcopy(base))
+    if given:
+        apply_overrides(sc, **given)
+        for k, v in given.items():
+            set_key(base, split(KEYS[k]), v)
+        sc = load_scenario(copy.deepcopy(base))
     target = load_platform(sc.platform)
     seeds = list(range(sc.seed, sc.seed + int(seeds))) if isinstance(seeds, int) \
         else [int(s) for s in seeds]

@@ -148,3 +148,62 @@ def test_a_scenario_that_is_a_fifo_is_refused_without_hanging(tmp_path):
     os.mkfifo(f)
     with pytest.raises(ScenarioError, match="not a regular file"):
         S.load_scenario(f)
+
+
+@pytest.mark.parametrize("item, key", [
+    ("devices.count=-3", "devices.count"),
+    ("sensors.sense1.region.radius=-1", "sensors.sense1.region.radius"),
+    ("nosuch=1", "nosuch"),
+    ('outputs.0.kind="x"', "outputs.0.kind"),
+])
+def test_a_bad_set_value_names_the_flag_not_a_file_line(tmp_path, item, key):
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + '[[outputs]]\nname = "value"\n')
+    with pytest.raises(ScenarioError) as e:
+        S.load_scenario(f, sets=[item])
+    assert (e.value.span.file, e.value.span.line, e.value.key) == ("--set", 0, key)
+    assert e.value.format().startswith(f"--set: key '{key}': error:")
+
+
+def test_set_indexes_arrays_and_a_bad_index_is_a_located_usage_error(tmp_path):
+    from proto_ref.language.errors import UsageError
+
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + '[[perturbations]]\nround = 1\nkind = "remove"\ncount = 3\n')
+    sc = S.load_scenario(f, sets=["perturbations.0.round=2"])
+    assert sc.perturbations[0].round == 2 and len(sc.perturbations) == 1
+    with pytest.raises(UsageError, match="an array of 1") as e:
+        S.load_scenario(f, sets=["perturbations.3.round=2"])
+    assert e.value.key == "--set"
+    from proto_ref.compare.runner import resolve
+
+    with pytest.raises(ScenarioError, match="after the last round") as e:
+        resolve(S.load_scenario(f, sets=["perturbations.0.round=99"]))
+    assert e.value.span.file == "--set" and "from --set perturbations.0.round" in e.value.message
+    # the file's own mistakes keep their lines
+    f.write_text(BASE.replace("count = 30", "count = -1"))
+    with pytest.raises(ScenarioError) as e:
+        S.load_scenario(f, sets=["seed=4"])
+    assert e.value.span.file == str(f) and e.value.span.line > 0
+
+
+def test_a_positions_csv_over_the_limit_is_refused_at_its_scenario_key(tmp_path, monkeypatch):
+    from proto_ref.compare.runner import _place, resolve
+
+    pos = tmp_path / "p.csv"
+    pos.write_text("x,y\n" + "".join(f"{i % 10}.5,{i // 10}.5\n" for i in range(30)))
+    f = tmp_path / "s.toml"
+    f.write_text(BASE +
+                 f'[placement]\nkind = "file"\npath = "{pos}"\n')
+    assert _place(resolve(S.load_scenario(f))).shape == (30, 2)
+    monkeypatch.setenv("PROTO_REF_MAX_POSITIONS_BYTES", "64")
+    with pytest.raises(ScenarioError, match="larger than 64 bytes") as e:
+        _place(resolve(S.load_scenario(f)))
+    assert e.value.key == "placement.path" and e.value.span.file == str(f)
+    assert e.value.span.line == f.read_text().splitlines().index(f'path = "{pos}"') + 1
+    assert "PROTO_REF_MAX_POSITIONS_BYTES" in e.value.hint
+    monkeypatch.delenv("PROTO_REF_MAX_POSITIONS_BYTES")
+    pos.write_text("x,y\n1,2\n3,oops\n")           # a bad row: the CSV's own line
+    with pytest.raises(ScenarioError) as e:
+        _place(resolve(S.load_scenario(f)))
+    assert (e.value.span.file, e.value.span.line, e.value.key) == (str(pos), 3, "placement.path")

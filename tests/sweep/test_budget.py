@@ -153,3 +153,12 @@ def test_the_issue_command_splits_distance_to_in_the_fig22_pen(tmp_path, monkeyp
     assert d["total"] == full and d["totals"] == [full] and 0 < full < 1
     shares = {s["source"]: s["share"] for s in d["shares"]}
     assert shares["discretisation"] > 0 and shares["ranging and localisation noise"] > 0
+
+
+def test_a_bad_budget_set_names_the_flag(tmp_path):
+    with pytest.raises(ScenarioError) as e:
+        B.budget(LEADER, PEN, seeds=1, executor="serial", sets=["devices.count=-3"])
+    assert (e.value.span.file, e.value.key) == ("--set", "devices.count")
+    with pytest.raises(ScenarioError) as e:
+        B.budget(LEADER, PEN, seeds=1, executor="serial", rounds=-2)
+    assert e.value.key == "--rounds"
