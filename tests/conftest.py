@@ -18,3 +18,12 @@ settings.register_profile(
     "thorough", max_examples=500, deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+# PROTO_REF_TEST_BACKEND=<backend> runs the whole suite with that VM backend
+# as the default (every engine-equality property then checks it against the
+# reference); unset, the default is the package's (auto).
+_backend = os.environ.get("PROTO_REF_TEST_BACKEND")
+if _backend:
+    from proto_ref.vm import backends as _backends
+
+    _backends.set_default(_backend)

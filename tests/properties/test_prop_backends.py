@@ -5,7 +5,10 @@ and the untyped mixed-shape one) every backend of ``vm.backends`` gives the
 interpreting VM's trace exactly — every value, actuator and driven mask of
 every round, same bits — or the same located error (class, message, span).
 With the adequacy property (run on the default backend, and here on every
-other one) every backend computes what the program means.
+other one this install runs, numba included, with and without motion)
+every backend computes what the program means. The whole suite runs on one
+backend with ``PROTO_REF_TEST_BACKEND=<name>`` (tests/conftest.py): every
+engine-equality property then checks that backend against the reference.
 """
 
 from __future__ import annotations
@@ -27,8 +30,9 @@ from .test_prop_mixed_shapes import mixed
 # second each): it runs fewer examples
 OTHERS = [b for b in available() if b not in ("interp", "numba")]
 JIT = [b for b in available() if b == "numba"]
-NOT_DEFAULT = [b for b in OTHERS + ["interp"] if b != default() and not (default() == "auto"
-                                                                   and b == "fused")]
+# auto on the properties' small batches is fused (numba only from 2^14 edges)
+_RUN_BY_DEFAULT = "fused" if default() == "auto" else default()
+NOT_DEFAULT = [b for b in available() if b != _RUN_BY_DEFAULT]
 
 
 def _bits(v):
@@ -84,12 +88,62 @@ def test_backend_mixed_shapes(backend, text):
     assert repr(a) == repr(b), text
 
 
-@pytest.mark.parametrize("backend", NOT_DEFAULT)
+def _adequacy(backend, prog, sc):
+    text, _ = prog
+    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, scenario=sc,
+                       backend=backend)
+
+
+def _adequacy_moving(backend, prog, sc):
+    from proto_ref.semantics.motion import Motion
+
+    text, _ = prog
+    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed,
+                       motion=Motion(max_speed=2.0), backend=backend)
+
+
+MOVING = (programs(Flags(library=False, motion=True, max_depth=3)),
+          small_scenarios(max_devices=30))
+
+
+@pytest.mark.parametrize("backend", [b for b in NOT_DEFAULT if b != "numba"])
 @budget(60)
 @given(programs(Flags(library=True)), small_scenarios())
 def test_adequacy_on_other_backends(backend, prog, sc):
     """Claim: adequacy (VM on ideal == reference) holds on the backends the
     default-backend properties do not run."""
-    text, _ = prog
-    assert_same_traces(text, sc.positions(), sc.radius, sc.rounds, seed=sc.seed, scenario=sc,
-                       backend=backend)
+    _adequacy(backend, prog, sc)
+
+
+@pytest.mark.parametrize("backend", [b for b in NOT_DEFAULT if b != "numba"])
+@budget(20)
+@given(*MOVING)
+def test_adequacy_with_motion_on_other_backends(backend, prog, sc):
+    """Claim: adequacy with moving devices on those backends."""
+    _adequacy_moving(backend, prog, sc)
+
+
+# numba: fewer examples (each new summary is a kernel to compile, ~0.5 s)
+@pytest.mark.parametrize("backend", [b for b in NOT_DEFAULT if b == "numba"])
+@budget(10)
+@given(programs(Flags(library=True)), small_scenarios())
+def test_adequacy_on_numba(backend, prog, sc):
+    """Claim: adequacy holds on the numba backend (its kernels in every summary)."""
+    _adequacy(backend, prog, sc)
+
+
+@pytest.mark.parametrize("backend", [b for b in NOT_DEFAULT if b == "numba"])
+@budget(6)
+@given(*MOVING)
+def test_adequacy_with_motion_on_numba(backend, prog, sc):
+    """Claim: adequacy with moving devices on the numba backend."""
+    _adequacy_moving(backend, prog, sc)
+
+
+@pytest.mark.parametrize("backend", JIT)
+@budget(10)
+@given(mixed())
+def test_jit_backend_mixed_shapes(backend, text):
+    """Claim: on untyped shapes (errors included) numba is the interpreter."""
+    a, b = _outcome(text, backend), _outcome(text, "interp")
+    assert repr(a) == repr(b), text

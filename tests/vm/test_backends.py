@@ -15,7 +15,7 @@ from proto_ref.compiler.api import compile_program
 from proto_ref.language.errors import ProtoError, ScenarioError
 from proto_ref.language.loader import parse
 from proto_ref.vm import ideal
-from proto_ref.vm.backends import BACKENDS, available, make_machine
+from proto_ref.vm.backends import BACKENDS, available, have_numba, make_machine
 from proto_ref.vm.backends.fused import FusedMachine
 from proto_ref.vm.machine import Machine
 
@@ -23,6 +23,8 @@ from .helpers import make_medium
 from .library_calls import CALLS
 
 OTHERS = [b for b in available() if b != "interp"]
+needs_numba = pytest.mark.skipif(not have_numba(), reason="numba not installed "
+                                 "(the optional extra 'fast')")
 
 
 def _leaves(v):
@@ -76,19 +78,16 @@ def test_backend_names():
         make_machine(compile_program(parse("1")), backend="gpu")
 
 
+@pytest.mark.skipif(have_numba(), reason="numba is installed here")
 def test_numba_backend_needs_numba():
-    from proto_ref.vm.backends import have_numba
-
-    if have_numba():
-        pytest.skip("numba is installed here")
     with pytest.raises(ScenarioError, match="proto-ref\\[fast\\]"):
         make_machine(compile_program(parse("(min-hood (nbr 1))")), backend="numba")
 
 
+@needs_numba
 def test_numba_kernels_are_used():
     from proto_ref.vm.backends.jit import JitMachine
 
-    pytest.importorskip("numba")
     script = compile_program(parse("(distance-to (< (vlen (coord)) 0.25))"))
     m = JitMachine(script)
     assert m.covered and m.fused_source.count("rt_jit_ready") == 2
@@ -97,6 +96,35 @@ def test_numba_kernels_are_used():
     assert tr.info["machine"].fallbacks == 0
     for a, b in zip(tr.rounds, ref.rounds):
         assert_identical(a.value, b.value)
+
+
+def _kernel_patterns(machine) -> list:
+    """Per compiled summary region, the validity patterns it has kernels for."""
+    from proto_ref.vm.backends.jit import _Lazy
+
+    return [sorted(o.kernels) for o in machine._fn.__globals__.values()
+            if isinstance(o, _Lazy)]
+
+
+@needs_numba
+def test_auto_compiles_on_first_large_batch(monkeypatch):
+    """auto with numba: no kernel below ``min_edges`` (the fused numpy code),
+    kernels compiled on first use above it; the run is the interpreter's either way."""
+    from proto_ref.vm.backends.jit import AutoMachine
+
+    text = "(tup (distance-to (< (vlen (coord)) 0.25)) (all-hood+ (< (nbr-range) 0.3)))"
+    small = _ideal(text, "auto", rounds=3)
+    assert type(small.info["machine"]) is AutoMachine
+    assert _kernel_patterns(small.info["machine"]) == [[], [], []]
+    monkeypatch.setattr(AutoMachine, "min_edges", 0)
+    big = _ideal(text, "auto", rounds=3)
+    # first round: no neighbour heard yet (validity arrays passed); later
+    # rounds every neighbour present (none passed: the kernel without the tests)
+    for patterns in _kernel_patterns(big.info["machine"]):
+        k = len(patterns[0])
+        assert patterns == [(False,) * k, (True,) * k]
+    assert len(_kernel_patterns(big.info["machine"])) == 3
+    assert_same_runs(lambda: _ideal(text, "interp", rounds=3), lambda: big)
 
 
 @pytest.mark.parametrize("backend", OTHERS)
@@ -122,9 +150,9 @@ def test_fused_covers_the_gradient_without_fallback():
 
 
 def test_uncovered_script_runs_on_the_interpreter():
-    text = "(if (< (1st (coord)) 0.5) (min-hood (nbr (1st (coord)))) 2)"
+    text = CALLS["position-last"]
     m = make_machine(compile_program(parse(text)), backend="fused")
-    assert isinstance(m, FusedMachine) and not m.covered and "RESTRICT" in m.uncovered
+    assert isinstance(m, FusedMachine) and not m.covered and "FUNC" in m.uncovered
     assert_same_runs(lambda: _ideal(text, "interp"), lambda: _ideal(text, "fused"))
 
 
@@ -191,6 +219,36 @@ def test_summaries_identical(text, platform, backend):
     if platform == "swarmbot":
         # the comparison really went the boolean way
         assert FusedMachine(compile_program(parse(text))).covered
+
+
+RESTRICTED = [
+    # nbr, feedback and an actuator inside branches; a body no device enters
+    "(if (< (1st (coord)) 0.5) (min-hood (nbr (1st (coord)))) (max-hood+ (nbr (2nd (coord)))))",
+    "(if (> (1st (coord)) 2) (rep t 0 (+ t (min-hood (nbr t)))) (rep u 1 (* u 0.5)))",
+    "(tup (if (< (2nd (coord)) 0.3) (if (< (1st (coord)) 0.3) (rep t 0 (+ t 1)) "
+    "(sum-hood (nbr 1))) (1st (mov (tup 0.1 0)))) (if (< (1st (coord)) 0.7) (any-hood+ "
+    "(< (nbr-range) 0.2)) 0))",
+    "(let ((c (< (1st (coord)) (rep t 0 (+ t 0.2))))) (if c (distance-to c) (- 1)))",
+    # a fault only outside the domain: the interpreter retries on the domain
+    "(if (< (mid) 2) (elt (tup 1 2 3) (mid)) 0)",
+]
+
+
+@pytest.mark.parametrize("text", RESTRICTED)
+@pytest.mark.parametrize("platform", ["ideal", "sim", "swarmbot"])
+@pytest.mark.parametrize("backend", OTHERS)
+def test_restriction_identical(text, platform, backend):
+    """Restricted bodies (exports, state, actuators under the mask; skipped
+    bodies): the same run as the interpreter's, and translated, not interpreted."""
+    from proto_ref.kernel import engine
+
+    assert make_machine(compile_program(parse(text)), backend=backend).covered
+    medium = make_medium(45, 6)
+
+    def run(b):
+        return engine.run(parse(text), medium, rounds=6, platform=platform,
+                          rng=np.random.default_rng(5), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
 
 
 def test_random_draws_the_same_stream():

@@ -46,6 +46,12 @@ def default() -> str:
     return _current[-1]
 
 
+def set_default(backend: str) -> None:
+    """``backend`` as the process default from now on (the test suite's
+    ``PROTO_REF_TEST_BACKEND``); a ScenarioError if it names no backend."""
+    _current[0] = check(backend)
+
+
 @contextlib.contextmanager
 def using(backend: str | None):
     """``backend`` as the default inside the block (None: unchanged)."""
@@ -101,4 +107,4 @@ def make_machine(script, rng=None, *, backend: str | None = None, trace=None,
 
 
 __all__ = ["BACKENDS", "DEFAULT", "available", "check", "default", "machine_class",
-           "make_machine", "using"]
+           "make_machine", "set_default", "using"]

@@ -27,8 +27,13 @@ the table's implementation it replaces (checked at run time: a value that
 is not a plain float64 column, a tuple for instance, takes the table's
 implementation), so results are bit-identical to the interpreter's.
 
+Restriction becomes Python ``if`` blocks: the active mask is narrowed for
+the body (exports, state and actuations of the body carry it) and a body no
+device of the batch entered is skipped, its value the compiler's constant,
+exactly as the interpreter's RESTRICT/UNRESTRICT do.
+
 Scripts with instructions the translation does not cover (functions and
-higher-order primitives, restriction) run on the
+higher-order primitives) run on the
 interpreter, as does a traced run. Any exception inside a fused round
 re-runs that batch on the interpreter, which raises the located error the
 interpreter raises (same class, same span) or, should the fused code have
@@ -49,11 +54,12 @@ from ..machine import BatchState, Machine
 from . import fused_rt as rt
 
 # Opcodes the translation covers; any other makes the script run on the
-# interpreter (restriction, functions, higher-order primitives).
+# interpreter (functions, higher-order primitives).
 _COVERED = {Op.HALT, Op.LIT, Op.LIT_W, Op.LOAD, Op.LOAD_W, Op.STORE, Op.STORE_W, Op.POP,
             Op.PRIM, Op.PRIM_W, Op.SENSE, Op.ACT, Op.MEASURE, Op.SUMMARY, Op.TIME,
             Op.NBR, Op.NBR_W, Op.FEEDBACK, Op.FEEDBACK_W, Op.SETSTATE, Op.SETSTATE_W,
-            Op.RANDOM, Op.PRESENT}
+            Op.RANDOM, Op.PRESENT, Op.RESTRICT, Op.RESTRICT_W, Op.UNRESTRICT,
+            Op.UNRESTRICT_W}
 
 _LOCAL, _FIELD = "L", "F"
 
@@ -93,6 +99,7 @@ class _Builder:
         self.consts: dict = {}
         self.dt: _Val | None = None
         self.random = False      # the script draws from the machine's generator
+        self.frames: list = []   # open restrictions: (node or None, saved scope)
 
     def new(self, kind, prefix="v") -> _Val:
         self.count += 1
@@ -201,6 +208,33 @@ class _Builder:
         self.random = True
         stack.append(self.emit("random", pc, args, _LOCAL, p=p))
 
+    def op_restrict(self, pc, o, stack, env):
+        test = stack.pop()
+        if test.kind != _LOCAL:
+            # a per-edge test: no set of devices to restrict to (the mux that
+            # follows selects per edge), as the interpreter's frame without mask
+            self.frames.append((None, None))
+            return
+        node = _Node("restrict", pc, [test], None, {"skip": o[0] != 0, "id": len(self.frames)})
+        test.uses += 1
+        self.nodes.append(node)
+        # values first built inside the body (a constant, dt) are not
+        # defined after it: its scope ends at UNRESTRICT
+        self.frames.append((node, (dict(self.consts), self.dt, dict(env))))
+
+    def op_unrestrict(self, pc, o, stack, env):
+        node, scope = self.frames.pop()
+        if node is None:
+            return
+        body = stack.pop()
+        if node.info["skip"] and body.kind != _LOCAL:
+            raise Uncovered("a restricted field that may be skipped")
+        self.consts, self.dt = scope[0], scope[1]
+        env.clear()
+        env.update(scope[2])
+        out = self.emit("unrestrict", pc, [body], body.kind, k=o[0], opened=node)
+        stack.append(out)
+
     def op_present(self, pc, o, stack, env):
         v = stack[-1]
         if v.kind == _LOCAL:      # (a field is left as it is, as the interpreter does)
@@ -250,6 +284,8 @@ class _Emitter:
         self.n_bool_buffers = 0
         self.globals: dict = {"np": np, "rt": rt}
         self.indent = "    "
+        self.lift_log: list = []      # locals lifted, in order (scoped by restriction)
+        self.scopes: list = []
 
     def line(self, text):
         self.lines.append(self.indent + text)
@@ -273,6 +309,7 @@ class _Emitter:
             return v.name, v.name + "_k"
         if v.lifted is None:
             v.lifted = "E_" + v.name
+            self.lift_log.append(v)
             self.line(f"{v.lifted} = rt.lift(M, {v.name})")
         return v.lifted, "None"
 
@@ -326,6 +363,33 @@ class _Emitter:
         o = node.out.name
         self.line(f"{o} = {impl}(hood)")
         self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
+
+    def n_restrict(self, node):
+        i = len(self.scopes)
+        test = node.args[0].name
+        self.line(f"_outer{i} = M.mask")
+        self.line(f"_inner{i} = rt.restrict(M, {test})")
+        self.line(f"if _inner{i}.any():" if node.info["skip"] else "if True:")
+        self.scopes.append(len(self.lift_log))
+        self.indent += "    "
+        self.line(f"M.mask = _inner{i}")
+
+    def n_unrestrict(self, node):
+        i = len(self.scopes) - 1
+        o, body = node.out.name, node.args[0].name
+        self.line(f"{o} = {body}")
+        if node.out.kind == _FIELD:
+            self.line(f"{o}_k = {body}_k")
+        mark = self.scopes.pop()
+        for v in self.lift_log[mark:]:        # lifted inside the body only
+            v.lifted = None
+        del self.lift_log[mark:]
+        self.line(f"M.mask = _outer{i}")
+        self.indent = self.indent[:-4]
+        if node.info["opened"].info["skip"]:
+            c = self.const(self._script.constants[node.info["k"]], "c")
+            self.line("else:")
+            self.line(f"    {o} = rt.constant({c}, n)")
 
     def n_present(self, node):
         o = node.out.name
@@ -493,6 +557,11 @@ class FusedMachine(Machine):
                 actuators = resolve_actuations(self.actuations, self.n)
         except Exception:   # noqa: BLE001 - the interpreter gives the located error
             self.fallbacks += 1
+            if self.fallbacks >= 8 and self.fallbacks > self.fused_rounds:
+                # a program whose rounds keep failing here (a value-dependent
+                # fault outside a restriction's domain, which the interpreter
+                # retries on the domain alone) is left to the interpreter
+                self._fn = None
             if saved is not None:
                 self.rng.bit_generator.state = saved
             return super().step(inp)

@@ -89,6 +89,13 @@ def mux_valid(test, kt, ka, kb):
     return None if out.all() else out
 
 
+def restrict(m, test):
+    """The active mask inside a restriction by ``test`` (a local value)."""
+    if isinstance(test, tuple):
+        raise ValueError("a tuple is not a boolean")
+    return m.mask & (np.asarray(test) != 0)
+
+
 def presence(m, inp, slot):
     """Export an empty value in ``slot``; validity of the edges whose
     neighbour's export arrived (the self edge always), None if all."""
