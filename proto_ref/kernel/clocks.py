@@ -118,16 +118,24 @@ class Clocks:
         device's period exactly (no rounding from ``k * period`` sums).
         """
         idx = _index(idx)
-        first = self.count[idx] == 0
+        count = self.count[idx]
+        first = count == 0
+        period = self.period[idx]
         if self.spec.tick <= 0:
-            interval = self.period[idx]
+            interval = period
         else:
             interval = t - self.last_fire[idx]
         dt = np.where(first, 0.0, interval * self.rate[idx])
         self.last_fire[idx] = t
-        self.count[idx] += 1
-        self.send_at[idx] = t + self.period[idx] / 2
-        self._refresh(idx)
+        count = count + 1
+        self.count[idx] = count
+        send = t + period / 2
+        self.send_at[idx] = send
+        # the next execution and broadcast (``_refresh`` on the values at hand)
+        nxt = self.phase[idx] + count * period
+        nxt = np.where(self.running[idx] & (count < self.limit[idx]), nxt, np.inf)
+        self._fire_at[idx] = self.snap(nxt)
+        self._send_at[idx] = self.snap(send)
         return dt, first
 
     def sent(self, idx: np.ndarray) -> None:
