@@ -44,6 +44,26 @@ def pairs_within(points: np.ndarray, queries: np.ndarray, radius: float):
     return q[order], p[order], d[order]
 
 
+def pairs_among(points: np.ndarray, radius: float):
+    """(row, neighbour row) of every ordered pair of distinct points within
+    ``radius`` (inclusive), sorted by row then neighbour: the pairs
+    ``pairs_within(points, points, radius)`` finds without the self pairs,
+    from the tree's unordered pairs (several times cheaper than its sparse
+    distance matrix)."""
+    n = len(points)
+    if n < 2:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e
+    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    i = pairs[:, 0].astype(np.int64)
+    j = pairs[:, 1].astype(np.int64)
+    del pairs
+    key = np.concatenate([i * n + j, j * n + i])   # unique: one sort orders rows then neighbours
+    del i, j
+    key.sort()
+    return np.divmod(key, n)
+
+
 class CommGraph:
     """Who hears whom under a platform's communication model."""
 
@@ -77,8 +97,16 @@ class CommGraph:
     def _graph(self, positions, alive):
         """The links of every device as CSR (indptr over devices, neighbour, distance)."""
         every = np.arange(len(positions))
-        q, j, d = self._links(positions, alive, every)
-        q, j, d = q[alive[q]], j[alive[q]], d[alive[q]]
+        if self.comm.model == "probabilistic":   # (its reach reads the tree's distances)
+            q, j, d = self._links(positions, alive, every)
+            q, j, d = q[alive[q]], j[alive[q]], d[alive[q]]
+        else:
+            live = np.flatnonzero(alive)
+            q, j = pairs_among(positions[live], self.radius)
+            q, j = live[q], live[j]
+            v = positions[j] - positions[q]
+            d = np.sqrt(np.einsum("ij,ij->i", v, v)) if len(q) else np.zeros(0)
+            q, j, d = self._by_model(positions, alive, every, q, j, d)
         indptr = np.zeros(len(positions) + 1, dtype=np.int64)
         np.cumsum(np.bincount(q, minlength=len(positions)), out=indptr[1:])
         return indptr, j, d
@@ -88,7 +116,10 @@ class CommGraph:
         q, p, d = pairs_within(positions[live], positions[idx], self.radius)
         j = live[p]
         keep = j != idx[q]
-        q, j, d = q[keep], j[keep], d[keep]
+        return self._by_model(positions, alive, idx, q[keep], j[keep], d[keep])
+
+    def _by_model(self, positions, alive, idx, q, j, d):
+        """The candidate links (row in idx, neighbour, distance) the model keeps."""
         model = self.comm.model
         if model == "line-of-sight" and self.manifold is not None and len(q):
             sight = np.asarray(self.manifold.line_of_sight(positions[idx[q]], positions[j]), dtype=bool)

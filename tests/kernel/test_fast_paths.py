@@ -118,3 +118,18 @@ def test_a_moved_source_is_read_afresh():
     d = np.asarray(tr.final.value[0])
     np.testing.assert_array_equal(d[pos[:, 0] > 3.0], 0.0)
     assert (d[pos[:, 0] < 1.0] > 0).all()
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_pairs_among_are_the_distance_matrix_pairs(dim):
+    from proto_ref.kernel.radio import pairs_among, pairs_within
+
+    rng = np.random.default_rng(dim)
+    pts = rng.uniform(0, 5, (300, dim))
+    pts[10] = pts[11]            # two devices on the same spot are neighbours
+    pts[20] = pts[21] + 1.0 / np.sqrt(dim)   # about exactly at range
+    q, p, _d = pairs_within(pts, pts, 1.0)
+    keep = q != p
+    a, b = pairs_among(pts, 1.0)
+    np.testing.assert_array_equal(a, q[keep])
+    np.testing.assert_array_equal(b, p[keep])
