@@ -771,7 +771,8 @@ class Kernel:
                                                        - self.positions[topo.obs]))
         pos = self.positions
         return topo.cached("vec", (pos, self.pos_version),
-                           lambda: pos[topo.dst] - pos[topo.rows][topo.src])
+                           lambda: np.take(pos, topo.dst, axis=0)
+                           - np.take(pos, topo.rows[topo.src], axis=0))
 
     def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
@@ -784,10 +785,15 @@ class Kernel:
         # the age depends on the neighbour only: one value per device, one gather
         per_device = np.where(never, period[0] if len(period) else 0.0, t - stamps)
         if per_device.size and per_device.min() == per_device.max():
-            # every value the same age (synchronous clocks): no gather
-            lag = np.full(topo.n_edges, per_device[0])
-            lag[topo.self_idx] = 0.0
-            return lag
+            # every value the same age (synchronous clocks): no gather, and the
+            # same array while the age is (shared like the vectors: never written)
+            age = float(per_device[0])
+
+            def same_age():
+                lag = np.full(topo.n_edges, age)
+                lag[topo.self_idx] = 0.0
+                return lag
+            return topo.cached("lag", (age,), same_age)
         return topo.gather(per_device, topo.dst)
 
     def _links_version(self):

@@ -75,7 +75,8 @@ class CommGraph:
         self.wired = None  # (sorted codes of links) once built
 
     def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray, version=None):
-        """(row in idx, neighbour device, distance) of the links of devices ``idx``.
+        """(row in idx, neighbour device, distance) of the links of devices ``idx``
+        (distance None on a static swarm's graph unless the model is probabilistic).
 
         The device itself is not included; dead devices neither send nor hear.
         ``version`` names the current positions and liveness: while it does
@@ -91,7 +92,7 @@ class CommGraph:
             lens = hi - lo
             q = np.repeat(np.arange(len(idx)), lens)
             sel = np.arange(lens.sum()) + np.repeat(lo - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-            return q, j_all[sel], d_all[sel]
+            return q, j_all[sel], None if d_all is None else d_all[sel]
         return self._links(positions, alive, idx)
 
     def _graph(self, positions, alive):
@@ -104,9 +105,9 @@ class CommGraph:
             live = np.flatnonzero(alive)
             q, j = pairs_among(positions[live], self.radius)
             q, j = live[q], live[j]
-            v = positions[j] - positions[q]
-            d = np.sqrt(np.einsum("ij,ij->i", v, v)) if len(q) else np.zeros(0)
-            q, j, d = self._by_model(positions, alive, every, q, j, d)
+            # no distances: only a probabilistic reach reads them (two
+            # edge-sized temporaries fewer in the first round)
+            q, j, d = self._by_model(positions, alive, every, q, j, None)
         indptr = np.zeros(len(positions) + 1, dtype=np.int64)
         np.cumsum(np.bincount(q, minlength=len(positions)), out=indptr[1:])
         return indptr, j, d
@@ -123,7 +124,7 @@ class CommGraph:
         model = self.comm.model
         if model == "line-of-sight" and self.manifold is not None and len(q):
             sight = np.asarray(self.manifold.line_of_sight(positions[idx[q]], positions[j]), dtype=bool)
-            q, j, d = q[sight], j[sight], d[sight]
+            q, j, d = q[sight], j[sight], None if d is None else d[sight]
         elif model == "wired":
             if self.wired is None:
                 self.build_wired(positions, alive)
@@ -131,7 +132,7 @@ class CommGraph:
             pos = np.searchsorted(self.wired, codes)
             pos = np.minimum(pos, max(len(self.wired) - 1, 0))
             hit = (self.wired[pos] == codes) if len(self.wired) else np.zeros(len(q), bool)
-            q, j, d = q[hit], j[hit], d[hit]
+            q, j, d = q[hit], j[hit], None if d is None else d[hit]
         return q, j, d
 
     def build_wired(self, positions: np.ndarray, alive: np.ndarray) -> None:
@@ -159,9 +160,10 @@ class CommGraph:
         c = np.array(chosen, dtype=np.int64).reshape(-1, 2)
         self.wired = np.unique(np.concatenate([c[:, 0] * n + c[:, 1], c[:, 1] * n + c[:, 0]]))
 
-    def reach_probability(self, d: np.ndarray) -> np.ndarray:
+    def reach_probability(self, d):
+        """Per link (distances ``d``; None where the model keeps none)."""
         if self.comm.model != "probabilistic":
-            return np.ones(len(d))
+            return 1.0
         sure = self.comm.falloff * self.radius
         span = max(self.radius - sure, 1e-12)
         return np.clip((self.radius - d) / span, 0.0, 1.0)

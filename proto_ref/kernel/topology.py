@@ -20,8 +20,9 @@ ones are drawn afresh, in the same order as before, so a run consumes its
 random stream exactly as an uncached one.
 
 Every array a hood shares between rounds (indptr, src, dst, is_self, vec,
-weight) is never written after construction; ``lag`` is always a fresh
-array (a timing policy may rewrite it in place).
+weight, and ``lag`` while every value has the same age) is never written
+after construction: a timing policy that changes the lags replaces the
+array (timing.RoundTiming.lag), and the evaluators read measures only.
 """
 
 from __future__ import annotations
