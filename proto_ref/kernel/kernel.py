@@ -792,6 +792,7 @@ class Kernel:
             def same_age():
                 lag = np.full(topo.n_edges, age)
                 lag[topo.self_idx] = 0.0
+                lag.flags.writeable = False     # a write would reach later rounds
                 return lag
             return topo.cached("lag", (age,), same_age)
         return topo.gather(per_device, topo.dst)
