@@ -75,7 +75,7 @@ class CellProgress:
             self.console.print(f"{cached} {self.what} already done (read back)")
         if not total:
             return
-        self.console.print(f"running {total} {self.what} on a {where}")
+        self.console.print(f"running {total} {self.what} {where}")
         if self.quiet:
             return
         from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn,

@@ -60,12 +60,15 @@ class Executor:
         return cls(kind, workers, scheduler, dask_local)
 
     def describe(self) -> str:
+        """Where the cells run, as the end of "running 20 cells ..."."""
         if self.kind == "pool":
-            return f"process pool of {self.workers or _cores()} workers"
+            n = self.workers or _cores()
+            return f"on a process pool of {n} worker{'s' if n != 1 else ''}"
         if self.kind == "dask":
-            return f"Dask at {self.scheduler}" if self.scheduler else \
-                f"Dask LocalCluster of {self.dask_local} workers"
-        return "serial"
+            n = self.dask_local
+            return f"on the Dask cluster at {self.scheduler}" if self.scheduler else \
+                f"on a Dask LocalCluster of {n} worker{'s' if n != 1 else ''}"
+        return "serially, in this process"
 
     def run(self, tasks):
         """Yield each task's record as it finishes."""
