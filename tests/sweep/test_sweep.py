@@ -326,12 +326,11 @@ def test_executor_flags_are_checked_before_anything_runs(tmp_path, kwargs, flag)
 def test_the_progress_line_says_where_the_cells_run():
     from proto_ref.sweep.executors import Executor
 
-    said = {k: Executor.make(**k and {"executor": None, **dict([k])}).describe()
-            for k in [("workers", 1), ("workers", 3), ("dask_local", 1),
-                      ("scheduler", "tcp://127.0.0.1:8786")]}
-    assert said[("workers", 1)] == "on a process pool of 1 worker"
-    assert said[("workers", 3)] == "on a process pool of 3 workers"
-    assert said[("dask_local", 1)] == "on a Dask LocalCluster of 1 worker"
-    assert said[("scheduler", "tcp://127.0.0.1:8786")] == \
-        "on the Dask cluster at tcp://127.0.0.1:8786"
-    assert Executor.make("serial").describe() == "serially, in this process"
+    def said(*args, **kwargs):
+        return Executor.make(*args, **kwargs).describe()
+
+    assert said(workers=1) == "on a process pool of 1 worker"
+    assert said(workers=3) == "on a process pool of 3 workers"
+    assert said(dask_local=1) == "on a Dask LocalCluster of 1 worker"
+    assert said(scheduler="tcp://127.0.0.1:8786") == "on the Dask cluster at tcp://127.0.0.1:8786"
+    assert said("serial") == "serially, in this process"
