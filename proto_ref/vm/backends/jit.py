@@ -87,7 +87,15 @@ def _expr(name: str, a: list) -> str:
 
 
 _PRELUDE = '''import numpy as np
-from numba import njit
+from numba import njit, types
+
+# every input typed read-only and C-contiguous: a writable array converts to
+# it, so one compiled signature serves whatever flags the driver's arrays
+# carry (a read-only shared lag array, a fresh received column)
+_I = types.Array(types.int64, 1, "C", readonly=True)
+_B = types.Array(types.boolean, 1, "C", readonly=True)
+_F = types.Array(types.float64, 1, "C", readonly=True)
+_OUT = types.Array(types.float64, 1, "C")
 
 
 @njit(inline="always")
@@ -132,7 +140,9 @@ class _Region:
             tests.insert(0, "not is_self[e]")
         ok = " and ".join(tests) or "True"
         ind = " " * 16
-        lines = [f"@njit(error_model='numpy', cache=True, nogil=True)",
+        sig = ", ".join(["_I", "_B"] + ["_F"] * len(self.fields) + ["_B"] * sum(present)
+                        + ["_F"] * len(self.locals))
+        lines = [f"@njit(_OUT({sig}), error_model='numpy', cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
                  "    n = indptr.shape[0] - 1",
                  "    out = np.empty(n)",
@@ -202,7 +212,8 @@ def load_kernel(source: str):
 
 
 def warm(fn, n_fields: int, n_valids: int, n_locals: int) -> None:
-    """Compile ``fn`` for the argument types every round passes."""
+    """Call ``fn`` once on tiny arrays: its one signature is compiled (or
+    loaded from the cache) when its module loads; this proves it runs."""
     indptr = np.zeros(2, dtype=np.int64)
     indptr[1] = 1
     fn(indptr, np.ones(1, dtype=bool), *[np.zeros(1)] * n_fields,
@@ -297,8 +308,8 @@ class _Lazy:
     def call(self, m, fields, valids, locals_):
         present = tuple(k is not None for k in valids)
         info = m.hood_info
-        return self.variant(present)(info.indptr_i64, info.is_self_b, *fields,
-                                     *[k for k in valids if k is not None], *locals_)
+        ks = [np.ascontiguousarray(k, dtype=bool) for k in valids if k is not None]
+        return self.variant(present)(info.indptr_i64, info.is_self_b, *fields, *ks, *locals_)
 
 
 def _jit_ready(m, fields, locals_) -> bool:
@@ -307,10 +318,12 @@ def _jit_ready(m, fields, locals_) -> bool:
         return False
     e, n = m.n_edges, m.n
     for v in fields:
-        if type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (e,):
+        if (type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (e,)
+                or not v.flags.c_contiguous):
             return False
     for v in locals_:
-        if type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (n,):
+        if (type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (n,)
+                or not v.flags.c_contiguous):
             return False
     return m.hood_info.indptr_i64 is not None
 
@@ -350,7 +363,8 @@ class JitMachine(F.FusedMachine):
         if not hasattr(info, "is_self_b"):
             info.is_self_b = np.ascontiguousarray(info.is_self, dtype=bool)
             ip = np.asarray(info.indptr)
-            info.indptr_i64 = ip if ip.dtype == np.int64 else None
+            info.indptr_i64 = (np.ascontiguousarray(ip) if ip.dtype == np.int64 and ip.ndim == 1
+                               else None)
         self.use_jit = self.n_edges >= self.min_edges
 
 
