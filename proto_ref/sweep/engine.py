@@ -63,16 +63,33 @@ def check_cells(spec: SweepSpec, tasks: list[Task]) -> None:
     file's line of the axis or override that caused it."""
     from ..compare.scenario import load_scenario
 
-    seen = set()
+    seen, platforms = set(), {}
     for t in tasks:
         key = repr(sorted((k, repr(v)) for k, v in t.values.items()))
         if key in seen:
             continue
         seen.add(key)
         try:
-            load_scenario(t.scenario)
+            sc = load_scenario(t.scenario)
+            if t.platform is None:
+                _check_platform(sc.platform, platforms)
         except ScenarioError as e:
             raise _locate(spec, t, e) from None
+
+
+def _check_platform(name, seen: dict) -> None:
+    """A platform name or file that does not load is the sweep file's
+    mistake (an axis or the base), not a column of failed cells."""
+    from ..language.errors import ProtoError
+    from ..platforms import load_platform
+
+    if not isinstance(name, str) or name in seen:
+        return
+    seen[name] = True
+    try:
+        load_platform(name)
+    except ProtoError as e:
+        raise ScenarioError(e.message, hint=e.hint, key="platform") from None
 
 
 def _locate(spec: SweepSpec, task: Task, err: ScenarioError) -> ScenarioError:

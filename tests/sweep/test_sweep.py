@@ -135,11 +135,12 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(serial, tmp_path):
 
 
 def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
-    text = TINY.replace('seed = [0, 1]', 'platform = ["sim", "no-such-platform"]')
+    # a reference mesh over its memory limit fails when the cell runs
+    text = TINY.replace('seed = [0, 1]', '"reference.memory_limit" = ["4 GiB", "1 kB"]')
     result = run_sweep(text, tmp_path, executor="serial")
     rows = read_csv(tmp_path / "results.csv")
     assert [r["status"] for r in rows] == ["ok", "error", "ok", "error"]
-    assert "unknown platform 'no-such-platform'" in rows[1]["error"]
+    assert "memory" in rows[1]["error"] and "reference.memory_limit" in rows[1]["error"]
     assert rows[1]["rms"] == "" and rows[0]["rms"] != ""
     assert len(result.failed) == 2
     # failed cells stay failed unless asked; --redo runs only them again
@@ -334,3 +335,12 @@ def test_the_progress_line_says_where_the_cells_run():
     assert said(dask_local=1) == "on a Dask LocalCluster of 1 worker"
     assert said(scheduler="tcp://127.0.0.1:8786") == "on the Dask cluster at tcp://127.0.0.1:8786"
     assert said("serial") == "serially, in this process"
+
+
+def test_a_platform_that_does_not_load_is_the_sweep_files_error(tmp_path):
+    text = TINY.replace('seed = [0, 1]', 'platform = ["sim", "no-such-platform"]')
+    with pytest.raises(ScenarioError, match="unknown platform 'no-such-platform'") as e:
+        run_sweep(text, tmp_path, executor="serial")
+    assert e.value.key == "axes.platform" and e.value.span.line == TINY.splitlines().index(
+        "seed = [0, 1]") + 1
+    assert not list(tmp_path.glob("cells/*.json"))
