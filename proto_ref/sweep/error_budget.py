@@ -271,7 +271,6 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
     """
     from ..compare.scenario import apply_overrides, load_scenario
     from ..compare.sweep import KEYS
-    from ..platforms import load_platform
     from .spec import set_key, split
 
     base = scenario_dict(scenario, str(program), path)
@@ -293,7 +292,7 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
         for k, v in given.items():
             set_key(base, split(KEYS[k]), v)
         sc = load_scenario(copy.deepcopy(base))
-    target = load_platform(sc.platform)
+    target = _target(sc, scenario, sets, given)
     seeds = list(range(sc.seed, sc.seed + int(seeds))) if isinstance(seeds, int) \
         else [int(s) for s in seeds]
     if not seeds:
@@ -320,6 +319,24 @@ def budget(program, scenario=None, *, seeds=3, metric=None, output=None, path=()
               progress=progress)
     errors, output, metric = _errors(tasks, store, output, metric)
     return _shares(errors, seeds, metric, output, target.name)
+
+
+def _target(sc, scenario, sets, given):
+    """The scenario's platform; one that does not load is an error at the
+    flag, the --set or the scenario file's line that named it."""
+    from ..compare.scenario import load_scenario
+    from ..language.errors import ProtoError
+    from ..platforms import load_platform
+
+    try:
+        return load_platform(sc.platform)
+    except ProtoError as e:
+        if "platform" in given:
+            raise ScenarioError(f"--platform: {e.message}", key="--platform",
+                                hint=e.hint) from None
+        # the file (or the default) as the user gave it, for the line
+        where = sc if isinstance(scenario, dict) else load_scenario(scenario, sets=sets)
+        raise where.error(f"platform: {e.message}", ("platform",), hint=e.hint) from None
 
 
 def _errors(tasks, store, output, metric):

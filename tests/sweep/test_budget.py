@@ -162,3 +162,17 @@ def test_a_bad_budget_set_names_the_flag(tmp_path):
     with pytest.raises(ScenarioError) as e:
         B.budget(LEADER, PEN, seeds=1, executor="serial", rounds=-2)
     assert e.value.key == "--rounds"
+
+
+def test_a_platform_that_does_not_load_names_where_it_was_given(tmp_path):
+    with pytest.raises(ScenarioError) as e:
+        B.budget(LEADER, PEN, seeds=1, executor="serial", platform="nope")
+    assert e.value.key == "--platform"
+    with pytest.raises(ScenarioError) as e:
+        B.budget(LEADER, PEN, seeds=1, executor="serial", sets=["platform=nope"])
+    assert (e.value.span.file, e.value.key) == ("--set", "platform")
+    f = tmp_path / "p.toml"
+    f.write_text(Path(PEN).read_text().replace('platform = "swarmbot"', 'platform = "nope"'))
+    with pytest.raises(ScenarioError) as e:
+        B.budget(LEADER, str(f), seeds=1, executor="serial")
+    assert (e.value.span.file, e.value.span.line) == (str(f), 5)
