@@ -373,7 +373,7 @@ class AutoMachine(JitMachine):
     batches of at least ``min_edges`` edges (below, the fused numpy code)."""
 
     backend = "auto"
-    min_edges = 1 << 14
+    min_edges = 1 << 15   # 10^3 devices (about 16,000 edges) run faster on fused numpy
     compile_at_load = False
 
 
