@@ -183,9 +183,10 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
                           rng=np.random.default_rng(seed), platform=platform, record="final",
                           backend=backend)
     machine = kernel.executor.machine
-    inner, spent = machine.step, [0.0]
+    inner, spent = machine.step, [0.0, 0]
 
     def step(inp):
+        spent[1] += 1
         c0 = time.process_time()
         try:
             return inner(inp)
@@ -194,7 +195,7 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
     machine.step = step
     with Timer() as tm:
         trace = kernel.run(rounds)
-    tm.vm_cpu = spent[0]
+    tm.vm_cpu, tm.vm_steps = spent
     return tm, trace, kernel
 
 
@@ -246,6 +247,8 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",)):
             else:
                 secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend)
                 extra["batches"] = int(kernel.stats["batches"])
+                # VM executions: a group of deferred batches runs as one (grouping.py)
+                extra["vm_steps"] = int(secs.vm_steps)
                 extra["backend"] = backend
                 extra["vm_cpu_seconds"] = secs.vm_cpu
             value = _final(trace)
@@ -301,6 +304,8 @@ def report(row) -> None:
         extra += f"  vm {row['vm_cpu_seconds']:.3f} s ({100 * row['vm_cpu_seconds'] / row['cpu_seconds']:.0f}%)"
     if "batches" in row:
         extra += f"  batches {row['batches']}"
+    if "vm_steps" in row:
+        extra += f" ({row['vm_steps']} VM steps)"
     if "agrees_with_numpy" in row:
         extra += f"  agrees {row['agrees_with_numpy']}"
     print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['cpu_seconds']:>9.3f} s "

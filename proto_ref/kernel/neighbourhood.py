@@ -154,7 +154,10 @@ class NeighbourTable:
         a = len(codes)
         size = self.size + a
         new_at = at + np.arange(a)
-        old_at = np.arange(self.size) + np.searchsorted(at, np.arange(self.size), side="right")
+        # the old entries keep their order in the slots left free: a boolean
+        # mask (one pass) instead of their positions (a search per old entry)
+        old_slots = np.ones(size, dtype=bool)
+        old_slots[new_at] = False
         new_rows = order
 
         def merged(old, new):
@@ -162,7 +165,7 @@ class NeighbourTable:
             if out.ndim == 2 and out.shape[1] == 0:
                 return out
             _put_rows(out, new_at, np.take(new, new_rows, axis=0))
-            _put_rows(out, old_at, old)
+            _put_rows(out, old_slots, old)
             return out
 
         self.code = merged(self.code, codes)
@@ -212,8 +215,9 @@ class NeighbourTable:
 
 
 def _put_rows(out: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
-    """``out[idx] = values`` over rows; a 2-D array column by column (1-D
-    scatters are several times cheaper than a 2-D fancy assignment)."""
+    """``out[idx] = values`` over rows (``idx`` indices or a boolean mask); a
+    2-D array column by column (1-D scatters are several times cheaper than
+    a 2-D fancy assignment)."""
     if out.ndim == 1:
         out[idx] = values
         return
