@@ -406,54 +406,111 @@ def fig18(small: bool = False) -> Experiment:
 
 # ---------------------------------------------------------------- Figs. 19, 20
 
-def _rescue(setup, tr, after=0, victims=None):
-    resc = _movers(setup, tr[0])
-    victims = victims or setup.scenario.sensors["sense2"].region
+RETURN = 8.0       # m from the base: a rescuer is back (the files' return radius)
+
+
+def _trip(setup, tr, resc, victims):
+    """Rescuers' first round in ``victims`` and their first round back near
+    the base after it (-1: never), and whether each left the victims'
+    region after reaching it (leaving is the falling edge that turns the
+    flock home)."""
     base = setup.scenario.sensors["sense3"].region
-    near_base = lambda p: base.distance(p) <= 8.0  # noqa: E731  (the file's return radius)
     sub = tr[:, resc]
-    reached = M.first_arrival(sub, victims.contains)
-    back = M.returned(sub, victims.contains, near_base, after=after)
-    return resc, reached, back
+    reached, back = M.return_rounds(sub, victims.contains, lambda p: base.distance(p) <= RETURN)
+    left = np.zeros(sub.shape[1], bool)
+    for i in np.flatnonzero(reached >= 0):
+        later = sub[reached[i]:, i]
+        ok = np.isfinite(later).all(axis=1)
+        left[i] = bool((~np.asarray(victims.contains(later[ok]), bool)).any())
+    return reached, back, left
+
+
+def _median(x):
+    x = np.asarray(x)
+    return float(np.median(x[x >= 0])) if (x >= 0).any() else None
+
+
+def _fig19_printed(small):
+    """The printed program at one count: where its rescuers stop."""
+    n, name = (60, "fig19-search-and-rescue-100") if small else (300,
+                                                                  "fig19-search-and-rescue-300")
+    trace, setup, wall = swarm_run("search-and-rescue", name, count=n,
+                                   rounds=40 if small else 150)
+    start = _start(setup)
+    tr = M.track(trace, initial=start)
+    resc = _movers(setup, start)
+    victims = setup.scenario.sensors["sense2"].region_at(0)
+    reached = M.first_arrival(tr[:, resc], victims.contains)
+    nans = _nan_rounds(trace, resc)
+    note = f"{int((reached >= 0).sum())} of {int(resc.sum())}"
+    if nans.any():
+        first = int(np.flatnonzero(nans)[0])
+        note += (f"; from round {first} on {int(nans[first:].max())} rescuers ask mov for a NaN "
+                 f"velocity ({int(nans[-1])} at the end): the printed grad's infinite slope, "
+                 "normalised, kept by flock's rep (Fig. 18b's cause)")
+    return _row("Fig. 19", "search-and-rescue as printed: fraction of rescuers that reach the "
+                "victims", "rescuers flock to collect victims", float((reached >= 0).mean()),
+                _setup_setting(setup, f"{setup.rounds} rounds"), wall, note=note)
 
 
 def fig19(small: bool = False) -> Experiment:
-    """Search and rescue at 100, 300 and 1,000 robots."""
+    """Search and rescue at 100, 300 and 1,000 robots (the variant of the
+    library, search-and-rescue-finite; the printed program in one row)."""
     ex = Experiment()
     counts = (60, 100) if small else (100, 300, 1000)
-    reached_frac, back_frac, arrive_round = [], [], []
-    wall_all = 0.0
+    per, wall_all = {}, 0.0
     for n in counts:
-        name = f"fig19-search-and-rescue-{n if n in (100, 300, 1000) else 300}"
-        trace, setup, wall = swarm_run("search-and-rescue", name, count=n,
-                                       **({"rounds": 125} if small else {}))
+        name = f"fig19-search-and-rescue-{n if n in (100, 300, 1000) else 100}"
+        trace, setup, wall = swarm_run("search-and-rescue-finite", name, count=n,
+                                       **({"rounds": 100} if small else {}))
         wall_all += wall
-        tr = M.track(trace)
-        resc, reached, back = _rescue(setup, tr)
-        reached_frac.append(float((reached >= 0).mean()))
-        back_frac.append(float(back.mean()))
-        arrive_round.append(float(np.median(reached[reached >= 0])) if (reached >= 0).any()
-                            else None)
-        ex.data[n] = {"track": tr, "rescuers": resc, "radius": setup.radius}
-        last = tr[-1, resc].mean(axis=0)
-        ex.data[n]["rescuers_final_mean"] = last
-    setting = f"{', '.join(map(str, counts))} devices, k≈15, pick-up at round 120"
-    r, b, a = M.spread(reached_frac), M.spread(back_frac), M.spread(arrive_round)
-    note_back = None
-    if b["max"] < 0.5:
-        m = ", ".join(f"({v[0]:.0f}, {v[1]:.0f})" for v in
-                      (ex.data[n]["rescuers_final_mean"] for n in counts))
-        note_back = ("after the pick-up the rescuers do not head for the base (12, 12): "
-                     f"their mean final positions are {m}, near a far corner; measured, "
-                     "not explained yet")
+        start = _start(setup)
+        tr = M.track(trace, initial=start)
+        resc = _movers(setup, start)
+        victims = setup.scenario.sensors["sense2"].region_at(0)
+        reached, back, left = _trip(setup, tr, resc, victims)
+        per[n] = {"rescuers": int(resc.sum()), "reached": float((reached >= 0).mean()),
+                  "reach_round": _median(reached), "back": float((back >= 0).mean()),
+                  "back_round": _median(back), "left": int(left.sum()),
+                  "radius": setup.radius}
+        ex.data[n] = {"track": tr, "rescuers": resc, "radius": setup.radius,
+                      "victims": victims.to_dict(),
+                      "base": setup.scenario.sensors["sense3"].region.to_dict()}
+    rounds = setup.rounds
+    setting = (f"{', '.join(map(str, counts))} devices, k≈15, {rounds} rounds, "
+               "search-and-rescue-finite")
+
+    def each(key, fmt="{:.2f}"):
+        return "; ".join(f"{n}: " + ("n/a" if per[n][key] is None else fmt.format(per[n][key]))
+                         for n in counts)
+
+    r = M.spread([per[n]["reached"] for n in counts])
+    a = M.spread([per[n]["reach_round"] for n in counts])
+    b = M.spread([per[n]["back"] for n in counts])
+    c = M.spread([per[n]["back_round"] for n in counts])
+    note_back = f"per count: {each('back')}"
+    stuck = [n for n in counts if per[n]["back"] == 0 and per[n]["reached"] > 0]
+    for n in stuck:
+        note_back += (f"; at {n} robots {per[n]['left']} of {per[n]['rescuers']} rescuers ever "
+                      "leave the victims' disk after reaching it, and only leaving (the "
+                      "falling edge of sense 2) turns the flock home")
+    if small:
+        note_back += "; small runs stop before the way back (about 200 rounds at 100 robots)"
     ex.rows += [
         _row("Fig. 19", "fraction of rescuers that reach the victims", "equivalent at all counts",
-             r["mean"], setting, wall_all, note=f"over counts: {M.format_spread(r)}"),
+             r["mean"], setting, wall_all,
+             note=f"per count: {each('reached')} (rescuers: {each('rescuers', '{}')})"),
         _row("Fig. 19", "median round the rescuers reach the victims", "equivalent at all counts",
-             a["mean"], setting, 0.0, note=f"over counts: {M.format_spread(a)}"),
-        _row("Fig. 19", "fraction of rescuers back at the base after the pick-up",
-             "return them to the base", b["mean"], setting, 0.0,
-             note=note_back or f"over counts: {M.format_spread(b)}"),
+             a["mean"], setting, 0.0, note=f"per count: {each('reach_round', '{:.0f}')}; "
+                                          f"{M.format_spread(a)}"),
+        _row("Fig. 19", f"fraction of rescuers back within {RETURN:g} m of the base after the "
+             "victims", "return them to the base", b["mean"], setting, 0.0, note=note_back),
+        _row("Fig. 19", "median round the rescuers are back at the base",
+             "return them to the base", c["mean"], setting, 0.0,
+             note=f"per count: {each('back_round', '{:.0f}')}; the way back waits for the "
+                  "distance field to rise from the victims' ~0 to the base's distance at the "
+                  "CRF rate r/12 a round"),
+        _fig19_printed(small),
     ]
     return ex
 
@@ -462,10 +519,11 @@ def fig20(small: bool = False) -> Experiment:
     """Search and rescue re-converging after new victims, rescuers and
     displaced scouts (500 robots)."""
     over = {"count": 100, "rounds": 140} if small else {}
-    trace, setup, wall = swarm_run("search-and-rescue", "fig20-search-and-rescue-perturbed",
-                                   **over)
-    tr = M.track(trace)
-    at = 120
+    trace, setup, wall = swarm_run("search-and-rescue-finite",
+                                   "fig20-search-and-rescue-perturbed", **over)
+    at = min(p.round for p in setup.scenario.perturbations)
+    start = _start(setup)
+    tr = M.track(trace, initial=start)
     victims = setup.scenario.sensors["sense2"]
     first, new = victims.region_at(0), victims.region_at(at + 1)
     # rescuers: the first ones (carried from the start) and the added ones,
@@ -475,23 +533,37 @@ def fig20(small: bool = False) -> Experiment:
     added = ~seen[0] & seen.any(axis=0)
     first_seen = tr[seen.argmax(axis=0), np.arange(tr.shape[1])]   # where each appeared
     resc = np.asarray(sense1.contains(np.nan_to_num(first_seen, nan=-1e9)), bool)
-    reached_first = M.first_arrival(tr[: at + 1, resc & ~added], first.contains) >= 0
+    old = resc & ~added
+    reached_first = M.first_arrival(tr[: at + 1, old], first.contains) >= 0
     after = M.first_arrival(tr[at + 1:, resc], new.contains)
     heal = int(after[after >= 0].min()) if (after >= 0).any() else None
+    base = setup.scenario.sensors["sense3"].region
+    home = M.first_arrival(tr[at + 1:, old], lambda p: base.distance(p) <= RETURN)
+    new_of_added = M.first_arrival(tr[at + 1:, added & resc], new.contains)
     setting = _setup_setting(setup, f"{int(added.sum())} rescuers added, new victims at "
-                                    f"round {at}, {setup.rounds} rounds")
+                                    f"round {at}, {setup.rounds} rounds, "
+                                    "search-and-rescue-finite")
     rows = [
         _row("Fig. 20", "fraction of the first rescuers reaching the first victims",
-             "stable behaviour before", float(reached_first.mean()), setting, wall),
+             "stable behaviour before", float(reached_first.mean()), setting, wall,
+             note=f"{int(reached_first.sum())} of {int(old.sum())} by round {at}"),
         _row("Fig. 20", "rounds after the perturbation until a rescuer reaches the new victims",
-             "within a few seconds begins to adapt", heal, setting, 0.0),
+             "within a few seconds begins to adapt", heal, setting, 0.0,
+             note=None if heal is None else
+             f"median over those that reach them: {_median(after):.0f} rounds"),
         _row("Fig. 20", "fraction of all rescuers reaching the new victims",
              "converges to handle the new victims", float((after >= 0).mean()), setting, 0.0,
-             note=f"{int((after >= 0).sum())} of {int(resc.sum())} (added ones included)"),
+             note=f"{int((after >= 0).sum())} of {int(resc.sum())}; of the "
+                  f"{int((added & resc).sum())} added ones {int((new_of_added >= 0).sum())}"),
+        _row("Fig. 20", f"fraction of the first rescuers back within {RETURN:g} m of the base "
+             "after the perturbation", "no evidence of the perturbation",
+             float((home >= 0).mean()), setting, 0.0,
+             note=None if not (home >= 0).any() else
+             f"median {_median(home):.0f} rounds after it"),
     ]
     return Experiment(rows, {"track": tr, "rescuers": resc, "added": added, "at": at,
                              "first": first.to_dict(), "new": new.to_dict(),
-                             "radius": setup.radius})
+                             "base": base.to_dict(), "radius": setup.radius})
 
 
 # ---------------------------------------------------------------- Fig. 22

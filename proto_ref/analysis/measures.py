@@ -13,7 +13,8 @@ notebooks and the tests share one definition of each:
 * vector fields (Fig. 10): ``angle_errors`` against the reference's field;
 * navigation (Figs. 18, 24): ``track`` of a trace, ``path_lengths``,
   ``first_arrival`` and ``path_efficiency`` (actual / shortest);
-* search and rescue (Figs. 19, 20): ``visited`` and ``returned``;
+* search and rescue (Figs. 19, 20): ``visited``, ``returned`` and
+  ``return_rounds``;
 * repeated trials: ``success_rate`` (with a Wilson interval) and
   ``spread`` (mean, sd, range);
 * theory: ``greedy_progress`` (Kleinrock and Silvester's expected progress
@@ -140,7 +141,10 @@ def track(trace, initial=None) -> np.ndarray:
 
     def put(k, pos, alive):
         pos = np.asarray(pos, float)
-        live = np.ones(pos.shape[0], bool) if alive is None else np.asarray(alive, bool)
+        # a record's liveness covers devices added later too; the start has only
+        # those placed before round 1
+        live = np.ones(pos.shape[0], bool) if alive is None else \
+            np.asarray(alive, bool)[: pos.shape[0]]
         out[k, : pos.shape[0]][live] = pos[live]
 
     put(0, recs[0].positions if initial is None else initial, recs[0].alive)
@@ -198,6 +202,18 @@ def returned(tr: np.ndarray, visit, home, after: int = 0) -> np.ndarray:
     for i in np.flatnonzero(got >= 0):      # few rescuers: a loop over them only
         out[i] = first_arrival(sub[got[i]:, i:i + 1], home)[0] >= 0
     return out
+
+
+def return_rounds(tr: np.ndarray, visit, home) -> tuple[np.ndarray, np.ndarray]:
+    """``(reached, back)``: each device's first round index ``visit``-inside,
+    and its first round index ``home``-inside at or after that (-1: never);
+    a rescuer's trip out to the victims and back to the base."""
+    reached = first_arrival(tr, visit)
+    back = np.full(tr.shape[1], -1)
+    for i in np.flatnonzero(reached >= 0):   # few rescuers: a loop over them only
+        b = first_arrival(tr[reached[i]:, i:i + 1], home)[0]
+        back[i] = reached[i] + b if b >= 0 else -1
+    return reached, back
 
 
 # ---------------------------------------------------------------- trials

@@ -66,6 +66,8 @@ def test_rescuers_that_visit_then_return():
     tr = np.stack([np.column_stack([x, 0 * x]) for x in (go_back, stay, never)], axis=1)
     assert M.visited(tr, victims).tolist() == [True, True, False]
     assert M.returned(tr, victims, base).tolist() == [True, False, False]
+    reached, back = M.return_rounds(tr, victims, base)
+    assert reached.tolist() == [9, 9, -1] and back.tolist() == [19, -1, -1]
 
 
 def test_success_rate_has_a_wilson_interval():
