@@ -369,7 +369,7 @@ def fig18(small: bool = False) -> Experiment:
     """Movers guided to a destination: arrival and path efficiency, the
     printed programs and the variant that lets the flock arrive."""
     ex = Experiment()
-    over = {"count": 80, "rounds": 80} if small else {}
+    over = {"count": 80, "rounds": 50} if small else {}
     for tag, program, scenario, how in FIG18:
         trace, setup, wall = swarm_run(program, scenario, **over)
         start = _start(setup)
@@ -407,6 +407,7 @@ def fig18(small: bool = False) -> Experiment:
 # ---------------------------------------------------------------- Figs. 19, 20
 
 RETURN = 8.0       # m from the base: a rescuer is back (the files' return radius)
+NO_PICKUP = ((("perturbations",), []),)   # small runs end before the pick-up round
 
 
 def _trip(setup, tr, resc, victims):
@@ -434,8 +435,9 @@ def _fig19_printed(small):
     """The printed program at one count: where its rescuers stop."""
     n, name = (60, "fig19-search-and-rescue-100") if small else (300,
                                                                   "fig19-search-and-rescue-300")
+    # the printed rescuers stop within the first rounds: no pick-up needed
     trace, setup, wall = swarm_run("search-and-rescue", name, count=n,
-                                   rounds=40 if small else 150)
+                                   rounds=40 if small else 150, sets=NO_PICKUP)
     start = _start(setup)
     tr = M.track(trace, initial=start)
     resc = _movers(setup, start)
@@ -457,12 +459,12 @@ def fig19(small: bool = False) -> Experiment:
     """Search and rescue at 100, 300 and 1,000 robots (the variant of the
     library, search-and-rescue-finite; the printed program in one row)."""
     ex = Experiment()
-    counts = (60, 100) if small else (100, 300, 1000)
+    counts = (40, 60) if small else (100, 300, 1000)
     per, wall_all = {}, 0.0
     for n in counts:
         name = f"fig19-search-and-rescue-{n if n in (100, 300, 1000) else 100}"
         trace, setup, wall = swarm_run("search-and-rescue-finite", name, count=n,
-                                       **({"rounds": 100} if small else {}))
+                                       **({"rounds": 90, "sets": NO_PICKUP} if small else {}))
         wall_all += wall
         start = _start(setup)
         tr = M.track(trace, initial=start)
@@ -489,13 +491,15 @@ def fig19(small: bool = False) -> Experiment:
     b = M.spread([per[n]["back"] for n in counts])
     c = M.spread([per[n]["back_round"] for n in counts])
     note_back = f"per count: {each('back')}"
-    stuck = [n for n in counts if per[n]["back"] == 0 and per[n]["reached"] > 0]
+    stuck = [] if small else [n for n in counts if per[n]["back"] == 0 and per[n]["left"] == 0
+                              and per[n]["reached"] > 0]
     for n in stuck:
-        note_back += (f"; at {n} robots {per[n]['left']} of {per[n]['rescuers']} rescuers ever "
-                      "leave the victims' disk after reaching it, and only leaving (the "
-                      "falling edge of sense 2) turns the flock home")
+        note_back += (f"; at {n} robots no rescuer leaves the victims' disk after reaching "
+                      "it, and leaving (or the pick-up, the falling edge of sense 2) is what "
+                      "turns the flock home")
     if small:
-        note_back += "; small runs stop before the way back (about 200 rounds at 100 robots)"
+        note_back += ("; small runs stop before the pick-up and the way back (about 200 rounds "
+                      "at 100 robots)")
     ex.rows += [
         _row("Fig. 19", "fraction of rescuers that reach the victims", "equivalent at all counts",
              r["mean"], setting, wall_all,
@@ -518,7 +522,7 @@ def fig19(small: bool = False) -> Experiment:
 def fig20(small: bool = False) -> Experiment:
     """Search and rescue re-converging after new victims, rescuers and
     displaced scouts (500 robots)."""
-    over = {"count": 100, "rounds": 140} if small else {}
+    over = {"count": 100, "rounds": 125} if small else {}
     trace, setup, wall = swarm_run("search-and-rescue-finite",
                                    "fig20-search-and-rescue-perturbed", **over)
     at = min(p.round for p in setup.scenario.perturbations)
