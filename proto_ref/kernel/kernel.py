@@ -36,7 +36,7 @@ from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
-from .neighbourhood import Localiser, NeighbourTable
+from .neighbourhood import Localiser, NeighbourTable, stable_order
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, width
@@ -581,7 +581,7 @@ class Kernel:
         # The table takes the messages by receiver, each receiver's in arrival
         # order (a stable sort: admission is unchanged), so its lookups and
         # writes run in entry order.
-        by = np.argsort(j, kind="stable")
+        by = stable_order(j, self.n)
         q, j, vec = q[by], j[by], np.take(vec, by, axis=0)
         s = tx[q]
         # The entry's own timeout: the platform's, or — for a sender backing

@@ -105,7 +105,7 @@ class NeighbourTable:
         if not math.isinf(self.capacity) and admit.any():
             new = np.flatnonzero(admit)
             r = receiver[new]
-            order = np.argsort(r, kind="stable")       # stable: arrival order kept
+            order = stable_order(r, self.n)             # stable: arrival order kept
             rs = r[order]
             first = np.searchsorted(rs, rs)            # start of each receiver's run
             rank = np.empty(len(new), dtype=np.int64)
@@ -212,6 +212,19 @@ class NeighbourTable:
             return None, np.zeros(len(entries), dtype=bool)
         b, v = self.data[key]
         return b[entries], v[entries]
+
+
+def stable_order(ids: np.ndarray, n: int) -> np.ndarray:
+    """``np.argsort(ids, kind="stable")`` for device ids below ``n``: the same
+    permutation (a stable sort has one answer), by numpy's radix sort when the
+    ids fit 16 bits (it radix-sorts only types that small)."""
+    if n <= 1 << 16:
+        return np.argsort(ids.astype(np.uint16), kind="stable")
+    if n <= 1 << 32:   # two 16-bit passes, low digit first (an LSD radix sort)
+        low = np.argsort((ids & 0xFFFF).astype(np.uint16), kind="stable")
+        high = np.argsort((ids[low] >> 16).astype(np.uint16), kind="stable")
+        return low[high]
+    return np.argsort(ids, kind="stable")
 
 
 def _put_rows(out: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:

@@ -133,3 +133,11 @@ def test_pairs_among_are_the_distance_matrix_pairs(dim):
     a, b = pairs_among(pts, 1.0)
     np.testing.assert_array_equal(a, q[keep])
     np.testing.assert_array_equal(b, p[keep])
+
+
+@pytest.mark.parametrize("n", [7, 1000, 1 << 16, (1 << 16) + 1, 300_000])
+def test_stable_order_is_the_stable_argsort(n):
+    from proto_ref.kernel.neighbourhood import stable_order
+
+    ids = np.random.default_rng(n).integers(0, n, 5000)
+    np.testing.assert_array_equal(stable_order(ids, n), np.argsort(ids, kind="stable"))
