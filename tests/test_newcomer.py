@@ -97,7 +97,7 @@ def test_scenario_verb_prints_a_default_that_parses(capsys):
 # --------------------------------------------------------------- files of the wrong kind
 
 @pytest.mark.parametrize("argv,words", [
-    (["compare", EXAMPLES / "distance-to.toml"], "a scenario (TOML), not a program"),
+    (["compare", EXAMPLES / "density-sweep.toml"], "a sweep file"),
     (["compare", EXAMPLES], "a directory, not a program"),
     (["compare", EXAMPLES / "distance-to.proto", "--scenario", EXAMPLES / "dilate.proto"],
      "a program, not a scenario"),

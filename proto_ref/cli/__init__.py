@@ -134,6 +134,9 @@ def main(argv=None) -> int:
     try:
         from ..vm.backends import using
 
+        from .compare import program_from_scenario
+
+        program_from_scenario(args)
         with using(getattr(args, "backend", None)):
             return int(args._run(args) or 0)
     except ProtoError as err:

@@ -108,6 +108,29 @@ def sibling_note(args) -> str | None:
     return None
 
 
+def program_from_scenario(args) -> None:
+    """``compare SCENARIO.toml``: a scenario that names its program
+    (``program = "x.proto"``) is enough; the file becomes ``--scenario``."""
+    prog = getattr(args, "program", None)
+    if getattr(args, "verb", None) not in ("compare", "run", "budget"):
+        return
+    if (not isinstance(prog, str) or not hasattr(args, "scenario") or args.scenario
+            is not None or Path(prog).suffix.lower() != ".toml"):
+        return
+    from ..compare.scenario import scenario_program
+    from ..language.errors import Span, UsageError
+
+    if not Path(prog).is_file():
+        return            # the program check says what it is
+    named = scenario_program(prog)
+    if named is None:
+        raise UsageError("a scenario (TOML) that names no program; expected a .proto file",
+                         span=Span(prog),
+                         hint=f"give the program and --scenario {prog}, or name it in the "
+                              "scenario: program = \"file.proto\"")
+    args.scenario, args.program = prog, named
+
+
 def run_name(program: str, scenario: str | None) -> str:
     """``<program>-<scenario>``, as ``Report.run_name`` names it."""
     prog = Path(program).stem if Path(program).suffix == ".proto" else "program"

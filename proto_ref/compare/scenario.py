@@ -104,7 +104,8 @@ MANIFOLD_KEYS = {"interval": ("a", "b", "lo", "hi"), "box": ("lo", "hi"),
                  "disk": ("center", "r", "radius"), "ball": ("center", "r", "radius"),
                  "polygon": ("shell", "holes"), "union": ("parts",)}
 
-_TOP_KEYS = ("name", "description", "seed", "platform", "exports", "rounds", "duration",
+_TOP_KEYS = ("name", "description", "program", "seed", "platform", "exports", "rounds",
+             "duration",
              "round_period", "motion", "manifold", "devices", "placement", "sensors",
              "perturbations", "reference", "outputs")
 
@@ -548,6 +549,8 @@ def _top(ch: _Checker, sc: Scenario, data: dict) -> None:
     for k in ("name", "description", "platform"):
         if k in data:
             setattr(sc, k, ch.string(data[k], (k,)))
+    if "program" in data:       # read by the CLI (cli/scenario_program.py), checked here
+        ch.string(data["program"], ("program",))
     if "exports" in data:
         from ..platforms.platform import EXPORTS
 
@@ -629,6 +632,9 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
     if EXTENDS in data:
         raise ScenarioError("--set extends: the base file is read before --set applies; "
                             "name it in the scenario file", key="--set")
+    if sets and any(path[:1] == ("program",) for path in _set_paths(sets)):
+        raise ScenarioError("--set program: the program is chosen before --set applies; "
+                            "give it as the first argument", key="--set")
     ch = _Checker(sc)
     _top(ch, sc, data)
     if "devices" in data:
@@ -646,6 +652,12 @@ def parse_scenario(text: str, filename: str = "<scenario>", *, base: dict | None
     return sc
 
 
+def _set_paths(sets) -> list:
+    from .derive import set_paths
+
+    return set_paths(sets)
+
+
 def _data(text: str, filename: str) -> tuple[dict, list]:
     """A scenario text's TOML data with its extends chain folded in, and the
     chain's layers (none when it extends nothing)."""
@@ -657,6 +669,32 @@ def _data(text: str, filename: str) -> tuple[dict, list]:
     if EXTENDS in data:
         return resolve_extends(data, text, filename)
     return data, []
+
+
+def scenario_program(path) -> str | None:
+    """The program a scenario file names (``program = "x.proto"``, a path
+    relative to the file that wrote it, which may be a base it extends), or
+    None when it names none."""
+    text = _read_scenario_file(Path(path))
+    remember_source(str(path), text)
+    data, layers = _data(text, str(path))
+    if isinstance(data.get("axes"), dict):
+        from ..language.errors import UsageError
+
+        raise UsageError("a sweep file (it has [axes]), not a scenario", span=Span(str(path)),
+                         hint=f"run it with: proto-ref sweep {path} -o DIR")
+    value = data.get("program")
+    if value is None:
+        return None
+    owner = next((layer.file for layer in layers if layer.owns(("program",))), str(path))
+    if not isinstance(value, str) or not value.strip():
+        line, col = KeyLocator(text if owner == str(path) else
+                               next(la.text for la in layers if la.file == owner)
+                               ).find(("program",))
+        raise ScenarioError(f"expected the path of a .proto file, got {value!r} "
+                            "(key 'program')", span=Span(owner, line, col), key="program")
+    p = Path(value)
+    return str(p if p.is_absolute() else Path(owner).parent / p)
 
 
 def scenario_data(path) -> dict:
