@@ -57,6 +57,16 @@ def test_deep_ifs_compile_and_agree():
     assert proto_ref.evaluate(src, engine="vm") == proto_ref.evaluate(src) == [2.0]
 
 
+def test_deep_ifs_run_on_every_backend():
+    # 199 nested ifs translate past Python's ~100 indented blocks: the fused
+    # and numba backends then run the script on the interpreter
+    from proto_ref.vm.backends import available
+
+    src = "(if (sense 1) " * 199 + "1" + " 2)" * 199
+    for backend in available():
+        assert proto_ref.evaluate(src, engine="vm", devices=3, backend=backend) == [2.0] * 3
+
+
 def test_deeper_than_the_graph_bound_is_a_located_error(monkeypatch):
     monkeypatch.setattr(api, "MAX_GRAPH_DEPTH", 300)
     with pytest.raises(ProtoFormError, match="more than 300 levels deep") as e:

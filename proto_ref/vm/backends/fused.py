@@ -473,13 +473,20 @@ class _Emitter:
 def translate(script, prims, emitter=None):
     """``(function, buffers, bool buffers, source, draws)`` of a script, or
     raise ``Uncovered``."""
-    builder = _Builder(script, prims)
-    nodes = builder.build()
-    em = (emitter or _Emitter)(nodes, prims)
-    em._script = script
-    src = em.source()
-    namespace = dict(em.globals)
-    exec(compile(src, f"<fused {script.filename}>", "exec"), namespace)  # noqa: S102
+    try:
+        builder = _Builder(script, prims)
+        nodes = builder.build()
+        em = (emitter or _Emitter)(nodes, prims)
+        em._script = script
+        src = em.source()
+        namespace = dict(em.globals)
+        code = compile(src, f"<fused {script.filename}>", "exec")
+    except (SyntaxError, RecursionError, MemoryError) as e:
+        # a script nested past Python's own limits (about 100 indented
+        # blocks: deeply nested ifs) runs on the interpreter instead
+        raise Uncovered(f"its translation is past Python's limits ({type(e).__name__})") \
+            from None
+    exec(code, namespace)  # noqa: S102
     return namespace["_round"], em.n_buffers, em.n_bool_buffers, src, builder.random
 
 
