@@ -88,11 +88,17 @@ def test_ranging_error_bound(sigma, seed):
 @given(st.sampled_from(["ideal", "sim", "mica2", "topobo", "swarmbot", "icreate"]),
        st.sampled_from(["(distance-to (> (sense 1) 0))", "(mux (dilate (> (sense 1) 0) 1.5) 1 0)",
                         "(broadcast (> (sense 1) 0) (+ 5 (1st (coord))))",
-                        "(vlen (grad (distance-to (> (sense 1) 0))))"]),
+                        "(vlen (grad-finite (distance-to (> (sense 1) 0))))"]),
        st.floats(0, 0.1), st.floats(0, 10), st.floats(0, 0.5), st.integers(0, 10_000))
 def test_finite_under_random_error_parameters(name, text, range_error, bearing, loss, seed):
     """Claim: with random ranging, bearing and loss figures on any platform, values stay
-    finite wherever the ideal run's are."""
+    finite wherever the ideal run's are.
+
+    The gradient is ``grad-finite``: the paper's printed ``grad`` is itself
+    infinite wherever a neighbour's estimate still is (its slope has no
+    guard), which loss makes happen where the ideal run has none (topobo,
+    loss 0.5, seed 0: one device inf) — a property of the program, not of
+    the platform's error model (the library's grad-finite comment)."""
     medium, env = _setup()
     p = platforms.load_platform(name)
     p = p.with_(localisation={"range_error": range_error, "bearing_error_deg": bearing},
