@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Mapping, Union
 
 from ..language.errors import ProtoError, Span
+from .process import process_alive
 
 EX_CANTCREAT, EX_IOERR = 73, 74
 
@@ -187,15 +188,7 @@ def _tmp_name(name: str, suffix: str, ext: str = "") -> str:
 
 
 def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    return pid == os.getpid() or process_alive(pid)
 
 
 def clean_stale(folder, name: str | None = None) -> list[Path]:

@@ -14,6 +14,7 @@ import logging
 import os
 from dataclasses import dataclass
 
+from ..io.process import process_alive
 from ..language.errors import ProtoError, Span
 from .work import run_task
 
@@ -131,26 +132,11 @@ def watch_parent(sweep: int) -> None:
     parent = os.getppid()
 
     def watch():
-        while os.getppid() == parent and _alive(sweep):
+        while os.getppid() == parent and process_alive(sweep):
             time.sleep(PARENT_CHECK_S)
         os._exit(1)
 
     threading.Thread(target=watch, name="proto-ref-parent-watch", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
-            return f.read().rsplit(") ", 1)[1][:1] not in ("Z", "X")
-    except (OSError, IndexError):
-        return True           # no /proc: kill(0) is all there is
 
 
 def _drain(pool, futures):
