@@ -37,6 +37,15 @@ def _test_bits(seed: int):
     return bits
 
 
+def _branching(pos, seed, radius):
+    """The per-round test, its environment (sense 1) and the in-range
+    neighbour matrix (self excluded) of a layout."""
+    bits = _test_bits(seed)
+    env = Environment().set("sense", bits, index=1)
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    return bits, env, (d <= radius) & ~np.eye(len(pos), dtype=bool)
+
+
 def _engines(text, positions, radius, rounds, env):
     program = proto_ref.parse(text)
     m = Medium.from_points(positions, radius)
@@ -81,12 +90,9 @@ def test_if_with_two_nbr_branches_keeps_the_branch_taken(pos, seed, rounds):
     """(min-hood (if c (nbr (mid)) (nbr (+ 100 (mid))))): the min over the
     device and the neighbours that took the same branch last round."""
     radius = 8.0
-    bits = _test_bits(seed)
-    env = Environment().set("sense", bits, index=1)
+    bits, env, hood = _branching(pos, seed, radius)
     text = "(min-hood (if (sense 1) (nbr (mid)) (nbr (+ 100 (mid)))))"
     n = len(pos)
-    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
-    hood = (d <= radius) & ~np.eye(n, dtype=bool)
     ids = np.arange(n, dtype=float)
     prev = None
     ref, vm = _engines(text, pos, radius, rounds, env)
@@ -123,22 +129,18 @@ def test_first_round_sees_itself_alone(pos, rounds):
 @given(layouts, st.integers(0, 999), st.integers(1, 4))
 def test_a_summarised_local_counts_the_neighbours_heard_at_that_place(pos, seed, rounds):
     """(if c (sum-hood 1) (+ 100 (max-hood (mid)))): the count of the
-    device and the neighbours that took the same branch last round; the
-    largest id among them in the other branch."""
+    device and the neighbours that took the same branch last round; in the
+    other branch the device's own id (a local lifted is the device's own
+    value at every present neighbour)."""
     radius = 8.0
-    bits = _test_bits(seed)
-    env = Environment().set("sense", bits, index=1)
+    bits, env, hood = _branching(pos, seed, radius)
     text = "(if (sense 1) (sum-hood 1) (+ 100 (max-hood (mid))))"
-    n = len(pos)
-    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
-    hood = (d <= radius) & ~np.eye(n, dtype=bool)
-    ids = np.arange(n, dtype=float)
+    ids = np.arange(len(pos), dtype=float)
     prev = None
     ref, vm = _engines(text, pos, radius, rounds, env)
     for k in range(rounds):
         s = bits(pos, float(k)) > 0
         same = np.zeros_like(hood) if prev is None else hood & (prev[None, :] == s[:, None])
-        # a local lifted is the device's own value at every present neighbour
         expect = np.where(s, 1.0 + same.sum(axis=1), 100.0 + ids)
         prev = s
         assert np.array_equal(ref[k], expect), f"reference, round {k}"
