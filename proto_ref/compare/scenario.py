@@ -326,6 +326,19 @@ def _placement(ch: _Checker, sc: Scenario, v) -> None:
     v = ch.table(v, ("placement",), tuple(v.keys()) if isinstance(v, dict) else ())
     ch.string(v.get("kind", "uniform"), ("placement", "kind"))
     sc.placement = {"kind": "uniform", **copy.deepcopy(v)}
+    if sc.placement["kind"] == "file" and isinstance(v.get("path"), str):
+        sc.placement["path"] = _relative_to_owner(sc, ("placement", "path"), v["path"])
+
+
+def _relative_to_owner(sc: Scenario, key: tuple, value: str) -> str:
+    """A path a scenario file gives, taken from that file's directory (as
+    ``extends`` and ``program`` are), so a scenario runs from any directory;
+    a path from --set, or in a scenario given as text, stays as given."""
+    p = Path(value).expanduser()
+    owner = sc.span(key).file
+    if p.is_absolute() or owner.startswith("--set") or not Path(owner).is_file():
+        return str(p)
+    return str(Path(owner).parent / p)
 
 
 def _sensors(ch: _Checker, sc: Scenario, v) -> None:

@@ -207,3 +207,27 @@ def test_a_positions_csv_over_the_limit_is_refused_at_its_scenario_key(tmp_path,
     with pytest.raises(ScenarioError) as e:
         _place(resolve(S.load_scenario(f)))
     assert (e.value.span.file, e.value.span.line, e.value.key) == (str(pos), 3, "placement.path")
+
+
+def test_a_relative_positions_path_is_taken_from_the_scenario_files_directory(tmp_path,
+                                                                             monkeypatch):
+    from proto_ref.compare.runner import _place, resolve
+
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "p.csv").write_text("x,y\n" + "".join(
+        f"{i % 10}.5,{i // 10}.5\n" for i in range(30)))
+    (tmp_path / "runs" / "base.toml").write_text(
+        BASE + '[placement]\nkind = "file"\npath = "p.csv"\n')
+    # a file in another directory inherits the placement: the path stays the base's
+    (tmp_path / "more.toml").write_text('extends = "runs/base.toml"\nseed = 3\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)                  # not where the CSV is
+    for f in (tmp_path / "runs" / "base.toml", tmp_path / "more.toml"):
+        sc = S.load_scenario(f)
+        assert sc.placement["path"] == str(tmp_path / "runs" / "p.csv")
+        assert _place(resolve(sc)).shape == (30, 2)
+    # from the command line a relative path is the current directory's, as any flag's
+    (elsewhere / "q.csv").write_text("x,y\n1,2\n3,4\n")
+    sc = S.load_scenario(tmp_path / "more.toml", sets=["placement.path=q.csv"])
+    assert sc.placement["path"] == "q.csv"
