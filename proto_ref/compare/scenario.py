@@ -334,11 +334,16 @@ def _relative_to_owner(sc: Scenario, key: tuple, value: str) -> str:
     """A path a scenario file gives, taken from that file's directory (as
     ``extends`` and ``program`` are), so a scenario runs from any directory;
     a path from --set, or in a scenario given as text, stays as given."""
-    p = Path(value).expanduser()
     owner = sc.span(key).file
-    if p.is_absolute() or owner.startswith("--set") or not Path(owner).is_file():
-        return str(p)
-    return str(Path(owner).parent / p)
+    if owner.startswith("--set") or not Path(owner).is_file():
+        return str(Path(value).expanduser())
+    return from_owner(value, owner)
+
+
+def from_owner(value: str, owner: str) -> str:
+    """``value``, a path the file ``owner`` gives, from that file's directory."""
+    p = Path(value).expanduser()
+    return str(p if p.is_absolute() else Path(owner).parent / p)
 
 
 def _sensors(ch: _Checker, sc: Scenario, v) -> None:
@@ -715,7 +720,15 @@ def scenario_data(path) -> dict:
     validated, nor completed by the default): what a sweep cell carries."""
     text = _read_scenario_file(Path(path))
     remember_source(str(path), text)
-    return _data(text, str(path))[0]
+    data, layers = _data(text, str(path))
+    placement = data.get("placement")
+    if (isinstance(placement, dict) and placement.get("kind") == "file"
+            and isinstance(placement.get("path"), str)):
+        # the cell is parsed from data, not the file: fix the path here, where
+        # the file that wrote it is known
+        owner = next((la.file for la in layers if la.owns(("placement", "path"))), str(path))
+        placement["path"] = from_owner(placement["path"], owner)
+    return data
 
 
 def _toml_position(msg: str) -> tuple[int, int]:

@@ -231,3 +231,12 @@ def test_a_relative_positions_path_is_taken_from_the_scenario_files_directory(tm
     (elsewhere / "q.csv").write_text("x,y\n1,2\n3,4\n")
     sc = S.load_scenario(tmp_path / "more.toml", sets=["placement.path=q.csv"])
     assert sc.placement["path"] == "q.csv"
+
+
+def test_a_sweep_cell_carries_the_positions_path_of_the_file_that_wrote_it(tmp_path):
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "base.toml").write_text(
+        BASE + '[placement]\nkind = "file"\npath = "p.csv"\n')
+    (tmp_path / "more.toml").write_text('extends = "runs/base.toml"\n')
+    data = S.scenario_data(tmp_path / "more.toml")
+    assert data["placement"]["path"] == str(tmp_path / "runs" / "p.csv")
