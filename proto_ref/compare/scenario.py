@@ -711,8 +711,7 @@ def scenario_program(path) -> str | None:
                                ).find(("program",))
         raise ScenarioError(f"expected the path of a .proto file, got {value!r} "
                             "(key 'program')", span=Span(owner, line, col), key="program")
-    p = Path(value)
-    return str(p if p.is_absolute() else Path(owner).parent / p)
+    return from_owner(value, owner)
 
 
 def scenario_data(path) -> dict:
