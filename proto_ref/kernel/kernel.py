@@ -39,7 +39,7 @@ from .faults import Schedule
 from .neighbourhood import Localiser, NeighbourTable, stable_order
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
-from .store import SlotStore, width
+from .store import SlotStore, same_bits, width
 from .topology import Topology, TopologyCache
 from .timing import RoundTiming
 
@@ -750,7 +750,27 @@ class Kernel:
             shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
             return topo.values(block, valid, shape, topo.hood_entries)
 
+        def same(key, other) -> bool:
+            """Whether ``received(key)`` is, bit for bit, ``received(other)``
+            (a program exporting one value twice, as the two ``nbr d`` of
+            distance-to): compared on the store's rows, not gathered."""
+            if board is not None:
+                blocks, valid, shapes = board.blocks, board.valid, board.shapes
+                if key not in blocks or other not in blocks:
+                    return False
+                a, b, va, vb = blocks[key], blocks[other], valid[key], valid[other]
+                sa, sb = shapes[key], shapes[other]
+            else:
+                data = self.table.data
+                if key not in data or other not in data:
+                    return False
+                (a, va), (b, vb) = data[key], data[other]
+                sa = self.outbox.shapes.get(key, self.table.shapes.get(key))
+                sb = self.outbox.shapes.get(other, self.table.shapes.get(other))
+            return sa == sb and same_bits(a, b) and np.array_equal(va, vb)
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
+        received.same = same
         return received
 
     def _board_topology(self, rows) -> Topology:

@@ -57,6 +57,17 @@ def unflatten(block: np.ndarray, shape):
     return build(shape)
 
 
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two float blocks hold the same bits (so ``-0.0`` and ``0.0``,
+    or two NaN payloads, differ, and a NaN equals itself)."""
+    if a is b:
+        return True
+    if a.shape != b.shape or a.dtype != b.dtype or a.dtype != np.float64:
+        return False
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return bool(np.array_equal(a.view(np.int64), b.view(np.int64)))
+
+
 def span_of(rows: np.ndarray):
     """``slice(a, b)`` when ``rows`` is exactly ``a, a+1, ..., b-1`` (the whole
     swarm firing, a block of it), else None: a slice copies where a fancy

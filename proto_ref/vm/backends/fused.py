@@ -100,6 +100,7 @@ class _Builder:
         self.dt: _Val | None = None
         self.random = False      # the script draws from the machine's generator
         self.frames: list = []   # open restrictions: (node or None, saved scope)
+        self.nbrs: dict = {}     # (value, open restrictions) -> its first nbr node
 
     def new(self, kind, prefix="v") -> _Val:
         self.count += 1
@@ -244,7 +245,14 @@ class _Builder:
         v = stack.pop()
         if v.kind != _LOCAL:
             raise Uncovered("nbr of a field")
-        stack.append(self.emit("nbr", pc, [v], _FIELD, slot=o[0]))
+        # an earlier nbr of the same value under the same restriction exports
+        # the same thing with the same mask on every device: what arrives in
+        # the two slots is the same unless the driver says otherwise
+        scope = (id(v),) + tuple(id(n) for n, _ in self.frames if n is not None)
+        earlier = self.nbrs.get(scope)
+        out = self.emit("nbr", pc, [v], _FIELD, slot=o[0], again=earlier)
+        self.nbrs.setdefault(scope, self.nodes[-1])
+        stack.append(out)
 
     def op_feedback(self, pc, o, stack, env):
         v = stack.pop()
@@ -398,8 +406,14 @@ class _Emitter:
         self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
 
     def n_nbr(self, node):
-        o = node.out.name
-        self.line(f"{o}, {o}_k = rt.nbr(M, inp, {node.info['slot']}, {node.args[0].name})")
+        o, slot, v = node.out.name, node.info["slot"], node.args[0].name
+        first = node.info.get("again")
+        if first is None:
+            self.line(f"{o}, {o}_k = rt.nbr(M, inp, {slot}, {v})")
+            return
+        p = first.out.name
+        self.line(f"{o}, {o}_k = rt.nbr_again(M, inp, {slot}, {v}, {first.info['slot']}, "
+                  f"{p}, {p}_k)")
 
     def n_feedback(self, node):
         self.line(f"{node.out.name} = rt.feedback(M, {node.info['slot']}, "

@@ -134,6 +134,19 @@ def nbr(m, inp, slot, value):
     return vals, (None if valid.all() else valid)
 
 
+def nbr_again(m, inp, slot, value, first_slot, vals, valid):
+    """``(nbr value)`` in ``slot`` where ``first_slot`` already holds an nbr
+    of the same value under the same mask: that field again when the
+    driver vouches the two slots arrived identical (``received.same``), one
+    gather fewer; otherwise gathered as any nbr. (Fields are never written
+    after they are made, so the two uses may share the arrays.)"""
+    same = getattr(inp.received, "same", None)
+    if same is None or not same(slot, first_slot):
+        return nbr(m, inp, slot, value)
+    m.exports[slot] = (value, m.mask)
+    return vals, valid
+
+
 def feedback(m, slot, init):
     prev = m.state.slots.get(slot)
     if prev is None:
