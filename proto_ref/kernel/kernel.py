@@ -36,11 +36,11 @@ from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
-from .neighbourhood import Localiser, NeighbourTable, stable_order
+from .neighbourhood import Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, same_bits, width
-from .topology import Topology, TopologyCache
+from .topology import Topology, TopologyCache, _build
 from .timing import RoundTiming
 
 # Sensors every platform answers (geometry and identity of the kernel).
@@ -326,7 +326,7 @@ class Kernel:
         if self.group.edges + hood.n_edges > 2 * BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
         dt, first = self.clocks.fire(rows, t)
-        keys = set(self.outbox.keys()) | (set() if self.blackboard else set(self.table.data))
+        keys = set(self.outbox.keys()) | (set() if self.blackboard else set(self.table.keys))
         board = {key: received(key) for key in keys}
         self.group.add(Segment(rows, t, hood, board.get, dt, first))
 
@@ -559,7 +559,8 @@ class Kernel:
         return changed | never
 
     def _deliver(self, tx: np.ndarray, t: float, packets: np.ndarray, script_pkt=None) -> None:
-        q, j, d = self.graph.links(self.positions, self.alive, tx, self._links_version())
+        q, j, d, link = self.graph.links(self.positions, self.alive, tx, self._links_version(),
+                                         ids=True)
         ok = deliver(self.graph, self.platform.comm, tx, q, d, packets, self.rng)
         if script_pkt is not None:
             # the script packet travels on its own: lost or heard independently
@@ -569,32 +570,43 @@ class Kernel:
             any_ = ok | got
             pkt = np.where(got, script_pkt[q], -1)[any_]
             self.fresh_program(self.distribution.heard(j[any_], tx[q[any_]], pkt, t))
-        q, j = q[ok], j[ok]
+        if not ok.all():
+            heard = np.flatnonzero(ok)
+            q, j = q[heard], j[heard]
+            if link is not None:
+                link = (link[0], link[1][heard], link[2])
+        s = tx[q]
         loc = self.localiser
-        # measurements are drawn in link order (the random stream's order)
+        pos = self.positions
+        # measurements are drawn in link order (the random stream's order);
+        # the messages stay in it: the table admits each receiver's in
+        # arrival order and finds known neighbours by their link
         if self.platform.localisation.coordinates == "global":
-            fix = loc.gps(self.positions[tx])
+            fix = loc.gps(pos[tx])
             vec = fix[q]   # the sender's global fix; made relative at the receiver's execution
         else:
-            pos = self.positions
-            vec = loc.measure(np.take(pos, tx[q], axis=0) - np.take(pos, j, axis=0))
-        # The table takes the messages by receiver, each receiver's in arrival
-        # order (a stable sort: admission is unchanged), so its lookups and
-        # writes run in entry order.
-        by = stable_order(j, self.n)
-        q, j, vec = q[by], j[by], np.take(vec, by, axis=0)
-        s = tx[q]
+            graph = self.graph
+
+            def all_true():
+                a, b = graph.link_ends(link[0])
+                return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
+
+            vec = loc.measure_links(lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
+                                    len(q), None if link is None else (link[0], link[1], all_true))
         # The entry's own timeout: the platform's, or — for a sender backing
-        # off — long enough that one lost message does not drop it.
-        period = self.clocks.period[s]
-        gap = 2 * (self.backoff.interval(tx)[q] + 1) * period
+        # off — long enough that one lost message does not drop it (per
+        # sender, then to its messages).
+        gap = 2 * (self.backoff.interval(tx) + 1) * self.clocks.period[tx]
         expires = t + np.maximum(self.platform.neighbours.timeout, gap)
-        payload = {key: (_rows_of(self.outbox.blocks[key], s), self.outbox.valid[key][s])
-                   for key in self.outbox.keys()}
-        stored = self.table.receive(j, s, t, self.outbox_stamp[s], expires, vec,
-                                    self.est_weight[s], payload)
-        self.stats["receipts"] += int(stored.sum())
-        self.stats["dropped_capacity"] += int((~stored).sum())
+        outbox = self.outbox
+        payload = {key: (_rows_of(outbox.blocks[key], tx), outbox.valid[key][tx])
+                   for key in outbox.keys()}
+        # what is sent is the sender's: over the senders, each message its sender's row
+        stored = self.table.receive(j, s, t, self.outbox_stamp[tx], expires, vec,
+                                    self.est_weight[tx], payload, links=link, via=q)
+        n_stored = int(np.count_nonzero(stored))
+        self.stats["receipts"] += n_stored
+        self.stats["dropped_capacity"] += len(stored) - n_stored
 
     # ------------------------------------------------------------ execution
     def execute(self, rows: np.ndarray, t: float) -> None:
@@ -700,27 +712,34 @@ class Kernel:
             lag = self._board_lag(topo, stamps, t)
         else:
             board = None
-            self.table.expire(t)
+            table = self.table
+            table.expire(t)
             if self.platform.neighbours.prune_out_of_range:
                 self._prune()
-            table = self.table
-            topo = self.topologies.get(("table", table.code), rows,
-                                       lambda: self._table_topology(rows))
+            # kept while none of the batch's rows changed membership
+            topo = self.topologies.get(("table", table.width), rows,
+                                       lambda: self._table_topology(rows),
+                                       tag=table.epoch,
+                                       stale=lambda built: table.changed[rows].max() > built)
+            # the batch's slots' records, read once (one row per edge)
+            board = np.take(table.record, topo.hood_entries, axis=0)
             if loc.measure_at == "fire":
                 vec = self._fire_vectors(topo)
             elif loc.coordinates == "global":
-                vec = topo.scatter(table.cols["vec"][topo.entries]
+                vec = topo.scatter(table.field("vec", board)[topo.where]
                                    - self.localiser.gps(self.positions[topo.obs]))
             else:
-                vec = topo.gather(table.cols["vec"], topo.hood_entries)
-            lag = t - topo.gather(table.cols["stamp"], topo.hood_entries, t)
+                vec = table.field("vec", board)
+                vec[topo.self_idx] = 0.0
+            lag = t - table.field("stamp", board)
+            lag[topo.self_idx] = 0.0
         weights = self.weights_now()
         if loc.weights == "medium":
             w = topo.cached("weight", (weights,), lambda: weights[topo.dst])
         elif self.blackboard:   # the count estimate; the self edge's is its own
             w = self.est_weight[topo.dst]
         else:
-            w = topo.gather(self.table.cols["weight"], topo.hood_entries)
+            w = self.table.field("weight", board)
             w[topo.self_idx] = weights[rows]
         if not blocked:
             return topo.hood(vec, lag, w), self._reader(topo, board)
@@ -728,46 +747,50 @@ class Kernel:
         for b0, b1 in topo.blocks():
             sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
             if sub is topo:
-                hood = topo.hood(vec, lag, w)
+                hood, sub_board = topo.hood(vec, lag, w), board
             else:
                 e0, e1 = sub.span
                 hood = sub.hood(sub.part("vec", vec), lag[e0:e1], sub.part("weight", w))
+                sub_board = board if self.blackboard else board[e0:e1]
             parts.append((sub.rows, (b0, b1), hood,
-                          self._reader(sub, board)))
+                          self._reader(sub, sub_board)))
         return parts
 
     def _reader(self, topo: Topology, board):
-        """``received(key)`` of a batch (or block) over its edges."""
+        """``received(key)`` of a batch (or block) over its edges: from the
+        blackboard, or from a table's records of the batch's slots (``board``
+        then holds them, one row per edge)."""
         def received(key):
-            if board is not None:
+            if self.blackboard:
                 if key not in board.blocks:
                     return None
                 return topo.values(board.blocks[key], board.valid[key], board.shapes[key],
                                    topo.dst)
-            if key not in self.table.data:
+            got = self.table.export(key, board)
+            if got is None:
                 return None
-            block, valid = self.table.data[key]
+            cols, ok = got
             shape = self.outbox.shapes.get(key, self.table.shapes.get(key))
-            return topo.values(block, valid, shape, topo.hood_entries)
+            for col in cols:
+                col[topo.self_idx] = 0.0
+            ok[topo.self_idx] = False
+            return _build(cols, shape), ok
 
         def same(key, other) -> bool:
             """Whether ``received(key)`` is, bit for bit, ``received(other)``
             (a program exporting one value twice, as the two ``nbr d`` of
             distance-to): compared on the store's rows, not gathered."""
-            if board is not None:
+            if self.blackboard:
                 blocks, valid, shapes = board.blocks, board.valid, board.shapes
                 if key not in blocks or other not in blocks:
                     return False
                 a, b, va, vb = blocks[key], blocks[other], valid[key], valid[other]
                 sa, sb = shapes[key], shapes[other]
-            else:
-                data = self.table.data
-                if key not in data or other not in data:
-                    return False
-                (a, va), (b, vb) = data[key], data[other]
-                sa = self.outbox.shapes.get(key, self.table.shapes.get(key))
-                sb = self.outbox.shapes.get(other, self.table.shapes.get(other))
-            return sa == sb and same_bits(a, b) and np.array_equal(va, vb)
+                return sa == sb and same_bits(a, b) and np.array_equal(va, vb)
+            sa = self.outbox.shapes.get(key, self.table.shapes.get(key))
+            sb = self.outbox.shapes.get(other, self.table.shapes.get(other))
+            # (on the batch's records: what the two readings are gathered from)
+            return sa == sb and self.table.same(key, other, board)
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
@@ -780,8 +803,7 @@ class Kernel:
         return Topology.build(rows, indptr, j)
 
     def _table_topology(self, rows) -> Topology:
-        indptr, entries = self.table.entries_of(rows)
-        return Topology.build(rows, indptr, self.table.sender[entries], entries)
+        return Topology.of_runs(rows, *self.table.hood_of(rows))
 
     def _fire_vectors(self, topo: Topology) -> np.ndarray:
         """Observer → neighbour vectors measured now (exact ones kept while
@@ -825,10 +847,11 @@ class Kernel:
         return self.pos_version
 
     def _prune(self) -> None:
-        r, s = self.table.receiver, self.table.sender
-        d = self.positions[r] - self.positions[s]
+        table = self.table
+        e = table.entries()
+        d = self.positions[e // table.width] - self.positions[table.sender[e]]
         far = np.einsum("ij,ij->i", d, d) > self.radius ** 2
-        self.table.remove(far)
+        table.remove(e[far])
 
     def _apply(self, rows: np.ndarray, out) -> None:
         keys = set(self.pending.keys()) | set(out.exports)

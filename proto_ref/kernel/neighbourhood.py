@@ -6,11 +6,12 @@ estimate, the timestamp of its data and the exported values. The table has
 a fixed per-platform capacity: neighbours are admitted first come first
 served and dropped when not heard within the timeout.
 
-Vectorised: all tables of all devices are one set of edge arrays sorted by
-``code = receiver * n + sender``, so the entries of a device are a
-contiguous run (CSR order, neighbours by id). Inserting, refreshing,
-expiring and reading are array operations over the messages or entries
-of an instant, never a Python loop over devices.
+Vectorised: every device's table is a row of fixed slots of one set of
+column arrays (``NeighbourTable``), its own entry and its neighbours' kept
+in id order, so a device's entries are a contiguous run already in the
+hood's order. Refreshing, admitting, expiring and reading are array
+operations over the messages, changed rows or slots of an instant, never a
+Python loop over devices.
 
 Measurements follow the platform's localisation model: relative range and
 bearing with errors (SwarmBots' infrared), global coordinates with GPS
@@ -26,83 +27,183 @@ import math
 import numpy as np
 
 from ..runtime import Neighbourhood
-from .store import flatten, unflatten
+from .store import flatten, same_bits, unflatten
 
 
 class NeighbourTable:
-    """The neighbour tables of ``n`` device slots as sorted edge arrays."""
+    """The neighbour tables of ``n`` device slots as fixed rows of slots.
+
+    Row ``r`` (device ``r``'s table) is slots ``r * width`` to ``r * width
+    + count[r]``: the device's own entry and its neighbours', sorted by
+    sender id, then the free slots (sender -1, expiry +inf). So a refresh of
+    a known neighbour is a write of its slot; an insertion or an expiry
+    rewrites only the rows it changes; and a batch's neighbourhood is its
+    rows' runs of slots, already in the hood's order (by id, the self edge
+    in place). ``width`` grows (by half) when a row needs more slots, up to
+    the capacity plus the own slot.
+
+    A slot is ``sender[slot]`` and one row of ``record``: when the entry
+    is dropped unless heard again ("expires", +inf on free and own slots),
+    the sender's execution time of the data ("stamp"), its measure-weight
+    estimate ("weight"), the vector measured at receipt ("vec"), the
+    exports' columns and their validity as bits. One row per slot because
+    a message writes all of them: one cache line (rows are aligned to
+    them) instead of a dozen columns' lines (a large swarm's tables do not
+    fit the caches, and messages land in random rows). The own slot's
+    record is never read (the hood sets the self edge's values).
+    """
+
+    BITS = 52   # validity bits per record column (exact in a float64)
 
     def __init__(self, n: int, capacity: float, dim: int):
         self.n = n
         self.capacity = capacity
         self.dim = dim
-        self.code = np.zeros(0, dtype=np.int64)
-        self.cols = {
-            "heard": np.zeros(0),             # time the entry was last refreshed
-            "expires": np.zeros(0),           # dropped when now > expires
-            "stamp": np.zeros(0),             # sender's execution time of the data
-            "vec": np.zeros((0, dim)),        # measured at receipt (receive model)
-            "weight": np.zeros(0),            # sender's measure-weight estimate
-        }
-        self.data: dict = {}                  # key -> (block (E, w), valid (E,))
+        self.count = np.zeros(n, dtype=np.int64)       # neighbour entries (own not counted)
+        self.self_pos = np.zeros(n, dtype=np.int64)    # the own entry's place in its row
+        # when each row's membership last changed (``epoch`` ticks per change):
+        # a kept topology of a batch is valid while none of its rows changed
+        self.epoch = 0
+        self.changed = np.zeros(n, dtype=np.int64)
+        # no entry of row r expires before soonest[r] (a lower bound): an
+        # expiry looks only at the rows that may have expired entries
+        self.soonest = np.full(n, np.inf)
+        self.width = W = 1 + int(min(capacity, 8))
         self.shapes: dict = {}
-        self.count = np.zeros(n, dtype=np.int64)
+        self.fields = {"expires": 0, "stamp": 1, "weight": 2, "vec": slice(3, 3 + dim)}
+        self.keys: dict = {}       # export key -> (first column, width, bit column, bit)
+        self._bit_cols: list = []
+        self._links = None         # (graph token, slot of each of its links or -1)
+        self.sender = np.full(n * W, -1, dtype=np.int64)
+        self.sender[np.arange(n) * W] = np.arange(n)
+        self.record = _aligned((n * W, 3 + dim))
+        self.record[:, 0] = np.inf
 
-    # ---- shape
+    # ---- reading
     @property
     def size(self) -> int:
-        return int(self.code.shape[0])
+        """Neighbour entries in all tables (own entries not counted)."""
+        return int(self.count.sum())
+
+    def entries(self) -> np.ndarray:
+        """Flat slots of every neighbour entry, by receiver then sender."""
+        W = self.width
+        slots = _runs(np.arange(self.n) * W, self.count + 1)
+        return slots[self.sender[slots] != slots // W]
 
     @property
     def receiver(self) -> np.ndarray:
-        return self._split()[0]
+        """Receiver of each entry (``entries`` order)."""
+        return self.entries() // self.width
 
     @property
-    def sender(self) -> np.ndarray:
-        return self._split()[1]
+    def senders(self) -> np.ndarray:
+        """Sender of each entry (``entries`` order)."""
+        return self.sender[self.entries()]
 
-    def _split(self):
-        """(receiver, sender) of every entry, kept while the entry array is."""
-        hit = getattr(self, "_split_memo", None)
-        if hit is None or hit[0] is not self.code:
-            r, s = np.divmod(self.code, self.n)
-            hit = self._split_memo = (self.code, r, s)
-        return hit[1], hit[2]
+    def field(self, name: str, records=None) -> np.ndarray:
+        """Column ``name`` ("stamp", "weight", "vec") of ``records`` (rows
+        of ``record``; all slots by default), a new contiguous array."""
+        rec = self.record if records is None else records
+        return np.ascontiguousarray(rec[:, self.fields[name]])
 
-    def entries_of(self, rows: np.ndarray):
-        """(indptr over rows, entry indices) of the tables of devices ``rows``."""
+    def export(self, key, records=None):
+        """(columns, valid) of export ``key`` over ``records`` (rows of
+        ``record``, all slots by default): new contiguous arrays; None if
+        never heard."""
+        if key not in self.keys:
+            return None
+        rec = self.record if records is None else records
+        c, w, bc, bit = self.keys[key]
+        bits = rec[:, bc].astype(np.int64)
+        return [rec[:, c + i].copy() for i in range(w)], ((bits >> bit) & 1).astype(bool)
+
+    def same(self, key, other, records=None) -> bool:
+        """Whether exports ``key`` and ``other`` hold the same bits and the
+        same validity in ``records`` (rows of ``record``; all by default)."""
+        if key not in self.keys or other not in self.keys:
+            return False
+        rec = self.record if records is None else records
+        ca, wa, ba, ia = self.keys[key]
+        cb, wb, bb, ib = self.keys[other]
+        if wa != wb or not same_bits(rec[:, ca:ca + wa], rec[:, cb:cb + wb]):
+            return False
+        bits_a, bits_b = rec[:, ba].astype(np.int64), rec[:, bb].astype(np.int64)
+        return bool(np.array_equal((bits_a >> ia) & 1, (bits_b >> ib) & 1))
+
+    def hood_of(self, rows: np.ndarray):
+        """(indptr, slots, sender of each slot, self edge of each row) of the
+        rows' tables: each row's run in id order, its own entry in place."""
         rows = np.asarray(rows, dtype=np.int64)
-        lo = np.searchsorted(self.code, rows * self.n)
-        hi = np.searchsorted(self.code, (rows + 1) * self.n)
-        lens = hi - lo
+        lens = self.count[rows] + 1
         indptr = np.zeros(len(rows) + 1, dtype=np.int64)
         np.cumsum(lens, out=indptr[1:])
-        starts = np.repeat(lo - indptr[:-1], lens)
-        return indptr, np.arange(indptr[-1], dtype=np.int64) + starts
+        slots = _runs(rows * self.width, lens, indptr)
+        return indptr, slots, np.take(self.sender, slots), indptr[:-1] + self.self_pos[rows]
 
-    def lookup(self, receiver: np.ndarray, sender: np.ndarray) -> np.ndarray:
-        """Entry index of each (receiver, sender) pair, or -1 if absent."""
-        codes = receiver * self.n + sender
-        if self.size == 0:
-            return np.full(len(codes), -1, dtype=np.int64)
-        pos = np.minimum(np.searchsorted(self.code, codes), self.size - 1)
-        return np.where(self.code[pos] == codes, pos, -1)
+    # ---- lookup
+    def lookup(self, receiver: np.ndarray, sender: np.ndarray, links=None) -> np.ndarray:
+        """Flat slot of each (receiver, sender) pair, or -1 if absent.
+
+        ``links = (token, ids, size)``: the pairs' link ids in a link graph
+        (``token`` names it, it has ``size`` links). Each link's slot is
+        remembered, so a known neighbour costs one check instead of a search
+        (a slot moves only when its row changes: the check sees it)."""
+        receiver = np.asarray(receiver, dtype=np.int64)
+        sender = np.asarray(sender, dtype=np.int64)
+        if links is None:
+            return self._search(receiver, sender)
+        cache = self._link_cache(links)
+        ids = links[1]
+        cand = np.take(cache, ids)
+        hit = np.take(self.sender, cand) == sender    # (-1 reads the last slot,
+        hit &= cand >= 0                               # never taken as a hit)
+        if hit.all():
+            return cand
+        miss = np.flatnonzero(~hit)
+        found = self._search(receiver[miss], sender[miss])
+        cand[miss] = found
+        cache[ids[miss]] = found
+        return cand
+
+    def _link_cache(self, links) -> np.ndarray:
+        token, _ids, size = links
+        if self._links is None or self._links[0] is not token or len(self._links[1]) != size:
+            self._links = (token, np.full(size, -1, dtype=np.int64))
+        return self._links[1]
+
+    def _search(self, receiver, sender) -> np.ndarray:
+        """Slots found by comparing each pair's sender with its receiver's row."""
+        W = self.width
+        if len(receiver) == 0:
+            return np.zeros(0, dtype=np.int64)
+        eq = self.sender.reshape(self.n, W)[receiver] == sender[:, None]
+        k = eq.argmax(axis=1)
+        return np.where(eq[np.arange(len(k)), k], receiver * W + k, -1)
 
     # ---- updates
-    def receive(self, receiver, sender, t, stamp, expires, vec, weight, payload: dict) -> np.ndarray:
+    def receive(self, receiver, sender, t, stamp, expires, vec, weight, payload: dict,
+                links=None, via=None) -> np.ndarray:
         """Store the messages heard at ``t`` (arrays over messages, arrival order).
 
         Known neighbours are refreshed; new ones are admitted in arrival order
-        while their receiver has free slots. ``payload[key] = (block, valid)``
-        over messages. Returns the mask of messages stored.
+        while their receiver has free slots. ``payload[key] = (block, valid)``.
+        ``via``: ``stamp``, ``expires``, ``weight`` and the payload are over
+        the senders' rows instead, message ``i`` carrying row ``via[i]`` (what
+        a broadcast sends is the sender's, whoever hears it); ``vec`` is over
+        messages. ``links`` as for ``lookup``. Returns the mask of messages
+        stored.
         """
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
         m = len(receiver)
-        where = self.lookup(receiver, sender)   # (fastest when the messages come by receiver)
-        known = where >= 0
+        if m == 0:
+            return np.zeros(0, dtype=bool)
+        slot = self.lookup(receiver, sender, links)
+        known = slot >= 0
+        every = bool(known.all())
         admit = ~known
-        if not math.isinf(self.capacity) and admit.any():
+        if not every and not math.isinf(self.capacity):
             new = np.flatnonzero(admit)
             r = receiver[new]
             order = stable_order(r, self.n)             # stable: arrival order kept
@@ -110,108 +211,182 @@ class NeighbourTable:
             first = np.searchsorted(rs, rs)            # start of each receiver's run
             rank = np.empty(len(new), dtype=np.int64)
             rank[order] = np.arange(len(new)) - first
-            free = self.capacity - self.count[r]
-            admit[new] = rank < free
-        stored = known | admit
-        fields = {"heard": np.full(m, float(t)), "expires": expires, "stamp": stamp,
-                  "vec": vec, "weight": weight}
-        self._ensure_keys(payload)
-        every = bool(known.all())
-        k = where if every else where[known]
-        for name, v in fields.items():
-            _put_rows(self.cols[name], k, _rows_where(np.asarray(v), known, every))
-        for key, (block, valid) in self._full_payload(payload, m).items():
-            _set_rows(self.data[key][0], k, block, known, every)
-            self.data[key][1][k] = _rows_where(valid, known, every)
+            admit[new] = rank < self.capacity - self.count[r]
+        rec = self._records(expires, stamp, weight, payload, via)
+        rec[:, self.fields["vec"]] = vec
+        # (a refresh may shorten a timeout: the bounds follow every message)
+        exp = rec[:, 0]
+        early = np.take(self.soonest, receiver) > exp
+        if early.any():
+            np.minimum.at(self.soonest, receiver[early], exp[early])
+        if every:
+            self.record[slot] = rec
+            return known
+        self.record[slot[known]] = rec[known]
         if admit.any():
-            self._insert(receiver[admit] * self.n + sender[admit],
-                         {name: np.asarray(v)[admit] for name, v in fields.items()},
-                         {key: (b[admit], v[admit]) for key, (b, v) in self._full_payload(payload, m).items()})
-        return stored
+            at = self._insert(receiver[admit], sender[admit], rec[admit])
+            if links is not None:
+                self._link_cache(links)[links[1][admit]] = at
+        return known | admit
 
-    def _ensure_keys(self, payload: dict) -> None:
+    def _records(self, expires, stamp, weight, payload: dict, via) -> np.ndarray:
+        """The record rows of the messages (over ``via``'s rows, then taken)."""
         for key, (block, _valid) in payload.items():
-            if key not in self.data:
-                self.data[key] = (np.zeros((self.size, block.shape[1])), np.zeros(self.size, bool))
-
-    def _full_payload(self, payload: dict, m: int) -> dict:
-        """Every key the table holds; keys absent from these messages are invalid."""
-        out = {}
-        for key, (block, valid) in self.data.items():
-            if key in payload:
-                out[key] = payload[key]
+            if key not in self.keys:
+                self._add_key(key, block.shape[1])
+        rows = len(stamp)
+        out = np.zeros((rows, self.record.shape[1]))
+        out[:, 0] = expires
+        out[:, 1] = stamp
+        out[:, 2] = weight
+        bits = {}
+        for key, (block, valid) in payload.items():
+            c, w, bc, bit = self.keys[key]
+            if w:
+                out[:, c:c + w] = block
+            v = np.asarray(valid, dtype=bool)
+            if bc in bits:
+                bits[bc] += v * float(1 << bit)
             else:
-                out[key] = (np.zeros((m, block.shape[1])), np.zeros(m, bool))
-        return out
+                bits[bc] = v * float(1 << bit)
+        for bc, b in bits.items():
+            out[:, bc] = b
+        return out if via is None else np.take(out, via, axis=0)
 
-    def _insert(self, codes, fields: dict, data: dict) -> None:
-        """Merge new entries into the sorted arrays (an insertion, not a re-sort)."""
-        order = np.argsort(codes, kind="stable")
-        at = np.searchsorted(self.code, codes[order])
-        # where the new and the old entries land in the merged arrays
-        # (np.insert's rule: a new entry goes before the old entry at ``at``),
-        # computed once for every column
-        a = len(codes)
-        size = self.size + a
-        new_at = at + np.arange(a)
-        # the old entries keep their order in the slots left free: a boolean
-        # mask (one pass) instead of their positions (a search per old entry)
-        old_slots = np.ones(size, dtype=bool)
-        old_slots[new_at] = False
-        new_rows = order
+    def _add_key(self, key, w: int) -> None:
+        """Columns for a new export (zero and invalid in every slot so far)."""
+        i = len(self.keys)
+        grow = w + (1 if i % self.BITS == 0 else 0)
+        c = self.record.shape[1]
+        wider = _aligned((self.record.shape[0], c + grow))
+        wider[:, :c] = self.record
+        self.record = wider
+        if i % self.BITS == 0:
+            self._bit_cols.append(c + w)
+        self.keys[key] = (c, w, self._bit_cols[i // self.BITS], i % self.BITS)
 
-        def merged(old, new):
-            out = np.empty((size,) + old.shape[1:], dtype=old.dtype)
-            if out.ndim == 2 and out.shape[1] == 0:
-                return out
-            _put_rows(out, new_at, np.take(new, new_rows, axis=0))
-            _put_rows(out, old_slots, old)
-            return out
+    def _touch(self, rows: np.ndarray) -> None:
+        self.epoch += 1
+        self.changed[rows] = self.epoch
 
-        self.code = merged(self.code, codes)
-        for name in self.cols:
-            self.cols[name] = merged(self.cols[name], fields[name])
-        for key in self.data:
-            b, v = self.data[key]
-            nb, nv = data[key]
-            self.data[key] = (merged(b, nb), merged(v, nv))
-        np.add.at(self.count, codes // self.n, 1)
+    def _insert(self, receiver, sender, rec) -> np.ndarray:
+        """Merge new entries into their rows, keeping each row sorted by
+        sender. Returns their slots."""
+        rows, added = np.unique(receiver, return_counts=True)
+        old_len = self.count[rows] + 1
+        need = int((old_len + added).max())
+        if need > self.width:
+            self._grow(need)
+        W = self.width
+        old = _runs(rows * W, old_len)
+        at_row = np.concatenate([np.repeat(np.arange(len(rows)), old_len),
+                                 np.searchsorted(rows, receiver)])
+        senders = np.concatenate([self.sender[old], sender])
+        order = np.lexsort((senders, at_row))
+        new_len = old_len + added
+        dest = _runs(rows * W, new_len)
+        self.record[dest] = np.take(np.concatenate([self.record[old], rec]), order, axis=0)
+        self.sender[dest] = np.take(senders, order)
+        own = self.sender[dest] == np.repeat(rows, new_len)
+        self.self_pos[rows] = dest[own] - rows * W
+        self.count[rows] += added
+        self._touch(rows)
+        place = np.empty(len(order), dtype=np.int64)
+        place[order] = dest
+        return place[len(old):]
 
-    def remove(self, mask: np.ndarray) -> None:
-        """Drop the entries where ``mask``."""
-        if not mask.any():
+    def _grow(self, need: int) -> None:
+        """Widen every row to at least ``need`` slots (by half, within the capacity)."""
+        k = self.width - 1
+        k = max(need - 1, k + (k + 1) // 2)
+        if not math.isinf(self.capacity):
+            k = min(k, int(self.capacity))
+        W0, W = self.width, k + 1
+        n = self.n
+
+        def wider(a, fill):
+            out = np.full((n, W) + a.shape[1:], fill, dtype=a.dtype)
+            out[:, :W0] = a.reshape((n, W0) + a.shape[1:])
+            return out.reshape((n * W,) + a.shape[1:])
+
+        self.sender = wider(self.sender, -1)
+        record = _aligned((n * W, self.record.shape[1]))
+        rows = record.reshape(n, W, -1)
+        rows[:, :W0] = self.record.reshape(n, W0, -1)
+        rows[:, W0:] = 0.0
+        rows[:, W0:, 0] = np.inf
+        self.record = record
+        self.width = W
+        self._links = None                  # every slot moved
+        self._touch(np.arange(n))
+
+    def remove(self, slots: np.ndarray) -> None:
+        """Drop the entries at flat ``slots`` (neighbour entries, not own ones)."""
+        slots = np.unique(np.asarray(slots, dtype=np.int64))
+        if not len(slots):
             return
-        np.subtract.at(self.count, self.code[mask] // self.n, 1)
-        keep = np.flatnonzero(~mask)   # one index for every column: np.take copies rows
-        self.code = np.take(self.code, keep)
-        for name in self.cols:
-            self.cols[name] = np.take(self.cols[name], keep, axis=0)
-        for key in self.data:
-            b, v = self.data[key]
-            self.data[key] = (np.take(b, keep, axis=0), np.take(v, keep))
+        W = self.width
+        rows, removed = np.unique(slots // W, return_counts=True)
+        old_len = self.count[rows] + 1
+        old = _runs(rows * W, old_len)
+        keep = np.ones(len(old), dtype=bool)
+        keep[np.searchsorted(old, slots)] = False
+        kept = old[keep]
+        new_len = old_len - removed
+        dest = _runs(rows * W, new_len)
+        self.record[dest] = self.record[kept]
+        self.sender[dest] = self.sender[kept]
+        tail = _runs(rows * W + new_len, removed)
+        self.sender[tail] = -1
+        self.record[tail] = 0.0
+        self.record[tail, 0] = np.inf
+        own = self.sender[dest] == np.repeat(rows, new_len)
+        self.self_pos[rows] = dest[own] - rows * W
+        self.count[rows] -= removed
+        self._touch(rows)
 
     def expire(self, t: float, rows=None) -> int:
-        """Drop entries not heard within their timeout (of ``rows``' tables, or all)."""
-        old = self.cols["expires"] < t
+        """Drop entries not heard within their timeout (of ``rows``' tables, or
+        all): only the rows whose bound says they may have some are read."""
+        due = np.flatnonzero(self.soonest < t)
         if rows is not None:
             mine = np.zeros(self.n, dtype=bool)
             mine[rows] = True
-            old &= mine[self.receiver]
+            due = due[mine[due]]
+        if not len(due):
+            return 0
+        W = self.width
+        slots = _runs(due * W, self.count[due] + 1)
+        old = slots[self.record[slots, 0] < t]
         self.remove(old)
-        return int(old.sum())
+        # the exact bounds of the rows read (free slots expire at +inf)
+        self.soonest[due] = self.record.reshape(self.n, W, -1)[due, :, 0].min(axis=1)
+        return len(old)
 
     def forget_device(self, dev: np.ndarray) -> None:
         """A device leaves: its table and every entry about it go."""
         gone = np.zeros(self.n, dtype=bool)
         gone[dev] = True
-        self.remove(gone[self.receiver] | gone[self.sender])
+        e = self.entries()
+        self.remove(e[gone[e // self.width] | gone[self.sender[e]]])
 
-    def received(self, key, entries: np.ndarray):
-        """(block over entries, valid) of export ``key``; all invalid if never heard."""
-        if key not in self.data:
-            return None, np.zeros(len(entries), dtype=bool)
-        b, v = self.data[key]
-        return b[entries], v[entries]
+
+def _aligned(shape) -> np.ndarray:
+    """A zeroed float64 array whose rows start on 64-byte boundaries (when a
+    row is 64 bytes, one message's write is one cache line)."""
+    size = int(np.prod(shape))
+    buf = np.zeros(size + 8)
+    skip = (-buf.ctypes.data % 64) // 8
+    return buf[skip:skip + size].reshape(shape)
+
+
+def _runs(starts: np.ndarray, lens: np.ndarray, indptr=None) -> np.ndarray:
+    """The concatenated ranges ``starts[i] .. starts[i] + lens[i]``."""
+    if indptr is None:
+        indptr = np.zeros(len(lens) + 1, dtype=np.int64)
+        np.cumsum(lens, out=indptr[1:])
+    total = int(indptr[-1])
+    return np.arange(total, dtype=np.int64) + np.repeat(starts - indptr[:-1], lens)
 
 
 def stable_order(ids: np.ndarray, n: int) -> np.ndarray:
@@ -225,32 +400,6 @@ def stable_order(ids: np.ndarray, n: int) -> np.ndarray:
         high = np.argsort((ids[low] >> 16).astype(np.uint16), kind="stable")
         return low[high]
     return np.argsort(ids, kind="stable")
-
-
-def _put_rows(out: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
-    """``out[idx] = values`` over rows (``idx`` indices or a boolean mask); a
-    2-D array column by column (1-D scatters are several times cheaper than
-    a 2-D fancy assignment)."""
-    if out.ndim == 1:
-        out[idx] = values
-        return
-    for c in range(out.shape[1]):
-        out[:, c][idx] = values[:, c]
-
-
-def _rows_where(v: np.ndarray, known: np.ndarray, every: bool) -> np.ndarray:
-    return v if every else v[known]
-
-
-def _set_rows(block: np.ndarray, k: np.ndarray, values: np.ndarray, known: np.ndarray,
-              every: bool) -> None:
-    """``block[k] = values[known]`` for a (E, w) block; a one-column block by
-    its column (a 1-D gather and scatter, several times cheaper than 2-D), an
-    empty one (a measure's presence) not at all."""
-    w = block.shape[1]
-    if w == 0:
-        return
-    _put_rows(block, k, values if every else values[known])
 
 
 # ------------------------------------------------------------ measurement
@@ -286,6 +435,48 @@ class Localiser:
         if l.range_error <= 0 and l.bearing_error_deg <= 0:
             return true_vec.copy()
         return self._range_bearing(true_vec)
+
+    def measure_links(self, true_of, m: int, links=None) -> np.ndarray:
+        """``measure(true_of())`` for ``m`` links (the same draws, the same
+        values). ``links = (token, ids, all_true)``: the links' ids in a
+        link graph named by ``token`` and ``all_true()`` the true vectors of
+        all its links; a static graph's ranges and directions are then
+        computed once, and each message costs only its noise."""
+        l = self.loc
+        plain = (links is None or m == 0 or l.coordinates != "relative"
+                 or (l.range_error <= 0 and l.bearing_error_deg <= 0))
+        if plain:
+            return self.measure(true_of())
+        token, ids, all_true = links
+        memo = getattr(self, "_geometry", None)
+        if memo is None or memo[0] is not token:
+            memo = self._geometry = (token, self._geometry_of(all_true()))
+        r, sd, unit = memo[1]
+        if unit.shape[1] != 2:
+            return self.measure(true_of())
+        z = self.rng.normal(0.0, 1.0, m)
+        r2 = np.maximum(np.abs(np.take(r, ids) + z * np.take(sd, ids)),
+                        1e-3 * self.comm_range)
+        u = np.take(unit, ids, axis=0)
+        theta = math.radians(l.bearing_error_deg)
+        if theta > 0:
+            a = self.rng.normal(0.0, theta, m)
+            c, s = np.cos(a), np.sin(a)
+            ux, uy = u[:, 0], u[:, 1]
+            u = np.empty((m, 2))
+            np.subtract(c * ux, s * uy, out=u[:, 0])
+            np.add(s * ux, c * uy, out=u[:, 1])
+        u *= r2[:, None]
+        return u
+
+    def _geometry_of(self, v: np.ndarray):
+        """(range, ranging s.d., unit vector) of true vectors, as
+        ``_range_bearing`` computes them."""
+        l = self.loc
+        r = np.sqrt(np.einsum("ij,ij->i", v, v))
+        sd = l.range_error * r / l.error_at_range
+        unit = np.divide(v, r[:, None], out=np.zeros_like(v), where=r[:, None] > 0)
+        return r, sd, unit
 
     def _range_bearing(self, v: np.ndarray) -> np.ndarray:
         l = self.loc

@@ -74,14 +74,17 @@ class CommGraph:
         self.rng = rng
         self.wired = None  # (sorted codes of links) once built
 
-    def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray, version=None):
+    def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray, version=None,
+              ids: bool = False):
         """(row in idx, neighbour device, distance) of the links of devices ``idx``
         (distance None on a static swarm's graph unless the model is probabilistic).
 
         The device itself is not included; dead devices neither send nor hear.
         ``version`` names the current positions and liveness: while it does
         not change (a static swarm) the whole link graph is computed once and
-        each query is a slice of it.
+        each query is a slice of it. ``ids``: a fourth value, (token, link
+        ids, number of links) naming each link in that whole graph (``token``
+        is new whenever the graph is), or None on a graph computed per query.
         """
         idx = np.asarray(idx, dtype=np.int64)
         if version is not None:
@@ -92,8 +95,15 @@ class CommGraph:
             lens = hi - lo
             q = np.repeat(np.arange(len(idx)), lens)
             sel = np.arange(lens.sum()) + np.repeat(lo - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-            return q, j_all[sel], None if d_all is None else d_all[sel]
-        return self._links(positions, alive, idx)
+            out = q, j_all[sel], None if d_all is None else d_all[sel]
+            return out + ((self._cached, sel, len(j_all)),) if ids else out
+        out = self._links(positions, alive, idx)
+        return out + (None,) if ids else out
+
+    def link_ends(self, token):
+        """(sender, receiver) of every link of the graph ``token`` names."""
+        indptr, j_all, _d = token[1]
+        return np.repeat(np.arange(len(indptr) - 1), np.diff(indptr)), j_all
 
     def _graph(self, positions, alive):
         """The links of every device as CSR (indptr over devices, neighbour, distance)."""

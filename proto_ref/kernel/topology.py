@@ -27,8 +27,6 @@ array (timing.RoundTiming.lag), and the evaluators read measures only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..runtime import BLOCK_EDGES, Neighbourhood, blocks_of
@@ -62,24 +60,51 @@ class KernelHood(Neighbourhood):
         return r
 
 
-@dataclass
 class Topology:
-    """Which edges a batch has: the merged CSR and where the given edges go."""
+    """Which edges a batch has: the merged CSR and where the given edges go.
 
-    rows: np.ndarray        # observers (global ids)
-    indptr: np.ndarray      # (b+1,) merged, self edges included
-    src: np.ndarray         # (E,) observer row
-    dst: np.ndarray         # (E,) neighbour global id (the observer on self edges)
-    is_self: np.ndarray     # (E,) bool
-    self_idx: np.ndarray    # (b,) position of each self edge
-    where: np.ndarray       # (E - b,) position of each given edge
-    nbr: np.ndarray         # (E - b,) neighbour of each given edge
-    obs: np.ndarray         # (E - b,) observer global id of each given edge
-    entries: np.ndarray = None       # table source: entry of each given edge
-    hood_entries: np.ndarray = None  # table source: entry of each edge (self: 0)
-    span: tuple = None               # a block: its edges [e0, e1) in its batch
-    memo: dict = field(default_factory=dict)              # name -> (key, value)
-    range_memo: list = field(default_factory=lambda: [None, None])   # (vec, range)
+    ``rows`` observers (global ids); ``indptr`` (b+1,) with the self edges;
+    ``src`` (E,) observer row; ``dst`` (E,) neighbour global id (the
+    observer on self edges); ``is_self``; ``self_idx`` (b,) each self edge.
+    The given (non-self) edges: ``where`` their positions, ``nbr`` their
+    neighbours, ``obs`` their observers' ids, ``entries`` their table slots.
+    A table's topology also has ``hood_entries``, the slot of every edge.
+    ``span``: a block's edges [e0, e1) in its batch. The given-edge arrays
+    are derived when first asked for (a table's batch rarely needs them).
+    """
+
+    def __init__(self, rows, indptr, src, dst, is_self, self_idx, where=None, nbr=None,
+                 obs=None, entries=None, hood_entries=None, span=None):
+        self.rows, self.indptr, self.src, self.dst = rows, indptr, src, dst
+        self.is_self, self.self_idx = is_self, self_idx
+        self._where, self._nbr, self._obs, self._entries = where, nbr, obs, entries
+        self.hood_entries, self.span = hood_entries, span
+        self.memo: dict = {}                  # name -> (key, value)
+        self.range_memo: list = [None, None]  # (vec, range)
+
+    @property
+    def where(self) -> np.ndarray:
+        if self._where is None:
+            self._where = np.flatnonzero(~self.is_self)
+        return self._where
+
+    @property
+    def nbr(self) -> np.ndarray:
+        if self._nbr is None:
+            self._nbr = self.dst[self.where]
+        return self._nbr
+
+    @property
+    def obs(self) -> np.ndarray:
+        if self._obs is None:
+            self._obs = self.rows[self.src[self.where]]
+        return self._obs
+
+    @property
+    def entries(self) -> np.ndarray:
+        if self._entries is None and self.hood_entries is not None:
+            self._entries = self.hood_entries[self.where]
+        return self._entries
 
     @classmethod
     def build(cls, rows, indptr, nbr, entries=None) -> "Topology":
@@ -92,6 +117,15 @@ class Topology:
             hood_entries[where] = entries
         return cls(rows, new_indptr, src, dst, is_self, np.flatnonzero(is_self), where, nbr,
                    obs, entries, hood_entries)
+
+    @classmethod
+    def of_runs(cls, rows, indptr, slots, dst, self_idx) -> "Topology":
+        """A table batch: each row's run of slots, self edge in place (``hood_of``)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        is_self = np.zeros(len(dst), dtype=bool)
+        is_self[self_idx] = True
+        src = np.repeat(np.arange(len(rows)), np.diff(indptr))
+        return cls(rows, indptr, src, dst, is_self, self_idx, hood_entries=slots)
 
     @property
     def n_edges(self) -> int:
@@ -115,7 +149,7 @@ class Topology:
         he = None if self.hood_entries is None else self.hood_entries[e0:e1]
         sub = Topology(self.rows[b0:b1], self.indptr[b0:b1 + 1] - e0, self.src[e0:e1] - b0,
                        self.dst[e0:e1], self.is_self[e0:e1], self.self_idx[b0:b1] - e0,
-                       None, None, None, None, he, (e0, e1))
+                       hood_entries=he, span=(e0, e1))
         self.memo[key] = (key, sub)
         return sub
 
@@ -159,11 +193,13 @@ class Topology:
         return h
 
     # ---- received exports in edge order
-    def values(self, block, valid, shape, index):
+    def values(self, block, valid, shape, index, every_valid=True):
         """(value, present) over edges of a store's ``block``/``valid`` gathered at
         ``index`` (every edge); the self edge holds 0 and is not present (the
         VM puts the device's own value there). One gather per column, straight
-        into the contiguous columns a runtime value is made of."""
+        into the contiguous columns a runtime value is made of. ``every_valid``:
+        look first whether every row is valid (not worth it on a table, whose
+        free slots never are)."""
         e = self.n_edges
         if block.shape[0] == 0:
             cols = [np.zeros(e) for _ in range(block.shape[1])]
@@ -173,7 +209,7 @@ class Topology:
             col = np.take(block[:, c], index)
             col[self.self_idx] = 0.0
             cols.append(col)
-        if valid.all():   # every sender present (the common case): no gather
+        if every_valid and valid.all():   # every sender present (the common case): no gather
             ok = self.not_self()
         else:
             ok = np.take(valid, index)
@@ -213,21 +249,23 @@ class TopologyCache:
         self.version = None
         self.batches: dict = {}
 
-    def get(self, version, rows, build) -> Topology:
+    def get(self, version, rows, build, tag=None, stale=None) -> Topology:
         """The batch ``rows``' topology under ``version`` (objects compared by
-        identity or equality), built by ``build()`` when not kept."""
+        identity or equality), built by ``build()`` when not kept. ``tag`` is
+        kept with a new topology and ``stale(tag)`` says whether a kept one
+        is out of date (a table's rows changed since)."""
         if version is None:
             return build()
         if self.version is None or not _same_version(self.version, version):
             self.version = version
             self.batches = {}
         key = np.asarray(rows, dtype=np.int64).tobytes()
-        topo = self.batches.get(key)
-        if topo is None:
-            if len(self.batches) >= MAX_BATCHES:
+        hit = self.batches.get(key)
+        if hit is None or (stale is not None and stale(hit[1])):
+            if hit is None and len(self.batches) >= MAX_BATCHES:
                 self.batches = {}
-            topo = self.batches[key] = build()
-        return topo
+            hit = self.batches[key] = (build(), tag)
+        return hit[0]
 
     def clear(self) -> None:
         self.version = None

@@ -161,9 +161,9 @@ def test_capacity_keeps_first_heard_in_the_kernel():
     p = TABLE.with_(neighbours={"capacity": 5, "timeout": 100.0})
     k = Kernel(Counter(), pos, platform=p, radius=2.0, rng=np.random.default_rng(0))
     k.run(3)
-    first = set(k.table.sender[k.table.receiver == 0].tolist())
+    first = set(k.table.senders[k.table.receiver == 0].tolist())
     k.run(8)
-    assert set(k.table.sender[k.table.receiver == 0].tolist()) == first and len(first) == 5
+    assert set(k.table.senders[k.table.receiver == 0].tolist()) == first and len(first) == 5
     assert k.stats["dropped_capacity"] > 0
 
 

@@ -63,8 +63,10 @@ class TableMachine(RuleBasedStateMachine):
     @rule(dev=st.integers(0, N - 1), x=st.floats(-2, 2), y=st.floats(-2, 2))
     def move(self, dev, x, y):
         self.pos[dev] = (x, y)
-        far = prune_out_of_range(self.pos[self.table.receiver], self.pos[self.table.sender], RADIUS)
-        self.table.remove(far)
+        t = self.table
+        e = t.entries()
+        far = prune_out_of_range(self.pos[t.receiver], self.pos[t.senders], RADIUS)
+        t.remove(e[far])
         for r, row in self.model.items():
             for s in [s for s in row if np.sum((self.pos[r] - self.pos[s]) ** 2) > RADIUS ** 2]:
                 del row[s]
@@ -72,16 +74,25 @@ class TableMachine(RuleBasedStateMachine):
     @invariant()
     def agrees_with_model(self):
         t = self.table
-        assert np.all(np.diff(t.code) > 0), "codes sorted and unique"
+        e = t.entries()
         got = {r: {} for r in range(N)}
-        vals = t.data["x"][0][:, 0] if "x" in t.data else np.zeros(t.size)
-        for code, e, st_, v in zip(t.code, t.cols["expires"], t.cols["stamp"], vals):
-            got[int(code // N)][int(code % N)] = (e, st_, v)
+        x = t.export("x")
+        vals = x[0][0] if x is not None else np.zeros(t.sender.shape[0])
+        for slot in e:
+            r, s = int(slot // t.width), int(t.sender[slot])
+            got[r][s] = (t.record[slot, 0], t.record[slot, 1], vals[slot])
         assert got == self.model
         assert np.array_equal(t.count, [len(self.model[r]) for r in range(N)])
-        indptr, entries = t.entries_of(np.arange(N))
+        # each row: its own entry and its neighbours in id order, then free slots
+        indptr, slots, dst, self_idx = t.hood_of(np.arange(N))
         for r in range(N):
-            assert sorted(self.model[r]) == list(t.sender[entries[indptr[r]:indptr[r + 1]]])
+            run = list(dst[indptr[r]:indptr[r + 1]])
+            assert run == sorted(set(self.model[r]) | {r})
+            assert dst[self_idx[r]] == r
+        free = np.ones(len(t.sender), bool)
+        free[slots] = False
+        assert (t.sender[free] == -1).all() and (t.record[free, 0] == np.inf).all()
+        assert (t.soonest <= t.record[:, 0].reshape(N, -1).min(axis=1)).all()
 
 
 TestTable = TableMachine.TestCase
@@ -97,13 +108,13 @@ def test_capacity_keeps_the_first_heard_until_they_time_out():
         table.receive(np.zeros(len(s), int), s, t, np.full(len(s), t), np.full(len(s), t + 1.0),
                       np.zeros((len(s), 2)), np.ones(len(s)), {})
     hear([5, 7, 9, 11, 13], 0.0)          # in arrival order: 5, 7, 9 win
-    assert list(table.sender) == [5, 7, 9]
+    assert list(table.senders) == [5, 7, 9]
     hear([2, 3, 5], 0.5)                  # 5 refreshes; 2, 3 find no slot
-    assert list(table.sender) == [5, 7, 9]
+    assert list(table.senders) == [5, 7, 9]
     table.expire(1.2)                     # 7 and 9 (heard at 0) time out; 5 stays
-    assert list(table.sender) == [5]
+    assert list(table.senders) == [5]
     hear([3, 2, 4], 1.3)                  # two slots free: 3 then 2
-    assert list(table.sender) == [2, 3, 5]
+    assert list(table.senders) == [2, 3, 5]
 
 
 def test_hood_has_exact_self_edge_in_id_order():

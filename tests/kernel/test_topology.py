@@ -50,7 +50,7 @@ def _same(a, b):
 def test_kept_topology_changes_nothing(monkeypatch, platform, program):
     kept = _run(program, platform, FAULTS)
     monkeypatch.setattr(topology.TopologyCache, "get",
-                        lambda self, version, rows, build: build())
+                        lambda self, version, rows, build, tag=None, stale=None: build())
     _same(kept, _run(program, platform, FAULTS))
 
 
