@@ -102,3 +102,51 @@ def test_same_bits_tells_zeros_and_nans_apart():
     assert not same_bits(a, np.array([[-0.0], [np.nan], [1.0]]))
     assert not same_bits(a, np.array([[0.0], [np.nan], [1.0], [2.0]]))
     assert same_bits(np.zeros((3, 0)), np.zeros((3, 0)))
+
+
+def _ideal_runs(text, rounds=4):
+    from .test_backends import _ideal
+    for backend in OTHERS:
+        assert_same_runs(lambda: _ideal(text, "interp", rounds=rounds),
+                         lambda: _ideal(text, backend, rounds=rounds))
+
+
+@pytest.mark.parametrize("text", [
+    # zeros of both signs at different devices: a local is uniform only bit for bit
+    "(let ((z (* 0 (- (1st (coord)) 0.5)))) (tup (min-hood (* (nbr-range) z)) "
+    "(max-hood+ (+ z (nbr-lag))) (any-hood (< (nbr-range) z))))",
+    # a uniform local (dt, a literal) against fields, then the same local gathered
+    "(tup (min-hood+ (+ (nbr-lag) (dt) 1)) (max-hood (- (dt) (nbr-range))) "
+    "(sum-hood (nbr (dt))) (min-hood (nbr-range)))",
+    # elt with a literal index, mux of tuples of one shape and of two
+    "(tup (elt (tup 1 2 3) 2) (mux (< (1st (coord)) 0.5) (tup 1 (tup 2 3)) (tup 4 (tup 5 6))) "
+    "(mux (< (2nd (coord)) 0.5) (tup 1 2) (tup 3)) (mux (> (1st (coord)) 0.2) 7 (tup 8)))",
+])
+def test_uniform_locals_literals_and_muxes_identical(text):
+    _ideal_runs(text)
+
+
+@pytest.mark.parametrize("text", ["(elt (tup 1 2) -1)", "(elt (tup 1 2) 2)",
+                                  "(elt (tup 1 2) 0.5)"])
+def test_literal_index_errors_are_the_interpreters(text):
+    _ideal_runs(text, rounds=2)
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_round_invariant_edge_arithmetic_is_kept(backend):
+    """On the ideal platform ``(+ (nbr-lag) (dt))`` has the same operands every
+    round (the kernel's read-only lags, a uniform dt): computed once, and the
+    run is still the interpreter's."""
+    medium = make_medium(40, 2)
+    prog = parse("(distance-to (< (1st (coord)) 0.3))")
+
+    def run(b):
+        return engine.run(prog, medium, rounds=6, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
+    k = engine.build_kernel(prog, medium, platform="ideal", rng=np.random.default_rng(1),
+                            backend=backend)
+    k.run(6)
+    kept = k.executor.machine._invariants
+    if backend == "fused":     # (numba computes it inside the summary's kernel)
+        assert kept and all(not v.flags.writeable for _, v in kept.values())

@@ -76,6 +76,8 @@ class _Val:
     buffered: bool = False    # values live in one of the machine's edge buffers
     cmp: tuple = None         # (ufunc name, a, b) for a comparison kept boolean
     lifted: str = None        # name of this local lifted to the edges
+    ulifted: str = None       # ... or, where the consumer takes one, a scalar if uniform
+    node: object = None       # the node that made it
 
 
 @dataclass(eq=False)
@@ -124,6 +126,8 @@ class _Builder:
         for a in args:
             a.uses += 1
         self.nodes.append(_Node(op, pc, list(args), out, info))
+        if out is not None:
+            out.node = self.nodes[-1]
         return out
 
     @staticmethod
@@ -290,6 +294,7 @@ class _Emitter:
         self.lines: list = []
         self.n_buffers = 0
         self.n_bool_buffers = 0
+        self.n_memos = 0
         self.globals: dict = {"np": np, "rt": rt}
         self.indent = "    "
         self.lift_log: list = []      # locals lifted, in order (scoped by restriction)
@@ -307,18 +312,35 @@ class _Emitter:
         self.n_buffers += 1
         return str(self.n_buffers - 1)
 
+    def memo_slot(self) -> str:
+        self.n_memos += 1
+        return str(self.n_memos - 1)
+
     def bool_buffer(self) -> str:
         self.n_bool_buffers += 1
         return str(self.n_bool_buffers - 1)
 
-    def on_edges(self, v: _Val) -> tuple:
-        """(values name, validity name) of an argument of a field operation."""
+    def on_edges(self, v: _Val, scalar_ok: bool = False) -> tuple:
+        """(values name, validity name) of an argument of a field operation.
+
+        ``scalar_ok``: the consumer (an arithmetic or comparison fast path)
+        also takes a local that is the same at every device as one float
+        (``rt.lift_uniform``), which spares the gather to the edges."""
         if v.kind == _FIELD:
             return v.name, v.name + "_k"
+        if scalar_ok and v.lifted is None:
+            if v.ulifted is None:
+                v.ulifted = "U_" + v.name
+                self.lift_log.append(v)
+                self.line(f"{v.ulifted} = rt.lift_uniform(M, {v.name}, {self.buffer()})")
+            return v.ulifted, "None"
         if v.lifted is None:
             v.lifted = "E_" + v.name
             self.lift_log.append(v)
-            self.line(f"{v.lifted} = rt.lift(M, {v.name})")
+            if v.ulifted is not None:
+                self.line(f"{v.lifted} = rt.edges(M, {v.ulifted}, {v.name}, {self.buffer()})")
+            else:
+                self.line(f"{v.lifted} = rt.lift(M, {v.name}, {self.buffer()})")
         return v.lifted, "None"
 
     def source(self) -> str:
@@ -339,8 +361,9 @@ class _Emitter:
         self.line(f"return {node.args[0].name}")
 
     def n_lit(self, node):
-        c = self.const(self._script.constants[node.info["k"]], "c")
-        self.line(f"{node.out.name} = rt.constant({c}, n)")
+        k = node.info["k"]
+        c = self.const(self._script.constants[k], "c")
+        self.line(f"{node.out.name} = rt.literal(M, {k}, {c}, n)")
 
     def n_dt(self, node):
         self.line(f"{node.out.name} = np.array(inp.dt, dtype=float)")
@@ -390,7 +413,7 @@ class _Emitter:
             self.line(f"{o}_k = {body}_k")
         mark = self.scopes.pop()
         for v in self.lift_log[mark:]:        # lifted inside the body only
-            v.lifted = None
+            v.lifted = v.ulifted = None
         del self.lift_log[mark:]
         self.line(f"M.mask = _outer{i}")
         self.indent = self.indent[:-4]
@@ -427,13 +450,19 @@ class _Emitter:
         impl = self.const(p.impl, "f")
         if o.kind == _LOCAL:
             names = ", ".join(a.name for a in args)
+            index = self._literal_index(p, args)
             if p.name in _ARITH and len(args) >= 2:
                 self.line(f"{o.name} = rt.arith(np.{_ARITH[p.name]}, {impl}, None, "
                           f"{names})")
+            elif index is not None:
+                self.line(f"{o.name} = rt.elt(M, {impl}, {index}, {names})")
+            elif p.name == "mux" and len(args) == 3:
+                self.line(f"{o.name} = rt.mux(M, {impl}, {names})")
             else:
                 self.line(f"{o.name} = {impl}({names})")
             return
-        edges = [self.on_edges(a) for a in args]
+        fast = (p.name in _ARITH or p.name in _CMP) and len(args) >= 2
+        edges = [self.on_edges(a, scalar_ok=fast) for a in args]
         vals = ", ".join(e[0] for e in edges)
         oks = [e[1] for e in edges]
         if p.name == "mux" and len(args) == 3:
@@ -448,14 +477,31 @@ class _Emitter:
             return
         if p.name in _ARITH and len(args) >= 2:
             o.buffered = True
-            self.line(f"{o.name} = rt.arith(np.{_ARITH[p.name]}, {impl}, "
-                      f"M.buf({self.buffer()}), {vals})")
+            self.line(f"{o.name} = rt.arith_edges(M, {self.memo_slot()}, "
+                      f"np.{_ARITH[p.name]}, {impl}, M.buf({self.buffer()}), {vals})")
         elif p.name in _CMP and len(args) == 2:
             o.buffered = True
             self.line(f"{o.name} = rt.compare(M, {self.bool_buffer()}, "
                       f"M.buf({self.buffer()}), np.{_CMP[p.name]}, {impl}, {vals})")
         else:
             self.line(f"{o.name} = {impl}({vals})")
+
+    def _literal_index(self, p, args):
+        """The index of ``(elt t k)`` whose ``k`` is a literal (checked as the
+        table checks it, once), else None."""
+        if p.name != "elt" or len(args) != 2 or args[1].node is None \
+                or args[1].node.op != "lit":
+            return None
+        from ...language.prim_impl._base import uniform_int
+
+        c = self._script.constants[args[1].node.info["k"]]
+        if isinstance(c, tuple):
+            return None
+        try:
+            k = uniform_int(np.array([float(c)]), "elt index")
+        except Exception:   # noqa: BLE001 - the table raises it at run time
+            return None
+        return k if k >= 0 else None
 
     def _bool_consumer(self, v: _Val) -> bool:
         if v.uses != 1:
@@ -523,6 +569,8 @@ class FusedMachine(Machine):
         self.fused_rounds = 0
         self._buffers: list = []
         self._bool_buffers: list = []
+        self._literals: dict = {}      # (constant, rows) -> read-only value
+        self._invariants: dict = {}    # call site -> (operands, result)
         try:
             self._fn, nb, nbb, self.fused_source, self._draws = translate(
                 script, self.prims, self._emitter())

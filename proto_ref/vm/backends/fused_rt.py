@@ -66,9 +66,91 @@ def _plain(*vs) -> bool:
     return True
 
 
-def lift(m, v):
-    """A local over the edges (``take`` by ``hood.src``, as ``Machine.edges_of``)."""
+def lift(m, v, bi=None):
+    """A local over the edges (``take`` by ``hood.src``, as ``Machine.edges_of``),
+    a float64 column into edge buffer ``bi`` (a value never written after it
+    is made, so the buffer holds it for the round)."""
+    if bi is not None and type(v) is np.ndarray and v.dtype == _F64 and v.shape == (m.n,):
+        # (every index is in range: 'wrap' only spares numpy's checked copy)
+        return np.take(v, m.hood.src, out=m.buf(bi), mode="wrap")
     return take(v, m.hood.src)
+
+
+def _freeze(v):
+    if isinstance(v, tuple):
+        for x in v:
+            _freeze(x)
+    elif isinstance(v, np.ndarray):
+        v.flags.writeable = False
+    return v
+
+
+def literal(m, k, c, n):
+    """Constant ``k`` over ``n`` rows, built once per machine and size and
+    kept read-only (nothing writes a local in place: a write would raise,
+    never reach a later round)."""
+    memo = m._literals
+    v = memo.get((k, n))
+    if v is None:
+        if len(memo) >= 256:
+            memo.clear()
+        v = memo[(k, n)] = _freeze(constant(c, n))
+    return v
+
+
+def lift_uniform(m, v, bi=None):
+    """A local for an arithmetic or comparison over edges: one float64 when
+    every device holds the same bits (``dt`` on a synchronous platform), which
+    broadcasts to exactly what the gather gives; else the gather."""
+    if type(v) is np.ndarray and v.dtype == _F64 and v.shape == (m.n,) and m.n:
+        bits = v.view(np.int64)
+        if bits[0] == bits[-1] and (bits == bits[0]).all():
+            return v[0]
+    return lift(m, v, bi)
+
+
+def edges(m, u, v, bi=None):
+    """``v`` over the edges, given its ``lift_uniform`` ``u``."""
+    if type(u) is np.float64:
+        return lift(m, v, bi)
+    return u
+
+
+def _expand(m, args):
+    """Arguments for the table's implementation: uniform floats as edge arrays."""
+    e = m.n_edges
+    return [np.full(e, a) if type(a) is np.float64 else a for a in args]
+
+
+def elt(m, impl, k, t, i):
+    """``(elt t k)`` with a literal index ``k`` (already checked)."""
+    if type(t) is tuple and k < len(t):
+        return t[k]
+    return impl(t, i)
+
+
+def _same_tree(a, b, shape) -> bool:
+    """Two values of the same tuple structure whose leaves are float64 rows."""
+    if type(a) is tuple:
+        return (type(b) is tuple and len(a) == len(b) and len(a) > 0
+                and all(_same_tree(x, y, shape) for x, y in zip(a, b)))
+    return (type(a) is np.ndarray and type(b) is np.ndarray and a.dtype == _F64
+            and b.dtype == _F64 and a.shape == shape and b.shape == shape)
+
+
+def _where(mask, a, b):
+    if type(a) is tuple:
+        return tuple(_where(mask, x, y) for x, y in zip(a, b))
+    return np.where(mask, a, b)
+
+
+def mux(m, impl, test, a, b):
+    """``(mux test a b)`` of locals: the table's ``np.where`` leaf by leaf,
+    without its checks and padding where the two values have one shape."""
+    if (type(test) is np.ndarray and test.dtype == _F64 and test.ndim == 1
+            and _same_tree(a, b, test.shape)):
+        return _where(test != 0.0, a, b)
+    return impl(test, a, b)
 
 
 def both(*ks):
@@ -165,6 +247,58 @@ def act(m, p, depth, args):
     m.actuations.append(Actuation(name, depth, len(m.actuations), value, m.mask, p.null))
 
 
+def _edge_args(args, e) -> bool:
+    """Operands of an edge fast path: float64 columns over the ``e`` edges,
+    or uniform floats (``lift_uniform``); at least one column."""
+    col = False
+    for v in args:
+        t = type(v)
+        if t is np.ndarray:
+            if v.dtype != _F64 or v.shape != (e,):
+                return False
+            col = True
+        elif t is not np.float64:
+            return False
+    return col
+
+
+def _invariant(args) -> bool:
+    """Operands that cannot change between rounds: arrays nobody may write
+    (read-only, owning their data: the kernel's shared lags) and floats."""
+    for v in args:
+        if type(v) is np.ndarray and (v.flags.writeable or v.base is not None):
+            return False
+    return True
+
+
+def _same_operands(a, b) -> bool:
+    for x, y in zip(a, b):
+        if type(x) is np.float64:
+            if type(y) is not np.float64 or np.int64(x.view(np.int64)) != y.view(np.int64):
+                return False
+        elif x is not y:
+            return False
+    return True
+
+
+def arith_edges(m, slot, ufunc, impl, out, *args):
+    """``arith`` over edges. Operands that cannot change between rounds (the
+    ideal platform's ``(+ (nbr-lag) (dt))``) give the result computed for them
+    before: kept per call site with its operands, read-only."""
+    e = m.n_edges
+    if not _edge_args(args, e):
+        return impl(*_expand(m, args))
+    if _invariant(args):
+        hit = m._invariants.get(slot)
+        if hit is not None and len(hit[0]) == len(args) and _same_operands(hit[0], args):
+            return hit[1]
+        value = _fold(ufunc, np.empty(e), args)
+        value.flags.writeable = False
+        m._invariants[slot] = (args, value)
+        return value
+    return _fold(ufunc, out, args)
+
+
 def arith(ufunc, impl, out, *args):
     """An n-ary ``+ - * / max min``: left to right as ``functools.reduce`` of
     the table's binary operation, into ``out`` (an edge buffer) if given."""
@@ -179,23 +313,32 @@ def arith(ufunc, impl, out, *args):
     return out
 
 
+def _fold(ufunc, out, args):
+    """``arith``'s fold into ``out`` over operands ``_edge_args`` accepts (a
+    uniform float broadcasts to the values its gather would give)."""
+    ufunc(args[0], args[1], out=out)
+    for c in args[2:]:
+        ufunc(out, c, out=out)
+    return out
+
+
 def compare_bool(m, bi, ufunc, impl, a, b):
     """A comparison over edges kept boolean for the summary that consumes it:
     ``(bool values, None)``, or ``(None, float values)`` off the fast path."""
-    if _plain(a, b) and a.shape[0] == m.n_edges:
+    if _edge_args((a, b), m.n_edges):
         out = m.bool_buf(bi)
         ufunc(a, b, out=out)
         return out, None
-    return None, impl(a, b)
+    return None, impl(*_expand(m, (a, b)))
 
 
 def compare(m, bi, out, ufunc, impl, a, b):
-    if _plain(a, b) and a.shape == out.shape:
+    if _edge_args((a, b), m.n_edges):
         bb = m.bool_buf(bi)
         ufunc(a, b, out=bb)
         np.copyto(out, bb)
         return out
-    return impl(a, b)
+    return impl(*_expand(m, (a, b)))
 
 
 def _or_segments(m, x):
@@ -232,7 +375,7 @@ def summary(m, ufunc, ident, plus, own, impl, vals, k):
     info = m.hood_info
     if k is None:
         if plus:
-            x = vals if own else vals.copy()
+            x = vals if own and vals.flags.writeable else vals.copy()
             x[info.self_idx] = ident
         else:
             x = vals

@@ -277,7 +277,7 @@ class _JitEmitter(F._Emitter):
                   f"({valids}{',' if valids else ''}), ({locs}{',' if locs else ''}))")
         self.line("else:")
         # the fused numpy code of the region, for a round whose operands are not plain
-        saved = {id(v): v.lifted for v in region.locals}
+        saved = {id(v): (v.lifted, v.ulifted) for v in region.locals}
         saved_indent = self.indent
         self.indent += "    "
         for n in region.interior:
@@ -285,7 +285,7 @@ class _JitEmitter(F._Emitter):
         super().node(node)
         self.indent = saved_indent
         for v in region.locals:
-            v.lifted = saved[id(v)]
+            v.lifted, v.ulifted = saved[id(v)]
 
 
 class _Lazy:
