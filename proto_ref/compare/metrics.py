@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.stats import wasserstein_distance
 
 # ---------------------------------------------------------------------------
 # Reading the reference at device positions
@@ -377,5 +376,9 @@ def sliced_wasserstein(a, b, rng: np.random.Generator, n_projections: int = 64,
     dirs = rng.normal(size=(n_projections, d))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     pa, pb = a @ dirs.T, b @ dirs.T
+    # scipy.stats costs about half a second to import: only motion outputs
+    # need it, so a compare without one never pays for it
+    from scipy.stats import wasserstein_distance
+
     return float(np.mean([wasserstein_distance(pa[:, j], pb[:, j], wa, wb)
                           for j in range(n_projections)]))
