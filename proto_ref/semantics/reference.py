@@ -40,6 +40,7 @@ import numpy as np
 from ..language.errors import ScenarioError
 from ..runtime import (BLOCK_EDGES, Neighbourhood, RoundInput, RoundOutput,  # noqa: F401
                        RoundRecord, Trace, blocks_of, previous_round_receiver, sensor_reader)
+from .incremental import Incremental, eligible, logged
 from .interpret import Evaluator
 from .values import zeros_like
 
@@ -97,15 +98,21 @@ class _BlockedEvaluator:
         self._hood = None
         self._subs = None
 
-    def step(self, medium, hood, t: float, dt: float, first: bool, environment, previous):
+    def step(self, medium, hood, t: float, dt: float, first: bool, environment, previous,
+             logs=None):
+        """One round of every point; ``logs`` (a list) gets each block's
+        sensor readings (``incremental.logged``)."""
         if hood is not self._hood:
             self._hood = hood
             self._subs = [sub_hood(hood, b0, b1) for b0, b1 in self.blocks]
         outs = []
         for (b0, b1), ev, sub in zip(self.blocks, self.evaluators, self._subs):
             m = b1 - b0
-            inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub,
-                             sensors=sensor_reader(environment, medium, t, b0, b1),
+            sensors = sensor_reader(environment, medium, t, b0, b1)
+            if logs is not None:
+                logs.append([])
+                sensors = logged(sensors, logs[-1])
+            inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub, sensors=sensors,
                              received=previous_round_receiver(previous, sub), first=np.full(m, first))
             outs.append(ev.step(inp))
         sizes = [b1 - b0 for b0, b1 in self.blocks]
@@ -115,7 +122,7 @@ class _BlockedEvaluator:
 
 
 def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None,
-        record: bool = True, on_round=None, watch=()) -> Trace:
+        record: bool = True, on_round=None, watch=(), incremental: bool = True) -> Trace:
     """Run ``program`` synchronously on ``medium`` for ``rounds`` rounds.
 
     Args:
@@ -132,6 +139,9 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         watch: point indices whose round (value, probes, neighbours,
             received exports) is kept in ``trace.info["watch"]`` as
             ``{point: [snapshot per round]}`` (see ``proto_ref.watch``).
+        incremental: on a medium that did not move, evaluate only the
+            points whose inputs changed (``incremental.py``; the same trace
+            bit for bit). False evaluates every point every round.
 
     Returns:
         A ``runtime.Trace`` with engine "reference".
@@ -148,6 +158,9 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
     hood = medium.neighbourhood()
     evaluator = _BlockedEvaluator(program, rng, blocks_of(np.asarray(hood.indptr)))
     trace.info["blocks"] = len(evaluator.blocks)
+    # points whose inputs did not change keep their outputs (incremental.py)
+    inc = Incremental(program, rng, evaluator) if incremental and eligible(
+        program, motion=motion, watch=watch) else None
     for k in range(rounds):
         t = k * period
         if on_round is not None:
@@ -158,8 +171,16 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
         if hood is None:   # rebuilt only when the points have moved
             hood = medium.neighbourhood()
         heard = previous
-        out = evaluator.step(medium, hood, t, 0.0 if k == 0 else period, k == 0, environment,
-                             previous)
+        dt = 0.0 if k == 0 else period
+        out = inc.step(k, medium, hood, t, dt, environment) if inc is not None else None
+        if out is None:
+            logs = None
+            if inc is not None:
+                inc.sync()
+                logs = []
+            out = evaluator.step(medium, hood, t, dt, k == 0, environment, previous, logs)
+            if inc is not None:
+                inc.observe(k, hood, out, logs)
         previous = out.exports
         if watch:
             seen = trace.info.setdefault("watch", {})
