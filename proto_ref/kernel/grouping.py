@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundOutput
-from .topology import KernelHood
+from .topology import KernelHood, _build
 
 
 class Segment:
@@ -44,6 +44,161 @@ class Segment:
         self.rows, self.t, self.hood, self.dt, self.first = rows, t, hood, dt, first
         self.received = received       # key -> (value, valid) | None, read at t
         self.n = len(rows)
+        self.n_edges = hood.n_edges
+
+    @property
+    def indptr(self) -> np.ndarray:
+        return self.hood.indptr
+
+
+class BoardSegment:
+    """One instant's blackboard batch: its edge structure and measurements read
+    at its instant; the board's values and ages are read when the group runs,
+    as they were at this instant (``Overwritten``)."""
+
+    def __init__(self, rows, t, topo, vec, weight, dt, first):
+        self.rows, self.t, self.topo, self.dt, self.first = rows, t, topo, dt, first
+        self.vec, self.weight = vec, weight
+        self.n = len(rows)
+        self.n_edges = topo.n_edges
+
+    @property
+    def indptr(self) -> np.ndarray:
+        return self.topo.indptr
+
+
+class Overwritten:
+    """What the board held before the broadcasts of a group's window.
+
+    A blackboard segment reads the board when the group runs, not at its
+    instant: one gather per export over the whole group instead of one per
+    instant. The board changes in between only by broadcasts (faults, new
+    programs and the members' own broadcasts run the group first), so each
+    device broadcasting while a group waits has its previous board row kept
+    here with the instant it was replaced; an edge of a segment older than
+    that instant reads the kept row. One kept row per device is enough: a
+    device broadcasts once per execution, and an execution in the window
+    makes it a member, whose broadcast runs the group first. A new export (a
+    new key or shape) runs the group first too (``conflicts``, which also
+    guards the one-row rule).
+    """
+
+    def __init__(self, n_devices: int):
+        self.when = np.full(n_devices, -np.inf)   # instant the board row was replaced
+        self.stamp = np.full(n_devices, np.nan)
+        self.blocks: dict = {}
+        self.valid: dict = {}
+        self.saved: list = []                     # the rows replaced (to reset ``when``)
+
+    def conflicts(self, send, pending, board) -> bool:
+        if self.saved and bool((self.when[send] > -np.inf).any()):
+            return True
+        return any(key not in board.blocks or board.shapes[key] != pending.shapes[key]
+                   for key in pending.keys())
+
+    def save(self, board, stamps, send, t: float) -> None:
+        """Keep the board rows of ``send`` before their broadcast at ``t``."""
+        for key in board.keys():
+            block = board.blocks[key]
+            mine = self.blocks.get(key)
+            if mine is None or mine.shape != block.shape:
+                mine = self.blocks[key] = np.zeros_like(block)
+                self.valid[key] = np.zeros(block.shape[0], dtype=bool)
+            mine[send] = block[send]
+            self.valid[key][send] = board.valid[key][send]
+        self.stamp[send] = stamps[send]
+        self.when[send] = t
+        self.saved.append(send)
+
+    def clear(self) -> None:
+        for rows in self.saved:
+            self.when[rows] = -np.inf
+        self.saved = []
+
+
+class BoardJoin:
+    """The edge structure of a group of blackboard segments, side by side
+    (observers renumbered), kept while the segments' topologies recur."""
+
+    def __init__(self, topos: list):
+        self.topos = topos
+        if len(topos) == 1:
+            t = topos[0]
+            self.indptr, self.src, self.dst, self.is_self = t.indptr, t.src, t.dst, t.is_self
+            self.rows = t.rows
+        else:
+            e_off = np.cumsum([0] + [t.n_edges for t in topos])
+            n_off = np.cumsum([0] + [len(t.rows) for t in topos])
+            self.indptr = np.concatenate([t.indptr[:-1] + e for t, e in zip(topos, e_off)]
+                                         + [[e_off[-1]]]).astype(np.int64)
+            self.src = np.concatenate([t.src + o for t, o in zip(topos, n_off)])
+            self.dst = np.concatenate([t.dst for t in topos])
+            self.is_self = np.concatenate([t.is_self for t in topos])
+            self.rows = np.concatenate([t.rows for t in topos])
+        self.counts = np.array([t.n_edges for t in topos], dtype=np.int64)
+        self.self_idx = np.flatnonzero(self.is_self)
+        self.obs = self.rows[self.src]          # observer (global id) of every edge
+        self.not_self = ~self.is_self
+        self.memo: dict = {}
+        self.range_memo = [None, None]
+
+    def matches(self, topos: list) -> bool:
+        return len(topos) == len(self.topos) and all(a is b for a, b in zip(topos, self.topos))
+
+    def read(self, segments: list, board, stamps, kept: Overwritten, period):
+        """(hood, received) of the group: every edge's age and value as its
+        segment's instant found them."""
+        dst = self.dst
+        if len(segments) == 1:
+            t_edge = segments[0].t
+        else:
+            t_edge = np.repeat(np.array([s.t for s in segments]), self.counts)
+        st = np.take(stamps, dst)
+        stale = None
+        if kept.saved:
+            old = np.flatnonzero(kept.when[dst] > t_edge)
+            if old.size:
+                stale = (old, dst[old])
+                st[old] = kept.stamp[stale[1]]
+        # the age of the neighbour's value; one not heard yet: its next value
+        # will be one period old (the observer's period)
+        lag = t_edge - st
+        never = np.isnan(st)
+        if never.any():
+            lag[never] = np.take(period, self.obs[never])
+        lag[self.self_idx] = 0.0
+        vec = _joined_column(self.memo, "vec", [s.vec for s in segments])
+        weight = _joined_column(self.memo, "weight", [s.weight for s in segments])
+        hood = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=dst,
+                          vec=vec, lag=lag, weight=weight, is_self=self.is_self)
+        hood._memo = self.range_memo
+        return hood, self._reader(board, kept, stale)
+
+    def _reader(self, board, kept: Overwritten, stale):
+        dst, self_idx = self.dst, self.self_idx
+
+        def received(key):
+            if key not in board.blocks:
+                return None
+            block, valid = board.blocks[key], board.valid[key]
+            cols = []
+            for c in range(block.shape[1]):
+                col = np.take(block[:, c], dst)
+                if stale is not None:
+                    col[stale[0]] = kept.blocks[key][stale[1], c]
+                col[self_idx] = 0.0
+                cols.append(col)
+            if valid.all() and (stale is None or kept.valid[key][stale[1]].all()):
+                ok = self.not_self.copy()   # every sender present: no gather
+            else:
+                ok = np.take(valid, dst)
+                if stale is not None:
+                    ok[stale[0]] = kept.valid[key][stale[1]]
+                ok[self_idx] = False
+            return _build(cols, board.shapes[key]), ok
+
+        received.fresh = True   # new arrays on every call: the evaluator may write them
+        return received
 
 
 class Group:
@@ -54,6 +209,8 @@ class Group:
         self.edges = 0
         self.member = np.zeros(n_devices, dtype=bool)
         self._joined = {}          # combined edge structure of recurring groups
+        self.kept = Overwritten(n_devices)   # the board before the window's broadcasts
+        self._board_joins: list = []
 
     def __len__(self) -> int:
         return len(self.segments)
@@ -63,7 +220,7 @@ class Group:
 
     def add(self, seg: Segment) -> None:
         self.segments.append(seg)
-        self.edges += seg.hood.n_edges
+        self.edges += seg.n_edges
         self.member[seg.rows] = True
 
     def clear(self) -> None:
@@ -71,6 +228,17 @@ class Group:
             self.member[seg.rows] = False
         self.segments = []
         self.edges = 0
+        self.kept.clear()
+
+    def board_join(self) -> BoardJoin:
+        """The blackboard segments' joined structure (recurring groups kept)."""
+        topos = [s.topo for s in self.segments]
+        for j in self._board_joins:
+            if j.matches(topos):
+                return j
+        j = BoardJoin(topos)
+        self._board_joins = [j] + self._board_joins[:15]
+        return j
 
     # ---- the combined batch
     def rows(self) -> np.ndarray:

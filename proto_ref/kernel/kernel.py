@@ -273,8 +273,16 @@ class Kernel:
             ev.apply(self)
         send = self.clocks.due_send(t)
         if len(send):
-            if self.group.has_any(send):
+            g = self.group
+            if g.has_any(send):
                 self.flush()
+            elif len(g) and self.blackboard:
+                # the waiting segments read the board as it is now (grouping.Overwritten)
+                board, stamps = self.timing.board(self)
+                if g.kept.conflicts(send, self.pending, board):
+                    self.flush()
+                else:
+                    g.kept.save(board, stamps, send, t)
             if not self.blackboard:
                 self.advance(t)
             self.broadcast(send, t)
@@ -305,8 +313,12 @@ class Kernel:
         if (script is None or p.clock.synchronous or self.distribution is not None
                 or getattr(self.executor, "trace", None) is not None):
             return False
-        if getattr(getattr(self, "timing", None), "exports", None) == "live":
-            return False   # a live board changes with every execution
+        timing = getattr(self, "timing", None)
+        if timing is not None and (timing.exports != "broadcast" or timing.first_dt_mode != "zero"
+                                   or timing.nbr_lag_mode != "age"):
+            # a live board changes with every execution; triple runs, the first
+            # dt and the lags as dt are applied batch by batch (execute)
+            return False
         if p.localisation.coordinates == "global" and p.localisation.gps_error > 0:
             return False   # a coord reading draws a GPS fix: it must happen at its instant
         from ..vm import isa
@@ -322,6 +334,9 @@ class Kernel:
 
         from .topology import BLOCK_EDGES
 
+        if self.blackboard:
+            self._defer_board(rows, t)
+            return
         hood, received = self._hood(rows, t)
         if self.group.edges + hood.n_edges > 2 * BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
@@ -330,13 +345,40 @@ class Kernel:
         board = {key: received(key) for key in keys}
         self.group.add(Segment(rows, t, hood, board.get, dt, first))
 
+    def _defer_board(self, rows: np.ndarray, t: float) -> None:
+        """A blackboard batch deferred: its structure, vectors and weights read
+        now, the board's values and ages when the group runs (grouping.py)."""
+        from .grouping import BoardSegment
+        from .topology import BLOCK_EDGES
+
+        topo = self._board_topo(rows)
+        vec = self._fire_vectors(topo)
+        weight = self._board_weights(topo)
+        if self.group.edges + topo.n_edges > 2 * BLOCK_EDGES:
+            self.flush()   # a group stays within the size of one block
+        dt, first = self.clocks.fire(rows, t)
+        self.group.add(BoardSegment(rows, t, topo, vec, weight, dt, first))
+
     def flush(self) -> None:
         """Run the deferred batches as one, then apply each at its instant."""
         g = self.group
         if not len(g):
             return
         segs = list(g.segments)
-        if len(segs) == 1:
+        if self.blackboard:
+            board, stamps = self.timing.board(self)
+            join = g.board_join()
+            hood, received = join.read(segs, board, stamps, g.kept, self.clocks.period)
+            rows = join.rows
+            if len(segs) == 1:
+                s = segs[0]
+                out = self.executor.step(DeviceBatch(self, rows, s.t, s.dt, s.first, hood,
+                                                     received))
+                g.clear()
+                self.stats["groups"] += 1
+                self._executed(rows, s.t, hood, out)
+                return
+        elif len(segs) == 1:
             s = segs[0]
             out = self.executor.step(DeviceBatch(self, s.rows, s.t, s.dt, s.first, s.hood,
                                                  _reader(s.received)))
@@ -344,8 +386,9 @@ class Kernel:
             self.stats["groups"] += 1
             self._executed(s.rows, s.t, s.hood, out)
             return
-        rows = g.rows()
-        out = self.executor.step(GroupBatch(self, segs, rows, g.hood(), g.received()))
+        else:
+            rows, hood, received = g.rows(), g.hood(), g.received()
+        out = self.executor.step(GroupBatch(self, segs, rows, hood, received))
         parts = g.split(out)
         g.clear()
         self.stats["groups"] += 1
@@ -362,7 +405,7 @@ class Kernel:
             behind[s.rows] = 0
             self._actuate(s.rows, part.actuators)
             if self.platform.localisation.weights == "count":
-                sizes = np.diff(s.hood.indptr)
+                sizes = np.diff(s.indptr)
                 self.est_weight[s.rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
             self.recorder.record(s.rows, s.t, part, behind=behind)
 
@@ -704,9 +747,7 @@ class Kernel:
         received values are read into edge order every batch."""
         loc = self.platform.localisation
         if self.blackboard:
-            version = self._links_version()
-            topo = self.topologies.get(None if version is None else ("board", version), rows,
-                                       lambda: self._board_topology(rows))
+            topo = self._board_topo(rows)
             board, stamps = self.timing.board(self)
             vec = self._fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
@@ -795,6 +836,19 @@ class Kernel:
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
         return received
+
+    def _board_topo(self, rows) -> Topology:
+        """A blackboard batch's edge structure (kept while the links are)."""
+        version = self._links_version()
+        return self.topologies.get(None if version is None else ("board", version), rows,
+                                   lambda: self._board_topology(rows))
+
+    def _board_weights(self, topo: Topology) -> np.ndarray:
+        """The measure weight of every edge's neighbour on a blackboard."""
+        weights = self.weights_now()
+        if self.platform.localisation.weights == "medium":
+            return topo.cached("weight", (weights,), lambda: weights[topo.dst])
+        return self.est_weight[topo.dst]   # the count estimate; the self edge's is its own
 
     def _board_topology(self, rows) -> Topology:
         q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())

@@ -61,3 +61,43 @@ def test_random_programs_and_synchronous_platforms_are_not_grouped():
     assert _run("(distance-to (sense 1))", platform="ideal", faults=())[4] == 0
     assert _run("(mov (disperse))", faults=())[4] == 0   # motion the program drives
     assert _run("(1st (coord))", platform="mica2", faults=())[4] == 0   # GPS fixes draw
+
+
+def _grouped_and_alone(monkeypatch, program, platform, faults=FAULTS, rounds=7):
+    grouped = _run(program, platform, faults=faults, rounds=rounds)
+    with monkeypatch.context() as m:
+        m.setattr(Kernel, "_static_groupable", lambda self: False)
+        alone = _run(program, platform, faults=faults, rounds=rounds)
+    return grouped, alone
+
+
+@pytest.mark.parametrize("clock", [{"period_variance": 0.45}, {"tick": 0.25},
+                                   {"period_variance": 0.3, "rate_variance": 0.2}])
+def test_board_read_when_the_group_runs_is_what_each_instant_saw(monkeypatch, clock):
+    """The board is read when a group runs, older segments through the rows its
+    broadcasts replaced (grouping.Overwritten): varied periods make some
+    devices broadcast twice in a window and new exports appear mid-window."""
+    from proto_ref.platforms import load_platform
+
+    p = load_platform("sim").with_(clock=clock)
+    program = "(tup (sum-hood (nbr-lag)) (distance-to (sense 1)) (max-hood (nbr (mid))))"
+    grouped, alone = _grouped_and_alone(monkeypatch, program, p)
+    assert grouped[4] > 0 and alone[4] == 0
+    for a, b in zip(grouped[0], alone[0]):
+        np.testing.assert_array_equal(a, b)
+    assert grouped[1] == alone[1] and grouped[3] == alone[3]
+
+
+@pytest.mark.parametrize("timing", [{"exports": "triple"}, {"first_dt": "period"},
+                                    {"nbr_lag": "period"}])
+def test_timing_applied_batch_by_batch_is_not_grouped(monkeypatch, timing):
+    """Triple runs, a first dt of one period and lags as dt are applied per
+    batch (Kernel.execute): such a platform is not grouped, so it gives
+    what it gives batch by batch (grouped, triple exports ran once)."""
+    from proto_ref.platforms import load_platform
+
+    p = load_platform("sim").with_(timing=timing)
+    grouped, alone = _grouped_and_alone(monkeypatch, "(distance-to (sense 1))", p, faults=())
+    assert grouped[4] == 0
+    for a, b in zip(grouped[0], alone[0]):
+        np.testing.assert_array_equal(a, b)
