@@ -17,6 +17,7 @@ what lets thousands of free-running devices share batches.
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -24,6 +25,9 @@ import numpy as np
 
 class Clocks:
     """Clocks of ``n`` device slots (slots beyond those started are idle)."""
+
+    # below this many devices a scan of every device costs less than the agenda
+    AGENDA_MIN = 2048
 
     def __init__(self, n: int, clock, rng: np.random.Generator):
         self.spec = clock
@@ -41,17 +45,43 @@ class Clocks:
         # fired, sent, started or stopped change)
         self._fire_at = np.full(n, np.inf)
         self._send_at = np.full(n, np.inf)
+        # with a scheduler tick the devices share a few instants a round: the
+        # rows due at each are kept by instant (Agenda) instead of scanning
+        # every device at every instant; without one each device has its own
+        kept = clock.tick > 0 and n >= self.AGENDA_MIN
+        self._fires = Agenda(n) if kept else None
+        self._sends = Agenda(n) if kept else None
+        self._uniform = True      # one period for every device (a scalar in ``fire``)
+        self._unit_rate = True    # every internal clock at rate 1
+        self._all_running = False
+
+    def _set_fire(self, idx, t) -> None:
+        self._fire_at[idx] = t
+        if self._fires is not None:
+            self._fires.push(idx, t)
+
+    def _set_send(self, idx, t) -> None:
+        self._send_at[idx] = t
+        if self._sends is not None:
+            self._sends.push(idx, t)
 
     def _refresh(self, idx=None) -> None:
         if idx is None:
-            self._fire_at = self.snap(self.scheduled())
-            self._send_at = self.snap(self.send_at)
+            idx = np.arange(len(self.count))
+            self._set_fire(idx, self.snap(self.scheduled()))
+            self._set_send(idx, self.snap(self.send_at))
             return
         idx = _index(idx)
         t = self.phase[idx] + self.count[idx] * self.period[idx]
         t = np.where(self.running[idx] & (self.count[idx] < self.limit[idx]), t, np.inf)
-        self._fire_at[idx] = self.snap(t)
-        self._send_at[idx] = self.snap(self.send_at[idx])
+        self._set_fire(idx, self.snap(t))
+        self._set_send(idx, self.snap(self.send_at[idx]))
+
+    def _shape(self) -> None:
+        """What ``fire`` may take as uniform (recomputed when clocks start or stop)."""
+        self._uniform = bool(self.period.size) and float(self.period.min()) == float(self.period.max())
+        self._unit_rate = bool((self.rate == 1.0).all())
+        self._all_running = bool(self.running.all())
 
     def set_limit(self, idx, limit) -> None:
         """Devices ``idx`` stop after ``limit`` executions (``idx`` None: all)."""
@@ -81,11 +111,13 @@ class Clocks:
         self.last_fire[idx] = np.nan
         self.send_at[idx] = np.inf
         self.running[idx] = True
+        self._shape()
         self._refresh(idx)
 
     def stop(self, idx: np.ndarray) -> None:
         self.running[idx] = False
         self.send_at[idx] = np.inf
+        self._shape()
         self._refresh(idx)
 
     def scheduled(self) -> np.ndarray:
@@ -101,13 +133,21 @@ class Clocks:
         return np.ceil(np.asarray(t) / tick - 1e-9) * tick
 
     def next_instant(self) -> float:
+        if self._fires is not None:
+            return min(self._fires.first(self._fire_at), self._sends.first(self._send_at))
         return float(min(np.min(self._fire_at, initial=np.inf),
                          np.min(self._send_at, initial=np.inf)))
 
     def due_fire(self, t: float) -> np.ndarray:
+        """The devices whose execution is due at ``t``, ascending."""
+        if self._fires is not None:
+            return self._fires.due(t, self._fire_at)
         return np.flatnonzero(self._fire_at <= t)
 
     def due_send(self, t: float) -> np.ndarray:
+        """The devices whose broadcast is due at ``t``, ascending."""
+        if self._sends is not None:
+            return self._sends.due(t, self._send_at)
         return np.flatnonzero(self._send_at <= t)
 
     def fire(self, idx: np.ndarray, t: float):
@@ -120,12 +160,17 @@ class Clocks:
         idx = _index(idx)
         count = self.count[idx]
         first = count == 0
-        period = self.period[idx]
+        # (a uniform period is read as a scalar and a unit rate not at all:
+        # the same floats as the per-device gathers give)
+        period = self.period[0] if self._uniform else self.period[idx]
         if self.spec.tick <= 0:
-            interval = period
+            interval = np.full(count.shape, period) if self._uniform \
+                else np.array(self.period[idx], dtype=float)
         else:
             interval = t - self.last_fire[idx]
-        dt = np.where(first, 0.0, interval * self.rate[idx])
+        if not self._unit_rate:
+            interval = interval * self.rate[idx]
+        dt = np.where(first, 0.0, interval) if first.any() else interval
         self.last_fire[idx] = t
         count = count + 1
         self.count[idx] = count
@@ -133,14 +178,111 @@ class Clocks:
         self.send_at[idx] = send
         # the next execution and broadcast (``_refresh`` on the values at hand)
         nxt = self.phase[idx] + count * period
-        nxt = np.where(self.running[idx] & (count < self.limit[idx]), nxt, np.inf)
-        self._fire_at[idx] = self.snap(nxt)
-        self._send_at[idx] = self.snap(send)
+        due = count < self.limit[idx]
+        if not self._all_running:
+            due &= self.running[idx]
+        if not due.all():
+            nxt = np.where(due, nxt, np.inf)
+        self._set_fire(idx, self.snap(nxt))
+        self._set_send(idx, self.snap(send))
         return dt, first
 
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf
-        self._send_at[idx] = np.inf
+        self._send_at[idx] = np.inf   # (no instant to keep in the agenda)
+
+
+class Agenda:
+    """The devices due at each instant, kept by instant (a heap of instants).
+
+    ``current`` (the clocks' snapped times) stays the truth: every time set
+    is pushed here with its rows, and a row is due at an instant only while
+    its current time is that instant, so rows whose time changed since (they
+    fired, stopped, restarted) are dropped when their old instant is read.
+    ``due(t)`` is exactly ``flatnonzero(current <= t)``; what it returns is
+    kept until read again, so rows that do not act on it stay due.
+    """
+
+    def __init__(self, n: int):
+        self.n = n
+        self.at: dict = {}       # instant -> list of row arrays (each ascending)
+        self.heap: list = []
+
+    def push(self, idx, times) -> None:
+        if isinstance(idx, slice):
+            idx = np.arange(idx.start, idx.stop)
+        times = np.asarray(times, dtype=float)
+        if times.ndim == 0:
+            if math.isfinite(float(times)) and len(idx):
+                self._add(float(times), idx)
+            return
+        if not times.size:
+            return
+        lo, hi = float(times.min()), float(times.max())
+        if lo == hi:
+            if math.isfinite(lo):
+                self._add(lo, idx)
+            return
+        keep = np.isfinite(times)
+        idx, times = idx[keep], times[keep]
+        order = np.argsort(times, kind="stable")   # rows stay ascending within an instant
+        values, start = np.unique(times[order], return_index=True)
+        bounds = list(start) + [len(order)]
+        for k, v in enumerate(values):
+            self._add(float(v), idx[order[bounds[k]:bounds[k + 1]]])
+
+    def _add(self, t: float, rows) -> None:
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.shape[0] > 1 and not bool((rows[1:] > rows[:-1]).all()):
+            rows = np.unique(rows)   # (fault devices in any order)
+        got = self.at.get(t)
+        if got is None:
+            self.at[t] = [rows]
+            heapq.heappush(self.heap, t)
+        else:
+            got.append(rows)
+
+    def _valid(self, t: float, current) -> list:
+        """The rows still due at instant ``t`` (its entries, stale rows dropped)."""
+        kept = []
+        for rows in self.at[t]:
+            ok = current[rows] == t
+            if ok.all():
+                kept.append(rows)
+            elif ok.any():
+                kept.append(rows[ok])
+        self.at[t] = kept
+        return kept
+
+    def first(self, current) -> float:
+        """The earliest instant some row is still due at (inf: none)."""
+        heap = self.heap
+        while heap:
+            t = heap[0]
+            if self._valid(t, current):
+                return t
+            heapq.heappop(heap)
+            del self.at[t]
+        return math.inf
+
+    def due(self, t: float, current) -> np.ndarray:
+        parts, times = [], []
+        heap = self.heap
+        while heap and heap[0] <= t:
+            u = heapq.heappop(heap)
+            got = self._valid(u, current)
+            del self.at[u]
+            if got:
+                parts.extend(got)
+                times.append((u, got))
+        for u, got in times:   # kept until they act on it (a fire or a send moves them)
+            self.at[u] = got
+            heapq.heappush(heap, u)
+        if not parts:
+            return np.zeros(0, dtype=np.int64)
+        if len(parts) == 1:
+            return parts[0]
+        return np.unique(np.concatenate(parts))
 
 
 def _index(idx):

@@ -240,14 +240,14 @@ class Kernel:
         device completes a round (a progress bar's feed)."""
         self.clocks.set_limit(None, np.maximum(rounds - self.round_base, 1))
         self.rounds = rounds
+        self._done = None
         shown = -1
         while True:
-            live = self.alive
-            done = int((self.clocks.count + self.round_base)[live].min()) if live.any() else rounds
+            done = self._rounds_done(rounds)
             if progress is not None and done != shown:
                 shown = done
                 progress(min(done, rounds), rounds)
-            if not live.any() or done >= rounds:
+            if done >= rounds:
                 break
             t = min(self.clocks.next_instant(), self.schedule.next_time())
             if not np.isfinite(t):
@@ -259,6 +259,30 @@ class Kernel:
         self.trace.info["rounds"] = rounds
         return self.trace
 
+    _done = None       # rounds the slowest live device has executed (None: to count)
+    _at_done = 0       # live devices at that count
+
+    def _rounds_done(self, rounds: int) -> int:
+        """The rounds the slowest live device has executed (``rounds`` when none
+        is live). Counted once and kept: it moves only when the last devices
+        at that count fire (``_fired``) or a fault changes who is live."""
+        if self._done is None:
+            live = self.alive
+            if not live.any():
+                return rounds
+            c = (self.clocks.count + self.round_base)[live]
+            self._done = int(c.min())
+            self._at_done = int(np.count_nonzero(c == self._done))
+        return self._done
+
+    def _fired(self, rows: np.ndarray) -> None:
+        """``rows`` are about to execute: the slowest count may move on."""
+        if self._done is not None:
+            c = self.clocks.count[rows] + self.round_base[rows]
+            self._at_done -= int(np.count_nonzero(c == self._done))
+            if self._at_done <= 0:
+                self._done = None
+
     def instant(self, t: float) -> None:
         # Bodies move lazily: only when something at this instant looks at
         # them, so a synchronous platform integrates each period in one step
@@ -267,6 +291,7 @@ class Kernel:
         # their results: a fault, a member's broadcast, a member firing again.
         due = self.schedule.due(t)
         if due:
+            self._done = None   # who is live, and their counts, may change
             self.flush()
             self.advance(t)
         for ev in due:
@@ -288,6 +313,7 @@ class Kernel:
             self.broadcast(send, t)
         fire = self.clocks.due_fire(t)
         if len(fire):
+            self._fired(fire)
             self.advance(t)
             if self.group.has_any(fire):
                 self.flush()
@@ -437,6 +463,7 @@ class Kernel:
 
     # ------------------------------------------------------------ faults
     def kill(self, idx: np.ndarray) -> None:
+        self._done = None
         self.pos_version += 1
         self.alive[idx] = False
         self.clocks.stop(idx)
@@ -446,6 +473,7 @@ class Kernel:
         self.outbox_stamp[idx] = np.nan
 
     def add(self, positions: np.ndarray) -> None:
+        self._done = None
         m = len(positions)
         idx = np.arange(self.n_started, self.n_started + m)
         self.n_started += m

@@ -86,6 +86,8 @@ class Recorder:
 
     def emit_complete(self, final: bool = False, behind=None) -> None:
         """Emit the records every live device is done with (all of them if final)."""
+        if not self.pending:
+            return   # nothing to emit (record = "final" until the last round)
         kn = self.kernel
         live = kn.alive[: kn.n_started]
         count = kn.clocks.count if behind is None else kn.clocks.count - behind
