@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundOutput
+from .store import same_bits
 from .topology import KernelHood, _build
 
 
@@ -197,7 +198,25 @@ class BoardJoin:
                 ok[self_idx] = False
             return _build(cols, board.shapes[key]), ok
 
+        def same(key, other) -> bool:
+            """Whether ``received(key)`` is bit for bit ``received(other)``: the
+            board's rows and the kept rows compared, not the gathered edges
+            (the kept blocks of two keys are written at the same rows, so
+            whole-block equality is enough; a key kept fewer times says no)."""
+            blocks, valid, shapes = board.blocks, board.valid, board.shapes
+            if key not in blocks or other not in blocks or shapes[key] != shapes[other]:
+                return False
+            if not (same_bits(blocks[key], blocks[other])
+                    and np.array_equal(valid[key], valid[other])):
+                return False
+            if stale is None:
+                return True
+            kb, kv = kept.blocks, kept.valid
+            return (key in kb and other in kb and same_bits(kb[key], kb[other])
+                    and np.array_equal(kv[key], kv[other]))
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
+        received.same = same
         return received
 
 

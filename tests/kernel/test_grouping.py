@@ -101,3 +101,35 @@ def test_timing_applied_batch_by_batch_is_not_grouped(monkeypatch, timing):
     assert grouped[4] == 0
     for a, b in zip(grouped[0], alone[0]):
         np.testing.assert_array_equal(a, b)
+
+
+def test_board_reader_vouches_for_equal_slots_only_when_every_edge_is_equal():
+    """``received.same`` of a grouped board read: the board's rows and the rows
+    kept from before the window's broadcasts must both agree."""
+    from types import SimpleNamespace
+
+    from proto_ref.kernel.grouping import BoardJoin, Overwritten
+    from proto_ref.kernel.store import SlotStore
+    from proto_ref.kernel.topology import Topology
+
+    n = 4
+    board = SlotStore(n)
+    rows = np.arange(n)
+    for key in ("a", "b"):
+        board.write(key, rows, np.array([1.0, 2.0, 3.0, 4.0]))
+    stamps = np.zeros(n)
+    topo = Topology.build(np.array([0, 1]), np.array([0, 2, 3]), np.array([2, 3, 3]))
+    seg = SimpleNamespace(t=1.0, vec=np.zeros((topo.n_edges, 2)), weight=np.ones(topo.n_edges))
+    join = BoardJoin([topo])
+    kept = Overwritten(n)
+    _hood, received = join.read([seg], board, stamps, kept, np.ones(n))
+    assert received.same("a", "b")
+    # device 3 broadcast after the segment's instant, "a" and "b" alike now, not before
+    kept.save(board, stamps, np.array([3]), 1.5)
+    kept.blocks["b"][3] = 9.0
+    _hood, received = join.read([seg], board, stamps, kept, np.ones(n))
+    assert not received.same("a", "b")
+    a, b = received("a"), received("b")
+    assert not np.array_equal(a[0], b[0]) and 9.0 in b[0]
+    kept.blocks["b"][3] = kept.blocks["a"][3]
+    assert join.read([seg], board, stamps, kept, np.ones(n))[1].same("a", "b")
