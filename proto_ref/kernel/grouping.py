@@ -90,6 +90,7 @@ class Overwritten:
         self.blocks: dict = {}
         self.valid: dict = {}
         self.saved: list = []                     # the rows replaced (to reset ``when``)
+        self.last = -np.inf                       # the latest instant a row was replaced
 
     def conflicts(self, send, pending, board) -> bool:
         if self.saved and bool((self.when[send] > -np.inf).any()):
@@ -110,11 +111,20 @@ class Overwritten:
         self.stamp[send] = stamps[send]
         self.when[send] = t
         self.saved.append(send)
+        self.last = t
+
+    def stale_at(self, t: float):
+        """(n,) mask of the devices whose board row changed after instant ``t``
+        (None: none did)."""
+        if not self.saved or self.last <= t:
+            return None
+        return self.when > t
 
     def clear(self) -> None:
         for rows in self.saved:
             self.when[rows] = -np.inf
         self.saved = []
+        self.last = -np.inf
 
 
 class BoardJoin:
@@ -136,7 +146,9 @@ class BoardJoin:
             self.dst = np.concatenate([t.dst for t in topos])
             self.is_self = np.concatenate([t.is_self for t in topos])
             self.rows = np.concatenate([t.rows for t in topos])
-        self.counts = np.array([t.n_edges for t in topos], dtype=np.int64)
+        e = np.cumsum([0] + [t.n_edges for t in topos])
+        self.spans = list(zip(e[:-1].tolist(), e[1:].tolist()))
+        self.seg_dst = [self.dst[e0:e1] for e0, e1 in self.spans]
         self.self_idx = np.flatnonzero(self.is_self)
         self.obs = self.rows[self.src]          # observer (global id) of every edge
         self.not_self = ~self.is_self
@@ -148,53 +160,59 @@ class BoardJoin:
 
     def read(self, segments: list, board, stamps, kept: Overwritten, period):
         """(hood, received) of the group: every edge's age and value as its
-        segment's instant found them."""
-        dst = self.dst
-        if len(segments) == 1:
-            t_edge = segments[0].t
-        else:
-            t_edge = np.repeat(np.array([s.t for s in segments]), self.counts)
-        st = np.take(stamps, dst)
-        stale = None
-        if kept.saved:
-            old = np.flatnonzero(kept.when[dst] > t_edge)
-            if old.size:
-                stale = (old, dst[old])
-                st[old] = kept.stamp[stale[1]]
-        # the age of the neighbour's value; one not heard yet: its next value
-        # will be one period old (the observer's period)
-        lag = t_edge - st
-        never = np.isnan(st)
-        if never.any():
+        segment's instant found them.
+
+        Segment by segment, the board as that instant saw it is merged at the
+        devices (the kept rows of those that broadcast since) and gathered
+        into the segment's edges: per device work is a fraction of per edge."""
+        stale = [kept.stale_at(s.t) for s in segments]
+        lag = np.empty(len(self.dst))
+        nan = False
+        for s, (e0, e1), d, old in zip(segments, self.spans, self.seg_dst, stale):
+            st = stamps if old is None else np.where(old, kept.stamp, stamps)
+            age = s.t - st
+            nan = nan or bool(np.isnan(age).any())
+            np.take(age, d, out=lag[e0:e1], mode="clip")
+        if nan:
+            # a neighbour not heard yet: its next value will be one period old
+            # (the observer's period)
+            never = np.flatnonzero(np.isnan(lag))
             lag[never] = np.take(period, self.obs[never])
         lag[self.self_idx] = 0.0
         vec = _joined_column(self.memo, "vec", [s.vec for s in segments])
         weight = _joined_column(self.memo, "weight", [s.weight for s in segments])
-        hood = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=dst,
+        hood = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=self.dst,
                           vec=vec, lag=lag, weight=weight, is_self=self.is_self)
         hood._memo = self.range_memo
         return hood, self._reader(board, kept, stale)
 
-    def _reader(self, board, kept: Overwritten, stale):
-        dst, self_idx = self.dst, self.self_idx
+    def _gather(self, current, kept, stale, dtype=float) -> np.ndarray:
+        """A device column read into every edge, each segment's as its instant saw it."""
+        out = np.empty(len(self.dst), dtype=dtype)
+        for (e0, e1), d, old in zip(self.spans, self.seg_dst, stale):
+            src = current if old is None else np.where(old, kept, current)
+            np.take(src, d, out=out[e0:e1], mode="clip")
+        return out
+
+    def _reader(self, board, kept: Overwritten, stale: list):
+        self_idx = self.self_idx
+        any_stale = any(old is not None for old in stale)
 
         def received(key):
             if key not in board.blocks:
                 return None
             block, valid = board.blocks[key], board.valid[key]
+            kb = kept.blocks.get(key) if any_stale else None
             cols = []
             for c in range(block.shape[1]):
-                col = np.take(block[:, c], dst)
-                if stale is not None:
-                    col[stale[0]] = kept.blocks[key][stale[1], c]
+                col = self._gather(block[:, c], None if kb is None else kb[:, c], stale)
                 col[self_idx] = 0.0
                 cols.append(col)
-            if valid.all() and (stale is None or kept.valid[key][stale[1]].all()):
+            kv = kept.valid[key] if any_stale else None
+            if valid.all() and all(old is None or kv[old].all() for old in stale):
                 ok = self.not_self.copy()   # every sender present: no gather
             else:
-                ok = np.take(valid, dst)
-                if stale is not None:
-                    ok[stale[0]] = kept.valid[key][stale[1]]
+                ok = self._gather(valid, kv, stale, dtype=bool)
                 ok[self_idx] = False
             return _build(cols, board.shapes[key]), ok
 
@@ -209,7 +227,7 @@ class BoardJoin:
             if not (same_bits(blocks[key], blocks[other])
                     and np.array_equal(valid[key], valid[other])):
                 return False
-            if stale is None:
+            if not any_stale:
                 return True
             kb, kv = kept.blocks, kept.valid
             return (key in kb and other in kb and same_bits(kb[key], kb[other])
