@@ -89,7 +89,7 @@ class Overwritten:
         self.stamp = np.full(n_devices, np.nan)
         self.blocks: dict = {}
         self.valid: dict = {}
-        self.saved: list = []                     # the rows replaced (to reset ``when``)
+        self.saved: list = []                     # (instant, rows replaced), in time order
         self.last = -np.inf                       # the latest instant a row was replaced
 
     def conflicts(self, send, pending, board) -> bool:
@@ -110,18 +110,11 @@ class Overwritten:
             self.valid[key][send] = board.valid[key][send]
         self.stamp[send] = stamps[send]
         self.when[send] = t
-        self.saved.append(send)
+        self.saved.append((t, send))
         self.last = t
 
-    def stale_at(self, t: float):
-        """(n,) mask of the devices whose board row changed after instant ``t``
-        (None: none did)."""
-        if not self.saved or self.last <= t:
-            return None
-        return self.when > t
-
     def clear(self) -> None:
-        for rows in self.saved:
+        for _t, rows in self.saved:
             self.when[rows] = -np.inf
         self.saved = []
         self.last = -np.inf
@@ -162,18 +155,16 @@ class BoardJoin:
         """(hood, received) of the group: every edge's age and value as its
         segment's instant found them.
 
-        Segment by segment, the board as that instant saw it is merged at the
-        devices (the kept rows of those that broadcast since) and gathered
-        into the segment's edges: per device work is a fraction of per edge."""
-        stale = [kept.stale_at(s.t) for s in segments]
-        lag = np.empty(len(self.dst))
-        nan = False
-        for s, (e0, e1), d, old in zip(segments, self.spans, self.seg_dst, stale):
-            st = stamps if old is None else np.where(old, kept.stamp, stamps)
-            age = s.t - st
-            nan = nan or bool(np.isnan(age).any())
-            np.take(age, d, out=lag[e0:e1], mode="clip")
-        if nan:
+        Segment by segment, latest first, the device column is taken into the
+        segment's edges, then the kept rows of the devices that broadcast
+        between this segment's instant and the next older one put back: one
+        copy of the column and one write per kept row, not a pass per edge."""
+        times = [s.t for s in segments]
+        lag = self._gather(stamps, kept.stamp, kept, times)
+        for (e0, e1), t in zip(self.spans, times):
+            np.subtract(t, lag[e0:e1], out=lag[e0:e1])
+        if np.isnan(stamps).any() or any(np.isnan(kept.stamp[rows]).any()
+                                         for _t, rows in kept.saved):
             # a neighbour not heard yet: its next value will be one period old
             # (the observer's period)
             never = np.flatnonzero(np.isnan(lag))
@@ -184,35 +175,47 @@ class BoardJoin:
         hood = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=self.dst,
                           vec=vec, lag=lag, weight=weight, is_self=self.is_self)
         hood._memo = self.range_memo
-        return hood, self._reader(board, kept, stale)
+        return hood, self._reader(board, kept, times)
 
-    def _gather(self, current, kept, stale, dtype=float) -> np.ndarray:
-        """A device column read into every edge, each segment's as its instant saw it."""
+    def _gather(self, current, old, kept: Overwritten, times: list, dtype=float) -> np.ndarray:
+        """A device column read into every edge, each segment's as its instant
+        saw it: ``old`` (the kept column) for the devices whose row was
+        replaced after that instant."""
         out = np.empty(len(self.dst), dtype=dtype)
-        for (e0, e1), d, old in zip(self.spans, self.seg_dst, stale):
-            src = current if old is None else np.where(old, kept, current)
-            np.take(src, d, out=out[e0:e1], mode="clip")
+        saves = kept.saved
+        k = len(saves)
+        src = current
+        for i in range(len(times) - 1, -1, -1):
+            t = times[i]
+            while k and saves[k - 1][0] > t:   # replaced after this instant: as it was
+                k -= 1
+                if src is current:
+                    src = current.copy()
+                rows = saves[k][1]
+                src[rows] = old[rows]
+            e0, e1 = self.spans[i]
+            np.take(src, self.seg_dst[i], out=out[e0:e1], mode="clip")
         return out
 
-    def _reader(self, board, kept: Overwritten, stale: list):
+    def _reader(self, board, kept: Overwritten, times: list):
         self_idx = self.self_idx
-        any_stale = any(old is not None for old in stale)
+        any_stale = bool(kept.saved) and kept.last > times[0]
 
         def received(key):
             if key not in board.blocks:
                 return None
             block, valid = board.blocks[key], board.valid[key]
-            kb = kept.blocks.get(key) if any_stale else None
+            kb = kept.blocks[key] if any_stale else None
             cols = []
             for c in range(block.shape[1]):
-                col = self._gather(block[:, c], None if kb is None else kb[:, c], stale)
+                col = self._gather(block[:, c], None if kb is None else kb[:, c], kept, times)
                 col[self_idx] = 0.0
                 cols.append(col)
             kv = kept.valid[key] if any_stale else None
-            if valid.all() and all(old is None or kv[old].all() for old in stale):
+            if valid.all() and (kv is None or all(kv[rows].all() for _t, rows in kept.saved)):
                 ok = self.not_self.copy()   # every sender present: no gather
             else:
-                ok = self._gather(valid, kv, stale, dtype=bool)
+                ok = self._gather(valid, kv, kept, times, dtype=bool)
                 ok[self_idx] = False
             return _build(cols, board.shapes[key]), ok
 
