@@ -60,17 +60,26 @@ def _columns(name: str, value, mask) -> list[tuple[str, np.ndarray]]:
 
 
 def to_csv(table: dict) -> str:
-    """The table as CSV text (a header row; inf and nan as written by numpy)."""
+    """The table as CSV text (a header row; inf and nan as written by numpy).
+
+    Each column's distinct values (by their bits, so -0 stays -0) are
+    formatted once: positions, rounds and ids repeat every round, and the
+    text is what ``np.savetxt`` writes with the same formats, at about half
+    its cost.
+    """
     names = list(table)
-    buf = io.StringIO()
-    buf.write(",".join(names) + "\n")
+    head = ",".join(names) + "\n"
     if not names or len(table[names[0]]) == 0:
-        return buf.getvalue()
+        return head
     ints = {"round", "device"}
-    fmts = ["%d" if n in ints else "%.10g" for n in names]
-    data = np.column_stack([np.asarray(table[n], float) for n in names])
-    np.savetxt(buf, data, delimiter=",", fmt=fmts)
-    return buf.getvalue()
+    cols = []
+    for name in names:
+        a = np.ascontiguousarray(table[name], dtype=float)
+        fmt = "%d" if name in ints else "%.10g"
+        bits, where = np.unique(a.view(np.uint64), return_inverse=True)
+        text = np.array([fmt % x for x in bits.view(np.float64).tolist()], dtype=object)
+        cols.append(text[where.reshape(-1)].tolist())
+    return head + "\n".join(map(",".join, zip(*cols))) + "\n"
 
 
 def have_parquet() -> bool:

@@ -219,8 +219,9 @@ class _RowsEvaluator(Evaluator):
 class RowsHood:
     """The neighbourhood of some points of a medium (a ``Neighbourhood`` in
     all but name): observers renumbered, ``dst`` global. Only what a round
-    reads is gathered at once; the vectors and lags, read by the measures
-    alone (which are cut from the whole medium's), are gathered if asked."""
+    reads is gathered at once; the vectors, lags and weights, read by the
+    measures (which are cut from the whole medium's) and int-hood, are
+    gathered if asked."""
 
     def __init__(self, hood: Neighbourhood, rows: np.ndarray):
         indptr = np.asarray(hood.indptr)
@@ -233,7 +234,6 @@ class RowsHood:
         self.n, self.indptr = int(rows.size), ptr
         self.src = np.repeat(np.arange(rows.size), lens)
         self.dst = np.take(hood.dst, self.edges)
-        self.weight = np.take(hood.weight, self.edges)
         self.is_self = np.take(hood.is_self, self.edges)
 
     @property
@@ -243,6 +243,10 @@ class RowsHood:
     @property
     def vec(self) -> np.ndarray:
         return np.take(self._whole.vec, self.edges, axis=0)
+
+    @property
+    def weight(self) -> np.ndarray:
+        return np.take(self._whole.weight, self.edges)
 
     @property
     def lag(self) -> np.ndarray:
@@ -364,9 +368,17 @@ class Incremental:
             np.cumsum(np.bincount(dst, minlength=hood.n), out=ptr[1:])
             self._heard = (hood, ptr, np.asarray(hood.src)[order])
         _, ptr, observers = self._heard
-        out = np.zeros(hood.n, dtype=bool)
         starts, lens = ptr[senders], ptr[senders + 1] - ptr[senders]
         total = int(lens.sum())
+        if 8 * total > observers.size:
+            # many: one pass of booleans over every edge is cheaper
+            indptr = np.asarray(hood.indptr)
+            heard = self.exported[hood.dst]
+            nonempty = indptr[1:] > indptr[:-1]
+            out = np.zeros(hood.n, dtype=bool)
+            out[nonempty] = np.logical_or.reduceat(heard, indptr[:-1][nonempty])
+            return out
+        out = np.zeros(hood.n, dtype=bool)
         if total:
             offs = np.zeros(senders.size, dtype=np.int64)
             np.cumsum(lens[:-1], out=offs[1:])
