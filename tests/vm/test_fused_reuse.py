@@ -150,3 +150,51 @@ def test_round_invariant_edge_arithmetic_is_kept(backend):
     kept = k.executor.machine._invariants
     if backend == "fused":     # (numba computes it inside the summary's kernel)
         assert kept and all(not v.flags.writeable for _, v in kept.values())
+
+
+def _sequential(indptr, is_self, x, how, plus):
+    """The table's fold, one edge after the other (numpy's NaN rule)."""
+    out = []
+    for i in range(len(indptr) - 1):
+        r = np.inf if how == "min" else -np.inf
+        for e in range(indptr[i], indptr[i + 1]):
+            if plus and is_self[e]:
+                continue
+            v = x[e]
+            if how == "min":
+                r = r if (r <= v or r != r) else v
+            else:
+                r = r if (r >= v or r != r) else v
+        out.append(r)
+    return np.array(out)
+
+
+@pytest.mark.skipif("numba" not in OTHERS, reason="numba not installed")
+@pytest.mark.parametrize("text,how,plus", [("(min-hood+ (+ (nbr x) (nbr-range)))", "min", True),
+                                           ("(max-hood (* (nbr x) 1))", "max", False)])
+def test_two_accumulator_folds_are_the_sequential_fold(text, how, plus):
+    """The numba kernels fold floats with two accumulators; a segment whose
+    extremum is a zero or a nan is folded again in order: bit for bit the
+    sequential fold, zeros of both signs and nans of both signs included."""
+    from proto_ref.compiler.api import compile_program
+    from proto_ref.vm.backends.jit import JitMachine, _Lazy
+
+    script = compile_program(parse(f"(let ((x (rep t 0 (+ t 1)))) {text})"))
+    m = JitMachine(script)
+    lazy = [o for o in m._fn.__globals__.values() if isinstance(o, _Lazy)]
+    assert len(lazy) == 1
+    rng = np.random.default_rng(0)
+    deg = rng.integers(0, 9, 400)
+    indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
+    e = int(indptr[-1])
+    is_self = np.zeros(e, dtype=bool)
+    is_self[indptr[:-1][deg > 0]] = True
+    pool = np.array([0.0, -0.0, np.nan, -np.nan, 1.5, -2.0, np.inf, -np.inf])
+    x = pool[rng.integers(0, len(pool), e)]
+    ones = np.zeros(e)
+    n_fields = lazy[0].n_fields
+    fields = [x, ones] if n_fields == 2 else [x]
+    fn = lazy[0].variant((False,) * n_fields)
+    got = fn(indptr, is_self, *fields, *([np.ones(len(deg))] * lazy[0].n_locals))
+    want = _sequential(indptr, is_self, x + ones if n_fields == 2 else x * 1, how, plus)
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))

@@ -15,7 +15,13 @@ the table's order (n-ary operators fold left to right; ``max``/``min`` keep
 numpy's NaN rule; comparisons give 1.0/0.0; ``error_model="numpy"`` so a
 division by zero is inf/nan, never an exception), and the reduction is the
 table's ``where`` + ``reduceat`` done sequentially (the identity where a
-neighbour is absent, the first edge starting the accumulator). One
+neighbour is absent, the first edge starting the accumulator). Two
+shortcuts keep exactly that result: a min/max of a comparison (0.0 or 1.0)
+leaves a device's edges once it holds 0.0 (min) or 1.0 (max), which no
+later edge changes; a min/max of floats runs two accumulators over
+alternate edges (half the dependency chain), and a device whose extremum
+is a zero or a nan, the only results whose bits depend on the order, is
+folded again in order. One
 difference is possible: numpy's vectorised ``minimum``/``maximum``
 reductions may pick either zero among equal ``0.0``/``-0.0``; this loop
 keeps the earlier one, so a min/max-hood whose extremum is a zero of both
@@ -121,56 +127,108 @@ class _Region:
         """The numba source of the region's kernel (``_kernel``) for fields whose
         validity arrays are ``present`` (a tuple of bools: a field whose every
         neighbour is present passes none, and its test is not compiled in)."""
-        names = {}
-        for j, v in enumerate(self.fields):
-            names[id(v)] = f"f{j}[e]"
-        for j, v in enumerate(self.locals):
-            names[id(v)] = f"l{j}[i]"
-        body = []
-        for k, node in enumerate(self.interior):
-            args = [names[id(a)] for a in node.args]
-            body.append(f"t{k} = {_expr(node.info['p'].name, args)}")
-            names[id(node.out)] = f"t{k}"
-        value = names[id(self.root.args[0])]
         params = (["indptr", "is_self"] + [f"f{j}" for j in range(len(self.fields))]
                   + [f"k{j}" for j in range(len(self.fields)) if present[j]]
                   + [f"l{j}" for j in range(len(self.locals))])
-        tests = ([f"k{j}[e]" for j in range(len(self.fields)) if present[j]])
-        if self.plus:
-            tests.insert(0, "not is_self[e]")
-        ok = " and ".join(tests) or "True"
-        ind = " " * 16
         sig = ", ".join(["_I", "_B"] + ["_F"] * len(self.fields) + ["_B"] * sum(present)
                         + ["_F"] * len(self.locals))
         lines = [f"@njit(_OUT({sig}), error_model='numpy', cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
                  "    n = indptr.shape[0] - 1",
                  "    out = np.empty(n)",
-                 "    for i in range(n):"]
-        if self.how in ("min", "max"):
-            # starting from the identity and skipping absent edges is the
-            # table's where + reduceat: op(ident, x) is x, op(r, ident) is r
-            # (nan included), so the fold over a segment is the same
-            ident = _IDENT[self.how]
-            lines += [f"        r = {ident}",
-                      "        for e in range(indptr[i], indptr[i + 1]):",
-                      f"            if {ok}:",
-                      *[ind + b for b in body],
-                      f"{ind}r = _{self.how}(r, {value})",
-                      "        out[i] = r"]
-        else:     # any / all: over the present edges, of value != 0
-            hit, miss = ("1.0", "0.0") if self.how == "any" else ("0.0", "1.0")
-            test = "!=" if self.how == "any" else "=="
-            lines += [f"        r = {miss}",
-                      "        for e in range(indptr[i], indptr[i + 1]):",
-                      f"            if {ok}:",
-                      *[ind + b for b in body],
-                      f"{ind}if {value} {test} 0.0:",
-                      f"{ind}    r = {hit}",
-                      f"{ind}    break",
-                      "        out[i] = r"]
+                 "    for i in range(n):",
+                 "        a, b = indptr[i], indptr[i + 1]"]
+        if self.how in ("min", "max") and self._zero_one():
+            lines += self._fold_until(present, "1.0" if self.how == "max" else "0.0")
+        elif self.how in ("min", "max"):
+            lines += self._fold_two(present)
+        else:
+            lines += self._any_all(present)
         lines.append("    return out")
         return _PRELUDE + "\n".join(lines) + "\n"
+
+    def _body(self, present, e: str, tag: str) -> tuple:
+        """(statements, value, test) of the per-edge expression at edge ``e``."""
+        names = {}
+        for j, v in enumerate(self.fields):
+            names[id(v)] = f"f{j}[{e}]"
+        for j, v in enumerate(self.locals):
+            names[id(v)] = f"l{j}[i]"
+        body = []
+        for k, node in enumerate(self.interior):
+            args = [names[id(a)] for a in node.args]
+            body.append(f"t{tag}{k} = {_expr(node.info['p'].name, args)}")
+            names[id(node.out)] = f"t{tag}{k}"
+        tests = [f"k{j}[{e}]" for j in range(len(self.fields)) if present[j]]
+        if self.plus:
+            tests.insert(0, f"not is_self[{e}]")
+        return body, names[id(self.root.args[0])], " and ".join(tests) or "True"
+
+    def _zero_one(self) -> bool:
+        """Whether the summarised value is a comparison (only 0.0 or 1.0)."""
+        arg = self.root.args[0]
+        return any(n.out is arg and n.info["p"].name in ("<", "<=", ">", ">=", "=", "not")
+                   for n in self.interior)
+
+    def _fold_until(self, present, absorbing: str) -> list:
+        """min/max of a 0/1 value: the table's fold (the identity where a
+        neighbour is absent, op(ident, x) = x), left as soon as it holds the
+        value no later edge can change (1.0 for max, 0.0 for min)."""
+        body, value, ok = self._body(present, "e", "")
+        ind = " " * 16
+        return [f"        r = {_IDENT[self.how]}",
+                "        for e in range(a, b):",
+                f"            if {ok}:",
+                *[ind + x for x in body],
+                f"{ind}r = _{self.how}(r, {value})",
+                f"{ind}if r == {absorbing}:",
+                f"{ind}    break",
+                "        out[i] = r"]
+
+    def _fold_two(self, present) -> list:
+        """min/max of floats: two accumulators over alternate edges (half the
+        dependency chain of one). The extremum of numbers that are not zero
+        or nan is one bit pattern whatever the order; a segment whose result
+        is a zero (of which sign?) or nan (which one?) is folded again in the
+        table's order, so every result is the sequential fold's."""
+        ident, how = _IDENT[self.how], self.how
+        b0, v0, ok0 = self._body(present, "e", "a")
+        b1, v1, ok1 = self._body(present, "e + 1", "b")
+        bs, vs, oks = self._body(present, "e", "")
+        ind, ind3 = " " * 12, " " * 16
+        return ["        r0 = r1 = " + ident,
+                "        e = a",
+                "        while e + 1 < b:",
+                *[ind + x for x in b0 + b1],
+                f"{ind}r0 = _{how}(r0, {v0} if {ok0} else {ident})",
+                f"{ind}r1 = _{how}(r1, {v1} if {ok1} else {ident})",
+                f"{ind}e += 2",
+                "        if e < b:",
+                *[ind + x for x in b0],
+                f"{ind}r0 = _{how}(r0, {v0} if {ok0} else {ident})",
+                f"        r = _{how}(r0, r1)",
+                "        if r == 0.0 or r != r:",
+                f"            r = {ident}",
+                "            for e in range(a, b):",
+                f"                if {oks}:",
+                *[ind3 + "    " + x for x in bs],
+                f"{ind3}    r = _{how}(r, {vs})",
+                "        out[i] = r"]
+
+    def _any_all(self, present) -> list:
+        """any/all: over the present edges, of value != 0, left at the first hit."""
+        body, value, ok = self._body(present, "e", "")
+        hit, miss = ("1.0", "0.0") if self.how == "any" else ("0.0", "1.0")
+        test = "!=" if self.how == "any" else "=="
+        ind = " " * 16
+        return [f"        r = {miss}",
+                "        for e in range(a, b):",
+                f"            if {ok}:",
+                *[ind + x for x in body],
+                f"{ind}if {value} {test} 0.0:",
+                f"{ind}    r = {hit}",
+                f"{ind}    break",
+                "        out[i] = r"]
 
 
 _KERNELS: dict = {}
