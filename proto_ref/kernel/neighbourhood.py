@@ -68,12 +68,18 @@ class NeighbourTable:
         # no entry of row r expires before soonest[r] (a lower bound): an
         # expiry looks only at the rows that may have expired entries
         self.soonest = np.full(n, np.inf)
-        self.width = W = 1 + int(min(capacity, 8))
+        # (rows start as wide as a bounded table's capacity within reason: a
+        # widening moves every slot)
+        self.width = W = 1 + int(min(capacity, 32))
         self.shapes: dict = {}
         self.fields = {"expires": 0, "stamp": 1, "weight": 2, "vec": slice(3, 3 + dim)}
         self.keys: dict = {}       # export key -> (first column, width, bit column, bit)
         self._bit_cols: list = []
-        self._links = None         # (graph token, slot of each of its links or -1)
+        # the link graph's links' slots (or -1) and each slot's link (or -1),
+        # kept exact through every move, so a known neighbour is found by
+        # one read
+        self._links = None         # (graph token, slot of each of its links)
+        self.slot_link = np.full(n * W, -1, dtype=np.int64)
         self.sender = np.full(n * W, -1, dtype=np.int64)
         self.sender[np.arange(n) * W] = np.arange(n)
         self.record = _aligned((n * W, 3 + dim))
@@ -146,9 +152,8 @@ class NeighbourTable:
         """Flat slot of each (receiver, sender) pair, or -1 if absent.
 
         ``links = (token, ids, size)``: the pairs' link ids in a link graph
-        (``token`` names it, it has ``size`` links). Each link's slot is
-        remembered, so a known neighbour costs one check instead of a search
-        (a slot moves only when its row changes: the check sees it)."""
+        (``token`` names it, it has ``size`` links). Each link's slot is kept,
+        so a known neighbour costs one read instead of a search."""
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
         if links is None:
@@ -156,21 +161,33 @@ class NeighbourTable:
         cache = self._link_cache(links)
         ids = links[1]
         cand = np.take(cache, ids)
-        hit = np.take(self.sender, cand) == sender    # (-1 reads the last slot,
-        hit &= cand >= 0                               # never taken as a hit)
-        if hit.all():
-            return cand
-        miss = np.flatnonzero(~hit)
-        found = self._search(receiver[miss], sender[miss])
-        cand[miss] = found
-        cache[ids[miss]] = found
+        miss = np.flatnonzero(cand < 0)
+        if len(miss):   # new, or stored before this graph: searched, then kept
+            found = self._search(receiver[miss], sender[miss])
+            cand[miss] = found
+            ok = found >= 0
+            self._bind(found[ok], ids[miss][ok])
         return cand
 
     def _link_cache(self, links) -> np.ndarray:
         token, _ids, size = links
         if self._links is None or self._links[0] is not token or len(self._links[1]) != size:
             self._links = (token, np.full(size, -1, dtype=np.int64))
+            self.slot_link[:] = -1
         return self._links[1]
+
+    def _bind(self, slots: np.ndarray, link_ids: np.ndarray) -> None:
+        """Slots ``slots`` now hold links ``link_ids`` (-1: none)."""
+        self.slot_link[slots] = link_ids
+        if self._links is not None:
+            has = link_ids >= 0
+            self._links[1][link_ids[has]] = slots[has]
+
+    def _unbind(self, slots: np.ndarray) -> None:
+        if self._links is not None:
+            lk = self.slot_link[slots]
+            self._links[1][lk[lk >= 0]] = -1
+        self.slot_link[slots] = -1
 
     def _search(self, receiver, sender) -> np.ndarray:
         """Slots found by comparing each pair's sender with its receiver's row."""
@@ -220,20 +237,21 @@ class NeighbourTable:
         if early.any():
             np.minimum.at(self.soonest, receiver[early], exp[early])
         if every:
-            self.record[slot] = rec
+            _rows(self.record)[slot] = _rows(rec)
             return known
-        self.record[slot[known]] = rec[known]
+        _rows(self.record)[slot[known]] = _rows(np.ascontiguousarray(rec[known]))
         if admit.any():
-            at = self._insert(receiver[admit], sender[admit], rec[admit])
-            if links is not None:
-                self._link_cache(links)[links[1][admit]] = at
+            new_links = (links[1][admit] if links is not None
+                         else np.full(int(admit.sum()), -1, dtype=np.int64))
+            self._insert(receiver[admit], sender[admit], rec[admit], new_links)
         return known | admit
 
     def _records(self, expires, stamp, weight, payload: dict, via) -> np.ndarray:
         """The record rows of the messages (over ``via``'s rows, then taken)."""
-        for key, (block, _valid) in payload.items():
-            if key not in self.keys:
-                self._add_key(key, block.shape[1])
+        new = [(key, block.shape[1]) for key, (block, _v) in payload.items()
+               if key not in self.keys]
+        if new:
+            self._add_keys(new)
         rows = len(stamp)
         out = np.zeros((rows, self.record.shape[1]))
         out[:, 0] = expires
@@ -253,25 +271,28 @@ class NeighbourTable:
             out[:, bc] = b
         return out if via is None else np.take(out, via, axis=0)
 
-    def _add_key(self, key, w: int) -> None:
-        """Columns for a new export (zero and invalid in every slot so far)."""
-        i = len(self.keys)
-        grow = w + (1 if i % self.BITS == 0 else 0)
-        c = self.record.shape[1]
-        wider = _aligned((self.record.shape[0], c + grow))
-        wider[:, :c] = self.record
+    def _add_keys(self, new: list) -> None:
+        """Columns for new exports ``(key, width)`` (zero and invalid in every
+        slot so far): the record widened once for all of them."""
+        c0 = c = self.record.shape[1]
+        for key, w in new:
+            i = len(self.keys)
+            if i % self.BITS == 0:     # a fresh validity column
+                self._bit_cols.append(c)
+                c += 1
+            self.keys[key] = (c, w, self._bit_cols[i // self.BITS], i % self.BITS)
+            c += w
+        wider = _aligned((self.record.shape[0], c))
+        wider[:, :c0] = self.record
         self.record = wider
-        if i % self.BITS == 0:
-            self._bit_cols.append(c + w)
-        self.keys[key] = (c, w, self._bit_cols[i // self.BITS], i % self.BITS)
 
     def _touch(self, rows: np.ndarray) -> None:
         self.epoch += 1
         self.changed[rows] = self.epoch
 
-    def _insert(self, receiver, sender, rec) -> np.ndarray:
-        """Merge new entries into their rows, keeping each row sorted by
-        sender. Returns their slots."""
+    def _insert(self, receiver, sender, rec, link_ids) -> None:
+        """Merge new entries (their records and links) into their rows,
+        keeping each row sorted by sender."""
         rows, added = np.unique(receiver, return_counts=True)
         old_len = self.count[rows] + 1
         need = int((old_len + added).max())
@@ -287,13 +308,11 @@ class NeighbourTable:
         dest = _runs(rows * W, new_len)
         self.record[dest] = np.take(np.concatenate([self.record[old], rec]), order, axis=0)
         self.sender[dest] = np.take(senders, order)
+        self._bind(dest, np.take(np.concatenate([self.slot_link[old], link_ids]), order))
         own = self.sender[dest] == np.repeat(rows, new_len)
         self.self_pos[rows] = dest[own] - rows * W
         self.count[rows] += added
         self._touch(rows)
-        place = np.empty(len(order), dtype=np.int64)
-        place[order] = dest
-        return place[len(old):]
 
     def _grow(self, need: int) -> None:
         """Widen every row to at least ``need`` slots (by half, within the capacity)."""
@@ -310,6 +329,7 @@ class NeighbourTable:
             return out.reshape((n * W,) + a.shape[1:])
 
         self.sender = wider(self.sender, -1)
+        self.slot_link = wider(self.slot_link, -1)
         record = _aligned((n * W, self.record.shape[1]))
         rows = record.reshape(n, W, -1)
         rows[:, :W0] = self.record.reshape(n, W0, -1)
@@ -317,7 +337,10 @@ class NeighbourTable:
         rows[:, W0:, 0] = np.inf
         self.record = record
         self.width = W
-        self._links = None                  # every slot moved
+        if self._links is not None:         # every slot moved
+            self._links[1][:] = -1
+            self._bind(np.flatnonzero(self.slot_link >= 0),
+                       self.slot_link[self.slot_link >= 0])
         self._touch(np.arange(n))
 
     def remove(self, slots: np.ndarray) -> None:
@@ -334,10 +357,13 @@ class NeighbourTable:
         kept = old[keep]
         new_len = old_len - removed
         dest = _runs(rows * W, new_len)
+        self._unbind(slots)
         self.record[dest] = self.record[kept]
         self.sender[dest] = self.sender[kept]
+        self._bind(dest, self.slot_link[kept])
         tail = _runs(rows * W + new_len, removed)
         self.sender[tail] = -1
+        self.slot_link[tail] = -1
         self.record[tail] = 0.0
         self.record[tail, 0] = np.inf
         own = self.sender[dest] == np.repeat(rows, new_len)
@@ -369,6 +395,12 @@ class NeighbourTable:
         gone[dev] = True
         e = self.entries()
         self.remove(e[gone[e // self.width] | gone[self.sender[e]]])
+
+
+def _rows(a: np.ndarray) -> np.ndarray:
+    """A contiguous 2-D array as a 1-D array of its rows (one item a row):
+    numpy moves whole items by index faster than rows of a 2-D index."""
+    return a.view(np.dtype((np.void, a.shape[1] * a.itemsize))).reshape(-1)
 
 
 def _aligned(shape) -> np.ndarray:

@@ -26,10 +26,12 @@ class TableMachine(RuleBasedStateMachine):
         self.model = {r: {} for r in range(N)}   # receiver -> sender -> (expires, stamp, value)
         self.t = 0.0
         self.pos = np.zeros((N, 2))
+        self.graph = object()   # a link graph: link r * N + s from s to r
 
     @rule(msgs=st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=12, unique=True),
-          lost=st.lists(st.booleans(), min_size=12, max_size=12), value=st.floats(-5, 5))
-    def hear(self, msgs, lost, value):
+          lost=st.lists(st.booleans(), min_size=12, max_size=12), value=st.floats(-5, 5),
+          by_link=st.booleans())
+    def hear(self, msgs, lost, value, by_link):
         msgs = [(r, s) for (r, s), drop in zip(msgs, lost) if r != s and not drop]  # losses never arrive
         if not msgs:
             return
@@ -39,7 +41,8 @@ class TableMachine(RuleBasedStateMachine):
         expires = np.full(len(r), self.t + self.timeout)
         self.table.receive(r, s, self.t, np.full(len(r), self.t - 0.5), expires,
                            np.zeros((len(r), 2)), np.ones(len(r)),
-                           {"x": (vals[:, None], np.ones(len(r), bool))})
+                           {"x": (vals[:, None], np.ones(len(r), bool))},
+                           links=(self.graph, r * N + s, N * N) if by_link else None)
         for (ri, si), v in zip(msgs, vals):
             row = self.model[ri]
             if si in row or len(row) < self.capacity:
@@ -93,6 +96,13 @@ class TableMachine(RuleBasedStateMachine):
         free[slots] = False
         assert (t.sender[free] == -1).all() and (t.record[free, 0] == np.inf).all()
         assert (t.soonest <= t.record[:, 0].reshape(N, -1).min(axis=1)).all()
+        if t._links is not None:   # the kept slots of links are exact
+            cache = t._links[1]
+            for link in np.flatnonzero(cache >= 0):
+                slot = cache[link]
+                assert t.slot_link[slot] == link
+                assert (slot // t.width, t.sender[slot]) == (link // N, link % N)
+            assert set(np.flatnonzero(cache >= 0)) == set(t.slot_link[t.slot_link >= 0])
 
 
 TestTable = TableMachine.TestCase
@@ -150,3 +160,30 @@ def test_ideal_measures_exactly():
     loc = Localiser(load_platform("ideal").localisation, 1.0, np.random.default_rng(0))
     v = np.random.default_rng(1).normal(size=(50, 3))
     assert np.array_equal(loc.measure(v), v)
+
+
+def test_rows_widen_when_a_table_outgrows_them():
+    """An unbounded table starts narrow and widens; entries, order and the
+    kept link slots survive the move."""
+    n, graph = 60, object()
+    table = NeighbourTable(n, math.inf, 2)
+    w0 = table.width
+
+    def hear(r, senders, t):
+        s = np.asarray(senders)
+        r = np.full(len(s), r)
+        table.receive(r, s, t, np.full(len(s), t), np.full(len(s), t + 5.0), np.zeros((len(s), 2)),
+                      s.astype(float), {"x": (s[:, None] * 1.0, np.ones(len(s), bool))},
+                      links=(graph, r * n + s, n * n))
+    hear(3, [9, 1, 7, 4], 0.0)
+    hear(3, list(range(10, 50)) + [2], 1.0)
+    assert table.width > w0
+    assert list(table.senders) == sorted([9, 1, 7, 4] + list(range(10, 50)) + [2])
+    indptr, slots, dst, self_idx = table.hood_of(np.array([3, 0]))
+    assert list(dst[indptr[0]:indptr[1]]) == sorted([1, 2, 3, 4, 7, 9] + list(range(10, 50)))
+    assert list(dst[indptr[1]:]) == [0] and dst[self_idx[0]] == 3
+    cols, ok = table.export("x", table.record[slots])
+    assert np.array_equal(cols[0][dst != 3][:46], dst[dst != 3][:46].astype(float))
+    assert np.array_equal(table.lookup(np.array([3, 3]), np.array([49, 5]),
+                                       (graph, np.array([3 * n + 49, 3 * n + 5]), n * n)) // table.width,
+                          [3, -1])
