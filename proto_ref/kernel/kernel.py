@@ -791,7 +791,7 @@ class Kernel:
                                        tag=table.epoch,
                                        stale=lambda built: table.changed[rows].max() > built)
             # the batch's slots' records, read once (one row per edge)
-            board = np.take(table.record, topo.hood_entries, axis=0)
+            board = table.records_of(topo.hood_entries)
             if loc.measure_at == "fire":
                 vec = self._fire_vectors(topo)
             elif loc.coordinates == "global":
@@ -800,7 +800,7 @@ class Kernel:
             else:
                 vec = table.field("vec", board)
                 vec[topo.self_idx] = 0.0
-            lag = t - table.field("stamp", board)
+            lag = t - board[:, table.fields["stamp"]]
             lag[topo.self_idx] = 0.0
         weights = self.weights_now()
         if loc.weights == "medium":
@@ -829,13 +829,15 @@ class Kernel:
         """``received(key)`` of a batch (or block) over its edges: from the
         blackboard, or from a table's records of the batch's slots (``board``
         then holds them, one row per edge)."""
+        decoded: dict = {}   # a table's validity bits, read once for every key
+
         def received(key):
             if self.blackboard:
                 if key not in board.blocks:
                     return None
                 return topo.values(board.blocks[key], board.valid[key], board.shapes[key],
                                    topo.dst)
-            got = self.table.export(key, board)
+            got = self.table.export(key, board, decoded)
             if got is None:
                 return None
             cols, ok = got

@@ -30,6 +30,10 @@ from ..runtime import Neighbourhood
 from .store import flatten, same_bits, unflatten
 
 
+# a search of fewer pairs x slots than this compares each pair with its whole row
+ROW_SCAN = 1 << 16
+
+
 class NeighbourTable:
     """The neighbour tables of ``n`` device slots as fixed rows of slots.
 
@@ -113,16 +117,25 @@ class NeighbourTable:
         rec = self.record if records is None else records
         return np.ascontiguousarray(rec[:, self.fields[name]])
 
-    def export(self, key, records=None):
+    def records_of(self, slots: np.ndarray) -> np.ndarray:
+        """The record rows of ``slots`` (a new array)."""
+        return np.take(_rows(self.record), slots).view(np.float64).reshape(len(slots), -1)
+
+    def export(self, key, records=None, decoded=None):
         """(columns, valid) of export ``key`` over ``records`` (rows of
         ``record``, all slots by default): new contiguous arrays; None if
-        never heard."""
+        never heard. ``decoded``: a dict kept with ``records`` where their
+        validity bits are kept once read."""
         if key not in self.keys:
             return None
         rec = self.record if records is None else records
         c, w, bc, bit = self.keys[key]
-        bits = rec[:, bc].astype(np.int64)
-        return [rec[:, c + i].copy() for i in range(w)], ((bits >> bit) & 1).astype(bool)
+        bits = None if decoded is None else decoded.get(bc)
+        if bits is None:
+            bits = rec[:, bc].astype(np.int64)
+            if decoded is not None:
+                decoded[bc] = bits
+        return [rec[:, c + i].copy() for i in range(w)], (bits & (1 << bit)) != 0
 
     def same(self, key, other, records=None) -> bool:
         """Whether exports ``key`` and ``other`` hold the same bits and the
@@ -192,11 +205,26 @@ class NeighbourTable:
     def _search(self, receiver, sender) -> np.ndarray:
         """Slots found by comparing each pair's sender with its receiver's row."""
         W = self.width
-        if len(receiver) == 0:
-            return np.zeros(0, dtype=np.int64)
-        eq = self.sender.reshape(self.n, W)[receiver] == sender[:, None]
-        k = eq.argmax(axis=1)
-        return np.where(eq[np.arange(len(k)), k], receiver * W + k, -1)
+        m = len(receiver)
+        if m * W <= ROW_SCAN:   # a few: each against its whole row
+            eq = self.sender.reshape(self.n, W)[receiver] == sender[:, None]
+            k = eq.argmax(axis=1)
+            return np.where(eq[np.arange(m), k], receiver * W + k, -1)
+        # many (a table filling up): a binary search of each row's sorted run
+        base = receiver * W
+        lo = np.zeros(m, dtype=np.int64)
+        hi = self.count[receiver] + 1
+        while True:
+            open_ = lo < hi
+            if not open_.any():
+                break
+            mid = (lo + hi) >> 1
+            below = np.take(self.sender, base + np.minimum(mid, W - 1)) < sender
+            lo = np.where(open_ & below, mid + 1, lo)
+            hi = np.where(open_ & ~below, mid, hi)
+        at = base + np.minimum(lo, W - 1)
+        found = (lo <= self.count[receiver]) & (np.take(self.sender, at) == sender)
+        return np.where(found, at, -1)
 
     # ---- updates
     def receive(self, receiver, sender, t, stamp, expires, vec, weight, payload: dict,
@@ -293,20 +321,23 @@ class NeighbourTable:
     def _insert(self, receiver, sender, rec, link_ids) -> None:
         """Merge new entries (their records and links) into their rows,
         keeping each row sorted by sender."""
-        rows, added = np.unique(receiver, return_counts=True)
+        rows, added, at_new = _group(receiver, self.n)
         old_len = self.count[rows] + 1
         need = int((old_len + added).max())
         if need > self.width:
             self._grow(need)
         W = self.width
         old = _runs(rows * W, old_len)
-        at_row = np.concatenate([np.repeat(np.arange(len(rows)), old_len),
-                                 np.searchsorted(rows, receiver)])
         senders = np.concatenate([self.sender[old], sender])
-        order = np.lexsort((senders, at_row))
+        # one sort of (row, sender) keys (unique: the own entry's sender is its row)
+        key = np.concatenate([np.repeat(np.arange(len(rows)), old_len), at_new])
+        key *= self.n + 1
+        key += senders
+        order = np.argsort(key)
         new_len = old_len + added
         dest = _runs(rows * W, new_len)
-        self.record[dest] = np.take(np.concatenate([self.record[old], rec]), order, axis=0)
+        _rows(self.record)[dest] = np.take(
+            _rows(np.concatenate([self.record[old], rec])), order)
         self.sender[dest] = np.take(senders, order)
         self._bind(dest, np.take(np.concatenate([self.slot_link[old], link_ids]), order))
         own = self.sender[dest] == np.repeat(rows, new_len)
@@ -397,6 +428,19 @@ class NeighbourTable:
         self.remove(e[gone[e // self.width] | gone[self.sender[e]]])
 
 
+def _group(ids: np.ndarray, n: int):
+    """(distinct ids ascending, how many times each, index of each id's
+    group) of ids below ``n``: by counting when they are many, by sorting
+    when they are few."""
+    if len(ids) * 8 > n:
+        counts = np.bincount(ids, minlength=n)
+        rows = np.flatnonzero(counts)
+        place = np.cumsum(counts > 0) - 1
+        return rows, counts[rows], place[ids]
+    rows, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
+    return rows, counts, inverse.reshape(-1)
+
+
 def _rows(a: np.ndarray) -> np.ndarray:
     """A contiguous 2-D array as a 1-D array of its rows (one item a row):
     numpy moves whole items by index faster than rows of a 2-D index."""
@@ -483,32 +527,39 @@ class Localiser:
         memo = getattr(self, "_geometry", None)
         if memo is None or memo[0] is not token:
             memo = self._geometry = (token, self._geometry_of(all_true()))
-        r, sd, unit = memo[1]
-        if unit.shape[1] != 2:
+        r, sd, ux, uy = memo[1]
+        if ux is None:
             return self.measure(true_of())
+        # the expressions of ``_range_bearing``, term for term, in place
         z = self.rng.normal(0.0, 1.0, m)
-        r2 = np.maximum(np.abs(np.take(r, ids) + z * np.take(sd, ids)),
-                        1e-3 * self.comm_range)
-        u = np.take(unit, ids, axis=0)
+        z *= np.take(sd, ids)
+        z += np.take(r, ids)          # r + z * sd (a sum is the same either way round)
+        r2 = np.maximum(np.abs(z, out=z), 1e-3 * self.comm_range, out=z)
+        ux, uy = np.take(ux, ids), np.take(uy, ids)
+        out = np.empty((m, 2))
         theta = math.radians(l.bearing_error_deg)
         if theta > 0:
             a = self.rng.normal(0.0, theta, m)
             c, s = np.cos(a), np.sin(a)
-            ux, uy = u[:, 0], u[:, 1]
-            u = np.empty((m, 2))
-            np.subtract(c * ux, s * uy, out=u[:, 0])
-            np.add(s * ux, c * uy, out=u[:, 1])
-        u *= r2[:, None]
-        return u
+            np.subtract(c * ux, s * uy, out=out[:, 0])
+            np.multiply(s, ux, out=s)
+            np.multiply(c, uy, out=c)
+            np.add(s, c, out=out[:, 1])
+        else:
+            out[:, 0], out[:, 1] = ux, uy
+        out *= r2[:, None]
+        return out
 
     def _geometry_of(self, v: np.ndarray):
-        """(range, ranging s.d., unit vector) of true vectors, as
-        ``_range_bearing`` computes them."""
+        """(range, ranging s.d., unit vector's x, y) of true vectors, as
+        ``_range_bearing`` computes them (x None unless 2-D)."""
         l = self.loc
         r = np.sqrt(np.einsum("ij,ij->i", v, v))
         sd = l.range_error * r / l.error_at_range
+        if v.shape[1] != 2:
+            return r, sd, None, None
         unit = np.divide(v, r[:, None], out=np.zeros_like(v), where=r[:, None] > 0)
-        return r, sd, unit
+        return r, sd, np.ascontiguousarray(unit[:, 0]), np.ascontiguousarray(unit[:, 1])
 
     def _range_bearing(self, v: np.ndarray) -> np.ndarray:
         l = self.loc

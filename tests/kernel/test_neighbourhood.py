@@ -187,3 +187,28 @@ def test_rows_widen_when_a_table_outgrows_them():
     assert np.array_equal(table.lookup(np.array([3, 3]), np.array([49, 5]),
                                        (graph, np.array([3 * n + 49, 3 * n + 5]), n * n)) // table.width,
                           [3, -1])
+
+
+def test_both_searches_find_the_same_slots(monkeypatch):
+    """A table's pairs are found by a row scan (a few) or a binary search of
+    each row (many): the same slots, -1 for absent pairs."""
+    from proto_ref.kernel import neighbourhood
+
+    rng = np.random.default_rng(5)
+    n = 40
+    table = NeighbourTable(n, 6, 2)
+    r = rng.integers(0, n, 400)
+    s = rng.integers(0, n, 400)
+    keep = r != s
+    r, s = r[keep], s[keep]
+    table.receive(r, s, 0.0, np.zeros(len(r)), np.full(len(r), 9.0), np.zeros((len(r), 2)),
+                  np.ones(len(r)), {})
+    qr, qs = rng.integers(0, n, 300), rng.integers(0, n, 300)
+    scanned = table._search(qr, qs)
+    monkeypatch.setattr(neighbourhood, "ROW_SCAN", 0)
+    searched = table._search(qr, qs)
+    assert np.array_equal(scanned, searched)
+    assert (scanned >= 0).any() and (scanned < 0).any()
+    hit = scanned >= 0
+    assert np.array_equal(table.sender[scanned[hit]], qs[hit])
+    assert np.array_equal(scanned[hit] // table.width, qr[hit])
