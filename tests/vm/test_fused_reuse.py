@@ -198,3 +198,33 @@ def test_two_accumulator_folds_are_the_sequential_fold(text, how, plus):
     got = fn(indptr, is_self, *fields, *([np.ones(len(deg))] * lazy[0].n_locals))
     want = _sequential(indptr, is_self, x + ones if n_fields == 2 else x * 1, how, plus)
     assert np.array_equal(got.view(np.int64), want.view(np.int64))
+
+
+def test_invariants_and_first_steps_in_blocks(monkeypatch):
+    """A batch run in blocks (each a view of the batch's read-only lags): one
+    kept result per block, found again every round; the n-ary fold's first
+    step taken by the binary operation of the same operands; the
+    interpreter's run."""
+    from proto_ref.kernel import topology
+
+    small = topology.block_bounds
+    monkeypatch.setattr(topology, "block_bounds", lambda indptr, block_edges=0: small(indptr, 90))
+    medium = make_medium(40, 2)
+    prog = parse("(distance-to (< (1st (coord)) 0.3))")
+
+    def run(b, rounds=6):
+        k = engine.build_kernel(prog, medium, platform="ideal", rng=np.random.default_rng(1),
+                                backend=b, record="all")
+        return k, k.run(rounds)
+    assert_same_runs(lambda: run("interp")[1], lambda: run("fused")[1])
+    k, _ = run("fused", 3)
+    m = k.executor.machine
+    kept = dict(m._invariants)
+    steps = []
+    inner = m.step
+    m.step = lambda inp: steps.append(inp.hood.n) or inner(inp)
+    k.run(6)     # (to the sixth round)
+    assert len(steps) > 3 and len(kept) > 1          # several blocks a round
+    assert m._invariants.keys() == kept.keys()
+    assert all(m._invariants[key][1] is kept[key][1] for key in kept)
+    assert m._pairs == {} and "partial=" in m.fused_source

@@ -477,8 +477,9 @@ class _Emitter:
             return
         if p.name in _ARITH and len(args) >= 2:
             o.buffered = True
+            part = f", partial=M.buf({self.buffer()})" if len(args) > 2 else ""
             self.line(f"{o.name} = rt.arith_edges(M, {self.memo_slot()}, "
-                      f"np.{_ARITH[p.name]}, {impl}, M.buf({self.buffer()}), {vals})")
+                      f"np.{_ARITH[p.name]}, {impl}, M.buf({self.buffer()}), {vals}{part})")
         elif p.name in _CMP and len(args) == 2:
             o.buffered = True
             self.line(f"{o.name} = rt.compare(M, {self.bool_buffer()}, "
@@ -613,6 +614,7 @@ class FusedMachine(Machine):
         self.mask = np.ones(hood.n, dtype=bool)
         self.exports, self.new_state, self.actuations = {}, {}, []
         self.fn_depth = 0
+        self._pairs = {}      # this round's n-ary first steps (rt.arith_edges)
 
     def step(self, inp):
         if self._fn is None or self.trace or inp.hood.n == 0:

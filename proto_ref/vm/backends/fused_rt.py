@@ -262,41 +262,62 @@ def _edge_args(args, e) -> bool:
     return col
 
 
-def _invariant(args) -> bool:
-    """Operands that cannot change between rounds: arrays nobody may write
-    (read-only, owning their data: the kernel's shared lags) and floats."""
-    for v in args:
-        if type(v) is np.ndarray and (v.flags.writeable or v.base is not None):
-            return False
-    return True
+def _operand_key(v):
+    """What identifies an operand that cannot change between rounds, or None:
+    a float by its bits; an array nobody may write (read-only down to the
+    array owning the data: the kernel's shared lags, or a block's view of
+    them) by that owner (its id: the memo holds the operand, so the owner
+    lives and its id is not reused), the address and the layout."""
+    if type(v) is np.float64:
+        return ("f", int(v.view(np.int64)))
+    if type(v) is not np.ndarray or v.flags.writeable:
+        return None
+    root = v
+    while root.base is not None:
+        root = root.base
+        if type(root) is not np.ndarray or root.flags.writeable:
+            return None
+    return (id(root), v.__array_interface__["data"][0], v.shape, v.strides)
 
 
-def _same_operands(a, b) -> bool:
-    for x, y in zip(a, b):
-        if type(x) is np.float64:
-            if type(y) is not np.float64 or np.int64(x.view(np.int64)) != y.view(np.int64):
-                return False
-        elif x is not y:
-            return False
-    return True
+def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
+    """``arith`` over edges.
 
-
-def arith_edges(m, slot, ufunc, impl, out, *args):
-    """``arith`` over edges. Operands that cannot change between rounds (the
-    ideal platform's ``(+ (nbr-lag) (dt))``) give the result computed for them
-    before: kept per call site with its operands, read-only."""
+    Operands that cannot change between rounds (the ideal platform's
+    ``(+ (nbr-lag) (dt))``) give the result computed for them before: kept
+    per call site with its operands, read-only. An n-ary fold leaves its
+    first step in ``partial`` for a later binary operation of the same two
+    operands this round (distance-to's ``(+ (nbr d) (nbr-range))`` inside
+    ``(+ (nbr d) (nbr-range) ...)``), which takes it instead of computing it."""
     e = m.n_edges
     if not _edge_args(args, e):
         return impl(*_expand(m, args))
-    if _invariant(args):
-        hit = m._invariants.get(slot)
-        if hit is not None and len(hit[0]) == len(args) and _same_operands(hit[0], args):
+    keys = tuple(_operand_key(v) for v in args)
+    if None not in keys:
+        # (one entry per call site and operands: a batch run in blocks has one per block)
+        key = (slot, keys)
+        hit = m._invariants.get(key)
+        if hit is not None:
             return hit[1]
+        if len(m._invariants) >= 256:
+            m._invariants.clear()
         value = _fold(ufunc, np.empty(e), args)
         value.flags.writeable = False
-        m._invariants[slot] = (args, value)
+        m._invariants[key] = (args, value)     # the operands held: their ids stay theirs
         return value
-    return _fold(ufunc, out, args)
+    if len(args) == 2:
+        hit = m._pairs.pop((ufunc, id(args[0]), id(args[1])), None)
+        if hit is not None and hit[0] is args[0] and hit[1] is args[1]:
+            return hit[2]       # (nobody else reads it: the fold has moved on)
+        return _fold(ufunc, out, args)
+    if partial is None:
+        return _fold(ufunc, out, args)
+    ufunc(args[0], args[1], out=partial)
+    m._pairs[(ufunc, id(args[0]), id(args[1]))] = (args[0], args[1], partial)
+    ufunc(partial, args[2], out=out)
+    for c in args[3:]:
+        ufunc(out, c, out=out)
+    return out
 
 
 def arith(ufunc, impl, out, *args):
