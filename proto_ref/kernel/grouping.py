@@ -19,7 +19,9 @@ the run. The group's exports are applied at once (the members' rows are
 disjoint); actuators and records member by member, in instant order. Each member sees
 exactly what it would have seen in its own instant's batch, so a run is
 bit-identical to an ungrouped one (tests/kernel/test_grouping.py). A group
-holds at most two blocks' worth of edges (topology.BLOCK_EDGES).
+holds at most one block of edges (topology.BLOCK_EDGES): a larger group would
+miss the caches every block is sized for, and a batch that big pays its VM
+overhead only once anyway.
 
 Only used where that reasoning holds (``Kernel._can_group``): free-running
 clocks, no motion the program drives, no drive constraints, no program

@@ -364,7 +364,7 @@ class Kernel:
             self._defer_board(rows, t)
             return
         hood, received = self._hood(rows, t)
-        if self.group.edges + hood.n_edges > 2 * BLOCK_EDGES:
+        if self.group.edges + hood.n_edges > BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
         dt, first = self.clocks.fire(rows, t)
         keys = set(self.outbox.keys()) | (set() if self.blackboard else set(self.table.keys))
@@ -380,7 +380,7 @@ class Kernel:
         topo = self._board_topo(rows)
         vec = self._fire_vectors(topo)
         weight = self._board_weights(topo)
-        if self.group.edges + topo.n_edges > 2 * BLOCK_EDGES:
+        if self.group.edges + topo.n_edges > BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
         dt, first = self.clocks.fire(rows, t)
         self.group.add(BoardSegment(rows, t, topo, vec, weight, dt, first))
