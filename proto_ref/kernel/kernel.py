@@ -127,13 +127,20 @@ class GroupBatch(DeviceBatch):
     def sensors(self, name: str, args: tuple = ()):
         from .grouping import _concat
 
-        parts, a = [], 0
-        for s in self.segments:
-            b = a + s.n
-            sub = tuple(_slice_rows(x, a, b, self.n) for x in args)
-            parts.append(self.kernel.sense(name, sub, s.rows, s.t))
-            a = b
-        return _concat(parts)
+        def parts(read):
+            out, a = [], 0
+            for s in self.segments:
+                b = a + s.n
+                sub = tuple(_slice_rows(x, a, b, self.n) for x in args)
+                out.append(read(name, sub, s.rows, s.t))
+                a = b
+            return _concat(out)
+
+        # a static reading is the same at every member's instant: read (and
+        # kept) over the whole group, pokes applied to the whole group
+        kept = self.kernel.sense_kept(name, args, self.rows,
+                                      lambda: parts(self.kernel._sense_raw))
+        return kept if kept is not None else parts(self.kernel.sense)
 
 
 def _slice_rows(v, a, b, n):
@@ -452,9 +459,21 @@ class Kernel:
             if t <= c.drive.end:
                 c.place(self, t)
 
+    _still = True   # no body has a velocity (checked again after any is set)
+
+    def _moving(self) -> bool:
+        """Whether any body has a velocity (a scan of every device only after
+        one was set: a swarm that never moves never scans)."""
+        if self._still:
+            return False
+        if self.velocity.any():
+            return True
+        self._still = True
+        return False
+
     def _move_bodies(self, t: float) -> None:
         dt = t - self.physics_t
-        if dt > 0 and self.velocity.any():
+        if dt > 0 and self._moving():
             moving = self.alive & np.any(self.velocity != 0, axis=1)
             self.positions = self.physics.step(self.positions, self.velocity, dt, moving)
             self.pos_version += 1
@@ -514,6 +533,10 @@ class Kernel:
 
     # ------------------------------------------------------------ sensing
     def sense(self, name: str, args: tuple, rows: np.ndarray, t: float):
+        return self._poked(name, args, rows, self._sense_raw(name, args, rows, t))
+
+    def _sense_raw(self, name: str, args: tuple, rows: np.ndarray, t: float):
+        """The platform's reading before pokes."""
         p = self.platform
         gps = name == "coord" and p.localisation.coordinates == "global"
         # (a GPS fix is drawn, and the weights refreshed when due, on every
@@ -537,6 +560,28 @@ class Kernel:
         else:  # the default result for a device the platform lacks
             value = tuple(np.zeros(len(rows)) for _ in range(self.dim)) if name == "coord" \
                 else np.zeros(len(rows))
+        return value
+
+    def sense_kept(self, name: str, args: tuple, rows: np.ndarray, parts):
+        """A group's reading of a static sensor (sensing.py) over all its rows at
+        once, kept between groups like a batch's; None when the reading is not
+        one that may be kept (then every segment reads at its own instant).
+        ``parts()``: the segments' readings before pokes (on a miss)."""
+        p = self.platform
+        if (name in BODY_SENSED and name in p.devices.sensors
+                or not (name in ALWAYS_SENSED or p.has_sensor(name))
+                or name == "coord" and p.localisation.coordinates == "global"
+                or name in ("area", "density") and p.localisation.weights != "medium"
+                or not self.sensor_cache.keeps(name, args, rows)):
+            return None
+        weights = self.weights_now()
+        value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), parts)
+        return self._poked(name, args, rows, value)
+
+    def _poked(self, name: str, args: tuple, rows: np.ndarray, value):
+        """A reading with the pokes (faults.Poke) of its sensor applied."""
+        if not self.pokes:
+            return value
         index = None
         if args:
             a = np.asarray(args[0])
@@ -926,7 +971,7 @@ class Kernel:
     def _links_version(self):
         """Cache key of the link graph: positions unchanged since the last
         query and not moving (a moving swarm queries per batch instead)."""
-        if self.velocity.any():
+        if self._moving():
             return None
         return self.pos_version
 
@@ -952,13 +997,14 @@ class Kernel:
     def _actuate(self, rows: np.ndarray, actuators: dict) -> None:
         p = self.platform
         mov = actuators.get("mov") if p.has_actuator("mov") else None
-        if mov is not None or self.velocity.any():
+        if mov is not None or self._moving():
             self.velocity[rows] = 0.0
         if mov is not None:
             value, mask = mov
             v = velocity_columns(value, self.dim, len(rows))
             v[~np.asarray(mask, dtype=bool)] = 0.0
             self.velocity[rows] = self.physics.velocity(v)
+            self._still = False
         for name, (value, mask) in actuators.items():
             if p.has_actuator(name):
                 self.actuators.write(name, rows, value, mask)

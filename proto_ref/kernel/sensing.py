@@ -85,6 +85,10 @@ class SensorCache:
         self.kept[key] = (np.array(rows, copy=True), layers, version, _copy(value))
         return value
 
+    def keeps(self, name: str, args: tuple, rows: np.ndarray) -> bool:
+        """Whether a reading of ``name`` with ``args`` on ``rows`` may be kept."""
+        return self._key(name, args, rows) is not None
+
     def _key(self, name: str, args: tuple, rows: np.ndarray):
         """(cache key, the sensor's sources) of a reading, or None when it may
         not be kept."""

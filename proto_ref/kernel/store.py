@@ -144,7 +144,8 @@ class SlotStore:
         if mask is None:
             every = True
         else:
-            mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
+            if not (type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,)):
+                mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
             every = bool(mask.all())
         sl = spans(rows)
         block = self.blocks[key]
