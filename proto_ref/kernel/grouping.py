@@ -108,7 +108,8 @@ class Overwritten:
             if mine is None or mine.shape != block.shape:
                 mine = self.blocks[key] = np.zeros_like(block)
                 self.valid[key] = np.zeros(block.shape[0], dtype=bool)
-            mine[send] = block[send]
+            if block.shape[1]:
+                mine[send] = block[send]
             self.valid[key][send] = board.valid[key][send]
         self.stamp[send] = stamps[send]
         self.when[send] = t

@@ -207,6 +207,7 @@ class Kernel:
         self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
         self.blackboard = p.neighbours.discovery == "blackboard"
         self.topologies = TopologyCache()   # batch edge structure between rounds
+        self._topo_by_rows: dict = {}       # id(rows) -> (rows, version, topology, key)
         self.timing = RoundTiming(p.timing)   # exports, first dt, nbr-lag (timing.py)
         self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
         self.sizes = layout(p.name)
@@ -432,10 +433,15 @@ class Kernel:
         # record reads (actuators, values, weights) is applied and recorded
         # member by member, in instant order, as the batches would have been.
         self._apply(rows, RoundOutput(value=None, exports=out.exports, actuators={}))
-        behind = np.zeros(self.n, dtype=np.int64)   # fired, not yet recorded
-        behind[rows] = 1
-        for s, part in zip(segs, parts):
-            behind[s.rows] = 0
+        at = [0]
+
+        def behind():   # fired, not yet recorded: the later members (only when asked)
+            b = np.zeros(self.n, dtype=np.int64)
+            for later in segs[at[0] + 1:]:
+                b[later.rows] = 1
+            return b
+        for i, (s, part) in enumerate(zip(segs, parts)):
+            at[0] = i
             self._actuate(s.rows, part.actuators)
             if self.platform.localisation.weights == "count":
                 sizes = np.diff(s.indptr)
@@ -868,6 +874,8 @@ class Kernel:
                 sub_board = board if self.blackboard else board[e0:e1]
             parts.append((sub.rows, (b0, b1), hood,
                           self._reader(sub, sub_board)))
+        if len(parts) > 1:
+            _share_same(parts)
         return parts
 
     def _reader(self, topo: Topology, board):
@@ -913,10 +921,23 @@ class Kernel:
         return received
 
     def _board_topo(self, rows) -> Topology:
-        """A blackboard batch's edge structure (kept while the links are)."""
+        """A blackboard batch's edge structure (kept while the links are). The
+        clocks hand a recurring batch the same rows array every round
+        (clocks.Agenda), so it is found by identity before by value."""
         version = self._links_version()
-        return self.topologies.get(None if version is None else ("board", version), rows,
-                                   lambda: self._board_topology(rows))
+        if version is None:
+            return self._board_topology(rows)
+        key = ("board", version)
+        hit = self._topo_by_rows.get(id(rows))
+        if hit is not None and hit[0] is rows and hit[1] == key \
+                and self.topologies.batches.get(hit[3]) is hit[2]:
+            return hit[2]
+        topo = self.topologies.get(key, rows, lambda: self._board_topology(rows))
+        if len(self._topo_by_rows) >= 64:
+            self._topo_by_rows = {}
+        # (the rows array is held, so its id is not reused while kept)
+        self._topo_by_rows[id(rows)] = (rows, key, topo, np.asarray(rows, np.int64).tobytes())
+        return topo
 
     def _board_weights(self, topo: Topology) -> np.ndarray:
         """The measure weight of every edge's neighbour on a blackboard."""
@@ -1020,6 +1041,25 @@ class Kernel:
             t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
             self.advance(t_end)
         self.recorder.emit_complete(final=True)
+
+
+def _share_same(parts: list) -> None:
+    """The blocks of one batch read one board or one set of tables (nothing is
+    sent between their executions), so whether two slots arrived identical
+    (``received.same``, a comparison over every device) is asked once per
+    batch, not once per block."""
+    memo: dict = {}
+    for _rows, _bounds, _hood, received in parts:
+        inner = getattr(received, "same", None)
+        if inner is None:
+            continue
+
+        def same(key, other, inner=inner):
+            k = (key, other)
+            if k not in memo:
+                memo[k] = inner(key, other)
+            return memo[k]
+        received.same = same
 
 
 def _rows_of(block: np.ndarray, idx: np.ndarray) -> np.ndarray:

@@ -42,12 +42,16 @@ class Recorder:
         ``emit=False``: more of the same batch follows (its blocks); the
         finished rounds are emitted after the last. ``behind``: (n,) executions
         the clocks have counted that are not recorded yet (a group's later
-        members), so rounds finish when they would have."""
+        members), so rounds finish when they would have; or a function giving
+        them, called only when some round is pending."""
         kn = self.kernel
         k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         value = out.value if out is not None else None   # None: a device with no program
         if value is not None:
             kn.value.write("value", rows, value)
+        if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
+                and int(k_of.max()) < kn.rounds - 1):
+            return   # no round kept yet, none of these is the last (nothing to emit either)
         # positions of the previous round: where the device stands before this one
         prev = k_of - 1
         for k, sel_k in _by_round(prev):
@@ -90,6 +94,8 @@ class Recorder:
             return   # nothing to emit (record = "final" until the last round)
         kn = self.kernel
         live = kn.alive[: kn.n_started]
+        if callable(behind):
+            behind = behind()
         count = kn.clocks.count if behind is None else kn.clocks.count - behind
         done = (count + kn.round_base)[: kn.n_started][live]
         ready = int(done.min()) - 1 if done.size else 0

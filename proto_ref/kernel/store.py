@@ -176,8 +176,8 @@ class SlotStore:
         idx = rows if sl is None else sl
         ok = other.valid[key][idx]
         if self.blocks[key].shape[1]:
-            if sl is not None and ok.all():
-                self.blocks[key][sl] = other.blocks[key][sl]
+            if ok.all():
+                self.blocks[key][idx] = other.blocks[key][idx]
             else:   # only the valid rows' values are stored (write's rule)
                 sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
                 self.blocks[key][sel] = other.blocks[key][sel]

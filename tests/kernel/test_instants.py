@@ -83,3 +83,27 @@ def test_rounds_done_kept_between_instants_is_the_count(monkeypatch, platform):
         assert kept[2] == counted[2]
         for a, b in zip(kept[1], counted[1]):
             np.testing.assert_array_equal(a, b)
+
+
+def test_a_blocked_batch_compares_its_slots_once(monkeypatch):
+    """``received.same`` (a comparison over every device) is asked once per
+    batch, not once per block; the run is the one without the memo."""
+    from proto_ref.kernel import kernel as K
+    from proto_ref.kernel import store, topology
+
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    calls = []
+    inner = store.same_bits
+
+    def counted(a, b):
+        calls.append(1)
+        return inner(a, b)
+    monkeypatch.setattr(K, "same_bits", counted)
+    program = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
+    shared = _run("ideal", program, faults=(), rounds=4)
+    per_batch = len(calls)
+    calls.clear()
+    monkeypatch.setattr(K, "_share_same", lambda parts: None)
+    alone = _run("ideal", program, faults=(), rounds=4)
+    _same(shared, alone)
+    assert 0 < per_batch < len(calls)
