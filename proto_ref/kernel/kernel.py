@@ -578,7 +578,7 @@ class Kernel:
                 or not (name in ALWAYS_SENSED or p.has_sensor(name))
                 or name == "coord" and p.localisation.coordinates == "global"
                 or name in ("area", "density") and p.localisation.weights != "medium"
-                or not self.sensor_cache.keeps(name, args, rows)):
+                or not getattr(self.sensor_cache, "keeps", lambda *a: False)(name, args, rows)):
             return None
         weights = self.weights_now()
         value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), parts)
