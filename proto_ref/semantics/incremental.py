@@ -233,6 +233,7 @@ class RowsHood:
         self._whole = hood
         self.n, self.indptr = int(rows.size), ptr
         self.src = np.repeat(np.arange(rows.size), lens)
+        self.csr = True              # src is repeat(arange(n), degree) by construction
         self.dst = np.take(hood.dst, self.edges)
         self.is_self = np.take(hood.is_self, self.edges)
 

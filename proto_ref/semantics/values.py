@@ -92,9 +92,10 @@ class EdgeBroadcast:
         self.n_edges = hood.n_edges
         indptr = np.asarray(hood.indptr)
         self.degree = np.diff(indptr)
-        src = np.asarray(hood.src)
-        self.csr = (indptr.shape[0] == hood.n + 1 and int(indptr[-1]) == self.n_edges and
-                    np.array_equal(src, np.repeat(np.arange(hood.n), self.degree)))
+        # a neighbourhood built in CSR order may say so (``csr = True``)
+        self.csr = bool(getattr(hood, "csr", False)) or (
+            indptr.shape[0] == hood.n + 1 and int(indptr[-1]) == self.n_edges and
+            np.array_equal(np.asarray(hood.src), np.repeat(np.arange(hood.n), self.degree)))
 
     def __call__(self, v):
         if isinstance(v, Field):
