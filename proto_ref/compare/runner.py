@@ -209,15 +209,22 @@ def build_environment(sc: S.Scenario, period: float, frozen_at: float | None = N
 
 
 def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
+    """The sensor's region as a source: of the positions alone where it
+    stays put (so the kernel keeps its readings), else of positions and
+    time; either way a function of place and time only (``pure``: the
+    reference may re-read it, see ``semantics/incremental.py``)."""
+    from ..semantics.incremental import pure
+
     if spec.carried:
-        return carried_region(spec.region)
+        # membership fixed at a point's first reading: a re-read returns it
+        return pure(carried_region(spec.region))
     if frozen_at is not None or not spec.moves():
         region = spec.region_at(frozen_at if frozen_at is not None else 0.0)
-        return lambda positions, t: region.contains(positions)
+        return lambda positions: region.contains(positions)
     # round k fires in [k·period, (k+1)·period) on every platform (the
     # reference at its start): the floor of t / period is the round; the
     # epsilon guards k·period / period rounding just below k
-    return lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions)
+    return pure(lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions))
 
 
 def carried_region(region):

@@ -21,13 +21,17 @@ summaries reduce each point's own edges in their order) and refuses
 random primitives (their draws are per block), transcendental and vector
 functions (numpy may take a vector or a scalar loop by an array's length
 and layout), functions applied by folds and maps, motion and watched
-points. Anything unexpected in a round — a value of another shape, an
+points; and sensor sources it cannot re-read safely (a callable of time
+not marked ``pure``, which may draw noise; an environment class of one's
+own). Anything unexpected in a round — a value of another shape, an
 error — discards the partial round and runs the whole medium as before:
 sensors are pure functions of place, time and point (``space.sensors``),
 so the readings taken meanwhile change nothing.
 """
 
 from __future__ import annotations
+
+import inspect
 
 import numpy as np
 
@@ -53,9 +57,42 @@ class _Unsupported(Exception):
     """A value or a round this module does not reproduce: run it whole."""
 
 
-def eligible(program, *, motion=None, watch=()) -> bool:
+def pure(fn):
+    """Mark a sensor source (a callable of positions and time) as a function
+    of place and time alone, so a reference run may re-read it."""
+    fn.pure = True
+    return fn
+
+
+def _pure_source(f) -> bool:
+    if f is None or not callable(f) or hasattr(f, "contains") or getattr(f, "pure", False):
+        return True
+    if getattr(f, "by_index", False):
+        return False
+    try:                           # a region of the positions alone, as the kernel keeps it
+        return len(inspect.signature(f).parameters) == 1
+    except (TypeError, ValueError):
+        return False
+
+
+def pure_environment(environment) -> bool:
+    """Whether re-reading ``environment`` changes nothing: every source a
+    constant, a region with ``contains``, a callable of the positions alone,
+    or one marked ``pure``. A callable of time may draw noise or count its
+    calls, and an environment class of one's own may read in any way."""
+    from ..space.sensors import Environment
+
+    if environment is None:
+        return True
+    if type(environment) is not Environment:
+        return False
+    return all(_pure_source(layer.value) and _pure_source(layer.region)
+               for layers in environment.layers.values() for layer in layers)
+
+
+def eligible(program, *, motion=None, watch=(), environment=None) -> bool:
     """Whether ``program`` may run incrementally (see the module's note)."""
-    if motion is not None or watch:
+    if motion is not None or watch or not pure_environment(environment):
         return False
     nodes = [program.main, *(d.body for d in program.defs)]
     while nodes:

@@ -160,7 +160,7 @@ def run(program, medium, *, rounds: int, environment=None, rng=None, motion=None
     trace.info["blocks"] = len(evaluator.blocks)
     # points whose inputs did not change keep their outputs (incremental.py)
     inc = Incremental(program, rng, evaluator) if incremental and eligible(
-        program, motion=motion, watch=watch) else None
+        program, motion=motion, watch=watch, environment=environment) else None
     for k in range(rounds):
         t = k * period
         if on_round is not None:

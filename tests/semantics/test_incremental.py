@@ -35,9 +35,9 @@ def _env(moves_at: int | None):
     if moves_at is None:
         env.set_region("sense", 1, lambda p: p[:, 0] < 1.5)
     else:
-        env.set_region("sense", 1, lambda p, t: (p[:, 0] < 1.5) if t < moves_at
-                       else (p[:, 0] > 6.5))
-    env.set_region("sense", 2, lambda p, t: p[:, 1] < 4 + (t > 12))
+        env.set_region("sense", 1, incremental.pure(
+            lambda p, t: (p[:, 0] < 1.5) if t < moves_at else (p[:, 0] > 6.5)))
+    env.set_region("sense", 2, incremental.pure(lambda p, t: p[:, 1] < 4 + (t > 12)))
     return env
 
 
@@ -131,3 +131,25 @@ def test_errors_are_those_of_the_whole_round():
 def test_programs_outside_the_exact_set_run_whole(src):
     assert not incremental.eligible(parse(src))
     assert incremental.eligible(parse(PROGRAMS["branches"]))
+
+
+def test_sources_that_may_not_be_re_read_run_whole():
+    """A callable of time may draw noise or count its calls: not re-read."""
+    calls = []
+
+    def counting(p, t):
+        calls.append(t)
+        return p[:, 0] < 1.5
+    env = Environment().set_region("sense", 1, counting)
+    assert not incremental.pure_environment(env)
+    assert not incremental.eligible(parse(PROGRAMS["distance-to"]), environment=env)
+    pts = np.random.default_rng(3).uniform(0, 8, (60, 2))
+    reference.run(parse(PROGRAMS["distance-to"]), TinyMedium(pts, 2.0), rounds=12,
+                  environment=env)
+    assert len(calls) == 12                       # one reading a round, as ever
+    assert incremental.pure_environment(Environment().set("sense", 1.0, 1))
+    assert incremental.pure_environment(_env(9)) and incremental.pure_environment(None)
+
+    class Mine(Environment):
+        pass
+    assert not incremental.pure_environment(Mine())
