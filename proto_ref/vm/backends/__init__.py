@@ -12,7 +12,7 @@ of them; they differ only in how a round is executed, never in its result:
 * ``numba``  — ``fused`` with each min/max/any/all summary's edge work
   compiled by numba into one loop (``jit.py``; the optional extra
   ``pip install 'proto-ref[fast]'``);
-* ``auto``   — ``numba`` on batches of at least 2^15 edges where numba is
+* ``auto``   — ``numba`` on batches of at least 2^13 edges where numba is
   installed (kernels compiled on first use), else ``fused``; the
   interpreter where a trace is asked for.
 

@@ -431,7 +431,12 @@ class AutoMachine(JitMachine):
     batches of at least ``min_edges`` edges (below, the fused numpy code)."""
 
     backend = "auto"
-    min_edges = 1 << 15   # 10^3 devices (about 16,000 edges) run faster on fused numpy
+    # Once compiled (numba's cache is on disk: a later process loads the
+    # kernels), the kernels beat the fused numpy code from a few hundred
+    # devices (distance-to, VM per round: 300 devices 40 vs 58 us... 10^3
+    # 0.39 vs 0.55 ms); below about 500 devices a run is too short to pay a
+    # first compilation (about 1.4 CPU s for distance-to's four kernels).
+    min_edges = 1 << 13
     compile_at_load = False
 
 
