@@ -51,6 +51,7 @@ EXACT = frozenset({
     "len", "elt", "1st", "2nd", "3rd", "nul-tup", "slice", "find", "position", "assoc",
 })
 _KINDS = frozenset({"sensor", "actuator", "measure", "summary", "time"})
+WHOLE_ABOVE = 0.65     # share of the edges dirty above which a round runs whole
 
 
 class _Unsupported(Exception):
@@ -250,7 +251,10 @@ class _RowsEvaluator(Evaluator):
         if args or self._fn_depth or mask is None:
             return super()._measure(node, p, args, mask, path)
         valid = self._presence(path_key(path), mask)
-        return Field(take(self.edge_measure(p), self.edges), valid)
+        value = self._measures.get(p.name)      # emptied by each new batch's hood
+        if value is None:
+            value = self._measures[p.name] = take(self.edge_measure(p), self.edges)
+        return Field(value, valid)
 
 
 class RowsHood:
@@ -371,7 +375,10 @@ class Incremental:
         try:
             dirty = self._dirty(medium, hood, t, environment)
             rows = np.flatnonzero(dirty)
-            if rows.size == hood.n:
+            indptr = np.asarray(hood.indptr)
+            if (indptr[rows + 1] - indptr[rows]).sum() > WHOLE_ABOVE * hood.n_edges:
+                # gathering the batch costs about half of evaluating it: past
+                # this share of the edges the whole medium is cheaper
                 return None
             out = self._run(rows, medium, hood, t, dt, environment)
         except _Unsupported:
@@ -411,7 +418,7 @@ class Incremental:
         if 8 * total > observers.size:
             # many: one pass of booleans over every edge is cheaper
             indptr = np.asarray(hood.indptr)
-            heard = self.exported[hood.dst]
+            heard = np.take(self.exported, hood.dst)
             nonempty = indptr[1:] > indptr[:-1]
             out = np.zeros(hood.n, dtype=bool)
             out[nonempty] = np.logical_or.reduceat(heard, indptr[:-1][nonempty])
