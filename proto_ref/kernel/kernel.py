@@ -204,7 +204,9 @@ class Kernel:
         self.clocks = Clocks(n, p.clock, self.rng)
         self.graph = CommGraph(p.comm, self.radius, manifold, self.rng)
         self.localiser = Localiser(p.localisation, self.radius, self.rng)
-        self.table = NeighbourTable(n, p.neighbours.capacity, self.dim)
+        # (a blackboard's table is never written: only the own slots)
+        self.table = NeighbourTable(n, p.neighbours.capacity, self.dim,
+                                    width=1 if p.neighbours.discovery == "blackboard" else None)
         self.blackboard = p.neighbours.discovery == "blackboard"
         self.topologies = TopologyCache()   # batch edge structure between rounds
         self._topo_by_rows: dict = {}       # id(rows) -> (rows, version, topology, key)

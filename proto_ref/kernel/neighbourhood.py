@@ -59,7 +59,7 @@ class NeighbourTable:
 
     BITS = 52   # validity bits per record column (exact in a float64)
 
-    def __init__(self, n: int, capacity: float, dim: int):
+    def __init__(self, n: int, capacity: float, dim: int, width=None):
         self.n = n
         self.capacity = capacity
         self.dim = dim
@@ -74,7 +74,8 @@ class NeighbourTable:
         self.soonest = np.full(n, np.inf)
         # (rows start as wide as a bounded table's capacity within reason: a
         # widening moves every slot)
-        self.width = W = 1 + int(min(capacity, 32))
+        # (``width`` 1: only the own slots, as a table never written needs)
+        self.width = W = 1 + int(min(capacity, 32)) if width is None else int(width)
         self.shapes: dict = {}
         self.fields = {"expires": 0, "stamp": 1, "weight": 2, "vec": slice(3, 3 + dim)}
         self.keys: dict = {}       # export key -> (first column, width, bit column, bit)

@@ -270,10 +270,19 @@ def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.nd
     if not lossy or n_links == 0:
         return ok
     p_reach = graph.reach_probability(d)
+    single = int(packets.min(initial=1)) >= kmax
     for k in range(kmax):  # per packet index (a handful), vectorised over links
-        has = packets[q] > k
-        tx_ok = rng.random(len(senders)) >= comm.tx_loss
+        # (every draw is made whatever its use: the random stream is the same)
+        tx_draw = rng.random(len(senders))
         rx_ok = rng.random(n_links) >= comm.rx_loss
-        reach = rng.random(n_links) < p_reach
-        ok &= ~has | (tx_ok[q] & rx_ok & reach)
+        reach = rng.random(n_links)
+        # a draw in [0, 1) never fails a certain step: those are not compared
+        if comm.tx_loss > 0:
+            rx_ok &= (tx_draw >= comm.tx_loss)[q]
+        if not (np.isscalar(p_reach) and p_reach >= 1.0):
+            rx_ok &= reach < p_reach
+        if single:   # every message has this packet
+            ok &= rx_ok
+        else:
+            ok &= (packets[q] <= k) | rx_ok
     return ok

@@ -19,9 +19,10 @@ RADIUS = 1.0
 class TableMachine(RuleBasedStateMachine):
     """Adds (messages), removals (kills), moves (pruning), losses and timeouts."""
 
-    @initialize(capacity=st.sampled_from([1, 2, 3, math.inf]), timeout=st.sampled_from([0.5, 1.0, 2.0]))
-    def setup(self, capacity, timeout):
-        self.table = NeighbourTable(N, capacity, 2)
+    @initialize(capacity=st.sampled_from([1, 2, 3, math.inf]), timeout=st.sampled_from([0.5, 1.0, 2.0]),
+                width=st.sampled_from([None, 1, 2]))
+    def setup(self, capacity, timeout, width):
+        self.table = NeighbourTable(N, capacity, 2, width=width)   # any width to start
         self.capacity, self.timeout = capacity, timeout
         self.model = {r: {} for r in range(N)}   # receiver -> sender -> (expires, stamp, value)
         self.t = 0.0
