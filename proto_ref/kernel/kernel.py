@@ -715,8 +715,10 @@ class Kernel:
                 a, b = graph.link_ends(link[0])
                 return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
 
-            vec = loc.measure_links(lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
-                                    len(q), None if link is None else (link[0], link[1], all_true))
+            def vec(out):   # measured into the table's records, in link order
+                loc.measure_links(lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
+                                  len(q), None if link is None else (link[0], link[1], all_true),
+                                  out=out)
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it (per
         # sender, then to its messages).

@@ -87,7 +87,9 @@ class NeighbourTable:
         self.slot_link = np.full(n * W, -1, dtype=np.int64)
         self.sender = np.full(n * W, -1, dtype=np.int64)
         self.sender[np.arange(n) * W] = np.arange(n)
-        self.record = _aligned((n * W, 3 + dim))
+        # columns in use; the rest of a 64-byte row waits for exports' columns
+        self._used = 3 + dim
+        self.record = _aligned((n * W, -(-self._used // 8) * 8))
         self.record[:, 0] = np.inf
 
     # ---- reading
@@ -237,7 +239,8 @@ class NeighbourTable:
         ``via``: ``stamp``, ``expires``, ``weight`` and the payload are over
         the senders' rows instead, message ``i`` carrying row ``via[i]`` (what
         a broadcast sends is the sender's, whoever hears it); ``vec`` is over
-        messages. ``links`` as for ``lookup``. Returns the mask of messages
+        messages, or a function writing them into the (m, dim) array it is
+        given. ``links`` as for ``lookup``. Returns the mask of messages
         stored.
         """
         receiver = np.asarray(receiver, dtype=np.int64)
@@ -259,7 +262,10 @@ class NeighbourTable:
             rank[order] = np.arange(len(new)) - first
             admit[new] = rank < self.capacity - self.count[r]
         rec = self._records(expires, stamp, weight, payload, via)
-        rec[:, self.fields["vec"]] = vec
+        if callable(vec):   # measured straight into the records
+            vec(rec[:, self.fields["vec"]])
+        else:
+            rec[:, self.fields["vec"]] = vec
         # (a refresh may shorten a timeout: the bounds follow every message)
         exp = rec[:, 0]
         early = np.take(self.soonest, receiver) > exp
@@ -282,7 +288,7 @@ class NeighbourTable:
         if new:
             self._add_keys(new)
         rows = len(stamp)
-        out = np.zeros((rows, self.record.shape[1]))
+        out = np.zeros((rows, self.record.shape[1]))   # (spare columns: zero)
         out[:, 0] = expires
         out[:, 1] = stamp
         out[:, 2] = weight
@@ -298,12 +304,15 @@ class NeighbourTable:
                 bits[bc] = v * float(1 << bit)
         for bc, b in bits.items():
             out[:, bc] = b
-        return out if via is None else np.take(out, via, axis=0)
+        if via is None:
+            return out
+        return np.take(_rows(out), via).view(np.float64).reshape(len(via), -1)
 
     def _add_keys(self, new: list) -> None:
         """Columns for new exports ``(key, width)`` (zero and invalid in every
         slot so far): the record widened once for all of them."""
-        c0 = c = self.record.shape[1]
+        c0 = self.record.shape[1]
+        c = self._used
         for key, w in new:
             i = len(self.keys)
             if i % self.BITS == 0:     # a fresh validity column
@@ -311,9 +320,11 @@ class NeighbourTable:
                 c += 1
             self.keys[key] = (c, w, self._bit_cols[i // self.BITS], i % self.BITS)
             c += w
-        wider = _aligned((self.record.shape[0], c))
-        wider[:, :c0] = self.record
-        self.record = wider
+        self._used = c
+        if c > c0:   # (whole cache lines: rows of a multiple of 8 numbers)
+            wider = _aligned((self.record.shape[0], -(-c // 8) * 8))
+            wider[:, :c0] = self.record
+            self.record = wider
 
     def _touch(self, rows: np.ndarray) -> None:
         self.epoch += 1
@@ -328,21 +339,33 @@ class NeighbourTable:
         if need > self.width:
             self._grow(need)
         W = self.width
+        n = self.n
         old = _runs(rows * W, old_len)
-        senders = np.concatenate([self.sender[old], sender])
-        # one sort of (row, sender) keys (unique: the own entry's sender is its row)
-        key = np.concatenate([np.repeat(np.arange(len(rows)), old_len), at_new])
-        key *= self.n + 1
-        key += senders
-        order = np.argsort(key)
+        old_sender = self.sender[old]
+        old_links = self.slot_link[old]
+        # (row, sender) keys, unique (the own entry's sender is its row); the
+        # old entries are in key order already: the new ones are sorted and
+        # merged in, not the whole rows sorted again
+        row_of_old = np.repeat(np.arange(len(rows)), old_len)
+        ko = row_of_old * (n + 1) + old_sender
+        kn = at_new * (n + 1) + sender
+        on = np.argsort(kn)
         new_len = old_len + added
         dest = _runs(rows * W, new_len)
-        _rows(self.record)[dest] = np.take(
-            _rows(np.concatenate([self.record[old], rec])), order)
-        self.sender[dest] = np.take(senders, order)
-        self._bind(dest, np.take(np.concatenate([self.slot_link[old], link_ids]), order))
-        own = self.sender[dest] == np.repeat(rows, new_len)
-        self.self_pos[rows] = dest[own] - rows * W
+        at = np.searchsorted(ko, kn[on])
+        at += np.arange(len(on))
+        is_new = np.zeros(len(dest), dtype=bool)
+        is_new[at] = True
+        d_new, d_old = dest[at], dest[~is_new]
+        rec_rows = _rows(self.record)
+        rec_rows[d_old] = rec_rows[old]          # (read before written: rows shift right)
+        rec_rows[d_new] = np.take(_rows(rec), on)
+        self.sender[d_old] = old_sender
+        self.sender[d_new] = sender[on]
+        self._bind(d_old, old_links)
+        self._bind(d_new, link_ids[on])
+        own = old_sender == rows[row_of_old]
+        self.self_pos[rows] = d_old[own] - rows * W
         self.count[rows] += added
         self._touch(rows)
 
@@ -442,6 +465,13 @@ def _group(ids: np.ndarray, n: int):
     return rows, counts, inverse.reshape(-1)
 
 
+def _into(out, values: np.ndarray) -> np.ndarray:
+    if out is None:
+        return values
+    out[...] = values
+    return out
+
+
 def _rows(a: np.ndarray) -> np.ndarray:
     """A contiguous 2-D array as a 1-D array of its rows (one item a row):
     numpy moves whole items by index faster than rows of a 2-D index."""
@@ -513,31 +543,33 @@ class Localiser:
             return true_vec.copy()
         return self._range_bearing(true_vec)
 
-    def measure_links(self, true_of, m: int, links=None) -> np.ndarray:
+    def measure_links(self, true_of, m: int, links=None, out=None) -> np.ndarray:
         """``measure(true_of())`` for ``m`` links (the same draws, the same
         values). ``links = (token, ids, all_true)``: the links' ids in a
         link graph named by ``token`` and ``all_true()`` the true vectors of
         all its links; a static graph's ranges and directions are then
-        computed once, and each message costs only its noise."""
+        computed once, and each message costs only its noise. ``out``: an
+        (m, dim) array to write them in (returned)."""
         l = self.loc
         plain = (links is None or m == 0 or l.coordinates != "relative"
                  or (l.range_error <= 0 and l.bearing_error_deg <= 0))
         if plain:
-            return self.measure(true_of())
+            return _into(out, self.measure(true_of()))
         token, ids, all_true = links
         memo = getattr(self, "_geometry", None)
         if memo is None or memo[0] is not token:
             memo = self._geometry = (token, self._geometry_of(all_true()))
         r, sd, ux, uy = memo[1]
         if ux is None:
-            return self.measure(true_of())
+            return _into(out, self.measure(true_of()))
         # the expressions of ``_range_bearing``, term for term, in place
         z = self.rng.normal(0.0, 1.0, m)
         z *= np.take(sd, ids)
         z += np.take(r, ids)          # r + z * sd (a sum is the same either way round)
         r2 = np.maximum(np.abs(z, out=z), 1e-3 * self.comm_range, out=z)
         ux, uy = np.take(ux, ids), np.take(uy, ids)
-        out = np.empty((m, 2))
+        if out is None:
+            out = np.empty((m, 2))
         theta = math.radians(l.bearing_error_deg)
         if theta > 0:
             a = self.rng.normal(0.0, theta, m)
