@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundOutput
-from .store import same_bits
+from .store import _copy_into, same_bits
 from .topology import KernelHood, _build
 
 
@@ -109,7 +109,7 @@ class Overwritten:
                 mine = self.blocks[key] = np.zeros_like(block)
                 self.valid[key] = np.zeros(block.shape[0], dtype=bool)
             if block.shape[1]:
-                mine[send] = block[send]
+                _copy_into(mine, block, send)
             self.valid[key][send] = board.valid[key][send]
         self.stamp[send] = stamps[send]
         self.when[send] = t
@@ -257,6 +257,12 @@ class Group:
 
     def __len__(self) -> int:
         return len(self.segments)
+
+    def full(self, limit: int) -> bool:
+        """Whether another segment like the last would take the group past
+        ``limit`` edges (it is then run before this instant's broadcasts,
+        which it would otherwise have to keep rows for)."""
+        return bool(self.segments) and self.edges + self.segments[-1].n_edges > limit
 
     def has_any(self, rows) -> bool:
         return bool(len(self.segments)) and bool(self.member[rows].any())

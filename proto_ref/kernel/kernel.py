@@ -40,7 +40,7 @@ from .neighbourhood import Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, same_bits, width
-from .topology import Topology, TopologyCache, _build
+from .topology import BLOCK_EDGES, Topology, TopologyCache, _build
 from .timing import RoundTiming
 
 # Sensors every platform answers (geometry and identity of the kernel).
@@ -309,7 +309,7 @@ class Kernel:
         send = self.clocks.due_send(t)
         if len(send):
             g = self.group
-            if g.has_any(send):
+            if g.has_any(send) or g.full(BLOCK_EDGES):
                 self.flush()
             elif len(g) and self.blackboard:
                 # the waiting segments read the board as it is now (grouping.Overwritten)

@@ -103,6 +103,15 @@ class _Spans:
 spans = _Spans()
 
 
+def _copy_into(dst: np.ndarray, src: np.ndarray, idx) -> None:
+    """``dst[idx] = src[idx]`` of two (n, w) blocks; one column by its 1-D view
+    (a 2-D row index of a one-column block costs twice as much)."""
+    if dst.shape[1] == 1:
+        dst[:, 0][idx] = src[:, 0][idx]
+    else:
+        dst[idx] = src[idx]
+
+
 class SlotStore:
     """Values by key over a fixed set of rows, each with a validity mask.
 
@@ -127,7 +136,8 @@ class SlotStore:
         idx = rows if sl is None else sl
         block = self.blocks[key]
         if self.shapes[key] is None:   # a scalar: one column, copied straight out
-            return block[idx, 0].copy(), self.valid[key][idx].copy()
+            col = block[:, 0][idx]
+            return (col.copy() if sl is not None else col), self.valid[key][idx].copy()
         rows_block = block[rows] if sl is None else np.array(block[sl])   # a copy either way
         return unflatten(rows_block, self.shapes[key]), self.valid[key][idx].copy()
 
@@ -152,7 +162,7 @@ class SlotStore:
         if every:
             idx = rows if sl is None else sl
             if shape is None:
-                block[idx, 0] = value
+                block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
             elif block.shape[1]:
                 block[idx] = flatten(value, m)
             self.valid[key][idx] = True
@@ -177,7 +187,7 @@ class SlotStore:
         ok = other.valid[key][idx]
         if self.blocks[key].shape[1]:
             if ok.all():
-                self.blocks[key][idx] = other.blocks[key][idx]
+                _copy_into(self.blocks[key], other.blocks[key], idx)
             else:   # only the valid rows' values are stored (write's rule)
                 sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
                 self.blocks[key][sel] = other.blocks[key][sel]
