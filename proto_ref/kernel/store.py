@@ -42,6 +42,42 @@ def flatten(value, n: int) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
+def _columns(value, n: int):
+    """A runtime value's columns as ``flatten`` orders them (1-D of ``n`` rows or
+    0-d), or None when one is neither (``flatten`` then says what is wrong)."""
+    cols = []
+
+    def walk(v):
+        if isinstance(v, tuple):
+            for x in v:
+                walk(x)
+        else:
+            cols.append(np.asarray(v, dtype=np.float64))
+
+    walk(value)
+    for c in cols:
+        if c.ndim > 1 or (c.ndim == 1 and c.shape[0] != n):
+            return None
+    return cols
+
+
+def _gather_value(block: np.ndarray, idx, shape):
+    """``unflatten(block[idx], shape)`` by one 1-D gather per column (fresh,
+    contiguous columns; a slice is copied)."""
+    pos = 0
+    copy = isinstance(idx, slice)
+
+    def build(s):
+        nonlocal pos
+        if s is None:
+            col = block[:, pos][idx]
+            pos += 1
+            return col.copy() if copy else col
+        return tuple(build(x) for x in s)
+
+    return build(shape)
+
+
 def unflatten(block: np.ndarray, shape):
     """Inverse of ``flatten``: columns back into a (nested) runtime value."""
     pos = 0
@@ -138,8 +174,7 @@ class SlotStore:
         if self.shapes[key] is None:   # a scalar: one column, copied straight out
             col = block[:, 0][idx]
             return (col.copy() if sl is not None else col), self.valid[key][idx].copy()
-        rows_block = block[rows] if sl is None else np.array(block[sl])   # a copy either way
-        return unflatten(rows_block, self.shapes[key]), self.valid[key][idx].copy()
+        return _gather_value(block, idx, self.shapes[key]), self.valid[key][idx].copy()
 
     def write(self, key, rows: np.ndarray, value, mask=None):
         """Store ``value`` (over ``rows``) where ``mask``; rows outside mask become invalid."""
@@ -164,12 +199,22 @@ class SlotStore:
             if shape is None:
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
             elif block.shape[1]:
-                block[idx] = flatten(value, m)
+                cols = _columns(value, m)
+                if cols is None:
+                    block[idx] = flatten(value, m)
+                else:
+                    for c, col in enumerate(cols):
+                        block[:, c][idx] = col
             self.valid[key][idx] = True
             return
         sel = rows[mask]
         if block.shape[1]:
-            block[sel] = flatten(value, m)[mask]
+            cols = _columns(value, m)
+            if cols is None:
+                block[sel] = flatten(value, m)[mask]
+            else:
+                for c, col in enumerate(cols):
+                    block[:, c][sel] = col[mask] if col.ndim else col
         self.valid[key][rows if sl is None else sl] = mask
 
     def copy_rows(self, other: "SlotStore", key, rows: np.ndarray) -> None:
