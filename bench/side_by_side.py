@@ -348,7 +348,10 @@ def main(argv=None) -> int:
                          "backend this install runs; see proto_ref.vm.backends)")
     ap.add_argument("--json", default=None, help="write the rows and the machine here")
     args = ap.parse_args(argv)
+    from proto_ref.kernel.allocator import keep_freed_memory
     from proto_ref.vm.backends import available, check
+
+    keep_freed_memory()   # as the kernel does: every row, numpy's too, with one allocator
 
     backends = tuple(check(b) for b in (args.backend or available()))
     rows: list = []

@@ -192,7 +192,10 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
                  period=None, updates=None, trace=None, trace_out=None, watch=(),
                  backend=None) -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
+    from .allocator import keep_freed_memory
     from .faults import Schedule
+
+    keep_freed_memory()   # edge-sized temporaries from the heap, not fresh mappings
 
     n_total = len(np.asarray(medium.positions)) + Schedule(faults).added
     if trace is not None and executor is not None:
