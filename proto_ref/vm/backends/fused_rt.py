@@ -47,7 +47,7 @@ def hood_info(m, hood) -> HoodInfo:
     hit = memo.get(key)
     if hit is not None and hit.indptr is hood.indptr and hit.is_self is hood.is_self:
         return hit
-    if len(memo) >= 64:
+    if len(memo) >= 1024:     # (a batch of 10^6 devices runs in about 60 blocks)
         memo.clear()
     info = memo[key] = HoodInfo(hood)
     return info
@@ -92,7 +92,7 @@ def literal(m, k, c, n):
     memo = m._literals
     v = memo.get((k, n))
     if v is None:
-        if len(memo) >= 256:
+        if len(memo) >= 4096:    # (literals of every block of a large batch)
             memo.clear()
         v = memo[(k, n)] = _freeze(constant(c, n))
     return v
@@ -299,7 +299,7 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
         hit = m._invariants.get(key)
         if hit is not None:
             return hit[1]
-        if len(m._invariants) >= 256:
+        if len(m._invariants) >= 1024:
             m._invariants.clear()
         value = _fold(ufunc, np.empty(e), args)
         value.flags.writeable = False
