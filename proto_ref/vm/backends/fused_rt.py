@@ -41,15 +41,26 @@ class HoodInfo:
         # a read-only array would be another type to numba, compiled again)
 
 
+# what the fused machine's memos may hold: about 2^25 edges' (or rows')
+# worth of arrays each (twice a batch of 10^6 devices)
+_MEMO_EDGES = 1 << 25
+
+
 def hood_info(m, hood) -> HoodInfo:
     memo = m.__dict__.setdefault("_hood_memo", {})
     key = (id(hood.indptr), id(hood.is_self))
     hit = memo.get(key)
     if hit is not None and hit.indptr is hood.indptr and hit.is_self is hood.is_self:
         return hit
-    if len(memo) >= 1024:     # (a batch of 10^6 devices runs in about 60 blocks)
+    # bounded by the edges held, not the count: a batch of 10^6 devices runs
+    # in about 60 blocks, each its own structure; an asynchronous platform's
+    # batches rarely recur
+    held = m.__dict__.get("_hood_edges", 0)
+    if held > _MEMO_EDGES:
         memo.clear()
+        held = 0
     info = memo[key] = HoodInfo(hood)
+    m._hood_edges = held + info.is_self.shape[0]
     return info
 
 
@@ -92,9 +103,12 @@ def literal(m, k, c, n):
     memo = m._literals
     v = memo.get((k, n))
     if v is None:
-        if len(memo) >= 4096:    # (literals of every block of a large batch)
+        held = m.__dict__.get("_literal_rows", 0)
+        if held > _MEMO_EDGES:      # (bounded by rows: every block's size has its own)
             memo.clear()
+            held = 0
         v = memo[(k, n)] = _freeze(constant(c, n))
+        m._literal_rows = held + n
     return v
 
 
@@ -299,8 +313,11 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
         hit = m._invariants.get(key)
         if hit is not None:
             return hit[1]
-        if len(m._invariants) >= 1024:
+        held = m.__dict__.get("_invariant_edges", 0)
+        if held > _MEMO_EDGES:
             m._invariants.clear()
+            held = 0
+        m._invariant_edges = held + e
         value = _fold(ufunc, np.empty(e), args)
         value.flags.writeable = False
         m._invariants[key] = (args, value)     # the operands held: their ids stay theirs
