@@ -177,6 +177,8 @@ class NeighbourTable:
         cache = self._link_cache(links)
         ids = links[1]
         cand = np.take(cache, ids)
+        if len(cand) and cand.min() >= 0:   # every one known (the common case)
+            return cand
         miss = np.flatnonzero(cand < 0)
         if len(miss):   # new, or stored before this graph: searched, then kept
             found = self._search(receiver[miss], sender[miss])
