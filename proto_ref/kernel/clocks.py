@@ -55,15 +55,15 @@ class Clocks:
         self._unit_rate = True    # every internal clock at rate 1
         self._all_running = False
 
-    def _set_fire(self, idx, t) -> None:
+    def _set_fire(self, idx, t, ordered: bool = False) -> None:
         self._fire_at[idx] = t
         if self._fires is not None:
-            self._fires.push(idx, t)
+            self._fires.push(idx, t, ordered)
 
-    def _set_send(self, idx, t) -> None:
+    def _set_send(self, idx, t, ordered: bool = False) -> None:
         self._send_at[idx] = t
         if self._sends is not None:
-            self._sends.push(idx, t)
+            self._sends.push(idx, t, ordered)
 
     def _refresh(self, idx=None) -> None:
         if idx is None:
@@ -183,13 +183,17 @@ class Clocks:
             due &= self.running[idx]
         if not due.all():
             nxt = np.where(due, nxt, np.inf)
-        self._set_fire(idx, self.snap(nxt))
-        self._set_send(idx, self.snap(send))
+        # (rows the agenda handed out are ascending: not checked again)
+        ordered = self._fires is not None and idx is self._fires.last
+        self._set_fire(idx, self.snap(nxt), ordered)
+        self._set_send(idx, self.snap(send), ordered)
         return dt, first
 
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf
         self._send_at[idx] = np.inf   # (no instant to keep in the agenda)
+        if self._sends is not None:
+            self._sends.touch()
 
 
 class Agenda:
@@ -207,21 +211,33 @@ class Agenda:
         self.n = n
         self.at: dict = {}       # instant -> list of row arrays (each ascending)
         self.heap: list = []
+        # ``current`` changes only through ``push`` and ``touch``: an instant
+        # checked since is not checked again
+        self.gen = 0
+        self.checked: dict = {}  # instant -> gen it was checked at
+        self.last = None         # the rows ``due`` returned last (ascending)
 
-    def push(self, idx, times) -> None:
+    def touch(self) -> None:
+        """``current`` was changed without a push (times set to inf)."""
+        self.gen += 1
+
+    def push(self, idx, times, ordered: bool = False) -> None:
+        """Rows ``idx`` are now due at ``times`` (``ordered``: ``idx`` is known
+        ascending and distinct)."""
+        self.gen += 1
         if isinstance(idx, slice):
             idx = np.arange(idx.start, idx.stop)
         times = np.asarray(times, dtype=float)
         if times.ndim == 0:
             if math.isfinite(float(times)) and len(idx):
-                self._add(float(times), idx)
+                self._add(float(times), idx, ordered)
             return
         if not times.size:
             return
         lo, hi = float(times.min()), float(times.max())
         if lo == hi:
             if math.isfinite(lo):
-                self._add(lo, idx)
+                self._add(lo, idx, ordered)
             return
         keep = np.isfinite(times)
         idx, times = idx[keep], times[keep]
@@ -229,11 +245,11 @@ class Agenda:
         values, start = np.unique(times[order], return_index=True)
         bounds = list(start) + [len(order)]
         for k, v in enumerate(values):
-            self._add(float(v), idx[order[bounds[k]:bounds[k + 1]]])
+            self._add(float(v), idx[order[bounds[k]:bounds[k + 1]]], ordered)
 
-    def _add(self, t: float, rows) -> None:
+    def _add(self, t: float, rows, ordered: bool = False) -> None:
         rows = np.asarray(rows, dtype=np.int64)
-        if rows.shape[0] > 1 and not bool((rows[1:] > rows[:-1]).all()):
+        if not ordered and rows.shape[0] > 1 and not bool((rows[1:] > rows[:-1]).all()):
             rows = np.unique(rows)   # (fault devices in any order)
         got = self.at.get(t)
         if got is None:
@@ -244,6 +260,8 @@ class Agenda:
 
     def _valid(self, t: float, current) -> list:
         """The rows still due at instant ``t`` (its entries, stale rows dropped)."""
+        if self.checked.get(t) == self.gen:
+            return self.at[t]
         kept = []
         for rows in self.at[t]:
             ok = current[rows] == t
@@ -252,6 +270,7 @@ class Agenda:
             elif ok.any():
                 kept.append(rows[ok])
         self.at[t] = kept
+        self.checked[t] = self.gen
         return kept
 
     def first(self, current) -> float:
@@ -263,6 +282,7 @@ class Agenda:
                 return t
             heapq.heappop(heap)
             del self.at[t]
+            self.checked.pop(t, None)
         return math.inf
 
     def due(self, t: float, current) -> np.ndarray:
@@ -272,6 +292,8 @@ class Agenda:
             u = heapq.heappop(heap)
             got = self._valid(u, current)
             del self.at[u]
+            if not got:
+                self.checked.pop(u, None)
             if got:
                 parts.extend(got)
                 times.append((u, got))
@@ -280,9 +302,8 @@ class Agenda:
             heapq.heappush(heap, u)
         if not parts:
             return np.zeros(0, dtype=np.int64)
-        if len(parts) == 1:
-            return parts[0]
-        return np.unique(np.concatenate(parts))
+        self.last = parts[0] if len(parts) == 1 else np.unique(np.concatenate(parts))
+        return self.last
 
 
 def _index(idx):
