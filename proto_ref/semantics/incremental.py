@@ -253,7 +253,14 @@ class _RowsEvaluator(Evaluator):
         valid = self._presence(path_key(path), mask)
         value = self._measures.get(p.name)      # emptied by each new batch's hood
         if value is None:
-            value = self._measures[p.name] = take(self.edge_measure(p), self.edges)
+            whole, by_self = self.edge_measure(p)
+            if by_self is not None:
+                # one value on the self edges and one elsewhere (nbr-lag on a
+                # synchronous medium): written from is_self, not gathered
+                value = np.where(self._hood.is_self, by_self[0], by_self[1])
+            else:
+                value = take(whole, self.edges)
+            self._measures[p.name] = value
         return Field(value, valid)
 
 
@@ -489,10 +496,11 @@ class Incremental:
 
     def _edge_measure(self, p):
         """Measure ``p`` over all edges, computed block by block as the whole
-        medium's evaluation computes it."""
+        medium's evaluation computes it, and (self-edge value, other value)
+        when it takes only those two (by their bits), else None."""
         got = self._measures.get(p.name)
         if got is not None and got[0] is self.hood:
-            return got[1]
+            return got[1], got[2]
         from .reference import _concat, sub_hood
 
         parts = []
@@ -501,8 +509,25 @@ class Incremental:
                 h = sub_hood(self.hood, b0, b1)
                 parts.append(_fit_rows(p.impl(h), h.n_edges))
         value = _concat(parts)
-        self._measures[p.name] = (self.hood, value)
-        return value
+        by_self = _two_valued(value, np.asarray(self.hood.is_self, dtype=bool))
+        self._measures[p.name] = (self.hood, value, by_self)
+        return value, by_self
+
+
+def _two_valued(value, is_self: np.ndarray):
+    """(a, b) if ``value`` is ``a`` on every self edge and ``b`` on every
+    other edge, bit for bit (float64 scalars); else None."""
+    if not isinstance(value, np.ndarray) or value.dtype != np.float64 \
+            or value.shape != is_self.shape:
+        return None
+    bits = value.view(np.uint64)
+    out = []
+    for part, vals in ((is_self, value), (~is_self, value)):
+        b = bits[part]
+        if b.size and not (b == b[0]).all():
+            return None
+        out.append(vals[part][0] if b.size else np.float64(0.0))
+    return out[0], out[1]
 
 
 def _slice(v, b0: int, b1: int):
