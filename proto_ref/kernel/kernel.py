@@ -920,8 +920,19 @@ class Kernel:
             # (on the batch's records: what the two readings are gathered from)
             return sa == sb and self.table.same(key, other, board)
 
+        def rows(key):
+            """A blackboard's scalar export ``key`` as the board holds it, not
+            gathered: ``(column over devices, valid over devices, index)``,
+            the neighbour of each edge being ``column[index]`` (the self edge
+            excepted: an evaluator uses its own value there); None where
+            there is no such column (not posted yet, a tuple, tables)."""
+            if not self.blackboard or key not in board.blocks or board.shapes[key] is not None:
+                return None
+            return board.blocks[key][:, 0], board.valid[key], topo.dst
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
+        received.rows = rows
         return received
 
     def _board_topo(self, rows) -> Topology:

@@ -24,8 +24,9 @@ OTHERS = [b for b in available() if b != "interp"]
 TWICE = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
 
 
-def _counting(monkeypatch):
-    """Count the gathers of every export slot the kernel's readers serve."""
+def _counting(monkeypatch, lend=True):
+    """Count the gathers of every export slot the kernel's readers serve
+    (``lend``: lend the blackboard to compiled kernels, ``received.rows``)."""
     from proto_ref.kernel.kernel import Kernel
 
     calls: dict = {}
@@ -39,6 +40,7 @@ def _counting(monkeypatch):
             return received(key)
         counted.fresh = received.fresh
         counted.same = received.same
+        counted.rows = received.rows if lend else (lambda key: None)
         return counted
     monkeypatch.setattr(Kernel, "_reader", reader)
     return calls
@@ -46,7 +48,7 @@ def _counting(monkeypatch):
 
 @pytest.mark.parametrize("backend", OTHERS)
 def test_second_nbr_of_a_value_is_not_gathered(monkeypatch, backend):
-    calls = _counting(monkeypatch)
+    calls = _counting(monkeypatch, lend=False)
     medium = make_medium(40, 2)
 
     def run(b):
@@ -61,7 +63,7 @@ def test_second_nbr_of_a_value_is_not_gathered(monkeypatch, backend):
     slots = sorted(interp)
     assert len(slots) == 2 and interp[slots[0]] == interp[slots[1]] == 5
     # the first round hears nothing (no slot stored yet: both asked), then one gather
-    assert calls[slots[0]] == 5 and calls[slots[1]] == 1
+    assert calls[slots[0]] == 5 and calls[slots[1]] == 1, (calls, interp)
 
 
 @pytest.mark.parametrize("backend", OTHERS)
@@ -93,6 +95,7 @@ def _wrap(received, calls):
         calls[key] = calls.get(key, 0) + 1
         return received(key)
     counted.fresh, counted.same = received.fresh, received.same
+    counted.rows = lambda key: None      # (gathered: what this test counts)
     return counted
 
 
@@ -228,3 +231,39 @@ def test_invariants_and_first_steps_in_blocks(monkeypatch):
     assert m._invariants.keys() == kept.keys()
     assert all(m._invariants[key][1] is kept[key][1] for key in kept)
     assert m._pairs == {} and "partial=" in m.fused_source
+
+
+BOARD = [
+    TWICE,
+    # an nbr under a restriction: the board's validity has holes (pattern 3)
+    "(let ((x (rep t 0 (+ t (1st (coord)))))) (if (< (2nd (coord)) 0.5) "
+    "(tup (min-hood (+ (nbr x) (nbr-range))) (max-hood+ (< (nbr x) 0.7))) (tup 0 0)))",
+    # an nbr also used outside a kernel: gathered as before
+    "(let ((x (rep t 0 (+ t 1)))) (tup (min-hood+ (nbr x)) (sum-hood (nbr x))))",
+]
+
+
+@pytest.mark.skipif("numba" not in OTHERS, reason="numba not installed")
+@pytest.mark.parametrize("text", BOARD)
+def test_numba_kernels_read_the_board(monkeypatch, text):
+    """An nbr read only by compiled kernels is not gathered: the kernels read
+    the blackboard's column where they need a neighbour (``received.rows``);
+    the run is the interpreter's, and the board is read once the slot is on it."""
+    calls = _counting(monkeypatch)
+    medium = make_medium(40, 2)
+
+    def run(b):
+        return engine.run(parse(text), medium, rounds=5, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("numba"))
+    calls.clear()
+    run("interp")
+    interp = dict(calls)
+    calls.clear()
+    run("numba")
+    gathered = {k: calls.get(k, 0) for k in interp}
+    if "sum-hood" in text:
+        assert max(gathered.values()) == 5      # the summed nbr is gathered every round
+    else:
+        # (the first round: nothing on the board yet, every slot gathered)
+        assert sorted(gathered.values())[:2] == [1, 1]

@@ -127,11 +127,20 @@ class _Region:
         """The numba source of the region's kernel (``_kernel``) for fields whose
         validity arrays are ``present`` (a tuple of bools: a field whose every
         neighbour is present passes none, and its test is not compiled in)."""
-        params = (["indptr", "is_self"] + [f"f{j}" for j in range(len(self.fields))]
-                  + [f"k{j}" for j in range(len(self.fields)) if present[j]]
-                  + [f"l{j}" for j in range(len(self.locals))])
-        sig = ", ".join(["_I", "_B"] + ["_F"] * len(self.fields) + ["_B"] * sum(present)
-                        + ["_F"] * len(self.locals))
+        params, types_ = ["indptr", "is_self"], ["_I", "_B"]
+        for j, p in enumerate(present):
+            if p & 2:   # an nbr read from the board: column, index, own values
+                params += [f"c{j}", f"x{j}", f"o{j}"]
+                types_ += ["_F", "_I", "_F"]
+            else:
+                params.append(f"f{j}")
+                types_.append("_F")
+        for j, p in enumerate(present):
+            if p & 1:
+                params.append(f"k{j}")
+                types_.append("_B")
+        params += [f"l{j}" for j in range(len(self.locals))]
+        sig = ", ".join(types_ + ["_F"] * len(self.locals))
         lines = [f"@njit(_OUT({sig}), error_model='numpy', cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
                  "    n = indptr.shape[0] - 1",
@@ -151,7 +160,8 @@ class _Region:
         """(statements, value, test) of the per-edge expression at edge ``e``."""
         names = {}
         for j, v in enumerate(self.fields):
-            names[id(v)] = f"f{j}[{e}]"
+            names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[x{j}[{e}]])" if present[j] & 2
+                            else f"f{j}[{e}]")
         for j, v in enumerate(self.locals):
             names[id(v)] = f"l{j}[i]"
         body = []
@@ -159,7 +169,8 @@ class _Region:
             args = [names[id(a)] for a in node.args]
             body.append(f"t{tag}{k} = {_expr(node.info['p'].name, args)}")
             names[id(node.out)] = f"t{tag}{k}"
-        tests = [f"k{j}[{e}]" for j in range(len(self.fields)) if present[j]]
+        tests = [(f"(is_self[{e}] or k{j}[x{j}[{e}]])" if present[j] & 2 else f"k{j}[{e}]")
+                 for j in range(len(self.fields)) if present[j] & 1]
         if self.plus:
             tests.insert(0, f"not is_self[{e}]")
         return body, names[id(self.root.args[0])], " and ".join(tests) or "True"
@@ -269,13 +280,17 @@ def load_kernel(source: str):
     return fn
 
 
-def warm(fn, n_fields: int, n_valids: int, n_locals: int) -> None:
+def warm(fn, present: tuple, n_locals: int) -> None:
     """Call ``fn`` once on tiny arrays: its one signature is compiled (or
     loaded from the cache) when its module loads; this proves it runs."""
     indptr = np.zeros(2, dtype=np.int64)
     indptr[1] = 1
-    fn(indptr, np.ones(1, dtype=bool), *[np.zeros(1)] * n_fields,
-       *[np.ones(1, dtype=bool)] * n_valids, *[np.zeros(1)] * n_locals)
+    fields = []
+    for p in present:
+        fields += ([np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
+                   else [np.zeros(1)])
+    fn(indptr, np.ones(1, dtype=bool), *fields,
+       *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals)
 
 
 class _JitEmitter(F._Emitter):
@@ -297,6 +312,11 @@ class _JitEmitter(F._Emitter):
             region.interior.sort(key=self.nodes.index)
             self.regions[id(node)] = region
             self.absorbed.update(id(n) for n in region.interior)
+        # an nbr read only by kernels is not gathered: they read the board
+        inside = self.absorbed | set(self.regions)
+        self.board_nbrs = {id(n) for n in self.nodes if n.op == "nbr" and (users := [
+            u for u in self.nodes if any(a is n.out for a in u.args)]) and all(
+                id(u) in inside for u in users)}
 
     def _grow(self, region, v, producer):
         node = producer.get(id(v))
@@ -318,13 +338,18 @@ class _JitEmitter(F._Emitter):
     def node(self, node) -> None:
         if id(node) in self.absorbed:
             return
+        if id(node) in self.board_nbrs:
+            return self._board_nbr(node)
         region = self.regions.get(id(node))
         if region is None:
             return super().node(node)
         k = self.const(_Lazy(region), "k")
+        board = {id(v) for v in region.fields if id(v.node) in self.board_nbrs}
         if self.compile_now:
             k_obj = self.globals[k]
-            for present in {(False,) * len(region.fields), (True,) * len(region.fields)}:
+            on_board = tuple(2 if id(v) in board else 0 for v in region.fields)
+            for present in {(False,) * len(region.fields), (True,) * len(region.fields),
+                            on_board}:
                 k_obj.variant(present)
         fields = ", ".join(v.name for v in region.fields)
         locs = ", ".join(v.name for v in region.locals)
@@ -338,12 +363,30 @@ class _JitEmitter(F._Emitter):
         saved = {id(v): (v.lifted, v.ulifted) for v in region.locals}
         saved_indent = self.indent
         self.indent += "    "
+        for v in region.fields:
+            if id(v) in board:
+                o, nb = v.name, v.node
+                self.line(f"{o}, {o}_k = rt_gathered(M, inp, {nb.info['slot']}, "
+                          f"{nb.args[0].name}, {o}, {o}_k)")
         for n in region.interior:
             super().node(n)
         super().node(node)
         self.indent = saved_indent
         for v in region.locals:
             v.lifted, v.ulifted = saved[id(v)]
+
+
+    def _board_nbr(self, node) -> None:
+        o, slot, v = node.out.name, node.info["slot"], node.args[0].name
+        first = node.info.get("again")
+        tail = (f", {first.info['slot']}, {first.out.name}, {first.out.name}_k"
+                if first is not None else "")
+        self.line("if M.use_jit:")
+        self.line(f"    {o}, {o}_k = rt_nbr_board(M, inp, {slot}, {v}{tail})")
+        self.line("else:")
+        self.indent += "    "
+        super().node(node)
+        self.indent = self.indent[:-4]
 
 
 class _Lazy:
@@ -360,14 +403,68 @@ class _Lazy:
         fn = self.kernels.get(present)
         if fn is None:
             fn = self.kernels[present] = load_kernel(self.region.kernel_source(present))
-            warm(fn, self.n_fields, sum(present), self.n_locals)
+            warm(fn, present, self.n_locals)
         return fn
 
     def call(self, m, fields, valids, locals_):
-        present = tuple(k is not None for k in valids)
+        """The kernel for these operands: per field, its validity passed or
+        not (1), and whether it is an nbr read from the board (2, ``_Board``)."""
+        present, args, ks = [], [], []
+        for f, k in zip(fields, valids):
+            if type(f) is _Board:
+                present.append(2 | (f.valid is not None))
+                args += [f.column, f.index, f.own]
+                if f.valid is not None:
+                    ks.append(f.valid)
+            else:
+                present.append(int(k is not None))
+                args.append(f)
+                if k is not None:
+                    ks.append(np.ascontiguousarray(k, dtype=bool))
         info = m.hood_info
-        ks = [np.ascontiguousarray(k, dtype=bool) for k in valids if k is not None]
-        return self.variant(present)(info.indptr_i64, info.is_self_b, *fields, *ks, *locals_)
+        return self.variant(tuple(present))(info.indptr_i64, info.is_self_b, *args, *ks,
+                                            *locals_)
+
+
+class _Board:
+    """``(nbr value)`` not gathered: the neighbours' values stay in the board's
+    column (edge e reads ``column[index[e]]``, the self edge the device's own
+    ``own``), for a kernel to read where it needs them."""
+
+    __slots__ = ("column", "valid", "index", "own")
+
+    def __init__(self, column, valid, index, own):
+        self.column, self.valid, self.index, self.own = column, valid, index, own
+
+
+def _plain_col(v, n=None, dtype=rt._F64) -> bool:
+    return (type(v) is np.ndarray and v.dtype == dtype and v.ndim == 1
+            and v.flags.c_contiguous and (n is None or v.shape[0] == n))
+
+
+def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
+    """``(nbr value)`` for kernels only: a ``_Board`` (and no validity array:
+    it travels inside) where the driver lends its board (``received.rows``)
+    and the kernels will run; otherwise the field gathered, as ``rt.nbr`` (or
+    ``rt.nbr_again`` after an nbr of the same value, ``first``)."""
+    rows = getattr(inp.received, "rows", None)
+    got = rows(slot) if rows is not None and m.use_jit else None
+    if got is not None:
+        column, valid, index = got
+        if (_plain_col(column) and _plain_col(valid, column.shape[0], np.bool_)
+                and _plain_col(index, m.n_edges, np.int64) and _plain_col(value, m.n)):
+            m.exports[slot] = (value, m.mask)
+            return _Board(column, None if valid.all() else valid, index, value), None
+    if first is not None and type(first) is not _Board:
+        return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
+    return rt.nbr(m, inp, slot, value)
+
+
+def gathered(m, inp, slot, value, vals, valid):
+    """A field for the fused numpy code: a ``_Board`` gathered (as ``rt.nbr``)."""
+    if type(vals) is _Board:
+        return rt.nbr(m, inp, slot, value)
+    return vals, valid
 
 
 def _jit_ready(m, fields, locals_) -> bool:
@@ -376,6 +473,8 @@ def _jit_ready(m, fields, locals_) -> bool:
         return False
     e, n = m.n_edges, m.n
     for v in fields:
+        if type(v) is _Board:
+            continue    # (checked when made)
         if (type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (e,)
                 or not v.flags.c_contiguous):
             return False
@@ -413,7 +512,8 @@ class JitMachine(F.FusedMachine):
                                 "'proto-ref[fast]'", key="backend")
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
         if self._fn is not None:
-            self._fn.__globals__["rt_jit_ready"] = _jit_ready
+            self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
+                                        rt_gathered=gathered)
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)
