@@ -220,11 +220,22 @@ def _region_reader(spec: S.SensorSpec, period: float, frozen_at):
         return pure(carried_region(spec.region))
     if frozen_at is not None or not spec.moves():
         region = spec.region_at(frozen_at if frozen_at is not None else 0.0)
-        return lambda positions: region.contains(positions)
+        return _stated(lambda positions: region.contains(positions))
     # round k fires in [k·period, (k+1)·period) on every platform (the
     # reference at its start): the floor of t / period is the round; the
     # epsilon guards k·period / period rounding just below k
-    return pure(lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions))
+    return pure(_stated(
+        lambda positions, t: spec.region_at(t / period + 1e-6).contains(positions)))
+
+
+def _stated(fn):
+    """``fn`` with its signature stated: a reading asks for it every time
+    (``space.sensors`` tells sources of place from sources of place and
+    time by it), and working it out costs more than the region test."""
+    import inspect
+
+    fn.__signature__ = inspect.signature(fn)
+    return fn
 
 
 def carried_region(region):
