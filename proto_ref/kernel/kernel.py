@@ -209,7 +209,7 @@ class Kernel:
                                     width=1 if p.neighbours.discovery == "blackboard" else None)
         self.blackboard = p.neighbours.discovery == "blackboard"
         self.topologies = TopologyCache()   # batch edge structure between rounds
-        self._topo_by_rows: dict = {}       # id(rows) -> (rows, version, topology, key)
+        self._topo_by_rows: dict = {}       # id(rows) -> (rows, version, topology, batches)
         self.timing = RoundTiming(p.timing)   # exports, first dt, nbr-lag (timing.py)
         self.backoff = Backoff(n, p.comm.backoff_cap, p.comm.backoff)
         self.sizes = layout(p.name)
@@ -579,12 +579,14 @@ class Kernel:
         if (name in BODY_SENSED and name in p.devices.sensors
                 or not (name in ALWAYS_SENSED or p.has_sensor(name))
                 or name == "coord" and p.localisation.coordinates == "global"
-                or name in ("area", "density") and p.localisation.weights != "medium"
-                or not getattr(self.sensor_cache, "keeps", lambda *a: False)(name, args, rows)):
+                or name in ("area", "density") and p.localisation.weights != "medium"):
+            return None
+        read_kept = getattr(self.sensor_cache, "read_kept", None)   # (a test's stand-in: none)
+        if read_kept is None:
             return None
         weights = self.weights_now()
-        value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), parts)
-        return self._poked(name, args, rows, value)
+        value = read_kept(name, args, rows, (self.pos_version, weights), parts)
+        return None if value is None else self._poked(name, args, rows, value)
 
     def _poked(self, name: str, args: tuple, rows: np.ndarray, value):
         """A reading with the pokes (faults.Poke) of its sensor applied."""
@@ -944,14 +946,15 @@ class Kernel:
             return self._board_topology(rows)
         key = ("board", version)
         hit = self._topo_by_rows.get(id(rows))
+        # (the cache's batches dict is replaced whenever it drops what it kept)
         if hit is not None and hit[0] is rows and hit[1] == key \
-                and self.topologies.batches.get(hit[3]) is hit[2]:
+                and self.topologies.batches is hit[3]:
             return hit[2]
         topo = self.topologies.get(key, rows, lambda: self._board_topology(rows))
         if len(self._topo_by_rows) >= 64:
             self._topo_by_rows = {}
         # (the rows array is held, so its id is not reused while kept)
-        self._topo_by_rows[id(rows)] = (rows, key, topo, np.asarray(rows, np.int64).tobytes())
+        self._topo_by_rows[id(rows)] = (rows, key, topo, self.topologies.batches)
         return topo
 
     def _board_weights(self, topo: Topology) -> np.ndarray:

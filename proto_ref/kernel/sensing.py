@@ -72,6 +72,16 @@ class SensorCache:
         found = self._key(name, args, rows)
         if found is None:
             return compute()
+        return self._read(found, rows, version, compute)
+
+    def read_kept(self, name: str, args: tuple, rows: np.ndarray, version, compute):
+        """``read`` when the reading may be kept; None (nothing read) otherwise."""
+        found = self._key(name, args, rows)
+        if found is None:
+            return None
+        return self._read(found, rows, version, compute)
+
+    def _read(self, found, rows, version, compute):
         key, layers = found
         hit = self.kept.get(key)
         if hit is not None:
@@ -84,10 +94,6 @@ class SensorCache:
             self.kept = {}
         self.kept[key] = (np.array(rows, copy=True), layers, version, _copy(value))
         return value
-
-    def keeps(self, name: str, args: tuple, rows: np.ndarray) -> bool:
-        """Whether a reading of ``name`` with ``args`` on ``rows`` may be kept."""
-        return self._key(name, args, rows) is not None
 
     def _key(self, name: str, args: tuple, rows: np.ndarray):
         """(cache key, the sensor's sources) of a reading, or None when it may

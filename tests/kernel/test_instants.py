@@ -107,3 +107,21 @@ def test_a_blocked_batch_compares_its_slots_once(monkeypatch):
     alone = _run("ideal", program, faults=(), rounds=4)
     _same(shared, alone)
     assert 0 < per_batch < len(calls)
+
+
+def test_recurring_board_batches_are_found_by_identity(monkeypatch):
+    """The agenda hands a recurring batch the same rows array every round, so
+    its topology is found without hashing the rows (Kernel._board_topo)."""
+    from proto_ref.kernel import topology
+
+    monkeypatch.setattr(Clocks, "AGENDA_MIN", 0)
+    calls = []
+    inner = topology.TopologyCache.get
+
+    def get(self, *a, **kw):
+        calls.append(1)
+        return inner(self, *a, **kw)
+    monkeypatch.setattr(topology.TopologyCache, "get", get)
+    kept = _run("sim", faults=(), rounds=8)
+    instants = kept[4]["batches"]
+    assert 0 < len(calls) < instants / 3
