@@ -26,8 +26,10 @@ import numpy as np
 class Clocks:
     """Clocks of ``n`` device slots (slots beyond those started are idle)."""
 
-    # below this many devices a scan of every device costs less than the agenda
+    # below this many free-running devices a scan of every device costs less
+    # than the agenda (about period / tick instants a round)
     AGENDA_MIN = 2048
+    AGENDA_MIN_SYNC = 0
 
     def __init__(self, n: int, clock, rng: np.random.Generator):
         self.spec = clock
@@ -48,7 +50,10 @@ class Clocks:
         # with a scheduler tick the devices share a few instants a round: the
         # rows due at each are kept by instant (Agenda) instead of scanning
         # every device at every instant; without one each device has its own
-        kept = clock.tick > 0 and n >= self.AGENDA_MIN
+        # (synchronous clocks: one instant a round for the whole swarm, two
+        # buckets instead of two scans a round at any size)
+        kept = n >= self.AGENDA_MIN_SYNC if clock.synchronous else \
+            (clock.tick > 0 and n >= self.AGENDA_MIN)
         self._fires = Agenda(n) if kept else None
         self._sends = Agenda(n) if kept else None
         self._uniform = True      # one period for every device (a scalar in ``fire``)

@@ -271,6 +271,7 @@ class Kernel:
 
     _done = None       # rounds the slowest live device has executed (None: to count)
     _at_done = 0       # live devices at that count
+    _live = 0          # live devices when counted
 
     def _rounds_done(self, rounds: int) -> int:
         """The rounds the slowest live device has executed (``rounds`` when none
@@ -283,13 +284,19 @@ class Kernel:
             c = (self.clocks.count + self.round_base)[live]
             self._done = int(c.min())
             self._at_done = int(np.count_nonzero(c == self._done))
+            self._live = int(c.shape[0])
         return self._done
 
     def _fired(self, rows: np.ndarray) -> None:
         """``rows`` are about to execute: the slowest count may move on."""
         if self._done is not None:
             c = self.clocks.count[rows] + self.round_base[rows]
-            self._at_done -= int(np.count_nonzero(c == self._done))
+            hits = int(np.count_nonzero(c == self._done))
+            if hits == self._at_done == len(rows) == self._live:
+                # the whole live swarm at the slowest count fired (synchronous)
+                self._done += 1
+                return
+            self._at_done -= hits
             if self._at_done <= 0:
                 self._done = None
 

@@ -46,12 +46,14 @@ def _same(a, b):
         np.testing.assert_array_equal(x, y)
 
 
-@pytest.mark.parametrize("platform", ["sim", "swarmbot", "icreate", "mica2"])
+@pytest.mark.parametrize("platform", ["sim", "swarmbot", "icreate", "mica2", "ideal"])
 @pytest.mark.parametrize("program", ["(distance-to (sense 1))", "(mov (disperse))"])
 def test_the_agenda_is_a_scan_of_every_device(monkeypatch, platform, program):
     monkeypatch.setattr(Clocks, "AGENDA_MIN", 0)
+    monkeypatch.setattr(Clocks, "AGENDA_MIN_SYNC", 0)
     kept = _run(platform, program)
     monkeypatch.setattr(Clocks, "AGENDA_MIN", 1 << 40)
+    monkeypatch.setattr(Clocks, "AGENDA_MIN_SYNC", 1 << 40)
     scanned = _run(platform, program)
     _same(kept, scanned)
 
