@@ -243,27 +243,30 @@ BOARD = [
 ]
 
 
-@pytest.mark.skipif("numba" not in OTHERS, reason="numba not installed")
+@pytest.mark.parametrize("backend", OTHERS)
 @pytest.mark.parametrize("text", BOARD)
-def test_numba_kernels_read_the_board(monkeypatch, text):
-    """An nbr read only by compiled kernels is not gathered: the kernels read
-    the blackboard's column where they need a neighbour (``received.rows``);
-    the run is the interpreter's, and the board is read once the slot is on it."""
+def test_nbr_reads_the_board(monkeypatch, text, backend):
+    """Where the driver lends its blackboard (``received.rows``) an nbr is read
+    from it: gathered by the fused code into its own buffer, or, read only
+    by compiled kernels, not gathered at all (the kernels read the column
+    where they need a neighbour); the run is the interpreter's, and the
+    reader is asked only before the slot is on the board."""
     calls = _counting(monkeypatch)
     medium = make_medium(40, 2)
 
     def run(b):
         return engine.run(parse(text), medium, rounds=5, platform="ideal",
                           rng=np.random.default_rng(1), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("numba"))
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
     calls.clear()
     run("interp")
     interp = dict(calls)
     calls.clear()
-    run("numba")
-    gathered = {k: calls.get(k, 0) for k in interp}
-    if "sum-hood" in text:
-        assert max(gathered.values()) == 5      # the summed nbr is gathered every round
-    else:
-        # (the first round: nothing on the board yet, every slot gathered)
-        assert sorted(gathered.values())[:2] == [1, 1]
+    k = engine.build_kernel(parse(text), medium, platform="ideal",
+                            rng=np.random.default_rng(1), backend=backend)
+    k.run(5)
+    assert k.executor.machine.fallbacks == 0
+    # (the first round: nothing on the board yet, every slot gathered; a
+    # presence slot, nbr-range's, is read every round)
+    nbrs = text.count("(nbr ")
+    assert sorted(calls.get(key, 0) for key in interp)[:nbrs] == [1] * nbrs

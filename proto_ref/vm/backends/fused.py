@@ -432,11 +432,11 @@ class _Emitter:
         o, slot, v = node.out.name, node.info["slot"], node.args[0].name
         first = node.info.get("again")
         if first is None:
-            self.line(f"{o}, {o}_k = rt.nbr(M, inp, {slot}, {v})")
+            self.line(f"{o}, {o}_k = rt.nbr(M, inp, {slot}, {v}, {self.buffer()})")
             return
         p = first.out.name
         self.line(f"{o}, {o}_k = rt.nbr_again(M, inp, {slot}, {v}, {first.info['slot']}, "
-                  f"{p}, {p}_k)")
+                  f"{p}, {p}_k, {self.buffer()})")
 
     def n_feedback(self, node):
         self.line(f"{node.out.name} = rt.feedback(M, {node.info['slot']}, "

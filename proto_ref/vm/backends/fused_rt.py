@@ -210,8 +210,37 @@ def presence(m, inp, slot):
     return None if valid.all() else valid
 
 
-def nbr(m, inp, slot, value):
+def _board_nbr(m, inp, slot, value, bi):
+    """``nbr`` gathered from the driver's board (``received.rows``) into edge
+    buffer ``bi`` (no fresh array, no checked copy); None where the driver
+    lends none or the value is not one float column."""
+    rows = getattr(inp.received, "rows", None)
+    if rows is None or type(value) is not np.ndarray or value.dtype != _F64 \
+            or value.shape != (m.n,):
+        return None
+    got = rows(slot)
+    if got is None:
+        return None
+    column, valid, index = got
+    if index.shape != (m.n_edges,) or column.dtype != _F64 or column.ndim != 1:
+        return None
+    m.exports[slot] = (value, m.mask)
+    info = m.hood_info
+    vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
+    vals[info.self_idx] = value[info.self_src]
+    if valid.all():
+        return vals, None
+    ok = np.take(valid, index)
+    ok[info.self_idx] = True
+    return vals, (None if ok.all() else ok)
+
+
+def nbr(m, inp, slot, value, bi=None):
     """``(values, validity)`` of ``(nbr value)``, as ``machine._nbr``."""
+    if bi is not None:
+        got = _board_nbr(m, inp, slot, value, bi)
+        if got is not None:
+            return got
     m.exports[slot] = (value, m.mask)
     info = m.hood_info
     idx = info.self_idx
@@ -230,15 +259,17 @@ def nbr(m, inp, slot, value):
     return vals, (None if valid.all() else valid)
 
 
-def nbr_again(m, inp, slot, value, first_slot, vals, valid):
+def nbr_again(m, inp, slot, value, first_slot, vals, valid, bi=None):
     """``(nbr value)`` in ``slot`` where ``first_slot`` already holds an nbr
     of the same value under the same mask: that field again when the
     driver vouches the two slots arrived identical (``received.same``), one
     gather fewer; otherwise gathered as any nbr. (Fields are never written
-    after they are made, so the two uses may share the arrays.)"""
+    after they are made, so the two uses may share the arrays.) A first
+    field left on the board for compiled kernels (numba) is not one to share."""
     same = getattr(inp.received, "same", None)
-    if same is None or not same(slot, first_slot):
-        return nbr(m, inp, slot, value)
+    if (same is None or not isinstance(vals, (np.ndarray, tuple))
+            or not same(slot, first_slot)):
+        return nbr(m, inp, slot, value, bi)
     m.exports[slot] = (value, m.mask)
     return vals, valid
 
