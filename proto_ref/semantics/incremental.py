@@ -489,7 +489,7 @@ class Incremental:
         log: list = []
         inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub,
                          sensors=logged(_rows_reader(environment, medium, t, rows), log),
-                         received=previous_round_receiver(snap.exports, sub),
+                         received=_receiver(snap.exports, sub, snap.n),
                          first=np.full(m, False))
         out = ev.step(inp)
         return ev._state, out, log
@@ -528,6 +528,35 @@ def _two_valued(value, is_self: np.ndarray):
             return None
         out.append(vals[part][0] if b.size else np.float64(0.0))
     return out[0], out[1]
+
+
+def _receiver(exports: dict, hood, n: int):
+    """``runtime.previous_round_receiver``, except that an export bit-identical
+    to one already received in this batch (distance-to's two ``nbr d``) is
+    copied from that one's edges instead of gathered again. The copy holds
+    the first one's own values on the self edges; the evaluator overwrites
+    exactly those with its own, as it does on a fresh gather."""
+    base = previous_round_receiver(exports, hood)
+    seen: list = []
+
+    def same(a, b) -> bool:
+        try:
+            return a is b or not _differs(a, b, n).any()
+        except _Unsupported:
+            return False
+
+    def received(key):
+        entry = exports.get(key)
+        if entry is None or (isinstance(entry[0], tuple) and not entry[0]):
+            return base(key)
+        for (v, m), (vals, valid) in seen:
+            if same(v, entry[0]) and same(m, entry[1]):
+                return _copy(vals), valid.copy()
+        got = base(key)
+        seen.append((entry, got))
+        return got
+    received.fresh = True
+    return received
 
 
 def _slice(v, b0: int, b1: int):
