@@ -934,8 +934,14 @@ class Kernel:
             gathered: ``(column over devices, valid over devices, index)``,
             the neighbour of each edge being ``column[index]`` (the self edge
             excepted: an evaluator uses its own value there); None where
-            there is no such column (not posted yet, a tuple, tables)."""
-            if not self.blackboard or key not in board.blocks or board.shapes[key] is not None:
+            there is no such column (not posted yet, a tuple, tables). An empty
+            export (a presence place) has no column: ``(None, valid, index)``."""
+            if not self.blackboard or key not in board.blocks:
+                return None
+            shape = board.shapes[key]
+            if shape == ():
+                return None, board.valid[key], topo.dst
+            if shape is not None:
                 return None
             return board.blocks[key][:, 0], board.valid[key], topo.dst
 

@@ -240,6 +240,8 @@ BOARD = [
     "(tup (min-hood (+ (nbr x) (nbr-range))) (max-hood+ (< (nbr x) 0.7))) (tup 0 0)))",
     # an nbr also used outside a kernel: gathered as before
     "(let ((x (rep t 0 (+ t 1)))) (tup (min-hood+ (nbr x)) (sum-hood (nbr x))))",
+    # a presence place (nbr-range's) every device posted: no edge array either
+    "(let ((x (rep t 0 (+ t 1)))) (min-hood (+ (nbr x) (nbr-range))))",
 ]
 
 
@@ -268,5 +270,5 @@ def test_nbr_reads_the_board(monkeypatch, text, backend):
     assert k.executor.machine.fallbacks == 0
     # (the first round: nothing on the board yet, every slot gathered; a
     # presence slot, nbr-range's, is read every round)
-    nbrs = text.count("(nbr ")
+    nbrs = len(interp) if "(if" not in text else text.count("(nbr ")
     assert sorted(calls.get(key, 0) for key in interp)[:nbrs] == [1] * nbrs

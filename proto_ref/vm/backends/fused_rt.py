@@ -194,8 +194,15 @@ def restrict(m, test):
 
 def presence(m, inp, slot):
     """Export an empty value in ``slot``; validity of the edges whose
-    neighbour's export arrived (the self edge always), None if all."""
+    neighbour's export arrived (the self edge always), None if all (seen on
+    the driver's board, ``received.rows``, without an edge array)."""
     m.exports[slot] = ((), m.mask)
+    rows = getattr(inp.received, "rows", None)
+    if rows is not None:
+        got = rows(slot)
+        if got is not None and got[0] is None and got[2].shape == (m.n_edges,) \
+                and got[1].all():
+            return None
     got = inp.received(slot)
     e = m.n_edges
     g = None if got is None else got[1]
@@ -222,7 +229,8 @@ def _board_nbr(m, inp, slot, value, bi):
     if got is None:
         return None
     column, valid, index = got
-    if index.shape != (m.n_edges,) or column.dtype != _F64 or column.ndim != 1:
+    if (column is None or index.shape != (m.n_edges,) or column.dtype != _F64
+            or column.ndim != 1):
         return None
     m.exports[slot] = (value, m.mask)
     info = m.hood_info
