@@ -307,7 +307,13 @@ class Agenda:
             heapq.heappush(heap, u)
         if not parts:
             return np.zeros(0, dtype=np.int64)
-        self.last = parts[0] if len(parts) == 1 else np.unique(np.concatenate(parts))
+        if len(parts) == 1:
+            self.last = parts[0]
+        else:   # several entries (a refresh re-pushed rows): merged by a mask, not a sort
+            due = np.zeros(self.n, dtype=bool)
+            for rows in parts:
+                due[rows] = True
+            self.last = np.flatnonzero(due)
         return self.last
 
 

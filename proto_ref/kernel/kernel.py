@@ -993,9 +993,14 @@ class Kernel:
             return topo.scatter(self.localiser.measure(self.positions[topo.nbr]
                                                        - self.positions[topo.obs]))
         pos = self.positions
-        return topo.cached("vec", (pos, self.pos_version),
-                           lambda: np.take(pos, topo.dst, axis=0)
-                           - np.take(pos, topo.rows[topo.src], axis=0))
+
+        def exact():
+            # the observers' positions repeated along their runs (a sequential
+            # write) instead of gathered edge by edge: the same differences
+            vec = np.take(pos, topo.dst, axis=0)
+            vec -= np.repeat(np.take(pos, topo.rows, axis=0), np.diff(topo.indptr), axis=0)
+            return vec
+        return topo.cached("vec", (pos, self.pos_version), exact)
 
     def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
