@@ -239,8 +239,22 @@ class BoardJoin:
             return (key in kb and other in kb and same_bits(kb[key], kb[other])
                     and np.array_equal(kv[key], kv[other]))
 
+        def rows(key):
+            """As ``Kernel._reader``'s: the board's scalar column itself, with the
+            group's edge index, when every edge reads the board as it is now
+            (no row replaced after an older segment's instant); None otherwise."""
+            if any_stale or key not in board.blocks:
+                return None
+            shape = board.shapes[key]
+            if shape == ():
+                return None, board.valid[key], self.dst
+            if shape is not None:
+                return None
+            return board.blocks[key][:, 0], board.valid[key], self.dst
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
+        received.rows = rows
         return received
 
 

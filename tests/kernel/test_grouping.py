@@ -133,3 +133,29 @@ def test_board_reader_vouches_for_equal_slots_only_when_every_edge_is_equal():
     assert not np.array_equal(a[0], b[0]) and 9.0 in b[0]
     kept.blocks["b"][3] = kept.blocks["a"][3]
     assert join.read([seg], board, stamps, kept, np.ones(n))[1].same("a", "b")
+
+
+def test_board_reader_hands_out_the_board_only_while_no_row_was_replaced():
+    """``received.rows`` of a grouped board read: the board's own column when
+    every edge reads the board as it is, None once a row read through the
+    kept rows would differ."""
+    from types import SimpleNamespace
+
+    from proto_ref.kernel.grouping import BoardJoin, Overwritten
+    from proto_ref.kernel.store import SlotStore
+    from proto_ref.kernel.topology import Topology
+
+    n = 4
+    board = SlotStore(n)
+    board.write("a", np.arange(n), np.array([1.0, 2.0, 3.0, 4.0]))
+    board.write("p", np.arange(n), ())
+    topo = Topology.build(np.array([0, 1]), np.array([0, 2, 3]), np.array([2, 3, 3]))
+    seg = SimpleNamespace(t=1.0, vec=np.zeros((topo.n_edges, 2)), weight=np.ones(topo.n_edges))
+    join, kept = BoardJoin([topo]), Overwritten(n)
+    received = join.read([seg], board, np.zeros(n), kept, np.ones(n))[1]
+    column, valid, index = received.rows("a")
+    assert column is board.blocks["a"][:, 0].base or np.shares_memory(column, board.blocks["a"])
+    np.testing.assert_array_equal(index, topo.dst)
+    assert received.rows("p")[0] is None and received.rows("missing") is None
+    kept.save(board, np.zeros(n), np.array([3]), 1.5)
+    assert join.read([seg], board, np.zeros(n), kept, np.ones(n))[1].rows("a") is None
