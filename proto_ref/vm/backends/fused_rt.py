@@ -325,6 +325,8 @@ def _operand_key(v):
         return ("f", int(v.view(np.int64)))
     if type(v) is not np.ndarray or v.flags.writeable:
         return None
+    if v.base is None:      # owning its data: the array itself
+        return (id(v), 0, v.shape, v.strides)
     root = v
     while root.base is not None:
         root = root.base
@@ -345,8 +347,13 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
     e = m.n_edges
     if not _edge_args(args, e):
         return impl(*_expand(m, args))
-    keys = tuple(_operand_key(v) for v in args)
-    if None not in keys:
+    keys = None
+    for v in args:     # (most operands are written each round: asked no further)
+        if type(v) is np.ndarray and v.flags.writeable:
+            break
+    else:
+        keys = tuple(_operand_key(v) for v in args)
+    if keys is not None and None not in keys:
         # (one entry per call site and operands: a batch run in blocks has one per block)
         key = (slot, keys)
         hit = m._invariants.get(key)
