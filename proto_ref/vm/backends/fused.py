@@ -20,7 +20,20 @@ straight-line Python over whole-batch arrays, in which
   fresh mapping (and its page faults) per operation;
 * a comparison consumed only by a min/max/any/all summary stays boolean and
   is reduced with ``logical_or.reduceat`` instead of being converted to
-  floats and reduced with a float ``maximum.reduceat``.
+  floats and reduced with a float ``maximum.reduceat``;
+* a local that every device holds with the same bits (``dt`` on a
+  synchronous platform) enters an edge arithmetic or comparison as one
+  float: a broadcast, not a gather;
+* an edge arithmetic whose operands cannot change between rounds (arrays
+  nobody may write, such as the kernel's shared lags, and uniform floats)
+  keeps its result; an n-ary fold's first step serves a later binary
+  operation of the same operands in the round;
+* a second ``nbr`` of one value under one restriction takes the first's
+  field when the driver vouches the two slots arrived identical
+  (``received.same``); an ``nbr`` or a presence place is read from the
+  driver's blackboard where it lends it (``received.rows``), gathered into
+  the machine's own buffer;
+* literals are built once per machine and size, read-only.
 
 Every fast path computes the same float operations in the same order as
 the table's implementation it replaces (checked at run time: a value that
