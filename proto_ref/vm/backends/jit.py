@@ -29,8 +29,12 @@ signs may differ in the sign of that zero (equal as numbers). Only min/max,
 any/all summaries are compiled: ``sum-hood`` and ``int-hood`` keep numpy's
 pairwise summation on the fused path.
 
-Regions whose operands turn out not to be plain float columns (tuples) run
-the fused numpy code for that round. Kernels are compiled once per distinct
+An ``nbr`` read only by kernels is not gathered where the driver lends its
+blackboard (``received.rows``): the kernel reads the neighbour's value in
+the board's column (``column[index[e]]``, the self edge the device's own),
+so a summary that leaves a device early reads few of them. Regions whose
+operands turn out not to be plain float columns (tuples) run the fused
+numpy code for that round (a field left on the board gathered first). Kernels are compiled once per distinct
 source and cached on disk (``PROTO_REF_NUMBA_CACHE``, default
 ``~/.cache/proto-ref/numba``), so a later process loads them.
 """
