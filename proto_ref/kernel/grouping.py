@@ -227,11 +227,7 @@ class BoardJoin:
             board's rows and the kept rows compared, not the gathered edges
             (the kept blocks of two keys are written at the same rows, so
             whole-block equality is enough; a key kept fewer times says no)."""
-            blocks, valid, shapes = board.blocks, board.valid, board.shapes
-            if key not in blocks or other not in blocks or shapes[key] != shapes[other]:
-                return False
-            if not (same_bits(blocks[key], blocks[other])
-                    and np.array_equal(valid[key], valid[other])):
+            if not board.same(key, other):
                 return False
             if not any_stale:
                 return True
@@ -243,14 +239,7 @@ class BoardJoin:
             """As ``Kernel._reader``'s: the board's scalar column itself, with the
             group's edge index, when every edge reads the board as it is now
             (no row replaced after an older segment's instant); None otherwise."""
-            if any_stale or key not in board.blocks:
-                return None
-            shape = board.shapes[key]
-            if shape == ():
-                return None, board.valid[key], self.dst
-            if shape is not None:
-                return None
-            return board.blocks[key][:, 0], board.valid[key], self.dst
+            return None if any_stale else board.column(key, self.dst)
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same

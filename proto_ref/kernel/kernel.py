@@ -39,7 +39,7 @@ from .faults import Schedule
 from .neighbourhood import Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
-from .store import SlotStore, same_bits, width
+from .store import SlotStore, width
 from .topology import BLOCK_EDGES, Topology, TopologyCache, _build
 from .timing import RoundTiming
 
@@ -918,12 +918,7 @@ class Kernel:
             (a program exporting one value twice, as the two ``nbr d`` of
             distance-to): compared on the store's rows, not gathered."""
             if self.blackboard:
-                blocks, valid, shapes = board.blocks, board.valid, board.shapes
-                if key not in blocks or other not in blocks:
-                    return False
-                a, b, va, vb = blocks[key], blocks[other], valid[key], valid[other]
-                sa, sb = shapes[key], shapes[other]
-                return sa == sb and same_bits(a, b) and np.array_equal(va, vb)
+                return board.same(key, other)
             sa = self.outbox.shapes.get(key, self.table.shapes.get(key))
             sb = self.outbox.shapes.get(other, self.table.shapes.get(other))
             # (on the batch's records: what the two readings are gathered from)
@@ -936,14 +931,7 @@ class Kernel:
             excepted: an evaluator uses its own value there); None where
             there is no such column (not posted yet, a tuple, tables). An empty
             export (a presence place) has no column: ``(None, valid, index)``."""
-            if not self.blackboard or key not in board.blocks:
-                return None
-            shape = board.shapes[key]
-            if shape == ():
-                return None, board.valid[key], topo.dst
-            if shape is not None:
-                return None
-            return board.blocks[key][:, 0], board.valid[key], topo.dst
+            return board.column(key, topo.dst) if self.blackboard else None
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same

@@ -163,6 +163,27 @@ class SlotStore:
         self.valid: dict = {}
         self.shapes: dict = {}
 
+    def same(self, key, other) -> bool:
+        """Whether slots ``key`` and ``other`` hold the same shape, bits and validity."""
+        if key not in self.blocks or other not in self.blocks:
+            return False
+        return (self.shapes[key] == self.shapes[other]
+                and same_bits(self.blocks[key], self.blocks[other])
+                and np.array_equal(self.valid[key], self.valid[other]))
+
+    def column(self, key, index):
+        """A scalar slot as it is held, not gathered: ``(column over rows, valid
+        over rows, index)``; an empty value (a presence place) has no column,
+        ``(None, valid, index)``; None for a tuple or a slot never written."""
+        if key not in self.blocks:
+            return None
+        shape = self.shapes[key]
+        if shape == ():
+            return None, self.valid[key], index
+        if shape is not None:
+            return None
+        return self.blocks[key][:, 0], self.valid[key], index
+
     def read(self, key, rows: np.ndarray):
         """(value over rows, valid mask over rows); (None, all False) if never written.
         Always fresh arrays (the reader may keep them)."""

@@ -100,7 +100,7 @@ def test_a_blocked_batch_compares_its_slots_once(monkeypatch):
     def counted(a, b):
         calls.append(1)
         return inner(a, b)
-    monkeypatch.setattr(K, "same_bits", counted)
+    monkeypatch.setattr(store, "same_bits", counted)
     program = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
     shared = _run("ideal", program, faults=(), rounds=4)
     per_batch = len(calls)
