@@ -246,9 +246,20 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
                     environment=environment, rng=kernel_rng, faults=faults, record=record,
                     distribution=dist)
     kernel.trace.info["script"] = script
+    _seed_links(kernel, medium)
     if watch:
         kernel.watch = frozenset(int(i) for i in check_trace(list(watch), n_total))
     return kernel
+
+
+def _seed_links(kernel, medium) -> None:
+    """Hand the kernel's link graph the medium's unit-disk edges (the graph
+    uses them only while they are exactly its links: radio.CommGraph.seeded)."""
+    from ..semantics.medium import Medium
+
+    if isinstance(medium, Medium) and not medium.line_of_sight:
+        kernel.graph.seed(medium.positions, medium.radius, medium.indptr, medium.src,
+                          medium.dst)
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),

@@ -73,6 +73,32 @@ class CommGraph:
         self.manifold = manifold
         self.rng = rng
         self.wired = None  # (sorted codes of links) once built
+        self._seed = None  # a medium's unit-disk edges (``seed``)
+
+    def seed(self, positions: np.ndarray, radius: float, indptr, src, dst) -> None:
+        """Edges already built by a medium: the unit-disk graph of ``positions``
+        at ``radius``, self edges included, in CSR order (src then dst), as
+        ``medium.build_edges`` makes them from the same tree query as
+        ``pairs_among``. While every device is alive at exactly these
+        positions they *are* this graph's links (plus the self edges), so
+        the first round reads them instead of querying the tree again."""
+        pos = np.array(positions, dtype=float, copy=True)   # (a later write to the caller's is not ours)
+        self._seed = (pos, float(radius), indptr, src, dst)
+
+    def seeded(self, positions: np.ndarray, alive: np.ndarray):
+        """The seed's (indptr, src, dst), self edges included, if it is exactly
+        this graph's link graph now; else None. Only a model that keeps every
+        pair within range qualifies (unit disk, or line of sight with nothing
+        to block it)."""
+        s = self._seed
+        if s is None or s[1] != self.radius:
+            return None
+        model = self.comm.model
+        if not (model == "unit-disk" or (model == "line-of-sight" and self.manifold is None)):
+            return None
+        if positions.shape != s[0].shape or not alive.all() or not np.array_equal(positions, s[0]):
+            return None
+        return s[2], s[3], s[4]
 
     def links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray, version=None,
               ids: bool = False):
@@ -107,6 +133,10 @@ class CommGraph:
 
     def _graph(self, positions, alive):
         """The links of every device as CSR (indptr over devices, neighbour, distance)."""
+        seeded = self.seeded(positions, alive)
+        if seeded is not None:   # every device's run loses its one self edge
+            indptr, src, dst = seeded
+            return indptr - np.arange(len(indptr)), dst[src != dst], None
         every = np.arange(len(positions))
         if self.comm.model == "probabilistic":   # (its reach reads the tree's distances)
             q, j, d = self._links(positions, alive, every)

@@ -44,6 +44,12 @@ from .neighbourhood import merge_self
 MAX_BATCHES = 64
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
 class KernelHood(Neighbourhood):
     """A Neighbourhood whose ranges are computed once per vector array."""
 
@@ -117,6 +123,17 @@ class Topology:
             hood_entries[where] = entries
         return cls(rows, new_indptr, src, dst, is_self, np.flatnonzero(is_self), where, nbr,
                    obs, entries, hood_entries)
+
+    @classmethod
+    def of_csr(cls, rows, indptr, src, dst) -> "Topology":
+        """Every device's edges, self edges included, sorted by id in each run
+        (a medium's CSR): what ``build`` makes of them without their self
+        edges, without the merge. The arrays are shared, so they are held as
+        read-only views (a write would reach the medium)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        indptr, src, dst = (_frozen(a) for a in (indptr, src, dst))
+        is_self = src == dst
+        return cls(rows, indptr, src, dst, is_self, np.flatnonzero(is_self))
 
     @classmethod
     def of_runs(cls, rows, indptr, slots, dst, self_idx) -> "Topology":
