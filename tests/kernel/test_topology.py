@@ -13,6 +13,7 @@ import pytest
 from proto_ref.kernel import topology
 from proto_ref.kernel.engine import build_kernel
 from proto_ref.kernel.faults import Add, Displace, Kill
+from proto_ref.kernel.radio import pairs_among
 from proto_ref.language.loader import parse
 from proto_ref.semantics.reference import blocks_of
 from proto_ref.space.sensors import Environment
@@ -70,3 +71,60 @@ def test_blocks_are_the_references():
         assert topology.block_bounds(indptr, size) == blocks_of(indptr, size)
     assert topology.BLOCK_EDGES == __import__("proto_ref.semantics.reference",
                                               fromlist=["x"]).BLOCK_EDGES
+
+
+def _unseeded(kernel):
+    kernel.graph._seed = None
+    return kernel
+
+
+@pytest.mark.parametrize("platform", ["ideal", "sim"])
+@pytest.mark.parametrize("faults", [(), FAULTS], ids=["static", "faults"])
+def test_medium_edges_stand_for_the_link_graph_only_while_exact(platform, faults):
+    """The first round reads the medium's edges instead of building links
+    (radio.CommGraph.seeded): the run is bit-identical to one that builds
+    them, and the seed stops applying once a device moves or dies."""
+    rng = np.random.default_rng(5)
+    medium = Medium.from_points(rng.uniform(0, 4, (80, 2)), 1.0, weights="mit")
+
+    def run(seed_it):
+        k = build_kernel(parse("(distance-to (sense 1))"), medium, platform=platform,
+                         rng=np.random.default_rng(1), faults=faults,
+                         environment=Environment().set_region("sense", 1, lambda p: p[:, 0] < 1))
+        k = k if seed_it else _unseeded(k)
+        v = k.run(6).final.value
+        return k, np.asarray(v, dtype=float)
+
+    k, seeded = run(True)
+    _k, built = run(False)
+    assert np.array_equal(seeded, built, equal_nan=True)
+    g = k.graph
+    assert g._seed is not None
+    alive = np.ones(medium.n, dtype=bool)
+    ip, src, dst = g.seeded(medium.positions, alive)
+    q, j = pairs_among(medium.positions, medium.radius)
+    keep = src != dst
+    assert np.array_equal(src[keep], q) and np.array_equal(dst[keep], j)
+    moved = medium.positions.copy()
+    moved[0, 0] += 1e-9
+    assert g.seeded(moved, alive) is None
+    alive[3] = False
+    assert g.seeded(medium.positions, alive) is None
+
+
+def test_no_seed_where_the_model_cuts_links():
+    """Walls, wires and a probabilistic reach make links the medium's disk
+    edges are not: those graphs are built as before."""
+    from proto_ref.space.manifold import Manifold
+
+    room = Manifold.from_spec({"kind": "box", "lo": [0, 0], "hi": [4, 4],
+                               "obstacles": [{"kind": "box", "lo": [1.9, 0], "hi": [2.1, 4]}]})
+    pos = np.random.default_rng(2).uniform(0.1, 3.9, (40, 2))
+    every = np.ones(len(pos), dtype=bool)
+    for platform, manifold in (("swarmbot", room), ("topobo", None), ("mica2", None)):
+        medium = Medium.from_points(pos, 1.0, weights="mit", manifold=manifold)
+        k = build_kernel(parse("(distance-to (sense 1))"), medium, platform=platform,
+                         rng=np.random.default_rng(1))
+        assert k.graph._seed is not None
+        assert (k.graph.seeded(medium.positions, every) is None) == \
+            (k.graph.comm.model != "unit-disk")
