@@ -49,6 +49,9 @@ ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
 # them by name (on "*" platforms they come from the Environment, as on the
 # reference side).
 BODY_SENSED = ("speed", "bearing", "radius", "wall-bump")
+# Observers per piece of an exact vector column (about 250 k edges at 15
+# neighbours: temporaries the allocator reuses, not an edge-sized mapping).
+VEC_PIECE = 1 << 14
 
 
 def ball_measure(radius: float, dim: int) -> float:
@@ -989,9 +992,19 @@ class Kernel:
 
         def exact():
             # the observers' positions repeated along their runs (a sequential
-            # write) instead of gathered edge by edge: the same differences
-            vec = np.take(pos, topo.dst, axis=0)
-            vec -= np.repeat(np.take(pos, topo.rows, axis=0), np.diff(topo.indptr), axis=0)
+            # write) instead of gathered edge by edge: the same differences,
+            # a piece of rows at a time so the temporaries stay small (one
+            # edge-sized repeat page-faults a fresh mapping: 1 s at 10^6)
+            dst, indptr = topo.dst, topo.indptr
+            vec = np.empty((len(dst), pos.shape[1]))
+            obs = np.take(pos, topo.rows, axis=0)
+            lens = np.diff(indptr)
+            for b0 in range(0, len(obs), VEC_PIECE):
+                b1 = min(b0 + VEC_PIECE, len(obs))
+                e0, e1 = int(indptr[b0]), int(indptr[b1])
+                part = vec[e0:e1]
+                np.take(pos, dst[e0:e1], axis=0, out=part)
+                part -= np.repeat(obs[b0:b1], lens[b0:b1], axis=0)
             return vec
         return topo.cached("vec", (pos, self.pos_version), exact)
 
