@@ -969,11 +969,12 @@ class Kernel:
         return self.est_weight[topo.dst]   # the count estimate; the self edge's is its own
 
     def _board_topology(self, rows) -> Topology:
-        if len(rows) == self.n and self.n and rows[0] == 0 and rows[-1] == self.n - 1 \
-                and np.array_equal(rows, np.arange(self.n)):
-            seeded = self.graph.seeded(self.positions, self.alive)
-            if seeded is not None:   # every device: the medium's edges are the hood's
+        seeded = self.graph.seeded(self.positions, self.alive)
+        if seeded is not None:   # the medium's runs are the hood's (self edge in place)
+            if len(rows) == self.n and self.n and rows[0] == 0 and rows[-1] == self.n - 1 \
+                    and np.array_equal(rows, np.arange(self.n)):
                 return Topology.of_csr(rows, *seeded)
+            return Topology.of_csr_rows(rows, *seeded)
         q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
         indptr = np.zeros(len(rows) + 1, dtype=np.int64)
         np.cumsum(np.bincount(q, minlength=len(rows)), out=indptr[1:])

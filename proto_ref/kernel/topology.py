@@ -136,6 +136,21 @@ class Topology:
         return cls(rows, indptr, src, dst, is_self, np.flatnonzero(is_self))
 
     @classmethod
+    def of_csr_rows(cls, rows, indptr, src, dst) -> "Topology":
+        """Some devices' runs of such a CSR (``of_csr``), gathered: what
+        ``build`` makes of the same runs without their self edges."""
+        rows = np.asarray(rows, dtype=np.int64)
+        lo = indptr[rows]
+        lens = indptr[rows + 1] - lo
+        new_indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        np.cumsum(lens, out=new_indptr[1:])
+        sel = np.arange(new_indptr[-1]) + np.repeat(lo - new_indptr[:-1], lens)
+        dst = dst[sel]
+        src = np.repeat(np.arange(len(rows)), lens)
+        is_self = dst == rows[src]
+        return cls(rows, new_indptr, src, dst, is_self, np.flatnonzero(is_self))
+
+    @classmethod
     def of_runs(cls, rows, indptr, slots, dst, self_idx) -> "Topology":
         """A table batch: each row's run of slots, self edge in place (``hood_of``)."""
         rows = np.asarray(rows, dtype=np.int64)

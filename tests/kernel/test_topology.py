@@ -128,3 +128,27 @@ def test_no_seed_where_the_model_cuts_links():
         assert k.graph._seed is not None
         assert (k.graph.seeded(medium.positions, every) is None) == \
             (k.graph.comm.model != "unit-disk")
+
+
+def test_a_medium_runs_topology_is_the_merged_one():
+    """``Topology.of_csr`` / ``of_csr_rows`` (the medium's runs, self edges in
+    place) equal ``Topology.build`` of the same links without them, for
+    every device and for scattered, unsorted and empty batches."""
+    rng = np.random.default_rng(4)
+    medium = Medium.from_points(rng.uniform(0, 3, (70, 2)), 1.0, weights="mit")
+    ip, src, dst = medium.indptr, medium.src, medium.dst
+    keep = src != dst
+    j_all, ip_all = dst[keep], ip - np.arange(len(ip))
+    for rows in (np.arange(70), np.sort(rng.choice(70, 25, replace=False)),
+                 rng.permutation(70)[:9], np.zeros(0, dtype=np.int64)):
+        lens = ip_all[rows + 1] - ip_all[rows]
+        indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        np.cumsum(lens, out=indptr[1:])
+        j = np.concatenate([j_all[ip_all[r]:ip_all[r + 1]] for r in rows] + [j_all[:0]])
+        want = topology.Topology.build(rows, indptr, j)
+        make = topology.Topology.of_csr if len(rows) == 70 and (rows == np.arange(70)).all() \
+            else topology.Topology.of_csr_rows
+        got = make(rows, ip, src, dst)
+        for name in ("rows", "indptr", "src", "dst", "is_self", "self_idx", "where", "nbr", "obs"):
+            a, b = getattr(want, name), getattr(got, name)
+            assert a.dtype == b.dtype and np.array_equal(a, b), name
