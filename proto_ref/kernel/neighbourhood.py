@@ -635,18 +635,21 @@ def merge_self(rows: np.ndarray, indptr: np.ndarray, nbr: np.ndarray):
     b = len(rows)
     lens = np.diff(indptr)
     obs = np.repeat(np.arange(b), lens)
-    before = nbr < rows[obs]                         # neighbours ahead of the self edge
-    n_before = np.bincount(obs, weights=before, minlength=b).astype(np.int64)
+    before = nbr < np.take(rows, obs)                # neighbours ahead of the self edge
+    # a run's count of them: differences of one running count (an integer
+    # cumsum, cheaper than a float-weighted bincount)
+    ahead = np.zeros(len(nbr) + 1, dtype=np.int64)
+    np.cumsum(before, out=ahead[1:])
     new_indptr = indptr + np.arange(b + 1)
-    self_at = new_indptr[:-1] + n_before
-    rank = np.arange(len(nbr)) - indptr[obs]
-    where = new_indptr[obs] + rank + (~before)
+    self_at = new_indptr[:-1] + (ahead[indptr[1:]] - ahead[indptr[:-1]])
     e = len(nbr) + b
+    is_self = np.zeros(e, dtype=bool)
+    is_self[self_at] = True
+    # the given edges keep their order and fill every other place
+    where = np.flatnonzero(~is_self)
     dst = np.empty(e, dtype=np.int64)
     dst[where] = nbr
     dst[self_at] = rows
-    is_self = np.zeros(e, dtype=bool)
-    is_self[self_at] = True
     src = np.repeat(np.arange(b), lens + 1)
     return new_indptr, dst, is_self, where, src
 
