@@ -12,9 +12,9 @@ of them; they differ only in how a round is executed, never in its result:
 * ``numba``  — ``fused`` with each min/max/any/all summary's edge work
   compiled by numba into one loop (``jit.py``; the optional extra
   ``pip install 'proto-ref[fast]'``);
-* ``auto``   — ``numba`` on batches of at least 2^13 edges where numba is
-  installed (kernels compiled on first use), else ``fused``; the
-  interpreter where a trace is asked for.
+* ``auto``   — ``numba`` on batches of at least 2^17 edges (about 8,700
+  devices at 15 neighbours) where numba is installed (kernels compiled on
+  first use), else ``fused``; the interpreter where a trace is asked for.
 
 ``make_machine(script, rng, backend=...)`` builds one; ``BACKENDS`` names
 the choices (for ``--backend``), ``available()`` those this install runs;

@@ -535,12 +535,15 @@ class AutoMachine(JitMachine):
     batches of at least ``min_edges`` edges (below, the fused numpy code)."""
 
     backend = "auto"
-    # Once compiled (numba's cache is on disk: a later process loads the
-    # kernels), the kernels beat the fused numpy code from a few hundred
-    # devices (distance-to, VM per round: 300 devices 40 vs 58 us... 10^3
-    # 0.39 vs 0.55 ms); below about 500 devices a run is too short to pay a
-    # first compilation (about 1.4 CPU s for distance-to's four kernels).
-    min_edges = 1 << 13
+    # In one process, once loaded, the kernels beat the fused numpy code from
+    # about 10^4 devices (distance-to, 100 rounds: 0.25 vs 0.32 CPU s; at 10^3
+    # they do not: 0.166 vs 0.149 s). But a process pays to load them from
+    # numba's disk cache (or compile them: about 1.4 CPU s for distance-to's
+    # four): Fig. 12's whole compare (1,000 devices, about 20 k edges) took
+    # 7.6-7.7 s with them and 6.1-6.6 s without. So auto waits for batches
+    # of 2^17 edges (about 8,700 devices at 15 neighbours), where a round's
+    # saving soon pays the load.
+    min_edges = 1 << 17
     compile_at_load = False
 
 
