@@ -24,19 +24,17 @@ def width(shape) -> int:
     return sum(width(s) for s in shape)
 
 
+def _leaves(value) -> list:
+    """A runtime value's scalar-field leaves as float64 arrays, depth first
+    (the column order of ``flatten``)."""
+    if isinstance(value, tuple):
+        return [leaf for v in value for leaf in _leaves(v)]
+    return [np.asarray(value, dtype=np.float64)]
+
+
 def flatten(value, n: int) -> np.ndarray:
     """A runtime value over ``n`` rows as an ``(n, width)`` float64 block."""
-    cols = []
-
-    def walk(v):
-        if isinstance(v, tuple):
-            for x in v:
-                walk(x)
-        else:
-            a = np.asarray(v, dtype=np.float64)
-            cols.append(np.broadcast_to(a, (n,)) if a.ndim == 0 else a)
-
-    walk(value)
+    cols = [np.broadcast_to(a, (n,)) if a.ndim == 0 else a for a in _leaves(value)]
     if not cols:
         return np.zeros((n, 0))
     return np.stack(cols, axis=1)
@@ -45,16 +43,7 @@ def flatten(value, n: int) -> np.ndarray:
 def _columns(value, n: int):
     """A runtime value's columns as ``flatten`` orders them (1-D of ``n`` rows or
     0-d), or None when one is neither (``flatten`` then says what is wrong)."""
-    cols = []
-
-    def walk(v):
-        if isinstance(v, tuple):
-            for x in v:
-                walk(x)
-        else:
-            cols.append(np.asarray(v, dtype=np.float64))
-
-    walk(value)
+    cols = _leaves(value)
     for c in cols:
         if c.ndim > 1 or (c.ndim == 1 and c.shape[0] != n):
             return None
