@@ -31,34 +31,44 @@ def _counting(monkeypatch, lend=True):
 
     calls: dict = {}
     inner = Kernel._reader
-
-    def reader(self, topo, board):
-        received = inner(self, topo, board)
-
-        def counted(key):
-            calls[key] = calls.get(key, 0) + 1
-            return received(key)
-        counted.fresh = received.fresh
-        counted.same = received.same
-        counted.rows = received.rows if lend else (lambda key: None)
-        return counted
-    monkeypatch.setattr(Kernel, "_reader", reader)
+    monkeypatch.setattr(Kernel, "_reader",
+                        lambda self, topo, board: _wrap(inner(self, topo, board), calls, lend))
     return calls
+
+
+def _wrap(received, calls, lend=False):
+    """``received`` counting its calls by key into ``calls``; the board lent
+    (``received.rows``) only if ``lend`` (otherwise every read is a gather)."""
+    def counted(key):
+        calls[key] = calls.get(key, 0) + 1
+        return received(key)
+    counted.fresh, counted.same = received.fresh, received.same
+    counted.rows = received.rows if lend else (lambda key: None)
+    return counted
+
+
+def _runner(prog, medium, rounds, platform="ideal"):
+    """``run(backend)``: the same seeded run of ``prog`` on any backend."""
+    prog = parse(prog) if isinstance(prog, str) else prog
+    return lambda b: engine.run(prog, medium, rounds=rounds, platform=platform,
+                                rng=np.random.default_rng(1), backend=b)
+
+
+def _interp_counts(run, calls) -> dict:
+    """The gathers an interpreted ``run`` makes, by key (``calls`` left empty)."""
+    calls.clear()
+    run("interp")
+    counts = dict(calls)
+    calls.clear()
+    return counts
 
 
 @pytest.mark.parametrize("backend", OTHERS)
 def test_second_nbr_of_a_value_is_not_gathered(monkeypatch, backend):
     calls = _counting(monkeypatch, lend=False)
-    medium = make_medium(40, 2)
-
-    def run(b):
-        return engine.run(parse(TWICE), medium, rounds=5, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
+    run = _runner(TWICE, make_medium(40, 2), 5)
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
-    calls.clear()
-    run("interp")
-    interp = dict(calls)
-    calls.clear()
+    interp = _interp_counts(run, calls)
     run(backend)
     slots = sorted(interp)
     assert len(slots) == 2 and interp[slots[0]] == interp[slots[1]] == 5
@@ -79,24 +89,11 @@ def test_slots_that_differ_are_gathered(monkeypatch, backend):
         return received
     calls = _counting(monkeypatch)
     monkeypatch.setattr(Kernel, "_reader", lambda self, t, b: _wrap(reader(self, t, b), calls))
-    medium = make_medium(40, 2)
-
-    def run(b):
-        return engine.run(parse(TWICE), medium, rounds=4, platform="swarmbot",
-                          rng=np.random.default_rng(1), backend=b)
+    run = _runner(TWICE, make_medium(40, 2), 4, platform="swarmbot")
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
     calls.clear()
     run(backend)
     assert len(calls) == 2 and len(set(calls.values())) == 1
-
-
-def _wrap(received, calls):
-    def counted(key):
-        calls[key] = calls.get(key, 0) + 1
-        return received(key)
-    counted.fresh, counted.same = received.fresh, received.same
-    counted.rows = lambda key: None      # (gathered: what this test counts)
-    return counted
 
 
 def test_same_bits_tells_zeros_and_nans_apart():
@@ -142,10 +139,7 @@ def test_round_invariant_edge_arithmetic_is_kept(backend):
     run is still the interpreter's."""
     medium = make_medium(40, 2)
     prog = parse("(distance-to (< (1st (coord)) 0.3))")
-
-    def run(b):
-        return engine.run(prog, medium, rounds=6, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
+    run = _runner(prog, medium, 6)
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
     k = engine.build_kernel(prog, medium, platform="ideal", rng=np.random.default_rng(1),
                             backend=backend)
@@ -255,15 +249,9 @@ def test_nbr_reads_the_board(monkeypatch, text, backend):
     reader is asked only before the slot is on the board."""
     calls = _counting(monkeypatch)
     medium = make_medium(40, 2)
-
-    def run(b):
-        return engine.run(parse(text), medium, rounds=5, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
+    run = _runner(text, medium, 5)
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
-    calls.clear()
-    run("interp")
-    interp = dict(calls)
-    calls.clear()
+    interp = _interp_counts(run, calls)
     k = engine.build_kernel(parse(text), medium, platform="ideal",
                             rng=np.random.default_rng(1), backend=backend)
     k.run(5)
