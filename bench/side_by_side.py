@@ -314,6 +314,51 @@ def report(row) -> None:
           f"{row['peak_rss'] / 2 ** 30:>6.2f} GiB{extra}", flush=True)
 
 
+# The issue's targets: CPU time / hand numpy, per path and size (None: any size).
+TARGETS = (("ideal", (10_000, 100_000), 3.0), ("sim", (10_000, 100_000), 6.0),
+           ("swarmbot", (10_000, 100_000), 15.0), ("mobile", (1000, 10_000), 10.0),
+           ("fine-mesh", None, 3.0))
+FLAT = 0.30   # cost per device-round within +-30 % of one centre, 10^3..10^6
+
+
+def _kind(label: str) -> tuple:
+    """(path, backend) of a row's label ("sim/fused" -> ("sim", "fused"))."""
+    path, _, backend = label.partition("/")
+    return path, backend or None
+
+
+def verdicts(rows: list) -> list:
+    """One line per target the rows measure: the ratios and whether they hold.
+
+    Flatness: the rates of one path and backend across sizes fit within
+    +-FLAT of one centre when max / min <= (1 + FLAT) / (1 - FLAT)."""
+    lines = []
+    for path, sizes, limit in TARGETS:
+        for backend in sorted({_kind(r["path"])[1] or "" for r in rows
+                               if _kind(r["path"])[0] == path}):
+            got = [r for r in rows if _kind(r["path"]) == (path, backend or None)
+                   and (sizes is None or r["devices"] in sizes)]
+            if got:
+                worst = max(r["ratio"] for r in got)
+                each = ", ".join(f"{r['devices']:.0e}: {r['ratio']:.2f}x" for r in got)
+                name = path if not backend else f"{path}/{backend}"
+                lines.append(f"{name:>16} <= {limit:g}x  {each}  "
+                             f"{'met' if worst <= limit else 'NOT met'}")
+    for label in dict.fromkeys(r["path"] for r in rows):
+        if _kind(label)[0] not in ("ideal",):
+            continue
+        got = sorted((r for r in rows if r["path"] == label), key=lambda r: r["devices"])
+        if len(got) < 2:
+            continue
+        rates = [r["device_rounds_per_cpu_s"] for r in got]
+        spread = max(rates) / min(rates)
+        each = ", ".join(f"{r['devices']:.0e}: {x / 1e6:.2f} M" for r, x in zip(got, rates))
+        lines.append(f"{label:>16} flat +-{FLAT:.0%}  {each}  max/min {spread:.2f} "
+                     f"(<= {(1 + FLAT) / (1 - FLAT):.2f}) "
+                     f"{'met' if spread <= (1 + FLAT) / (1 - FLAT) else 'NOT met'}")
+    return lines
+
+
 def machine() -> dict:
     import os
 
@@ -364,9 +409,13 @@ def main(argv=None) -> int:
             mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)
     if "fine-mesh" in args.paths:
         fine_mesh_rows(args.mesh_points, args.rounds or 20, args.seed, rows)
+    lines = verdicts(rows)
+    if lines:
+        print("\ntargets (issue 12; CPU / hand numpy)")
+        print("\n".join(lines))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": machine(), "rows": rows}, f, indent=1)
+            json.dump({"machine": machine(), "rows": rows, "targets": lines}, f, indent=1)
     return 0
 
 
