@@ -576,13 +576,16 @@ class Localiser:
         if theta > 0:
             a = self.rng.normal(0.0, theta, m)
             c, s = np.cos(a), np.sin(a)
-            np.subtract(c * ux, s * uy, out=out[:, 0])
-            np.multiply(s, ux, out=s)
-            np.multiply(c, uy, out=c)
-            np.add(s, c, out=out[:, 1])
+            # (each product and sum as numpy rounds them there; the x and y
+            # made in contiguous temporaries, each scaled once into ``out``)
+            x = np.multiply(c, ux)
+            y = np.multiply(s, ux, out=ux)
+            np.subtract(x, np.multiply(s, uy, out=s), out=x)     # c ux - s uy
+            np.add(y, np.multiply(c, uy, out=c), out=y)          # s ux + c uy
         else:
-            out[:, 0], out[:, 1] = ux, uy
-        out *= r2[:, None]
+            x, y = ux, uy
+        np.multiply(x, r2, out=out[:, 0])
+        np.multiply(y, r2, out=out[:, 1])
         return out
 
     def _geometry_of(self, v: np.ndarray):

@@ -117,11 +117,16 @@ class CommGraph:
             if getattr(self, "_cached", None) is None or self._cached[0] != version:
                 self._cached = (version, self._graph(positions, alive))
             indptr, j_all, d_all = self._cached[1]
-            lo, hi = indptr[idx], indptr[idx + 1]
-            lens = hi - lo
+            lo = np.take(indptr, idx)
+            lens = np.take(indptr, idx + 1) - lo
+            ends = np.cumsum(lens)
+            total = int(ends[-1]) if len(ends) else 0
             q = np.repeat(np.arange(len(idx)), lens)
-            sel = np.arange(lens.sum()) + np.repeat(lo - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-            out = q, j_all[sel], None if d_all is None else d_all[sel]
+            # each link's place in the whole graph: its run's start, then on by one
+            lo -= ends - lens
+            sel = np.arange(total, dtype=np.int64)
+            sel += np.take(lo, q)
+            out = q, np.take(j_all, sel), None if d_all is None else np.take(d_all, sel)
             return out + ((self._cached, sel, len(j_all)),) if ids else out
         out = self._links(positions, alive, idx)
         return out + (None,) if ids else out
@@ -262,6 +267,8 @@ class Backoff:
 
     def interval(self, idx) -> np.ndarray:
         """R = ceil(1.6^b): rounds between sends of each device."""
+        if not self.enabled:   # b stays 0 (only ``decide`` raises it): R = 1
+            return np.ones(len(idx), dtype=np.int64)
         return np.ceil(1.6 ** self.b[idx]).astype(np.int64)
 
     def decide(self, idx: np.ndarray, changed: np.ndarray) -> np.ndarray:
