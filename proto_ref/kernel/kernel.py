@@ -36,7 +36,8 @@ from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
-from .neighbourhood import Localiser, NeighbourTable
+from .compiled import use_compiled
+from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
 from .store import SlotStore, width
@@ -727,10 +728,9 @@ class Kernel:
                 a, b = graph.link_ends(link[0])
                 return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
 
-            def vec(out):   # measured into the table's records, in link order
-                loc.measure_links(lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
-                                  len(q), None if link is None else (link[0], link[1], all_true),
-                                  out=out)
+            # measured into the table's records, in link order
+            vec = LinkMeasures(loc, lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
+                               len(q), None if link is None else (link[0], link[1], all_true))
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it (per
         # sender, then to its messages).
@@ -741,10 +741,16 @@ class Kernel:
                    for key in outbox.keys()}
         # what is sent is the sender's: over the senders, each message its sender's row
         stored = self.table.receive(j, s, t, self.outbox_stamp[tx], expires, vec,
-                                    self.est_weight[tx], payload, links=link, via=q)
+                                    self.est_weight[tx], payload, links=link, via=q,
+                                    compiled=use_compiled(self._backend(), len(q)))
         n_stored = int(np.count_nonzero(stored))
         self.stats["receipts"] += n_stored
         self.stats["dropped_capacity"] += len(stored) - n_stored
+
+    def _backend(self):
+        """The VM backend's name (``vm.backends``), None if not one machine's:
+        delivery's compiled loop follows it (``compiled.use_compiled``)."""
+        return getattr(getattr(self.executor, "machine", None), "backend", None)
 
     # ------------------------------------------------------------ execution
     def execute(self, rows: np.ndarray, t: float) -> None:

@@ -233,7 +233,7 @@ class NeighbourTable:
 
     # ---- updates
     def receive(self, receiver, sender, t, stamp, expires, vec, weight, payload: dict,
-                links=None, via=None) -> np.ndarray:
+                links=None, via=None, compiled: bool = False) -> np.ndarray:
         """Store the messages heard at ``t`` (arrays over messages, arrival order).
 
         Known neighbours are refreshed; new ones are admitted in arrival order
@@ -242,8 +242,11 @@ class NeighbourTable:
         the senders' rows instead, message ``i`` carrying row ``via[i]`` (what
         a broadcast sends is the sender's, whoever hears it); ``vec`` is over
         messages, or a function writing them into the (m, dim) array it is
-        given. ``links`` as for ``lookup``. Returns the mask of messages
-        stored.
+        given. ``links`` as for ``lookup``. ``compiled``: when every message
+        is a known neighbour's, over senders' rows, measured by a
+        ``LinkMeasures`` on a 2-D static graph, they are stored by one
+        compiled loop (``compiled.store_measured``: the same bits). Returns
+        the mask of messages stored.
         """
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
@@ -263,7 +266,15 @@ class NeighbourTable:
             rank = np.empty(len(new), dtype=np.int64)
             rank[order] = np.arange(len(new)) - first
             admit[new] = rank < self.capacity - self.count[r]
-        rec = self._records(expires, stamp, weight, payload, via)
+        rows = None
+        if every and compiled and via is not None and isinstance(vec, LinkMeasures):
+            rows = self._records(expires, stamp, weight, payload, None)
+            plan = vec.draws()
+            if plan is not None:
+                self._store_measured(slot, via, rows, receiver, plan)
+                return known
+        rec = (self._records(expires, stamp, weight, payload, via) if rows is None
+               else _take_rows(rows, via))
         if callable(vec):   # measured straight into the records
             vec(rec[:, self.fields["vec"]])
         else:
@@ -308,7 +319,20 @@ class NeighbourTable:
             out[:, bc] = b
         if via is None:
             return out
-        return np.take(_rows(out), via).view(np.float64).reshape(len(via), -1)
+        return _take_rows(out, via)
+
+    def _store_measured(self, slot, via, rows, receiver, plan) -> None:
+        """Known neighbours' messages (slots ``slot``, sender rows ``rows``
+        taken by ``via``) stored with the vectors of ``plan`` (a
+        ``Localiser.link_draws``), by the compiled loop."""
+        from .compiled import store_measured
+
+        (r, sd, ux, uy), ids, z, c, s, floor = plan
+        rotate = c is not None
+        if not rotate:   # (unread: one compiled signature either way)
+            c = s = z
+        store_measured(self.record, slot, via, rows, receiver, self.soonest, ids, r, sd,
+                       ux, uy, z, c, s, floor, rotate, self.fields["vec"].start)
 
     def _add_keys(self, new: list) -> None:
         """Columns for new exports ``(key, width)`` (zero and invalid in every
@@ -474,6 +498,11 @@ def _into(out, values: np.ndarray) -> np.ndarray:
     return out
 
 
+def _take_rows(a: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Rows ``at`` of a contiguous 2-D float array, by one take of whole rows."""
+    return np.take(_rows(a), at).view(np.float64).reshape(len(at), -1)
+
+
 def _rows(a: np.ndarray) -> np.ndarray:
     """A contiguous 2-D array as a 1-D array of its rows (one item a row):
     numpy moves whole items by index faster than rows of a 2-D index."""
@@ -552,30 +581,18 @@ class Localiser:
         all its links; a static graph's ranges and directions are then
         computed once, and each message costs only its noise. ``out``: an
         (m, dim) array to write them in (returned)."""
-        l = self.loc
-        plain = (links is None or m == 0 or l.coordinates != "relative"
-                 or (l.range_error <= 0 and l.bearing_error_deg <= 0))
-        if plain:
+        plan = self.link_draws(m, links)
+        if plan is None:
             return _into(out, self.measure(true_of()))
-        token, ids, all_true = links
-        memo = getattr(self, "_geometry", None)
-        if memo is None or memo[0] is not token:
-            memo = self._geometry = (token, self._geometry_of(all_true()))
-        r, sd, ux, uy = memo[1]
-        if ux is None:
-            return _into(out, self.measure(true_of()))
+        (r, sd, ux, uy), ids, z, c, s, floor = plan
         # the expressions of ``_range_bearing``, term for term, in place
-        z = self.rng.normal(0.0, 1.0, m)
         z *= np.take(sd, ids)
         z += np.take(r, ids)          # r + z * sd (a sum is the same either way round)
-        r2 = np.maximum(np.abs(z, out=z), 1e-3 * self.comm_range, out=z)
+        r2 = np.maximum(np.abs(z, out=z), floor, out=z)
         ux, uy = np.take(ux, ids), np.take(uy, ids)
         if out is None:
             out = np.empty((m, 2))
-        theta = math.radians(l.bearing_error_deg)
-        if theta > 0:
-            a = self.rng.normal(0.0, theta, m)
-            c, s = np.cos(a), np.sin(a)
+        if c is not None:
             # (each product and sum as numpy rounds them there; the x and y
             # made in contiguous temporaries, each scaled once into ``out``)
             x = np.multiply(c, ux)
@@ -587,6 +604,37 @@ class Localiser:
         np.multiply(x, r2, out=out[:, 0])
         np.multiply(y, r2, out=out[:, 1])
         return out
+
+    def link_draws(self, m: int, links):
+        """The noise of ``m`` messages on a static 2-D link graph, drawn
+        (``measure_links``' draws, in its order), with what turns it into
+        their vectors: ((range, ranging s.d., unit x, unit y) of every link,
+        the messages' link ids, their standard normal range draws, the
+        cosines and sines of their bearing errors (None without one), the
+        range floor). None, and nothing drawn, where ``measure_links``
+        measures otherwise."""
+        l = self.loc
+        plain = (links is None or m == 0 or l.coordinates != "relative"
+                 or (l.range_error <= 0 and l.bearing_error_deg <= 0))
+        if plain:
+            return None
+        token, ids, all_true = links
+        memo = getattr(self, "_geometry", None)
+        if memo is None or memo[0] is not token:
+            memo = self._geometry = (token, self._geometry_of(all_true()))
+        if memo[1][2] is None:
+            return None
+        # (``standard_normal`` draws what ``normal(0, scale)`` does, as
+        # ``0 + scale * g``, faster: 1.0 * g is g, and the 0 + turns a -0 to 0)
+        z = self.rng.standard_normal(m)
+        c = s = None
+        theta = math.radians(l.bearing_error_deg)
+        if theta > 0:
+            a = self.rng.standard_normal(m)
+            a *= theta
+            a += 0.0
+            c, s = np.cos(a), np.sin(a)
+        return memo[1], ids, z, c, s, 1e-3 * self.comm_range
 
     def _geometry_of(self, v: np.ndarray):
         """(range, ranging s.d., unit vector's x, y) of true vectors, as
@@ -623,6 +671,26 @@ class Localiser:
     def _random_directions(self, shape) -> np.ndarray:
         g = self.rng.normal(size=shape)
         return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
+
+
+class LinkMeasures:
+    """The vectors ``m`` messages measure on their links, as
+    ``Localiser.measure_links(true_of, m, links)`` gives them: called with
+    an (m, dim) array, writes them in it; ``draws()`` gives their noise
+    drawn and the links' geometry instead (``Localiser.link_draws``), for a
+    caller that applies them itself (the compiled store), or None."""
+
+    def __init__(self, localiser, true_of, m: int, links):
+        self.localiser = localiser
+        self.true_of = true_of
+        self.m = m
+        self.links = links
+
+    def __call__(self, out):
+        return self.localiser.measure_links(self.true_of, self.m, self.links, out=out)
+
+    def draws(self):
+        return self.localiser.link_draws(self.m, self.links)
 
 
 # ------------------------------------------------------- hood construction
@@ -688,4 +756,4 @@ def edge_values(block, valid, shape, e_total, where, self_mask):
     return unflatten(full, shape), ok
 
 
-__all__ = ["NeighbourTable", "Localiser", "hood_from_edges", "edge_values", "flatten"]
+__all__ = ["NeighbourTable", "Localiser", "LinkMeasures", "hood_from_edges", "edge_values", "flatten"]

@@ -1,0 +1,91 @@
+"""Delivery's per-message loop compiled by numba (the optional extra).
+
+A broadcast instant on a ranging platform (SwarmBots) stores some ten
+thousand messages in the neighbour tables: per message, its link's range
+and direction are taken, its noise applied, the sender's record row and
+the measured vector written into the receiver's slot, and the row's
+expiry bound lowered. In numpy that is a score of passes over the
+messages, each paying a call and a temporary; here it is one loop that
+reads each message's inputs once and writes its slot's cache line once.
+
+Only gathers, scatters and IEEE products and sums are compiled: the random
+draws and the transcendental functions (cos, sin, sqrt) stay numpy's, in
+the same order, so the stored bits are those of the numpy path
+(``NeighbourTable.receive``; a test compares them). numba compiles no
+fused multiply-add unless asked (``fastmath``), so each product and sum is
+rounded as numpy rounds it.
+
+``HAVE_NUMBA`` says whether the loop is there; without numba the kernel
+uses the numpy path. The loop is also plain Python (``store_measured_py``,
+what numba compiles), so a test can check its bits without numba.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+# (numba is looked for, not imported: importing it costs a process a third
+# of a second, paid only once a loop is first used)
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+# an instant of fewer messages than this is stored by numpy under ``auto``
+# (a small one costs numpy little; the loop is then loaded only by runs
+# that have large instants)
+AUTO_MESSAGES = 1 << 12
+
+
+def use_compiled(backend, messages: int) -> bool:
+    """Whether an instant of ``messages`` under VM backend ``backend`` (a
+    machine's ``backend`` name, None if not known) stores by the loop."""
+    if not HAVE_NUMBA:
+        return False
+    return backend == "numba" or (backend == "auto" and messages >= AUTO_MESSAGES)
+
+
+def store_measured_py(record, slot, via, rows, receiver, soonest, ids, r, sd, ux, uy,
+                      z, c, s, floor, rotate, vcol):
+    """Message ``i`` writes sender row ``rows[via[i]]`` into
+    ``record[slot[i]]``, its measured vector at columns ``vcol``, ``vcol +
+    1``, and lowers ``soonest[receiver[i]]`` to its expiry (column 0). The
+    vector: range ``max(|z sd + r|, floor)`` along the link's unit vector
+    (ux, uy), turned by the angle whose cosine and sine are ``c``, ``s``
+    when ``rotate`` (the expressions of ``Localiser.measure_links``, term
+    for term). Plain Python, compiled by ``store_measured``."""
+    width = rows.shape[1]
+    for i in range(slot.shape[0]):
+        k = ids[i]
+        v = abs(z[i] * sd[k] + r[k])
+        r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
+        if rotate:
+            x = (c[i] * ux[k] - s[i] * uy[k]) * r2
+            y = (s[i] * ux[k] + c[i] * uy[k]) * r2
+        else:
+            x = ux[k] * r2
+            y = uy[k] * r2
+        at = slot[i]
+        src = via[i]
+        for col in range(width):
+            record[at, col] = rows[src, col]
+        record[at, vcol] = x
+        record[at, vcol + 1] = y
+        e = rows[src, 0]
+        row = receiver[i]
+        if e < soonest[row]:
+            soonest[row] = e
+
+
+_COMPILED: list = []
+
+
+def store_measured(*args) -> None:
+    """``store_measured_py`` compiled (on first use, or loaded from numba's
+    cache)."""
+    if not _COMPILED:
+        from numba import njit
+
+        _COMPILED.append(njit(cache=True, nogil=True)(store_measured_py))
+    _COMPILED[0](*args)
+
+
+__all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "use_compiled", "store_measured",
+           "store_measured_py"]

@@ -1,0 +1,115 @@
+"""Delivery's compiled store (kernel/compiled.py) against the numpy path: the
+same record bits, expiry bounds and random stream; the Python loop numba
+compiles runs here without numba too."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import compiled
+from proto_ref.kernel.neighbourhood import LinkMeasures, Localiser, NeighbourTable
+
+N = 30
+
+
+def _links(rng):
+    """A static link graph: every ordered pair of distinct devices within
+    range, as (sender, receiver, true vector) of each link id."""
+    pos = rng.uniform(0.0, 3.0, (N, 2))
+    d = pos[:, None, :] - pos[None, :, :]
+    s, r = np.nonzero((np.einsum("ijk,ijk->ij", d, d) <= 1.0) & ~np.eye(N, dtype=bool))
+    return s, r, pos[s] - pos[r]
+
+
+def _run(compiled_store, bearing, seed=3):
+    """Two instants of messages (the second over known neighbours only) into
+    a fresh table; (record, soonest, the generator's next draw)."""
+    rng = np.random.default_rng(seed)
+    send, recv, true = _links(rng)
+    token = object()
+    loc_model = SimpleNamespace(coordinates="relative", range_error=0.02,
+                                bearing_error_deg=bearing, error_at_range=0.5)
+    draws = np.random.default_rng(seed + 1)
+    loc = Localiser(loc_model, 1.0, draws)
+    table = NeighbourTable(N, 32, 2)
+    for t in (0.0, 1.0):
+        heard = np.flatnonzero(rng.random(len(send)) > 0.2) if t else np.arange(len(send))
+        tx = np.unique(send[heard])
+        via = np.searchsorted(tx, send[heard])
+        ids = heard.astype(np.int64)
+        m = len(heard)
+        vec = LinkMeasures(loc, lambda h=heard: true[h], m, (token, ids, lambda: true))
+        payload = {"x": (rng.normal(size=(len(tx), 2)), rng.random(len(tx)) > 0.3),
+                   "y": (np.zeros((len(tx), 0)), rng.random(len(tx)) > 0.5)}
+        table.receive(recv[heard], send[heard], t, np.full(len(tx), t - 0.5),
+                      t + rng.uniform(2.0, 4.0, len(tx)), vec, rng.random(len(tx)), payload,
+                      links=(token, ids, len(send)), via=via, compiled=compiled_store)
+    return table.record.copy(), table.soonest.copy(), draws.random()
+
+
+def _same(a, b):
+    for x, y in zip(a, b):
+        assert np.array_equal(np.asarray(x).view(np.int64), np.asarray(y).view(np.int64))
+
+
+@pytest.mark.parametrize("bearing", [2.0, 0.0])
+def test_python_loop_stores_the_numpy_bits(monkeypatch, bearing):
+    """The loop numba compiles, run as Python: the numpy path's bits."""
+    monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
+    _same(_run(True, bearing), _run(False, bearing))
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("bearing", [2.0, 0.0])
+def test_compiled_loop_stores_the_numpy_bits(bearing):
+    _same(_run(True, bearing), _run(False, bearing))
+
+
+def test_the_loop_follows_the_backend():
+    """numba always, auto on large instants, the numpy backends never; and
+    never without numba."""
+    big = compiled.AUTO_MESSAGES
+    assert compiled.use_compiled("numba", 1) == compiled.HAVE_NUMBA
+    assert compiled.use_compiled("auto", big) == compiled.HAVE_NUMBA
+    assert not compiled.use_compiled("auto", big - 1)
+    assert not compiled.use_compiled("fused", big) and not compiled.use_compiled(None, big)
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+def test_swarmbot_run_is_the_same_with_the_loop():
+    """A whole SwarmBot run (noise, loss, tables) stores by the loop under
+    numba and gives the fused backend's rounds bit for bit."""
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.sensors import Environment
+
+    def run(backend):
+        pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
+        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+        kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
+                              environment=env, rng=np.random.default_rng(0),
+                              platform="swarmbot", backend=backend)
+        trace = kernel.run(6)
+        return [r.value for r in trace.rounds], kernel.stats
+
+    calls = []
+    real = compiled.store_measured
+
+    def counted(*args):
+        calls.append(len(args[1]))
+        real(*args)
+
+    fused = run("fused")
+    try:
+        compiled.store_measured = counted
+        jit = run("numba")
+    finally:
+        compiled.store_measured = real
+    assert calls, "the loop was not used"
+    assert fused[1] == jit[1]
+    for a, b in zip(fused[0], jit[0]):
+        assert np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
+    assert not math.isnan(float(np.nanmax(np.asarray(fused[0][-1]))))
