@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 
+from .store import spans
+
 
 class Clocks:
     """Clocks of ``n`` device slots (slots beyond those started are idle)."""
@@ -60,15 +62,11 @@ class Clocks:
         self._unit_rate = True    # every internal clock at rate 1
         self._all_running = False
 
-    def _set_fire(self, idx, t, ordered: bool = False) -> None:
-        self._fire_at[idx] = t
-        if self._fires is not None:
-            self._fires.push(idx, t, ordered)
+    def _set_fire(self, idx, t, ordered: bool = False, rows=None) -> None:
+        _set(self._fire_at, self._fires, idx, t, ordered, rows)
 
-    def _set_send(self, idx, t, ordered: bool = False) -> None:
-        self._send_at[idx] = t
-        if self._sends is not None:
-            self._sends.push(idx, t, ordered)
+    def _set_send(self, idx, t, ordered: bool = False, rows=None) -> None:
+        _set(self._send_at, self._sends, idx, t, ordered, rows)
 
     def _refresh(self, idx=None) -> None:
         if idx is None:
@@ -162,6 +160,7 @@ class Clocks:
         its own clock, 0 at its first. Without a tick the interval is the
         device's period exactly (no rounding from ``k * period`` sums).
         """
+        rows = idx
         idx = _index(idx)
         count = self.count[idx]
         first = count == 0
@@ -188,17 +187,16 @@ class Clocks:
             due &= self.running[idx]
         if not due.all():
             nxt = np.where(due, nxt, np.inf)
-        # (rows the agenda handed out are ascending: not checked again)
-        ordered = self._fires is not None and idx is self._fires.last
-        self._set_fire(idx, self.snap(nxt), ordered)
-        self._set_send(idx, self.snap(send), ordered)
+        # (rows the agenda handed out are ascending: not checked again; and
+        # pushed as they are, so the same array comes back next round)
+        ordered = self._fires is not None and rows is self._fires.last
+        self._set_fire(idx, self.snap(nxt), ordered, rows)
+        self._set_send(idx, self.snap(send), ordered, rows)
         return dt, first
 
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf
-        self._send_at[idx] = np.inf   # (no instant to keep in the agenda)
-        if self._sends is not None:
-            self._sends.touch()
+        _set(self._send_at, self._sends, idx, math.inf)   # (due at no instant)
 
 
 class Agenda:
@@ -210,47 +208,72 @@ class Agenda:
     fired, stopped, restarted) are dropped when their old instant is read.
     ``due(t)`` is exactly ``flatnonzero(current <= t)``; what it returns is
     kept until read again, so rows that do not act on it stay due.
+
+    An instant's entries, once checked against ``current``, are not checked
+    again while no row due there moves: a push says where its rows came from
+    (``source``), so only that instant loses its check. The rows ``due``
+    handed out are known to come from their instant, and where they went
+    next, so a synchronous round (every device firing, then sending, as one
+    array) moves them with no look at ``current`` at all.
     """
 
     def __init__(self, n: int):
         self.n = n
         self.at: dict = {}       # instant -> list of row arrays (each ascending)
         self.heap: list = []
-        # ``current`` changes only through ``push`` and ``touch``: an instant
-        # checked since is not checked again
+        # ``current`` changes only through ``push``: a check made at ``gen``
+        # holds while ``gen`` is unchanged, and a push from a known instant
+        # carries every other instant's check to the next ``gen``
         self.gen = 0
-        self.checked: dict = {}  # instant -> gen it was checked at
+        self.checked: dict = {}  # instant -> gen its entries were exact at
         self.last = None         # the rows ``due`` returned last (ascending)
+        # (rows, gen, u): at ``gen`` every row of the array ``rows`` (held, so
+        # found by identity) was due at instant u (inf: at none)
+        self.known = None
 
     def touch(self) -> None:
-        """``current`` was changed without a push (times set to inf)."""
+        """``current`` was changed without a push, rows from anywhere."""
         self.gen += 1
 
-    def push(self, idx, times, ordered: bool = False) -> None:
-        """Rows ``idx`` are now due at ``times`` (``ordered``: ``idx`` is known
-        ascending and distinct)."""
-        self.gen += 1
-        if isinstance(idx, slice):
-            idx = np.arange(idx.start, idx.stop)
-        times = np.asarray(times, dtype=float)
-        if times.ndim == 0:
-            if math.isfinite(float(times)) and len(idx):
-                self._add(float(times), idx, ordered)
+    def source(self, rows) -> float | None:
+        """The one instant ``rows`` are known to be due at (inf: none), without
+        a look at ``current``; None when not known."""
+        k = self.known
+        if k is not None and k[0] is rows and k[1] == self.gen:
+            return k[2]
+        return None
+
+    def push(self, idx, times, ordered: bool = False, source: float | None = None) -> None:
+        """Rows ``idx`` are now due at ``times`` (inf: at none; ``ordered``:
+        ``idx`` is known ascending and distinct). ``source``: the one instant
+        all of them were due at before (inf: none), or None when unknown."""
+        g = self.gen
+        self.gen = new = g + 1
+        rows = np.arange(idx.start, idx.stop) if isinstance(idx, slice) else idx
+        parts, to = _split(rows, times)
+        if source is None or any(u == source for u, _r in parts):
+            for u, part in parts:
+                self._add(u, part, ordered)
+            self.known = None
             return
-        if not times.size:
-            return
-        lo, hi = float(times.min()), float(times.max())
-        if lo == hi:
-            if math.isfinite(lo):
-                self._add(lo, idx, ordered)
-            return
-        keep = np.isfinite(times)
-        idx, times = idx[keep], times[keep]
-        order = np.argsort(times, kind="stable")   # rows stay ascending within an instant
-        values, start = np.unique(times[order], return_index=True)
-        bounds = list(start) + [len(order)]
-        for k, v in enumerate(values):
-            self._add(float(v), idx[order[bounds[k]:bounds[k + 1]]], ordered)
+        # only ``source`` loses rows: every other exact instant stays exact
+        checked = self.checked
+        for u, cg in checked.items():
+            if cg == g:
+                checked[u] = new
+        if math.isfinite(source):
+            entries = self.at.get(source)
+            if entries is not None and len(entries) == 1 and entries[0] is idx:
+                self.at[source] = []          # all its rows left: exactly empty
+                checked[source] = new
+            else:
+                checked.pop(source, None)
+        for u, part in parts:
+            exact = u not in self.at or checked.get(u) == new
+            self._add(u, part, ordered)
+            if exact:
+                checked[u] = new
+        self.known = None if to is None else (idx, new, to)
 
     def _add(self, t: float, rows, ordered: bool = False) -> None:
         rows = np.asarray(rows, dtype=np.int64)
@@ -283,10 +306,10 @@ class Agenda:
         heap = self.heap
         while heap:
             t = heap[0]
-            if self._valid(t, current):
+            if t in self.at and self._valid(t, current):
                 return t
             heapq.heappop(heap)
-            del self.at[t]
+            self.at.pop(t, None)
             self.checked.pop(t, None)
         return math.inf
 
@@ -295,6 +318,8 @@ class Agenda:
         heap = self.heap
         while heap and heap[0] <= t:
             u = heapq.heappop(heap)
+            if u not in self.at:
+                continue   # (an instant pushed twice onto the heap, emptied)
             got = self._valid(u, current)
             del self.at[u]
             if not got:
@@ -306,9 +331,10 @@ class Agenda:
             self.at[u] = got
             heapq.heappush(heap, u)
         if not parts:
-            return np.zeros(0, dtype=np.int64)
+            return _NONE
         if len(parts) == 1:
             self.last = parts[0]
+            self.known = (self.last, self.gen, times[0][0])
         else:   # several entries (a refresh re-pushed rows): merged by a mask, not a sort
             due = np.zeros(self.n, dtype=bool)
             for rows in parts:
@@ -317,11 +343,59 @@ class Agenda:
         return self.last
 
 
+_NONE = np.zeros(0, dtype=np.int64)
+_NONE.flags.writeable = False   # (shared by every instant nothing is due at)
+
+
+def _split(rows: np.ndarray, times):
+    """``[(instant, rows due there)]`` of rows now due at ``times`` (infinite
+    times at none), and the one instant all went to (inf: none), or None."""
+    if isinstance(times, float) or np.ndim(times) == 0:
+        u = float(times)
+        if not math.isfinite(u):
+            return [], math.inf
+        return ([(u, rows)] if len(rows) else []), u
+    times = np.asarray(times, dtype=float)
+    if not times.size:
+        return [], math.inf
+    lo, hi = float(times.min()), float(times.max())
+    if lo == hi:
+        return ([(lo, rows)] if math.isfinite(lo) else []), lo
+    keep = np.isfinite(times)
+    rows, times = rows[keep], times[keep]
+    order = np.argsort(times, kind="stable")   # rows stay ascending within an instant
+    values, start = np.unique(times[order], return_index=True)
+    bounds = list(start) + [len(order)]
+    return [(float(v), rows[order[bounds[k]:bounds[k + 1]]]) for k, v in enumerate(values)], None
+
+
+def _single(times) -> float | None:
+    """The one value of ``times`` (inf when empty), None when they differ."""
+    if not times.size:
+        return math.inf
+    lo, hi = float(times.min()), float(times.max())
+    return lo if lo == hi else None
+
+
+def _set(current, agenda, idx, t, ordered: bool = False, rows=None) -> None:
+    """``current[idx] = t``, and the agenda told (``rows``: the array ``idx``
+    stands for, as the agenda handed it out), with the instant the rows come
+    from when one is known or one look finds it."""
+    if agenda is None:
+        current[idx] = t
+        return
+    if rows is None:
+        rows = idx
+    source = agenda.source(rows)
+    if source is None:
+        source = _single(current[idx])
+    current[idx] = t
+    agenda.push(rows, t, ordered, source)
+
+
 def _index(idx):
     """A slice for a contiguous range of devices (the whole swarm firing): the
     same rows, read and written without a gather."""
-    from .store import spans
-
     if isinstance(idx, np.ndarray) and idx.ndim == 1 and idx.dtype.kind in "iu":
         sl = spans(idx)
         if sl is not None:
