@@ -92,6 +92,7 @@ class Clocks:
             self.limit[:] = limit
         else:
             self.limit[idx] = limit
+        self.serial += 1
         self._refresh(None if idx is None else np.asarray(idx))
 
     def start(self, idx: np.ndarray, t: float) -> None:
@@ -114,12 +115,14 @@ class Clocks:
         self.last_fire[idx] = np.nan
         self.send_at[idx] = np.inf
         self.running[idx] = True
+        self.serial += 1
         self._shape()
         self._refresh(idx)
 
     def stop(self, idx: np.ndarray) -> None:
         self.running[idx] = False
         self.send_at[idx] = np.inf
+        self.serial += 1
         self._shape()
         self._refresh(idx)
 
@@ -162,37 +165,97 @@ class Clocks:
         """
         rows = idx
         idx = _index(idx)
-        count = self.count[idx]
-        first = count == 0
+        m = len(rows)
+        same = self._same_count(rows)
+        if same is None:
+            count = self.count[idx]
+            first = count == 0
+            any_first = bool(first.any())
+        else:   # (every row at one count: the same arrays as the gathers give)
+            any_first = same[0] == 0
+            first = np.ones(m, dtype=bool) if any_first else np.zeros(m, dtype=bool)
         # (a uniform period is read as a scalar and a unit rate not at all:
         # the same floats as the per-device gathers give)
         period = self.period[0] if self._uniform else self.period[idx]
         if self.spec.tick <= 0:
-            interval = np.full(count.shape, period) if self._uniform \
+            interval = np.full(m, period) if self._uniform \
                 else np.array(self.period[idx], dtype=float)
         else:
             interval = t - self.last_fire[idx]
         if not self._unit_rate:
             interval = interval * self.rate[idx]
-        dt = np.where(first, 0.0, interval) if first.any() else interval
+        dt = np.where(first, 0.0, interval) if any_first else interval
         self.last_fire[idx] = t
-        count = count + 1
-        self.count[idx] = count
         send = t + period / 2
         self.send_at[idx] = send
+        self.serial += 1
+        if same is None:
+            count = count + 1
+            self.count[idx] = count
+        else:
+            count = same[0] + 1
+            self.count[idx] = count
         # the next execution and broadcast (``_refresh`` on the values at hand)
-        nxt = self.phase[idx] + count * period
-        due = count < self.limit[idx]
+        if same is not None and same[1] is not None:
+            nxt = same[1] + count * period   # one phase: one instant
+        else:
+            nxt = self.phase[idx] + count * period
+        if same is not None and count < same[2]:
+            below, due = True, None   # (under the least limit of the rows: all due)
+        else:
+            due = count < self.limit[idx]
+            below = bool(due.all())
         if not self._all_running:
-            due &= self.running[idx]
-        if not due.all():
+            due = self.running[idx] if due is None else due & self.running[idx]
+        if due is not None and not due.all():
             nxt = np.where(due, nxt, np.inf)
+        self._below = (rows, self.serial, below)
+        if self.spec.synchronous and self._uniform:
+            self._keep_count(rows, idx, count, same)
         # (rows the agenda handed out are ascending: not checked again; and
         # pushed as they are, so the same array comes back next round)
         ordered = self._fires is not None and rows is self._fires.last
         self._set_fire(idx, self.snap(nxt), ordered, rows)
         self._set_send(idx, self.snap(send), ordered, rows)
         return dt, first
+
+    # What is known of a recurring batch (synchronous clocks: the whole swarm
+    # fires as one array every round) while no clock changed since it fired:
+    # (rows, serial, (count, phase or None, least limit)).
+    _kept = None
+    _below = None
+    serial = 0   # bumped whenever a count, phase, limit or running flag changes
+
+    def _same_count(self, rows):
+        """(count, phase or None, least limit) of ``rows`` when every row is
+        known at one count (None: not known)."""
+        k = self._kept
+        if k is not None and k[0] is rows and k[1] == self.serial:
+            return k[2]
+        return None
+
+    def _keep_count(self, rows, idx, count, same) -> None:
+        """Remember the batch's one count (and phase, and least limit) for its
+        next execution, when it has one."""
+        if same is not None:
+            self._kept = (rows, self.serial, (count,) + same[1:])
+            return
+        self._kept = None
+        if not len(rows):
+            return
+        c = int(count.min())
+        if c != int(count.max()):
+            return
+        phase = self.phase[idx]
+        p0 = phase[0] if float(phase.min()) == float(phase.max()) else None
+        self._kept = (rows, self.serial, (c, p0, int(self.limit[idx].min())))
+
+    def below_limit(self, rows) -> bool:
+        """Whether every row of ``rows`` is known below its limit of executions
+        (its clock counted the last execution and will fire again): the
+        answer of the last ``fire`` of the same array, while no clock changed."""
+        b = self._below
+        return b is not None and b[0] is rows and b[1] == self.serial and b[2]
 
     def sent(self, idx: np.ndarray) -> None:
         self.send_at[idx] = np.inf

@@ -294,6 +294,11 @@ class Kernel:
     def _fired(self, rows: np.ndarray) -> None:
         """``rows`` are about to execute: the slowest count may move on."""
         if self._done is not None:
+            if len(rows) == self._at_done == self._live:
+                # the whole live swarm fires, all at the slowest count (the
+                # rows due are distinct running devices, and running is live)
+                self._done += 1
+                return
             c = self.clocks.count[rows] + self.round_base[rows]
             hits = int(np.count_nonzero(c == self._done))
             if hits == self._at_done == len(rows) == self._live:
@@ -647,39 +652,59 @@ class Kernel:
     def broadcast(self, send: np.ndarray, t: float) -> None:
         """The devices ``send`` broadcast the exports of their last execution."""
         self.clocks.sent(send)
-        if self.backoff.enabled:   # only backoff asks whether the exports changed
-            changed = self._changed(send)
-            if self.distribution is not None:   # a helper never backs off
-                changed |= self.distribution.helping_until[send] >= t
-            go = self.backoff.decide(send, changed)
-        else:
-            go = np.ones(len(send), dtype=bool)
-        self.stats["backoff_skips"] += int((~go).sum())
-        free = self.busy_until[send] <= t
-        self.stats["skipped_busy"] += int((go & ~free).sum())
-        tx = send[go & free]
+        tx = self._transmitting(send, t)
         if len(tx) == 0:
             return
-        numbers = sum(width(self.pending.shapes[k]) for k in self.pending.keys())
-        coords = self.dim if self.platform.localisation.coordinates == "global" else 0
-        k = packets_for(numbers, self.platform.comm, coords * self.sizes["coordinate"], self.sizes)
+        comm = self.platform.comm
+        if math.isinf(comm.packet_bytes):
+            k = 1   # (packets_for's answer whatever the exports' size)
+        else:
+            numbers = sum(width(self.pending.shapes[k]) for k in self.pending.keys())
+            coords = self.dim if self.platform.localisation.coordinates == "global" else 0
+            k = packets_for(numbers, comm, coords * self.sizes["coordinate"], self.sizes)
         script_pkt = None
-        k_each = np.full(len(tx), k)
+        air = airtime(1, comm)
         if self.distribution is not None:
             script_pkt = self.distribution.outgoing(tx, t)
+            k_each = np.full(len(tx), k)
             k_each += script_pkt >= 0
-        # on air for its packets (a script packet adds one)
-        self.busy_until[tx] = t + k_each * airtime(1, self.platform.comm)
-        for key in self.pending.keys():
-            self.outbox.copy_rows(self.pending, key, tx)
+            # on air for its packets (a script packet adds one)
+            self.busy_until[tx] = t + k_each * air
+            packets = int(k_each.sum())
+        else:
+            if air:   # (no airtime: never busy at a later instant, nothing to keep)
+                self.busy_until[tx] = t + k * air
+            packets = k * len(tx)
+        self.outbox.copy_keys(self.pending, tx)
         self.outbox_stamp[tx] = self.clocks.last_fire[tx]
         self.stats["messages"] += len(tx)
-        self.stats["packets"] += int(k_each.sum())
+        self.stats["packets"] += packets
         if not self.blackboard:
             self._deliver(tx, t, np.full(len(tx), k), script_pkt)
         elif script_pkt is not None:   # the blackboard: everyone in range hears
             q, j, _d = self.graph.links(self.positions, self.alive, tx, self._links_version())
             self.fresh_program(self.distribution.heard(j, tx[q], script_pkt[q], t))
+
+    def _transmitting(self, send: np.ndarray, t: float) -> np.ndarray:
+        """The senders that go on air: not backing off, radio not busy (``send``
+        itself when all do)."""
+        if self.backoff.enabled:   # only backoff asks whether the exports changed
+            changed = self._changed(send)
+            if self.distribution is not None:   # a helper never backs off
+                changed |= self.distribution.helping_until[send] >= t
+            go = self.backoff.decide(send, changed)
+            self.stats["backoff_skips"] += int((~go).sum())
+            free = self.busy_until[send] <= t
+            self.stats["skipped_busy"] += int((go & ~free).sum())
+            return send[go & free]
+        if not airtime(1, self.platform.comm):
+            return send   # no airtime: never busy at a later instant than it sent
+        free = self.busy_until[send] <= t
+        if free.all():
+            return send
+        self.stats["skipped_busy"] += int((~free).sum())
+        return send[free]
+
 
     def _changed(self, send: np.ndarray) -> np.ndarray:
         """Whether each sender's exports differ from what it last broadcast."""
@@ -825,7 +850,8 @@ class Kernel:
     def _fire(self, rows, t, hood=None):
         """Clock the batch: (dt, first) as the timing policy gives them."""
         dt, first = self.clocks.fire(rows, t)
-        dt = self.timing.first_dt(dt, first, self.clocks.period[rows])
+        if self.timing.first_dt_mode != "zero":   # (the periods gathered only when used)
+            dt = self.timing.first_dt(dt, first, self.clocks.period[rows])
         if hood is not None:
             self.timing.lag(hood, dt)
         return dt, first
@@ -1053,15 +1079,19 @@ class Kernel:
         table.remove(e[far])
 
     def _apply(self, rows: np.ndarray, out) -> None:
-        keys = set(self.pending.keys()) | set(out.exports)
-        for key in keys:
-            if key in out.exports:
-                val, mask = out.exports[key]
-                self.pending.write(key, rows, val, mask)
-            else:
-                self.pending.valid[key][rows] = False
-        for key in self.pending.keys():
-            self.table.shapes[key] = self.pending.shapes[key]
+        pending, exports = self.pending, out.exports
+        if exports.keys() == pending.blocks.keys():
+            # (the same slots as last time, the common case: no slot to drop,
+            # none created, so the order of the writes changes nothing)
+            pending.write_all(rows, exports.items())
+        else:
+            for key in set(pending.keys()) | set(exports):
+                if key in exports:
+                    val, mask = exports[key]
+                    pending.write(key, rows, val, mask)
+                else:
+                    pending.valid[key][rows] = False
+        self.table.shapes.update(pending.shapes)
         self._actuate(rows, out.actuators)
 
     def _actuate(self, rows: np.ndarray, actuators: dict) -> None:

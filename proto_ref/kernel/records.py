@@ -45,10 +45,14 @@ class Recorder:
         members), so rounds finish when they would have; or a function giving
         them, called only when some round is pending."""
         kn = self.kernel
-        k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         value = out.value if out is not None else None   # None: a device with no program
         if value is not None:
             kn.value.write("value", rows, value)
+        if kn.record_mode == "final" and not self.pending and kn.clocks.below_limit(rows):
+            # (each clock's limit is what is left of the run's rounds: under
+            # it, none of these executions is the last round)
+            return
+        k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
         if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
                 and int(k_of.max()) < kn.rounds - 1):
             return   # no round kept yet, none of these is the last (nothing to emit either)

@@ -188,21 +188,37 @@ class SlotStore:
 
     def write(self, key, rows: np.ndarray, value, mask=None):
         """Store ``value`` (over ``rows``) where ``mask``; rows outside mask become invalid."""
+        self.write_all(rows, ((key, (value, mask)),))
+
+    def write_all(self, rows: np.ndarray, items) -> None:
+        """``write(key, rows, value, mask)`` of every ``(key, (value, mask))`` of
+        ``items`` (an execution's exports): the rows' span is found once, and a
+        mask shared by several values is asked once whether it is all true."""
         m = len(rows)
-        shape = shape_of(value)
-        if key not in self.blocks or self.shapes[key] != shape:
-            self.shapes[key] = shape
-            self.blocks[key] = np.zeros((self.n, width(shape)))
-            self.valid[key] = np.zeros(self.n, dtype=bool)
-        if m == 0:
-            return
-        if mask is None:
-            every = True
-        else:
-            if not (type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,)):
-                mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
-            every = bool(mask.all())
-        sl = spans(rows)
+        sl = spans(rows) if m else None
+        seen = None   # (mask, every) of the last mask asked
+        for key, (value, mask) in items:
+            shape = shape_of(value)
+            if key not in self.blocks or self.shapes[key] != shape:
+                self.shapes[key] = shape
+                self.blocks[key] = np.zeros((self.n, width(shape)))
+                self.valid[key] = np.zeros(self.n, dtype=bool)
+            if m == 0:
+                continue
+            if mask is None:
+                every = True
+            elif seen is not None and seen[0] is mask:
+                mask, every = seen[1], seen[2]
+            else:
+                asked = mask
+                if not (type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,)):
+                    mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
+                every = bool(mask.all())
+                seen = (asked, mask, every)
+            self._store(key, rows, sl, shape, value, mask, every)
+
+    def _store(self, key, rows, sl, shape, value, mask, every: bool) -> None:
+        m = len(rows)
         block = self.blocks[key]
         if every:
             idx = rows if sl is None else sl
@@ -247,6 +263,30 @@ class SlotStore:
                 sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
                 self.blocks[key][sel] = other.blocks[key][sel]
         self.valid[key][idx] = ok
+
+    def copy_keys(self, other: "SlotStore", rows: np.ndarray) -> None:
+        """``copy_rows`` of every key of ``other`` (the rows' span found once)."""
+        if len(rows) == 0:
+            for key in other.keys():
+                self.copy_rows(other, key, rows)
+            return
+        sl = spans(rows)
+        idx = rows if sl is None else sl
+        for key in other.blocks:
+            shape = other.shapes[key]
+            if key not in self.blocks or self.shapes[key] != shape:
+                self.shapes[key] = shape
+                self.blocks[key] = np.zeros((self.n, width(shape)))
+                self.valid[key] = np.zeros(self.n, dtype=bool)
+            ok = other.valid[key][idx]
+            block = self.blocks[key]
+            if block.shape[1]:
+                if ok.all():
+                    _copy_into(block, other.blocks[key], idx)
+                else:   # only the valid rows' values are stored (write's rule)
+                    sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
+                    block[sel] = other.blocks[key][sel]
+            self.valid[key][idx] = ok
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget every value of ``rows`` (a new device joins with empty state)."""
