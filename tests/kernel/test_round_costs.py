@@ -1,0 +1,166 @@
+"""The kernel's per-round shortcuts answer what the full computation does.
+
+Each is checked against the computation it skips, under the changes that
+must invalidate it: clocks starting and stopping (faults: a kill, a new
+device), limits changing (a second run), batches other than the recurring
+one firing, slots changing shape or validity.
+"""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import clocks as C
+from proto_ref.kernel.store import SlotStore
+from proto_ref.platforms import load_platform
+
+
+def _drive(clocks, rng, steps, ops):
+    """A seeded sequence of instants on ``clocks``: at each, the due sends
+    are sent and the due devices fire — whole, or split so that other arrays
+    fire too — with clocks started, stopped and limited in between. Returns
+    everything the clocks answered."""
+    seen = []
+    n = len(clocks.count)
+    for step in range(steps):
+        t = clocks.next_instant()
+        if not np.isfinite(t):
+            break
+        op = ops[step]
+        if op == 1:
+            clocks.stop(rng.choice(n, 3, replace=False))
+        elif op == 2:
+            clocks.start(rng.choice(n, 4, replace=False), t)
+        elif op == 3:
+            clocks.set_limit(rng.choice(n, 5, replace=False), int(rng.integers(2, 9)))
+        t = clocks.next_instant()
+        if not np.isfinite(t):
+            break
+        send = clocks.due_send(t)
+        if len(send):
+            clocks.sent(send)
+        fire = clocks.due_fire(t)
+        out = []
+        if len(fire):
+            parts = [fire] if op != 4 else [fire[: len(fire) // 2], fire[len(fire) // 2:]]
+            for part in parts:
+                dt, first = clocks.fire(part, t)
+                out.append((dt.copy(), first.copy()))
+        seen.append((t, send.copy(), fire.copy(), out, clocks.count.copy(),
+                     clocks._fire_at.copy(), clocks._send_at.copy(),
+                     clocks.last_fire.copy()))
+    return seen
+
+
+def _same(a, b):
+    assert len(a) == len(b) > 10
+    for x, y in zip(a, b):
+        assert x[0] == y[0]
+        for u, v in zip(x[1:3] + x[4:], y[1:3] + y[4:]):
+            np.testing.assert_array_equal(u, v)
+        assert len(x[3]) == len(y[3])
+        for (d1, f1), (d2, f2) in zip(x[3], y[3]):
+            np.testing.assert_array_equal(d1, d2)
+            np.testing.assert_array_equal(f1, f2)
+
+
+@pytest.mark.parametrize("platform", ["ideal", "sim", "swarmbot"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_agenda_and_the_kept_counts_are_the_scan(monkeypatch, platform, seed):
+    """The agenda (instants kept checked while no row due there moves) and the
+    kept count of a recurring synchronous batch give, instant by instant,
+    what a scan of every device and the per-device gathers give."""
+    spec = load_platform(platform).clock
+    n = 40
+    ops = np.random.default_rng(seed + 10).choice([0, 0, 0, 1, 2, 3, 4], 400)
+
+    def run(agenda: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "AGENDA_MIN", 0 if agenda else 1 << 40)
+            m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0 if agenda else 1 << 40)
+            if not agenda:
+                m.setattr(C.Clocks, "_same_count", lambda self, rows: None)
+            clocks = C.Clocks(n, spec, np.random.default_rng(seed))
+            clocks.start(np.arange(n - 6), 0.0)
+            clocks.set_limit(None, 30)
+            return _drive(clocks, np.random.default_rng(seed), len(ops), ops)
+
+    _same(run(True), run(False))
+
+
+def test_a_kept_count_is_dropped_when_a_clock_changes():
+    """A synchronous batch's kept count is used while nothing but its own
+    firing changed the clocks, and not after a start, a stop or a limit."""
+    spec = load_platform("ideal").clock
+    clocks = C.Clocks(10, spec, np.random.default_rng(0))
+    clocks.start(np.arange(8), 0.0)
+    clocks.set_limit(None, 50)
+    rows = clocks.due_fire(clocks.next_instant())
+    clocks.fire(rows, 0.0)
+    assert clocks._same_count(rows) == (1, 0.0, 50)
+    assert clocks.below_limit(rows)
+    assert clocks._same_count(rows.copy()) is None   # found by identity only
+    for change in (lambda: clocks.start(np.array([8]), 1.0),
+                   lambda: clocks.stop(np.array([3])),
+                   lambda: clocks.set_limit(np.array([2]), 1)):
+        clocks.fire(rows, 1.0)
+        assert clocks._same_count(rows) is not None
+        change()
+        assert clocks._same_count(rows) is None and not clocks.below_limit(rows)
+
+
+def test_below_limit_is_false_at_the_last_round():
+    spec = load_platform("ideal").clock
+    clocks = C.Clocks(4, spec, np.random.default_rng(0))
+    clocks.start(np.arange(4), 0.0)
+    clocks.set_limit(None, 2)
+    rows = clocks.due_fire(0.0)
+    clocks.fire(rows, 0.0)
+    assert clocks.below_limit(rows)
+    clocks.fire(rows, 1.0)
+    assert not clocks.below_limit(rows)
+    assert np.isinf(clocks._fire_at).all()
+
+
+def test_write_all_is_one_write_per_slot():
+    """Writing an execution's exports at once (the rows' span found once, a
+    shared mask asked once) stores what writing them one by one does."""
+    rng = np.random.default_rng(3)
+    n = 12
+    for rows in (np.arange(n), np.array([1, 4, 5, 9]), np.arange(3, 8)):
+        m = len(rows)
+        shared = rng.random(m) < 0.6
+        items = [("a", (rng.random(m), shared)), ("b", ((rng.random(m), rng.random(m)), shared)),
+                 ("c", (rng.random(m), np.ones(m, dtype=bool))), ("d", ((), shared)),
+                 ("e", (rng.random(m), None)), ("f", (rng.random(m), True))]
+        one, each = SlotStore(n), SlotStore(n)
+        for store in (one, each):   # earlier values the invalid rows keep
+            store.write("a", np.arange(n), np.full(n, 7.0))
+        one.write_all(rows, items)
+        for key, (v, mask) in items:
+            each.write(key, rows, v, mask)
+        assert list(one.blocks) == list(each.blocks) and one.shapes == each.shapes
+        for key in one.blocks:
+            assert np.array_equal(one.blocks[key], each.blocks[key])
+            assert np.array_equal(one.valid[key], each.valid[key])
+        out = SlotStore(n)
+        out.copy_keys(one, rows)
+        ref = SlotStore(n)
+        for key in one.keys():
+            ref.copy_rows(one, key, rows)
+        for key in one.blocks:
+            assert np.array_equal(out.blocks[key], ref.blocks[key])
+            assert np.array_equal(out.valid[key], ref.valid[key])
+
+
+def test_final_records_skip_by_the_clocks_limit(monkeypatch):
+    """record = "final" skips the rounds before the last by the clocks'
+    limit; the run (kills, additions, a second run) is the one that counts
+    every batch's rounds."""
+    from tests.kernel.test_instants import FAULTS, _run, _same as same_run
+
+    for platform in ("ideal", "sim"):
+        kept = _run(platform, faults=FAULTS, record="final")
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "below_limit", lambda self, rows: False)
+            counted = _run(platform, faults=FAULTS, record="final")
+        same_run(kept, counted)
