@@ -580,7 +580,8 @@ class Kernel:
             if gps or (name in ("area", "density") and p.localisation.weights != "medium"):
                 value = read()   # a fresh fix; count weights change in place
             else:
-                value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), read)
+                value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), read,
+                                               self._read_swarm(name, args, t, weights))
         else:  # the default result for a device the platform lacks
             value = tuple(np.zeros(len(rows)) for _ in range(self.dim)) if name == "coord" \
                 else np.zeros(len(rows))
@@ -601,8 +602,21 @@ class Kernel:
         if read_kept is None:
             return None
         weights = self.weights_now()
-        value = read_kept(name, args, rows, (self.pos_version, weights), parts)
+        value = read_kept(name, args, rows, (self.pos_version, weights), parts,
+                          self._read_swarm(name, args, self.t, weights))
         return None if value is None else self._poked(name, args, rows, value)
+
+    def _read_swarm(self, name: str, args: tuple, t: float, weights: np.ndarray):
+        """``compute_all`` of a static reading (sensing.SensorCache): sensor
+        ``name`` read on every device slot. Only asked for when the reading
+        may be kept, so ``args`` is empty or one channel column whose rows
+        all name the same channel."""
+        def read():
+            every = np.arange(self.n)
+            sub = tuple(np.full(self.n, np.asarray(a, dtype=float).flat[0]) for a in args)
+            info = _Info(self.radius, weights, self.dim, self.n)
+            return self.environment.values(name, sub, self.positions.copy(), t, every, info)
+        return read
 
     def _poked(self, name: str, args: tuple, rows: np.ndarray, value):
         """A reading with the pokes (faults.Poke) of its sensor applied."""

@@ -463,12 +463,17 @@ class NeighbourTable:
         if not len(due):
             return 0
         W = self.width
-        slots = _runs(due * W, self.count[due] + 1)
-        old = slots[self.record[slots, 0] < t]
-        self.remove(old)
-        # the exact bounds of the rows read (free slots expire at +inf)
-        self.soonest[due] = self.record.reshape(self.n, W, -1)[due, :, 0].min(axis=1)
-        return len(old)
+        # the due rows' timeouts, whole rows of one column (free and own
+        # slots hold +inf, so never expire): not the rows' whole records
+        exp = self.record[:, 0].reshape(self.n, W)[due]
+        late = exp < t
+        r, k = np.nonzero(late)
+        if len(r):
+            self.remove(due[r] * W + k)
+            # the exact bounds after the removal: the rows' remaining timeouts
+            exp[late] = np.inf
+        self.soonest[due] = exp.min(axis=1)
+        return len(r)
 
     def forget_device(self, dev: np.ndarray) -> None:
         """A device leaves: its table and every entry about it go."""

@@ -17,6 +17,14 @@ draw random numbers (GPS fixes), read the body (speed, bearing) or
 depend on time are never kept. Pokes are applied after the cache, as
 before. A kept reading is handed out as a copy, so no reader can change
 it.
+
+Batches that do not recur (free-running clocks drift, so each instant
+fires a new set of devices) would miss every round. A sensor is a field:
+its reading at a device depends on that device alone (its position, id,
+weight), never on the batch it is read with (space/sensors.py). So when
+a sensor misses twice under the same positions and weights, it is read
+once over every device slot and each later batch takes its rows from
+that reading: the same values, one gather instead of a reading.
 """
 
 from __future__ import annotations
@@ -64,31 +72,51 @@ class SensorCache:
         self.enabled = type(environment) is Environment
         self.kept: dict = {}
         self._static: dict = {}   # (name, index) -> (layers tuple, static?)
+        # (name, index) -> (layers, version, reading over every device slot)
+        self.swarm: dict = {}
+        self._missed: dict = {}   # (name, index) -> (layers, version) of its last miss
 
-    def read(self, name: str, args: tuple, rows: np.ndarray, version, compute):
+    def read(self, name: str, args: tuple, rows: np.ndarray, version, compute,
+             compute_all=None):
         """The reading ``compute()`` of sensor ``name`` on ``rows``, kept while
         ``version`` (positions, weights: compared by identity or equality) and
-        the sensor's sources are the same."""
+        the sensor's sources are the same. ``compute_all()``: the reading
+        over every device slot, rows ``0 .. n-1`` (None: not offered)."""
         found = self._key(name, args, rows)
         if found is None:
             return compute()
-        return self._read(found, rows, version, compute)
+        return self._read(found, rows, version, compute, compute_all)
 
-    def read_kept(self, name: str, args: tuple, rows: np.ndarray, version, compute):
+    def read_kept(self, name: str, args: tuple, rows: np.ndarray, version, compute,
+                  compute_all=None):
         """``read`` when the reading may be kept; None (nothing read) otherwise."""
         found = self._key(name, args, rows)
         if found is None:
             return None
-        return self._read(found, rows, version, compute)
+        return self._read(found, rows, version, compute, compute_all)
 
-    def _read(self, found, rows, version, compute):
+    def _read(self, found, rows, version, compute, compute_all=None):
         key, layers = found
+        sensor = key[:2]
+        whole = self.swarm.get(sensor)
+        if whole is not None and _same_objects(whole[0], layers) and _same(whole[1], version):
+            return _take(whole[2], rows)
         hit = self.kept.get(key)
         if hit is not None:
             kept_rows, kept_layers, kept_version, value = hit
             if (_same_objects(kept_layers, layers) and _same(kept_version, version)
                     and (kept_rows is rows or np.array_equal(kept_rows, rows))):
                 return _copy(value)
+        missed = self._missed.get(sensor)
+        if (compute_all is not None and missed is not None
+                and _same_objects(missed[0], layers) and _same(missed[1], version)):
+            # another batch missed under the same positions and weights: the
+            # batches do not recur, so the whole swarm is read once
+            value = compute_all()
+            if _over(value, _length(value)):
+                self.swarm[sensor] = (layers, version, value)
+                return _take(value, rows)
+        self._missed[sensor] = (layers, version)
         value = compute()
         if len(self.kept) >= MAX_KEPT:
             self.kept = {}
@@ -124,6 +152,30 @@ class SensorCache:
         m = rows.shape[0]
         head = (int(rows[0]), int(rows[-1])) if m else (0, 0)
         return (name, index, m) + head, layers
+
+
+def _length(value) -> int:
+    """The rows of a reading (its first column's), -1 if it has no column."""
+    while isinstance(value, tuple):
+        if not value:
+            return -1
+        value = value[0]
+    return value.shape[0] if isinstance(value, np.ndarray) and value.ndim == 1 else -1
+
+
+def _over(value, n: int) -> bool:
+    """Whether every column of a reading is a 1-D float array of ``n`` rows."""
+    if isinstance(value, tuple):
+        return all(_over(v, n) for v in value)
+    return (n >= 0 and isinstance(value, np.ndarray) and value.ndim == 1
+            and value.shape[0] == n and value.dtype == np.float64)
+
+
+def _take(value, rows):
+    """A whole-swarm reading's values at ``rows`` (new arrays)."""
+    if isinstance(value, tuple):
+        return tuple(_take(v, rows) for v in value)
+    return np.take(value, rows)
 
 
 def _same_objects(a: tuple, b: tuple) -> bool:

@@ -61,7 +61,7 @@ def test_slot_store_slices_agree_with_fancy_indexing(value, mask):
 class _Uncached:
     """A sensor cache that never keeps a reading (the general path)."""
 
-    def read(self, name, args, rows, version, compute):
+    def read(self, name, args, rows, version, compute, compute_all=None):
         return compute()
 
 
@@ -108,6 +108,9 @@ def test_kept_sensor_readings_are_bit_identical(platform, env_fn):
         np.testing.assert_array_equal(ra.positions, rb.positions)
     if env_fn is _static_env:
         assert ka.sensor_cache.kept   # readings were kept
+        if platform in ("sim", "swarmbot"):
+            # free-running batches do not recur: read once over the swarm
+            assert ka.sensor_cache.swarm
 
 
 def test_a_moved_source_is_read_afresh():
