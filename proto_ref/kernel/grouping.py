@@ -70,6 +70,162 @@ class BoardSegment:
         return self.topo.indptr
 
 
+class TableSegment:
+    """One instant's neighbour-table batch: its edges' records were copied at
+    its instant into the group's columns (``TableJoin``), edges ``span``."""
+
+    def __init__(self, rows, t, indptr, span, dt, first):
+        self.rows, self.t, self.indptr, self.span = rows, t, indptr, span
+        self.dt, self.first = dt, first
+        self.n = len(rows)
+        self.n_edges = span[1] - span[0]
+
+
+class TableJoin:
+    """What a group of neighbour-table segments read, column by column, side
+    by side in the group's edge order.
+
+    A segment's slots' records are gathered at its instant (later receipts
+    rewrite the slots, insertions and expiries move them) and split at once
+    into the group's columns — vectors, ages, weights, validity bits, the
+    exports' columns — while the copy is in the caches. When the group runs,
+    its neighbourhood is those columns as they are: no concatenation of the
+    segments' arrays, and every export is decoded once over the group. The
+    segments must agree on the table's layout (its columns and exports) and
+    on the exports' shapes (``fits``); a segment that does not runs the group
+    first.
+    """
+
+    def __init__(self, table, shapes: dict, medium: bool, edges: int):
+        self.keys = dict(table.keys)       # key -> (first column, width, bit column, bit)
+        self.layout = (table.record.shape[1], len(table.keys))
+        self.shapes = shapes
+        self.medium = medium               # weights of the medium (else the records')
+        self.fields = table.fields
+        self.dim = table.dim
+        self.cap = 0
+        self.e = 0
+        self.parts: list = []              # (indptr + e0, self_idx + e0, own weights)
+        self.times: list = []
+        self._grow(edges)
+
+    def fits(self, table, shapes: dict) -> bool:
+        return (table.record.shape[1], len(table.keys)) == self.layout and shapes == self.shapes
+
+    def _grow(self, need: int) -> None:
+        cap = max(need, 2 * self.cap, 1)
+        e = self.e
+
+        def wider(old, shape, dtype=float):
+            new = np.empty(shape, dtype=dtype)
+            if old is not None and e:
+                new[:e] = old[:e]
+            return new
+
+        get = self.__dict__.get
+        self.vec = wider(get("vec"), (cap, self.dim))
+        self.lag = wider(get("lag"), cap)
+        self.weight = wider(get("weight"), cap)
+        self.dst = wider(get("dst"), cap, np.int64)
+        old_bits, old_cols = get("bits", {}), get("cols", {})
+        self.bits = {bc: wider(old_bits.get(bc), cap) for bc in {k[2] for k in self.keys.values()}}
+        self.cols = {(key, i): wider(old_cols.get((key, i)), cap)
+                     for key, (_c, w, _bc, _b) in self.keys.items() for i in range(w)}
+        self.cap = cap
+
+    def add(self, table, topo, t: float, weights: np.ndarray) -> tuple:
+        """Copy batch ``topo``'s records (``table``'s, now, at ``t``) into the
+        group's columns; its edges' span in the group."""
+        m = topo.n_edges
+        e0, e1 = self.e, self.e + m
+        if e1 > self.cap:
+            self._grow(e1)
+        # (a take into a new array: numpy's take into ``out`` is slower)
+        rec = table.records_of(topo.hood_entries)
+        f = self.fields
+        v0 = f["vec"].start
+        for i in range(self.dim):
+            self.vec[e0:e1, i] = rec[:, v0 + i]
+        np.subtract(t, rec[:, f["stamp"]], out=self.lag[e0:e1])
+        if self.medium:
+            np.take(weights, topo.dst, out=self.weight[e0:e1])
+            own = None
+        else:
+            self.weight[e0:e1] = rec[:, f["weight"]]
+            own = weights[topo.rows]
+        for bc, col in self.bits.items():
+            col[e0:e1] = rec[:, bc]
+        for (key, i), col in self.cols.items():
+            col[e0:e1] = rec[:, self.keys[key][0] + i]
+        self.dst[e0:e1] = topo.dst
+        self.parts.append((topo.indptr[:-1] + e0, topo.self_idx + e0, own))
+        self.times.append(t)
+        self.e = e1
+        return e0, e1
+
+    def read(self):
+        """(hood, received) of the group (its columns' own arrays: one group
+        reads them once)."""
+        e = self.e
+        indptr = np.empty(sum(len(p[0]) for p in self.parts) + 1, dtype=np.int64)
+        np.concatenate([p[0] for p in self.parts], out=indptr[:-1])
+        indptr[-1] = e
+        self_idx = np.concatenate([p[1] for p in self.parts])
+        src = np.repeat(np.arange(len(self_idx)), np.diff(indptr))
+        is_self = np.zeros(e, dtype=bool)
+        is_self[self_idx] = True
+        vec, lag, weight = self.vec[:e], self.lag[:e], self.weight[:e]
+        vec[self_idx] = 0.0
+        lag[self_idx] = 0.0
+        if not self.medium:
+            weight[self_idx] = np.concatenate([p[2] for p in self.parts])
+        hood = KernelHood(n=len(self_idx), indptr=indptr, src=src, dst=self.dst[:e], vec=vec,
+                          lag=lag, weight=weight, is_self=is_self)
+        hood._memo = [None, None]
+        return hood, self._reader(self_idx)
+
+    def _reader(self, self_idx):
+        e = self.e
+        keys, shapes = self.keys, self.shapes
+        cols = {k: c[:e] for k, c in self.cols.items()}
+        for col in cols.values():
+            col[self_idx] = 0.0
+        decoded: dict = {}
+
+        def present(key):
+            _c, _w, bc, bit = keys[key]
+            bits = decoded.get(bc)
+            if bits is None:
+                bits = decoded[bc] = self.bits[bc][:e].astype(np.int64)
+            ok = (bits & (1 << bit)) != 0
+            ok[self_idx] = False
+            return ok
+
+        def received(key):
+            if key not in keys:
+                return None
+            # (copies: the evaluator may write what it is given, and ``same``
+            # compares the columns as read)
+            got = [cols[(key, i)].copy() for i in range(keys[key][1])]
+            return _build(got, shapes.get(key)), present(key)
+
+        def same(key, other) -> bool:
+            """Whether ``received(key)`` is, bit for bit, ``received(other)``:
+            the group's columns compared, not gathered again."""
+            if key not in keys or other not in keys or shapes.get(key) != shapes.get(other):
+                return False
+            wa, wb = keys[key][1], keys[other][1]
+            if wa != wb or not all(same_bits(cols[(key, i)], cols[(other, i)])
+                                   for i in range(wa)):
+                return False
+            return bool(np.array_equal(present(key), present(other)))
+
+        received.fresh = True   # new arrays on every call: the evaluator may write them
+        received.same = same
+        received.rows = lambda key: None
+        return received
+
+
 class Overwritten:
     """What the board held before the broadcasts of a group's window.
 
@@ -257,6 +413,7 @@ class Group:
         self._joined = {}          # combined edge structure of recurring groups
         self.kept = Overwritten(n_devices)   # the board before the window's broadcasts
         self._board_joins: list = []
+        self.table_join = None     # the table segments' columns (TableJoin)
 
     def __len__(self) -> int:
         return len(self.segments)
@@ -281,6 +438,15 @@ class Group:
         self.segments = []
         self.edges = 0
         self.kept.clear()
+        self.table_join = None
+
+    def add_table(self, table, topo, rows, t, dt, first, weights, shapes, medium) -> None:
+        """Defer a neighbour-table batch: its records copied now (``TableJoin``)."""
+        m = topo.n_edges
+        if self.table_join is None:
+            self.table_join = TableJoin(table, shapes, medium, 8 * m)
+        span = self.table_join.add(table, topo, t, weights)
+        self.add(TableSegment(rows, t, topo.indptr, span, dt, first))
 
     def board_join(self) -> BoardJoin:
         """The blackboard segments' joined structure (recurring groups kept)."""

@@ -389,6 +389,10 @@ class Kernel:
         if self.blackboard:
             self._defer_board(rows, t)
             return
+        loc = self.platform.localisation
+        if loc.measure_at != "fire" and loc.coordinates != "global":
+            self._defer_table(rows, t)
+            return
         hood, received = self._hood(rows, t)
         if self.group.edges + hood.n_edges > BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
@@ -396,6 +400,32 @@ class Kernel:
         keys = set(self.outbox.keys()) | (set() if self.blackboard else set(self.table.keys))
         board = {key: received(key) for key in keys}
         self.group.add(Segment(rows, t, hood, board.get, dt, first))
+
+    def _defer_table(self, rows: np.ndarray, t: float) -> None:
+        """A table batch deferred: its structure read now and its records
+        copied now into the group's columns (grouping.TableJoin), as ``_hood``
+        reads them; decoded once for the whole group when it runs. (Vectors
+        measured at firing and GPS fixes draw at their instant: ``_defer``
+        reads those batches whole.)"""
+        from .topology import BLOCK_EDGES
+
+        topo = self._table_topo(rows, t)
+        weights = self.weights_now()
+        g = self.group
+        if g.edges + topo.n_edges > BLOCK_EDGES:
+            self.flush()   # a group stays within the size of one block
+        shapes = self._export_shapes()
+        if g.table_join is not None and not g.table_join.fits(self.table, shapes):
+            self.flush()   # the table's layout or an export's shape changed
+            shapes = self._export_shapes()
+        dt, first = self.clocks.fire(rows, t)
+        g.add_table(self.table, topo, rows, t, dt, first, weights, shapes,
+                    self.platform.localisation.weights == "medium")
+
+    def _export_shapes(self) -> dict:
+        """The shape a table batch reads each export with (as ``_reader``)."""
+        out_shapes, table_shapes = self.outbox.shapes, self.table.shapes
+        return {key: out_shapes.get(key, table_shapes.get(key)) for key in self.table.keys}
 
     def _defer_board(self, rows: np.ndarray, t: float) -> None:
         """A blackboard batch deferred: its structure, vectors and weights read
@@ -422,6 +452,17 @@ class Kernel:
             join = g.board_join()
             hood, received = join.read(segs, board, stamps, g.kept, self.clocks.period)
             rows = join.rows
+            if len(segs) == 1:
+                s = segs[0]
+                out = self.executor.step(DeviceBatch(self, rows, s.t, s.dt, s.first, hood,
+                                                     received))
+                g.clear()
+                self.stats["groups"] += 1
+                self._executed(rows, s.t, hood, out)
+                return
+        elif g.table_join is not None:
+            hood, received = g.table_join.read()
+            rows = g.rows()
             if len(segs) == 1:
                 s = segs[0]
                 out = self.executor.step(DeviceBatch(self, rows, s.t, s.dt, s.first, hood,
@@ -893,16 +934,8 @@ class Kernel:
             vec = self._fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
         else:
-            board = None
             table = self.table
-            table.expire(t)
-            if self.platform.neighbours.prune_out_of_range:
-                self._prune()
-            # kept while none of the batch's rows changed membership
-            topo = self.topologies.get(("table", table.width), rows,
-                                       lambda: self._table_topology(rows),
-                                       tag=table.epoch,
-                                       stale=lambda built: table.changed[rows].max() > built)
+            topo = self._table_topo(rows, t)
             # the batch's slots' records, read once (one row per edge)
             board = table.records_of(topo.hood_entries)
             if loc.measure_at == "fire":
@@ -1025,6 +1058,17 @@ class Kernel:
         indptr = np.zeros(len(rows) + 1, dtype=np.int64)
         np.cumsum(np.bincount(q, minlength=len(rows)), out=indptr[1:])
         return Topology.build(rows, indptr, j)
+
+    def _table_topo(self, rows, t: float) -> Topology:
+        """A table batch's edge structure at ``t``, after the expiries (and
+        prunes) due; kept while none of the batch's rows changed membership."""
+        table = self.table
+        table.expire(t)
+        if self.platform.neighbours.prune_out_of_range:
+            self._prune()
+        return self.topologies.get(("table", table.width), rows,
+                                   lambda: self._table_topology(rows), tag=table.epoch,
+                                   stale=lambda built: table.changed[rows].max() > built)
 
     def _table_topology(self, rows) -> Topology:
         return Topology.of_runs(rows, *self.table.hood_of(rows))

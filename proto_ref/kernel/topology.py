@@ -81,12 +81,27 @@ class Topology:
 
     def __init__(self, rows, indptr, src, dst, is_self, self_idx, where=None, nbr=None,
                  obs=None, entries=None, hood_entries=None, span=None):
-        self.rows, self.indptr, self.src, self.dst = rows, indptr, src, dst
-        self.is_self, self.self_idx = is_self, self_idx
+        self.rows, self.indptr, self._src, self.dst = rows, indptr, src, dst
+        self._is_self, self.self_idx = is_self, self_idx
         self._where, self._nbr, self._obs, self._entries = where, nbr, obs, entries
         self.hood_entries, self.span = hood_entries, span
         self.memo: dict = {}                  # name -> (key, value)
         self.range_memo: list = [None, None]  # (vec, range)
+
+    @property
+    def src(self) -> np.ndarray:
+        """Observer row of every edge (derived from ``indptr`` when first asked)."""
+        if self._src is None:
+            self._src = np.repeat(np.arange(len(self.rows)), np.diff(self.indptr))
+        return self._src
+
+    @property
+    def is_self(self) -> np.ndarray:
+        """Whether each edge is a self edge (from ``self_idx`` when first asked)."""
+        if self._is_self is None:
+            self._is_self = np.zeros(len(self.dst), dtype=bool)
+            self._is_self[self.self_idx] = True
+        return self._is_self
 
     @property
     def where(self) -> np.ndarray:
@@ -152,12 +167,11 @@ class Topology:
 
     @classmethod
     def of_runs(cls, rows, indptr, slots, dst, self_idx) -> "Topology":
-        """A table batch: each row's run of slots, self edge in place (``hood_of``)."""
+        """A table batch: each row's run of slots, self edge in place (``hood_of``).
+        (``src`` and ``is_self`` are derived when asked: a deferred batch's
+        group makes its own.)"""
         rows = np.asarray(rows, dtype=np.int64)
-        is_self = np.zeros(len(dst), dtype=bool)
-        is_self[self_idx] = True
-        src = np.repeat(np.arange(len(rows)), np.diff(indptr))
-        return cls(rows, indptr, src, dst, is_self, self_idx, hood_entries=slots)
+        return cls(rows, indptr, None, dst, None, self_idx, hood_entries=slots)
 
     @property
     def n_edges(self) -> int:

@@ -159,3 +159,72 @@ def test_board_reader_hands_out_the_board_only_while_no_row_was_replaced():
     assert received.rows("p")[0] is None and received.rows("missing") is None
     kept.save(board, np.zeros(n), np.array([3]), 1.5)
     assert join.read([seg], board, np.zeros(n), kept, np.ones(n))[1].rows("a") is None
+
+
+@pytest.mark.parametrize("platform", ["swarmbot", "topobo"])
+def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform):
+    """A table group's columns (grouping.TableJoin), copied at each member's
+    instant and decoded when the group runs, against each member's batch read
+    afresh at its instant (``Kernel._hood``): the same edges, measures and
+    received values, bit for bit; and ``same`` says so exactly when two
+    exports arrived identical."""
+    from proto_ref.kernel.grouping import _concat
+
+    fresh = []
+    checked = [0]
+    defer = Kernel._defer_table
+
+    def defer_table(self, rows, t):
+        fresh.append(self._hood(rows, t))   # (an expiry at the same instant is a no-op)
+        defer(self, rows, t)
+
+    flush = Kernel.flush
+
+    def checking_flush(self):
+        join = self.group.table_join
+        if join is not None:
+            reads = fresh[-len(self.group.segments):]
+            hood, received = join.read()
+            for name in ("indptr", "src", "dst", "is_self", "vec", "lag", "weight"):
+                parts = [getattr(h, name) for h, _r in reads]
+                if name == "indptr":
+                    off = np.cumsum([0] + [p[-1] for p in parts])
+                    want = np.concatenate([p[:-1] + o for p, o in zip(parts, off)] + [[off[-1]]])
+                elif name == "src":
+                    off = np.cumsum([0] + [h.n for h, _r in reads])
+                    want = np.concatenate([p + o for p, o in zip(parts, off)])
+                else:
+                    want = np.concatenate(parts)
+                np.testing.assert_array_equal(getattr(hood, name), want, err_msg=name)
+            keys = list(self.table.keys)
+            got = {}
+            for key in keys:
+                a = received(key)
+                per = [r(key) for _h, r in reads]
+                assert (a is None) == (per[0] is None)
+                if a is None:
+                    continue
+                want_v, want_ok = _concat([p[0] for p in per]), np.concatenate([p[1] for p in per])
+                for x, y in zip(a[0] if isinstance(a[0], tuple) else (a[0],),
+                                want_v if isinstance(want_v, tuple) else (want_v,)):
+                    np.testing.assert_array_equal(x, y)
+                np.testing.assert_array_equal(a[1], want_ok)
+                got[key] = a
+            for k1 in got:
+                for k2 in got:
+                    v1, v2 = got[k1], got[k2]
+                    cols1 = v1[0] if isinstance(v1[0], tuple) else (v1[0],)
+                    cols2 = v2[0] if isinstance(v2[0], tuple) else (v2[0],)
+                    identical = (len(cols1) == len(cols2) and np.array_equal(v1[1], v2[1])
+                                 and all(np.array_equal(np.asarray(x, float).view(np.int64),
+                                                        np.asarray(y, float).view(np.int64))
+                                         for x, y in zip(cols1, cols2))
+                                 and join.shapes[k1] == join.shapes[k2])
+                    assert received.same(k1, k2) == identical, (k1, k2)
+            checked[0] += 1
+        flush(self)
+
+    monkeypatch.setattr(Kernel, "_defer_table", defer_table)
+    monkeypatch.setattr(Kernel, "flush", checking_flush)
+    _run("(tup (distance-to (sense 1)) (max-hood (nbr (1st (coord)))))", platform, rounds=5)
+    assert checked[0] > 5
