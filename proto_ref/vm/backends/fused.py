@@ -357,7 +357,7 @@ class _Emitter:
         return v.lifted, "None"
 
     def source(self) -> str:
-        body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n"]
+        body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n", "    _V = M.views"]
         self.prepare()
         for node in self.nodes:
             self.node(node)
@@ -452,8 +452,9 @@ class _Emitter:
                   f"{p}, {p}_k, {self.buffer()})")
 
     def n_feedback(self, node):
+        # (outside every restriction the mask holds every row)
         self.line(f"{node.out.name} = rt.feedback(M, {node.info['slot']}, "
-                  f"{node.args[0].name})")
+                  f"{node.args[0].name}, {not self.scopes})")
 
     def n_setstate(self, node):
         self.line(f"M.new_state[{node.info['slot']}] = ({node.args[0].name}, M.mask)")
@@ -481,8 +482,10 @@ class _Emitter:
         if p.name == "mux" and len(args) == 3:
             self.line(f"{o.name}_k = rt.mux_valid({edges[0][0]}, {', '.join(oks)})")
         else:
-            self.line(f"{o.name}_k = rt.both({', '.join(oks)})" if len(oks) > 1 else
-                      f"{o.name}_k = {oks[0]}")
+            # (an argument present everywhere, None, drops out of the AND here)
+            real = [k for k in oks if k != "None"]
+            self.line(f"{o.name}_k = rt.both({', '.join(real)})" if len(real) > 1 else
+                      f"{o.name}_k = {real[0] if real else 'None'}")
         if p.name in _CMP and len(args) == 2 and self._bool_consumer(o):
             o.cmp = (_CMP[p.name], impl, vals)
             self.line(f"{o.name}_b, {o.name} = rt.compare_bool(M, {self.bool_buffer()}, "
@@ -490,13 +493,13 @@ class _Emitter:
             return
         if p.name in _ARITH and len(args) >= 2:
             o.buffered = True
-            part = f", partial=M.buf({self.buffer()})" if len(args) > 2 else ""
+            part = f", partial=_V[{self.buffer()}]" if len(args) > 2 else ""
             self.line(f"{o.name} = rt.arith_edges(M, {self.memo_slot()}, "
-                      f"np.{_ARITH[p.name]}, {impl}, M.buf({self.buffer()}), {vals}{part})")
+                      f"np.{_ARITH[p.name]}, {impl}, _V[{self.buffer()}], {vals}{part})")
         elif p.name in _CMP and len(args) == 2:
             o.buffered = True
             self.line(f"{o.name} = rt.compare(M, {self.bool_buffer()}, "
-                      f"M.buf({self.buffer()}), np.{_CMP[p.name]}, {impl}, {vals})")
+                      f"_V[{self.buffer()}], np.{_CMP[p.name]}, {impl}, {vals})")
         else:
             self.line(f"{o.name} = {impl}({vals})")
 
@@ -538,8 +541,8 @@ class _Emitter:
         elif p.name in _SUMMARIES and len(args) == 1:
             ufunc, ident, plus = _SUMMARIES[p.name]
             own = f.buffered and f.uses == 1
-            self.line(f"{o.name} = rt.summary(M, np.{ufunc}, float({ident!r}), {plus}, "
-                      f"{own}, {impl}, {fv}, {fk})")
+            self.line(f"{o.name} = rt.summary(M, np.{ufunc}, {self.const(float(ident), 'i')}, "
+                      f"{plus}, {own}, {impl}, {fv}, {fk})")
         else:
             self.line(f"{o.name} = rt.summary_generic(M, {impl}, {fv}, {fk}{rest})")
 
@@ -585,6 +588,11 @@ class FusedMachine(Machine):
         self._bool_buffers: list = []
         self._literals: dict = {}      # (constant, rows) -> read-only value
         self._invariants: dict = {}    # call site -> (operands, result)
+        self._inv_last: dict = {}      # call site -> its last (operands, result, edges)
+        self._literal_base: dict = {}  # constant -> (rows, read-only value)
+        self._uniform: dict = {}       # lift site -> (bits, float) of its last uniform local
+        self._views_edges = -1
+        self.views, self.bool_views = [], []
         try:
             self._fn, nb, nbb, self.fused_source, self._draws = translate(
                 script, self.prims, self._emitter())
@@ -604,27 +612,42 @@ class FusedMachine(Machine):
 
     def buf(self, i: int) -> np.ndarray:
         """Edge buffer ``i`` (float64) for this batch's edges."""
-        b = self._buffers[i]
-        return b[: self.n_edges]
+        return self.views[i]
 
     def bool_buf(self, i: int) -> np.ndarray:
-        b = self._bool_buffers[i]
-        return b[: self.n_edges]
+        return self.bool_views[i]
 
     def _prepare(self, inp) -> None:
         hood = inp.hood
         e = hood.n_edges
-        if self._n_buf and (not self._buffers or self._buffers[0].shape[0] < e):
-            self._buffers = [np.empty(e) for _ in range(self._n_buf)]
-        if self._n_bool and (not self._bool_buffers or self._bool_buffers[0].shape[0] < e):
-            self._bool_buffers = [np.empty(e, dtype=bool) for _ in range(self._n_bool)]
-        self.inp, self.hood, self.n, self.rows = inp, hood, hood.n, hood.n
+        if e != self._views_edges:
+            # the buffers' views over this batch's edges, kept while the batch
+            # size is (every round of a synchronous platform)
+            # (grown by a quarter at least: a table platform's batches grow
+            # by a few edges at a time, each growth a fresh allocation)
+            if self._n_buf and (not self._buffers or self._buffers[0].shape[0] < e):
+                size = max(e, self._buffers[0].shape[0] * 5 // 4) if self._buffers else e
+                self._buffers = []
+                self._buffers = [np.empty(size) for _ in range(self._n_buf)]
+            if self._n_bool and (not self._bool_buffers or self._bool_buffers[0].shape[0] < e):
+                size = (max(e, self._bool_buffers[0].shape[0] * 5 // 4) if self._bool_buffers
+                        else e)
+                self._bool_buffers = []
+                self._bool_buffers = [np.empty(size, dtype=bool) for _ in range(self._n_bool)]
+            self.views = [b[:e] for b in self._buffers]
+            self.bool_views = [b[:e] for b in self._bool_buffers]
+            self._views_edges = e
+        n = hood.n
+        self.inp, self.hood, self.n, self.rows = inp, hood, n, n
         self.n_edges = e
         self.hood_info = rt.hood_info(self, hood)
         self.self_idx = self.hood_info.self_idx
-        self.first = (np.asarray(inp.first, dtype=bool) if inp.first is not None
-                      else np.zeros(hood.n, dtype=bool))
-        self.mask = np.ones(hood.n, dtype=bool)
+        if inp.first is not None:
+            self.first = np.asarray(inp.first, dtype=bool)
+            self.any_first = bool(self.first.any())
+        else:
+            self.first, self.any_first = np.zeros(n, dtype=bool), False
+        self.mask = np.ones(n, dtype=bool)
         self.exports, self.new_state, self.actuations = {}, {}, []
         self.fn_depth = 0
         self._pairs = {}      # this round's n-ary first steps (rt.arith_edges)
@@ -638,7 +661,8 @@ class FusedMachine(Machine):
             self._prepare(inp)
             with np.errstate(all="ignore"):
                 value = self._fn(self, inp)
-                actuators = resolve_actuations(self.actuations, self.n)
+                actuators = (resolve_actuations(self.actuations, self.n) if self.actuations
+                             else {})
         except Exception:   # noqa: BLE001 - the interpreter gives the located error
             self.fallbacks += 1
             if self.fallbacks >= 8 and self.fallbacks > self.fused_rounds:
@@ -651,6 +675,10 @@ class FusedMachine(Machine):
             return super().step(inp)
         self.fused_rounds += 1
         self.state = BatchState(self.new_state)
+        # the round's inputs let go now, not at the next round: the driver
+        # frees its edge arrays (and the allocator reuses them) as it goes on
+        self.inp = self.hood = None
+        self._pairs.clear()
         return RoundOutput(value=value, exports=self.exports, actuators=actuators)
 
 

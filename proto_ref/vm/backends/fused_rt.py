@@ -6,6 +6,8 @@ module docstring of ``fused`` describes; a value a fast path does not take
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ...runtime import (Actuation, constant, mux_validity, probe_channel,  # noqa: F401
@@ -18,32 +20,86 @@ _F64 = np.dtype(np.float64)
 class HoodInfo:
     """What the fused code needs of a neighbourhood, computed once per hood
     structure (drivers that keep a topology between rounds hand the same
-    ``indptr``/``is_self`` arrays back)."""
+    ``indptr``/``is_self`` arrays back). What every round needs is computed
+    here; what only some programs read (the masks of a summary over absent
+    neighbours, ``ones``) when first asked for: a table platform's batches
+    rarely recur, and each pays for what it uses only."""
 
     def __init__(self, hood):
         self.indptr, self.is_self = hood.indptr, hood.is_self
+        self.n = int(hood.n)
         is_self = np.asarray(hood.is_self, dtype=bool)
         indptr = np.asarray(hood.indptr, dtype=np.int64)
+        self._is_self, self._indptr = is_self, indptr
+        self.n_edges = is_self.shape[0]
         self.self_idx = np.flatnonzero(is_self)
         self.self_src = np.asarray(hood.src)[self.self_idx]
-        self.notself = ~is_self
-        deg = np.diff(indptr)
-        self.nonempty = deg > 0
-        self.all_nonempty = bool(self.nonempty.all())
-        self.any_nonempty = bool(self.nonempty.any())
+        # one self edge per row, in row order (every kernel hood): the self
+        # edges of a field read a local as it is, no gather
+        n = self.n
+        ss = self.self_src
+        self.self_in_order = bool(ss.shape[0] == n and (
+            n == 0 or (ss[0] == 0 and ss[-1] == n - 1 and (n < 3 or (ss[1:] > ss[:-1]).all()))))
         self.starts = indptr[:-1]
-        self.starts_ne = indptr[:-1][self.nonempty]
-        selfs = np.zeros(deg.size, dtype=np.int64)
-        if self.self_idx.size:
-            np.add.at(selfs, self.self_src, 1)
-        self.has_other = (deg - selfs) > 0
-        self.ones = np.ones(is_self.shape[0], dtype=bool)   # (read only by convention:
-        # a read-only array would be another type to numba, compiled again)
+        if self.self_in_order:
+            self.all_nonempty = True     # (every row holds its self edge)
+        else:
+            self.all_nonempty = bool((indptr[1:] > indptr[:-1]).all())
+
+    @cached_property
+    def deg(self):
+        return np.diff(self._indptr)
+
+    @cached_property
+    def nonempty(self):
+        return self.deg > 0
+
+    @cached_property
+    def any_nonempty(self):
+        return bool(self.nonempty.any())
+
+    @cached_property
+    def starts_ne(self):
+        return self.starts[self.nonempty]
+
+    @cached_property
+    def notself(self):
+        return ~self._is_self
+
+    @cached_property
+    def has_other(self):
+        selfs = np.bincount(self.self_src, minlength=self.n) if self.self_idx.size else 0
+        return (self.deg - selfs) > 0
+
+    @cached_property
+    def no_other(self):
+        """Rows with no edge but their own (None: there are none)."""
+        idx = np.flatnonzero(~self.has_other)
+        return idx if idx.size else None
+
+    @cached_property
+    def not_nonempty(self):
+        """Rows with no edge at all (None: there are none)."""
+        if self.all_nonempty:
+            return None
+        idx = np.flatnonzero(~self.nonempty)
+        return idx if idx.size else None
+
+    @cached_property
+    def ones(self):
+        # (read only by convention: a read-only array would be another type
+        # to numba, compiled again)
+        return np.ones(self.n_edges, dtype=bool)
 
 
 # what the fused machine's memos may hold: about 2^25 edges' (or rows')
 # worth of arrays each (twice a batch of 10^6 devices)
 _MEMO_EDGES = 1 << 25
+
+
+# ... and at most this many hood structures (the blocks of a batch of 10^6
+# devices, twice; what a table platform's batches, rarely recurring, leave)
+_MEMO_HOODS = 128
 
 
 def hood_info(m, hood) -> HoodInfo:
@@ -56,11 +112,11 @@ def hood_info(m, hood) -> HoodInfo:
     # in about 60 blocks, each its own structure; an asynchronous platform's
     # batches rarely recur
     held = m.__dict__.get("_hood_edges", 0)
-    if held > _MEMO_EDGES:
+    if held > _MEMO_EDGES or len(memo) >= _MEMO_HOODS:
         memo.clear()
         held = 0
     info = memo[key] = HoodInfo(hood)
-    m._hood_edges = held + info.is_self.shape[0]
+    m._hood_edges = held + info.n_edges
     return info
 
 
@@ -96,30 +152,46 @@ def _freeze(v):
     return v
 
 
+def _prefix(v, n):
+    if isinstance(v, tuple):
+        return tuple(_prefix(x, n) for x in v)
+    return v[:n]
+
+
 def literal(m, k, c, n):
-    """Constant ``k`` over ``n`` rows, built once per machine and size and
-    kept read-only (nothing writes a local in place: a write would raise,
-    never reach a later round)."""
+    """Constant ``k`` over ``n`` rows, kept read-only (nothing writes a local
+    in place: a write would raise, never reach a later round): built once per
+    machine over the most rows asked yet, each size a view of its first rows
+    (a table platform's batches come in ever new sizes)."""
     memo = m._literals
     v = memo.get((k, n))
     if v is None:
-        held = m.__dict__.get("_literal_rows", 0)
-        if held > _MEMO_EDGES:      # (bounded by rows: every block's size has its own)
+        base = m._literal_base.get(k)
+        if base is None or base[0] < n:
+            base = m._literal_base[k] = (n, _freeze(constant(c, n)))
+        if len(memo) > 4096:     # (bounded by count: views hold no rows of their own)
             memo.clear()
-            held = 0
-        v = memo[(k, n)] = _freeze(constant(c, n))
-        m._literal_rows = held + n
+        v = memo[(k, n)] = base[1] if base[0] == n else _prefix(base[1], n)
     return v
 
 
 def lift_uniform(m, v, bi=None):
     """A local for an arithmetic or comparison over edges: one float64 when
     every device holds the same bits (``dt`` on a synchronous platform), which
-    broadcasts to exactly what the gather gives; else the gather."""
-    if type(v) is np.ndarray and v.dtype == _F64 and v.shape == (m.n,) and m.n:
+    broadcasts to exactly what the gather gives; else the gather. The float
+    is the same object as at the last round that had the same bits, so an
+    operation memoised on its operands (``arith_edges``) knows it by identity."""
+    n = m.n
+    if type(v) is np.ndarray and v.dtype == _F64 and v.shape == (n,) and n:
         bits = v.view(np.int64)
-        if bits[0] == bits[-1] and (bits == bits[0]).all():
-            return v[0]
+        b0 = bits[0]
+        if b0 == bits[-1] and b0 == bits[n >> 1] and (bits == b0).all():
+            last = m._uniform.get(bi)
+            if last is not None and last[0] == b0:
+                return last[1]
+            u = v[0]
+            m._uniform[bi] = (b0, u)
+            return u
     return lift(m, v, bi)
 
 
@@ -161,9 +233,13 @@ def _where(mask, a, b):
 def mux(m, impl, test, a, b):
     """``(mux test a b)`` of locals: the table's ``np.where`` leaf by leaf,
     without its checks and padding where the two values have one shape."""
-    if (type(test) is np.ndarray and test.dtype == _F64 and test.ndim == 1
-            and _same_tree(a, b, test.shape)):
-        return _where(test != 0.0, a, b)
+    if type(test) is np.ndarray and test.dtype == _F64 and test.ndim == 1:
+        shape = test.shape
+        if (type(a) is np.ndarray and type(b) is np.ndarray and a.dtype == _F64
+                and b.dtype == _F64 and a.shape == shape and b.shape == shape):
+            return np.where(test != 0.0, a, b)
+        if _same_tree(a, b, shape):
+            return _where(test != 0.0, a, b)
     return impl(test, a, b)
 
 
@@ -235,7 +311,7 @@ def _board_nbr(m, inp, slot, value, bi):
     m.exports[slot] = (value, m.mask)
     info = m.hood_info
     vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
-    vals[info.self_idx] = value[info.self_src]
+    vals[info.self_idx] = value if info.self_in_order else value[info.self_src]
     if valid.all():
         return vals, None
     ok = np.take(valid, index)
@@ -252,7 +328,8 @@ def nbr(m, inp, slot, value, bi=None):
     m.exports[slot] = (value, m.mask)
     info = m.hood_info
     idx = info.self_idx
-    own = take(value, info.self_src)
+    own = (value if info.self_in_order and type(value) is np.ndarray and value.shape == (m.n,)
+           else take(value, info.self_src))
     got = inp.received(slot)
     fresh = getattr(inp.received, "fresh", False)
     if got is None or got[0] is None:
@@ -282,12 +359,23 @@ def nbr_again(m, inp, slot, value, first_slot, vals, valid, bi=None):
     return vals, valid
 
 
-def feedback(m, slot, init):
+def feedback(m, slot, init, top=False):
+    """The state of ``slot`` where kept, else ``init``. ``top``: outside every
+    restriction, where the mask holds every row; and where no row runs its
+    first round, the state's own domain is what is kept (the same rows as
+    ``valid & mask & ~first``, one array instead of three)."""
     prev = m.state.slots.get(slot)
     if prev is None:
         return init
-    keep = prev[1] & m.mask & ~m.first
-    return select(keep, prev[0], init, pad=True)
+    value, valid = prev
+    if (top and not m.any_first and type(valid) is np.ndarray and valid.dtype == np.bool_
+            and valid.shape == (m.n,)):
+        keep = valid
+    else:
+        keep = valid & m.mask & ~m.first
+    if isinstance(value, tuple) or isinstance(init, tuple):
+        return select(keep, value, init, pad=True)
+    return np.where(keep, value, init)
 
 
 def act(m, p, depth, args):
@@ -335,6 +423,18 @@ def _operand_key(v):
     return (id(root), v.__array_interface__["data"][0], v.shape, v.strides)
 
 
+def _same_operands(held, args) -> bool:
+    """Whether ``args`` are the very operands ``held`` (kept by ``arith_edges``
+    only when each is a float or an array owning its data), each array still
+    read-only: the key ``_operand_key`` would give is then the same."""
+    if len(held) != len(args):
+        return False
+    for a, b in zip(held, args):
+        if a is not b or (type(b) is np.ndarray and b.flags.writeable):
+            return False
+    return True
+
+
 def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
     """``arith`` over edges.
 
@@ -345,6 +445,9 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
     operands this round (distance-to's ``(+ (nbr d) (nbr-range))`` inside
     ``(+ (nbr d) (nbr-range) ...)``), which takes it instead of computing it."""
     e = m.n_edges
+    last = m._inv_last.get(slot)
+    if last is not None and last[2] == e and _same_operands(last[0], args):
+        return last[1]
     if not _edge_args(args, e):
         return impl(*_expand(m, args))
     keys = None
@@ -358,15 +461,19 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
         key = (slot, keys)
         hit = m._invariants.get(key)
         if hit is not None:
-            return hit[1]
-        held = m.__dict__.get("_invariant_edges", 0)
-        if held > _MEMO_EDGES:
-            m._invariants.clear()
-            held = 0
-        m._invariant_edges = held + e
-        value = _fold(ufunc, np.empty(e), args)
-        value.flags.writeable = False
-        m._invariants[key] = (args, value)     # the operands held: their ids stay theirs
+            value = hit[1]
+        else:
+            held = m.__dict__.get("_invariant_edges", 0)
+            if held > _MEMO_EDGES:
+                m._invariants.clear()
+                m._inv_last.clear()
+                held = 0
+            m._invariant_edges = held + e
+            value = _fold(ufunc, np.empty(e), args)
+            value.flags.writeable = False
+            m._invariants[key] = (args, value)     # the operands held: their ids stay theirs
+        if all(type(v) is not np.ndarray or v.base is None for v in args):
+            m._inv_last[slot] = (args, value, e)
         return value
     if len(args) == 2:
         hit = m._pairs.pop((ufunc, id(args[0]), id(args[1])), None)
@@ -476,12 +583,12 @@ def summary_bool(m, how, plus, b, k, impl, fvals):
     if b is None:
         return summary_generic(m, impl, fvals, k)
     info = m.hood_info
-    has = None
+    lacks = None    # rows with no present neighbour: the identity (index array, or mask)
     if how in ("max", "min"):
         if k is None:
-            has = info.has_other if plus else info.nonempty
+            lacks = info.no_other if plus else info.not_nonempty
         else:
-            has = _or_segments(m, k & info.notself if plus else k)
+            lacks = ~_or_segments(m, k & info.notself if plus else k)
     if how in ("min", "all"):
         np.logical_not(b, out=b)         # a present edge that fails the test
     if k is not None:
@@ -492,6 +599,6 @@ def summary_bool(m, how, plus, b, k, impl, fvals):
     if how in ("min", "all"):
         hit = ~hit
     out = hit.astype(np.float64)
-    if has is not None:
-        out[~has] = -np.inf if how == "max" else np.inf
+    if lacks is not None:
+        out[lacks] = -np.inf if how == "max" else np.inf
     return out
