@@ -81,14 +81,19 @@ def test_slots_that_differ_are_gathered(monkeypatch, backend):
     """A driver that cannot vouch for the slots (``same`` false): both gathered."""
     from proto_ref.kernel.kernel import Kernel
 
-    inner = Kernel._reader
+    from proto_ref.kernel.grouping import TableJoin
 
-    def reader(self, topo, board):
-        received = inner(self, topo, board)
+    inner, inner_join = Kernel._reader, TableJoin._reader
+
+    def differ(received):
         received.same = lambda key, other: False
         return received
     calls = _counting(monkeypatch)
-    monkeypatch.setattr(Kernel, "_reader", lambda self, t, b: _wrap(reader(self, t, b), calls))
+    monkeypatch.setattr(Kernel, "_reader",
+                        lambda self, t, b: _wrap(differ(inner(self, t, b)), calls))
+    # (a table platform's grouped batches are read through the group's join)
+    monkeypatch.setattr(TableJoin, "_reader",
+                        lambda self, idx: _wrap(differ(inner_join(self, idx)), calls))
     run = _runner(TWICE, make_medium(40, 2), 4, platform="swarmbot")
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
     calls.clear()
