@@ -42,26 +42,28 @@ def use_compiled(backend, messages: int) -> bool:
     return backend == "numba" or (backend == "auto" and messages >= AUTO_MESSAGES)
 
 
-def store_measured_py(record, slot, via, rows, receiver, soonest, ids, r, sd, ux, uy,
+def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
                       z, c, s, floor, rotate, vcol):
     """Message ``i`` writes sender row ``rows[via[i]]`` into
     ``record[slot[i]]``, its measured vector at columns ``vcol``, ``vcol +
     1``, and lowers ``soonest[receiver[i]]`` to its expiry (column 0). The
     vector: range ``max(|z sd + r|, floor)`` along the link's unit vector
-    (ux, uy), turned by the angle whose cosine and sine are ``c``, ``s``
+    (ux, uy), its link's row ``(r, sd, ux, uy)`` of ``geometry``, turned by the angle whose cosine and sine are ``c``, ``s``
     when ``rotate`` (the expressions of ``Localiser.measure_links``, term
     for term). Plain Python, compiled by ``store_measured``."""
     width = rows.shape[1]
     for i in range(slot.shape[0]):
         k = ids[i]
-        v = abs(z[i] * sd[k] + r[k])
+        ux = geometry[k, 2]
+        uy = geometry[k, 3]
+        v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
         r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
         if rotate:
-            x = (c[i] * ux[k] - s[i] * uy[k]) * r2
-            y = (s[i] * ux[k] + c[i] * uy[k]) * r2
+            x = (c[i] * ux - s[i] * uy) * r2
+            y = (s[i] * ux + c[i] * uy) * r2
         else:
-            x = ux[k] * r2
-            y = uy[k] * r2
+            x = ux * r2
+            y = uy * r2
         at = slot[i]
         src = via[i]
         for col in range(width):

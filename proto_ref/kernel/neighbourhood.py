@@ -327,12 +327,12 @@ class NeighbourTable:
         ``Localiser.link_draws``), by the compiled loop."""
         from .compiled import store_measured
 
-        (r, sd, ux, uy), ids, z, c, s, floor = plan
+        geometry, ids, z, c, s, floor = plan
         rotate = c is not None
         if not rotate:   # (unread: one compiled signature either way)
             c = s = z
-        store_measured(self.record, slot, via, rows, receiver, self.soonest, ids, r, sd,
-                       ux, uy, z, c, s, floor, rotate, self.fields["vec"].start)
+        store_measured(self.record, slot, via, rows, receiver, self.soonest, ids, geometry,
+                       z, c, s, floor, rotate, self.fields["vec"].start)
 
     def _add_keys(self, new: list) -> None:
         """Columns for new exports ``(key, width)`` (zero and invalid in every
@@ -589,19 +589,20 @@ class Localiser:
         plan = self.link_draws(m, links)
         if plan is None:
             return _into(out, self.measure(true_of()))
-        (r, sd, ux, uy), ids, z, c, s, floor = plan
+        geometry, ids, z, c, s, floor = plan
+        g = _take_rows(geometry, ids)     # each message's link: one row read
         # the expressions of ``_range_bearing``, term for term, in place
-        z *= np.take(sd, ids)
-        z += np.take(r, ids)          # r + z * sd (a sum is the same either way round)
+        z *= g[:, 1]
+        z += g[:, 0]          # r + z * sd (a sum is the same either way round)
         r2 = np.maximum(np.abs(z, out=z), floor, out=z)
-        ux, uy = np.take(ux, ids), np.take(uy, ids)
+        ux, uy = g[:, 2], g[:, 3]
         if out is None:
             out = np.empty((m, 2))
         if c is not None:
             # (each product and sum as numpy rounds them there; the x and y
             # made in contiguous temporaries, each scaled once into ``out``)
             x = np.multiply(c, ux)
-            y = np.multiply(s, ux, out=ux)
+            y = np.multiply(s, ux)
             np.subtract(x, np.multiply(s, uy, out=s), out=x)     # c ux - s uy
             np.add(y, np.multiply(c, uy, out=c), out=y)          # s ux + c uy
         else:
@@ -613,7 +614,8 @@ class Localiser:
     def link_draws(self, m: int, links):
         """The noise of ``m`` messages on a static 2-D link graph, drawn
         (``measure_links``' draws, in its order), with what turns it into
-        their vectors: ((range, ranging s.d., unit x, unit y) of every link,
+        their vectors: the (links, 4) geometry of every link (range, ranging
+        s.d., unit vector's x, y: one row, so a message reads one place),
         the messages' link ids, their standard normal range draws, the
         cosines and sines of their bearing errors (None without one), the
         range floor). None, and nothing drawn, where ``measure_links``
@@ -627,7 +629,7 @@ class Localiser:
         memo = getattr(self, "_geometry", None)
         if memo is None or memo[0] is not token:
             memo = self._geometry = (token, self._geometry_of(all_true()))
-        if memo[1][2] is None:
+        if memo[1] is None:
             return None
         # (``standard_normal`` draws what ``normal(0, scale)`` does, as
         # ``0 + scale * g``, faster: 1.0 * g is g, and the 0 + turns a -0 to 0)
@@ -642,15 +644,18 @@ class Localiser:
         return memo[1], ids, z, c, s, 1e-3 * self.comm_range
 
     def _geometry_of(self, v: np.ndarray):
-        """(range, ranging s.d., unit vector's x, y) of true vectors, as
-        ``_range_bearing`` computes them (x None unless 2-D)."""
+        """(range, ranging s.d., unit vector's x, y) of 2-D true vectors as
+        ``_range_bearing`` computes them, one row each; None unless 2-D."""
+        if v.shape[1] != 2:
+            return None
         l = self.loc
         r = np.sqrt(np.einsum("ij,ij->i", v, v))
-        sd = l.range_error * r / l.error_at_range
-        if v.shape[1] != 2:
-            return r, sd, None, None
-        unit = np.divide(v, r[:, None], out=np.zeros_like(v), where=r[:, None] > 0)
-        return r, sd, np.ascontiguousarray(unit[:, 0]), np.ascontiguousarray(unit[:, 1])
+        g = np.empty((len(v), 4))
+        g[:, 0] = r
+        g[:, 1] = l.range_error * r / l.error_at_range
+        np.divide(v, r[:, None], out=g[:, 2:], where=r[:, None] > 0)
+        g[:, 2:][~(r > 0)] = 0.0
+        return g
 
     def _range_bearing(self, v: np.ndarray) -> np.ndarray:
         l = self.loc
