@@ -44,9 +44,10 @@ def use_compiled(backend, messages: int) -> bool:
 
 def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
                       z, c, s, floor, rotate, vcol):
-    """Message ``i`` writes sender row ``rows[via[i]]`` into
-    ``record[slot[i]]``, its measured vector at columns ``vcol``, ``vcol +
-    1``, and lowers ``soonest[receiver[i]]`` to its expiry (column 0). The
+    """Message ``i`` lowers ``soonest[receiver[i]]`` to its expiry (column
+    0 of its sender row ``rows[via[i]]``) and, if ``slot[i]`` is not -1,
+    writes that row into ``record[slot[i]]``, its measured vector at
+    columns ``vcol``, ``vcol + 1``. The
     vector: range ``max(|z sd + r|, floor)`` along the link's unit vector
     (ux, uy), its link's row ``(r, sd, ux, uy)`` of ``geometry``, turned by the angle whose cosine and sine are ``c``, ``s``
     when ``rotate`` (the expressions of ``Localiser.measure_links``, term
@@ -64,16 +65,18 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
         else:
             x = ux * r2
             y = uy * r2
-        at = slot[i]
         src = via[i]
-        for col in range(width):
-            record[at, col] = rows[src, col]
-        record[at, vcol] = x
-        record[at, vcol + 1] = y
         e = rows[src, 0]
         row = receiver[i]
         if e < soonest[row]:
             soonest[row] = e
+        at = slot[i]
+        if at < 0:   # not a known neighbour: admitted (or not) by numpy
+            continue
+        for col in range(width):
+            record[at, col] = rows[src, col]
+        record[at, vcol] = x
+        record[at, vcol + 1] = y
 
 
 _COMPILED: list = []

@@ -242,11 +242,11 @@ class NeighbourTable:
         the senders' rows instead, message ``i`` carrying row ``via[i]`` (what
         a broadcast sends is the sender's, whoever hears it); ``vec`` is over
         messages, or a function writing them into the (m, dim) array it is
-        given. ``links`` as for ``lookup``. ``compiled``: when every message
-        is a known neighbour's, over senders' rows, measured by a
-        ``LinkMeasures`` on a 2-D static graph, they are stored by one
-        compiled loop (``compiled.store_measured``: the same bits). Returns
-        the mask of messages stored.
+        given. ``links`` as for ``lookup``. ``compiled``: messages over
+        senders' rows measured by a ``LinkMeasures`` on a 2-D static graph
+        are stored by one compiled loop where they are known neighbours'
+        (``compiled.store_measured``: the same bits), the new ones admitted
+        as otherwise. Returns the mask of messages stored.
         """
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
@@ -267,12 +267,22 @@ class NeighbourTable:
             rank[order] = np.arange(len(new)) - first
             admit[new] = rank < self.capacity - self.count[r]
         rows = None
-        if every and compiled and via is not None and isinstance(vec, LinkMeasures):
+        if compiled and via is not None and isinstance(vec, LinkMeasures):
             rows = self._records(expires, stamp, weight, payload, None)
             plan = vec.draws()
             if plan is not None:
+                # the known ones by the loop (and every message's bound), then
+                # the admitted new ones as below, their vectors from the same draws
                 self._store_measured(slot, via, rows, receiver, plan)
-                return known
+                if every or not admit.any():
+                    return known if every else known | admit
+                new = np.flatnonzero(admit)
+                rec = _take_rows(rows, via[new])
+                vec.localiser.vectors(plan, rec[:, self.fields["vec"]], new)
+                self._insert(receiver[new], sender[new], rec,
+                             links[1][new] if links is not None
+                             else np.full(len(new), -1, dtype=np.int64))
+                return known | admit
         rec = (self._records(expires, stamp, weight, payload, via) if rows is None
                else _take_rows(rows, via))
         if callable(vec):   # measured straight into the records
@@ -589,7 +599,17 @@ class Localiser:
         plan = self.link_draws(m, links)
         if plan is None:
             return _into(out, self.measure(true_of()))
+        return self.vectors(plan, out)
+
+    def vectors(self, plan, out=None, sub=None) -> np.ndarray:
+        """The messages' vectors from ``plan`` (a ``link_draws``; its draws
+        are used up), or those of messages ``sub`` only: written in ``out``
+        (an (m, 2) array, or new) and returned."""
         geometry, ids, z, c, s, floor = plan
+        if sub is not None:
+            ids, z = ids[sub], z[sub]
+            c, s = (None, None) if c is None else (c[sub], s[sub])
+        m = len(ids)
         g = _take_rows(geometry, ids)     # each message's link: one row read
         # the expressions of ``_range_bearing``, term for term, in place
         z *= g[:, 1]

@@ -23,9 +23,11 @@ def _links(rng):
     return s, r, pos[s] - pos[r]
 
 
-def _run(compiled_store, bearing, seed=3):
-    """Two instants of messages (the second over known neighbours only) into
-    a fresh table; (record, soonest, the generator's next draw)."""
+def _run(compiled_store, bearing, capacity=32, seed=3):
+    """Three instants of messages into a fresh table (the first admits
+    some links, the second refreshes known neighbours and admits new ones
+    as capacity allows, the third only refreshes); (record, senders,
+    soonest, the generator's next draw)."""
     rng = np.random.default_rng(seed)
     send, recv, true = _links(rng)
     token = object()
@@ -33,9 +35,13 @@ def _run(compiled_store, bearing, seed=3):
                                 bearing_error_deg=bearing, error_at_range=0.5)
     draws = np.random.default_rng(seed + 1)
     loc = Localiser(loc_model, 1.0, draws)
-    table = NeighbourTable(N, 32, 2)
-    for t in (0.0, 1.0):
-        heard = np.flatnonzero(rng.random(len(send)) > 0.2) if t else np.arange(len(send))
+    table = NeighbourTable(N, capacity, 2)
+    first = rng.random(len(send)) > 0.4
+    for t in (0.0, 1.0, 2.0):
+        heard = np.flatnonzero(first if t == 0 else rng.random(len(send)) > 0.2)
+        if t == 2.0:   # known neighbours only
+            known = table.lookup(recv[heard], send[heard], (token, heard, len(send))) >= 0
+            heard = heard[known]
         tx = np.unique(send[heard])
         via = np.searchsorted(tx, send[heard])
         ids = heard.astype(np.int64)
@@ -46,7 +52,7 @@ def _run(compiled_store, bearing, seed=3):
         table.receive(recv[heard], send[heard], t, np.full(len(tx), t - 0.5),
                       t + rng.uniform(2.0, 4.0, len(tx)), vec, rng.random(len(tx)), payload,
                       links=(token, ids, len(send)), via=via, compiled=compiled_store)
-    return table.record.copy(), table.soonest.copy(), draws.random()
+    return table.record.copy(), table.sender.copy(), table.soonest.copy(), draws.random()
 
 
 def _same(a, b):
@@ -54,17 +60,24 @@ def _same(a, b):
         assert np.array_equal(np.asarray(x).view(np.int64), np.asarray(y).view(np.int64))
 
 
-@pytest.mark.parametrize("bearing", [2.0, 0.0])
-def test_python_loop_stores_the_numpy_bits(monkeypatch, bearing):
+@pytest.mark.parametrize("bearing,capacity", [(2.0, 32), (0.0, 32), (2.0, 3)])
+def test_python_loop_stores_the_numpy_bits(monkeypatch, bearing, capacity):
     """The loop numba compiles, run as Python: the numpy path's bits."""
-    monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
-    _same(_run(True, bearing), _run(False, bearing))
+    calls = []
+
+    def loop(*args):
+        calls.append(int((args[1] < 0).sum()))
+        compiled.store_measured_py(*args)
+
+    monkeypatch.setattr(compiled, "store_measured", loop)
+    _same(_run(True, bearing, capacity), _run(False, bearing, capacity))
+    assert len(calls) == 3 and calls[1] > 0 and calls[2] == 0   # new ones, then none
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
-@pytest.mark.parametrize("bearing", [2.0, 0.0])
-def test_compiled_loop_stores_the_numpy_bits(bearing):
-    _same(_run(True, bearing), _run(False, bearing))
+@pytest.mark.parametrize("bearing,capacity", [(2.0, 32), (0.0, 32), (2.0, 3)])
+def test_compiled_loop_stores_the_numpy_bits(bearing, capacity):
+    _same(_run(True, bearing, capacity), _run(False, bearing, capacity))
 
 
 def test_the_loop_follows_the_backend():
