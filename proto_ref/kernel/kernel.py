@@ -840,6 +840,8 @@ class Kernel:
             # block is read before any runs and applied after all ran, so no
             # block sees another's results, as in one batch
             parts = self._hood(rows, t, blocked=True)
+            if len(parts) == 1:   # (the batch's own array: what the clocks know it by)
+                parts = [(rows,) + tuple(parts[0][1:])]
             dt, first = self._fire(rows, t)
             outs = []
             for sub, (b0, b1), hood, received in parts:
