@@ -264,7 +264,7 @@ class Kernel:
             if done >= rounds:
                 break
             t = min(self.clocks.next_instant(), self.schedule.next_time())
-            if not np.isfinite(t):
+            if not math.isfinite(t):
                 break
             self.instant(t)
         self.flush()
@@ -325,9 +325,11 @@ class Kernel:
         send = self.clocks.due_send(t)
         if len(send):
             g = self.group
-            if g.has_any(send) or g.full(BLOCK_EDGES):
+            if not g.segments:
+                pass   # nothing deferred: nothing to run first, nothing to save
+            elif g.has_any(send) or g.full(BLOCK_EDGES):
                 self.flush()
-            elif len(g) and self.blackboard:
+            elif self.blackboard:
                 # the waiting segments read the board as it is now (grouping.Overwritten)
                 board, stamps = self.timing.board(self)
                 if g.kept.conflicts(send, self.pending, board):
@@ -341,9 +343,9 @@ class Kernel:
         if len(fire):
             self._fired(fire)
             self.advance(t)
-            if self.group.has_any(fire):
-                self.flush()
             if self._can_group():
+                if self.group.has_any(fire):
+                    self.flush()
                 self._defer(fire, t)
             else:
                 self.flush()
@@ -512,6 +514,9 @@ class Kernel:
         then put driven devices (``faults.Drive``) where their drive says. A
         drive that ends in between hands its devices back to their own motion
         at its end, so the step is split there."""
+        if not self.constraints:   # (no drive: one step, nothing to place)
+            self._move_bodies(t)
+            return
         ends = sorted(c.drive.end for c in self.constraints if self.physics_t < c.drive.end < t)
         for end in ends:
             self._move_bodies(end)
@@ -1104,6 +1109,10 @@ class Kernel:
     def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
         next value will be one period old (the observer's period)."""
+        if stamps.size:
+            lo, hi = stamps.min(), stamps.max()
+            if lo == hi:   # (no NaN, one stamp: every value the same age, as below)
+                return self._same_age(topo, float(t - lo))
         never = np.isnan(stamps)
         period = self.clocks.period
         if never.any() and period.min() != period.max():
@@ -1114,15 +1123,19 @@ class Kernel:
         if per_device.size and per_device.min() == per_device.max():
             # every value the same age (synchronous clocks): no gather, and the
             # same array while the age is (shared like the vectors: never written)
-            age = float(per_device[0])
-
-            def same_age():
-                lag = np.full(topo.n_edges, age)
-                lag[topo.self_idx] = 0.0
-                lag.flags.writeable = False     # a write would reach later rounds
-                return lag
-            return topo.cached("lag", (age,), same_age)
+            return self._same_age(topo, float(per_device[0]))
         return topo.gather(per_device, topo.dst)
+
+    @staticmethod
+    def _same_age(topo: Topology, age: float) -> np.ndarray:
+        """Every edge's lag ``age`` (the self edge's 0): the same array while the
+        age is (shared like the vectors: never written)."""
+        def same_age():
+            lag = np.full(topo.n_edges, age)
+            lag[topo.self_idx] = 0.0
+            lag.flags.writeable = False     # a write would reach later rounds
+            return lag
+        return topo.cached("lag", (age,), same_age)
 
     def _links_version(self):
         """Cache key of the link graph: positions unchanged since the last
