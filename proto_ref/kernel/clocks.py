@@ -285,24 +285,26 @@ class Agenda:
         self.at: dict = {}       # instant -> list of row arrays (each ascending)
         self.heap: list = []
         # ``current`` changes only through ``push``: a check made at ``gen``
-        # holds while ``gen`` is unchanged, and a push from a known instant
-        # carries every other instant's check to the next ``gen``
+        # holds while ``gen`` is unchanged; a push from an unknown instant
+        # moves ``gen`` on, one from a known instant drops that one's check
         self.gen = 0
         self.checked: dict = {}  # instant -> gen its entries were exact at
+        self.moves = 0           # pushes so far (what ``known`` is dated by)
         self.last = None         # the rows ``due`` returned last (ascending)
-        # (rows, gen, u): at ``gen`` every row of the array ``rows`` (held, so
-        # found by identity) was due at instant u (inf: at none)
+        # (rows, moves, u): after ``moves`` pushes every row of the array
+        # ``rows`` (held, so found by identity) was due at instant u (inf: none)
         self.known = None
 
     def touch(self) -> None:
         """``current`` was changed without a push, rows from anywhere."""
         self.gen += 1
+        self.moves += 1
 
     def source(self, rows) -> float | None:
         """The one instant ``rows`` are known to be due at (inf: none), without
         a look at ``current``; None when not known."""
         k = self.known
-        if k is not None and k[0] is rows and k[1] == self.gen:
+        if k is not None and k[0] is rows and k[1] == self.moves:
             return k[2]
         return None
 
@@ -310,33 +312,30 @@ class Agenda:
         """Rows ``idx`` are now due at ``times`` (inf: at none; ``ordered``:
         ``idx`` is known ascending and distinct). ``source``: the one instant
         all of them were due at before (inf: none), or None when unknown."""
-        g = self.gen
-        self.gen = new = g + 1
+        self.moves += 1
         rows = np.arange(idx.start, idx.stop) if isinstance(idx, slice) else idx
         parts, to = _split(rows, times)
         if source is None or any(u == source for u, _r in parts):
+            self.gen += 1   # rows from anywhere: every check is stale
             for u, part in parts:
                 self._add(u, part, ordered)
             self.known = None
             return
         # only ``source`` loses rows: every other exact instant stays exact
-        checked = self.checked
-        for u, cg in checked.items():
-            if cg == g:
-                checked[u] = new
+        checked, gen = self.checked, self.gen
         if math.isfinite(source):
             entries = self.at.get(source)
             if entries is not None and len(entries) == 1 and entries[0] is idx:
                 self.at[source] = []          # all its rows left: exactly empty
-                checked[source] = new
+                checked[source] = gen
             else:
                 checked.pop(source, None)
         for u, part in parts:
-            exact = u not in self.at or checked.get(u) == new
+            exact = u not in self.at or checked.get(u) == gen
             self._add(u, part, ordered)
             if exact:
-                checked[u] = new
-        self.known = None if to is None else (idx, new, to)
+                checked[u] = gen
+        self.known = None if to is None else (idx, self.moves, to)
 
     def _add(self, t: float, rows, ordered: bool = False) -> None:
         rows = np.asarray(rows, dtype=np.int64)
@@ -397,7 +396,7 @@ class Agenda:
             return _NONE
         if len(parts) == 1:
             self.last = parts[0]
-            self.known = (self.last, self.gen, times[0][0])
+            self.known = (self.last, self.moves, times[0][0])
         else:   # several entries (a refresh re-pushed rows): merged by a mask, not a sort
             due = np.zeros(self.n, dtype=bool)
             for rows in parts:
