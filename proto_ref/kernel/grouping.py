@@ -37,7 +37,7 @@ import numpy as np
 
 from ..runtime import RoundOutput
 from .store import _copy_into, same_bits
-from .topology import KernelHood, _build
+from .topology import BLOCK_EDGES, KernelHood, _build
 
 
 class Segment:
@@ -68,6 +68,10 @@ class BoardSegment:
     @property
     def indptr(self) -> np.ndarray:
         return self.topo.indptr
+
+
+# edges of records split at a time (512 kB of 64-byte records: in a core's L2)
+PIECE = 1 << 13
 
 
 class TableSegment:
@@ -140,28 +144,42 @@ class TableJoin:
         e0, e1 = self.e, self.e + m
         if e1 > self.cap:
             self._grow(e1)
-        # (a take into a new array: numpy's take into ``out`` is slower)
-        rec = table.records_of(topo.hood_entries)
-        f = self.fields
-        v0 = f["vec"].start
-        for i in range(self.dim):
-            self.vec[e0:e1, i] = rec[:, v0 + i]
-        np.subtract(t, rec[:, f["stamp"]], out=self.lag[e0:e1])
+        # a piece of the records at a time, split while it is in the caches
+        # (a large batch's records would be read from memory once per column)
+        slots = topo.hood_entries
+        for c0 in range(0, m, PIECE):
+            c1 = min(c0 + PIECE, m)
+            # (a take into a new array: numpy's take into ``out`` is slower)
+            self._split(table.records_of(slots[c0:c1]), e0 + c0, e0 + c1, t)
         if self.medium:
-            np.take(weights, topo.dst, out=self.weight[e0:e1])
+            np.take(weights, topo.dst, out=self.weight[e0:e1], mode="clip")   # (ids in range)
             own = None
         else:
-            self.weight[e0:e1] = rec[:, f["weight"]]
             own = weights[topo.rows]
-        for bc, col in self.bits.items():
-            col[e0:e1] = rec[:, bc]
-        for (key, i), col in self.cols.items():
-            col[e0:e1] = rec[:, self.keys[key][0] + i]
         self.dst[e0:e1] = topo.dst
         self.parts.append((topo.indptr[:-1] + e0, topo.self_idx + e0, own))
         self.times.append(t)
         self.e = e1
         return e0, e1
+
+    def _split(self, rec: np.ndarray, e0: int, e1: int, t: float) -> None:
+        """Records ``rec`` (read at ``t``) into the columns' edges [e0, e1)."""
+        f = self.fields
+        m = e1 - e0
+        # the vectors as one item per edge (their columns are adjacent in a
+        # record and in ``vec``): one strided copy, not one per coordinate
+        item = np.dtype((np.void, 8 * self.dim))
+        if m and self.dim:
+            np.copyto(self.vec[e0:e1].view(item).reshape(m),
+                      np.ndarray((m,), dtype=item, buffer=rec, offset=8 * f["vec"].start,
+                                 strides=(rec.strides[0],)))
+        np.subtract(t, rec[:, f["stamp"]], out=self.lag[e0:e1])
+        if not self.medium:
+            self.weight[e0:e1] = rec[:, f["weight"]]
+        for bc, col in self.bits.items():
+            col[e0:e1] = rec[:, bc]
+        for (key, i), col in self.cols.items():
+            col[e0:e1] = rec[:, self.keys[key][0] + i]
 
     def read(self):
         """(hood, received) of the group (its columns' own arrays: one group
@@ -444,7 +462,9 @@ class Group:
         """Defer a neighbour-table batch: its records copied now (``TableJoin``)."""
         m = topo.n_edges
         if self.table_join is None:
-            self.table_join = TableJoin(table, shapes, medium, 8 * m)
+            # (room for a few segments like this one, within a block)
+            self.table_join = TableJoin(table, shapes, medium,
+                                        max(m, min(8 * m, BLOCK_EDGES)))
         span = self.table_join.add(table, topo, t, weights)
         self.add(TableSegment(rows, t, topo.indptr, span, dt, first))
 

@@ -161,14 +161,18 @@ def test_board_reader_hands_out_the_board_only_while_no_row_was_replaced():
     assert join.read([seg], board, np.zeros(n), kept, np.ones(n))[1].rows("a") is None
 
 
-@pytest.mark.parametrize("platform", ["swarmbot", "topobo"])
-def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform):
+@pytest.mark.parametrize("platform,piece", [("swarmbot", 5), ("swarmbot", 1 << 13),
+                                            ("topobo", 1 << 13)])
+def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform, piece):
     """A table group's columns (grouping.TableJoin), copied at each member's
     instant and decoded when the group runs, against each member's batch read
     afresh at its instant (``Kernel._hood``): the same edges, measures and
     received values, bit for bit; and ``same`` says so exactly when two
     exports arrived identical."""
+    from proto_ref.kernel import grouping
     from proto_ref.kernel.grouping import _concat
+
+    monkeypatch.setattr(grouping, "PIECE", piece)   # records split a piece at a time
 
     fresh = []
     checked = [0]
