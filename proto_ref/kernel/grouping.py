@@ -199,6 +199,7 @@ class TableJoin:
             weight[self_idx] = np.concatenate([p[2] for p in self.parts])
         hood = KernelHood(n=len(self_idx), indptr=indptr, src=src, dst=self.dst[:e], vec=vec,
                           lag=lag, weight=weight, is_self=is_self)
+        hood.self_idx = self_idx
         hood._memo = [None, None]
         return hood, self._reader(self_idx)
 

@@ -51,19 +51,43 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 class KernelHood(Neighbourhood):
-    """A Neighbourhood whose ranges are computed once per vector array."""
+    """A Neighbourhood whose ranges are computed once per vector array, and
+    which carries where its self edges are (``self_idx``, ascending, one per
+    observer, as ``flatnonzero(is_self)``) when the kernel knows, so an
+    evaluator need not search ``is_self`` for them (None: not given)."""
 
     _memo: list = None
+    self_idx: np.ndarray = None
 
     @property
     def range(self) -> np.ndarray:
         memo = self._memo
         if memo is not None and memo[0] is self.vec:
             return memo[1]
-        r = np.sqrt(np.einsum("ij,ij->i", self.vec, self.vec))
+        r = norms(self.vec)
         if memo is not None:
             memo[:] = [self.vec, r]
         return r
+
+
+def norms(vec) -> np.ndarray:
+    """Each row's length, bit for bit ``sqrt(einsum("ij,ij->i", vec, vec))``.
+    For a C-contiguous float64 array of one or two columns einsum adds each
+    row's squares left to right from zero, which ``x*x + y*y`` does in two
+    whole-column passes instead of einsum's loop per row (about 2.5x faster
+    at 10^5 edges; a table platform's noisy vectors are new every batch).
+    Other layouts (a Fortran-ordered pair picks the other of two nans) and
+    more columns keep einsum."""
+    if (type(vec) is np.ndarray and vec.dtype == np.float64 and vec.ndim == 2
+            and vec.shape[1] in (1, 2) and vec.flags.c_contiguous):
+        x = vec[:, 0]
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            s = x * x
+            if vec.shape[1] == 2:
+                y = vec[:, 1]
+                s += y * y
+            return np.sqrt(s, out=s)
+    return np.sqrt(np.einsum("ij,ij->i", vec, vec))
 
 
 class Topology:
@@ -236,6 +260,7 @@ class Topology:
         h = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=self.dst,
                        vec=vec, lag=lag, weight=weight, is_self=self.is_self)
         h._memo = self.range_memo
+        h.self_idx = self.self_idx
         return h
 
     # ---- received exports in edge order

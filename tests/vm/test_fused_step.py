@@ -123,3 +123,16 @@ def test_devices_alone_or_without_edges(backend, text):
             previous[i] = outs[-1].exports
         assert_identical(outs[0].value, outs[1].value, f"round {r}")
     assert machines[1].fallbacks == 0
+
+
+def test_a_drivers_self_edges_are_checked_not_trusted():
+    from proto_ref.vm.backends.fused_rt import _self_edges_are
+
+    is_self = np.array([True, False, False, True, False, True])
+    good = np.array([0, 3, 5], dtype=np.int64)
+    assert _self_edges_are(good, is_self)
+    for bad in ([0, 3], [0, 3, 4], [3, 0, 5], [0, 3, 5, 5], [0, 3, 6], [-1, 3, 5]):
+        assert not _self_edges_are(np.array(bad, dtype=np.int64), is_self), bad
+    assert not _self_edges_are(good.astype(np.int32), is_self)
+    assert not _self_edges_are(None, is_self)
+    assert _self_edges_are(np.zeros(0, dtype=np.int64), np.zeros(3, dtype=bool))

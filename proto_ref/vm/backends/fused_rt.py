@@ -32,7 +32,8 @@ class HoodInfo:
         indptr = np.asarray(hood.indptr, dtype=np.int64)
         self._is_self, self._indptr = is_self, indptr
         self.n_edges = is_self.shape[0]
-        self.self_idx = np.flatnonzero(is_self)
+        given = getattr(hood, "self_idx", None)
+        self.self_idx = given if _self_edges_are(given, is_self) else np.flatnonzero(is_self)
         self.self_src = np.asarray(hood.src)[self.self_idx]
         # one self edge per row, in row order (every kernel hood): the self
         # edges of a field read a local as it is, no gather
@@ -90,6 +91,20 @@ class HoodInfo:
         # (read only by convention: a read-only array would be another type
         # to numba, compiled again)
         return np.ones(self.n_edges, dtype=bool)
+
+
+def _self_edges_are(idx, is_self) -> bool:
+    """Whether ``idx`` (a driver's, ``hood.self_idx``) is ``flatnonzero(is_self)``:
+    ascending, as many as the self edges, each one; a count and a look at
+    the rows instead of a search of every edge."""
+    if (type(idx) is not np.ndarray or idx.dtype != np.int64 or idx.ndim != 1
+            or idx.shape[0] != np.count_nonzero(is_self)):
+        return False
+    k = idx.shape[0]
+    if k == 0:
+        return True
+    return bool(idx[0] >= 0 and idx[-1] < is_self.shape[0] and (k < 2 or (idx[1:] > idx[:-1]).all())
+                and is_self[idx].all())
 
 
 # what the fused machine's memos may hold: about 2^25 edges' (or rows')
