@@ -170,22 +170,27 @@ class NeighbourTable:
         ``links = (token, ids, size)``: the pairs' link ids in a link graph
         (``token`` names it, it has ``size`` links). Each link's slot is kept,
         so a known neighbour costs one read instead of a search."""
+        return self._lookup(receiver, sender, links)[0]
+
+    def _lookup(self, receiver, sender, links):
+        """(``lookup``'s slots, whether every pair was found)."""
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
         if links is None:
-            return self._search(receiver, sender)
+            slot = self._search(receiver, sender)
+            return slot, bool(slot.min(initial=0) >= 0)
         cache = self._link_cache(links)
         ids = links[1]
         cand = np.take(cache, ids)
-        if len(cand) and cand.min() >= 0:   # every one known (the common case)
-            return cand
+        if cand.min(initial=0) >= 0:   # every one known (the common case)
+            return cand, True
+        # new, or stored before this graph: searched, then kept
         miss = np.flatnonzero(cand < 0)
-        if len(miss):   # new, or stored before this graph: searched, then kept
-            found = self._search(receiver[miss], sender[miss])
-            cand[miss] = found
-            ok = found >= 0
-            self._bind(found[ok], ids[miss][ok])
-        return cand
+        found = self._search(receiver[miss], sender[miss])
+        cand[miss] = found
+        ok = found >= 0
+        self._bind(found[ok], ids[miss][ok])
+        return cand, bool(ok.all())
 
     def _link_cache(self, links) -> np.ndarray:
         token, _ids, size = links
@@ -253,10 +258,12 @@ class NeighbourTable:
         m = len(receiver)
         if m == 0:
             return np.zeros(0, dtype=bool)
-        slot = self.lookup(receiver, sender, links)
-        known = slot >= 0
-        every = bool(known.all())
-        admit = ~known
+        slot, every = self._lookup(receiver, sender, links)
+        if every:   # (the common case: no masks computed)
+            known, admit = np.ones(m, dtype=bool), None
+        else:
+            known = slot >= 0
+            admit = ~known
         if not every and not math.isinf(self.capacity):
             new = np.flatnonzero(admit)
             r = receiver[new]
@@ -275,7 +282,7 @@ class NeighbourTable:
                 # the admitted new ones as below, their vectors from the same draws
                 self._store_measured(slot, via, rows, receiver, plan)
                 if every or not admit.any():
-                    return known if every else known | admit
+                    return known if every else known | admit   # (known, all admitted)
                 new = np.flatnonzero(admit)
                 rec = _take_rows(rows, via[new])
                 vec.localiser.vectors(plan, rec[:, self.fields["vec"]], new)

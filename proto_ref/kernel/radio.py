@@ -301,11 +301,11 @@ def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.nd
     message arrives only with all its packets.
     """
     n_links = len(q)
-    ok = np.ones(n_links, dtype=bool)
     kmax = int(packets.max(initial=1))
     lossy = comm.tx_loss > 0 or comm.rx_loss > 0 or comm.model == "probabilistic"
     if not lossy or n_links == 0:
-        return ok
+        return np.ones(n_links, dtype=bool)
+    ok = None   # (the first packet's mask is the start: no all-true array ANDed)
     p_reach = graph.reach_probability(d)
     single = int(packets.min(initial=1)) >= kmax
     for k in range(kmax):  # per packet index (a handful), vectorised over links
@@ -318,8 +318,7 @@ def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.nd
             rx_ok &= (tx_draw >= comm.tx_loss)[q]
         if not (np.isscalar(p_reach) and p_reach >= 1.0):
             rx_ok &= reach < p_reach
-        if single:   # every message has this packet
-            ok &= rx_ok
-        else:
-            ok &= (packets[q] <= k) | rx_ok
+        # (single: every message has this packet)
+        got = rx_ok if single else (packets[q] <= k) | rx_ok
+        ok = got if ok is None else np.logical_and(ok, got, out=ok)
     return ok
