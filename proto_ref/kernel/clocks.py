@@ -258,8 +258,9 @@ class Clocks:
         return b is not None and b[0] is rows and b[1] == self.serial and b[2]
 
     def sent(self, idx: np.ndarray) -> None:
+        rows, idx = idx, _index(idx)
         self.send_at[idx] = np.inf
-        _set(self._send_at, self._sends, idx, math.inf)   # (due at no instant)
+        _set(self._send_at, self._sends, idx, math.inf, rows=rows)   # (due at no instant)
 
 
 class Agenda:

@@ -40,7 +40,7 @@ from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
-from .store import SlotStore, width
+from .store import SlotStore, spans, width
 from .topology import BLOCK_EDGES, Topology, TopologyCache, _build
 from .timing import RoundTiming
 
@@ -736,7 +736,8 @@ class Kernel:
                 self.busy_until[tx] = t + k * air
             packets = k * len(tx)
         self.outbox.copy_keys(self.pending, tx)
-        self.outbox_stamp[tx] = self.clocks.last_fire[tx]
+        at = spans(tx) or tx   # (the whole swarm: a slice, no gather)
+        self.outbox_stamp[at] = self.clocks.last_fire[at]
         self.stats["messages"] += len(tx)
         self.stats["packets"] += packets
         if not self.blackboard:

@@ -109,7 +109,7 @@ def span_of(rows: np.ndarray):
 
 
 class _Spans:
-    """``span_of`` remembered for the last few row arrays (a round passes the
+    """``span_of`` remembered for the last eight row arrays (a round passes the
     same rows array to every store; the array is held, so its id is not
     reused while remembered)."""
 
@@ -121,7 +121,7 @@ class _Spans:
             if r is rows:
                 return s
         s = span_of(rows)
-        self.memo = [(rows, s)] + self.memo[:3]
+        self.memo = [(rows, s)] + self.memo[:7]
         return s
 
 
