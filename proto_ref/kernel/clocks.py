@@ -93,6 +93,7 @@ class Clocks:
         else:
             self.limit[idx] = limit
         self.serial += 1
+        self._least_limit = int(self.limit.min()) if self.limit.size else 0
         self._refresh(None if idx is None else np.asarray(idx))
 
     def start(self, idx: np.ndarray, t: float) -> None:
@@ -136,6 +137,9 @@ class Clocks:
         tick = self.spec.tick
         if tick <= 0:
             return t
+        if isinstance(t, float) and math.isfinite(t):
+            # (one time: the same float operations without numpy's 0-d arrays)
+            return math.ceil(t / tick - 1e-9) * tick
         return np.ceil(np.asarray(t) / tick - 1e-9) * tick
 
     def next_instant(self) -> float:
@@ -202,12 +206,18 @@ class Clocks:
             nxt = self.phase[idx] + count * period
         if same is not None and count < same[2]:
             below, due = True, None   # (under the least limit of the rows: all due)
+        elif same is None and m and int(count.max()) < self._least_limit:
+            below, due = True, None   # (under every device's limit: all due)
         else:
             due = count < self.limit[idx]
             below = bool(due.all())
+            if below:
+                due = None
         if not self._all_running:
             due = self.running[idx] if due is None else due & self.running[idx]
-        if due is not None and not due.all():
+            if due.all():
+                due = None
+        if due is not None:
             nxt = np.where(due, nxt, np.inf)
         self._below = (rows, self.serial, below)
         if self.spec.synchronous and self._uniform:
@@ -224,6 +234,7 @@ class Clocks:
     # (rows, serial, (count, phase or None, least limit)).
     _kept = None
     _below = None
+    _least_limit = np.iinfo(np.int64).max   # (of every device: set_limit keeps it)
     serial = 0   # bumped whenever a count, phase, limit or running flag changes
 
     def _same_count(self, rows):

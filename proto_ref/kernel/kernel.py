@@ -36,6 +36,7 @@ from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
+from .grouping import BoardSegment, Segment
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
@@ -239,6 +240,7 @@ class Kernel:
         self.weights_version = 0 if weights is not None else -1
         self.weights_time = 0.0
         self.round_base = np.zeros(n, dtype=np.int64)   # newcomers' first round index
+        self.based = False   # whether some round_base is not 0 (else it is not added)
         self.rounds = 1
         self.stats = {"messages": 0, "packets": 0, "receipts": 0, "skipped_busy": 0,
                       "backoff_skips": 0, "batches": 0, "executions": 0, "dropped_capacity": 0,
@@ -299,7 +301,9 @@ class Kernel:
                 # rows due are distinct running devices, and running is live)
                 self._done += 1
                 return
-            c = self.clocks.count[rows] + self.round_base[rows]
+            c = self.clocks.count[rows]
+            if self.based:
+                c = c + self.round_base[rows]
             hits = int(np.count_nonzero(c == self._done))
             if hits == self._at_done == len(rows) == self._live:
                 # the whole live swarm at the slowest count fired (synchronous)
@@ -384,10 +388,6 @@ class Kernel:
 
     def _defer(self, rows: np.ndarray, t: float) -> None:
         """Read the batch's inputs now; run it with the group later."""
-        from .grouping import Segment
-
-        from .topology import BLOCK_EDGES
-
         if self.blackboard:
             self._defer_board(rows, t)
             return
@@ -432,9 +432,6 @@ class Kernel:
     def _defer_board(self, rows: np.ndarray, t: float) -> None:
         """A blackboard batch deferred: its structure, vectors and weights read
         now, the board's values and ages when the group runs (grouping.py)."""
-        from .grouping import BoardSegment
-        from .topology import BLOCK_EDGES
-
         topo = self._board_topo(rows)
         vec = self._fire_vectors(topo)
         weight = self._board_weights(topo)
@@ -577,6 +574,7 @@ class Kernel:
         older = self.alive & (np.arange(self.n) < idx[0])
         done = (self.clocks.count + self.round_base)[older]
         self.round_base[idx] = int(done.min()) if done.size else 0
+        self.based = self.based or bool(self.round_base[idx].any())
         self.clocks.start(idx, self.t)
         self.clocks.set_limit(idx, np.maximum(self.rounds - self.round_base[idx], 1))
         self.pos_version += 1

@@ -52,7 +52,9 @@ class Recorder:
             # (each clock's limit is what is left of the run's rounds: under
             # it, none of these executions is the last round)
             return
-        k_of = kn.clocks.count[rows] - 1 + kn.round_base[rows]
+        k_of = kn.clocks.count[rows] - 1
+        if kn.based:
+            k_of = k_of + kn.round_base[rows]
         if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
                 and int(k_of.max()) < kn.rounds - 1):
             return   # no round kept yet, none of these is the last (nothing to emit either)

@@ -164,3 +164,23 @@ def test_final_records_skip_by_the_clocks_limit(monkeypatch):
             m.setattr(C.Clocks, "below_limit", lambda self, rows: False)
             counted = _run(platform, faults=FAULTS, record="final")
         same_run(kept, counted)
+
+
+def test_round_base_added_only_once_a_newcomer_has_one(monkeypatch):
+    """The newcomers' round base is left out of the counts while every device
+    has base 0; with additions (bases above 0) the run is the one that always
+    adds it."""
+    from proto_ref.kernel.kernel import Kernel
+    from tests.kernel.test_instants import FAULTS, _run, _same as same_run
+
+    for record in ("all", "final"):
+        kept = _run("sim", faults=FAULTS, record=record)
+        with monkeypatch.context() as m:
+            init = Kernel.__init__
+
+            def always(self, *a, **kw):
+                init(self, *a, **kw)
+                self.based = True
+            m.setattr(Kernel, "__init__", always)
+            added = _run("sim", faults=FAULTS, record=record)
+        same_run(kept, added)
