@@ -132,7 +132,9 @@ class TableJoin:
         self.weight = wider(get("weight"), cap)
         self.dst = wider(get("dst"), cap, np.int64)
         old_bits, old_cols = get("bits", {}), get("cols", {})
-        self.bits = {bc: wider(old_bits.get(bc), cap) for bc in {k[2] for k in self.keys.values()}}
+        # (validity bits as integers from the copy on: exact below 2^52)
+        self.bits = {bc: wider(old_bits.get(bc), cap, np.int64)
+                     for bc in {k[2] for k in self.keys.values()}}
         self.cols = {(key, i): wider(old_cols.get((key, i)), cap)
                      for key, (_c, w, _bc, _b) in self.keys.items() for i in range(w)}
         self.cap = cap
@@ -210,14 +212,18 @@ class TableJoin:
         for col in cols.values():
             col[self_idx] = 0.0
         decoded: dict = {}
+        masks: dict = {}
 
         def present(key):
-            _c, _w, bc, bit = keys[key]
-            bits = decoded.get(bc)
-            if bits is None:
-                bits = decoded[bc] = self.bits[bc][:e].astype(np.int64)
-            ok = (bits & (1 << bit)) != 0
-            ok[self_idx] = False
+            """Key ``key``'s validity over the edges (kept: hand out copies)."""
+            ok = masks.get(key)
+            if ok is None:
+                _c, _w, bc, bit = keys[key]
+                bits = decoded.get(bc)
+                if bits is None:
+                    bits = decoded[bc] = self.bits[bc][:e]
+                ok = masks[key] = (bits & (1 << bit)) != 0
+                ok[self_idx] = False
             return ok
 
         def received(key):
@@ -226,7 +232,7 @@ class TableJoin:
             # (copies: the evaluator may write what it is given, and ``same``
             # compares the columns as read)
             got = [cols[(key, i)].copy() for i in range(keys[key][1])]
-            return _build(got, shapes.get(key)), present(key)
+            return _build(got, shapes.get(key)), present(key).copy()
 
         def same(key, other) -> bool:
             """Whether ``received(key)`` is, bit for bit, ``received(other)``:

@@ -482,7 +482,9 @@ class NeighbourTable:
         W = self.width
         # the due rows' timeouts, whole rows of one column (free and own
         # slots hold +inf, so never expire): not the rows' whole records
-        exp = self.record[:, 0].reshape(self.n, W)[due]
+        # (only as many slots as the fullest due row uses: the rest are free)
+        used = int(self.count[due].max()) + 1
+        exp = self.record[:, 0].reshape(self.n, W)[due, :used]
         late = exp < t
         r, k = np.nonzero(late)
         if len(r):
@@ -546,7 +548,22 @@ def _runs(starts: np.ndarray, lens: np.ndarray, indptr=None) -> np.ndarray:
         indptr = np.zeros(len(lens) + 1, dtype=np.int64)
         np.cumsum(lens, out=indptr[1:])
     total = int(indptr[-1])
-    return np.arange(total, dtype=np.int64) + np.repeat(starts - indptr[:-1], lens)
+    out = np.repeat((starts - indptr[:-1]).astype(np.int64, copy=False), lens)
+    out += _counting(total)
+    return out
+
+
+_COUNT = [np.arange(0, dtype=np.int64)]
+
+
+def _counting(m: int) -> np.ndarray:
+    """``np.arange(m)`` as a read-only view of one kept array (grown by half)."""
+    a = _COUNT[0]
+    if a.shape[0] < m:
+        a = np.arange(max(m, a.shape[0] + a.shape[0] // 2), dtype=np.int64)
+        a.flags.writeable = False
+        _COUNT[0] = a
+    return a[:m]
 
 
 def stable_order(ids: np.ndarray, n: int) -> np.ndarray:
