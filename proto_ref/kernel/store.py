@@ -197,12 +197,15 @@ class SlotStore:
         m = len(rows)
         sl = spans(rows) if m else None
         seen = None   # (mask, every) of the last mask asked
+        blocks, shapes, valid = self.blocks, self.shapes, self.valid
+        idx = rows if sl is None else sl
         for key, (value, mask) in items:
-            shape = shape_of(value)
-            if key not in self.blocks or self.shapes[key] != shape:
-                self.shapes[key] = shape
-                self.blocks[key] = np.zeros((self.n, width(shape)))
-                self.valid[key] = np.zeros(self.n, dtype=bool)
+            shape = None if type(value) is np.ndarray else shape_of(value)
+            block = blocks.get(key)
+            if block is None or shapes[key] != shape:
+                shapes[key] = shape
+                blocks[key] = block = np.zeros((self.n, width(shape)))
+                valid[key] = np.zeros(self.n, dtype=bool)
             if m == 0:
                 continue
             if mask is None:
@@ -215,6 +218,10 @@ class SlotStore:
                     mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
                 every = bool(mask.all())
                 seen = (asked, mask, every)
+            if every and shape is None:   # (a scalar everywhere: one column, one flag)
+                block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
+                valid[key][idx] = True
+                continue
             self._store(key, rows, sl, shape, value, mask, every)
 
     def _store(self, key, rows, sl, shape, value, mask, every: bool) -> None:
