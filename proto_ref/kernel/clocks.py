@@ -303,8 +303,9 @@ class Agenda:
         self.checked: dict = {}  # instant -> gen its entries were exact at
         self.moves = 0           # pushes so far (what ``known`` is dated by)
         self.last = None         # the rows ``due`` returned last (ascending)
-        # (rows, moves, u): after ``moves`` pushes every row of the array
-        # ``rows`` (held, so found by identity) was due at instant u (inf: none)
+        # (rows, moves, u, whole): after ``moves`` pushes every row of the array
+        # ``rows`` (held, so found by identity) was due at instant u (inf:
+        # none), and (whole) they were every row due there
         self.known = None
 
     def touch(self) -> None:
@@ -320,10 +321,17 @@ class Agenda:
             return k[2]
         return None
 
+    def _whole(self, rows, source: float) -> bool:
+        """Whether ``rows`` are known to be every row due at ``source`` (what
+        ``due`` handed out from that one instant, nothing pushed since)."""
+        k = self.known
+        return k is not None and k[0] is rows and k[1] == self.moves and k[3] and k[2] == source
+
     def push(self, idx, times, ordered: bool = False, source: float | None = None) -> None:
         """Rows ``idx`` are now due at ``times`` (inf: at none; ``ordered``:
         ``idx`` is known ascending and distinct). ``source``: the one instant
         all of them were due at before (inf: none), or None when unknown."""
+        whole = source is not None and self._whole(idx, source)
         self.moves += 1
         rows = np.arange(idx.start, idx.stop) if isinstance(idx, slice) else idx
         parts, to = _split(rows, times)
@@ -337,7 +345,7 @@ class Agenda:
         checked, gen = self.checked, self.gen
         if math.isfinite(source):
             entries = self.at.get(source)
-            if entries is not None and len(entries) == 1 and entries[0] is idx:
+            if entries is not None and (whole or len(entries) == 1 and entries[0] is idx):
                 self.at[source] = []          # all its rows left: exactly empty
                 checked[source] = gen
             else:
@@ -347,7 +355,7 @@ class Agenda:
             self._add(u, part, ordered)
             if exact:
                 checked[u] = gen
-        self.known = None if to is None else (idx, self.moves, to)
+        self.known = None if to is None else (idx, self.moves, to, False)
 
     def _add(self, t: float, rows, ordered: bool = False) -> None:
         rows = np.asarray(rows, dtype=np.int64)
@@ -408,12 +416,13 @@ class Agenda:
             return _NONE
         if len(parts) == 1:
             self.last = parts[0]
-            self.known = (self.last, self.moves, times[0][0])
         else:   # several entries (a refresh re-pushed rows): merged by a mask, not a sort
             due = np.zeros(self.n, dtype=bool)
             for rows in parts:
                 due[rows] = True
             self.last = np.flatnonzero(due)
+        # (from one instant: the rows are all of it, and all due there)
+        self.known = (self.last, self.moves, times[0][0], True) if len(times) == 1 else None
         return self.last
 
 
@@ -435,12 +444,15 @@ def _split(rows: np.ndarray, times):
     lo, hi = float(times.min()), float(times.max())
     if lo == hi:
         return ([(lo, rows)] if math.isfinite(lo) else []), lo
-    keep = np.isfinite(times)
-    rows, times = rows[keep], times[keep]
+    if not math.isfinite(hi):
+        keep = np.isfinite(times)
+        rows, times = rows[keep], times[keep]
     order = np.argsort(times, kind="stable")   # rows stay ascending within an instant
-    values, start = np.unique(times[order], return_index=True)
-    bounds = list(start) + [len(order)]
-    return [(float(v), rows[order[bounds[k]:bounds[k + 1]]]) for k, v in enumerate(values)], None
+    ordered = times[order]
+    # (each instant's run in the sorted times: np.unique's groups, no second sort)
+    bounds = [0, *(np.flatnonzero(ordered[1:] != ordered[:-1]) + 1).tolist(), len(order)]
+    return [(float(ordered[a]), rows[order[a:b]]) for a, b in zip(bounds[:-1], bounds[1:])
+            if b > a], None
 
 
 def _single(times) -> float | None:
