@@ -79,18 +79,80 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
         record[at, vcol + 1] = y
 
 
-_COMPILED: list = []
+def store_links_py(tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
+                   z, c, s, floor, rotate, vcol, miss_i, miss_q, miss_l):
+    """A broadcast's candidate links, senders ``tx`` in turn and each one's
+    links ``indptr[d]`` to ``indptr[d + 1]`` of a static graph (receiver
+    ``j_all``), the heard ones (``ok`` over the candidates) numbered in
+    that order: heard message ``i`` lowers its receiver's ``soonest`` to its
+    expiry and, if its link has a slot (``cache``), is stored as
+    ``store_measured_py`` stores it (sender row ``rows[q]``, the vector of
+    draws ``i``). The others (a new neighbour, or one the cache has not
+    seen) are listed: message ``miss_i``, sender row ``miss_q``, link
+    ``miss_l``; returns how many."""
+    width = rows.shape[1]
+    e = 0
+    i = 0
+    n_miss = 0
+    for q in range(tx.shape[0]):
+        d = tx[q]
+        ex = rows[q, 0]
+        for k in range(indptr[d], indptr[d + 1]):
+            heard = ok[e]
+            e += 1
+            if not heard:
+                continue
+            row = j_all[k]
+            if ex < soonest[row]:
+                soonest[row] = ex
+            at = cache[k]
+            if at < 0:
+                miss_i[n_miss] = i
+                miss_q[n_miss] = q
+                miss_l[n_miss] = k
+                n_miss += 1
+                i += 1
+                continue
+            ux = geometry[k, 2]
+            uy = geometry[k, 3]
+            v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
+            r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
+            if rotate:
+                x = (c[i] * ux - s[i] * uy) * r2
+                y = (s[i] * ux + c[i] * uy) * r2
+            else:
+                x = ux * r2
+                y = uy * r2
+            for col in range(width):
+                record[at, col] = rows[q, col]
+            record[at, vcol] = x
+            record[at, vcol + 1] = y
+            i += 1
+    return n_miss
+
+
+_COMPILED: dict = {}
+
+
+def _compiled(fn):
+    """``fn`` compiled (on first use, or loaded from numba's cache)."""
+    hit = _COMPILED.get(fn.__name__)
+    if hit is None:
+        from numba import njit
+
+        hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(fn)
+    return hit
 
 
 def store_measured(*args) -> None:
-    """``store_measured_py`` compiled (on first use, or loaded from numba's
-    cache)."""
-    if not _COMPILED:
-        from numba import njit
+    """``store_measured_py``, compiled."""
+    _compiled(store_measured_py)(*args)
 
-        _COMPILED.append(njit(cache=True, nogil=True)(store_measured_py))
-    _COMPILED[0](*args)
+
+def store_links(*args) -> int:
+    """``store_links_py``, compiled."""
+    return _compiled(store_links_py)(*args)
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "use_compiled", "store_measured",
-           "store_measured_py"]
+           "store_measured_py", "store_links", "store_links_py"]

@@ -36,6 +36,7 @@ from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
+from . import compiled
 from .grouping import BoardSegment, Segment
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
@@ -780,6 +781,8 @@ class Kernel:
         return changed | never
 
     def _deliver(self, tx: np.ndarray, t: float, packets: np.ndarray, script_pkt=None) -> None:
+        if script_pkt is None and self._deliver_compiled(tx, t, packets):
+            return
         q, j, d, link = self.graph.links(self.positions, self.alive, tx, self._links_version(),
                                          ids=True)
         ok = deliver(self.graph, self.platform.comm, tx, q, d, packets, self.rng)
@@ -815,6 +818,17 @@ class Kernel:
             # measured into the table's records, in link order
             vec = LinkMeasures(loc, lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
                                len(q), None if link is None else (link[0], link[1], all_true))
+        expires, payload = self._sent(tx, t)
+        # what is sent is the sender's: over the senders, each message its sender's row
+        stored = self.table.receive(j, s, t, self.outbox_stamp[tx], expires, vec,
+                                    self.est_weight[tx], payload, links=link, via=q,
+                                    compiled=use_compiled(self._backend(), len(q)))
+        n_stored = int(np.count_nonzero(stored))
+        self.stats["receipts"] += n_stored
+        self.stats["dropped_capacity"] += len(stored) - n_stored
+
+    def _sent(self, tx: np.ndarray, t: float):
+        """(expiry, payload) of what senders ``tx`` send at ``t``, over them."""
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it (per
         # sender, then to its messages).
@@ -823,13 +837,62 @@ class Kernel:
         outbox = self.outbox
         payload = {key: (_rows_of(outbox.blocks[key], tx), outbox.valid[key][tx])
                    for key in outbox.keys()}
-        # what is sent is the sender's: over the senders, each message its sender's row
-        stored = self.table.receive(j, s, t, self.outbox_stamp[tx], expires, vec,
-                                    self.est_weight[tx], payload, links=link, via=q,
-                                    compiled=use_compiled(self._backend(), len(q)))
-        n_stored = int(np.count_nonzero(stored))
-        self.stats["receipts"] += n_stored
-        self.stats["dropped_capacity"] += len(stored) - n_stored
+        return expires, payload
+
+    def _deliver_compiled(self, tx: np.ndarray, t: float, packets: np.ndarray) -> bool:
+        """``_deliver`` of an instant on a static ranging swarm by one
+        compiled loop over the senders' links (``compiled.store_links``):
+        the same draws in the same order (arrivals, then the heard
+        messages' noise), the same table. The messages it finds no slot for
+        (new neighbours) are then received as ``_deliver`` receives them.
+        False (nothing done, nothing drawn) where it does not apply."""
+        version = self._links_version()
+        comm = self.platform.comm
+        loc = self.localiser
+        if version is None or comm.model == "probabilistic" or not loc.by_geometry(self.dim):
+            return False
+        graph = self.graph
+        token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
+        lens = np.take(indptr, tx + 1) - np.take(indptr, tx)
+        n_links = int(lens.sum())
+        if not use_compiled(self._backend(), n_links):
+            return False
+        q = None   # (a sender's row per link: only a transmit loss or mixed sizes read it)
+        if comm.tx_loss > 0 or packets.min(initial=1) != packets.max(initial=1):
+            q = np.repeat(np.arange(len(tx)), lens)
+        ok = deliver(graph, comm, tx, q, None, packets, self.rng, n_links=n_links)
+        m = int(np.count_nonzero(ok))
+        if m == 0:
+            return True
+        pos = self.positions
+
+        def all_true():
+            a, b = graph.link_ends(token)
+            return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
+
+        expires, payload = self._sent(tx, t)
+        table = self.table
+        stamp, weight = self.outbox_stamp[tx], self.est_weight[tx]
+        size = len(j_all)
+        rows = table._records(expires, stamp, weight, payload, None)
+        geometry, _ids, z, c, s, floor = loc.link_draws(m, (token, None, all_true))
+        rotate = c is not None
+        miss = np.empty((3, m), dtype=np.int64)
+        n_miss = compiled.store_links(tx, indptr, j_all, ok, table._link_cache((token, None, size)),
+                             table.record, rows, table.soonest, geometry, z,
+                             c if rotate else z, s if rotate else z, floor, rotate,
+                             table.fields["vec"].start, miss[0], miss[1], miss[2])
+        stored = m - n_miss
+        if n_miss:
+            mi, mq, ml = miss[0, :n_miss], miss[1, :n_miss], miss[2, :n_miss]
+            vec = loc.vectors((geometry, ml, z[mi], None if c is None else c[mi],
+                               None if s is None else s[mi], floor))
+            got = table.receive(np.take(j_all, ml), np.take(tx, mq), t, stamp, expires, vec,
+                                weight, payload, links=(token, ml, size), via=mq)
+            stored += int(np.count_nonzero(got))
+        self.stats["receipts"] += stored
+        self.stats["dropped_capacity"] += m - stored
+        return True
 
     def _backend(self):
         """The VM backend's name (``vm.backends``), None if not one machine's:

@@ -594,6 +594,14 @@ class Localiser:
         l = self.loc
         return (l.coordinates != "relative" or l.range_error > 0 or l.bearing_error_deg > 0)
 
+    def by_geometry(self, dim: int) -> bool:
+        """Whether ``link_draws`` measures a static graph's links of
+        dimension ``dim`` (relative ranging with some error, in 2-D) —
+        known before anything is drawn."""
+        l = self.loc
+        return (dim == 2 and l.coordinates == "relative"
+                and (l.range_error > 0 or l.bearing_error_deg > 0))
+
     def gps(self, positions: np.ndarray) -> np.ndarray:
         """Global coordinates as a GPS reports them (fresh error per fix)."""
         if self.loc.gps_error <= 0:

@@ -114,9 +114,7 @@ class CommGraph:
         """
         idx = np.asarray(idx, dtype=np.int64)
         if version is not None:
-            if getattr(self, "_cached", None) is None or self._cached[0] != version:
-                self._cached = (version, self._graph(positions, alive))
-            indptr, j_all, d_all = self._cached[1]
+            token, indptr, j_all, d_all = self.static(positions, alive, version)
             lo = np.take(indptr, idx)
             lens = np.take(indptr, idx + 1) - lo
             ends = np.cumsum(lens)
@@ -127,9 +125,19 @@ class CommGraph:
             sel = np.arange(total, dtype=np.int64)
             sel += np.take(lo, q)
             out = q, np.take(j_all, sel), None if d_all is None else np.take(d_all, sel)
-            return out + ((self._cached, sel, len(j_all)),) if ids else out
+            return out + ((token, sel, len(j_all)),) if ids else out
         out = self._links(positions, alive, idx)
         return out + (None,) if ids else out
+
+    def static(self, positions: np.ndarray, alive: np.ndarray, version):
+        """(token, indptr over devices, neighbour, distance or None) of the
+        whole link graph of a static swarm (``version`` as for ``links``,
+        not None): device ``i``'s links are ids ``indptr[i]`` to
+        ``indptr[i + 1]``, the ids ``links`` gives; ``token`` names the graph."""
+        if getattr(self, "_cached", None) is None or self._cached[0] != version:
+            self._cached = (version, self._graph(positions, alive))
+        indptr, j_all, d_all = self._cached[1]
+        return self._cached, indptr, j_all, d_all
 
     def link_ends(self, token):
         """(sender, receiver) of every link of the graph ``token`` names."""
@@ -293,14 +301,17 @@ class Backoff:
 
 
 def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.ndarray,
-            packets: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            packets: np.ndarray, rng: np.random.Generator, n_links=None) -> np.ndarray:
     """Mask over candidate links (sender row ``q``) of the messages that arrive.
 
     Each of a sender's packets is lost for everyone with ``tx_loss``, and for
     one receiver with ``rx_loss`` (and the distance model's failure); a
-    message arrives only with all its packets.
+    message arrives only with all its packets. ``q`` may be None (with
+    ``n_links``, the number of links) when there is no transmit loss and
+    every sender has as many packets.
     """
-    n_links = len(q)
+    if q is not None:
+        n_links = len(q)
     kmax = int(packets.max(initial=1))
     lossy = comm.tx_loss > 0 or comm.rx_loss > 0 or comm.model == "probabilistic"
     if not lossy or n_links == 0:

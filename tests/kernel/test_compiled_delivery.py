@@ -90,39 +90,75 @@ def test_the_loop_follows_the_backend():
     assert not compiled.use_compiled("fused", big) and not compiled.use_compiled(None, big)
 
 
-@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
-def test_swarmbot_run_is_the_same_with_the_loop():
-    """A whole SwarmBot run (noise, loss, tables) stores by the loop under
-    numba and gives the fused backend's rounds bit for bit."""
+def _swarm(backend, rounds=8, faults=False):
+    """A SwarmBot run (noise, loss, tables; with faults: kills, a move and
+    newcomers, so the link graph changes and slots are searched again):
+    (each round's value, the message counts)."""
+    from proto_ref.kernel import faults as F
     from proto_ref.kernel.engine import build_kernel
     from proto_ref.language.loader import parse
     from proto_ref.semantics.medium import Medium
     from proto_ref.space.sensors import Environment
 
-    def run(backend):
-        pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
-        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
-        kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
-                              environment=env, rng=np.random.default_rng(0),
-                              platform="swarmbot", backend=backend)
-        trace = kernel.run(6)
-        return [r.value for r in trace.rounds], kernel.stats
+    pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
+              F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
+              F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
+    kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
+                          environment=env, rng=np.random.default_rng(0), platform="swarmbot",
+                          faults=events if faults else (), backend=backend)
+    trace = kernel.run(rounds)
+    return [np.asarray(r.value) for r in trace.rounds], dict(kernel.stats)
 
+
+def _same_runs(a, b):
+    assert a[1] == b[1]
+    assert len(a[0]) == len(b[0])
+    for x, y in zip(a[0], b[0]):
+        assert np.array_equal(x, y, equal_nan=True)
+
+
+@pytest.mark.parametrize("faults", [False, True])
+def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults):
+    """Both loops as Python, forced on (as without numba): a whole run's
+    rounds and counts are the numpy path's, bit for bit; the loops stored
+    messages and found new ones to hand back."""
+    from proto_ref.kernel import kernel as K
+
+    plain = _swarm("fused", faults=faults)
+    misses = []
+
+    def links(*args):
+        n = compiled.store_links_py(*args)
+        misses.append(n)
+        return n
+
+    monkeypatch.setattr(K, "use_compiled", lambda backend, m: True)
+    monkeypatch.setattr(compiled, "store_links", links)
+    monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
+    looped = _swarm("fused", faults=faults)
+    _same_runs(plain, looped)
+    assert misses and max(misses) > 0 and min(misses) == 0
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("faults", [False, True])
+def test_swarmbot_run_is_the_same_with_the_compiled_loops(faults):
+    """Under the numba backend the compiled loops store the messages and
+    the run is the fused backend's, bit for bit."""
     calls = []
-    real = compiled.store_measured
+    real = compiled.store_links
 
     def counted(*args):
-        calls.append(len(args[1]))
-        real(*args)
+        calls.append(1)
+        return real(*args)
 
-    fused = run("fused")
+    plain = _swarm("fused", faults=faults)
     try:
-        compiled.store_measured = counted
-        jit = run("numba")
+        compiled.store_links = counted
+        jit = _swarm("numba", faults=faults)
     finally:
-        compiled.store_measured = real
+        compiled.store_links = real
     assert calls, "the loop was not used"
-    assert fused[1] == jit[1]
-    for a, b in zip(fused[0], jit[0]):
-        assert np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
-    assert not math.isnan(float(np.nanmax(np.asarray(fused[0][-1]))))
+    _same_runs(plain, jit)
