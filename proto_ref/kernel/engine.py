@@ -19,9 +19,10 @@ import numpy as np
 
 from ..language.errors import PlatformError, ScenarioError
 from ..platforms import load_platform
+from ..runtime import RoundInput
 from ..vm import isa
 from ..vm.machine import Machine
-from .kernel import Kernel
+from .kernel import DeviceBatch, Kernel
 
 
 class TracingMachine(Machine):
@@ -78,8 +79,6 @@ class VMExecutor:
             print(f"-- t = {batch.t:g}: {who}", file=self.machine.trace_out or sys.stderr)
 
     def step(self, batch):
-        from ..runtime import RoundInput
-
         if self.trace is not None:
             self._select_trace(batch)
         keys = batch.state_keys()
@@ -107,8 +106,6 @@ def _received(batch):
     its arrays are new on every call (``fresh``: the VM may then write the
     self edges in place instead of copying every field); a bound method
     cannot carry the flag."""
-    from .kernel import DeviceBatch
-
     inner = getattr(batch, "_received", None)
     if getattr(inner, "fresh", False) and type(batch).received is DeviceBatch.received:
         return inner
