@@ -241,7 +241,7 @@ def _same_tree(a, b, shape) -> bool:
 
 def _where(mask, a, b):
     if type(a) is tuple:
-        return tuple(_where(mask, x, y) for x, y in zip(a, b))
+        return tuple([_where(mask, x, y) for x, y in zip(a, b)])
     return np.where(mask, a, b)
 
 
@@ -389,6 +389,8 @@ def feedback(m, slot, init, top=False):
     else:
         keep = valid & m.mask & ~m.first
     if isinstance(value, tuple) or isinstance(init, tuple):
+        if _same_tree(value, init, (m.n,)):       # (no padding to do: leaf by leaf)
+            return _where(keep, value, init)
         return select(keep, value, init, pad=True)
     return np.where(keep, value, init)
 
