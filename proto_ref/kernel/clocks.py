@@ -145,20 +145,21 @@ class Clocks:
     def next_instant(self) -> float:
         if self._fires is not None:
             return min(self._fires.first(self._fire_at), self._sends.first(self._send_at))
-        return float(min(np.min(self._fire_at, initial=np.inf),
-                         np.min(self._send_at, initial=np.inf)))
+        if not self._fire_at.size:
+            return math.inf
+        return float(min(_least(self._fire_at), _least(self._send_at)))
 
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
         if self._fires is not None:
             return self._fires.due(t, self._fire_at)
-        return np.flatnonzero(self._fire_at <= t)
+        return (self._fire_at <= t).nonzero()[0]   # (flatnonzero's answer, one call)
 
     def due_send(self, t: float) -> np.ndarray:
         """The devices whose broadcast is due at ``t``, ascending."""
         if self._sends is not None:
             return self._sends.due(t, self._send_at)
-        return np.flatnonzero(self._send_at <= t)
+        return (self._send_at <= t).nonzero()[0]
 
     def fire(self, idx: np.ndarray, t: float):
         """Mark ``idx`` as executing at ``t``; return (dt, first) for the batch.
@@ -425,6 +426,8 @@ class Agenda:
         self.known = (self.last, self.moves, times[0][0], True) if len(times) == 1 else None
         return self.last
 
+
+_least = np.minimum.reduce   # (np.min without its wrapper: a scan per instant)
 
 _NONE = np.zeros(0, dtype=np.int64)
 _NONE.flags.writeable = False   # (shared by every instant nothing is due at)
