@@ -653,14 +653,16 @@ class Kernel:
 
     def _read_swarm(self, name: str, args: tuple, t: float, weights: np.ndarray):
         """``compute_all`` of a static reading (sensing.SensorCache): sensor
-        ``name`` read on every device slot. Only asked for when the reading
-        may be kept, so ``args`` is empty or one channel column whose rows
-        all name the same channel."""
+        ``name`` read on every device started so far (a newcomer's start
+        moves the positions' version, so the reading is made again). Only
+        asked for when the reading may be kept, so ``args`` is empty or one
+        channel column whose rows all name the same channel."""
         def read():
-            every = np.arange(self.n)
-            sub = tuple(np.full(self.n, np.asarray(a, dtype=float).flat[0]) for a in args)
-            info = _Info(self.radius, weights, self.dim, self.n)
-            return self.environment.values(name, sub, self.positions.copy(), t, every, info)
+            m = self.n_started
+            sub = tuple(np.full(m, np.asarray(a, dtype=float).flat[0]) for a in args)
+            info = _Info(self.radius, weights[:m].copy(), self.dim, m)
+            return self.environment.values(name, sub, self.positions[:m].copy(), t,
+                                           np.arange(m), info)
         return read
 
     def _poked(self, name: str, args: tuple, rows: np.ndarray, value):
