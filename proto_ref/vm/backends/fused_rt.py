@@ -230,6 +230,18 @@ def elt(m, impl, k, t, i):
     return impl(t, i)
 
 
+def _flat_cols(a, b, shape) -> bool:
+    """Two tuples of as many float64 rows of ``shape`` (a value like
+    distance-to's ``(d, v)``): ``_same_tree`` without the walk."""
+    if type(a) is not tuple or type(b) is not tuple or len(a) != len(b) or not a:
+        return False
+    for x, y in zip(a, b):
+        if (type(x) is not np.ndarray or type(y) is not np.ndarray or x.dtype != _F64
+                or y.dtype != _F64 or x.shape != shape or y.shape != shape):
+            return False
+    return True
+
+
 def _same_tree(a, b, shape) -> bool:
     """Two values of the same tuple structure whose leaves are float64 rows."""
     if type(a) is tuple:
@@ -253,6 +265,9 @@ def mux(m, impl, test, a, b):
         if (type(a) is np.ndarray and type(b) is np.ndarray and a.dtype == _F64
                 and b.dtype == _F64 and a.shape == shape and b.shape == shape):
             return np.where(test != 0.0, a, b)
+        if _flat_cols(a, b, shape):
+            t = test != 0.0
+            return tuple([np.where(t, x, y) for x, y in zip(a, b)])
         if _same_tree(a, b, shape):
             return _where(test != 0.0, a, b)
     return impl(test, a, b)
@@ -389,6 +404,8 @@ def feedback(m, slot, init, top=False):
     else:
         keep = valid & m.mask & ~m.first
     if isinstance(value, tuple) or isinstance(init, tuple):
+        if _flat_cols(value, init, (m.n,)):
+            return tuple([np.where(keep, x, y) for x, y in zip(value, init)])
         if _same_tree(value, init, (m.n,)):       # (no padding to do: leaf by leaf)
             return _where(keep, value, init)
         return select(keep, value, init, pad=True)
