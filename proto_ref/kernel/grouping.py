@@ -10,7 +10,12 @@ consecutive instants can run as ONE batch — as long as each device's
 read before the group runs.
 
 A ``Group`` collects, per instant, what the batch reads there (its
-neighbourhood, the board's values over its edges, dt, first); sensors are
+neighbourhood, the board's values over its edges, dt, first): on a
+neighbour-table platform each member's slots' records are copied at its
+instant straight into the group's columns (``TableJoin``, decoded once when
+the group runs); on a blackboard the board is read when the group runs,
+through the rows replaced since each member's instant (``Overwritten``).
+Static sensors are read once over the swarm (sensing.py); others are
 read when the group runs, at each member's instant (nothing they depend
 on can have changed: see ``Kernel._can_group``). The kernel runs the group
 (``flush``) before anything could see its results or change its inputs'

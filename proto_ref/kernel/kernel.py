@@ -462,15 +462,15 @@ class Kernel:
                 return
         elif g.table_join is not None:
             hood, received = g.table_join.read()
-            rows = g.rows()
-            if len(segs) == 1:
+            if len(segs) == 1:   # (its own rows array: the clocks hand it out again)
                 s = segs[0]
-                out = self.executor.step(DeviceBatch(self, rows, s.t, s.dt, s.first, hood,
+                out = self.executor.step(DeviceBatch(self, s.rows, s.t, s.dt, s.first, hood,
                                                      received))
                 g.clear()
                 self.stats["groups"] += 1
-                self._executed(rows, s.t, hood, out)
+                self._executed(s.rows, s.t, hood, out)
                 return
+            rows = g.rows()
         elif len(segs) == 1:
             s = segs[0]
             out = self.executor.step(DeviceBatch(self, s.rows, s.t, s.dt, s.first, s.hood,
