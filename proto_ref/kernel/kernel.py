@@ -920,8 +920,10 @@ class Kernel:
                 self._watch(sub, t, hood, received, out)
                 outs.append(out)
             last = len(parts) - 1
+            # (the blocks are the batch's rows: under their limits when it is)
+            below = last > 0 and self.clocks.below_limit(rows)
             for i, ((sub, _b, hood, _r), out) in enumerate(zip(parts, outs)):
-                self._executed(sub, t, hood, out, emit=i == last)
+                self._executed(sub, t, hood, out, emit=i == last, below=below)
             self.stats["batches"] -= len(parts) - 1   # one batch, however many blocks
             return
         # one batch per installed program version; devices without one idle
@@ -982,14 +984,14 @@ class Kernel:
             self.timing.lag(hood, dt)
         return dt, first
 
-    def _executed(self, rows, t, hood, out, emit: bool = True) -> None:
+    def _executed(self, rows, t, hood, out, emit: bool = True, below: bool = False) -> None:
         self.stats["batches"] += 1
         self.stats["executions"] += len(rows)
         self._apply(rows, out)
         if self.platform.localisation.weights == "count":
             sizes = np.diff(hood.indptr)
             self.est_weight[rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
-        self._record(rows, t, out, emit)
+        self._record(rows, t, out, emit, below)
 
     def _hood(self, rows: np.ndarray, t: float, blocked: bool = False):
         """The batch's neighbourhood and its ``received`` reader; ``blocked``:
@@ -1247,8 +1249,9 @@ class Kernel:
                 self.actuators.write(name, rows, value, mask)
 
     # ------------------------------------------------------------ records
-    def _record(self, rows: np.ndarray, t: float, out, emit: bool = True) -> None:
-        self.recorder.record(rows, t, out, emit)
+    def _record(self, rows: np.ndarray, t: float, out, emit: bool = True,
+                below: bool = False) -> None:
+        self.recorder.record(rows, t, out, emit, below=below)
 
     def _finish(self) -> None:
         # the motion after the last round (one period), so final positions match

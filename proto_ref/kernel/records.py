@@ -36,19 +36,21 @@ class Recorder:
         self.kernel = kernel
         self.pending: dict = {}
 
-    def record(self, rows: np.ndarray, t: float, out, emit: bool = True, behind=None) -> None:
+    def record(self, rows: np.ndarray, t: float, out, emit: bool = True, behind=None,
+               below: bool = False) -> None:
         """Devices ``rows`` executed at ``t`` with output ``out`` (None: no program).
 
         ``emit=False``: more of the same batch follows (its blocks); the
         finished rounds are emitted after the last. ``behind``: (n,) executions
         the clocks have counted that are not recorded yet (a group's later
         members), so rounds finish when they would have; or a function giving
-        them, called only when some round is pending."""
+        them, called only when some round is pending. ``below``: every row is
+        known under its clock's limit (``Clocks.below_limit`` of their batch)."""
         kn = self.kernel
         value = out.value if out is not None else None   # None: a device with no program
         if value is not None:
             kn.value.write("value", rows, value)
-        if kn.record_mode == "final" and not self.pending and kn.clocks.below_limit(rows):
+        if kn.record_mode == "final" and not self.pending and (below or kn.clocks.below_limit(rows)):
             # (each clock's limit is what is left of the run's rounds: under
             # it, none of these executions is the last round)
             return

@@ -184,3 +184,17 @@ def test_round_base_added_only_once_a_newcomer_has_one(monkeypatch):
             m.setattr(Kernel, "__init__", always)
             added = _run("sim", faults=FAULTS, record=record)
         same_run(kept, added)
+
+
+def test_final_records_of_a_blocked_batch(monkeypatch):
+    """A batch run in blocks skips its blocks' records by the batch's limit:
+    the same final round as counting each block."""
+    from proto_ref.kernel import topology
+    from tests.kernel.test_instants import _run, _same as same_run
+
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    kept = _run("ideal", faults=(), record="final", rounds=5)
+    monkeypatch.setattr(C.Clocks, "below_limit", lambda self, rows: False)
+    counted = _run("ideal", faults=(), record="final", rounds=5)
+    assert len(kept[0]) == 1   # the last round, recorded
+    same_run(kept, counted)
