@@ -34,6 +34,11 @@ HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 AUTO_MESSAGES = 1 << 12
 
 
+def may_compile(backend) -> bool:
+    """Whether some instant under VM backend ``backend`` may use the loops."""
+    return HAVE_NUMBA and backend in ("numba", "auto")
+
+
 def use_compiled(backend, messages: int) -> bool:
     """Whether an instant of ``messages`` under VM backend ``backend`` (a
     machine's ``backend`` name, None if not known) stores by the loop."""
@@ -154,5 +159,5 @@ def store_links(*args) -> int:
     return _compiled(store_links_py)(*args)
 
 
-__all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "use_compiled", "store_measured",
+__all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "store_measured",
            "store_measured_py", "store_links", "store_links_py"]

@@ -848,6 +848,9 @@ class Kernel:
         messages' noise), the same table. The messages it finds no slot for
         (new neighbours) are then received as ``_deliver`` receives them.
         False (nothing done, nothing drawn) where it does not apply."""
+        backend = self._backend()
+        if not compiled.may_compile(backend):   # (a numpy backend: asked once, cheaply)
+            return False
         version = self._links_version()
         comm = self.platform.comm
         loc = self.localiser
@@ -857,7 +860,7 @@ class Kernel:
         token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
         lens = np.take(indptr, tx + 1) - np.take(indptr, tx)
         n_links = int(lens.sum())
-        if not use_compiled(self._backend(), n_links):
+        if not use_compiled(backend, n_links):
             return False
         q = None   # (a sender's row per link: only a transmit loss or mixed sizes read it)
         if comm.tx_loss > 0 or packets.min(initial=1) != packets.max(initial=1):

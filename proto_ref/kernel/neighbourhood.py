@@ -400,12 +400,16 @@ class NeighbourTable:
         is_new = np.zeros(len(dest), dtype=bool)
         is_new[at] = True
         d_new, d_old = dest[at], dest[~is_new]
+        # only the old entries behind an insertion move (those ahead of a
+        # row's first new one stay, records, sender and link as they are)
+        moved = np.flatnonzero(d_old != old)
         rec_rows = _rows(self.record)
-        rec_rows[d_old] = rec_rows[old]          # (read before written: rows shift right)
+        src, dst = np.take(old, moved), np.take(d_old, moved)
+        rec_rows[dst] = np.take(rec_rows, src)   # (read before written: rows shift right)
         rec_rows[d_new] = np.take(_rows(rec), on)
-        self.sender[d_old] = old_sender
+        self.sender[dst] = np.take(old_sender, moved)
         self.sender[d_new] = sender[on]
-        self._bind(d_old, old_links)
+        self._bind(dst, np.take(old_links, moved))
         self._bind(d_new, link_ids[on])
         own = old_sender == rows[row_of_old]
         self.self_pos[rows] = d_old[own] - rows * W

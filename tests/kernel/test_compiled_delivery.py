@@ -88,6 +88,8 @@ def test_the_loop_follows_the_backend():
     assert compiled.use_compiled("auto", big) == compiled.HAVE_NUMBA
     assert not compiled.use_compiled("auto", big - 1)
     assert not compiled.use_compiled("fused", big) and not compiled.use_compiled(None, big)
+    assert compiled.may_compile("auto") == compiled.HAVE_NUMBA
+    assert not compiled.may_compile("fused") and not compiled.may_compile("interp")
 
 
 def _swarm(backend, rounds=8, faults=False):
@@ -135,6 +137,7 @@ def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults):
         return n
 
     monkeypatch.setattr(K, "use_compiled", lambda backend, m: True)
+    monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
     monkeypatch.setattr(compiled, "store_links", links)
     monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
     looped = _swarm("fused", faults=faults)
