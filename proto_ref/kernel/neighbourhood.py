@@ -118,7 +118,19 @@ class NeighbourTable:
         """Column ``name`` ("stamp", "weight", "vec") of ``records`` (rows
         of ``record``; all slots by default), a new contiguous array."""
         rec = self.record if records is None else records
-        return np.ascontiguousarray(rec[:, self.fields[name]])
+        f = self.fields[name]
+        if (isinstance(f, slice) and rec.ndim == 2 and rec.dtype == np.float64
+                and rec.flags.c_contiguous and rec.shape[0]):
+            # adjacent columns as one item per row: one strided copy (numpy
+            # copies an (n, 2) strided view a row of two at a time)
+            w = f.stop - f.start
+            item = np.dtype((np.void, 8 * w))
+            out = np.empty((rec.shape[0], w))
+            np.copyto(out.view(item).reshape(rec.shape[0]),
+                      np.ndarray((rec.shape[0],), dtype=item, buffer=rec, offset=8 * f.start,
+                                 strides=(rec.strides[0],)))
+            return out
+        return np.ascontiguousarray(rec[:, f])
 
     def records_of(self, slots: np.ndarray) -> np.ndarray:
         """The record rows of ``slots`` (a new array)."""
