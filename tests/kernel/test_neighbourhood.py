@@ -213,3 +213,17 @@ def test_both_searches_find_the_same_slots(monkeypatch):
     hit = scanned >= 0
     assert np.array_equal(table.sender[scanned[hit]], qs[hit])
     assert np.array_equal(scanned[hit] // table.width, qr[hit])
+
+
+def test_a_field_of_records_is_their_columns_bit_for_bit():
+    # (the vector's two columns are copied as one item per row)
+    table = NeighbourTable(10, 4, 2)
+    rec = np.random.default_rng(0).normal(size=(50, 8))
+    rec[3, 3], rec[4, 4], rec[5, 3] = -0.0, np.nan, np.inf
+    for records in (rec, rec[::2], rec[:0], None):
+        base = table.record if records is None else records
+        for name in ("vec", "stamp", "weight"):
+            got = table.field(name, records)
+            want = np.ascontiguousarray(base[:, table.fields[name]])
+            assert got.shape == want.shape and got.flags.c_contiguous
+            assert np.array_equal(got.view(np.int64), want.view(np.int64))
