@@ -811,11 +811,8 @@ class Kernel:
             fix = loc.gps(pos[tx])
             vec = fix[q]   # the sender's global fix; made relative at the receiver's execution
         else:
-            graph = self.graph
-
             def all_true():
-                a, b = graph.link_ends(link[0])
-                return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
+                return self._link_vectors(link[0])
 
             # measured into the table's records, in link order
             vec = LinkMeasures(loc, lambda: np.take(pos, s, axis=0) - np.take(pos, j, axis=0),
@@ -869,11 +866,9 @@ class Kernel:
         m = int(np.count_nonzero(ok))
         if m == 0:
             return True
-        pos = self.positions
 
         def all_true():
-            a, b = graph.link_ends(token)
-            return np.take(pos, a, axis=0) - np.take(pos, b, axis=0)
+            return self._link_vectors(token)
 
         expires, payload = self._sent(tx, t)
         table = self.table
@@ -898,6 +893,13 @@ class Kernel:
         self.stats["receipts"] += stored
         self.stats["dropped_capacity"] += m - stored
         return True
+
+    def _link_vectors(self, token) -> np.ndarray:
+        """True sender - receiver vectors of every link of the graph ``token``."""
+        a, b = self.graph.link_ends(token)
+        v = np.take(self.positions, a, axis=0)
+        v -= np.take(self.positions, b, axis=0)   # (in place: one graph-sized array fewer)
+        return v
 
     def _backend(self):
         """The VM backend's name (``vm.backends``), None if not one machine's:

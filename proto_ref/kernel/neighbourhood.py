@@ -32,6 +32,8 @@ from .store import flatten, same_bits, unflatten
 
 # a search of fewer pairs x slots than this compares each pair with its whole row
 ROW_SCAN = 1 << 16
+# links whose geometry is computed at once (``Localiser._geometry_of``)
+GEOMETRY_BLOCK = 1 << 16
 
 
 class NeighbourTable:
@@ -711,18 +713,22 @@ class Localiser:
             c, s = np.cos(a), np.sin(a)
         return memo[1], ids, z, c, s, 1e-3 * self.comm_range
 
-    def _geometry_of(self, v: np.ndarray):
+    def _geometry_of(self, v: np.ndarray, block: int = GEOMETRY_BLOCK):
         """(range, ranging s.d., unit vector's x, y) of 2-D true vectors as
-        ``_range_bearing`` computes them, one row each; None unless 2-D."""
+        ``_range_bearing`` computes them, one row each; None unless 2-D.
+        (A block of links at a time: a large swarm's graph needs no
+        graph-sized temporaries, each a fresh allocation the system zeroes.)"""
         if v.shape[1] != 2:
             return None
         l = self.loc
-        r = np.sqrt(np.einsum("ij,ij->i", v, v))
         g = np.empty((len(v), 4))
-        g[:, 0] = r
-        g[:, 1] = l.range_error * r / l.error_at_range
-        np.divide(v, r[:, None], out=g[:, 2:], where=r[:, None] > 0)
-        g[:, 2:][~(r > 0)] = 0.0
+        for lo in range(0, len(v), block):
+            vb, gb = v[lo:lo + block], g[lo:lo + block]
+            r = np.sqrt(np.einsum("ij,ij->i", vb, vb))
+            gb[:, 0] = r
+            gb[:, 1] = l.range_error * r / l.error_at_range
+            np.divide(vb, r[:, None], out=gb[:, 2:], where=r[:, None] > 0)
+            gb[:, 2:][~(r > 0)] = 0.0
         return g
 
     def _range_bearing(self, v: np.ndarray) -> np.ndarray:

@@ -165,3 +165,16 @@ def test_swarmbot_run_is_the_same_with_the_compiled_loops(faults):
         compiled.store_links = real
     assert calls, "the loop was not used"
     _same_runs(plain, jit)
+
+
+def test_link_geometry_is_the_same_by_blocks():
+    """A graph's geometry computed a block of links at a time is the whole
+    computation's, bit for bit (zero vectors included)."""
+    v = np.random.default_rng(7).normal(size=(1000, 2))
+    v[[3, 500]] = 0.0
+    loc = Localiser(SimpleNamespace(coordinates="relative", range_error=0.02,
+                                    bearing_error_deg=2.0, error_at_range=0.5),
+                    1.0, np.random.default_rng(0))
+    whole = loc._geometry_of(v, block=len(v))
+    _same([whole], [loc._geometry_of(v, block=77)])
+    assert np.array_equal(whole[3], [0.0, 0.0, 0.0, 0.0])
