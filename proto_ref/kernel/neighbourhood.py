@@ -34,6 +34,8 @@ from .store import flatten, same_bits, unflatten
 ROW_SCAN = 1 << 16
 # links whose geometry is computed at once (``Localiser._geometry_of``)
 GEOMETRY_BLOCK = 1 << 16
+# messages whose vectors are computed at once (``Localiser.vectors``)
+VECTOR_BLOCK = 1 << 14
 
 
 class NeighbourTable:
@@ -654,20 +656,31 @@ class Localiser:
     def vectors(self, plan, out=None, sub=None) -> np.ndarray:
         """The messages' vectors from ``plan`` (a ``link_draws``; its draws
         are used up), or those of messages ``sub`` only: written in ``out``
-        (an (m, 2) array, or new) and returned."""
+        (an (m, 2) array, or new) and returned. A block of messages at a
+        time (products and sums round the same whatever the block), so a
+        large instant's temporaries stay in a core's cache."""
         geometry, ids, z, c, s, floor = plan
         if sub is not None:
             ids, z = ids[sub], z[sub]
             c, s = (None, None) if c is None else (c[sub], s[sub])
         m = len(ids)
+        if out is None:
+            out = np.empty((m, 2))
+        for lo in range(0, m, VECTOR_BLOCK):
+            hi = min(m, lo + VECTOR_BLOCK)
+            self._vectors_block(geometry, ids[lo:hi], z[lo:hi],
+                                None if c is None else c[lo:hi],
+                                None if s is None else s[lo:hi], floor, out[lo:hi])
+        return out
+
+    @staticmethod
+    def _vectors_block(geometry, ids, z, c, s, floor, out) -> None:
         g = _take_rows(geometry, ids)     # each message's link: one row read
         # the expressions of ``_range_bearing``, term for term, in place
         z *= g[:, 1]
         z += g[:, 0]          # r + z * sd (a sum is the same either way round)
         r2 = np.maximum(np.abs(z, out=z), floor, out=z)
         ux, uy = g[:, 2], g[:, 3]
-        if out is None:
-            out = np.empty((m, 2))
         if c is not None:
             # (each product and sum as numpy rounds them there; the x and y
             # made in contiguous temporaries, each scaled once into ``out``)
@@ -679,7 +692,6 @@ class Localiser:
             x, y = ux, uy
         np.multiply(x, r2, out=out[:, 0])
         np.multiply(y, r2, out=out[:, 1])
-        return out
 
     def link_draws(self, m: int, links):
         """The noise of ``m`` messages on a static 2-D link graph, drawn

@@ -178,3 +178,30 @@ def test_link_geometry_is_the_same_by_blocks():
     whole = loc._geometry_of(v, block=len(v))
     _same([whole], [loc._geometry_of(v, block=77)])
     assert np.array_equal(whole[3], [0.0, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("bearing", [2.0, 0.0])
+def test_vectors_are_the_same_by_blocks(monkeypatch, bearing):
+    """Messages' vectors computed a block at a time are the whole
+    computation's, bit for bit (and a subset's are those of its messages)."""
+    from proto_ref.kernel import neighbourhood
+
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(300, 2))
+    loc = Localiser(SimpleNamespace(coordinates="relative", range_error=0.02,
+                                    bearing_error_deg=bearing, error_at_range=0.5),
+                    1.0, np.random.default_rng(0))
+    token = object()
+    ids = rng.integers(0, len(v), 1000)
+    plan = loc.link_draws(len(ids), (token, ids, lambda: v))
+
+    def fresh():
+        geometry, i, z, c, s, floor = plan
+        return (geometry, i, z.copy(), None if c is None else c.copy(),
+                None if s is None else s.copy(), floor)
+
+    whole = loc.vectors(fresh())
+    part = loc.vectors(fresh(), sub=np.arange(100, 400))
+    monkeypatch.setattr(neighbourhood, "VECTOR_BLOCK", 64)
+    _same([whole, part], [loc.vectors(fresh()), loc.vectors(fresh(), sub=np.arange(100, 400))])
+    _same([part], [whole[100:400]])
