@@ -23,13 +23,13 @@ FAULTS = (Kill(2.25, devices=(7, 3, 4)), Displace(3.45, vector=(0.3, 0.0), devic
 
 
 def _run(platform, program="(distance-to (sense 1))", faults=FAULTS, rounds=7, n=60,
-         record="all"):
+         record="all", backend=None):
     rng = np.random.default_rng(5)
     pos = rng.uniform(0, 4, (n, 2))
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
     k = build_kernel(parse(program), Medium.from_points(pos, 1.0, weights="mit"),
                      environment=env, rng=np.random.default_rng(5), platform=platform,
-                     faults=faults, record=record)
+                     faults=faults, record=record, backend=backend)
     tr = k.run(rounds)
     return ([np.asarray(r.value, dtype=float) for r in tr.rounds], [r.t for r in tr.rounds],
             [r.fired.copy() for r in tr.rounds], [r.positions for r in tr.rounds], dict(k.stats))
@@ -89,7 +89,12 @@ def test_rounds_done_kept_between_instants_is_the_count(monkeypatch, platform):
 
 def test_a_blocked_batch_compares_its_slots_once(monkeypatch):
     """``received.same`` (a comparison over every device) is asked once per
-    batch, not once per block; the run is the one without the memo."""
+    batch, not once per block; the run is the one without the memo.
+
+    On the fused backend: it is the one that asks (``rt.nbr_again``, the
+    second ``nbr`` of ``x``). The numba backend asks nothing here: both nbrs
+    are read only by kernels, which read the board's column itself
+    (``jit.nbr_board``), so there is no second gather to spare."""
     from proto_ref.kernel import kernel as K
     from proto_ref.kernel import store, topology
 
@@ -102,11 +107,11 @@ def test_a_blocked_batch_compares_its_slots_once(monkeypatch):
         return inner(a, b)
     monkeypatch.setattr(store, "same_bits", counted)
     program = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
-    shared = _run("ideal", program, faults=(), rounds=4)
+    shared = _run("ideal", program, faults=(), rounds=4, backend="fused")
     per_batch = len(calls)
     calls.clear()
     monkeypatch.setattr(K, "_share_same", lambda parts: None)
-    alone = _run("ideal", program, faults=(), rounds=4)
+    alone = _run("ideal", program, faults=(), rounds=4, backend="fused")
     _same(shared, alone)
     assert 0 < per_batch < len(calls)
 

@@ -10,24 +10,29 @@ one numba-compiled function that visits each device's edges once, computes
 the expression per edge in registers (a local operand is read at the
 device's row: no lift to the edges) and reduces as it goes.
 
-Same results: the per-edge expression does the table's float operations in
-the table's order (n-ary operators fold left to right; ``max``/``min`` keep
-numpy's NaN rule; comparisons give 1.0/0.0; ``error_model="numpy"`` so a
-division by zero is inf/nan, never an exception), and the reduction is the
-table's ``where`` + ``reduceat`` done sequentially (the identity where a
-neighbour is absent, the first edge starting the accumulator). Two
-shortcuts keep exactly that result: a min/max of a comparison (0.0 or 1.0)
-leaves a device's edges once it holds 0.0 (min) or 1.0 (max), which no
-later edge changes; a min/max of floats runs two accumulators over
-alternate edges (half the dependency chain), and a device whose extremum
-is a zero or a nan, the only results whose bits depend on the order, is
-folded again in order. One
-difference is possible: numpy's vectorised ``minimum``/``maximum``
-reductions may pick either zero among equal ``0.0``/``-0.0``; this loop
-keeps the earlier one, so a min/max-hood whose extremum is a zero of both
-signs may differ in the sign of that zero (equal as numbers). Only min/max,
+Same results, bit for bit: the per-edge expression does the table's float
+operations in the table's order (n-ary operators fold left to right;
+``max``/``min`` are numpy's elementwise ``maximum``/``minimum``: the first
+operand if it is a nan or wins strictly, else the second — so of two equal
+zeros the second, as x86's ``maxsd`` gives; comparisons give 1.0/0.0;
+``error_model="numpy"`` so a division by zero is inf/nan, never an
+exception), and the reduction gives the table's ``where`` + ``reduceat``.
+A min/max of a comparison (0.0 or 1.0) is folded in order and leaves a
+device's edges once it holds 0.0 (min) or 1.0 (max), which no later edge
+changes. A min/max of floats runs two accumulators over alternate edges
+(half the dependency chain): where the extremum is a number other than
+zero it is one bit pattern whatever the order. Where it is a zero or a nan
+its bits are those of numpy's reduction order, not of any sequential fold
+(``reduceat`` runs SIMD lanes, and a lane reduction that meets a nan
+returns the positive quiet nan whatever the nan it met; the scalar tail
+keeps the nan it meets, and of equal zeros the later), so the kernel copies
+those devices' values (the identity where absent) into a buffer and the
+wrapper hands them to numpy's own ``reduceat``: the same bits by
+construction, on whatever SIMD target numpy dispatched. Only min/max,
 any/all summaries are compiled: ``sum-hood`` and ``int-hood`` keep numpy's
-pairwise summation on the fused path.
+pairwise summation on the fused path. Where numpy's elementwise
+``maximum``/``minimum`` turn out not to follow the rule above (another
+CPU), no region is compiled (``numpy_rules``): the backend is then fused.
 
 An ``nbr`` read only by kernels is not gathered where the driver lends its
 blackboard (``received.rows``): the kernel reads the neighbour's value in
@@ -106,16 +111,19 @@ _I = types.Array(types.int64, 1, "C", readonly=True)
 _B = types.Array(types.boolean, 1, "C", readonly=True)
 _F = types.Array(types.float64, 1, "C", readonly=True)
 _OUT = types.Array(types.float64, 1, "C")
+_WI = types.Array(types.int64, 1, "C")
 
 
+# numpy's elementwise maximum/minimum (x86): the first if it is nan or wins
+# strictly, else the second (of two equal zeros, the second)
 @njit(inline="always")
 def _max(a, b):
-    return a if (a >= b or a != a) else b
+    return a if (a > b or a != a) else b
 
 
 @njit(inline="always")
 def _min(a, b):
-    return a if (a <= b or a != a) else b
+    return a if (a < b or a != a) else b
 
 '''
 
@@ -144,20 +152,31 @@ class _Region:
                 params.append(f"k{j}")
                 types_.append("_B")
         params += [f"l{j}" for j in range(len(self.locals))]
-        sig = ", ".join(types_ + ["_F"] * len(self.locals))
-        lines = [f"@njit(_OUT({sig}), error_model='numpy', cache=True, nogil=True)",
+        types_ += ["_F"] * len(self.locals)
+        two = self.folds_two()
+        if two:     # the out row and the buffer numpy refolds (see _fold_two)
+            params += ["out", "buf", "rows", "starts"]
+            types_ += ["_OUT", "_OUT", "_WI", "_WI"]
+        sig = ", ".join(types_)
+        lines = [f"@njit({'types.int64' if two else '_OUT'}({sig}), error_model='numpy', "
+                 "cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
-                 "    n = indptr.shape[0] - 1",
-                 "    out = np.empty(n)",
-                 "    for i in range(n):",
-                 "        a, b = indptr[i], indptr[i + 1]"]
+                 "    n = indptr.shape[0] - 1"]
+        if two:
+            lines += ["    cnt = 0", "    pos = 0"]
+        else:
+            lines.append("    out = np.empty(n)")
+        lines += ["    for i in range(n):",
+                  "        a, b = indptr[i], indptr[i + 1]"]
         if self.how in ("min", "max") and self._zero_one():
             lines += self._fold_until(present, "1.0" if self.how == "max" else "0.0")
-        elif self.how in ("min", "max"):
+        elif two:
             lines += self._fold_two(present)
+            lines += ["    starts[cnt] = pos", "    return cnt"]
         else:
             lines += self._any_all(present)
-        lines.append("    return out")
+        if not two:
+            lines.append("    return out")
         return _PRELUDE + "\n".join(lines) + "\n"
 
     def _body(self, present, e: str, tag: str) -> tuple:
@@ -178,6 +197,10 @@ class _Region:
         if self.plus:
             tests.insert(0, f"not is_self[{e}]")
         return body, names[id(self.root.args[0])], " and ".join(tests) or "True"
+
+    def folds_two(self) -> bool:
+        """Whether the kernel is ``_fold_two``'s (a min/max of floats)."""
+        return self.how in ("min", "max") and not self._zero_one()
 
     def _zero_one(self) -> bool:
         """Whether the summarised value is a comparison (only 0.0 or 1.0)."""
@@ -203,9 +226,12 @@ class _Region:
     def _fold_two(self, present) -> list:
         """min/max of floats: two accumulators over alternate edges (half the
         dependency chain of one). The extremum of numbers that are not zero
-        or nan is one bit pattern whatever the order; a segment whose result
-        is a zero (of which sign?) or nan (which one?) is folded again in the
-        table's order, so every result is the sequential fold's."""
+        or nan is one bit pattern whatever the order. A segment whose result
+        is a zero (of which sign?) or a nan (which one?) has the bits of
+        numpy's reduction order: its values, the identity where a neighbour
+        is absent (the table's ``where``), are copied to ``buf`` from
+        ``starts[k]`` for row ``rows[k]``, and the wrapper reduces them with
+        numpy's ``reduceat`` (``_Lazy.call``); the kernel returns how many."""
         ident, how = _IDENT[self.how], self.how
         b0, v0, ok0 = self._body(present, "e", "a")
         b1, v1, ok1 = self._body(present, "e + 1", "b")
@@ -223,11 +249,16 @@ class _Region:
                 f"{ind}r0 = _{how}(r0, {v0} if {ok0} else {ident})",
                 f"        r = _{how}(r0, r1)",
                 "        if r == 0.0 or r != r:",
-                f"            r = {ident}",
+                "            rows[cnt] = i",
+                "            starts[cnt] = pos",
+                "            cnt += 1",
                 "            for e in range(a, b):",
+                f"                v = {ident}",
                 f"                if {oks}:",
                 *[ind3 + "    " + x for x in bs],
-                f"{ind3}    r = _{how}(r, {vs})",
+                f"{ind3}    v = {vs}",
+                "                buf[pos] = v",
+                "                pos += 1",
                 "        out[i] = r"]
 
     def _any_all(self, present) -> list:
@@ -244,6 +275,29 @@ class _Region:
                 f"{ind}    r = {hit}",
                 f"{ind}    break",
                 "        out[i] = r"]
+
+
+_RULES: list = []
+
+
+def numpy_rules() -> bool:
+    """Whether this numpy's elementwise ``maximum``/``minimum`` are the
+    kernels' ``_max``/``_min`` (the first operand if it is a nan or wins
+    strictly, else the second), bit for bit on zeros and nans of both signs,
+    on the SIMD path (long contiguous rows) and the scalar one (checked once)."""
+    if not _RULES:
+        nan = np.float64(np.nan)
+        vals = np.array([0.0, -0.0, 1.0, nan, -nan, -1.0])
+        a, b = np.repeat(vals, vals.size), np.tile(vals, vals.size)
+        a, b = np.tile(a, 3), np.tile(b, 3)      # long enough for any lane width
+        ok = True
+        for ufunc, wins in ((np.maximum, np.greater), (np.minimum, np.less)):
+            want = np.where(wins(a, b) | np.isnan(a), a, b).view(np.uint64)
+            ok &= bool(np.array_equal(ufunc(a, b).view(np.uint64), want))
+            ok &= all(ufunc(x, y).view(np.uint64) == w
+                      for x, y, w in zip(a[:vals.size ** 2], b, want))
+        _RULES.append(ok)
+    return _RULES[0]
 
 
 _KERNELS: dict = {}
@@ -284,9 +338,10 @@ def load_kernel(source: str):
     return fn
 
 
-def warm(fn, present: tuple, n_locals: int) -> None:
+def warm(fn, present: tuple, n_locals: int, two: bool = False) -> None:
     """Call ``fn`` once on tiny arrays: its one signature is compiled (or
-    loaded from the cache) when its module loads; this proves it runs."""
+    loaded from the cache) when its module loads; this proves it runs
+    (``two``: a ``_fold_two`` kernel, with its output and refold buffers)."""
     indptr = np.zeros(2, dtype=np.int64)
     indptr[1] = 1
     fields = []
@@ -294,7 +349,9 @@ def warm(fn, present: tuple, n_locals: int) -> None:
         fields += ([np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
                    else [np.zeros(1)])
     fn(indptr, np.ones(1, dtype=bool), *fields,
-       *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals)
+       *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals,
+       *((np.empty(1), np.empty(1), np.empty(1, dtype=np.int64), np.empty(2, dtype=np.int64))
+         if two else ()))
 
 
 class _JitEmitter(F._Emitter):
@@ -305,7 +362,7 @@ class _JitEmitter(F._Emitter):
         self.regions: dict = {}           # id(summary node) -> _Region
         self.absorbed: set = set()        # ids of nodes computed inside a region
         self.kernels: list = []
-        for node in self.nodes:
+        for node in self.nodes if numpy_rules() else ():
             if node.op != "summary" or len(node.args) != 1:
                 continue
             how = _SUMMARIES.get(node.info["p"].name)
@@ -401,13 +458,15 @@ class _Lazy:
     def __init__(self, region):
         self.region = region
         self.n_fields, self.n_locals = len(region.fields), len(region.locals)
+        self.two = region.folds_two()
+        self.ufunc = np.maximum if region.how == "max" else np.minimum
         self.kernels: dict = {}
 
     def variant(self, present: tuple):
         fn = self.kernels.get(present)
         if fn is None:
             fn = self.kernels[present] = load_kernel(self.region.kernel_source(present))
-            warm(fn, present, self.n_locals)
+            warm(fn, present, self.n_locals, self.two)
         return fn
 
     def call(self, m, fields, valids, locals_):
@@ -426,8 +485,18 @@ class _Lazy:
                 if k is not None:
                     ks.append(np.ascontiguousarray(k, dtype=bool))
         info = m.hood_info
-        return self.variant(tuple(present))(info.indptr_i64, info.is_self_b, *args, *ks,
-                                            *locals_)
+        fn = self.variant(tuple(present))
+        if not self.two:
+            return fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_)
+        n = m.n
+        out, buf = np.empty(n), np.empty(m.n_edges)
+        rows, starts = np.empty(n, dtype=np.int64), np.empty(n + 1, dtype=np.int64)
+        cnt = fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_, out, buf, rows, starts)
+        if cnt:
+            # the rows whose extremum is a zero or a nan: numpy's own reduction
+            # of the table's values (every copied segment is non-empty)
+            out[rows[:cnt]] = self.ufunc.reduceat(buf[:starts[cnt]], starts[:cnt])
+        return out
 
 
 class _Board:
