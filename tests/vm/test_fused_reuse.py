@@ -154,30 +154,26 @@ def test_round_invariant_edge_arithmetic_is_kept(backend):
         assert kept and all(not v.flags.writeable for _, v in kept.values())
 
 
-def _sequential(indptr, is_self, x, how, plus):
-    """The table's fold, one edge after the other (numpy's NaN rule)."""
-    out = []
-    for i in range(len(indptr) - 1):
-        r = np.inf if how == "min" else -np.inf
-        for e in range(indptr[i], indptr[i + 1]):
-            if plus and is_self[e]:
-                continue
-            v = x[e]
-            if how == "min":
-                r = r if (r <= v or r != r) else v
-            else:
-                r = r if (r >= v or r != r) else v
-        out.append(r)
-    return np.array(out)
+def _table(indptr, is_self, x, how, plus):
+    """The interpreter's reduction: the table's ``where`` and numpy's ``reduceat``."""
+    from proto_ref.language.prim_impl.hood import _segment_reduce
+
+    ident = np.inf if how == "min" else -np.inf
+    ufunc = np.minimum if how == "min" else np.maximum
+    return _segment_reduce(ufunc, np.where(is_self, ident, x) if plus else x, indptr, ident)
 
 
 @pytest.mark.skipif("numba" not in OTHERS, reason="numba not installed")
 @pytest.mark.parametrize("text,how,plus", [("(min-hood+ (+ (nbr x) (nbr-range)))", "min", True),
                                            ("(max-hood (* (nbr x) 1))", "max", False)])
-def test_two_accumulator_folds_are_the_sequential_fold(text, how, plus):
+def test_two_accumulator_folds_are_the_tables(text, how, plus):
     """The numba kernels fold floats with two accumulators; a segment whose
-    extremum is a zero or a nan is folded again in order: bit for bit the
-    sequential fold, zeros of both signs and nans of both signs included."""
+    extremum is a zero or a nan is reduced again by numpy's ``reduceat``:
+    bit for bit the interpreter's reduction, zeros of both signs and nans of
+    both signs included (numpy's SIMD lanes make the positive nan of any
+    nan they meet, and keep the later of equal zeros: not a sequential fold)."""
+    from types import SimpleNamespace
+
     from proto_ref.compiler.api import compile_program
     from proto_ref.vm.backends.jit import JitMachine, _Lazy
 
@@ -186,20 +182,26 @@ def test_two_accumulator_folds_are_the_sequential_fold(text, how, plus):
     lazy = [o for o in m._fn.__globals__.values() if isinstance(o, _Lazy)]
     assert len(lazy) == 1
     rng = np.random.default_rng(0)
-    deg = rng.integers(0, 9, 400)
+    deg = rng.integers(0, 40, 400)          # rows short and long (SIMD lanes and tails)
     indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
     e = int(indptr[-1])
     is_self = np.zeros(e, dtype=bool)
     is_self[indptr[:-1][deg > 0]] = True
-    pool = np.array([0.0, -0.0, np.nan, -np.nan, 1.5, -2.0, np.inf, -np.inf])
+    pool = np.array([0.0, -0.0, np.nan, -np.nan, 1.5, -2.0, np.inf, -np.inf, 0.0, -0.0])
     x = pool[rng.integers(0, len(pool), e)]
-    ones = np.zeros(e)
+    x[indptr[1:-1:3][deg[:-1:3] > 0] - 1] = -np.nan         # nans in the tails too
+    ranges = np.full(e, -0.0)               # x + -0.0 keeps both zeros
     n_fields = lazy[0].n_fields
-    fields = [x, ones] if n_fields == 2 else [x]
-    fn = lazy[0].variant((False,) * n_fields)
-    got = fn(indptr, is_self, *fields, *([np.ones(len(deg))] * lazy[0].n_locals))
-    want = _sequential(indptr, is_self, x + ones if n_fields == 2 else x * 1, how, plus)
+    fields = (x, ranges) if n_fields == 2 else (x,)
+    machine = SimpleNamespace(n=len(deg), n_edges=e, hood_info=SimpleNamespace(
+        indptr_i64=indptr, is_self_b=is_self))
+    got = lazy[0].call(machine, fields, (None,) * n_fields,
+                       tuple([np.ones(len(deg))] * lazy[0].n_locals))
+    want = _table(indptr, is_self, x + ranges if n_fields == 2 else x * 1, how, plus)
     assert np.array_equal(got.view(np.int64), want.view(np.int64))
+    # (the rows meet both nans and both zeros)
+    assert {0x7FF8000000000000, 0xFFF8000000000000, 0, 1 << 63} <= set(
+        want.view(np.uint64).tolist())
 
 
 def test_invariants_and_first_steps_in_blocks(monkeypatch):
