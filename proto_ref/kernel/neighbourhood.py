@@ -263,11 +263,11 @@ class NeighbourTable:
         the senders' rows instead, message ``i`` carrying row ``via[i]`` (what
         a broadcast sends is the sender's, whoever hears it); ``vec`` is over
         messages, or a function writing them into the (m, dim) array it is
-        given. ``links`` as for ``lookup``. ``compiled``: messages over
-        senders' rows measured by a ``LinkMeasures`` on a 2-D static graph
-        are stored by one compiled loop where they are known neighbours'
-        (``compiled.store_measured``: the same bits), the new ones admitted
-        as otherwise. Returns the mask of messages stored.
+        given. ``links`` as for ``lookup``. Messages over senders' rows
+        measured by a ``LinkMeasures`` on a 2-D static graph have their
+        records made only for those stored; ``compiled``: the known
+        neighbours' by one compiled loop (``compiled.store_measured``: the
+        same bits). Returns the mask of messages stored.
         """
         receiver = np.asarray(receiver, dtype=np.int64)
         sender = np.asarray(sender, dtype=np.int64)
@@ -290,13 +290,18 @@ class NeighbourTable:
             rank[order] = np.arange(len(new)) - first
             admit[new] = rank < self.capacity - self.count[r]
         rows = None
-        if compiled and via is not None and isinstance(vec, LinkMeasures):
+        if via is not None and isinstance(vec, LinkMeasures):
             rows = self._records(expires, stamp, weight, payload, None)
             plan = vec.draws()
             if plan is not None:
-                # the known ones by the loop (and every message's bound), then
-                # the admitted new ones as below, their vectors from the same draws
-                self._store_measured(slot, via, rows, receiver, plan)
+                # the known ones (and every message's bound) by the loop or by
+                # numpy, then the admitted new ones, their vectors from the
+                # same draws: no records made for messages not stored
+                if compiled:
+                    self._store_measured(slot, via, rows, receiver, plan)
+                else:
+                    self._store_known(slot, via, rows, receiver, plan, vec.localiser,
+                                      None if every else np.flatnonzero(known))
                 if every or not admit.any():
                     return known if every else known | admit   # (known, all admitted)
                 new = np.flatnonzero(admit)
@@ -353,6 +358,25 @@ class NeighbourTable:
         if via is None:
             return out
         return _take_rows(out, via)
+
+    def _store_known(self, slot, via, rows, receiver, plan, localiser, known) -> None:
+        """Messages ``known`` (all if None; the others' slots are -1) stored
+        at their slots: sender rows ``rows`` taken by ``via``, the vectors
+        of ``plan`` (its draws used up only when all are stored); and every
+        message's expiry bound."""
+        # (a refresh may shorten a timeout: the bounds follow every message)
+        exp = np.take(rows[:, 0], via)
+        early = np.take(self.soonest, receiver) > exp
+        if early.any():
+            np.minimum.at(self.soonest, receiver[early], exp[early])
+        if known is None:
+            rec = _take_rows(rows, via)
+            localiser.vectors(plan, rec[:, self.fields["vec"]])
+            _rows(self.record)[slot] = _rows(rec)
+            return
+        rec = _take_rows(rows, np.take(via, known))
+        localiser.vectors(plan, rec[:, self.fields["vec"]], known)
+        _rows(self.record)[np.take(slot, known)] = _rows(rec)
 
     def _store_measured(self, slot, via, rows, receiver, plan) -> None:
         """Known neighbours' messages (slots ``slot``, sender rows ``rows``
@@ -544,7 +568,7 @@ def _into(out, values: np.ndarray) -> np.ndarray:
 
 def _take_rows(a: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Rows ``at`` of a contiguous 2-D float array, by one take of whole rows."""
-    return np.take(_rows(a), at).view(np.float64).reshape(len(at), -1)
+    return np.take(_rows(a), at).view(np.float64).reshape(len(at), a.shape[1])
 
 
 def _rows(a: np.ndarray) -> np.ndarray:
