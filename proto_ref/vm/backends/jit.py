@@ -460,6 +460,7 @@ class _Lazy:
         self.n_fields, self.n_locals = len(region.fields), len(region.locals)
         self.two = region.folds_two()
         self.ufunc = np.maximum if region.how == "max" else np.minimum
+        self._scratch = (np.empty(0), np.empty(0, dtype=np.int64), np.empty(1, dtype=np.int64))
         self.kernels: dict = {}
 
     def variant(self, present: tuple):
@@ -488,9 +489,16 @@ class _Lazy:
         fn = self.variant(tuple(present))
         if not self.two:
             return fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_)
-        n = m.n
-        out, buf = np.empty(n), np.empty(m.n_edges)
-        rows, starts = np.empty(n, dtype=np.int64), np.empty(n + 1, dtype=np.int64)
+        n, e = m.n, m.n_edges
+        buf, rows, starts = self._scratch
+        if buf.shape[0] < e or rows.shape[0] < n:
+            # (kept between calls: read back within the call; a large batch's
+            # fresh edge-sized buffer would be a mapping made and unmade a round)
+            buf, rows = np.empty(max(e, buf.shape[0])), np.empty(max(n, rows.shape[0]),
+                                                                 dtype=np.int64)
+            starts = np.empty(rows.shape[0] + 1, dtype=np.int64)
+            self._scratch = (buf, rows, starts)
+        out = np.empty(n)
         cnt = fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_, out, buf, rows, starts)
         if cnt:
             # the rows whose extremum is a zero or a nan: numpy's own reduction
