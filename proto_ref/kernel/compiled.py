@@ -24,9 +24,17 @@ from __future__ import annotations
 
 import importlib.util
 
-# (numba is looked for, not imported: importing it costs a process a third
-# of a second, paid only once a loop is first used)
-HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+def _numba_found() -> bool:
+    """Whether numba is installed: looked for, not imported (importing it
+    costs a process a third of a second, paid once a loop is first used)."""
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):   # (a broken or blocked install: none)
+        return False
+
+
+HAVE_NUMBA = _numba_found()
 
 # an instant of fewer messages than this is stored by numpy under ``auto``
 # (a small one costs numpy little; the loop is then loaded only by runs
