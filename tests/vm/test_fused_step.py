@@ -29,11 +29,11 @@ def _kernel_runs(text, platform, backend, rounds=6, n=40):
     return k.run(rounds), k.executor.machine
 
 
-def _same_and_fused(text, platform, rounds=6):
+def _same_and_fused(text, platform, rounds=6, n=40):
     """Every backend's run is the interpreter's, and ran fused (no fallback)."""
-    want, _ = _kernel_runs(text, platform, "interp", rounds)
+    want, _ = _kernel_runs(text, platform, "interp", rounds, n)
     for backend in OTHERS:
-        got, m = _kernel_runs(text, platform, backend, rounds)
+        got, m = _kernel_runs(text, platform, backend, rounds, n)
         assert_same_runs(lambda: want, lambda: got)
         assert m.fallbacks == 0 and m.fused_rounds > 0, (backend, m.fallbacks)
     return m
@@ -71,10 +71,24 @@ def test_uniform_values_changing_between_rounds():
 @pytest.mark.parametrize("platform", ["sim", "swarmbot"])
 def test_literals_over_batches_of_changing_size(platform):
     text = "(tup (elt (tup 1.5 (tup -0.0 2)) 1) (min-hood (+ (nbr-range) 0.25)) (+ (dt) -0.0 3))"
-    m = _same_and_fused(text, platform)
-    if m.backend == "fused":
-        sizes = {n for _k, n in m._literals}
-        assert len(sizes) > 1      # batches of several sizes read views of one literal
+    # (60 devices: with 40, sim's batches are all 20 rows and nothing varies)
+    _same_and_fused(text, platform, n=60)
+    _, m = _kernel_runs(text, platform, "fused", n=60)   # the fused machine itself,
+    sizes = {n for _k, n in m._literals}                 # whatever else is installed
+    assert len(sizes) > 1      # batches of several sizes ...
+    lits = {key: _leaves(v) for key, v in m._literals.items()}   # ... read views of a
+    views = [(k, n) for (k, n), v in lits.items()                 # larger one
+             if any(k2 == k and n2 > n and np.shares_memory(v[0], w[0])
+                    for (k2, n2), w in lits.items())]
+    assert not any(a.flags.writeable for v in lits.values() for a in v)
+    # (sim's two groups come smaller first, so each size builds its base;
+    # swarmbot's sizes go down as well as up)
+    assert views if platform == "swarmbot" else len(views) == 0
+
+
+def _leaves(v):
+    """The arrays of a local value (an array or nested tuples of them)."""
+    return [a for x in v for a in _leaves(x)] if isinstance(v, tuple) else [v]
 
 
 def test_mux_of_plain_columns_zeros_and_nans():
