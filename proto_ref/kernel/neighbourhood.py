@@ -523,20 +523,21 @@ class NeighbourTable:
             due = due[mine[due]]
         if not len(due):
             return 0
-        W = self.width
-        # the due rows' timeouts, whole rows of one column (free and own
-        # slots hold +inf, so never expire): not the rows' whole records
-        # (only as many slots as the fullest due row uses: the rest are free)
-        used = int(self.count[due].max()) + 1
-        exp = self.record[:, 0].reshape(self.n, W)[due, :used]
-        late = exp < t
-        r, k = np.nonzero(late)
-        if len(r):
-            self.remove(due[r] * W + k)
+        # the due rows' timeouts, one column (the own slot holds +inf, so
+        # never expires): not the rows' whole records, and only each row's
+        # used slots (a slot is a record line: a row's free tail is not read)
+        lens = self.count[due] + 1
+        indptr = np.zeros(len(due) + 1, dtype=np.int64)
+        np.cumsum(lens, out=indptr[1:])
+        slots = _runs(due * self.width, lens, indptr)
+        exp = self.record[slots, 0]   # (a gather: np.take would copy the strided column)
+        late = np.flatnonzero(exp < t)
+        if len(late):
+            self.remove(np.take(slots, late))
             # the exact bounds after the removal: the rows' remaining timeouts
             exp[late] = np.inf
-        self.soonest[due] = exp.min(axis=1)
-        return len(r)
+        self.soonest[due] = np.minimum.reduceat(exp, indptr[:-1])
+        return len(late)
 
     def forget_device(self, dev: np.ndarray) -> None:
         """A device leaves: its table and every entry about it go."""
