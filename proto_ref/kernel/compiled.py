@@ -55,29 +55,32 @@ def use_compiled(backend, messages: int) -> bool:
     return backend == "numba" or (backend == "auto" and messages >= AUTO_MESSAGES)
 
 
+def measured_vector(geometry, k, z, c, s, i, floor, rotate):
+    """The vector message ``i`` measures over link ``k``: range ``max(|z sd +
+    r|, floor)`` along the link's unit vector (ux, uy), its row ``(r, sd,
+    ux, uy)`` of ``geometry``, turned by the angle whose cosine and sine are
+    ``c[i]``, ``s[i]`` when ``rotate`` (the expressions of
+    ``Localiser.measure_links``, term for term). Plain Python; the compiled
+    loops call it compiled and inlined (``_compiled``)."""
+    ux = geometry[k, 2]
+    uy = geometry[k, 3]
+    v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
+    r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
+    if rotate:
+        return (c[i] * ux - s[i] * uy) * r2, (s[i] * ux + c[i] * uy) * r2
+    return ux * r2, uy * r2
+
+
 def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
                       z, c, s, floor, rotate, vcol):
     """Message ``i`` lowers ``soonest[receiver[i]]`` to its expiry (column
     0 of its sender row ``rows[via[i]]``) and, if ``slot[i]`` is not -1,
     writes that row into ``record[slot[i]]``, its measured vector at
-    columns ``vcol``, ``vcol + 1``. The
-    vector: range ``max(|z sd + r|, floor)`` along the link's unit vector
-    (ux, uy), its link's row ``(r, sd, ux, uy)`` of ``geometry``, turned by the angle whose cosine and sine are ``c``, ``s``
-    when ``rotate`` (the expressions of ``Localiser.measure_links``, term
-    for term). Plain Python, compiled by ``store_measured``."""
+    columns ``vcol``, ``vcol + 1`` (``measured_vector`` over its link
+    ``ids[i]``). Plain Python, compiled by ``store_measured``."""
     width = rows.shape[1]
     for i in range(slot.shape[0]):
-        k = ids[i]
-        ux = geometry[k, 2]
-        uy = geometry[k, 3]
-        v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
-        r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
-        if rotate:
-            x = (c[i] * ux - s[i] * uy) * r2
-            y = (s[i] * ux + c[i] * uy) * r2
-        else:
-            x = ux * r2
-            y = uy * r2
+        x, y = measured_vector(geometry, ids[i], z, c, s, i, floor, rotate)
         src = via[i]
         e = rows[src, 0]
         row = receiver[i]
@@ -126,16 +129,7 @@ def store_links_py(tx, indptr, j_all, ok, cache, record, rows, soonest, geometry
                 n_miss += 1
                 i += 1
                 continue
-            ux = geometry[k, 2]
-            uy = geometry[k, 3]
-            v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
-            r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
-            if rotate:
-                x = (c[i] * ux - s[i] * uy) * r2
-                y = (s[i] * ux + c[i] * uy) * r2
-            else:
-                x = ux * r2
-                y = uy * r2
+            x, y = measured_vector(geometry, k, z, c, s, i, floor, rotate)
             for col in range(width):
                 record[at, col] = rows[q, col]
             record[at, vcol] = x
@@ -151,9 +145,19 @@ def _compiled(fn):
     """``fn`` compiled (on first use, or loaded from numba's cache)."""
     hit = _COMPILED.get(fn.__name__)
     if hit is None:
+        import types
+
         from numba import njit
 
-        hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(fn)
+        # the loop compiled against the compiled, inlined ``measured_vector``
+        # (numba calls only compiled functions); the plain one stays for Python
+        inner = _COMPILED.get("measured_vector")
+        if inner is None:
+            inner = _COMPILED["measured_vector"] = njit(inline="always", cache=True)(
+                measured_vector)
+        loop = types.FunctionType(fn.__code__, dict(fn.__globals__, measured_vector=inner),
+                                  fn.__name__, fn.__defaults__, fn.__closure__)
+        hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(loop)
     return hit
 
 
