@@ -203,9 +203,7 @@ class SlotStore:
             shape = None if type(value) is np.ndarray else shape_of(value)
             block = blocks.get(key)
             if block is None or shapes[key] != shape:
-                shapes[key] = shape
-                blocks[key] = block = np.zeros((self.n, width(shape)))
-                valid[key] = np.zeros(self.n, dtype=bool)
+                block = self._fresh(key, shape)
             if m == 0:
                 continue
             if mask is None:
@@ -250,50 +248,40 @@ class SlotStore:
                     block[:, c][sel] = col[mask] if col.ndim else col
         self.valid[key][rows if sl is None else sl] = mask
 
+    def _fresh(self, key, shape):
+        """A new all-invalid block for ``key`` of ``shape`` (returned)."""
+        self.shapes[key] = shape
+        block = self.blocks[key] = np.zeros((self.n, width(shape)))
+        self.valid[key] = np.zeros(self.n, dtype=bool)
+        return block
+
     def copy_rows(self, other: "SlotStore", key, rows: np.ndarray) -> None:
         """``rows`` of ``other``'s ``key`` into this store (value and validity),
         as ``write(key, rows, *other.read(key, rows))`` would store them."""
-        shape = other.shapes[key]
-        if key not in self.blocks or self.shapes[key] != shape:
-            self.shapes[key] = shape
-            self.blocks[key] = np.zeros((self.n, width(shape)))
-            self.valid[key] = np.zeros(self.n, dtype=bool)
-        if len(rows) == 0:
-            return
-        sl = spans(rows)
-        idx = rows if sl is None else sl
-        ok = other.valid[key][idx]
-        if self.blocks[key].shape[1]:
-            if ok.all():
-                _copy_into(self.blocks[key], other.blocks[key], idx)
-            else:   # only the valid rows' values are stored (write's rule)
-                sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
-                self.blocks[key][sel] = other.blocks[key][sel]
-        self.valid[key][idx] = ok
+        self._copy_key(other, key, rows, spans(rows) if len(rows) else None)
 
     def copy_keys(self, other: "SlotStore", rows: np.ndarray) -> None:
         """``copy_rows`` of every key of ``other`` (the rows' span found once)."""
+        sl = spans(rows) if len(rows) else None
+        for key in list(other.blocks):
+            self._copy_key(other, key, rows, sl)
+
+    def _copy_key(self, other, key, rows, sl) -> None:
+        shape = other.shapes[key]
+        if key not in self.blocks or self.shapes[key] != shape:
+            self._fresh(key, shape)
         if len(rows) == 0:
-            for key in other.keys():
-                self.copy_rows(other, key, rows)
             return
-        sl = spans(rows)
         idx = rows if sl is None else sl
-        for key in other.blocks:
-            shape = other.shapes[key]
-            if key not in self.blocks or self.shapes[key] != shape:
-                self.shapes[key] = shape
-                self.blocks[key] = np.zeros((self.n, width(shape)))
-                self.valid[key] = np.zeros(self.n, dtype=bool)
-            ok = other.valid[key][idx]
-            block = self.blocks[key]
-            if block.shape[1]:
-                if ok.all():
-                    _copy_into(block, other.blocks[key], idx)
-                else:   # only the valid rows' values are stored (write's rule)
-                    sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
-                    block[sel] = other.blocks[key][sel]
-            self.valid[key][idx] = ok
+        ok = other.valid[key][idx]
+        block = self.blocks[key]
+        if block.shape[1]:
+            if ok.all():
+                _copy_into(block, other.blocks[key], idx)
+            else:   # only the valid rows' values are stored (write's rule)
+                sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start
+                block[sel] = other.blocks[key][sel]
+        self.valid[key][idx] = ok
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget every value of ``rows`` (a new device joins with empty state)."""
