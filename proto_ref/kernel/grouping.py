@@ -115,7 +115,6 @@ class TableJoin:
         self.cap = 0
         self.e = 0
         self.parts: list = []              # (indptr + e0, self_idx + e0, own weights)
-        self.times: list = []
         self._grow(edges)
 
     def fits(self, table, shapes: dict) -> bool:
@@ -165,7 +164,6 @@ class TableJoin:
             own = weights[topo.rows]
         self.dst[e0:e1] = topo.dst
         self.parts.append((topo.indptr[:-1] + e0, topo.self_idx + e0, own))
-        self.times.append(t)
         self.e = e1
         return e0, e1
 
