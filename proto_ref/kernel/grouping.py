@@ -153,10 +153,16 @@ class TableJoin:
         # a piece of the records at a time, split while it is in the caches
         # (a large batch's records would be read from memory once per column)
         slots = topo.hood_entries
+        # (the rows' timeouts, read with the rest: their expiry bounds made
+        # exact; as the bits of the floats, see ``NeighbourTable.bound``)
+        expires = np.empty(m, dtype=np.int64)
         for c0 in range(0, m, PIECE):
             c1 = min(c0 + PIECE, m)
             # (a take into a new array: numpy's take into ``out`` is slower)
-            self._split(table.records_of(slots[c0:c1]), e0 + c0, e0 + c1, t)
+            rec = table.records_of(slots[c0:c1])
+            self._split(rec, e0 + c0, e0 + c1, t)
+            expires[c0:c1] = rec.view(np.int64)[:, 0]
+        table.bound(topo.rows, topo.indptr, expires)
         if self.medium:
             np.take(weights, topo.dst, out=self.weight[e0:e1], mode="clip")   # (ids in range)
             own = None

@@ -539,6 +539,26 @@ class NeighbourTable:
         self.soonest[due] = np.minimum.reduceat(exp, indptr[:-1])
         return len(late)
 
+    def bound(self, rows: np.ndarray, indptr: np.ndarray, expires: np.ndarray) -> None:
+        """Rows ``rows``' expiry bounds made exact: ``expires`` holds the bits
+        (int64) of the timeouts of their whole runs of slots as they are now
+        (runs ``indptr``, own slot included), read for a batch anyway. A
+        refresh lengthens a timeout but leaves the bound where it was, so
+        without this a row is read by ``expire`` again soon after its
+        soonest entry was heard again (a third of the rows every round at
+        a 3-period timeout); with it, only rows that missed messages are.
+
+        (The bits of non-negative floats, +inf included, order as the
+        floats do, and an integer minimum is twice the speed of a float
+        one; a negative timeout, whose bits do not, is taken as floats.)"""
+        if not len(rows):
+            return
+        least = np.minimum.reduceat(expires, indptr[:-1])
+        if least.min() < 0:   # (a sign bit: some timeout negative, or -0)
+            self.soonest[rows] = np.minimum.reduceat(expires.view(np.float64), indptr[:-1])
+        else:
+            self.soonest[rows] = least.view(np.float64)
+
     def forget_device(self, dev: np.ndarray) -> None:
         """A device leaves: its table and every entry about it go."""
         gone = np.zeros(self.n, dtype=bool)

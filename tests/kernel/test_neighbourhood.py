@@ -57,6 +57,20 @@ class TableMachine(RuleBasedStateMachine):
             for s in [s for s, (e, _, _) in row.items() if e < self.t]:
                 del row[s]
 
+    @rule(pick=st.lists(st.booleans(), min_size=N, max_size=N))
+    def read_batch(self, pick):
+        # a batch's records read (as grouping.TableJoin reads them): its rows'
+        # bounds made exact from them (the invariant checks they still bound)
+        rows = np.flatnonzero(pick)
+        if not len(rows):
+            return   # (no batch is empty)
+        t = self.table
+        indptr, slots, _dst, _self = t.hood_of(rows)
+        t.bound(rows, indptr, t.records_of(slots).view(np.int64)[:, 0].copy())
+        for r in rows:
+            row = self.model[int(r)]
+            assert t.soonest[r] == min([e for e, _, _ in row.values()], default=math.inf)
+
     @rule(dev=st.integers(0, N - 1))
     def kill(self, dev):
         self.table.forget_device(np.array([dev]))
@@ -227,3 +241,66 @@ def test_a_field_of_records_is_their_columns_bit_for_bit():
             want = np.ascontiguousarray(base[:, table.fields[name]])
             assert got.shape == want.shape and got.flags.c_contiguous
             assert np.array_equal(got.view(np.int64), want.view(np.int64))
+
+
+def test_a_bound_from_records_is_their_exact_minimum():
+    """``bound`` takes the timeouts' bits: their integer minimum is the float
+    one (+inf rows included), and a negative (or -0) timeout, whose bits do
+    not order so, still gives the float minimum."""
+    table = NeighbourTable(4, 8, 2)
+    for exp in ([[3.5, np.inf, 2.25], [np.inf], [7.0, 1e-300, 5.0], [np.inf, 0.5]],
+                [[3.5, -1.0, -2.0], [np.inf], [-0.0, -4.0], [0.0, 1.0]]):
+        lens = [len(e) for e in exp]
+        indptr = np.concatenate([[0], np.cumsum(lens)])
+        flat = np.array([x for e in exp for x in e])
+        table.bound(np.arange(4), indptr, flat.view(np.int64))
+        want = [min(e) for e in exp]
+        assert np.array_equal(table.soonest.view(np.int64), np.array(want).view(np.int64))
+
+
+def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch):
+    """A SwarmBot run (loss, so entries time out; faults, so rows change):
+    before every expiry each row's bound is at most its soonest timeout,
+    and the expiry removes exactly the entries a scan of every slot finds
+    late — no more rows are read than the bounds allow, none is missed."""
+    from proto_ref.kernel import faults as F
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.sensors import Environment
+
+    real = NeighbourTable.expire
+    seen = {"calls": 0, "late": 0, "read": 0}
+
+    def checked(table, t, rows=None):
+        W = table.width
+        exp = table.record[:, 0].reshape(table.n, W)
+        assert (table.soonest <= exp.min(axis=1)).all()
+        e = table.entries()
+        late = e[table.record[e, 0] < t]
+        want = set(zip((e // W).tolist(), table.sender[e].tolist())) - \
+            set(zip((late // W).tolist(), table.sender[late].tolist()))
+        seen["read"] += int(np.count_nonzero(table.soonest < t))
+        got = real(table, t, rows)
+        e = table.entries()
+        assert got == len(late)
+        assert set(zip((e // table.width).tolist(), table.sender[e].tolist())) == want
+        assert not (table.record[e, 0] < t).any()
+        seen["calls"] += 1
+        seen["late"] += got
+        return got
+
+    monkeypatch.setattr(NeighbourTable, "expire", checked)
+    pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
+              F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0)]
+    kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
+                          environment=env, rng=np.random.default_rng(0), platform="swarmbot",
+                          faults=events)
+    kernel.run(12)
+    assert seen["calls"] > 50 and seen["late"] > 0
+    # the batches' reads keep the bounds tight: a row is looked at about
+    # once in 100 expiries (3 in 100 with bounds only lowered by messages,
+    # about a third of the rows a round at ten fire instants a round)
+    assert seen["read"] < 0.02 * 80 * seen["calls"]
