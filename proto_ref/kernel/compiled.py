@@ -8,12 +8,16 @@ expiry bound lowered. In numpy that is a score of passes over the
 messages, each paying a call and a temporary; here it is one loop that
 reads each message's inputs once and writes its slot's cache line once.
 
-Only gathers, scatters and IEEE products and sums are compiled: the random
-draws and the transcendental functions (cos, sin, sqrt) stay numpy's, in
-the same order, so the stored bits are those of the numpy path
-(``NeighbourTable.receive``; a test compares them). numba compiles no
-fused multiply-add unless asked (``fastmath``), so each product and sum is
-rounded as numpy rounds it.
+A compiled instant on a static link graph (``arrivals`` then
+``store_links``) also makes its random draws in the loops, from the
+kernel's generator itself (numba's ``Generator`` methods run numpy's
+algorithms on the same bit generator: the same values, the stream left
+where numpy leaves it), in numpy's order: the arrivals' draws, then every
+heard message's range draw, then their bearing draws. The cosine and sine
+are the C library's, as numpy's are; numba compiles no fused multiply-add
+unless asked (``fastmath``), so each product and sum is rounded as numpy
+rounds it: the stored bits are those of the numpy path
+(``NeighbourTable.receive``; tests compare them).
 
 ``HAVE_NUMBA`` says whether the loop is there; without numba the kernel
 uses the numpy path. The loop is also plain Python (``store_measured_py``,
@@ -23,6 +27,7 @@ what numba compiles), so a test can check its bits without numba.
 from __future__ import annotations
 
 import importlib.util
+import math
 
 
 def _numba_found() -> bool:
@@ -55,19 +60,19 @@ def use_compiled(backend, messages: int) -> bool:
     return backend == "numba" or (backend == "auto" and messages >= AUTO_MESSAGES)
 
 
-def measured_vector(geometry, k, z, c, s, i, floor, rotate):
-    """The vector message ``i`` measures over link ``k``: range ``max(|z sd +
-    r|, floor)`` along the link's unit vector (ux, uy), its row ``(r, sd,
-    ux, uy)`` of ``geometry``, turned by the angle whose cosine and sine are
-    ``c[i]``, ``s[i]`` when ``rotate`` (the expressions of
+def measured_vector(geometry, k, z, c, s, floor, rotate):
+    """The vector a message measures over link ``k`` with range draw ``z``:
+    range ``max(|z sd + r|, floor)`` along the link's unit vector (ux, uy),
+    its row ``(r, sd, ux, uy)`` of ``geometry``, turned by the angle whose
+    cosine and sine are ``c``, ``s`` when ``rotate`` (the expressions of
     ``Localiser.measure_links``, term for term). Plain Python; the compiled
     loops call it compiled and inlined (``_compiled``)."""
     ux = geometry[k, 2]
     uy = geometry[k, 3]
-    v = abs(z[i] * geometry[k, 1] + geometry[k, 0])
+    v = abs(z * geometry[k, 1] + geometry[k, 0])
     r2 = v if (v >= floor or v != v) else floor   # numpy's maximum (nan wins)
     if rotate:
-        return (c[i] * ux - s[i] * uy) * r2, (s[i] * ux + c[i] * uy) * r2
+        return (c * ux - s * uy) * r2, (s * ux + c * uy) * r2
     return ux * r2, uy * r2
 
 
@@ -80,7 +85,7 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
     ``ids[i]``). Plain Python, compiled by ``store_measured``."""
     width = rows.shape[1]
     for i in range(slot.shape[0]):
-        x, y = measured_vector(geometry, ids[i], z, c, s, i, floor, rotate)
+        x, y = measured_vector(geometry, ids[i], z[i], c[i], s[i], floor, rotate)
         src = via[i]
         e = rows[src, 0]
         row = receiver[i]
@@ -95,21 +100,71 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
         record[at, vcol + 1] = y
 
 
-def store_links_py(tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
-                   z, c, s, floor, rotate, vcol, miss_i, miss_q, miss_l):
+def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, txd):
+    """``radio.deliver`` of senders ``tx`` over their links ``indptr[d]`` to
+    ``indptr[d + 1]`` of a static graph, drawn from ``gen`` in its order:
+    per packet index, a transmit draw per sender, a receive draw per link,
+    then a reach draw per link (drawn, not read: only a probabilistic
+    model, never compiled, reads it). ``ok[e]``: whether candidate link
+    ``e`` (senders in turn, each one's links in order) got every packet of
+    its message (``single``: every message has ``kmax`` packets, else
+    ``packets[q]``); ``txd`` holds the transmit draws. Returns how many
+    arrived. Plain Python, compiled by ``arrivals``."""
+    n_tx = tx.shape[0]
+    e = 0
+    for k in range(kmax):
+        for q in range(n_tx):
+            txd[q] = gen.random()
+        e = 0
+        for q in range(n_tx):
+            d = tx[q]
+            sent = True
+            if tx_loss > 0:
+                sent = txd[q] >= tx_loss
+            # (single: every message has this packet)
+            spare = (not single) and packets[q] <= k
+            for _link in range(indptr[d], indptr[d + 1]):
+                got = gen.random() >= rx_loss
+                got = (got and sent) or spare
+                if k == 0:
+                    ok[e] = got
+                else:
+                    ok[e] = ok[e] and got
+                e += 1
+        for _link in range(e):   # the reach draws
+            gen.random()
+    m = 0
+    for i in range(e):
+        if ok[i]:
+            m += 1
+    return m
+
+
+def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
+                   theta, floor, vcol, z, miss_i, miss_q, miss_l, miss_c, miss_s):
     """A broadcast's candidate links, senders ``tx`` in turn and each one's
     links ``indptr[d]`` to ``indptr[d + 1]`` of a static graph (receiver
-    ``j_all``), the heard ones (``ok`` over the candidates) numbered in
-    that order: heard message ``i`` lowers its receiver's ``soonest`` to its
-    expiry and, if its link has a slot (``cache``), is stored as
-    ``store_measured_py`` stores it (sender row ``rows[q]``, the vector of
-    draws ``i``). The others (a new neighbour, or one the cache has not
-    seen) are listed: message ``miss_i``, sender row ``miss_q``, link
-    ``miss_l``; returns how many."""
+    ``j_all``), the ``m`` heard ones (``ok`` over the candidates) numbered
+    in that order, measured as ``Localiser.link_draws`` measures them:
+    their range draws from ``noise`` first (into ``z``), then, with a
+    bearing error (``theta`` > 0 radians), each one's bearing draw as it
+    is stored (``theta g + 0``, its cosine and sine). Heard message ``i``
+    lowers its receiver's ``soonest`` to its expiry and, if its link has a
+    slot (``cache``), its sender's row ``rows[q]`` is written there with
+    the vector measured at columns ``vcol``, ``vcol + 1``. The others (a
+    new neighbour, or one the cache has not seen) are listed: message
+    ``miss_i``, sender row ``miss_q``, link ``miss_l``, bearing cosine and
+    sine ``miss_c``, ``miss_s`` (its range draw is ``z[miss_i]``); returns
+    how many. Plain Python, compiled by ``store_links``."""
+    for i in range(m):
+        z[i] = noise.standard_normal()
+    rotate = theta > 0
     width = rows.shape[1]
     e = 0
     i = 0
     n_miss = 0
+    c = 1.0
+    s = 0.0
     for q in range(tx.shape[0]):
         d = tx[q]
         ex = rows[q, 0]
@@ -118,6 +173,11 @@ def store_links_py(tx, indptr, j_all, ok, cache, record, rows, soonest, geometry
             e += 1
             if not heard:
                 continue
+            if rotate:
+                a = noise.standard_normal() * theta
+                a = a + 0.0    # (as numpy's ``a += 0.0``: a -0 made 0)
+                c = math.cos(a)
+                s = math.sin(a)
             row = j_all[k]
             if ex < soonest[row]:
                 soonest[row] = ex
@@ -126,14 +186,18 @@ def store_links_py(tx, indptr, j_all, ok, cache, record, rows, soonest, geometry
                 miss_i[n_miss] = i
                 miss_q[n_miss] = q
                 miss_l[n_miss] = k
+                miss_c[n_miss] = c
+                miss_s[n_miss] = s
                 n_miss += 1
                 i += 1
                 continue
-            x, y = measured_vector(geometry, k, z, c, s, i, floor, rotate)
-            for col in range(width):
+            x, y = measured_vector(geometry, k, z[i], c, s, floor, rotate)
+            for col in range(vcol):
                 record[at, col] = rows[q, col]
             record[at, vcol] = x
             record[at, vcol + 1] = y
+            for col in range(vcol + 2, width):
+                record[at, col] = rows[q, col]
             i += 1
     return n_miss
 
@@ -171,5 +235,10 @@ def store_links(*args) -> int:
     return _compiled(store_links_py)(*args)
 
 
+def arrivals(*args) -> int:
+    """``arrivals_py``, compiled."""
+    return _compiled(arrivals_py)(*args)
+
+
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "store_measured",
-           "store_measured_py", "store_links", "store_links_py"]
+           "store_measured_py", "store_links", "store_links_py", "arrivals", "arrivals_py"]

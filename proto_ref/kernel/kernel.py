@@ -839,12 +839,13 @@ class Kernel:
         return expires, payload
 
     def _deliver_compiled(self, tx: np.ndarray, t: float, packets: np.ndarray) -> bool:
-        """``_deliver`` of an instant on a static ranging swarm by one
-        compiled loop over the senders' links (``compiled.store_links``):
-        the same draws in the same order (arrivals, then the heard
-        messages' noise), the same table. The messages it finds no slot for
-        (new neighbours) are then received as ``_deliver`` receives them.
-        False (nothing done, nothing drawn) where it does not apply."""
+        """``_deliver`` of an instant on a static ranging swarm by two
+        compiled loops over the senders' links (``compiled.arrivals``, then
+        ``compiled.store_links``): the same draws in the same order
+        (arrivals, then the heard messages' noise), the same table. The
+        messages it finds no slot for (new neighbours) are then received as
+        ``_deliver`` receives them. False (nothing done, nothing drawn)
+        where it does not apply."""
         backend = self._backend()
         if not compiled.may_compile(backend):   # (a numpy backend: asked once, cheaply)
             return False
@@ -855,15 +856,21 @@ class Kernel:
             return False
         graph = self.graph
         token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
-        lens = np.take(indptr, tx + 1) - np.take(indptr, tx)
-        n_links = int(lens.sum())
+        n_links = int(np.take(indptr, tx + 1).sum() - np.take(indptr, tx).sum())
         if not use_compiled(backend, n_links):
             return False
-        q = None   # (a sender's row per link: only a transmit loss or mixed sizes read it)
-        if comm.tx_loss > 0 or packets.min(initial=1) != packets.max(initial=1):
-            q = np.repeat(np.arange(len(tx)), lens)
-        ok = deliver(graph, comm, tx, q, None, packets, self.rng, n_links=n_links)
-        m = int(np.count_nonzero(ok))
+        buf = self._delivery_buffers(len(tx), n_links)
+        ok = buf["ok"]
+        if n_links == 0:
+            return True
+        if comm.tx_loss > 0 or comm.rx_loss > 0:   # (else every message arrives, nothing drawn)
+            kmax = int(packets.max(initial=1))
+            single = int(packets.min(initial=1)) >= kmax
+            m = compiled.arrivals(self.rng, tx, indptr, packets, kmax, single,
+                                  float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"])
+        else:
+            ok[:n_links] = True
+            m = n_links
         if m == 0:
             return True
 
@@ -875,24 +882,39 @@ class Kernel:
         stamp, weight = self.outbox_stamp[tx], self.est_weight[tx]
         size = len(j_all)
         rows = table._records(expires, stamp, weight, payload, None)
-        geometry, _ids, z, c, s, floor = loc.link_draws(m, (token, None, all_true))
-        rotate = c is not None
-        miss = np.empty((3, m), dtype=np.int64)
-        n_miss = compiled.store_links(tx, indptr, j_all, ok, table._link_cache((token, None, size)),
-                             table.record, rows, table.soonest, geometry, z,
-                             c if rotate else z, s if rotate else z, floor, rotate,
-                             table.fields["vec"].start, miss[0], miss[1], miss[2])
+        geometry = loc.geometry(token, all_true)
+        theta = math.radians(loc.loc.bearing_error_deg)
+        z, mi, mq, ml, mc, ms = (buf[k] for k in ("z", "mi", "mq", "ml", "mc", "ms"))
+        n_miss = compiled.store_links(loc.rng, m, tx, indptr, j_all, ok,
+                                      table._link_cache((token, None, size)), table.record, rows,
+                                      table.soonest, geometry, theta, loc.floor,
+                                      table.fields["vec"].start, z, mi, mq, ml, mc, ms)
         stored = m - n_miss
         if n_miss:
-            mi, mq, ml = miss[0, :n_miss], miss[1, :n_miss], miss[2, :n_miss]
-            vec = loc.vectors((geometry, ml, z[mi], None if c is None else c[mi],
-                               None if s is None else s[mi], floor))
+            mi, mq, ml = mi[:n_miss], mq[:n_miss].copy(), ml[:n_miss].copy()
+            rotate = theta > 0
+            vec = loc.vectors((geometry, ml, z[mi], mc[:n_miss].copy() if rotate else None,
+                               ms[:n_miss].copy() if rotate else None, loc.floor))
             got = table.receive(np.take(j_all, ml), np.take(tx, mq), t, stamp, expires, vec,
                                 weight, payload, links=(token, ml, size), via=mq)
             stored += int(np.count_nonzero(got))
         self.stats["receipts"] += stored
         self.stats["dropped_capacity"] += m - stored
         return True
+
+    def _delivery_buffers(self, senders: int, links: int) -> dict:
+        """The compiled delivery's work arrays, kept between instants (grown
+        by half): a fresh one per instant would be memory the caches have
+        not seen. Every entry is written before it is read."""
+        buf = getattr(self, "_dbuf", None)
+        if buf is None or len(buf["txd"]) < senders or len(buf["ok"]) < links:
+            grow = 1 if buf is None else 1.5
+            s = max(senders, int(grow * (0 if buf is None else len(buf["txd"]))))
+            k = max(links, int(grow * (0 if buf is None else len(buf["ok"]))))
+            buf = self._dbuf = {"txd": np.empty(s), "ok": np.empty(k, dtype=bool),
+                                "z": np.empty(k), "mc": np.empty(k), "ms": np.empty(k),
+                                **{n: np.empty(k, dtype=np.int64) for n in ("mi", "mq", "ml")}}
+        return buf
 
     def _link_vectors(self, token) -> np.ndarray:
         """True sender - receiver vectors of every link of the graph ``token``."""

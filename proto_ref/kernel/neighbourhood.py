@@ -753,10 +753,8 @@ class Localiser:
         if plain:
             return None
         token, ids, all_true = links
-        memo = getattr(self, "_geometry", None)
-        if memo is None or memo[0] is not token:
-            memo = self._geometry = (token, self._geometry_of(all_true()))
-        if memo[1] is None:
+        geometry = self.geometry(token, all_true)
+        if geometry is None:
             return None
         # (``standard_normal`` draws what ``normal(0, scale)`` does, as
         # ``0 + scale * g``, faster: 1.0 * g is g, and the 0 + turns a -0 to 0)
@@ -768,7 +766,21 @@ class Localiser:
             a *= theta
             a += 0.0
             c, s = np.cos(a), np.sin(a)
-        return memo[1], ids, z, c, s, 1e-3 * self.comm_range
+        return geometry, ids, z, c, s, self.floor
+
+    @property
+    def floor(self) -> float:
+        """The least range a ranging device reports (``_range_bearing``)."""
+        return 1e-3 * self.comm_range
+
+    def geometry(self, token, all_true):
+        """The (links, 4) geometry ``link_draws`` measures the links of the
+        graph ``token`` by (``all_true()``: the true vectors of all its
+        links), computed once per graph; None unless 2-D. Nothing drawn."""
+        memo = getattr(self, "_geometry", None)
+        if memo is None or memo[0] is not token:
+            memo = self._geometry = (token, self._geometry_of(all_true()))
+        return memo[1]
 
     def _geometry_of(self, v: np.ndarray, block: int = GEOMETRY_BLOCK):
         """(range, ranging s.d., unit vector's x, y) of 2-D true vectors as

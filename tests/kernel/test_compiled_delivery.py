@@ -92,7 +92,22 @@ def test_the_loop_follows_the_backend():
     assert not compiled.may_compile("fused") and not compiled.may_compile("interp")
 
 
-def _swarm(backend, rounds=8, faults=False):
+def _swarmbot(variant=None):
+    """SwarmBot, or a variant: no bearing error ("range"), a transmit loss
+    and two-packet messages ("tx")."""
+    from dataclasses import replace
+
+    from proto_ref.platforms.platform import load_platform
+
+    p = load_platform("swarmbot")
+    if variant == "range":
+        return replace(p, localisation=replace(p.localisation, bearing_error_deg=0.0))
+    if variant == "tx":
+        return replace(p, comm=replace(p.comm, tx_loss=0.1, packet_bytes=12))
+    return p
+
+
+def _swarm(backend, rounds=8, faults=False, platform=None):
     """A SwarmBot run (noise, loss, tables; with faults: kills, a move and
     newcomers, so the link graph changes and slots are searched again):
     (each round's value, the message counts)."""
@@ -108,7 +123,8 @@ def _swarm(backend, rounds=8, faults=False):
               F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
               F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
     kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
-                          environment=env, rng=np.random.default_rng(0), platform="swarmbot",
+                          environment=env, rng=np.random.default_rng(0),
+                          platform=_swarmbot(platform),
                           faults=events if faults else (), backend=backend)
     trace = kernel.run(rounds)
     return [np.asarray(r.value) for r in trace.rounds], dict(kernel.stats)
@@ -121,14 +137,15 @@ def _same_runs(a, b):
         assert np.array_equal(x, y, equal_nan=True)
 
 
-@pytest.mark.parametrize("faults", [False, True])
-def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults):
-    """Both loops as Python, forced on (as without numba): a whole run's
+@pytest.mark.parametrize("faults,platform", [(False, None), (True, None), (False, "range"),
+                                             (False, "tx")])
+def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults, platform):
+    """The loops as Python, forced on (as without numba): a whole run's
     rounds and counts are the numpy path's, bit for bit; the loops stored
     messages and found new ones to hand back."""
     from proto_ref.kernel import kernel as K
 
-    plain = _swarm("fused", faults=faults)
+    plain = _swarm("fused", faults=faults, platform=platform)
     misses = []
 
     def links(*args):
@@ -139,15 +156,17 @@ def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults):
     monkeypatch.setattr(K, "use_compiled", lambda backend, m: True)
     monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
     monkeypatch.setattr(compiled, "store_links", links)
+    monkeypatch.setattr(compiled, "arrivals", compiled.arrivals_py)
     monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
-    looped = _swarm("fused", faults=faults)
+    looped = _swarm("fused", faults=faults, platform=platform)
     _same_runs(plain, looped)
     assert misses and max(misses) > 0 and min(misses) == 0
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
-@pytest.mark.parametrize("faults", [False, True])
-def test_swarmbot_run_is_the_same_with_the_compiled_loops(faults):
+@pytest.mark.parametrize("faults,platform", [(False, None), (True, None), (False, "range"),
+                                             (False, "tx")])
+def test_swarmbot_run_is_the_same_with_the_compiled_loops(faults, platform):
     """Under the numba backend the compiled loops store the messages and
     the run is the fused backend's, bit for bit."""
     calls = []
@@ -157,10 +176,10 @@ def test_swarmbot_run_is_the_same_with_the_compiled_loops(faults):
         calls.append(1)
         return real(*args)
 
-    plain = _swarm("fused", faults=faults)
+    plain = _swarm("fused", faults=faults, platform=platform)
     try:
         compiled.store_links = counted
-        jit = _swarm("numba", faults=faults)
+        jit = _swarm("numba", faults=faults, platform=platform)
     finally:
         compiled.store_links = real
     assert calls, "the loop was not used"
@@ -205,3 +224,73 @@ def test_vectors_are_the_same_by_blocks(monkeypatch, bearing):
     monkeypatch.setattr(neighbourhood, "VECTOR_BLOCK", 64)
     _same([whole, part], [loc.vectors(fresh()), loc.vectors(fresh(), sub=np.arange(100, 400))])
     _same([part], [whole[100:400]])
+
+
+def _arrivals_case(seed, tx_loss, rx_loss, mixed):
+    """Senders over a random CSR link graph, their packets (all alike, or
+    ``mixed``) and a fresh generator."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(rng.integers(0, 6, n), out=indptr[1:])
+    tx = np.sort(rng.choice(n, 25, replace=False)).astype(np.int64)
+    packets = rng.integers(1, 4, len(tx)) if mixed else np.full(len(tx), 2)
+    comm = SimpleNamespace(tx_loss=tx_loss, rx_loss=rx_loss, model="line-of-sight")
+    return tx, indptr, packets, comm
+
+
+@pytest.mark.parametrize("tx_loss,rx_loss,mixed", [(0.0, 0.05, False), (0.3, 0.2, True),
+                                                   (0.2, 0.0, False), (0.0, 0.5, True)])
+@pytest.mark.parametrize("jit", [False, True])
+def test_arrivals_are_radio_deliver(tx_loss, rx_loss, mixed, jit):
+    """The compiled arrivals (and the Python loop numba compiles) give
+    ``radio.deliver``'s mask and leave the generator where it leaves it."""
+    from proto_ref.kernel.radio import deliver
+
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    tx, indptr, packets, comm = _arrivals_case(5, tx_loss, rx_loss, mixed)
+    lens = indptr[tx + 1] - indptr[tx]
+    q = np.repeat(np.arange(len(tx)), lens)
+    graph = SimpleNamespace(reach_probability=lambda d: 1.0)
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    want = deliver(graph, comm, tx, q, None, packets, a)
+    kmax = int(packets.max())
+    ok = np.ones(len(q) + 7, dtype=bool)          # (a kept buffer, longer than needed)
+    txd = np.empty(len(tx) + 3)
+    run = compiled.arrivals if jit else compiled.arrivals_py
+    m = run(b, tx, indptr, packets, kmax, bool(packets.min() >= kmax), tx_loss, rx_loss, ok, txd)
+    assert m == int(want.sum()) and np.array_equal(ok[:len(q)], want)
+    assert 0 < m < len(q)
+    assert a.random() == b.random()
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+def test_compiled_draws_are_numpys():
+    """numba's Generator methods draw numpy's values from the same stream
+    (enough normals to take the ziggurat's rare branches), and the cosine
+    and sine compiled are numpy's, bit for bit."""
+    from numba import njit
+
+    @njit
+    def draw(gen, out, theta, c, s):
+        for i in range(out.shape[0]):
+            out[i] = gen.standard_normal()
+        for i in range(out.shape[0]):
+            a = gen.standard_normal() * theta
+            a = a + 0.0
+            c[i] = math.cos(a)
+            s[i] = math.sin(a)
+        return gen.random()
+
+    m = 200_000
+    a, b = np.random.default_rng(21), np.random.default_rng(21)
+    z, c, s = np.empty(m), np.empty(m), np.empty(m)
+    theta = math.radians(2.0)
+    last = draw(b, z, theta, c, s)
+    want = a.standard_normal(m)
+    ang = a.standard_normal(m)
+    ang *= theta
+    ang += 0.0
+    _same([z, c, s], [want, np.cos(ang), np.sin(ang)])
+    assert last == a.random()
