@@ -204,7 +204,7 @@ class TableJoin:
         is_self = np.zeros(e, dtype=bool)
         is_self[self_idx] = True
         vec, lag, weight = self.vec[:e], self.lag[:e], self.weight[:e]
-        vec[self_idx] = 0.0
+        _zero_rows(vec, self_idx)
         lag[self_idx] = 0.0
         if not self.medium:
             weight[self_idx] = np.concatenate([p[2] for p in self.parts])
@@ -220,18 +220,35 @@ class TableJoin:
         cols = {k: c[:e] for k, c in self.cols.items()}
         for col in cols.values():
             col[self_idx] = 0.0
-        decoded: dict = {}
+        # Each bit column's AND over the edges, the self edges set to all
+        # ones first (their records are none of theirs; ``present`` masks
+        # them off anyway): a key whose bit survives arrived on every edge,
+        # so its validity is the non-self edges, made once for every such
+        # key instead of a test of every edge per key (the common case: every
+        # neighbour runs the program, every export in its domain).
+        full = {}
+        for bc, col in self.bits.items():
+            bits = col[:e]
+            bits[self_idx] = -1
+            full[bc] = int(np.bitwise_and.reduce(bits)) if e else -1
+        every_key = {key: bool((full[bc] >> bit) & 1) for key, (_c, _w, bc, bit) in keys.items()}
         masks: dict = {}
+
+        def not_self():
+            ok = masks.get(None)
+            if ok is None:
+                ok = masks[None] = np.ones(e, dtype=bool)
+                ok[self_idx] = False
+            return ok
 
         def present(key):
             """Key ``key``'s validity over the edges (kept: hand out copies)."""
+            if every_key[key]:
+                return not_self()
             ok = masks.get(key)
             if ok is None:
                 _c, _w, bc, bit = keys[key]
-                bits = decoded.get(bc)
-                if bits is None:
-                    bits = decoded[bc] = self.bits[bc][:e]
-                ok = masks[key] = (bits & (1 << bit)) != 0
+                ok = masks[key] = (self.bits[bc][:e] & (1 << bit)) != 0
                 ok[self_idx] = False
             return ok
 
@@ -243,6 +260,11 @@ class TableJoin:
             got = [cols[(key, i)].copy() for i in range(keys[key][1])]
             return _build(got, shapes.get(key)), present(key).copy()
 
+        def every(key) -> bool:
+            """Whether ``received(key)``'s validity is every edge but the self
+            edges (the evaluator then need not read it)."""
+            return every_key.get(key, False)
+
         def same(key, other) -> bool:
             """Whether ``received(key)`` is, bit for bit, ``received(other)``:
             the group's columns compared, not gathered again."""
@@ -252,12 +274,26 @@ class TableJoin:
             if wa != wb or not all(same_bits(cols[(key, i)], cols[(other, i)])
                                    for i in range(wa)):
                 return False
+            if every_key[key] and every_key[other]:
+                return True
             return bool(np.array_equal(present(key), present(other)))
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
+        received.every = every
         received.rows = lambda key: None
         return received
+
+
+def _zero_rows(a: np.ndarray, rows: np.ndarray) -> None:
+    """``a[rows] = 0.0`` for a C-contiguous float block, each row written as one
+    item (a row of ``+0.0`` is all zero bits): one scatter, not numpy's
+    two-dimensional assignment."""
+    if a.ndim == 2 and a.shape[1] and a.flags.c_contiguous and a.dtype == np.float64:
+        item = np.dtype((np.void, 8 * a.shape[1]))
+        a.view(item)[:, 0][rows] = np.zeros((), dtype=item)
+    else:
+        a[rows] = 0.0
 
 
 class Overwritten:

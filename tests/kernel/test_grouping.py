@@ -176,6 +176,7 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
 
     fresh = []
     checked = [0]
+    vouched = {True: 0, False: 0}
     defer = Kernel._defer_table
 
     def defer_table(self, rows, t):
@@ -213,6 +214,10 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
                                 want_v if isinstance(want_v, tuple) else (want_v,)):
                     np.testing.assert_array_equal(x, y)
                 np.testing.assert_array_equal(a[1], want_ok)
+                # ``every`` vouches exactly for a validity of every other edge
+                every = bool(np.array_equal(want_ok, ~hood.is_self))
+                assert received.every(key) == every, key
+                vouched[every] += 1
                 got[key] = a
             for k1 in got:
                 for k2 in got:
@@ -232,3 +237,7 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
     monkeypatch.setattr(Kernel, "flush", checking_flush)
     _run("(tup (distance-to (sense 1)) (max-hood (nbr (1st (coord)))))", platform, rounds=5)
     assert checked[0] > 5
+    # (an nbr in a branch not every device takes: some exports absent)
+    _run("(if (sense 1) (max-hood (nbr (dt))) (sum-hood (nbr-range)))",
+         platform, rounds=3)
+    assert vouched[True] and vouched[False], vouched

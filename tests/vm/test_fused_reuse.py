@@ -267,3 +267,36 @@ def test_nbr_reads_the_board(monkeypatch, text, backend):
     # presence slot, nbr-range's, is read every round)
     nbrs = len(interp) if "(if" not in text else text.count("(nbr ")
     assert sorted(calls.get(key, 0) for key in interp)[:nbrs] == [1] * nbrs
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_presence_vouched_by_every_is_not_read(monkeypatch, backend):
+    """A table group that vouches a slot arrived on every edge (``received.every``)
+    is not asked for its presence places (distance-to's nbr-range, nbr-lag): the
+    validity is all true; the run stays the interpreter's bit for bit. (Counted:
+    the reads of a slot the table holds.)"""
+    from proto_ref.kernel.grouping import TableJoin
+
+    calls: dict = {}
+    inner = TableJoin._reader
+
+    def counted(self, idx):
+        received = inner(self, idx)
+
+        def held(key):
+            got = received(key)
+            if got is not None:
+                calls[key] = calls.get(key, 0) + 1
+            return got
+        held.fresh, held.same, held.every = received.fresh, received.same, received.every
+        held.rows = received.rows
+        return held
+    monkeypatch.setattr(TableJoin, "_reader", counted)
+    run = _runner("(distance-to (sense 1))", make_medium(40, 2), 4, platform="swarmbot")
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
+    interp = _interp_counts(run, calls)
+    run(backend)
+    # the interpreter reads its five slots; the fused code the first nbr d only
+    # (the second is the same, ``received.same``; the others presence places)
+    first = min(interp)
+    assert len(interp) == 5 and calls == {first: interp[first]}, (interp, calls)

@@ -298,11 +298,22 @@ def restrict(m, test):
     return m.mask & (np.asarray(test) != 0)
 
 
+def _every(inp, slot) -> bool:
+    """Whether the driver vouches that ``slot`` arrived on every edge but the
+    self edges (``received.every``): the validity is then all true once the
+    self edges are, and need not be read."""
+    every = getattr(inp.received, "every", None)
+    return every is not None and every(slot)
+
+
 def presence(m, inp, slot):
     """Export an empty value in ``slot``; validity of the edges whose
     neighbour's export arrived (the self edge always), None if all (seen on
-    the driver's board, ``received.rows``, without an edge array)."""
+    the driver's board, ``received.rows``, or vouched by ``received.every``,
+    without an edge array)."""
     m.exports[slot] = ((), m.mask)
+    if _every(inp, slot):
+        return None
     rows = getattr(inp.received, "rows", None)
     if rows is not None:
         got = rows(slot)
@@ -368,8 +379,13 @@ def nbr(m, inp, slot, value, bi=None):
         fresh = False
     else:
         vals, valid = got
-        valid = valid if fresh else np.array(valid, dtype=bool, copy=True)
+        if _every(inp, slot):
+            valid = None
+        elif not fresh:
+            valid = np.array(valid, dtype=bool, copy=True)
     vals = assign_in_place(vals, idx, own) if fresh else assign(vals, idx, own)
+    if valid is None:
+        return vals, None
     valid[idx] = True
     return vals, (None if valid.all() else valid)
 
