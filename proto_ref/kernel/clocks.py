@@ -32,6 +32,13 @@ class Clocks:
     # than the agenda (about period / tick instants a round)
     AGENDA_MIN = 2048
     AGENDA_MIN_SYNC = 0
+    # clocks of unequal periods drift apart: a batch's next instants spread
+    # over a few ticks (each push sorted by instant) and an instant's rows
+    # come from several batches (merged by a mask over every device), so
+    # the agenda costs more than the scan at every size measured (swarmbot
+    # clocks alone, 10^4 x 100 rounds: 0.22 s against 0.11 s; 10^5: 0.9 s
+    # against 0.5 s; even at 10^6, or 100 instants a round): scanned
+    AGENDA_MIN_VARIED = 1 << 62
 
     def __init__(self, n: int, clock, rng: np.random.Generator):
         self.spec = clock
@@ -54,8 +61,9 @@ class Clocks:
         # every device at every instant; without one each device has its own
         # (synchronous clocks: one instant a round for the whole swarm, two
         # buckets instead of two scans a round at any size)
+        least = self.AGENDA_MIN if clock.period_variance <= 0 else self.AGENDA_MIN_VARIED
         kept = n >= self.AGENDA_MIN_SYNC if clock.synchronous else \
-            (clock.tick > 0 and n >= self.AGENDA_MIN)
+            (clock.tick > 0 and n >= least)
         self._fires = Agenda(n) if kept else None
         self._sends = Agenda(n) if kept else None
         self._uniform = True      # one period for every device (a scalar in ``fire``)

@@ -51,9 +51,11 @@ def _same(a, b):
 def test_the_agenda_is_a_scan_of_every_device(monkeypatch, platform, program):
     monkeypatch.setattr(Clocks, "AGENDA_MIN", 0)
     monkeypatch.setattr(Clocks, "AGENDA_MIN_SYNC", 0)
+    monkeypatch.setattr(Clocks, "AGENDA_MIN_VARIED", 0)   # (unequal periods: scanned at any size)
     kept = _run(platform, program)
     monkeypatch.setattr(Clocks, "AGENDA_MIN", 1 << 40)
     monkeypatch.setattr(Clocks, "AGENDA_MIN_SYNC", 1 << 40)
+    monkeypatch.setattr(Clocks, "AGENDA_MIN_VARIED", 1 << 40)
     scanned = _run(platform, program)
     _same(kept, scanned)
 

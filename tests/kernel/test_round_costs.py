@@ -77,6 +77,7 @@ def test_the_agenda_and_the_kept_counts_are_the_scan(monkeypatch, platform, seed
         with monkeypatch.context() as m:
             m.setattr(C.Clocks, "AGENDA_MIN", 0 if agenda else 1 << 40)
             m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0 if agenda else 1 << 40)
+            m.setattr(C.Clocks, "AGENDA_MIN_VARIED", 0 if agenda else 1 << 40)
             if not agenda:
                 m.setattr(C.Clocks, "_same_count", lambda self, rows: None)
             clocks = C.Clocks(n, spec, np.random.default_rng(seed))
