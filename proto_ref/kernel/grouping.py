@@ -115,7 +115,20 @@ class TableJoin:
         self.cap = 0
         self.e = 0
         self.parts: list = []              # (indptr + e0, self_idx + e0, own weights)
+        # the exports' columns and the validity bits (as integers from the
+        # copy on: exact below 2^52) as the rows of one array each, so one
+        # compiled loop writes them all (``compiled_join``)
+        self.bit_cols = np.array(sorted({k[2] for k in self.keys.values()}), dtype=np.int64)
+        self.col_keys = [(key, i) for key, (_c, w, _bc, _b) in self.keys.items()
+                         for i in range(w)]
+        self.src_cols = np.array([self.keys[key][0] + i for key, i in self.col_keys],
+                                 dtype=np.int64)
         self._grow(edges)
+
+    def _views(self) -> None:
+        """Each bit column and export column as its row of its block."""
+        self.bits = {int(bc): self.bit_block[j] for j, bc in enumerate(self.bit_cols)}
+        self.cols = {ck: self.col_block[j] for j, ck in enumerate(self.col_keys)}
 
     def fits(self, table, shapes: dict) -> bool:
         return (table.record.shape[1], len(table.keys)) == self.layout and shapes == self.shapes
@@ -124,10 +137,13 @@ class TableJoin:
         cap = max(need, 2 * self.cap, 1)
         e = self.e
 
-        def wider(old, shape, dtype=float):
+        def wider(old, shape, dtype=float, block=False):
             new = np.empty(shape, dtype=dtype)
             if old is not None and e:
-                new[:e] = old[:e]
+                if block:   # (edges along the rows of a block)
+                    new[:, :e] = old[:, :e]
+                else:
+                    new[:e] = old[:e]
             return new
 
         get = self.__dict__.get
@@ -135,17 +151,14 @@ class TableJoin:
         self.lag = wider(get("lag"), cap)
         self.weight = wider(get("weight"), cap)
         self.dst = wider(get("dst"), cap, np.int64)
-        old_bits, old_cols = get("bits", {}), get("cols", {})
-        # (validity bits as integers from the copy on: exact below 2^52)
-        self.bits = {bc: wider(old_bits.get(bc), cap, np.int64)
-                     for bc in {k[2] for k in self.keys.values()}}
-        self.cols = {(key, i): wider(old_cols.get((key, i)), cap)
-                     for key, (_c, w, _bc, _b) in self.keys.items() for i in range(w)}
+        self.bit_block = wider(get("bit_block"), (len(self.bit_cols), cap), np.int64, True)
+        self.col_block = wider(get("col_block"), (len(self.col_keys), cap), float, True)
+        self._views()
         self.cap = cap
 
     def add(self, table, topo, t: float, weights: np.ndarray) -> tuple:
         """Copy batch ``topo``'s records (``table``'s, now, at ``t``) into the
-        group's columns; its edges' span in the group."""
+        group's columns; its edges' span in the group and its indptr."""
         m = topo.n_edges
         e0, e1 = self.e, self.e + m
         if e1 > self.cap:
@@ -171,7 +184,33 @@ class TableJoin:
         self.dst[e0:e1] = topo.dst
         self.parts.append((topo.indptr[:-1] + e0, topo.self_idx + e0, own))
         self.e = e1
-        return e0, e1
+        return (e0, e1), topo.indptr
+
+    def add_runs(self, table, rows: np.ndarray, m: int, t: float, weights: np.ndarray) -> tuple:
+        """``add`` of batch ``rows`` (``m`` edges: its runs of ``table``'s
+        slots, as ``NeighbourTable.hood_of`` lists them) by one compiled
+        loop straight from the table (``compiled_join``): the same columns,
+        no topology, no copy of the records."""
+        from .compiled_join import join_runs
+
+        e0, e1 = self.e, self.e + m
+        if e1 > self.cap:
+            self._grow(e1)
+        rows = np.asarray(rows, dtype=np.int64)
+        n = len(rows)
+        indptr = np.empty(n + 1, dtype=np.int64)
+        self_idx = np.empty(n, dtype=np.int64)
+        f = self.fields
+        end = join_runs(table.record, table.sender, table.count, table.self_pos, rows,
+                        table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
+                        self.medium, weights, self.src_cols, self.bit_cols, self.vec,
+                        self.lag, self.weight, self.dst, self.col_block, self.bit_block,
+                        indptr, self_idx)
+        if end != e1:   # (the kernel counted them on this table, at this instant)
+            raise RuntimeError(f"a table batch's runs are not the {m} edges counted")
+        self.parts.append((indptr[:-1], self_idx, None if self.medium else weights[rows]))
+        self.e = e1
+        return (e0, e1), indptr - e0
 
     def _split(self, rec: np.ndarray, e0: int, e1: int, t: float) -> None:
         """Records ``rec`` (read at ``t``) into the columns' edges [e0, e1)."""
@@ -510,15 +549,22 @@ class Group:
         self.kept.clear()
         self.table_join = None
 
-    def add_table(self, table, topo, rows, t, dt, first, weights, shapes, medium) -> None:
-        """Defer a neighbour-table batch: its records copied now (``TableJoin``)."""
-        m = topo.n_edges
+    def add_table(self, table, topo, rows, t, dt, first, weights, shapes, medium,
+                  edges: int = None) -> None:
+        """Defer a neighbour-table batch: its records copied now (``TableJoin``);
+        ``topo`` None: by the compiled loop (``TableJoin.add_runs``), the
+        batch's runs of ``edges`` slots read from the table."""
+        m = topo.n_edges if topo is not None else edges
         if self.table_join is None:
             # (room for a few segments like this one, within a block)
             self.table_join = TableJoin(table, shapes, medium,
                                         max(m, min(8 * m, BLOCK_EDGES)))
-        span = self.table_join.add(table, topo, t, weights)
-        self.add(TableSegment(rows, t, topo.indptr, span, dt, first))
+        join = self.table_join
+        if topo is None:
+            span, indptr = join.add_runs(table, rows, m, t, weights)
+        else:
+            span, indptr = join.add(table, topo, t, weights)
+        self.add(TableSegment(rows, t, indptr, span, dt, first))
 
     def board_join(self) -> BoardJoin:
         """The blackboard segments' joined structure (recurring groups kept)."""

@@ -410,20 +410,28 @@ class Kernel:
         reads them; decoded once for the whole group when it runs. (Vectors
         measured at firing and GPS fixes draw at their instant: ``_defer``
         reads those batches whole.)"""
+        from .compiled_join import use_compiled_join
         from .topology import BLOCK_EDGES
 
-        topo = self._table_topo(rows, t)
+        table = self.table
+        self._table_due(t)
+        # (the batch's edges: its rows' entries and own slots)
+        m = int(np.take(table.count, rows).sum()) + len(rows)
+        if use_compiled_join(self._backend(), m):
+            topo = None   # the runs read straight from the table (``TableJoin.add_runs``)
+        else:
+            topo = self._table_topo(rows, t, due=False)
         weights = self.weights_now()
         g = self.group
-        if g.edges + topo.n_edges > BLOCK_EDGES:
+        if g.edges + m > BLOCK_EDGES:
             self.flush()   # a group stays within the size of one block
         shapes = self._export_shapes()
-        if g.table_join is not None and not g.table_join.fits(self.table, shapes):
+        if g.table_join is not None and not g.table_join.fits(table, shapes):
             self.flush()   # the table's layout or an export's shape changed
             shapes = self._export_shapes()
         dt, first = self.clocks.fire(rows, t)
-        g.add_table(self.table, topo, rows, t, dt, first, weights, shapes,
-                    self.platform.localisation.weights == "medium")
+        g.add_table(table, topo, rows, t, dt, first, weights, shapes,
+                    self.platform.localisation.weights == "medium", edges=m)
 
     def _export_shapes(self) -> dict:
         """The shape a table batch reads each export with (as ``_reader``)."""
@@ -1159,16 +1167,22 @@ class Kernel:
         np.cumsum(np.bincount(q, minlength=len(rows)), out=indptr[1:])
         return Topology.build(rows, indptr, j)
 
-    def _table_topo(self, rows, t: float) -> Topology:
+    def _table_topo(self, rows, t: float, due: bool = True) -> Topology:
         """A table batch's edge structure at ``t``, after the expiries (and
-        prunes) due; kept while none of the batch's rows changed membership."""
+        prunes) due (``due``: done here); kept while none of the batch's rows
+        changed membership."""
         table = self.table
-        table.expire(t)
-        if self.platform.neighbours.prune_out_of_range:
-            self._prune()
+        if due:
+            self._table_due(t)
         return self.topologies.get(("table", table.width), rows,
                                    lambda: self._table_topology(rows), tag=table.epoch,
                                    stale=lambda built: table.changed[rows].max() > built)
+
+    def _table_due(self, t: float) -> None:
+        """The tables' expiries (and prunes) due at ``t``."""
+        self.table.expire(t)
+        if self.platform.neighbours.prune_out_of_range:
+            self._prune()
 
     def _table_topology(self, rows) -> Topology:
         return Topology.of_runs(rows, *self.table.hood_of(rows))

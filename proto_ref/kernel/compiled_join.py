@@ -1,0 +1,111 @@
+"""A deferred table batch's join compiled by numba (the optional extra).
+
+A deferred neighbour-table batch (grouping.TableJoin) reads, at its
+instant, each firing device's run of table slots into the group's
+columns: the slot's sender, vector, age, weight, the exports' columns and
+their validity bits. In numpy that is the run's slots listed
+(``NeighbourTable.hood_of``), their senders gathered, their 64-byte
+records gathered into a temporary and split column by column: half a
+dozen passes over a batch whose records the caches do not hold. Here it is
+one loop that walks each row's run once, reads each slot's record line
+once and writes every column of its edge.
+
+Only loads, stores, one subtraction (the age, ``t - stamp``) and an
+integer conversion of exact integers (the validity bits, below 2^52) are
+compiled, so the columns hold the numpy path's bits (a test compares
+them). ``join_runs_py`` is plain Python, what numba compiles, so the test
+runs it without numba too. Whether a batch uses the loop follows delivery's
+rule (``compiled.use_compiled``): always under the ``numba`` backend,
+above ``AUTO_EDGES`` edges under ``auto``, never without numba.
+"""
+
+from __future__ import annotations
+
+from .compiled import HAVE_NUMBA
+
+# a batch of fewer edges than this is joined by numpy under ``auto``
+AUTO_EDGES = 1 << 12
+
+
+def use_compiled_join(backend, edges: int) -> bool:
+    """Whether a table batch of ``edges`` edges under VM backend ``backend``
+    (a machine's ``backend`` name, None if not known) joins by the loop."""
+    if not HAVE_NUMBA:
+        return False
+    return backend == "numba" or (backend == "auto" and edges >= AUTO_EDGES)
+
+
+def join_runs_py(record, sender, count, self_pos, rows, width, t, e0,
+                 stamp_col, weight_col, vec_col, medium, weights, src_cols, bit_cols,
+                 vec, lag, weight, dst, cols, bits, indptr, self_idx):
+    """Rows ``rows``' runs of slots (row ``r``: slots ``r * width`` on,
+    ``count[r] + 1`` of them, its own at ``self_pos[r]``) into edges ``e0``
+    on, run after run: per edge its slot's ``sender`` (``dst``), the
+    record's vector (``vec``, columns ``vec_col`` on), age ``t - stamp``
+    (``lag``), weight (the record's, or ``weights`` of the sender when
+    ``medium``), export columns ``src_cols`` (rows of ``cols``) and bit
+    columns ``bit_cols`` as integers (rows of ``bits``); ``indptr[i]`` the
+    first edge of row ``i`` and ``self_idx[i]`` its own (both counted from
+    edge 0, ``indptr`` one longer). Returns the edge after the last, or -1
+    (nothing written) if the runs would not fit the columns.
+    Plain Python, compiled by ``join_runs``."""
+    dim = vec.shape[1]
+    nc = src_cols.shape[0]
+    nb = bit_cols.shape[0]
+    e = e0
+    for i in range(rows.shape[0]):   # (no write beyond the columns: none at all)
+        e += count[rows[i]] + 1
+    if e > dst.shape[0]:
+        return -1
+    e = e0
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        base = r * width
+        n = count[r] + 1
+        indptr[i] = e
+        self_idx[i] = e + self_pos[r]
+        # column by column along the run (its slots are adjacent records):
+        # short loops of independent loads, the run's lines in the cache
+        # after the first (one loop over the slots writing every column is
+        # about a third slower: fewer loads in flight)
+        for k in range(n):
+            dst[e + k] = sender[base + k]
+        for k in range(n):
+            lag[e + k] = t - record[base + k, stamp_col]
+        if medium:
+            for k in range(n):
+                weight[e + k] = weights[dst[e + k]]
+        else:
+            for k in range(n):
+                weight[e + k] = record[base + k, weight_col]
+        for j in range(dim):
+            c = vec_col + j
+            for k in range(n):
+                vec[e + k, j] = record[base + k, c]
+        for j in range(nc):
+            c = src_cols[j]
+            for k in range(n):
+                cols[j, e + k] = record[base + k, c]
+        for j in range(nb):
+            c = bit_cols[j]
+            for k in range(n):
+                bits[j, e + k] = int(record[base + k, c])
+        e += n
+    indptr[rows.shape[0]] = e
+    return e
+
+
+_COMPILED: dict = {}
+
+
+def join_runs(*args) -> int:
+    """``join_runs_py``, compiled (on first use, or loaded from numba's cache)."""
+    fn = _COMPILED.get("join_runs")
+    if fn is None:
+        from numba import njit
+
+        fn = _COMPILED["join_runs"] = njit(cache=True, nogil=True)(join_runs_py)
+    return fn(*args)
+
+
+__all__ = ["AUTO_EDGES", "HAVE_NUMBA", "use_compiled_join", "join_runs", "join_runs_py"]

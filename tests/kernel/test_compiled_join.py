@@ -1,0 +1,171 @@
+"""A deferred table batch's compiled join (kernel/compiled_join.py) against
+the numpy join (grouping.TableJoin.add): the same columns bit for bit —
+vectors, ages, weights, senders, export columns (nan, -0.0), validity bits
+(invalid ones, several exports sharing a bit column), each row's first and
+own edge — over batches between which the table's rows widen and new
+exports widen its records. The loop numba compiles runs here as Python
+too, so the test needs no numba."""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import compiled_join
+from proto_ref.kernel.grouping import TableJoin
+from proto_ref.kernel.neighbourhood import NeighbourTable
+from proto_ref.kernel.topology import Topology
+
+N = 40
+
+
+def _receive(table, rng, t, keys, m=300):
+    """``m`` random messages at ``t`` with exports ``keys`` (name -> width):
+    values with nan and -0.0 among them, about a third invalid."""
+    recv = rng.integers(0, N, m)
+    send = rng.integers(0, N, m)
+    ok = recv != send
+    recv, send = recv[ok], send[ok]
+    m = len(recv)
+    payload = {}
+    for key, w in keys.items():
+        block = rng.normal(size=(m, w))
+        if w:
+            block[rng.random((m, w)) < 0.1] = np.nan
+            block[rng.random((m, w)) < 0.1] = -0.0
+        payload[key] = (block, rng.random(m) > 0.3)
+    table.receive(recv, send, t, t - rng.uniform(0, 1, m), t + rng.uniform(3, 6, m),
+                  rng.normal(size=(m, table.dim)), rng.uniform(0.5, 2, m), payload)
+
+
+def _batches(rng):
+    """A table filled in steps (its rows widening, a new
+    export widening its records), each step followed by a few batches:
+    [(table, [rows of each batch], t)], the table copied at each step."""
+    table = NeighbourTable(N, 20, 2, width=3)
+    steps = []
+    keys = {"a": 1, "b": 2, "c": 0}
+    for step, t in enumerate((1.0, 2.0, 3.0, 4.0)):
+        if step == 2:
+            keys["d"] = 8   # a new export: the records widen
+        _receive(table, rng, t, keys, m=40 if step == 0 else 150)
+        batches = [np.sort(rng.choice(N, size, replace=False)) for size in (7, 13, 1)]
+        steps.append((table.width, table.record.shape, batches, t, _snapshot(table)))
+    return steps
+
+
+def _snapshot(table):
+    """The table's arrays as they are now (receipts go on rewriting them)."""
+    copy = NeighbourTable.__new__(NeighbourTable)
+    copy.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+                          for k, v in table.__dict__.items()})
+    copy.keys = dict(table.keys)
+    copy.fields = dict(table.fields)
+    return copy
+
+
+def _join(steps, compiled: bool, medium: bool):
+    """Each step's batches joined into one group's columns (a new join when
+    the table's layout changed), numpy's way or the compiled loop's."""
+    weights = np.random.default_rng(9).uniform(0.5, 2.0, N)
+    out = []
+    join = None
+    for _width, _shape, batches, t, table in steps:
+        shapes = {key: None for key in table.keys}
+        if join is None or not join.fits(table, shapes):
+            if join is not None:
+                out.append(_columns(join))
+            join = TableJoin(table, shapes, medium, 8)   # (small: it grows on the way)
+        for rows in batches:
+            if compiled:
+                m = int(table.count[rows].sum()) + len(rows)
+                span, indptr = join.add_runs(table, rows, m, t, weights)
+            else:
+                topo = Topology.of_runs(rows, *table.hood_of(rows))
+                span, indptr = join.add(table, topo, t, weights)
+            out.append((span, indptr.copy()))
+    out.append(_columns(join))
+    return out
+
+
+def _columns(join):
+    e = join.e
+    cols = [join.vec[:e], join.lag[:e], join.weight[:e], join.dst[:e],
+            join.col_block[:, :e], join.bit_block[:, :e]]
+    for indptr, self_idx, own in join.parts:
+        cols += [indptr, self_idx] + ([] if own is None else [own])
+    return [np.ascontiguousarray(c).copy() for c in cols] + [sorted(join.cols), sorted(join.bits)]
+
+
+def _same(a, b):
+    """Bit for bit, through lists and tuples."""
+    if isinstance(a, (list, tuple)):
+        assert type(a) is type(b) and len(a) == len(b)
+        for x, y in zip(a, b):
+            _same(x, y)
+    elif isinstance(a, np.ndarray):
+        assert a.shape == b.shape and a.dtype == b.dtype
+        assert np.array_equal(np.ascontiguousarray(a).view(np.uint8),
+                              np.ascontiguousarray(b).view(np.uint8))
+    else:
+        assert a == b
+
+
+def test_the_batches_widen_the_table_and_hold_nan_and_negative_zero():
+    steps = _batches(np.random.default_rng(4))
+    widths = [s[0] for s in steps]
+    shapes = [s[1][1] for s in steps]
+    assert widths[0] < widths[1] < widths[2]     # rows widened between one join's batches
+    assert shapes[0] == shapes[1] < shapes[2]    # and the records, for a new join
+    table = steps[-1][4]
+    c, w, _bc, _bit = table.keys["a"]
+    used = table.entries()
+    a = table.record[used, c]
+    assert np.isnan(a).any() and (np.signbit(a) & (a == 0)).any()
+
+
+@pytest.mark.parametrize("medium", [False, True])
+def test_python_loop_joins_the_numpy_columns(monkeypatch, medium):
+    """The loop numba compiles, run as Python: numpy's columns, bit for bit."""
+    monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
+    steps = _batches(np.random.default_rng(4))
+    _same(_join(steps, True, medium), _join(steps, False, medium))
+
+
+@pytest.mark.skipif(not compiled_join.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("medium", [False, True])
+def test_compiled_loop_joins_the_numpy_columns(medium):
+    steps = _batches(np.random.default_rng(4))
+    _same(_join(steps, True, medium), _join(steps, False, medium))
+
+
+def test_the_kernel_joins_by_the_loop_as_by_numpy(monkeypatch):
+    """A swarmbot run whose deferred batches join by the (Python) loop is the
+    numpy-joined run, round for round; and the loop did run."""
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.sensors import Environment
+
+    def run(loop: bool):
+        calls = [0]
+
+        def py_loop(*args):
+            calls[0] += 1
+            return compiled_join.join_runs_py(*args)
+
+        monkeypatch.setattr(compiled_join, "use_compiled_join", lambda backend, m: loop)
+        monkeypatch.setattr(compiled_join, "join_runs", py_loop)
+        rng = np.random.default_rng(2)
+        pos = rng.uniform(0, 4, (50, 2))
+        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+        k = build_kernel(parse("(tup (distance-to (sense 1)) (sum-hood (nbr-lag)))"),
+                         Medium.from_points(pos, 1.0, weights="mit"), environment=env,
+                         rng=np.random.default_rng(2), platform="swarmbot")
+        tr = k.run(6)
+        assert k.stats["groups"] > 0
+        return [np.asarray(r.value, dtype=float) for r in tr.rounds], calls[0]
+
+    by_loop, calls = run(True)
+    by_numpy, none = run(False)
+    assert calls > 0 and none == 0
+    for a, b in zip(by_loop, by_numpy):
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
