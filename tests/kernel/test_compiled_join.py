@@ -62,9 +62,11 @@ def _snapshot(table):
     return copy
 
 
-def _join(steps, compiled: bool, medium: bool):
+def _join(steps, compiled, medium: bool):
     """Each step's batches joined into one group's columns (a new join when
-    the table's layout changed), numpy's way or the compiled loop's."""
+    the table's layout changed), numpy's way or the compiled loop's
+    (``compiled`` "mixed": by turns, as ``auto`` joins batches of unequal
+    sizes)."""
     weights = np.random.default_rng(9).uniform(0.5, 2.0, N)
     out = []
     join = None
@@ -74,8 +76,8 @@ def _join(steps, compiled: bool, medium: bool):
             if join is not None:
                 out.append(_columns(join))
             join = TableJoin(table, shapes, medium, 8)   # (small: it grows on the way)
-        for rows in batches:
-            if compiled:
+        for i, rows in enumerate(batches):
+            if compiled is True or (compiled == "mixed" and i % 2):
                 m = int(table.count[rows].sum()) + len(rows)
                 span, indptr = join.add_runs(table, rows, m, t, weights)
             else:
@@ -128,6 +130,7 @@ def test_python_loop_joins_the_numpy_columns(monkeypatch, medium):
     monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
     steps = _batches(np.random.default_rng(4))
     _same(_join(steps, True, medium), _join(steps, False, medium))
+    _same(_join(steps, "mixed", medium), _join(steps, False, medium))
 
 
 @pytest.mark.skipif(not compiled_join.HAVE_NUMBA, reason="numba not installed")
