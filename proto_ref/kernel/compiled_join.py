@@ -21,6 +21,8 @@ above ``AUTO_EDGES`` edges under ``auto``, never without numba.
 
 from __future__ import annotations
 
+import math
+
 from .compiled import HAVE_NUMBA
 
 # a batch of fewer edges than this is joined by numpy under ``auto``
@@ -35,11 +37,12 @@ def use_compiled_join(backend, edges: int) -> bool:
     return backend == "numba" or (backend == "auto" and edges >= AUTO_EDGES)
 
 
-def join_runs_py(record, sender, count, self_pos, rows, width, t, e0,
+def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
                  stamp_col, weight_col, vec_col, medium, weights, src_cols, bit_cols,
                  vec, lag, weight, dst, cols, bits, indptr, self_idx):
     """Rows ``rows``' runs of slots (row ``r``: slots ``r * width`` on,
-    ``count[r] + 1`` of them, its own at ``self_pos[r]``) into edges ``e0``
+    ``count[r] + 1`` of them, its own at ``self_pos[r]``; column 0 of a
+    record its timeout, ``soonest[r]`` set to the least) into edges ``e0``
     on, run after run: per edge its slot's ``sender`` (``dst``), the
     record's vector (``vec``, columns ``vec_col`` on), age ``t - stamp``
     (``lag``), weight (the record's, or ``weights`` of the sender when
@@ -72,6 +75,14 @@ def join_runs_py(record, sender, count, self_pos, rows, width, t, e0,
             dst[e + k] = sender[base + k]
         for k in range(n):
             lag[e + k] = t - record[base + k, stamp_col]
+        # the row's expiry bound made exact (``NeighbourTable.bound``): the
+        # least timeout of its run (the own slot's is +inf)
+        lo = math.inf
+        for k in range(n):
+            x = record[base + k, 0]
+            if x < lo:
+                lo = x
+        soonest[r] = lo
         if medium:
             for k in range(n):
                 weight[e + k] = weights[dst[e + k]]

@@ -189,8 +189,9 @@ class TableJoin:
     def add_runs(self, table, rows: np.ndarray, m: int, t: float, weights: np.ndarray) -> tuple:
         """``add`` of batch ``rows`` (``m`` edges: its runs of ``table``'s
         slots, as ``NeighbourTable.hood_of`` lists them) by one compiled
-        loop straight from the table (``compiled_join``): the same columns,
-        no topology, no copy of the records."""
+        loop straight from the table (``compiled_join``): the same columns
+        and expiry bounds (``NeighbourTable.bound``), no topology, no copy
+        of the records."""
         from .compiled_join import join_runs
 
         e0, e1 = self.e, self.e + m
@@ -201,7 +202,8 @@ class TableJoin:
         indptr = np.empty(n + 1, dtype=np.int64)
         self_idx = np.empty(n, dtype=np.int64)
         f = self.fields
-        end = join_runs(table.record, table.sender, table.count, table.self_pos, rows,
+        end = join_runs(table.record, table.sender, table.count, table.self_pos, table.soonest,
+                        rows,
                         table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
                         self.medium, weights, self.src_cols, self.bit_cols, self.vec,
                         self.lag, self.weight, self.dst, self.col_block, self.bit_block,

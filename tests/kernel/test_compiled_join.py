@@ -2,8 +2,8 @@
 the numpy join (grouping.TableJoin.add): the same columns bit for bit —
 vectors, ages, weights, senders, export columns (nan, -0.0), validity bits
 (invalid ones, several exports sharing a bit column), each row's first and
-own edge — over batches between which the table's rows widen and new
-exports widen its records. The loop numba compiles runs here as Python
+own edge, the rows' expiry bounds — over batches between which the
+table's rows widen and new exports widen its records. The loop numba compiles runs here as Python
 too, so the test needs no numba."""
 
 import numpy as np
@@ -71,6 +71,7 @@ def _join(steps, compiled, medium: bool):
     out = []
     join = None
     for _width, _shape, batches, t, table in steps:
+        table = _snapshot(table)   # (each way its own: the joins set its expiry bounds)
         shapes = {key: None for key in table.keys}
         if join is None or not join.fits(table, shapes):
             if join is not None:
@@ -83,7 +84,7 @@ def _join(steps, compiled, medium: bool):
             else:
                 topo = Topology.of_runs(rows, *table.hood_of(rows))
                 span, indptr = join.add(table, topo, t, weights)
-            out.append((span, indptr.copy()))
+            out.append((span, indptr.copy(), table.soonest.copy()))
     out.append(_columns(join))
     return out
 
