@@ -241,7 +241,6 @@ class TableJoin:
         np.concatenate([p[0] for p in self.parts], out=indptr[:-1])
         indptr[-1] = e
         self_idx = np.concatenate([p[1] for p in self.parts])
-        src = np.repeat(np.arange(len(self_idx)), np.diff(indptr))
         is_self = np.zeros(e, dtype=bool)
         is_self[self_idx] = True
         vec, lag, weight = self.vec[:e], self.lag[:e], self.weight[:e]
@@ -249,7 +248,8 @@ class TableJoin:
         lag[self_idx] = 0.0
         if not self.medium:
             weight[self_idx] = np.concatenate([p[2] for p in self.parts])
-        hood = KernelHood(n=len(self_idx), indptr=indptr, src=src, dst=self.dst[:e], vec=vec,
+        # (``src`` derived when first asked: KernelHood)
+        hood = KernelHood(n=len(self_idx), indptr=indptr, src=None, dst=self.dst[:e], vec=vec,
                           lag=lag, weight=weight, is_self=is_self)
         hood.self_idx = self_idx
         hood._memo = [None, None]

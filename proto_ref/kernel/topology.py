@@ -54,10 +54,29 @@ class KernelHood(Neighbourhood):
     """A Neighbourhood whose ranges are computed once per vector array, and
     which carries where its self edges are (``self_idx``, ascending, one per
     observer, as ``flatnonzero(is_self)``) when the kernel knows, so an
-    evaluator need not search ``is_self`` for them (None: not given)."""
+    evaluator need not search ``is_self`` for them (None: not given).
+
+    ``src`` may be given as None: it is then derived from ``indptr`` when
+    first asked for (a table group's hood is new every step, and a compiled
+    evaluator reads the observers' values at their rows, not by edge)."""
 
     _memo: list = None
     self_idx: np.ndarray = None
+    _src: np.ndarray = None
+
+    @property
+    def src(self) -> np.ndarray:
+        if self._src is None:
+            self._src = np.repeat(np.arange(len(self.indptr) - 1), np.diff(self.indptr))
+        return self._src
+
+    @src.setter
+    def src(self, value) -> None:
+        self._src = value
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.dst.shape[0])
 
     @property
     def range(self) -> np.ndarray:

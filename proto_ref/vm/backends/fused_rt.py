@@ -33,11 +33,19 @@ class HoodInfo:
         self._is_self, self._indptr = is_self, indptr
         self.n_edges = is_self.shape[0]
         given = getattr(hood, "self_idx", None)
-        self.self_idx = given if _self_edges_are(given, is_self) else np.flatnonzero(is_self)
-        self.self_src = np.asarray(hood.src)[self.self_idx]
+        n = self.n
+        if _self_edges_are(given, is_self):
+            self.self_idx = given
+            if _one_per_row(given, indptr, n):
+                # (the rows told by indptr: the edges' observers not read)
+                self.self_src = np.arange(n)
+            else:
+                self.self_src = np.asarray(hood.src)[given]
+        else:
+            self.self_idx = np.flatnonzero(is_self)
+            self.self_src = np.asarray(hood.src)[self.self_idx]
         # one self edge per row, in row order (every kernel hood): the self
         # edges of a field read a local as it is, no gather
-        n = self.n
         ss = self.self_src
         self.self_in_order = bool(ss.shape[0] == n and (
             n == 0 or (ss[0] == 0 and ss[-1] == n - 1 and (n < 3 or (ss[1:] > ss[:-1]).all()))))
@@ -69,6 +77,8 @@ class HoodInfo:
 
     @cached_property
     def has_other(self):
+        if self.self_in_order:    # (one self edge a row)
+            return self.deg > 1
         selfs = np.bincount(self.self_src, minlength=self.n) if self.self_idx.size else 0
         return (self.deg - selfs) > 0
 
@@ -105,6 +115,14 @@ def _self_edges_are(idx, is_self) -> bool:
         return True
     return bool(idx[0] >= 0 and idx[-1] < is_self.shape[0] and (k < 2 or (idx[1:] > idx[:-1]).all())
                 and is_self[idx].all())
+
+
+def _one_per_row(idx, indptr, n: int) -> bool:
+    """Whether self edges ``idx`` (ascending, as ``_self_edges_are`` vouches)
+    are one in each of the ``n`` rows' runs of ``indptr``, row by row."""
+    if idx.shape[0] != n or indptr.shape[0] != n + 1:
+        return False
+    return bool(n == 0 or ((indptr[:-1] <= idx).all() and (idx < indptr[1:]).all()))
 
 
 # what the fused machine's memos may hold: about 2^25 edges' (or rows')

@@ -437,6 +437,13 @@ class _JitEmitter(F._Emitter):
             v.lifted, v.ulifted = saved[id(v)]
 
 
+    def n_measure(self, node) -> None:
+        if node.info["p"].name != "nbr-range":
+            return super().n_measure(node)
+        o = node.out.name
+        self.line(f"{o} = rt_range(M, hood)")
+        self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
+
     def _board_nbr(self, node) -> None:
         o, slot, v = node.out.name, node.info["slot"], node.args[0].name
         first = node.info.get("again")
@@ -518,6 +525,51 @@ class _Board:
         self.column, self.valid, self.index, self.own = column, valid, index, own
 
 
+# Each edge's range from its (x, y) vector in one pass (numpy's ``norms``
+# makes four over the edges). The same roundings in the same order, so the
+# same bits for every number (no fused multiply-add without ``fastmath``);
+# which nan payload an addition of two nans keeps is the compiler's choice,
+# so a vector array with a nan range is left to numpy (the count returned).
+_RANGE_SOURCE = _PRELUDE + '''
+_V2 = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(types.int64(_V2, _OUT), error_model="numpy", cache=True, nogil=True)
+def _kernel(vec, out):
+    nans = 0
+    for i in range(vec.shape[0]):
+        x = vec[i, 0]
+        y = vec[i, 1]
+        r = np.sqrt(x * x + y * y)
+        out[i] = r
+        if r != r:
+            nans += 1
+    return nans
+'''
+
+
+def hood_range(m, hood):
+    """``(nbr-range)``: the hood's ranges, compiled where its vectors are a
+    C-contiguous (E, 2) float64 array and the kernels run; kept with the
+    hood's vectors where it keeps them (``KernelHood``: a later nbr-range
+    of the round, or of a later round on the same vectors, reads them)."""
+    from ...language.prim_impl.hood import nbr_range
+
+    vec = hood.vec
+    memo = getattr(hood, "_memo", None)
+    if memo is not None and memo[0] is vec:
+        return memo[1]
+    if not (m.use_jit and type(vec) is np.ndarray and vec.dtype == rt._F64 and vec.ndim == 2
+            and vec.shape[1] == 2 and vec.flags.c_contiguous):
+        return nbr_range(hood)
+    out = np.empty(vec.shape[0])
+    if load_kernel(_RANGE_SOURCE)(vec, out):
+        return nbr_range(hood)
+    if memo is not None:
+        memo[:] = [vec, out]
+    return out
+
+
 def _plain_col(v, n=None, dtype=rt._F64) -> bool:
     return (type(v) is np.ndarray and v.dtype == dtype and v.ndim == 1
             and v.flags.c_contiguous and (n is None or v.shape[0] == n))
@@ -594,7 +646,7 @@ class JitMachine(F.FusedMachine):
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
-                                        rt_gathered=gathered)
+                                        rt_gathered=gathered, rt_range=hood_range)
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)
