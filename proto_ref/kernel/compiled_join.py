@@ -39,7 +39,7 @@ def use_compiled_join(backend, edges: int) -> bool:
 
 def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
                  stamp_col, weight_col, vec_col, medium, weights, src_cols, bit_cols,
-                 vec, lag, weight, dst, cols, bits, indptr, self_idx):
+                 vec, lag, weight, dst, cols, bits, indptr, self_idx, own):
     """Rows ``rows``' runs of slots (row ``r``: slots ``r * width`` on,
     ``count[r] + 1`` of them, its own at ``self_pos[r]``; column 0 of a
     record its timeout, ``soonest[r]`` set to the least) into edges ``e0``
@@ -49,9 +49,9 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
     ``medium``), export columns ``src_cols`` (rows of ``cols``) and bit
     columns ``bit_cols`` as integers (rows of ``bits``); ``indptr[i]`` the
     first edge of row ``i`` and ``self_idx[i]`` its own (both counted from
-    edge 0, ``indptr`` one longer). Returns the edge after the last, or -1
-    (nothing written) if the runs would not fit the columns.
-    Plain Python, compiled by ``join_runs``."""
+    edge 0, ``indptr`` one longer), ``own[i]`` its ``weights``. Returns
+    the edge after the last, or -1 (nothing written) if the runs would not
+    fit the columns. Plain Python, compiled by ``join_runs``."""
     dim = vec.shape[1]
     nc = src_cols.shape[0]
     nb = bit_cols.shape[0]
@@ -67,6 +67,7 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
         n = count[r] + 1
         indptr[i] = e
         self_idx[i] = e + self_pos[r]
+        own[i] = weights[r]
         # column by column along the run (its slots are adjacent records):
         # short loops of independent loads, the run's lines in the cache
         # after the first (one loop over the slots writing every column is

@@ -201,16 +201,17 @@ class TableJoin:
         n = len(rows)
         indptr = np.empty(n + 1, dtype=np.int64)
         self_idx = np.empty(n, dtype=np.int64)
+        own = np.empty(n)
         f = self.fields
         end = join_runs(table.record, table.sender, table.count, table.self_pos, table.soonest,
                         rows,
                         table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
                         self.medium, weights, self.src_cols, self.bit_cols, self.vec,
                         self.lag, self.weight, self.dst, self.col_block, self.bit_block,
-                        indptr, self_idx)
+                        indptr, self_idx, own)
         if end != e1:   # (the kernel counted them on this table, at this instant)
             raise RuntimeError(f"a table batch's runs are not the {m} edges counted")
-        self.parts.append((indptr[:-1], self_idx, None if self.medium else weights[rows]))
+        self.parts.append((indptr[:-1], self_idx, None if self.medium else own))
         self.e = e1
         return (e0, e1), indptr - e0
 
