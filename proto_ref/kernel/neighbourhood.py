@@ -36,6 +36,11 @@ ROW_SCAN = 1 << 16
 GEOMETRY_BLOCK = 1 << 16
 # messages whose vectors are computed at once (``Localiser.vectors``)
 VECTOR_BLOCK = 1 << 14
+# known neighbours' messages stored at once (``NeighbourTable._store_known``):
+# a block's record rows (64 bytes each) stay in a core's cache from their
+# take through their vectors to their scatter, and the next block reuses
+# the memory (measured in a run: 4096 ~6 % under 16384)
+STORE_BLOCK = 1 << 12
 
 
 class NeighbourTable:
@@ -369,14 +374,17 @@ class NeighbourTable:
         early = np.take(self.soonest, receiver) > exp
         if early.any():
             np.minimum.at(self.soonest, receiver[early], exp[early])
-        if known is None:
-            rec = _take_rows(rows, via)
-            localiser.vectors(plan, rec[:, self.fields["vec"]])
-            _rows(self.record)[slot] = _rows(rec)
-            return
-        rec = _take_rows(rows, np.take(via, known))
-        localiser.vectors(plan, rec[:, self.fields["vec"]], known)
-        _rows(self.record)[np.take(slot, known)] = _rows(rec)
+        if known is not None:
+            via, slot, plan = np.take(via, known), np.take(slot, known), localiser.select(plan, known)
+        src, dest = _rows(rows), _rows(self.record)
+        vec = self.fields["vec"]
+        m = len(via)
+        for lo in range(0, m, STORE_BLOCK):
+            hi = min(m, lo + STORE_BLOCK)
+            rec = np.take(src, via[lo:hi])
+            localiser.vectors_of(plan, lo, hi,
+                                 rec.view(np.float64).reshape(hi - lo, rows.shape[1])[:, vec])
+            dest[slot[lo:hi]] = rec
 
     def _store_measured(self, slot, via, rows, receiver, plan) -> None:
         """Known neighbours' messages (slots ``slot``, sender rows ``rows``
@@ -704,19 +712,30 @@ class Localiser:
         (an (m, 2) array, or new) and returned. A block of messages at a
         time (products and sums round the same whatever the block), so a
         large instant's temporaries stay in a core's cache."""
-        geometry, ids, z, c, s, floor = plan
         if sub is not None:
-            ids, z = ids[sub], z[sub]
-            c, s = (None, None) if c is None else (c[sub], s[sub])
-        m = len(ids)
+            plan = self.select(plan, sub)
+        m = len(plan[1])
         if out is None:
             out = np.empty((m, 2))
         for lo in range(0, m, VECTOR_BLOCK):
             hi = min(m, lo + VECTOR_BLOCK)
-            self._vectors_block(geometry, ids[lo:hi], z[lo:hi],
-                                None if c is None else c[lo:hi],
-                                None if s is None else s[lo:hi], floor, out[lo:hi])
+            self.vectors_of(plan, lo, hi, out[lo:hi])
         return out
+
+    @staticmethod
+    def select(plan, sub):
+        """The ``link_draws`` of messages ``sub`` only (new arrays: the
+        plan's own draws are left as they are)."""
+        geometry, ids, z, c, s, floor = plan
+        return (geometry, ids[sub], z[sub], None if c is None else c[sub],
+                None if s is None else s[sub], floor)
+
+    def vectors_of(self, plan, lo: int, hi: int, out) -> None:
+        """The vectors of messages ``lo`` to ``hi`` of ``plan`` (their draws
+        used up), written in ``out`` (a (hi - lo, 2) array)."""
+        geometry, ids, z, c, s, floor = plan
+        self._vectors_block(geometry, ids[lo:hi], z[lo:hi], None if c is None else c[lo:hi],
+                            None if s is None else s[lo:hi], floor, out)
 
     @staticmethod
     def _vectors_block(geometry, ids, z, c, s, floor, out) -> None:

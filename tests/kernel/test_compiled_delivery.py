@@ -294,3 +294,16 @@ def test_compiled_draws_are_numpys():
     ang += 0.0
     _same([z, c, s], [want, np.cos(ang), np.sin(ang)])
     assert last == a.random()
+
+
+@pytest.mark.parametrize("bearing,capacity", [(2.0, 32), (0.0, 3)])
+def test_numpy_store_is_the_same_by_blocks(monkeypatch, bearing, capacity):
+    """Known neighbours' messages stored a block at a time (blocks of
+    several sizes, one not dividing the instant) leave the table, the
+    bounds and the stream as one block does."""
+    from proto_ref.kernel import neighbourhood
+
+    whole = _run(False, bearing, capacity)
+    for block in (1, 7, 64):
+        monkeypatch.setattr(neighbourhood, "STORE_BLOCK", block)
+        _same(_run(False, bearing, capacity), whole)
