@@ -415,12 +415,16 @@ class Kernel:
 
         table = self.table
         self._table_due(t)
-        # (the batch's edges: its rows' entries and own slots)
-        m = int(np.take(table.count, rows).sum()) + len(rows)
-        if use_compiled_join(self._backend(), m):
-            topo = None   # the runs read straight from the table (``TableJoin.add_runs``)
+        topo = None   # (None: the runs read straight from the table, ``TableJoin.add_runs``)
+        backend = self._backend()
+        if compiled.may_compile(backend):
+            # (the batch's edges: its rows' entries and own slots)
+            m = int(np.take(table.count, rows).sum()) + len(rows)
+            if not use_compiled_join(backend, m):
+                topo = self._table_topo(rows, t, due=False)
         else:
             topo = self._table_topo(rows, t, due=False)
+            m = topo.n_edges
         weights = self.weights_now()
         g = self.group
         if g.edges + m > BLOCK_EDGES:

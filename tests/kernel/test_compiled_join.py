@@ -9,7 +9,7 @@ too, so the test needs no numba."""
 import numpy as np
 import pytest
 
-from proto_ref.kernel import compiled_join
+from proto_ref.kernel import compiled, compiled_join
 from proto_ref.kernel.grouping import TableJoin
 from proto_ref.kernel.neighbourhood import NeighbourTable
 from proto_ref.kernel.topology import Topology
@@ -156,6 +156,8 @@ def test_the_kernel_joins_by_the_loop_as_by_numpy(monkeypatch):
             calls[0] += 1
             return compiled_join.join_runs_py(*args)
 
+        # (as if numba were there and chosen: the loop runs as Python)
+        monkeypatch.setattr(compiled, "may_compile", lambda backend: loop)
         monkeypatch.setattr(compiled_join, "use_compiled_join", lambda backend, m: loop)
         monkeypatch.setattr(compiled_join, "join_runs", py_loop)
         rng = np.random.default_rng(2)
