@@ -43,12 +43,23 @@ class Clocks:
     def __init__(self, n: int, clock, rng: np.random.Generator):
         self.spec = clock
         self.rng = rng
-        self.period = np.full(n, float(clock.period))
-        self.rate = np.ones(n)
-        self.phase = np.zeros(n)
-        self.count = np.zeros(n, dtype=np.int64)     # executions done
+        # what ``fire`` reads and writes of a device, side by side in one
+        # 64-byte line (columns of ``_state``): a batch's rows are spread
+        # over the swarm, and between two instants the deliveries push the
+        # clocks out of the caches, so each array of its own cost a cache
+        # miss a row (fire ~5x slower than with the arrays in the caches)
+        state = _aligned((n, STATE_WIDTH))
+        self._state = state
+        self.count = state.view(np.int64)[:, 0]       # executions done
+        self.period = state[:, 1]
+        self.period[:] = float(clock.period)
+        self.rate = state[:, 2]
+        self.rate[:] = 1.0
+        self.phase = state[:, 3]
+        self.send_at = state[:, 4]                    # pending broadcast (true time)
+        self.send_at[:] = np.inf
+        # (contiguous: a blackboard reads every device's, as its values' stamps)
         self.last_fire = np.full(n, np.nan)           # true time of the last execution
-        self.send_at = np.full(n, np.inf)             # pending broadcast (true time)
         self.running = np.zeros(n, dtype=bool)
         self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
         # the snapped next execution and broadcast of every device, kept up to
@@ -433,6 +444,19 @@ class Agenda:
         # (from one instant: the rows are all of it, and all due there)
         self.known = (self.last, self.moves, times[0][0], True) if len(times) == 1 else None
         return self.last
+
+
+# columns of a clocks' state row (count, period, rate, phase, send_at,
+# spare): one 64-byte line
+STATE_WIDTH = 8
+
+
+def _aligned(shape) -> np.ndarray:
+    """A zeroed float64 array whose rows start on 64-byte boundaries."""
+    size = int(np.prod(shape))
+    buf = np.zeros(size + 8)
+    skip = (-buf.ctypes.data % 64) // 8
+    return buf[skip:skip + size].reshape(shape)
 
 
 _least = np.minimum.reduce   # (np.min without its wrapper: a scan per instant)
