@@ -795,7 +795,8 @@ class Kernel:
         return changed | never
 
     def _deliver(self, tx: np.ndarray, t: float, packets: np.ndarray, script_pkt=None) -> None:
-        if script_pkt is None and self._deliver_compiled(tx, t, packets):
+        if script_pkt is None and (self._deliver_compiled(tx, t, packets)
+                                   or self._deliver_static(tx, t, packets)):
             return
         q, j, d, link = self.graph.links(self.positions, self.alive, tx, self._links_version(),
                                          ids=True)
@@ -813,6 +814,11 @@ class Kernel:
             q, j = q[heard], j[heard]
             if link is not None:
                 link = (link[0], link[1][heard], link[2])
+        self._receive(tx, t, q, j, link)
+
+    def _receive(self, tx: np.ndarray, t: float, q: np.ndarray, j: np.ndarray, link) -> None:
+        """The heard messages (sender row ``q``, receiver ``j``, link ids
+        ``link`` or None) stored in the neighbour tables."""
         s = tx[q]
         loc = self.localiser
         pos = self.positions
@@ -838,13 +844,68 @@ class Kernel:
         self.stats["receipts"] += n_stored
         self.stats["dropped_capacity"] += len(stored) - n_stored
 
+    def _deliver_static(self, tx: np.ndarray, t: float, packets: np.ndarray) -> bool:
+        """``_deliver`` of an instant on a static ranging swarm (where the
+        compiled loops would apply) by numpy: the candidate links' arrivals
+        drawn, then the heard ones' link ids; when every one's slot is known
+        (the common case) their receivers are their slots' rows and they are
+        stored at once (``NeighbourTable._store_known``, as ``receive``
+        stores them), else they are received as ``_deliver`` receives them.
+        The same draws in the same order. False (nothing done, nothing
+        drawn) where it does not apply."""
+        version = self._links_version()
+        comm = self.platform.comm
+        loc = self.localiser
+        if version is None or comm.model == "probabilistic" or not loc.by_geometry(self.dim):
+            return False
+        graph = self.graph
+        token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
+        lo = np.take(indptr, tx)
+        lens = np.take(indptr, tx + 1)
+        lens -= lo
+        ends = np.cumsum(lens)
+        q = np.repeat(np.arange(len(tx)), lens)
+        ok = deliver(graph, comm, tx, q, None, packets, self.rng)
+        heard = np.flatnonzero(ok)
+        q = np.take(q, heard)
+        # each heard message's link: its sender's first link id, on by its
+        # place among the candidates (as ``CommGraph.links`` numbers them)
+        lo -= ends - lens
+        sel = np.take(lo, q)
+        sel += heard
+        m = len(q)
+        if m == 0:
+            return True
+        table = self.table
+        size = len(j_all)
+        slot = np.take(table._link_cache((token, None, size)), sel)
+        if slot.min() < 0:   # a new neighbour (or one not seen on this graph)
+            self._receive(tx, t, q, np.take(j_all, sel), (token, sel, size))
+            return True
+
+        def all_true():
+            return self._link_vectors(token)
+
+        expires, payload = self._sent(tx, t)
+        rows = table._records(expires, self.outbox_stamp[tx], self.est_weight[tx], payload, None)
+        plan = loc.link_draws(m, (token, sel, all_true))
+        # (a known neighbour's slot is in its receiver's row of the table)
+        table._store_known(slot, q, rows, slot // table.width, plan, loc, None)
+        self.stats["receipts"] += m
+        return True
+
     def _sent(self, tx: np.ndarray, t: float):
         """(expiry, payload) of what senders ``tx`` send at ``t``, over them."""
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it (per
         # sender, then to its messages).
-        gap = 2 * (self.backoff.interval(tx) + 1) * self.clocks.period[tx]
-        expires = t + np.maximum(self.platform.neighbours.timeout, gap)
+        period = self.clocks.period[tx]
+        if self.backoff.enabled:
+            gap = 2 * (self.backoff.interval(tx) + 1) * period
+        else:   # (R = 1: four periods, the same product)
+            gap = period * 4
+        expires = np.maximum(self.platform.neighbours.timeout, gap)
+        expires += t
         outbox = self.outbox
         payload = {key: (_rows_of(outbox.blocks[key], tx), outbox.valid[key][tx])
                    for key in outbox.keys()}

@@ -307,3 +307,31 @@ def test_numpy_store_is_the_same_by_blocks(monkeypatch, bearing, capacity):
     for block in (1, 7, 64):
         monkeypatch.setattr(neighbourhood, "STORE_BLOCK", block)
         _same(_run(False, bearing, capacity), whole)
+
+
+@pytest.mark.parametrize("faults,platform", [(False, None), (True, None), (False, "tx")])
+def test_swarmbot_run_is_the_same_by_the_numpy_static_path(monkeypatch, faults, platform):
+    """The numpy path of a static ranging swarm (``Kernel._deliver_static``:
+    the heard links' slots looked up first, all-known instants stored at
+    once) against the general one it stands for: the same run, bit for
+    bit; it stored instants itself and handed some (new neighbours) on."""
+    from proto_ref.kernel import kernel as K
+
+    real = K.Kernel._deliver_static
+    monkeypatch.setattr(K.Kernel, "_deliver_static", lambda self, *args: False)
+    general = _swarm("fused", faults=faults, platform=platform)
+    calls = {"static": 0, "handed": 0}
+    receive = K.Kernel._receive
+
+    def static(self, *args):
+        calls["static"] += 1
+        return real(self, *args)
+
+    def handed_on(self, *args):
+        calls["handed"] += 1
+        return receive(self, *args)
+
+    monkeypatch.setattr(K.Kernel, "_deliver_static", static)
+    monkeypatch.setattr(K.Kernel, "_receive", handed_on)
+    _same_runs(general, _swarm("fused", faults=faults, platform=platform))
+    assert calls["static"] > calls["handed"] > 0
