@@ -320,11 +320,43 @@ class TableJoin:
                 return True
             return bool(np.array_equal(present(key), present(other)))
 
+        def rows(key):
+            """As ``Kernel._reader``'s: a scalar export's column lent as it is,
+            ``(column, valid, index)`` with edge e reading ``column[index[e]]``;
+            here the column is already in edge order, so the index is the
+            identity (a compiled kernel then reads the group's column itself:
+            no copy, and a second nbr of the same value reads its own column
+            instead of comparing the two). An empty export has no column,
+            ``(None, valid, index)``; a tuple none at all (None)."""
+            if key not in keys:
+                return None
+            shape = shapes.get(key)
+            if shape is not None and shape != ():
+                return None
+            valid = _lent(e, True) if every_key[key] else present(key)
+            column = None if shape == () else cols[(key, 0)]
+            return column, valid, _lent(e, False)
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
         received.every = every
-        received.rows = lambda key: None
+        received.rows = rows
         return received
+
+
+# read-only arrays lent by the table readers, each size a view of the largest
+# made yet: every edge valid (True), and the identity index (False)
+_LENT: dict = {}
+
+
+def _lent(e: int, ones: bool) -> np.ndarray:
+    base = _LENT.get(ones)
+    if base is None or base.shape[0] < e:
+        size = max(e, 2 * base.shape[0] if base is not None else 0)
+        base = np.ones(size, dtype=bool) if ones else np.arange(size, dtype=np.int64)
+        base.flags.writeable = False
+        _LENT[ones] = base
+    return base[:e]
 
 
 def _zero_rows(a: np.ndarray, rows: np.ndarray) -> None:

@@ -177,6 +177,7 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
     fresh = []
     checked = [0]
     vouched = {True: 0, False: 0}
+    lends = {True: 0, False: 0}     # by whether an empty export's (no column)
     defer = Kernel._defer_table
 
     def defer_table(self, rows, t):
@@ -218,6 +219,14 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
                 every = bool(np.array_equal(want_ok, ~hood.is_self))
                 assert received.every(key) == every, key
                 vouched[every] += 1
+                lent = received.rows(key)
+                if lent is not None:   # (a scalar or empty export: lent in edge order)
+                    column, valid, index = lent
+                    other = ~hood.is_self
+                    np.testing.assert_array_equal(valid[index][other], a[1][other])
+                    if column is not None:
+                        np.testing.assert_array_equal(column[index][other], a[0][other])
+                    lends[column is None] += 1
                 got[key] = a
             for k1 in got:
                 for k2 in got:
@@ -241,3 +250,4 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
     _run("(if (sense 1) (max-hood (nbr (dt))) (sum-hood (nbr-range)))",
          platform, rounds=3)
     assert vouched[True] and vouched[False], vouched
+    assert lends[True] and lends[False], lends

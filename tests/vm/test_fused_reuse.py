@@ -279,6 +279,7 @@ def test_presence_vouched_by_every_is_not_read(monkeypatch, backend):
 
     calls: dict = {}
     inner = TableJoin._reader
+    lend = [False]
 
     def counted(self, idx):
         received = inner(self, idx)
@@ -289,7 +290,7 @@ def test_presence_vouched_by_every_is_not_read(monkeypatch, backend):
                 calls[key] = calls.get(key, 0) + 1
             return got
         held.fresh, held.same, held.every = received.fresh, received.same, received.every
-        held.rows = received.rows
+        held.rows = received.rows if lend[0] else (lambda key: None)
         return held
     monkeypatch.setattr(TableJoin, "_reader", counted)
     run = _runner("(distance-to (sense 1))", make_medium(40, 2), 4, platform="swarmbot")
@@ -300,3 +301,9 @@ def test_presence_vouched_by_every_is_not_read(monkeypatch, backend):
     # (the second is the same, ``received.same``; the others presence places)
     first = min(interp)
     assert len(interp) == 5 and calls == {first: interp[first]}, (interp, calls)
+    # the group's columns lent (``received.rows``): none is copied out at all
+    lend[0] = True
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
+    calls.clear()
+    run(backend)
+    assert calls == {}, calls
