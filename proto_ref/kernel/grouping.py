@@ -197,7 +197,7 @@ class TableJoin:
         e0, e1 = self.e, self.e + m
         if e1 > self.cap:
             self._grow(e1)
-        rows = np.asarray(rows, dtype=np.int64)
+        rows = np.ascontiguousarray(rows, dtype=np.int64)   # (one compiled signature)
         n = len(rows)
         indptr = np.empty(n + 1, dtype=np.int64)
         self_idx = np.empty(n, dtype=np.int64)
