@@ -97,8 +97,10 @@ class TableJoin:
     A segment's slots' records are gathered at its instant (later receipts
     rewrite the slots, insertions and expiries move them) and split at once
     into the group's columns — vectors, ages, weights, validity bits, the
-    exports' columns — while the copy is in the caches. When the group runs,
-    its neighbourhood is those columns as they are: no concatenation of the
+    exports' columns — while the copy is in the caches (under numba, one
+    compiled loop writes them straight from the table: ``add_runs``,
+    compiled_join.py; the same bits). When the group runs, its
+    neighbourhood is those columns as they are: no concatenation of the
     segments' arrays, and every export is decoded once over the group. The
     segments must agree on the table's layout (its columns and exports) and
     on the exports' shapes (``fits``); a segment that does not runs the group
