@@ -13,6 +13,9 @@ instant and the devices due then, so the devices that fire together run
 as one VM batch. With ``tick > 0`` event times are rounded up to the
 scheduler's resolution (as MIT Proto's simulator stepped time), which is
 what lets thousands of free-running devices share batches.
+
+Under numba's backend a batch of free-running clocks fires by one compiled
+loop over its rows (``fire_rows``, the same operations as the numpy path).
 """
 
 from __future__ import annotations
@@ -191,6 +194,9 @@ class Clocks:
         idx = _index(idx)
         m = len(rows)
         same = self._same_count(rows)
+        if (self.compiled and same is None and self._fires is None and not self._uniform
+                and self._all_running and self.spec.tick > 0):
+            return self._fire_compiled(rows, t)
         if same is None:
             count = self.count[idx]
             first = count == 0
@@ -248,6 +254,25 @@ class Clocks:
         self._set_fire(idx, self.snap(nxt), ordered, rows)
         self._set_send(idx, self.snap(send), ordered, rows)
         return dt, first
+
+    def _fire_compiled(self, rows, t: float):
+        """``fire`` of free-running clocks of unequal periods, every one
+        running, with a scheduler tick and no agenda, by one compiled loop
+        over the rows (``fire_rows``): the same values."""
+        idx = np.asarray(rows, dtype=np.int64)
+        m = len(idx)
+        dt = np.empty(m)
+        first = np.empty(m, dtype=bool)
+        below = fire_rows(idx, float(t), self.count, self.period, self.rate, self.phase,
+                          self.last_fire, self.send_at, self._fire_at, self._send_at,
+                          self.limit, float(self.spec.tick), self._unit_rate, dt, first)
+        self.serial += 1
+        self._below = (rows, self.serial, bool(below))
+        return dt, first
+
+    # whether ``fire`` may use the compiled loop (the kernel sets it: under
+    # numba's backend, ``compiled.use_compiled``)
+    compiled = False
 
     # What is known of a recurring batch (synchronous clocks: the whole swarm
     # fires as one array every round) while no clock changed since it fired:
@@ -512,6 +537,58 @@ def _set(current, agenda, idx, t, ordered: bool = False, rows=None) -> None:
         source = _single(current[idx])
     current[idx] = t
     agenda.push(rows, t, ordered, source)
+
+
+def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_at,
+                 send_snap, limit, tick, unit_rate, dt, first) -> bool:
+    """``Clocks.fire`` of devices ``rows`` at ``t`` (free-running clocks of
+    unequal periods, all running, scheduler tick ``tick``, no agenda), row
+    by row: each device's ``first`` and ``dt`` (its clock's interval since
+    its last execution, 0 at its first), its last execution, count,
+    pending broadcast, and its next execution and broadcast snapped to the
+    tick (an execution beyond its limit at none); whether every row is
+    below its limit. The expressions of ``Clocks.fire`` and ``snap``,
+    operation for operation (numba compiles no fused multiply-add unless
+    asked), so the same floats. Plain Python, compiled by ``fire_rows``."""
+    below = True
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        c = count[r]
+        if c == 0:
+            first[i] = True
+            dt[i] = 0.0
+        else:
+            first[i] = False
+            x = t - last_fire[r]
+            if not unit_rate:
+                x = x * rate[r]
+            dt[i] = x
+        last_fire[r] = t
+        p = period[r]
+        s = t + p / 2
+        send_at[r] = s
+        c += 1
+        count[r] = c
+        nxt = phase[r] + c * p
+        if c >= limit[r]:
+            below = False
+            nxt = np.inf
+        fire_at[r] = np.ceil(nxt / tick - 1e-9) * tick
+        send_snap[r] = np.ceil(s / tick - 1e-9) * tick
+    return below
+
+
+_COMPILED: dict = {}
+
+
+def fire_rows(*args) -> bool:
+    """``fire_rows_py``, compiled (on first use, or loaded from numba's cache)."""
+    fn = _COMPILED.get("fire_rows")
+    if fn is None:
+        from numba import njit
+
+        fn = _COMPILED["fire_rows"] = njit(cache=True, nogil=True)(fire_rows_py)
+    return fn(*args)
 
 
 def _index(idx):

@@ -88,6 +88,46 @@ def test_the_agenda_and_the_kept_counts_are_the_scan(monkeypatch, platform, seed
     _same(run(True), run(False))
 
 
+@pytest.mark.parametrize("platform", ["swarmbot", "mica2"])
+@pytest.mark.parametrize("loop", ["python", "numba"])
+def test_the_compiled_fire_is_the_numpy_fire(monkeypatch, platform, loop):
+    """``Clocks.fire`` by the compiled loop (free-running clocks of unequal
+    periods, as under numba's backend) answers, instant by instant, what
+    the numpy path does, with clocks limited (some past their limit),
+    stopped and started in between; the loop ran (as Python where numba is
+    not installed)."""
+    from proto_ref.kernel import compiled
+
+    if loop == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    spec = load_platform(platform).clock
+    n = 40
+    # (limits and split batches first; then stops and starts, after which
+    # not every clock runs and the numpy path answers)
+    rng = np.random.default_rng(3)
+    ops = np.concatenate([rng.choice([0, 0, 0, 3, 4], 150), rng.choice([0, 0, 3, 4, 1, 2], 150)])
+    inner = C.fire_rows_py if loop == "python" else C.fire_rows
+    calls = []
+
+    def counted(*args):
+        calls.append(len(args[0]))
+        return inner(*args)
+
+    def run(comp: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C, "fire_rows", counted)
+            clocks = C.Clocks(n, spec, np.random.default_rng(4))
+            clocks.compiled = comp
+            clocks.start(np.arange(n), 0.0)
+            clocks.set_limit(None, 25)
+            return _drive(clocks, np.random.default_rng(4), len(ops), ops)
+
+    plain = run(False)
+    assert not calls
+    _same(run(True), plain)
+    assert len(calls) > 20
+
+
 def test_a_kept_count_is_dropped_when_a_clock_changes():
     """A synchronous batch's kept count is used while nothing but its own
     firing changed the clocks, and not after a start, a stop or a limit."""
