@@ -249,11 +249,13 @@ class TableJoin:
         vec, lag, weight = self.vec[:e], self.lag[:e], self.weight[:e]
         _zero_rows(vec, self_idx)
         lag[self_idx] = 0.0
-        if not self.medium:
-            weight[self_idx] = np.concatenate([p[2] for p in self.parts])
-        # (``src`` derived when first asked: KernelHood)
+        # (``src`` derived when first asked, the self edges' weights written
+        # when first read: KernelHood)
         hood = KernelHood(n=len(self_idx), indptr=indptr, src=None, dst=self.dst[:e], vec=vec,
                           lag=lag, weight=weight, is_self=is_self)
+        if not self.medium:
+            parts = self.parts
+            hood.weights_at(self_idx, lambda: np.concatenate([p[2] for p in parts]))
         hood.self_idx = self_idx
         hood._memo = [None, None]
         return hood, self._reader(self_idx)
@@ -261,9 +263,10 @@ class TableJoin:
     def _reader(self, self_idx):
         e = self.e
         keys, shapes = self.keys, self.shapes
+        # (the columns' self edges are left as they are: a copy handed out
+        # gets them zeroed while it is in the caches, and a lent column's
+        # are not read, the evaluator's own value standing there)
         cols = {k: c[:e] for k, c in self.cols.items()}
-        for col in cols.values():
-            col[self_idx] = 0.0
         # Each bit column's AND over the edges, the self edges set to all
         # ones first (their records are none of theirs; ``present`` masks
         # them off anyway): a key whose bit survives arrived on every edge,
@@ -299,9 +302,8 @@ class TableJoin:
         def received(key):
             if key not in keys:
                 return None
-            # (copies: the evaluator may write what it is given, and ``same``
-            # compares the columns as read)
-            got = [cols[(key, i)].copy() for i in range(keys[key][1])]
+            # (copies: the evaluator may write what it is given)
+            got = [_zeroed(cols[(key, i)], self_idx) for i in range(keys[key][1])]
             return _build(got, shapes.get(key)), present(key).copy()
 
         def every(key) -> bool:
@@ -315,7 +317,7 @@ class TableJoin:
             if key not in keys or other not in keys or shapes.get(key) != shapes.get(other):
                 return False
             wa, wb = keys[key][1], keys[other][1]
-            if wa != wb or not all(same_bits(cols[(key, i)], cols[(other, i)])
+            if wa != wb or not all(_same_but_self(cols[(key, i)], cols[(other, i)], self_idx)
                                    for i in range(wa)):
                 return False
             if every_key[key] and every_key[other]:
@@ -359,6 +361,23 @@ def _lent(e: int, ones: bool) -> np.ndarray:
         base.flags.writeable = False
         _LENT[ones] = base
     return base[:e]
+
+
+def _zeroed(col: np.ndarray, self_idx: np.ndarray) -> np.ndarray:
+    """A copy of a group's column with its self edges 0 (``received``'s)."""
+    out = col.copy()
+    out[self_idx] = 0.0
+    return out
+
+
+def _same_but_self(a: np.ndarray, b: np.ndarray, self_idx: np.ndarray) -> bool:
+    """Whether two columns hold the same bits with their self edges zeroed
+    (as ``received`` hands them out): compared as they are first (the self
+    edges' records are alike in the common case), then, where they differ,
+    without what their self edges hold."""
+    if same_bits(a, b):
+        return True
+    return same_bits(_zeroed(a, self_idx), _zeroed(b, self_idx))
 
 
 def _zero_rows(a: np.ndarray, rows: np.ndarray) -> None:

@@ -58,7 +58,8 @@ class KernelHood(Neighbourhood):
 
     ``src`` may be given as None: it is then derived from ``indptr`` when
     first asked for (a table group's hood is new every step, and a compiled
-    evaluator reads the observers' values at their rows, not by edge)."""
+    evaluator reads the observers' values at their rows, not by edge); so
+    may the self edges' weights (``weights_at``)."""
 
     _memo: list = None
     self_idx: np.ndarray = None
@@ -73,6 +74,27 @@ class KernelHood(Neighbourhood):
     @src.setter
     def src(self, value) -> None:
         self._src = value
+
+    _weight: np.ndarray = None
+    _weight_fix = None
+
+    @property
+    def weight(self) -> np.ndarray:
+        fix = self._weight_fix
+        if fix is not None:
+            self._weight_fix = None
+            self._weight[fix[0]] = fix[1]()
+        return self._weight
+
+    @weight.setter
+    def weight(self, value) -> None:
+        self._weight, self._weight_fix = value, None
+
+    def weights_at(self, rows: np.ndarray, values) -> None:
+        """The weights of edges ``rows`` are ``values()``, written when the
+        weights are first read (a table group's self edges: most programs
+        never read a weight)."""
+        self._weight_fix = (rows, values)
 
     @property
     def n_edges(self) -> int:

@@ -102,3 +102,16 @@ def test_compiled_ranges_are_numpys_bits_and_kept_with_the_vectors():
         np.testing.assert_array_equal(hood_range(m, h), norms(v))
     h.vec = vec.copy()
     np.testing.assert_array_equal(hood_range(SimpleNamespace(use_jit=False), h), r)
+
+
+def test_a_kernel_hoods_pending_weights_are_written_when_first_read():
+    h, rows = _hood([2, 3], [0, 1])
+    w = h.weight
+    made = []
+    h.weights_at(np.array([0, 3]), lambda: made.append(1) or np.array([5.0, 7.0]))
+    assert not made and w[0] == 1.0                 # nothing written until read
+    np.testing.assert_array_equal(h.weight, [5.0, 1.0, 1.0, 7.0, 1.0])
+    assert h.weight is w and made == [1]             # written once, in place
+    h.weights_at(np.array([1]), lambda: np.array([9.0]))
+    h.weight = np.zeros(5)                           # replaced: the pending write is void
+    np.testing.assert_array_equal(h.weight, np.zeros(5))
