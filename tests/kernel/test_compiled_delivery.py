@@ -335,3 +335,29 @@ def test_swarmbot_run_is_the_same_by_the_numpy_static_path(monkeypatch, faults, 
     monkeypatch.setattr(K.Kernel, "_receive", handed_on)
     _same_runs(general, _swarm("fused", faults=faults, platform=platform))
     assert calls["static"] > calls["handed"] > 0
+
+
+def test_huge_page_arrays_are_zeroed_aligned_and_their_own():
+    """A large table's arrays on huge pages: zero, 64-byte (here 2 MiB)
+    aligned rows, writable, and each its own memory."""
+    from proto_ref.kernel import neighbourhood
+
+    a = neighbourhood._aligned((70_000, 8))
+    b = neighbourhood._aligned((70_000, 8))
+    assert a.shape == (70_000, 8) and a.dtype == np.float64 and a.flags.c_contiguous
+    assert a.ctypes.data % 64 == 0 and not a.any()
+    a[-1, -1] = 1.0
+    assert b[-1, -1] == 0.0 and not np.shares_memory(a, b)
+
+
+@pytest.mark.parametrize("backend", ["fused", "numba"])
+def test_swarmbot_run_is_the_same_on_huge_pages(monkeypatch, backend):
+    """Every table and geometry array on huge pages (even a small swarm's,
+    through growing and widening rows): the same run, bit for bit."""
+    from proto_ref.kernel import neighbourhood
+
+    if backend == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    plain = _swarm(backend, faults=True)
+    monkeypatch.setattr(neighbourhood, "HUGE_BYTES", 0)
+    _same_runs(plain, _swarm(backend, faults=True))
