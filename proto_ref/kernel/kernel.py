@@ -256,8 +256,9 @@ class Kernel:
         ``progress(done, rounds)`` is called whenever the slowest live
         device completes a round (a progress bar's feed)."""
         self.clocks.set_limit(None, np.maximum(rounds - self.round_base, 1))
-        # (the clocks' compiled loop follows the backend, as delivery's does)
-        self.clocks.compiled = use_compiled(self._backend(), self.n)
+        # (the clocks' and the expiry's compiled loops follow the backend, as
+        # delivery's do)
+        self.clocks.compiled = self.table.compiled = use_compiled(self._backend(), self.n)
         self.rounds = rounds
         self._done = None
         shown = -1

@@ -525,9 +525,15 @@ class NeighbourTable:
         self.count[rows] -= removed
         self._touch(rows)
 
+    # whether ``expire`` may use the compiled loops (the kernel sets it:
+    # under numba's backend, ``compiled.use_compiled``)
+    compiled = False
+
     def expire(self, t: float, rows=None) -> int:
         """Drop entries not heard within their timeout (of ``rows``' tables, or
         all): only the rows whose bound says they may have some are read."""
+        if self.compiled and rows is None:
+            return self._expire_compiled(float(t))
         due = np.flatnonzero(self.soonest < t)
         if rows is not None:
             mine = np.zeros(self.n, dtype=bool)
@@ -550,6 +556,23 @@ class NeighbourTable:
             exp[late] = np.inf
         self.soonest[due] = np.minimum.reduceat(exp, indptr[:-1])
         return len(late)
+
+    def _expire_compiled(self, t: float) -> int:
+        """``expire`` of every table by the compiled loops (``expiry_due``,
+        ``expiry_read``): the due rows found and their slots read in two
+        calls instead of a dozen numpy passes; the same entries dropped and
+        the same bounds (the removal itself by ``remove``)."""
+        from .compiled_expiry import expiry_due, expiry_read
+
+        due = np.empty(self.n, dtype=np.int64)
+        k, total = expiry_due(self.soonest, self.count, t, due)
+        if not k:
+            return 0
+        late = np.empty(total, dtype=np.int64)
+        n_late = expiry_read(due[:k], self.count, self.record, self.width, t, self.soonest, late)
+        if n_late:
+            self.remove(late[:n_late])
+        return int(n_late)
 
     def bound(self, rows: np.ndarray, indptr: np.ndarray, expires: np.ndarray) -> None:
         """Rows ``rows``' expiry bounds made exact: ``expires`` holds the bits

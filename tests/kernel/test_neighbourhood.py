@@ -258,7 +258,57 @@ def test_a_bound_from_records_is_their_exact_minimum():
         assert np.array_equal(table.soonest.view(np.int64), np.array(want).view(np.int64))
 
 
-def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch):
+def _random_table(seed, n=30, capacity=6):
+    """A table after a seeded run of receives at increasing times (known
+    neighbours refreshed, new ones admitted up to the capacity)."""
+    rng = np.random.default_rng(seed)
+    table = NeighbourTable(n, capacity, 2, width=1)
+    for step in range(12):
+        t = 0.5 * step
+        m = int(rng.integers(5, 60))
+        r, s = rng.integers(0, n, m), rng.integers(0, n, m)
+        keep = r != s
+        pairs = np.unique(np.stack([r[keep], s[keep]], 1), axis=0)
+        r, s = pairs[:, 0], pairs[:, 1]
+        k = len(r)
+        table.receive(r, s, t, np.full(k, t), t + rng.uniform(0.5, 3.0, k), np.zeros((k, 2)),
+                      np.ones(k), {"x": (rng.normal(size=(k, 1)), np.ones(k, bool))})
+    return table
+
+
+def _state(table):
+    return (table.record.copy(), table.sender.copy(), table.count.copy(), table.soonest.copy(),
+            table.self_pos.copy())
+
+
+@pytest.mark.parametrize("loop", ["python", "numba"])
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_expiry_is_the_numpy_expiry(monkeypatch, loop, seed):
+    """Expiries at rising times by the compiled loops (as Python, and
+    compiled where numba is installed) leave the tables bit for bit as
+    numpy's expiry does: the same entries dropped, the same bounds."""
+    from proto_ref.kernel import compiled, compiled_expiry as E
+
+    if loop == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if loop == "python":
+        monkeypatch.setattr(E, "expiry_due", E.expiry_due_py)
+        monkeypatch.setattr(E, "expiry_read", E.expiry_read_py)
+    plain, looped = _random_table(seed), _random_table(seed)
+    looped.compiled = True
+    dropped = 0
+    for t in (4.0, 5.2, 5.9, 6.6, 7.5, 9.0):
+        got, want = looped.expire(t), plain.expire(t)
+        assert got == want
+        dropped += got
+        for a, b in zip(_state(looped), _state(plain)):
+            assert np.array_equal(a.view(np.int64) if a.dtype == float else a,
+                                  b.view(np.int64) if b.dtype == float else b)
+    assert dropped > 0
+
+
+@pytest.mark.parametrize("loop", ["numpy", "python"])
+def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch, loop):
     """A SwarmBot run (loss, so entries time out; faults, so rows change):
     before every expiry each row's bound is at most its soonest timeout,
     and the expiry removes exactly the entries a scan of every slot finds
@@ -291,6 +341,13 @@ def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch):
         return got
 
     monkeypatch.setattr(NeighbourTable, "expire", checked)
+    if loop == "python":   # the compiled expiry's loops, as Python, on every table
+        from proto_ref.kernel import compiled_expiry as E
+
+        monkeypatch.setattr(E, "expiry_due", E.expiry_due_py)
+        monkeypatch.setattr(E, "expiry_read", E.expiry_read_py)
+        monkeypatch.setattr(NeighbourTable, "compiled",
+                            property(lambda self: True, lambda self, v: None))
     pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
     events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
