@@ -326,20 +326,20 @@ class TableJoin:
 
         def rows(key):
             """As ``Kernel._reader``'s: a scalar export's column lent as it is,
-            ``(column, valid, index)`` with edge e reading ``column[index[e]]``;
-            here the column is already in edge order, so the index is the
-            identity (a compiled kernel then reads the group's column itself:
-            no copy, and a second nbr of the same value reads its own column
-            instead of comparing the two). An empty export has no column,
-            ``(None, valid, index)``; a tuple none at all (None)."""
+            ``(column, valid, None)``: here the column and its validity are
+            over the edges already, so there is no index (a compiled kernel
+            then reads the group's column itself: no copy, and a second nbr
+            of the same value reads its own column instead of comparing the
+            two). An empty export has no column, ``(None, valid, None)``; a
+            tuple none at all (None)."""
             if key not in keys:
                 return None
             shape = shapes.get(key)
             if shape is not None and shape != ():
                 return None
-            valid = _lent(e, True) if every_key[key] else present(key)
+            valid = _all_valid(e) if every_key[key] else present(key)
             column = None if shape == () else cols[(key, 0)]
-            return column, valid, _lent(e, False)
+            return column, valid, None
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
@@ -348,18 +348,17 @@ class TableJoin:
         return received
 
 
-# read-only arrays lent by the table readers, each size a view of the largest
-# made yet: every edge valid (True), and the identity index (False)
-_LENT: dict = {}
+# every edge valid, lent by the table readers (read-only; each size a view of
+# the largest made yet)
+_ALL_VALID = [np.ones(0, dtype=bool)]
 
 
-def _lent(e: int, ones: bool) -> np.ndarray:
-    base = _LENT.get(ones)
-    if base is None or base.shape[0] < e:
-        size = max(e, 2 * base.shape[0] if base is not None else 0)
-        base = np.ones(size, dtype=bool) if ones else np.arange(size, dtype=np.int64)
+def _all_valid(e: int) -> np.ndarray:
+    base = _ALL_VALID[0]
+    if base.shape[0] < e:
+        base = np.ones(max(e, 2 * base.shape[0]), dtype=bool)
         base.flags.writeable = False
-        _LENT[ones] = base
+        _ALL_VALID[0] = base
     return base[:e]
 
 

@@ -221,11 +221,12 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
                 vouched[every] += 1
                 lent = received.rows(key)
                 if lent is not None:   # (a scalar or empty export: lent in edge order)
-                    column, valid, index = lent
+                    column, valid, index = lent     # (over the edges: no index)
                     other = ~hood.is_self
-                    np.testing.assert_array_equal(valid[index][other], a[1][other])
+                    assert index is None
+                    np.testing.assert_array_equal(valid[other], a[1][other])
                     if column is not None:
-                        np.testing.assert_array_equal(column[index][other], a[0][other])
+                        np.testing.assert_array_equal(column[other], a[0][other])
                     lends[column is None] += 1
                 got[key] = a
             for k1 in got:

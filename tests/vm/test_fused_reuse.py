@@ -307,3 +307,27 @@ def test_presence_vouched_by_every_is_not_read(monkeypatch, backend):
     calls.clear()
     run(backend)
     assert calls == {}, calls
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_lent_table_columns_with_absent_neighbours(monkeypatch, backend):
+    """A table group's columns lent over the edges (``received.rows``, no index)
+    with some neighbours absent (an nbr in a branch not every device takes):
+    min/max-hood with and without the self edge, sums, the interpreter's bits;
+    on numba the kernels read the columns with their validity (variant 2|4|1)."""
+    from proto_ref.vm.backends import jit
+
+    prog = ("(if (< (1st (coord)) 0.5) "
+            "(tup (min-hood (+ (nbr (2nd (coord))) (nbr-range))) (max-hood+ (nbr (mid))) "
+            "(min-hood (nbr (mid))) (sum-hood (nbr (2nd (coord))))) (tup 0 0 0 0))")
+    used = set()
+    call = jit._Lazy.call
+
+    def spy(self, m, fields, valids, locals_):
+        used.update(tuple(self.kernels))
+        return call(self, m, fields, valids, locals_)
+    monkeypatch.setattr(jit._Lazy, "call", spy)
+    run = _runner(prog, make_medium(60, 3), 5, platform="swarmbot")
+    assert_same_runs(lambda: run("interp"), lambda: run(backend))
+    if backend == "numba":
+        assert any(7 in v for v in used), used

@@ -335,8 +335,7 @@ def presence(m, inp, slot):
     rows = getattr(inp.received, "rows", None)
     if rows is not None:
         got = rows(slot)
-        if got is not None and got[0] is None and got[2].shape == (m.n_edges,) \
-                and got[1].all():
+        if got is not None and got[0] is None and _over_edges(m, got) and got[1].all():
             return None
     got = inp.received(slot)
     e = m.n_edges
@@ -364,18 +363,33 @@ def _board_nbr(m, inp, slot, value, bi):
     if got is None:
         return None
     column, valid, index = got
-    if (column is None or index.shape != (m.n_edges,) or column.dtype != _F64
+    if (column is None or not _over_edges(m, got) or column.dtype != _F64
             or column.ndim != 1):
         return None
     m.exports[slot] = (value, m.mask)
     info = m.hood_info
-    vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
+    if index is None:     # (a column over the edges: copied, not gathered)
+        vals = m.buf(bi)
+        np.copyto(vals, column)
+    else:
+        vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
     vals[info.self_idx] = value if info.self_in_order else value[info.self_src]
     if valid.all():
         return vals, None
-    ok = np.take(valid, index)
+    ok = valid.copy() if index is None else np.take(valid, index)
     ok[info.self_idx] = True
     return vals, (None if ok.all() else ok)
+
+
+def _over_edges(m, got) -> bool:
+    """Whether a lent ``(column, valid, index)`` (``received.rows``) reads
+    every edge: an index over them, or (index None) the column and validity
+    themselves over them."""
+    column, valid, index = got
+    e = m.n_edges
+    if index is None:
+        return valid.shape == (e,) and (column is None or column.shape == (e,))
+    return index.shape == (e,)
 
 
 def nbr(m, inp, slot, value, bi=None):

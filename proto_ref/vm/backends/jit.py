@@ -141,7 +141,10 @@ class _Region:
         neighbour is present passes none, and its test is not compiled in)."""
         params, types_ = ["indptr", "is_self"], ["_I", "_B"]
         for j, p in enumerate(present):
-            if p & 2:   # an nbr read from the board: column, index, own values
+            if p & 4:   # an nbr read from a column over the edges, own values
+                params += [f"c{j}", f"o{j}"]
+                types_ += ["_F", "_F"]
+            elif p & 2:   # an nbr read from the board: column, index, own values
                 params += [f"c{j}", f"x{j}", f"o{j}"]
                 types_ += ["_F", "_I", "_F"]
             else:
@@ -183,7 +186,8 @@ class _Region:
         """(statements, value, test) of the per-edge expression at edge ``e``."""
         names = {}
         for j, v in enumerate(self.fields):
-            names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[x{j}[{e}]])" if present[j] & 2
+            at = f"{e}" if present[j] & 4 else f"x{j}[{e}]"
+            names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[{at}])" if present[j] & 2
                             else f"f{j}[{e}]")
         for j, v in enumerate(self.locals):
             names[id(v)] = f"l{j}[i]"
@@ -192,7 +196,9 @@ class _Region:
             args = [names[id(a)] for a in node.args]
             body.append(f"t{tag}{k} = {_expr(node.info['p'].name, args)}")
             names[id(node.out)] = f"t{tag}{k}"
-        tests = [(f"(is_self[{e}] or k{j}[x{j}[{e}]])" if present[j] & 2 else f"k{j}[{e}]")
+        # (a lent validity may say no at the self edge, which is always present)
+        tests = [(f"k{j}[{e}]" if not present[j] & 2 else f"(is_self[{e}] or k{j}[{e}])"
+                  if present[j] & 4 else f"(is_self[{e}] or k{j}[x{j}[{e}]])")
                  for j in range(len(self.fields)) if present[j] & 1]
         if self.plus:
             tests.insert(0, f"not is_self[{e}]")
@@ -346,7 +352,8 @@ def warm(fn, present: tuple, n_locals: int, two: bool = False) -> None:
     indptr[1] = 1
     fields = []
     for p in present:
-        fields += ([np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
+        fields += ([np.zeros(1), np.zeros(1)] if p & 4 else
+                   [np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
                    else [np.zeros(1)])
     fn(indptr, np.ones(1, dtype=bool), *fields,
        *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals,
@@ -409,8 +416,10 @@ class _JitEmitter(F._Emitter):
         if self.compile_now:
             k_obj = self.globals[k]
             on_board = tuple(2 if id(v) in board else 0 for v in region.fields)
+            # (and a table group's columns over the edges, every neighbour present)
+            on_edges = tuple(6 if id(v) in board else 0 for v in region.fields)
             for present in {(False,) * len(region.fields), (True,) * len(region.fields),
-                            on_board}:
+                            on_board, on_edges}:
                 k_obj.variant(present)
         fields = ", ".join(v.name for v in region.fields)
         locs = ", ".join(v.name for v in region.locals)
@@ -479,12 +488,17 @@ class _Lazy:
 
     def call(self, m, fields, valids, locals_):
         """The kernel for these operands: per field, its validity passed or
-        not (1), and whether it is an nbr read from the board (2, ``_Board``)."""
+        not (1), and whether it is an nbr read from the board (2, ``_Board``)
+        or from a column over the edges (2 | 4, a ``_Board`` without index)."""
         present, args, ks = [], [], []
         for f, k in zip(fields, valids):
             if type(f) is _Board:
-                present.append(2 | (f.valid is not None))
-                args += [f.column, f.index, f.own]
+                if f.index is None:
+                    present.append(6 | (f.valid is not None))
+                    args += [f.column, f.own]
+                else:
+                    present.append(2 | (f.valid is not None))
+                    args += [f.column, f.index, f.own]
                 if f.valid is not None:
                     ks.append(f.valid)
             else:
@@ -516,7 +530,8 @@ class _Lazy:
 
 class _Board:
     """``(nbr value)`` not gathered: the neighbours' values stay in the board's
-    column (edge e reads ``column[index[e]]``, the self edge the device's own
+    column (edge e reads ``column[index[e]]``, or ``column[e]`` where the
+    column is over the edges, index None; the self edge the device's own
     ``own``), for a kernel to read where it needs them."""
 
     __slots__ = ("column", "valid", "index", "own")
@@ -585,7 +600,9 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
     if got is not None:
         column, valid, index = got
         if (_plain_col(column) and _plain_col(valid, column.shape[0], np.bool_)
-                and _plain_col(index, m.n_edges, np.int64) and _plain_col(value, m.n)):
+                and (_plain_col(column, m.n_edges) if index is None
+                     else _plain_col(index, m.n_edges, np.int64))
+                and _plain_col(value, m.n)):
             m.exports[slot] = (value, m.mask)
             return _Board(column, None if valid.all() else valid, index, value), None
     if first is not None and type(first) is not _Board:
