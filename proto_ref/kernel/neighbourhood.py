@@ -28,6 +28,7 @@ import mmap
 import numpy as np
 
 from ..runtime import Neighbourhood
+from . import compiled_expiry   # (numba itself is imported only when a loop is first used)
 from .store import flatten, same_bits, unflatten
 
 
@@ -562,14 +563,13 @@ class NeighbourTable:
         ``expiry_read``): the due rows found and their slots read in two
         calls instead of a dozen numpy passes; the same entries dropped and
         the same bounds (the removal itself by ``remove``)."""
-        from .compiled_expiry import expiry_due, expiry_read
-
         due = np.empty(self.n, dtype=np.int64)
-        k, total = expiry_due(self.soonest, self.count, t, due)
+        k, total = compiled_expiry.expiry_due(self.soonest, self.count, t, due)
         if not k:
             return 0
         late = np.empty(total, dtype=np.int64)
-        n_late = expiry_read(due[:k], self.count, self.record, self.width, t, self.soonest, late)
+        n_late = compiled_expiry.expiry_read(due[:k], self.count, self.record, self.width, t,
+                                             self.soonest, late)
         if n_late:
             self.remove(late[:n_late])
         return int(n_late)
