@@ -842,7 +842,8 @@ class Localiser:
             a = self.rng.standard_normal(m)
             a *= theta
             a += 0.0
-            c, s = np.cos(a), np.sin(a)
+            c = np.cos(a)
+            s = np.sin(a, out=a)   # (the angles are not needed after: one array fewer)
         return geometry, ids, z, c, s, self.floor
 
     @property
