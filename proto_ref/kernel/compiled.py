@@ -52,6 +52,27 @@ def may_compile(backend) -> bool:
     return HAVE_NUMBA and backend in ("numba", "auto")
 
 
+_TRIG: list = []
+
+
+def trig_agrees() -> bool:
+    """Whether numpy's float64 cosine and sine are the C library's (what
+    the compiled loops call) on this machine: asked once. A numpy built
+    with its own vectorised trigonometry would round some angles otherwise,
+    and the compiled draws would no longer give the numpy path's bits; the
+    kernel then delivers by numpy."""
+    if not _TRIG:
+        import numpy as np
+
+        # bearing errors (a few degrees), then angles of every size
+        a = np.concatenate([np.random.default_rng(0).standard_normal(4096) * 0.05,
+                            np.linspace(-40.0, 40.0, 4096), [0.0, -0.0, 1e-300]])
+        c, s = np.cos(a), np.sin(a)
+        _TRIG.append(all(c[i] == math.cos(x) and s[i] == math.sin(x)
+                         for i, x in enumerate(a.tolist())))
+    return _TRIG[0]
+
+
 def use_compiled(backend, messages: int) -> bool:
     """Whether an instant of ``messages`` under VM backend ``backend`` (a
     machine's ``backend`` name, None if not known) stores by the loop."""
@@ -309,5 +330,5 @@ def arrivals(*args) -> int:
     return _compiled(arrivals_py)(*args)
 
 
-__all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "store_measured",
+__all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
            "store_measured_py", "store_links", "store_links_py", "arrivals", "arrivals_py"]

@@ -925,6 +925,8 @@ class Kernel:
         backend = self._backend()
         if not compiled.may_compile(backend):   # (a numpy backend: asked once, cheaply)
             return False
+        if not compiled.trig_agrees():   # (the loops' bearing draws would round otherwise)
+            return False
         version = self._links_version()
         comm = self.platform.comm
         loc = self.localiser

@@ -361,3 +361,30 @@ def test_swarmbot_run_is_the_same_on_huge_pages(monkeypatch, backend):
     plain = _swarm(backend, faults=True)
     monkeypatch.setattr(neighbourhood, "HUGE_BYTES", 0)
     _same_runs(plain, _swarm(backend, faults=True))
+
+
+def test_numpy_trigonometry_is_the_c_librarys_here():
+    """The compiled bearing draws call the C library's cosine and sine;
+    the check that numpy's are the same holds on this machine (else the
+    kernel would deliver by numpy, as below) and is asked once."""
+    assert compiled.trig_agrees() is True
+    assert compiled._TRIG == [True]
+
+
+def test_trigonometry_unlike_numpys_keeps_delivery_in_numpy(monkeypatch):
+    """Where numpy's cosine or sine are not the C library's, the compiled
+    delivery is declined before anything is drawn, and the run is the
+    numpy path's."""
+    from proto_ref.kernel import kernel as K
+
+    plain = _swarm("fused", faults=False, platform=None)
+    used = []
+    monkeypatch.setattr(K, "use_compiled", lambda backend, m: True)
+    monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
+    monkeypatch.setattr(compiled, "_TRIG", [False])
+    monkeypatch.setattr(compiled, "store_links", lambda *a: used.append(1))
+    monkeypatch.setattr(compiled, "arrivals", lambda *a: used.append(1))
+    monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
+    declined = _swarm("fused", faults=False, platform=None)
+    assert not used
+    _same_runs(plain, declined)
