@@ -847,6 +847,17 @@ class Kernel:
         self.stats["receipts"] += n_stored
         self.stats["dropped_capacity"] += len(stored) - n_stored
 
+    def _static_links(self):
+        """(token, indptr, link ends) of the swarm's static link graph when an
+        instant's messages are measured on it by geometry (a ranging platform
+        in 2-D, a disc radio, nothing moving); else None."""
+        version = self._links_version()
+        if (version is None or self.platform.comm.model == "probabilistic"
+                or not self.localiser.by_geometry(self.dim)):
+            return None
+        token, indptr, j_all, _d = self.graph.static(self.positions, self.alive, version)
+        return token, indptr, j_all
+
     def _deliver_static(self, tx: np.ndarray, t: float, packets: np.ndarray) -> bool:
         """``_deliver`` of an instant on a static ranging swarm (where the
         compiled loops would apply) by numpy: the candidate links' arrivals
@@ -856,19 +867,17 @@ class Kernel:
         stores them), else they are received as ``_deliver`` receives them.
         The same draws in the same order. False (nothing done, nothing
         drawn) where it does not apply."""
-        version = self._links_version()
-        comm = self.platform.comm
-        loc = self.localiser
-        if version is None or comm.model == "probabilistic" or not loc.by_geometry(self.dim):
+        static = self._static_links()
+        if static is None:
             return False
-        graph = self.graph
-        token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
+        token, indptr, j_all = static
+        comm, loc = self.platform.comm, self.localiser
         lo = np.take(indptr, tx)
         lens = np.take(indptr, tx + 1)
         lens -= lo
         ends = np.cumsum(lens)
         q = np.repeat(np.arange(len(tx)), lens)
-        ok = deliver(graph, comm, tx, q, None, packets, self.rng)
+        ok = deliver(self.graph, comm, tx, q, None, packets, self.rng)
         heard = np.flatnonzero(ok)
         q = np.take(q, heard)
         # each heard message's link: its sender's first link id, on by its
@@ -927,13 +936,11 @@ class Kernel:
             return False
         if not compiled.trig_agrees():   # (the loops' bearing draws would round otherwise)
             return False
-        version = self._links_version()
-        comm = self.platform.comm
-        loc = self.localiser
-        if version is None or comm.model == "probabilistic" or not loc.by_geometry(self.dim):
+        static = self._static_links()
+        if static is None:
             return False
-        graph = self.graph
-        token, indptr, j_all, _d = graph.static(self.positions, self.alive, version)
+        token, indptr, j_all = static
+        comm, loc = self.platform.comm, self.localiser
         n_links = int(np.take(indptr, tx + 1).sum() - np.take(indptr, tx).sum())
         if not use_compiled(backend, n_links):
             return False
