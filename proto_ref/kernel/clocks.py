@@ -85,10 +85,22 @@ class Clocks:
         self._all_running = False
 
     def _set_fire(self, idx, t, ordered: bool = False, rows=None) -> None:
+        self._fire_moves += 1
         _set(self._fire_at, self._fires, idx, t, ordered, rows)
 
     def _set_send(self, idx, t, ordered: bool = False, rows=None) -> None:
+        self._send_moves += 1
         _set(self._send_at, self._sends, idx, t, ordered, rows)
+
+    # writes to the snapped next executions / broadcasts so far, and
+    # (fire moves, send moves, least execution, least broadcast) as the last
+    # scan of ``next_instant`` found them: an instant at which only
+    # broadcasts are due (or only executions) then asks the other array
+    # nothing, while it did not move (a broadcast going out, ``sent``,
+    # never brings an execution forward)
+    _fire_moves = 0
+    _send_moves = 0
+    _least_seen = None
 
     def _refresh(self, idx=None) -> None:
         if idx is None:
@@ -169,18 +181,26 @@ class Clocks:
             return min(self._fires.first(self._fire_at), self._sends.first(self._send_at))
         if not self._fire_at.size:
             return math.inf
-        return float(min(_least(self._fire_at), _least(self._send_at)))
+        f, s = _least(self._fire_at), _least(self._send_at)
+        self._least_seen = (self._fire_moves, self._send_moves, f, s)
+        return float(min(f, s))
 
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
         if self._fires is not None:
             return self._fires.due(t, self._fire_at)
+        seen = self._least_seen
+        if seen is not None and seen[0] == self._fire_moves and seen[2] > t:
+            return _NONE   # (none is due before the least, unmoved since)
         return (self._fire_at <= t).nonzero()[0]   # (flatnonzero's answer, one call)
 
     def due_send(self, t: float) -> np.ndarray:
         """The devices whose broadcast is due at ``t``, ascending."""
         if self._sends is not None:
             return self._sends.due(t, self._send_at)
+        seen = self._least_seen
+        if seen is not None and seen[1] == self._send_moves and seen[3] > t:
+            return _NONE
         return (self._send_at <= t).nonzero()[0]
 
     def fire(self, idx: np.ndarray, t: float):
@@ -267,6 +287,8 @@ class Clocks:
                           self.last_fire, self.send_at, self._fire_at, self._send_at,
                           self.limit, float(self.spec.tick), self._unit_rate, dt, first)
         self.serial += 1
+        self._fire_moves += 1
+        self._send_moves += 1
         self._below = (rows, self.serial, bool(below))
         return dt, first
 
@@ -316,6 +338,7 @@ class Clocks:
     def sent(self, idx: np.ndarray) -> None:
         rows, idx = idx, _index(idx)
         self.send_at[idx] = np.inf
+        self._send_moves += 1
         _set(self._send_at, self._sends, idx, math.inf, rows=rows)   # (due at no instant)
 
 

@@ -239,3 +239,44 @@ def test_final_records_of_a_blocked_batch(monkeypatch):
     counted = _run("ideal", faults=(), record="final", rounds=5)
     assert len(kept[0]) == 1   # the last round, recorded
     same_run(kept, counted)
+
+
+@pytest.mark.parametrize("platform", ["sim", "swarmbot", "mica2"])
+@pytest.mark.parametrize("comp", [False, True])
+def test_the_remembered_least_instants_answer_the_scan(monkeypatch, platform, comp):
+    """Without an agenda, an instant at which the least execution (or
+    broadcast) found by ``next_instant`` lies later answers no row due
+    without a scan, while nothing moved since: the same rows, instant by
+    instant, as a scan of every device, with clocks stopped, started,
+    limited and fired in parts in between; the shortcut was taken."""
+    spec = load_platform(platform).clock
+    n = 40
+    ops = np.random.default_rng(7).choice([0, 0, 0, 1, 2, 3, 4], 300)
+    skipped = []
+
+    def run(remember: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "AGENDA_MIN", 1 << 40)
+            m.setattr(C.Clocks, "AGENDA_MIN_VARIED", 1 << 40)
+            if not remember:
+                m.setattr(C.Clocks, "due_fire", lambda self, t: (self._fire_at <= t).nonzero()[0])
+                m.setattr(C.Clocks, "due_send", lambda self, t: (self._send_at <= t).nonzero()[0])
+            else:
+                for name in ("due_fire", "due_send"):
+                    inner = getattr(C.Clocks, name)
+
+                    def counted(self, t, inner=inner):
+                        got = inner(self, t)
+                        skipped.append(got is C._NONE)
+                        return got
+                    m.setattr(C.Clocks, name, counted)
+            if comp:   # (the compiled fire's Python twin: the same writes)
+                m.setattr(C, "fire_rows", C.fire_rows_py)
+            clocks = C.Clocks(n, spec, np.random.default_rng(5))
+            clocks.compiled = comp
+            clocks.start(np.arange(n - 6), 0.0)
+            clocks.set_limit(None, 30)
+            return _drive(clocks, np.random.default_rng(5), len(ops), ops)
+
+    _same(run(True), run(False))
+    assert sum(skipped) > 20
