@@ -259,6 +259,7 @@ class Kernel:
         # (the clocks' and the expiry's compiled loops follow the backend, as
         # delivery's do)
         self.clocks.compiled = self.table.compiled = use_compiled(self._backend(), self.n)
+        self.outbox.compiled = self.clocks.compiled
         self.rounds = rounds
         self._done = None
         shown = -1

@@ -260,9 +260,23 @@ class SlotStore:
         as ``write(key, rows, *other.read(key, rows))`` would store them."""
         self._copy_key(other, key, rows, spans(rows) if len(rows) else None)
 
+    # whether ``copy_keys`` of scattered rows copies each key by one compiled
+    # loop (``copy_valid_rows``; the kernel sets it under numba's backend)
+    compiled = False
+
     def copy_keys(self, other: "SlotStore", rows: np.ndarray) -> None:
         """``copy_rows`` of every key of ``other`` (the rows' span found once)."""
         sl = spans(rows) if len(rows) else None
+        if self.compiled and sl is None and len(rows) and rows.dtype == np.int64:
+            # (a broadcast's senders, spread over the swarm: per key one loop
+            # instead of a gather, a test, a gather and two scatters)
+            for key in list(other.blocks):
+                shape = other.shapes[key]
+                if key not in self.blocks or self.shapes[key] != shape:
+                    self._fresh(key, shape)
+                copy_valid_rows(rows, self.blocks[key], self.valid[key],
+                                other.blocks[key], other.valid[key])
+            return
         for key in list(other.blocks):
             self._copy_key(other, key, rows, sl)
 
@@ -291,3 +305,30 @@ class SlotStore:
 
     def keys(self):
         return self.blocks.keys()
+
+
+def copy_valid_rows_py(rows, dst, dst_valid, src, src_valid) -> None:
+    """``_copy_key`` of the rows ``rows`` (distinct row ids) of one key, row
+    by row: the validity copied, the values only of the valid rows (write's
+    rule). Plain Python, compiled by ``copy_valid_rows``."""
+    w = dst.shape[1]
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        ok = src_valid[r]
+        dst_valid[r] = ok
+        if ok:
+            for c in range(w):
+                dst[r, c] = src[r, c]
+
+
+_COMPILED: dict = {}
+
+
+def copy_valid_rows(rows, dst, dst_valid, src, src_valid) -> None:
+    """``copy_valid_rows_py``, compiled (on first use, or from numba's cache)."""
+    fn = _COMPILED.get("copy")
+    if fn is None:
+        from numba import njit
+
+        fn = _COMPILED["copy"] = njit(cache=True, nogil=True)(copy_valid_rows_py)
+    fn(rows, dst, dst_valid, src, src_valid)

@@ -280,3 +280,39 @@ def test_the_remembered_least_instants_answer_the_scan(monkeypatch, platform, co
 
     _same(run(True), run(False))
     assert sum(skipped) > 20
+
+
+@pytest.mark.parametrize("loop", ["python", "numba"])
+def test_the_compiled_copy_of_the_exports_is_copy_keys(monkeypatch, loop):
+    """``copy_keys`` of scattered rows by one loop a key (as under numba's
+    backend) leaves every block and validity bit for bit as the numpy copy
+    does: scalars, tuples and presence slots, partly valid (invalid rows'
+    old values kept), a key whose shape changes, NaN payloads and -0.0."""
+    from proto_ref.kernel import compiled, store as S
+
+    if loop == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if loop == "python":
+        monkeypatch.setattr(S, "copy_valid_rows", S.copy_valid_rows_py)
+    n = 50
+    stores = {}
+    for comp in (False, True):
+        src, dst = SlotStore(n), SlotStore(n)
+        dst.compiled = comp
+        r = np.random.default_rng(9)
+        for step in range(12):
+            rows = np.arange(n)
+            a = r.normal(size=n)
+            a[:4] = [np.nan, -0.0, np.inf, np.frombuffer(b"\x01\x00\x00\x00\x00\x00\xf8\x7f")[0]]
+            values = {"a": a if step % 4 != 3 else (a, r.normal(size=n)),   # (a change of shape)
+                      "b": (r.normal(size=n), (r.normal(size=n),) * 2), "p": ()}
+            for key, v in values.items():
+                src.write(key, rows, v, r.random(n) < 0.7)
+            tx = np.sort(r.choice(n, int(r.integers(1, 20)), replace=False)).astype(np.int64)
+            dst.copy_keys(src, tx)
+        stores[comp] = dst
+    a, b = stores[False], stores[True]
+    assert a.shapes == b.shapes and set(a.blocks) == set(b.blocks) == {"a", "b", "p"}
+    for key in a.blocks:
+        assert S.same_bits(a.blocks[key], b.blocks[key])
+        np.testing.assert_array_equal(a.valid[key], b.valid[key])
