@@ -257,8 +257,10 @@ class Kernel:
         device completes a round (a progress bar's feed)."""
         self.clocks.set_limit(None, np.maximum(rounds - self.round_base, 1))
         # (the clocks' and the expiry's compiled loops follow the backend, as
-        # delivery's do)
-        self.clocks.compiled = self.table.compiled = use_compiled(self._backend(), self.n)
+        # delivery's do, by compiled's own rule: they run only where numba
+        # is, even where delivery's loop is forced on as Python)
+        self.clocks.compiled = self.table.compiled = compiled.use_compiled(self._backend(),
+                                                                           self.n)
         self.outbox.compiled = self.clocks.compiled
         self.rounds = rounds
         self._done = None
