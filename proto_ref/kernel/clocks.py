@@ -181,17 +181,48 @@ class Clocks:
             return min(self._fires.first(self._fire_at), self._sends.first(self._send_at))
         if not self._fire_at.size:
             return math.inf
+        if self.compiled:
+            t = self._scan_compiled()
+            if t is not None:
+                return t
         f, s = _least(self._fire_at), _least(self._send_at)
         self._least_seen = (self._fire_moves, self._send_moves, f, s)
         return float(min(f, s))
+
+    def _scan_compiled(self):
+        """``next_instant`` without an agenda by one compiled pass over both
+        arrays (``scan_due``), which also finds the rows at each least, so
+        the instant's ``due_fire`` and ``due_send`` scan nothing again; None
+        where some time is NaN (numpy's answer then)."""
+        n = self._fire_at.shape[0]
+        if self._due_rows is None or self._due_rows.shape[1] != n:
+            self._due_rows = np.empty((2, n), dtype=np.int64)
+        f, s, nf, ns, nan = scan_due(self._fire_at, self._send_at, self._due_rows)
+        if nan or f == 0.0 or s == 0.0:
+            # (NaN: numpy's reduction says which; a zero least: its sign as
+            # numpy's minimum picks it among 0.0 and -0.0)
+            self._found = None
+            return None
+        self._least_seen = (self._fire_moves, self._send_moves, f, s)
+        self._found = (self._fire_moves, self._send_moves, nf, ns)
+        return min(f, s)
+
+    # (fire moves, send moves, rows at the least execution, at the least
+    # broadcast) of the last compiled scan (their ids: ``_due_rows``)
+    _found = None
+    _due_rows = None
 
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
         if self._fires is not None:
             return self._fires.due(t, self._fire_at)
         seen = self._least_seen
-        if seen is not None and seen[0] == self._fire_moves and seen[2] > t:
-            return _NONE   # (none is due before the least, unmoved since)
+        if seen is not None and seen[0] == self._fire_moves:
+            if seen[2] > t:
+                return _NONE   # (none is due before the least, unmoved since)
+            found = self._found
+            if found is not None and found[0] == self._fire_moves and seen[2] == t:
+                return self._due_rows[0, :found[2]].copy()   # (the scan's rows at the least)
         return (self._fire_at <= t).nonzero()[0]   # (flatnonzero's answer, one call)
 
     def due_send(self, t: float) -> np.ndarray:
@@ -199,8 +230,12 @@ class Clocks:
         if self._sends is not None:
             return self._sends.due(t, self._send_at)
         seen = self._least_seen
-        if seen is not None and seen[1] == self._send_moves and seen[3] > t:
-            return _NONE
+        if seen is not None and seen[1] == self._send_moves:
+            if seen[3] > t:
+                return _NONE
+            found = self._found
+            if found is not None and found[1] == self._send_moves and seen[3] == t:
+                return self._due_rows[1, :found[3]].copy()
         return (self._send_at <= t).nonzero()[0]
 
     def fire(self, idx: np.ndarray, t: float):
@@ -601,6 +636,41 @@ def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_a
     return below
 
 
+def scan_due_py(fire_at, send_at, rows):
+    """One pass over the snapped next executions and broadcasts: (least
+    execution, least broadcast, how many devices are at each (their ids in
+    ``rows[0]``, ``rows[1]``, ascending), whether some time is NaN). At
+    the least no device is earlier, so the devices at it are those due at
+    it (an infinite least: none). Plain Python, compiled by ``scan_due``."""
+    fm = np.inf
+    sm = np.inf
+    nf = 0
+    ns = 0
+    nan = False
+    for i in range(fire_at.shape[0]):
+        x = fire_at[i]
+        if x <= fm:
+            if x < fm:
+                fm = x
+                nf = 0
+            if x < np.inf:
+                rows[0, nf] = i
+                nf += 1
+        elif x != x:
+            nan = True
+        y = send_at[i]
+        if y <= sm:
+            if y < sm:
+                sm = y
+                ns = 0
+            if y < np.inf:
+                rows[1, ns] = i
+                ns += 1
+        elif y != y:
+            nan = True
+    return fm, sm, nf, ns, nan
+
+
 _COMPILED: dict = {}
 
 
@@ -612,6 +682,16 @@ def fire_rows(*args) -> bool:
 
         fn = _COMPILED["fire_rows"] = njit(cache=True, nogil=True)(fire_rows_py)
     return fn(*args)
+
+
+def scan_due(fire_at, send_at, rows):
+    """``scan_due_py``, compiled."""
+    fn = _COMPILED.get("scan_due")
+    if fn is None:
+        from numba import njit
+
+        fn = _COMPILED["scan_due"] = njit(cache=True, nogil=True)(scan_due_py)
+    return fn(fire_at, send_at, rows)
 
 
 def _index(idx):

@@ -242,13 +242,19 @@ def test_final_records_of_a_blocked_batch(monkeypatch):
 
 
 @pytest.mark.parametrize("platform", ["sim", "swarmbot", "mica2"])
-@pytest.mark.parametrize("comp", [False, True])
+@pytest.mark.parametrize("comp", [False, "python", "numba"])
 def test_the_remembered_least_instants_answer_the_scan(monkeypatch, platform, comp):
     """Without an agenda, an instant at which the least execution (or
     broadcast) found by ``next_instant`` lies later answers no row due
     without a scan, while nothing moved since: the same rows, instant by
     instant, as a scan of every device, with clocks stopped, started,
-    limited and fired in parts in between; the shortcut was taken."""
+    limited and fired in parts in between; the shortcut was taken. With
+    the compiled loops (fire, and the one pass finding the least instants
+    and the rows at them; as Python or by numba) the same."""
+    from proto_ref.kernel import compiled
+
+    if comp == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
     spec = load_platform(platform).clock
     n = 40
     ops = np.random.default_rng(7).choice([0, 0, 0, 1, 2, 3, 4], 300)
@@ -270,16 +276,38 @@ def test_the_remembered_least_instants_answer_the_scan(monkeypatch, platform, co
                         skipped.append(got is C._NONE)
                         return got
                     m.setattr(C.Clocks, name, counted)
-            if comp:   # (the compiled fire's Python twin: the same writes)
+            if comp == "python":   # (the compiled loops' Python twins)
                 m.setattr(C, "fire_rows", C.fire_rows_py)
+                m.setattr(C, "scan_due", C.scan_due_py)
             clocks = C.Clocks(n, spec, np.random.default_rng(5))
-            clocks.compiled = comp
+            clocks.compiled = bool(comp)
             clocks.start(np.arange(n - 6), 0.0)
             clocks.set_limit(None, 30)
             return _drive(clocks, np.random.default_rng(5), len(ops), ops)
 
     _same(run(True), run(False))
     assert sum(skipped) > 20
+
+
+def test_the_compiled_scan_is_numpys():
+    """``scan_due`` (as Python) answers numpy's least of each array and the
+    rows at it, with infinities, ties, -inf, and NaN flagged."""
+    rng = np.random.default_rng(0)
+    for case in range(60):
+        n = int(rng.integers(0, 30))
+        f = rng.choice([0.5, 0.7, 1.1, np.inf, -np.inf], n) if case % 3 else np.full(n, np.inf)
+        s = rng.choice([0.3, 0.7, np.inf], n)
+        if case % 7 == 6 and n:
+            s[int(rng.integers(n))] = np.nan
+        rows = np.empty((2, n), dtype=np.int64)
+        fm, sm, nf, ns, nan = C.scan_due_py(f, s, rows)
+        assert nan == bool(np.isnan(s).any())
+        if nan:
+            continue
+        for least, got, k, a in ((fm, rows[0], nf, f), (sm, rows[1], ns, s)):
+            assert least == (np.min(a) if n else np.inf)
+            want = (a <= least).nonzero()[0] if least < np.inf else np.zeros(0, int)
+            np.testing.assert_array_equal(got[:k], want)
 
 
 @pytest.mark.parametrize("loop", ["python", "numba"])
