@@ -59,7 +59,11 @@ class Clocks:
         self.rate = state[:, 2]
         self.rate[:] = 1.0
         self.phase = state[:, 3]
-        self.send_at = state[:, 4]                    # pending broadcast (true time)
+        # the last broadcast scheduled (true time); pending only while its
+        # snapped time (``_send_at``) is finite: ``sent`` clears only that one
+        # (the state line is not touched again between an execution and its
+        # broadcast, so a broadcast costs no miss on it)
+        self.send_at = state[:, 4]
         self.send_at[:] = np.inf
         # (contiguous: a blackboard reads every device's, as its values' stamps)
         self.last_fire = np.full(n, np.nan)           # true time of the last execution
@@ -106,13 +110,18 @@ class Clocks:
         if idx is None:
             idx = np.arange(len(self.count))
             self._set_fire(idx, self.snap(self.scheduled()))
-            self._set_send(idx, self.snap(self.send_at))
+            self._set_send(idx, self.snap(self._pending_send(idx)))
             return
         idx = _index(idx)
         t = self.phase[idx] + self.count[idx] * self.period[idx]
         t = np.where(self.running[idx] & (self.count[idx] < self.limit[idx]), t, np.inf)
         self._set_fire(idx, self.snap(t))
-        self._set_send(idx, self.snap(self.send_at[idx]))
+        self._set_send(idx, self.snap(self._pending_send(idx)))
+
+    def _pending_send(self, idx) -> np.ndarray:
+        """The pending broadcast of devices ``idx`` (true time; inf: none):
+        ``send_at`` where its snapped time is still set (not sent since)."""
+        return np.where(self._send_at[idx] == np.inf, np.inf, self.send_at[idx])
 
     def _shape(self) -> None:
         """What ``fire`` may take as uniform (recomputed when clocks start or stop)."""
@@ -371,8 +380,9 @@ class Clocks:
         return b is not None and b[0] is rows and b[1] == self.serial and b[2]
 
     def sent(self, idx: np.ndarray) -> None:
+        """Devices ``idx`` broadcast: none pending (``send_at`` is left as it
+        is, ``_pending_send``)."""
         rows, idx = idx, _index(idx)
-        self.send_at[idx] = np.inf
         self._send_moves += 1
         _set(self._send_at, self._sends, idx, math.inf, rows=rows)   # (due at no instant)
 

@@ -344,3 +344,31 @@ def test_the_compiled_copy_of_the_exports_is_copy_keys(monkeypatch, loop):
     for key in a.blocks:
         assert S.same_bits(a.blocks[key], b.blocks[key])
         np.testing.assert_array_equal(a.valid[key], b.valid[key])
+
+
+@pytest.mark.parametrize("platform", ["sim", "swarmbot"])
+def test_a_sent_broadcast_stays_sent_through_a_refresh(monkeypatch, platform):
+    """``sent`` leaves the true broadcast time in place (only its snapped
+    time says none is pending): instant by instant, with clocks stopped,
+    started and limited (each a refresh) after broadcasts, the clocks
+    answer what they did when ``sent`` cleared the true time too."""
+    spec = load_platform(platform).clock
+    n = 40
+    ops = np.random.default_rng(11).choice([0, 0, 1, 2, 3, 3], 300)
+    sent = C.Clocks.sent
+
+    def run(clear: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "AGENDA_MIN", 1 << 40)
+            m.setattr(C.Clocks, "AGENDA_MIN_VARIED", 1 << 40)
+            if clear:
+                def cleared(self, idx):
+                    sent(self, idx)
+                    self.send_at[idx] = np.inf
+                m.setattr(C.Clocks, "sent", cleared)
+            clocks = C.Clocks(n, spec, np.random.default_rng(6))
+            clocks.start(np.arange(n - 6), 0.0)
+            clocks.set_limit(None, 30)
+            return _drive(clocks, np.random.default_rng(6), len(ops), ops)
+
+    _same(run(False), run(True))
