@@ -223,43 +223,67 @@ def make_row(base, path, tm, baseline, **extra) -> dict:
             "device_rounds_per_cpu_s": work / tm.cpu, "peak_rss": peak_rss_bytes(), **extra}
 
 
-def crf_rows(n, rounds, paths, seed, out, backends=("auto",)):
+def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
+    """The CRF rows of ``n`` devices. ``repeat`` passes, each timing every
+    row once in turn (numpy first); a row's time is its least CPU time over
+    the passes, so another tenant's burst during one pass (a shared host
+    moved one program's time by up to 2x between runs) does not decide a
+    ratio. Every pass's CPU seconds are kept in the row."""
     pos, side = scene(n, seed)
     indptr, src, dst, rng_ = edges(pos)
     source = pos[:, 0] < 1.0
-    with Timer() as t_np:
-        d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
     base = {"devices": n, "rounds": rounds, "edges": int(len(dst)),
             "neighbours": len(dst) / n}
-    out.append(make_row(base, "numpy", t_np, t_np))
-    report(out[-1])
+    runs: dict = {}   # label -> [(timer, extra)] in pass order (labels in first-run order)
     medium = None
-    for path in paths:
-        if path not in ("ideal", "sim", "swarmbot", "reference"):
-            continue
-        if medium is None:
-            medium = medium_for(pos, side)
-        for backend in (backends if path != "reference" else (None,)):
-            env = environment()
-            extra = {}
-            if path == "reference":
-                secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
-            else:
-                secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend)
-                extra["batches"] = int(kernel.stats["batches"])
-                # VM executions: a group of deferred batches runs as one (grouping.py)
-                extra["vm_steps"] = int(secs.vm_steps)
-                extra["backend"] = backend
-                extra["vm_cpu_seconds"] = secs.vm_cpu
-            value = _final(trace)
-            if path in ("ideal", "reference"):
-                diff = np.abs(np.where(np.isfinite(value), value, 0)
-                              - np.where(np.isfinite(d_np), d_np, 0))
-                extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9 and
-                                                  (np.isfinite(value) == np.isfinite(d_np)).all())
-            label = path if backend is None else f"{path}/{backend}"
-            out.append(make_row(base, label, secs, t_np, **extra))
-            report(out[-1])
+    for _ in range(max(1, repeat)):
+        with Timer() as t_np:
+            d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
+        runs.setdefault("numpy", []).append((t_np, {}))
+        for path in paths:
+            if path not in ("ideal", "sim", "swarmbot", "reference"):
+                continue
+            if medium is None:
+                medium = medium_for(pos, side)
+            for backend in (backends if path != "reference" else (None,)):
+                label = path if backend is None else f"{path}/{backend}"
+                runs.setdefault(label, []).append(
+                    _crf_run(path, backend, medium, rounds, seed, d_np))
+    best_np = _least(runs["numpy"])[0]
+    for label, got in runs.items():
+        tm, extra = _least(got)
+        if len(got) > 1:
+            extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in got]}
+        out.append(make_row(base, label, tm, best_np, **extra))
+        report(out[-1])
+
+
+def _least(runs: list) -> tuple:
+    """The (timer, extra) of the pass with the least CPU time."""
+    return min(runs, key=lambda r: r[0].cpu)
+
+
+def _crf_run(path, backend, medium, rounds, seed, d_np) -> tuple:
+    """(timer, extra) of one run of a CRF row; ideal and reference rows
+    checked against the hand-numpy result."""
+    env = environment()
+    extra = {}
+    if path == "reference":
+        secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
+    else:
+        secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend)
+        extra["batches"] = int(kernel.stats["batches"])
+        # VM executions: a group of deferred batches runs as one (grouping.py)
+        extra["vm_steps"] = int(secs.vm_steps)
+        extra["backend"] = backend
+        extra["vm_cpu_seconds"] = secs.vm_cpu
+    value = _final(trace)
+    if path in ("ideal", "reference"):
+        diff = np.abs(np.where(np.isfinite(value), value, 0)
+                      - np.where(np.isfinite(d_np), d_np, 0))
+        extra["agrees_with_numpy"] = bool(diff.max(initial=0) < 1e-9 and
+                                          (np.isfinite(value) == np.isfinite(d_np)).all())
+    return secs, extra
 
 
 def mobile_rows(n, rounds, seed, out):
@@ -392,6 +416,9 @@ def main(argv=None) -> int:
                     help="VM backends of the discrete rows, one row each (default: every "
                          "backend this install runs; see proto_ref.vm.backends)")
     ap.add_argument("--json", default=None, help="write the rows and the machine here")
+    ap.add_argument("--repeat", type=int, default=1, metavar="K",
+                    help="time the CRF rows in K passes and keep each row's least CPU "
+                         "time (for a shared, noisy host)")
     args = ap.parse_args(argv)
     from proto_ref.kernel.allocator import keep_freed_memory
     from proto_ref.vm.backends import available, check
@@ -403,7 +430,8 @@ def main(argv=None) -> int:
     print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'cpu':>11} {'ratio':>8} {'wall':>11} "
           f"{'ratio':>8} {'rate (cpu)':>19} {'peak':>10}")
     for n in sorted(args.sizes):
-        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows, backends)
+        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows, backends,
+                 args.repeat)
     if "mobile" in args.paths:
         for n in sorted(args.mobile_sizes):
             mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)
