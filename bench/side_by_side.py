@@ -234,12 +234,25 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
     source = pos[:, 0] < 1.0
     base = {"devices": n, "rounds": rounds, "edges": int(len(dst)),
             "neighbours": len(dst) / n}
-    runs: dict = {}   # label -> [(timer, extra)] in pass order (labels in first-run order)
+    runs: dict = {}   # label -> [(timer, extra)] in pass order
     medium = None
-    for _ in range(max(1, repeat)):
+    best_np = None
+
+    def emit(label):   # (in the last pass: each row printed as soon as it is timed)
+        tm, extra = _least(runs[label])
+        if len(runs[label]) > 1:
+            extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in runs[label]]}
+        out.append(make_row(base, label, tm, best_np, **extra))
+        report(out[-1])
+
+    passes = max(1, repeat)
+    for k in range(passes):
         with Timer() as t_np:
             d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
         runs.setdefault("numpy", []).append((t_np, {}))
+        if k == passes - 1:
+            best_np = _least(runs["numpy"])[0]
+            emit("numpy")
         for path in paths:
             if path not in ("ideal", "sim", "swarmbot", "reference"):
                 continue
@@ -249,13 +262,8 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
                 label = path if backend is None else f"{path}/{backend}"
                 runs.setdefault(label, []).append(
                     _crf_run(path, backend, medium, rounds, seed, d_np))
-    best_np = _least(runs["numpy"])[0]
-    for label, got in runs.items():
-        tm, extra = _least(got)
-        if len(got) > 1:
-            extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in got]}
-        out.append(make_row(base, label, tm, best_np, **extra))
-        report(out[-1])
+                if k == passes - 1:
+                    emit(label)
 
 
 def _least(runs: list) -> tuple:
