@@ -116,6 +116,8 @@ def test_the_compiled_fire_is_the_numpy_fire(monkeypatch, platform, loop):
     def run(comp: bool):
         with monkeypatch.context() as m:
             m.setattr(C, "fire_rows", counted)
+            if loop == "python":   # (the compiled clocks' due scan too, as Python)
+                m.setattr(C, "scan_due", C.scan_due_py)
             clocks = C.Clocks(n, spec, np.random.default_rng(4))
             clocks.compiled = comp
             clocks.start(np.arange(n), 0.0)
