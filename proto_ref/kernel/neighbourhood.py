@@ -28,7 +28,7 @@ import mmap
 import numpy as np
 
 from ..runtime import Neighbourhood
-from . import compiled_expiry   # (numba itself is imported only when a loop is first used)
+from . import compiled_expiry, compiled_insert   # (numba itself is imported only when a loop is first used)
 from .store import flatten, same_bits, unflatten
 
 
@@ -46,6 +46,8 @@ HUGE_BYTES = 1 << 22
 # take through their vectors to their scatter, and the next block reuses
 # the memory (measured in a run: 4096 ~6 % under 16384)
 STORE_BLOCK = 1 << 12
+# the link cache the compiled merge is given when there is none (unread)
+_NO_LINKS = np.full(1, -1, dtype=np.int64)
 
 
 class NeighbourTable:
@@ -429,6 +431,8 @@ class NeighbourTable:
     def _insert(self, receiver, sender, rec, link_ids) -> None:
         """Merge new entries (their records and links) into their rows,
         keeping each row sorted by sender."""
+        if self.compiled and self._insert_compiled(receiver, sender, rec, link_ids):
+            return
         rows, added, at_new = _group(receiver, self.n)
         old_len = self.count[rows] + 1
         need = int((old_len + added).max())
@@ -468,6 +472,32 @@ class NeighbourTable:
         self.self_pos[rows] = d_old[own] - rows * W
         self.count[rows] += added
         self._touch(rows)
+
+    def _insert_compiled(self, receiver, sender, rec, link_ids) -> bool:
+        """``_insert`` by the compiled merge (``compiled_insert.insert_rows``:
+        the same bits); False, and nothing changed, where it leaves the
+        batch to numpy (a receiver hearing one sender twice)."""
+        m = len(receiver)
+        receiver = np.ascontiguousarray(receiver, dtype=np.int64)
+        sender = np.ascontiguousarray(sender, dtype=np.int64)
+        link_ids = np.ascontiguousarray(link_ids, dtype=np.int64)
+        words = np.ascontiguousarray(rec).view(np.int64)   # (records moved as their bits)
+        cache = self._links[1] if self._links is not None else _NO_LINKS
+        order = np.empty(m, dtype=np.int64)
+        placed = np.empty(m, dtype=np.int64)
+        start = np.empty(self.n + 1 if m * 8 > self.n else 1, dtype=np.int64)
+        for _ in range(2):   # (a second time after the rows widen)
+            got = compiled_insert.insert_rows(
+                receiver, sender, words, link_ids, self.n, self.width, self.count,
+                self.self_pos, self.sender, self.slot_link, self.record.view(np.int64), cache,
+                self._links is not None, self.changed, self.epoch + 1, order, placed, start)
+            if got <= 0:
+                break
+            self._grow(got)
+        if got != 0:
+            return False
+        self.epoch += 1
+        return True
 
     def _grow(self, need: int) -> None:
         """Widen every row to at least ``need`` slots (by half, within the capacity)."""

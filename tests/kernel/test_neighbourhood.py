@@ -346,6 +346,9 @@ def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch, loop):
 
         monkeypatch.setattr(E, "expiry_due", E.expiry_due_py)
         monkeypatch.setattr(E, "expiry_read", E.expiry_read_py)
+        from proto_ref.kernel import compiled_insert as I   # (the merge's too)
+
+        monkeypatch.setattr(I, "insert_rows", I.insert_rows_py)
         monkeypatch.setattr(NeighbourTable, "compiled",
                             property(lambda self: True, lambda self, v: None))
     pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))

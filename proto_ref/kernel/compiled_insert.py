@@ -1,0 +1,189 @@
+"""The neighbour tables' admission of new entries compiled by numba (the optional extra).
+
+A table fills up in a swarm's first rounds: some hundred thousand new
+neighbours an instant at 10^5 devices, each merged into its receiver's
+row, which is kept sorted by sender (``NeighbourTable._insert``). In numpy
+that is the new entries grouped and sorted, the old runs listed, a merged
+order searched, and the whole 64-byte records of every entry behind an
+insertion gathered and scattered, with their senders and links: a score
+of passes over arrays the caches do not hold. Here it is one loop per row
+that merges the row's new entries into it in place, from the row's end
+backwards: an entry only moves right (to a slot already moved from, or
+a free one), so each slot is written once, and its record line is read
+once.
+
+Nothing is computed but places and counts: records are moved as their
+64-bit words (integers: every bit kept, NaN payloads included), so the
+table holds the numpy merge's bits — records, senders, slot links, the
+link cache, each row's own place and count, the rows' change epochs (a
+test compares them). A batch where one receiver hears one sender twice
+(numpy's unstable sort would pick their order) is left to numpy.
+``insert_rows_py`` is plain Python, what numba compiles, so the test runs
+it without numba too. Used where delivery's loops are
+(``compiled.use_compiled``, the table's ``compiled``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .compiled import _compiled, prefetch, prefetch_write
+
+# a receiver's new entries up to this many are sorted by insertion (a
+# row's share of an instant is a handful); more by numpy's sort
+SMALL_GROUP = 32
+
+# rows ahead whose slots the loop asks for
+AHEAD = 2
+
+
+def insert_rows_py(receiver, sender, rec, link_ids, n, width, count, self_pos, tsender,
+                   slot_link, record, cache, has_cache, changed, epoch, order, placed, start):
+    """Merge new entries ``i`` (receiver row ``receiver[i]``, ``sender[i]``,
+    record ``rec[i]``, link ``link_ids[i]`` or -1) into rows of ``n``
+    slots of ``width`` (row ``r``: ``count[r] + 1`` entries from ``r *
+    width`` sorted by ``tsender``, its own at ``self_pos[r]``; records
+    ``record``, as integers like ``rec``; each slot's link ``slot_link``
+    and, when ``has_cache``, each link's slot ``cache``), each row kept
+    sorted; every row changed gets ``changed[r] = epoch``. ``order`` and
+    ``placed`` (as long as the entries) and ``start`` (``n + 1``, or
+    unused when the entries are few) are scratch. Returns 0 when merged;
+    nothing written and the widest row's need when some row needs more
+    than ``width`` slots, or -1 when a receiver has one sender twice.
+    Plain Python, compiled by ``insert_rows``."""
+    m = receiver.shape[0]
+    _sort(receiver, sender, n, order, start)
+    # the rows' needs and the senders told apart, before anything is written
+    need = 0
+    lo = 0
+    while lo < m:
+        r = receiver[order[lo]]
+        hi = lo + 1
+        while hi < m and receiver[order[hi]] == r:
+            if sender[order[hi]] == sender[order[hi - 1]]:
+                return -1
+            hi += 1
+        total = count[r] + 1 + hi - lo
+        if total > need:
+            need = total
+        lo = hi
+    if need > width:
+        return need
+    cols = record.shape[1]
+    lo = 0
+    while lo < m:
+        r = receiver[order[lo]]
+        hi = lo + 1
+        while hi < m and receiver[order[hi]] == r:
+            hi += 1
+        # the row after next asked for: its old run's record lines
+        if hi < m:
+            r2 = receiver[order[hi]]
+            b2 = r2 * width
+            prefetch(tsender, b2)
+            for q in range(0, count[r2] + 1):
+                prefetch_write(record, b2 + q)
+        base = r * width
+        i = count[r]                 # the row's last old entry
+        k = count[r] + hi - lo       # the slot the row's last entry ends in
+        j = hi - 1                   # the last new entry (by sender)
+        while j >= lo:
+            x = order[j]
+            s = sender[x]
+            dst = base + k
+            if i >= 0 and tsender[base + i] >= s:   # (a new one goes before an equal old one)
+                src = base + i
+                for c in range(cols):
+                    record[dst, c] = record[src, c]
+                tsender[dst] = tsender[src]
+                lk = slot_link[src]
+                slot_link[dst] = lk
+                if has_cache and lk >= 0:
+                    cache[lk] = dst
+                if tsender[dst] == r:
+                    self_pos[r] = k
+                i -= 1
+            else:
+                for c in range(cols):
+                    record[dst, c] = rec[x, c]
+                tsender[dst] = s
+                slot_link[dst] = link_ids[x]
+                placed[j] = dst
+                j -= 1
+            k -= 1
+        count[r] += hi - lo
+        changed[r] = epoch
+        lo = hi
+    if has_cache:   # the new entries' links bound after the moved ones' (numpy's order)
+        for a in range(m):
+            lk = link_ids[order[a]]
+            if lk >= 0:
+                cache[lk] = placed[a]
+    return 0
+
+
+def _sort(receiver, sender, n, order, start):
+    """``order``: the entries by receiver, then sender (ties in arrival
+    order). Many: a counting sort by receiver (``start``: n + 1 scratch),
+    then each receiver's few by insertion; few: a sort of their keys."""
+    m = receiver.shape[0]
+    if m * 8 <= n:
+        keys = receiver * (n + 1) + sender
+        by = np.argsort(keys, kind="mergesort")
+        for a in range(m):
+            order[a] = by[a]
+        return
+    for r in range(n + 1):
+        start[r] = 0
+    for i in range(m):
+        start[receiver[i] + 1] += 1
+    for r in range(n):
+        start[r + 1] += start[r]
+    for i in range(m):
+        r = receiver[i]
+        order[start[r]] = i
+        start[r] += 1
+    # (``start[r]`` is now the end of row r's group)
+    lo = 0
+    for r in range(n):
+        hi = start[r]
+        if hi - lo > SMALL_GROUP:
+            sub = order[lo:hi].copy()
+            by = np.argsort(sender[sub], kind="mergesort")
+            for a in range(hi - lo):
+                order[lo + a] = sub[by[a]]
+        else:
+            for a in range(lo + 1, hi):
+                x = order[a]
+                key = sender[x]
+                b = a - 1
+                while b >= lo and sender[order[b]] > key:
+                    order[b + 1] = order[b]
+                    b -= 1
+                order[b + 1] = x
+        lo = hi
+
+
+def insert_rows(*args) -> int:
+    """``insert_rows_py``, compiled (on first use, or loaded from numba's cache)."""
+    hit = _COMPILED.get("insert_rows")
+    if hit is None:
+        import types
+
+        from numba import njit
+
+        from .compiled import _COMPILED as hints
+
+        sort = _compiled(_sort)   # (also makes the prefetch hints)
+        loop = types.FunctionType(insert_rows_py.__code__,
+                                  dict(insert_rows_py.__globals__, _sort=sort,
+                                       prefetch=hints["prefetch"],
+                                       prefetch_write=hints["prefetch_write"]),
+                                  insert_rows_py.__name__)
+        hit = _COMPILED["insert_rows"] = njit(cache=True, nogil=True)(loop)
+    return hit(*args)
+
+
+_COMPILED: dict = {}
+
+__all__ = ["insert_rows", "insert_rows_py"]

@@ -1,0 +1,158 @@
+"""The neighbour tables' compiled merge of new entries
+(kernel/compiled_insert.py) against the numpy merge
+(``NeighbourTable._insert``): the same tables bit for bit — records (NaN
+payloads, -0.0), senders, each slot's link and the link cache, each row's
+own place and count, the rows' change epochs, the width — over inserts at
+a row's start, end and middle, into rows of only their own entry, filling
+rows to the capacity, widening the rows, a receiver with more new entries
+than the insertion sort takes, few entries (a sort of their keys) and
+many (a count by receiver). The loop numba compiles runs here as Python
+too, so the test needs no numba."""
+
+import math
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import compiled, compiled_insert
+from proto_ref.kernel.neighbourhood import NeighbourTable
+
+
+def _tables(n, capacity, width, links):
+    plain = NeighbourTable(n, capacity, 2, width=width)
+    merged = NeighbourTable(n, capacity, 2, width=width)
+    merged.compiled = True
+    if links:   # a link graph: link r * n + s from s to r
+        token = object()
+        for t in (plain, merged):
+            t._links = (token, np.full(n * n, -1, dtype=np.int64))
+    return plain, merged
+
+
+def _records(rng, m, cols):
+    """Records with NaNs of several payloads and -0.0 among the values."""
+    rec = rng.normal(size=(m, cols))
+    bits = rec.view(np.int64)
+    nan = rng.random((m, cols)) < 0.1
+    bits[nan] = np.int64(0x7FF0000000000000) | rng.integers(1, 1 << 51, int(nan.sum()))
+    rec[rng.random((m, cols)) < 0.05] = -0.0
+    return rec
+
+
+def _new_pairs(table, rng, rows, per_row, where):
+    """New (receiver, sender) pairs, in a shuffled arrival order: up to
+    ``per_row`` each for ``rows``, senders not yet in the row, below
+    (``start``), above (``end``) or among (``middle``) its senders."""
+    W, n = table.width, table.n
+    r_out, s_out = [], []
+    for r in rows:
+        have = set(table.sender[r * W:r * W + table.count[r] + 1].tolist())
+        free = [s for s in range(n) if s not in have]
+        if where == "start":
+            free = [s for s in free if s < min(have)]
+        elif where == "end":
+            free = [s for s in free if s > max(have)]
+        room = table.capacity - table.count[r]
+        k = int(min(per_row, len(free), room if not math.isinf(room) else per_row))
+        for s in rng.choice(free, size=k, replace=False) if k else []:
+            r_out.append(r)
+            s_out.append(int(s))
+    p = rng.permutation(len(r_out))
+    return np.array(r_out, dtype=np.int64)[p], np.array(s_out, dtype=np.int64)[p]
+
+
+def _insert_both(plain, merged, rng, r, s, linked):
+    rec = _records(rng, len(r), plain.record.shape[1])
+    if linked:
+        links = np.where(rng.random(len(r)) < 0.8, r * plain.n + s, -1)
+    else:
+        links = np.full(len(r), -1, dtype=np.int64)
+    plain._insert(r, s, rec.copy(), links.copy())
+    merged._insert(r, s, rec.copy(), links.copy())
+
+
+def _same(plain, merged, sorted_rows=True):
+    assert merged.width == plain.width and merged.epoch == plain.epoch
+    for name in ("record", "sender", "slot_link", "self_pos", "count", "changed"):
+        a, b = getattr(plain, name), getattr(merged, name)
+        assert a.shape == b.shape, name
+        assert np.array_equal(a.view(np.int64), b.view(np.int64)), name
+    if plain._links is not None:
+        assert np.array_equal(plain._links[1], merged._links[1]), "link cache"
+    # (and the table is a table: each row sorted, its own entry in place)
+    W = merged.width
+    if not sorted_rows:
+        return
+    for r in range(merged.n):
+        run = merged.sender[r * W:r * W + merged.count[r] + 1]
+        assert (np.diff(run) > 0).all() and run[merged.self_pos[r]] == r
+
+
+@pytest.fixture(params=["python", "numba"])
+def loop(request, monkeypatch):
+    """The merge as Python (always) or compiled (where numba is)."""
+    if request.param == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    calls = []
+    inner = (compiled_insert.insert_rows_py if request.param == "python"
+             else compiled_insert.insert_rows)
+
+    def counted(*args):
+        got = inner(*args)
+        calls.append(got)
+        return got
+
+    monkeypatch.setattr(compiled_insert, "insert_rows", counted)
+    return calls
+
+
+@pytest.mark.parametrize("linked", [False, True])
+def test_the_compiled_merge_is_the_numpy_merge(loop, linked):
+    """Steps of inserts into a table that starts one slot wide: the rows
+    widen (twice), fill to their capacity, and take entries at their
+    start, end and middle; some rows are only their own entry throughout."""
+    rng = np.random.default_rng(3)
+    n = 40
+    plain, merged = _tables(n, 12, 1, linked)
+    plan = [("middle", range(0, 30, 3), 1), ("start", range(0, 30), 2), ("end", range(0, 30), 2),
+            ("middle", range(0, 30), 3), ("middle", range(30), 12), ("end", [5], 4)]
+    for where, rows, per_row in plan:
+        r, s = _new_pairs(plain, rng, rows, per_row, where)
+        if len(r):
+            _insert_both(plain, merged, rng, r, s, linked)
+        _same(plain, merged)
+    assert plain.width > 3                                    # widened
+    assert (plain.count[:30] == 12).sum() > 20                # full rows
+    assert (plain.count[30:] == 0).all()                      # own entry only
+    assert 0 in loop and max(loop) > 1                        # merged; a widening asked for
+
+
+def test_few_entries_and_a_crowded_receiver(loop):
+    """Few entries in a large table (their keys sorted) and one receiver
+    with more new entries than the insertion sort takes (an unbounded
+    table), among many."""
+    rng = np.random.default_rng(5)
+    n = 400
+    plain, merged = _tables(n, math.inf, 4, True)
+    r, s = _new_pairs(plain, rng, [7, 200, 399], 2, "middle")        # m * 8 <= n
+    assert len(r) * 8 <= n
+    _insert_both(plain, merged, rng, r, s, True)
+    _same(plain, merged)
+    r1, s1 = _new_pairs(plain, rng, [11], compiled_insert.SMALL_GROUP + 20, "middle")
+    r2, s2 = _new_pairs(plain, rng, range(0, 400, 2), 3, "middle")   # m * 8 > n
+    _insert_both(plain, merged, rng, np.concatenate([r2, r1]), np.concatenate([s2, s1]), True)
+    _same(plain, merged)
+    assert plain.count[11] > compiled_insert.SMALL_GROUP
+    assert loop.count(0) == 2
+
+
+def test_a_receiver_hearing_a_sender_twice_is_left_to_numpy(loop):
+    """One receiver with one new sender twice: the loop writes nothing and
+    numpy merges (the table as numpy leaves it)."""
+    rng = np.random.default_rng(1)
+    plain, merged = _tables(10, 6, 3, False)
+    r = np.array([2, 4, 2, 7], dtype=np.int64)
+    s = np.array([5, 1, 5, 0], dtype=np.int64)
+    _insert_both(plain, merged, rng, r, s, False)
+    _same(plain, merged, sorted_rows=False)   # (row 2 holds sender 5 twice)
+    assert loop == [-1]
