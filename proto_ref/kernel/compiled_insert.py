@@ -12,8 +12,9 @@ backwards: an entry only moves right (to a slot already moved from, or
 a free one), so each slot is written once, and its record line is read
 once.
 
-Nothing is computed but places and counts: records are moved as their
-64-bit words (integers: every bit kept, NaN payloads included), so the
+Nothing is computed but places and counts (the memory of the entries
+ahead asked for by prefetch hints, which change no value,
+``compiled.prefetch``): records are moved as their 64-bit words (integers: every bit kept, NaN payloads included), so the
 table holds the numpy merge's bits — records, senders, slot links, the
 link cache, each row's own place and count, the rows' change epochs (a
 test compares them). A batch where one receiver hears one sender twice
@@ -27,40 +28,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import _compiled, prefetch, prefetch_write
+from .compiled import prefetch, prefetch_write
 
 # a receiver's new entries up to this many are sorted by insertion (a
 # row's share of an instant is a handful); more by numpy's sort
 SMALL_GROUP = 32
 
-# rows ahead whose slots the loop asks for
-AHEAD = 2
+# new entries ahead whose records, and rows' runs, the merge asks for
+# (measured on a 10^5-device table filling: the merge ~15 % faster than
+# with the next row's records only)
+AHEAD = 8
 
 
 def insert_rows_py(receiver, sender, rec, link_ids, n, width, count, self_pos, tsender,
-                   slot_link, record, cache, has_cache, changed, epoch, order, placed, start):
+                   slot_link, record, cache, has_cache, changed, epoch, order, placed, start,
+                   rs, ss):
     """Merge new entries ``i`` (receiver row ``receiver[i]``, ``sender[i]``,
     record ``rec[i]``, link ``link_ids[i]`` or -1) into rows of ``n``
     slots of ``width`` (row ``r``: ``count[r] + 1`` entries from ``r *
     width`` sorted by ``tsender``, its own at ``self_pos[r]``; records
     ``record``, as integers like ``rec``; each slot's link ``slot_link``
     and, when ``has_cache``, each link's slot ``cache``), each row kept
-    sorted; every row changed gets ``changed[r] = epoch``. ``order`` and
-    ``placed`` (as long as the entries) and ``start`` (``n + 1``, or
-    unused when the entries are few) are scratch. Returns 0 when merged;
+    sorted; every row changed gets ``changed[r] = epoch``. ``order``,
+    ``placed``, ``rs``, ``ss`` (as long as the entries) and ``start``
+    (``n + 1``, or unused when the entries are few) are scratch: the
+    entries' order by (receiver, sender), each new entry's slot, the
+    receivers and senders in that order. Returns 0 when merged;
     nothing written and the widest row's need when some row needs more
     than ``width`` slots, or -1 when a receiver has one sender twice.
     Plain Python, compiled by ``insert_rows``."""
     m = receiver.shape[0]
-    _sort(receiver, sender, n, order, start)
+    _sort(receiver, sender, n, order, start, rs)
+    for a in range(m):
+        ss[a] = sender[order[a]]
     # the rows' needs and the senders told apart, before anything is written
     need = 0
     lo = 0
     while lo < m:
-        r = receiver[order[lo]]
+        r = rs[lo]
         hi = lo + 1
-        while hi < m and receiver[order[hi]] == r:
-            if sender[order[hi]] == sender[order[hi - 1]]:
+        while hi < m and rs[hi] == r:
+            if ss[hi] == ss[hi - 1]:
                 return -1
             hi += 1
         total = count[r] + 1 + hi - lo
@@ -71,25 +79,36 @@ def insert_rows_py(receiver, sender, rec, link_ids, n, width, count, self_pos, t
         return need
     cols = record.shape[1]
     lo = 0
+    pf = 0
     while lo < m:
-        r = receiver[order[lo]]
+        r = rs[lo]
         hi = lo + 1
-        while hi < m and receiver[order[hi]] == r:
+        while hi < m and rs[hi] == r:
             hi += 1
-        # the row after next asked for: its old run's record lines
-        if hi < m:
-            r2 = receiver[order[hi]]
-            b2 = r2 * width
-            prefetch(tsender, b2)
-            for q in range(0, count[r2] + 1):
-                prefetch_write(record, b2 + q)
+        # the entries ahead asked for: their records, then their rows' runs
+        while pf < m and pf < hi + AHEAD:
+            x = order[pf]
+            prefetch(rec, x)
+            prefetch(link_ids, x)
+            if pf + AHEAD < m:
+                prefetch(count, rs[pf + AHEAD])
+            rr = rs[pf]
+            if pf == 0 or rs[pf - 1] != rr:
+                b2 = rr * width
+                c2 = count[rr] + 1
+                for q in range(0, c2 + 8, 8):   # (a line holds 8 senders, 8 links)
+                    prefetch_write(tsender, b2 + q)
+                    prefetch_write(slot_link, b2 + q)
+                for q in range(0, c2):
+                    prefetch_write(record, b2 + q)
+            pf += 1
         base = r * width
         i = count[r]                 # the row's last old entry
         k = count[r] + hi - lo       # the slot the row's last entry ends in
         j = hi - 1                   # the last new entry (by sender)
         while j >= lo:
             x = order[j]
-            s = sender[x]
+            s = ss[j]
             dst = base + k
             if i >= 0 and tsender[base + i] >= s:   # (a new one goes before an equal old one)
                 src = base + i
@@ -122,7 +141,7 @@ def insert_rows_py(receiver, sender, rec, link_ids, n, width, count, self_pos, t
     return 0
 
 
-def _sort(receiver, sender, n, order, start):
+def _sort(receiver, sender, n, order, start, rs):
     """``order``: the entries by receiver, then sender (ties in arrival
     order). Many: a counting sort by receiver (``start``: n + 1 scratch),
     then each receiver's few by insertion; few: a sort of their keys."""
@@ -132,6 +151,7 @@ def _sort(receiver, sender, n, order, start):
         by = np.argsort(keys, kind="mergesort")
         for a in range(m):
             order[a] = by[a]
+            rs[a] = receiver[by[a]]
         return
     for r in range(n + 1):
         start[r] = 0
@@ -147,6 +167,8 @@ def _sort(receiver, sender, n, order, start):
     lo = 0
     for r in range(n):
         hi = start[r]
+        for a in range(lo, hi):
+            rs[a] = r
         if hi - lo > SMALL_GROUP:
             sub = order[lo:hi].copy()
             by = np.argsort(sender[sub], kind="mergesort")
@@ -165,25 +187,33 @@ def _sort(receiver, sender, n, order, start):
 
 
 def insert_rows(*args) -> int:
-    """``insert_rows_py``, compiled (on first use, or loaded from numba's cache)."""
+    """``insert_rows_py``, compiled with the prefetch hints (on first use,
+    or loaded from numba's cache)."""
     hit = _COMPILED.get("insert_rows")
     if hit is None:
-        import types
-
-        from numba import njit
-
-        from .compiled import _COMPILED as hints
-
-        sort = _compiled(_sort)   # (also makes the prefetch hints)
-        loop = types.FunctionType(insert_rows_py.__code__,
-                                  dict(insert_rows_py.__globals__, _sort=sort,
-                                       prefetch=hints["prefetch"],
-                                       prefetch_write=hints["prefetch_write"]),
-                                  insert_rows_py.__name__)
-        hit = _COMPILED["insert_rows"] = njit(cache=True, nogil=True)(loop)
+        hit = _COMPILED["insert_rows"] = _jit_loop()
     return hit(*args)
+
+
+def _jit_loop():
+    import types
+
+    from numba import njit
+
+    from .compiled import _COMPILED as shared, _prefetcher
+
+    hints = {}
+    for name, write, plain in (("prefetch", False, prefetch), ("prefetch_write", True, prefetch_write)):
+        if name not in shared:   # (as ``compiled._compiled`` makes them, shared with its loops)
+            shared[name] = _prefetcher(write) or njit(inline="always")(plain)
+        hints[name] = shared[name]
+    sort = njit(cache=True, nogil=True)(_sort)
+    loop = types.FunctionType(insert_rows_py.__code__,
+                              dict(insert_rows_py.__globals__, _sort=sort, **hints),
+                              insert_rows_py.__name__)
+    return njit(cache=True, nogil=True)(loop)
 
 
 _COMPILED: dict = {}
 
-__all__ = ["insert_rows", "insert_rows_py"]
+__all__ = ["AHEAD", "SMALL_GROUP", "insert_rows", "insert_rows_py"]

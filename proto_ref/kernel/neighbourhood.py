@@ -486,11 +486,13 @@ class NeighbourTable:
         order = np.empty(m, dtype=np.int64)
         placed = np.empty(m, dtype=np.int64)
         start = np.empty(self.n + 1 if m * 8 > self.n else 1, dtype=np.int64)
+        rs, ss = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
         for _ in range(2):   # (a second time after the rows widen)
             got = compiled_insert.insert_rows(
                 receiver, sender, words, link_ids, self.n, self.width, self.count,
                 self.self_pos, self.sender, self.slot_link, self.record.view(np.int64), cache,
-                self._links is not None, self.changed, self.epoch + 1, order, placed, start)
+                self._links is not None, self.changed, self.epoch + 1, order, placed, start,
+                rs, ss)
             if got <= 0:
                 break
             self._grow(got)
