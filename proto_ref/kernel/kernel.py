@@ -1138,7 +1138,9 @@ class Kernel:
             lag[topo.self_idx] = 0.0
         weights = self.weights_now()
         if loc.weights == "medium":
-            w = topo.cached("weight", (weights,), lambda: weights[topo.dst])
+            # (gathered when a program first reads a weight: most never do)
+            def w():
+                return topo.cached("weight", (weights,), lambda: weights[topo.dst])
         elif self.blackboard:   # the count estimate; the self edge's is its own
             w = self.est_weight[topo.dst]
         else:
@@ -1147,24 +1149,27 @@ class Kernel:
         if not blocked:
             return topo.hood(vec, lag, w), self._reader(topo, board)
         parts = []
+        everys: dict = {}   # (one board for every block: asked once per batch)
         for b0, b1 in topo.blocks():
             sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
             if sub is topo:
                 hood, sub_board = topo.hood(vec, lag, w), board
             else:
                 e0, e1 = sub.span
-                hood = sub.hood(sub.part("vec", vec), lag[e0:e1], sub.part("weight", w))
+                hood = sub.hood(sub.part("vec", vec), lag[e0:e1], _part_of(sub, "weight", w))
                 sub_board = board if self.blackboard else board[e0:e1]
             parts.append((sub.rows, (b0, b1), hood,
-                          self._reader(sub, sub_board)))
+                          self._reader(sub, sub_board, everys)))
         if len(parts) > 1:
             _share_same(parts)
         return parts
 
-    def _reader(self, topo: Topology, board):
+    def _reader(self, topo: Topology, board, everys: dict | None = None):
         """``received(key)`` of a batch (or block) over its edges: from the
         blackboard, or from a table's records of the batch's slots (``board``
-        then holds them, one row per edge)."""
+        then holds them, one row per edge). ``everys``: the blackboard's
+        answers to ``every``, shared by the blocks of one batch (the board
+        does not change between them)."""
         decoded: dict = {}   # a table's validity bits, read once for every key
 
         def received(key):
@@ -1206,6 +1211,18 @@ class Kernel:
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
         received.rows = rows
+        if self.blackboard:
+            memo = {} if everys is None else everys
+
+            def every(key) -> bool:
+                """Whether ``key`` arrived on every edge but the self edges: every
+                device's posted value is valid (a look over the devices once a
+                batch, instead of each block's evaluator asking of the column)."""
+                hit = memo.get(key)
+                if hit is None:
+                    hit = memo[key] = bool(key in board.blocks and board.valid[key].all())
+                return hit
+            received.every = every
         return received
 
     def _board_topo(self, rows) -> Topology:
@@ -1381,6 +1398,15 @@ class Kernel:
             t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
             self.advance(t_end)
         self.recorder.emit_complete(final=True)
+
+
+def _part_of(sub: Topology, name: str, column):
+    """A block's part of a batch's ``column`` (``Topology.part``), or where the
+    column is a function making it (made when first read), a function making
+    the part."""
+    if callable(column):
+        return lambda: sub.part(name, column())
+    return sub.part(name, column)
 
 
 def _share_same(parts: list) -> None:

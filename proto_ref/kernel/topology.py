@@ -59,7 +59,11 @@ class KernelHood(Neighbourhood):
     ``src`` may be given as None: it is then derived from ``indptr`` when
     first asked for (a table group's hood is new every step, and a compiled
     evaluator reads the observers' values at their rows, not by edge); so
-    may the self edges' weights (``weights_at``)."""
+    may the self edges' weights (``weights_at``). ``weight`` may be given as
+    a function of no argument, called when the weights are first read (the
+    medium's weights gathered to every edge: a pass over the edges, and at
+    10^6 devices a fresh array's page faults, for a program that never
+    weighs a neighbour)."""
 
     _memo: list = None
     self_idx: np.ndarray = None
@@ -77,9 +81,14 @@ class KernelHood(Neighbourhood):
 
     _weight: np.ndarray = None
     _weight_fix = None
+    _weight_make = None
 
     @property
     def weight(self) -> np.ndarray:
+        make = self._weight_make
+        if make is not None:      # (given as a function: made when first read)
+            self._weight_make = None
+            self._weight = make()
         fix = self._weight_fix
         if fix is not None:
             self._weight_fix = None
@@ -88,7 +97,10 @@ class KernelHood(Neighbourhood):
 
     @weight.setter
     def weight(self, value) -> None:
-        self._weight, self._weight_fix = value, None
+        if callable(value):
+            self._weight, self._weight_fix, self._weight_make = None, None, value
+        else:
+            self._weight, self._weight_fix, self._weight_make = value, None, None
 
     def weights_at(self, rows: np.ndarray, values) -> None:
         """The weights of edges ``rows`` are ``values()``, written when the

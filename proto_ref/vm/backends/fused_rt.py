@@ -374,7 +374,7 @@ def _board_nbr(m, inp, slot, value, bi):
     else:
         vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
     vals[info.self_idx] = value if info.self_in_order else value[info.self_src]
-    if valid.all():
+    if _every(inp, slot) or valid.all():
         return vals, None
     ok = valid.copy() if index is None else np.take(valid, index)
     ok[info.self_idx] = True

@@ -604,7 +604,8 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
                      else _plain_col(index, m.n_edges, np.int64))
                 and _plain_col(value, m.n)):
             m.exports[slot] = (value, m.mask)
-            return _Board(column, None if valid.all() else valid, index, value), None
+            every = rt._every(inp, slot) or valid.all()
+            return _Board(column, None if every else valid, index, value), None
     if first is not None and type(first) is not _Board:
         return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
     return rt.nbr(m, inp, slot, value)
