@@ -1149,7 +1149,6 @@ class Kernel:
         if not blocked:
             return topo.hood(vec, lag, w), self._reader(topo, board)
         parts = []
-        everys: dict = {}   # (one board for every block: asked once per batch)
         for b0, b1 in topo.blocks():
             sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
             if sub is topo:
@@ -1159,17 +1158,15 @@ class Kernel:
                 hood = sub.hood(sub.part("vec", vec), lag[e0:e1], _part_of(sub, "weight", w))
                 sub_board = board if self.blackboard else board[e0:e1]
             parts.append((sub.rows, (b0, b1), hood,
-                          self._reader(sub, sub_board, everys)))
+                          self._reader(sub, sub_board)))
         if len(parts) > 1:
             _share_same(parts)
         return parts
 
-    def _reader(self, topo: Topology, board, everys: dict | None = None):
+    def _reader(self, topo: Topology, board):
         """``received(key)`` of a batch (or block) over its edges: from the
         blackboard, or from a table's records of the batch's slots (``board``
-        then holds them, one row per edge). ``everys``: the blackboard's
-        answers to ``every``, shared by the blocks of one batch (the board
-        does not change between them)."""
+        then holds them, one row per edge)."""
         decoded: dict = {}   # a table's validity bits, read once for every key
 
         def received(key):
@@ -1212,12 +1209,12 @@ class Kernel:
         received.same = same
         received.rows = rows
         if self.blackboard:
-            memo = {} if everys is None else everys
+            memo: dict = {}
 
             def every(key) -> bool:
                 """Whether ``key`` arrived on every edge but the self edges: every
-                device's posted value is valid (a look over the devices once a
-                batch, instead of each block's evaluator asking of the column)."""
+                device's posted value is valid (a look over the devices, once;
+                once per batch where it runs in blocks, ``_share_same``)."""
                 hit = memo.get(key)
                 if hit is None:
                     hit = memo[key] = bool(key in board.blocks and board.valid[key].all())
@@ -1413,9 +1410,18 @@ def _share_same(parts: list) -> None:
     """The blocks of one batch read one board or one set of tables (nothing is
     sent between their executions), so whether two slots arrived identical
     (``received.same``, a comparison over every device) is asked once per
-    batch, not once per block."""
+    batch, not once per block; so is whether a slot arrived from every
+    device (a blackboard's ``received.every``)."""
     memo: dict = {}
+    everys: dict = {}
     for _rows, _bounds, _hood, received in parts:
+        each = getattr(received, "every", None)
+        if each is not None:
+            def every(key, each=each):
+                if key not in everys:
+                    everys[key] = each(key)
+                return everys[key]
+            received.every = every
         inner = getattr(received, "same", None)
         if inner is None:
             continue

@@ -187,8 +187,14 @@ class _Region:
         names = {}
         for j, v in enumerate(self.fields):
             at = f"{e}" if present[j] & 4 else f"x{j}[{e}]"
-            names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[{at}])" if present[j] & 2
-                            else f"f{j}[{e}]")
+            if present[j] & 2 and self.plus:
+                # (the self edge is left out of a (+) summary: its value is not
+                # used, so the column is read there too, without the branch;
+                # ``nbr_board`` made sure the index is in bounds there)
+                names[id(v)] = f"c{j}[{at}]"
+            else:
+                names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[{at}])" if present[j] & 2
+                                else f"f{j}[{e}]")
         for j, v in enumerate(self.locals):
             names[id(v)] = f"l{j}[i]"
         body = []
@@ -595,13 +601,21 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
     it travels inside) where the driver lends its board (``received.rows``)
     and the kernels will run; otherwise the field gathered, as ``rt.nbr`` (or
     ``rt.nbr_again`` after an nbr of the same value, ``first``)."""
+    if type(first) is _Board:
+        # (an nbr of the same value under the same mask, the two slots arrived
+        # identical: the first's board read again, one column in the caches)
+        same = getattr(inp.received, "same", None)
+        if same is not None and same(slot, first_slot):
+            m.exports[slot] = (value, m.mask)
+            return first, None
     rows = getattr(inp.received, "rows", None)
     got = rows(slot) if rows is not None and m.use_jit else None
     if got is not None:
         column, valid, index = got
         if (_plain_col(column) and _plain_col(valid, column.shape[0], np.bool_)
                 and (_plain_col(column, m.n_edges) if index is None
-                     else _plain_col(index, m.n_edges, np.int64))
+                     else _plain_col(index, m.n_edges, np.int64)
+                     and _self_index_in(m, index, column.shape[0]))
                 and _plain_col(value, m.n)):
             m.exports[slot] = (value, m.mask)
             every = rt._every(inp, slot) or valid.all()
@@ -609,6 +623,24 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
     if first is not None and type(first) is not _Board:
         return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
     return rt.nbr(m, inp, slot, value)
+
+
+def _self_index_in(m, index, size: int) -> bool:
+    """Whether a lent index (``received.rows``) is in the column's bounds at
+    the self edges too (a device's own id, as every driver gives it): a
+    kernel whose summary leaves the self edge out reads ``column[index[e]]``
+    at every edge and drops the self edge's after (``_Region._body``), with
+    no bounds check. Looked at once per index array (a kept topology's)."""
+    memo = m.__dict__.setdefault("_self_index_ok", {})
+    hit = memo.get(id(index))
+    if hit is not None and hit[0] is index and hit[1] == size:
+        return hit[2]
+    own = index[m.hood_info.self_idx]
+    ok = bool(own.size == 0 or (own.min() >= 0 and own.max() < size))
+    if len(memo) >= 256:
+        memo.clear()
+    memo[id(index)] = (index, size, ok)     # (the array held: its id stays its own)
+    return ok
 
 
 def gathered(m, inp, slot, value, vals, valid):

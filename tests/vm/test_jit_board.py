@@ -1,0 +1,55 @@
+"""The numba backend's reads of a lent blackboard (``jit.nbr_board``): a
+second nbr of one value reads the first's board, and an index a kernel
+reads unchecked at the self edges is lent only when in bounds there."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import engine, topology
+from proto_ref.language.loader import parse
+from proto_ref.vm.backends import have_numba
+from proto_ref.vm.backends import jit
+
+from .helpers import make_medium
+from .test_backends import assert_same_runs
+
+needs_numba = pytest.mark.skipif(not have_numba(), reason="numba not installed")
+TWICE = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
+
+
+@needs_numba
+@pytest.mark.parametrize("program", [TWICE, "(distance-to (< (1st (coord)) 0.4))"])
+def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    made = []
+    inner = jit.nbr_board
+
+    def spy(m, inp, slot, value, first_slot=None, first=None, first_k=None):
+        got = inner(m, inp, slot, value, first_slot, first, first_k)
+        made.append((first, got[0]))
+        return got
+    monkeypatch.setattr(jit, "nbr_board", spy)
+    medium = make_medium(60, 2)
+
+    def run(b):
+        return engine.run(parse(program), medium, rounds=5, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("numba"))
+    again = [(first, got) for first, got in made if type(first) is jit._Board]
+    assert again and all(got is first for first, got in again)
+
+
+def _machine(self_idx):
+    return SimpleNamespace(hood_info=SimpleNamespace(self_idx=np.asarray(self_idx, dtype=np.int64)))
+
+
+def test_an_index_is_lent_only_in_bounds_at_the_self_edges():
+    m = _machine([0, 2])
+    index = np.array([4, 1, 3, 0])           # self edges 0 and 2 read 4 and 3
+    assert not jit._self_index_in(m, index, 4)
+    assert jit._self_index_in(m, index, 5)
+    assert jit._self_index_in(m, index, 5)   # (asked again: the memo's answer)
+    assert not jit._self_index_in(m, np.array([-1, 0, 1, 2]), 5)
+    assert jit._self_index_in(_machine([]), np.zeros(0, dtype=np.int64), 0)
