@@ -75,8 +75,10 @@ class BoardSegment:
         return self.topo.indptr
 
 
-# edges of records split at a time (512 kB of 64-byte records: in a core's L2)
-PIECE = 1 << 13
+# edges of records split at a time (256 kB of 64-byte records: in a core's
+# L2, reused piece after piece; at 10^4 devices, instants alternated in one
+# run, ~1 % under 8192, and 2048 no better)
+PIECE = 1 << 12
 
 
 class TableSegment:
@@ -173,8 +175,8 @@ class TableJoin:
         expires = np.empty(m, dtype=np.int64)
         for c0 in range(0, m, PIECE):
             c1 = min(c0 + PIECE, m)
-            # (a take into a new array: numpy's take into ``out`` is slower)
-            rec = table.records_of(slots[c0:c1])
+            # (into a kept work array, cached from the last piece's)
+            rec = table.records_of(slots[c0:c1], kept="join")
             self._split(rec, e0 + c0, e0 + c1, t)
             expires[c0:c1] = rec.view(np.int64)[:, 0]
         table.bound(topo.rows, topo.indptr, expires)

@@ -905,7 +905,7 @@ class Kernel:
         rows = table._records(expires, self.outbox_stamp[tx], self.est_weight[tx], payload, None)
         plan = loc.link_draws(m, (token, sel, all_true))
         # (a known neighbour's slot is in its receiver's row of the table)
-        table._store_known(slot, q, rows, slot // table.width, plan, loc, None)
+        table._store_known(slot, q, rows, None, plan, loc, None)
         self.stats["receipts"] += m
         return True
 

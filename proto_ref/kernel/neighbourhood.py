@@ -41,11 +41,15 @@ VECTOR_BLOCK = 1 << 14
 # arrays at least this large (a large swarm's records, its links' geometry)
 # are put on huge pages where the system allows (``_huge_zeros``)
 HUGE_BYTES = 1 << 22
+# an id array at least this large is too (``_full_ids``): one a batch reads at
+# random, where a 4 KiB page's translation misses as often as its line
+HUGE_IDS = 1 << 20
 # known neighbours' messages stored at once (``NeighbourTable._store_known``):
 # a block's record rows (64 bytes each) stay in a core's cache from their
 # take through their vectors to their scatter, and the next block reuses
-# the memory (measured in a run: 4096 ~6 % under 16384)
-STORE_BLOCK = 1 << 12
+# the memory (measured at 10^4 devices, instants alternated in one run:
+# 2048 ~2 % under 4096, 4096 ~7 % under 16384, 1024 ~2 % over 2048)
+STORE_BLOCK = 1 << 11
 # the link cache the compiled merge is given when there is none (unread)
 _NO_LINKS = np.full(1, -1, dtype=np.int64)
 
@@ -100,8 +104,8 @@ class NeighbourTable:
         # kept exact through every move, so a known neighbour is found by
         # one read
         self._links = None         # (graph token, slot of each of its links)
-        self.slot_link = np.full(n * W, -1, dtype=np.int64)
-        self.sender = np.full(n * W, -1, dtype=np.int64)
+        self.slot_link = _full_ids(n * W)
+        self.sender = _full_ids(n * W)
         self.sender[np.arange(n) * W] = np.arange(n)
         # columns in use; the rest of a 64-byte row waits for exports' columns
         self._used = 3 + dim
@@ -148,9 +152,13 @@ class NeighbourTable:
             return out
         return np.ascontiguousarray(rec[:, f])
 
-    def records_of(self, slots: np.ndarray) -> np.ndarray:
-        """The record rows of ``slots`` (a new array)."""
-        return np.take(_rows(self.record), slots).view(np.float64).reshape(len(slots), -1)
+    def records_of(self, slots: np.ndarray, kept=None) -> np.ndarray:
+        """The record rows of ``slots``: a new array, or (``kept`` a name) a
+        kept work array's rows (``work``), valid until that name is asked
+        for again."""
+        if kept is None:
+            return np.take(_rows(self.record), slots).view(np.float64).reshape(len(slots), -1)
+        return _take_rows(self.record, slots, work(kept, len(slots), self.record.shape[1]))
 
     def export(self, key, records=None, decoded=None):
         """(columns, valid) of export ``key`` over ``records`` (rows of
@@ -223,7 +231,7 @@ class NeighbourTable:
     def _link_cache(self, links) -> np.ndarray:
         token, _ids, size = links
         if self._links is None or self._links[0] is not token or len(self._links[1]) != size:
-            self._links = (token, np.full(size, -1, dtype=np.int64))
+            self._links = (token, _full_ids(size))
             self.slot_link[:] = -1
         return self._links[1]
 
@@ -375,23 +383,39 @@ class NeighbourTable:
         """Messages ``known`` (all if None; the others' slots are -1) stored
         at their slots: sender rows ``rows`` taken by ``via``, the vectors
         of ``plan`` (its draws used up only when all are stored); and every
-        message's expiry bound."""
-        # (a refresh may shorten a timeout: the bounds follow every message)
-        exp = np.take(rows[:, 0], via)
-        early = np.take(self.soonest, receiver) > exp
-        if early.any():
-            np.minimum.at(self.soonest, receiver[early], exp[early])
+        message's expiry bound. ``receiver``: the messages' receivers, or
+        None (then their slots' rows, found only if needed)."""
+        self._follow_bounds(slot, via, rows[:, 0], receiver)
         if known is not None:
             via, slot, plan = np.take(via, known), np.take(slot, known), localiser.select(plan, known)
-        src, dest = _rows(rows), _rows(self.record)
+        dest = _rows(self.record)
         vec = self.fields["vec"]
         m = len(via)
         for lo in range(0, m, STORE_BLOCK):
             hi = min(m, lo + STORE_BLOCK)
-            rec = np.take(src, via[lo:hi])
-            localiser.vectors_of(plan, lo, hi,
-                                 rec.view(np.float64).reshape(hi - lo, rows.shape[1])[:, vec])
-            dest[slot[lo:hi]] = rec
+            # (into a kept array: its lines are in the caches from the last
+            # block's, not fresh memory per block)
+            rec = _take_rows(rows, via[lo:hi], work("store", hi - lo, rows.shape[1]))
+            localiser.vectors_of(plan, lo, hi, rec[:, vec])
+            dest[slot[lo:hi]] = _rows(rec)
+
+    def _follow_bounds(self, slot, via, expires, receiver) -> None:
+        """The expiry bounds after messages ``via`` (timeouts ``expires``
+        over the senders' rows) at slots ``slot`` (receivers ``receiver``,
+        or None: their slots' rows): a refresh may shorten a timeout.
+        Where the messages are many, one pass over the bounds first: when
+        none is above the least timeout sent (the common case: a bound is a
+        row's earliest timeout, older than any sent now), no message's is,
+        and no receiver is looked at."""
+        lowest = expires.min(initial=np.inf)
+        if len(via) * 4 >= self.n and self.soonest.max(initial=-np.inf) <= lowest:
+            return
+        if receiver is None:
+            receiver = slot // self.width
+        exp = np.take(expires, via)
+        early = np.take(self.soonest, receiver) > exp
+        if early.any():
+            np.minimum.at(self.soonest, receiver[early], exp[early])
 
     def _store_measured(self, slot, via, rows, receiver, plan) -> None:
         """Known neighbours' messages (slots ``slot``, sender rows ``rows``
@@ -654,9 +678,31 @@ def _into(out, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def _take_rows(a: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """Rows ``at`` of a contiguous 2-D float array, by one take of whole rows."""
-    return np.take(_rows(a), at).view(np.float64).reshape(len(at), a.shape[1])
+def _take_rows(a: np.ndarray, at: np.ndarray, out=None) -> np.ndarray:
+    """Rows ``at`` of a contiguous 2-D float array, by one take of whole rows;
+    into ``out`` (a C-contiguous (len(at), w) float array, returned) if given
+    (``at`` within range: taken as it is, no bounds kept aside)."""
+    if out is None:
+        return np.take(_rows(a), at).view(np.float64).reshape(len(at), a.shape[1])
+    np.take(_rows(a), at, out=_rows(out), mode="clip")
+    return out
+
+
+# kept work arrays by name (``work``)
+_WORK: dict = {}
+
+
+def work(name: str, rows: int, cols: int) -> np.ndarray:
+    """A (rows, cols) C-contiguous float array, rows on 64-byte boundaries,
+    of a work array kept under ``name`` (grown by half when too small): an
+    instant's temporaries of a fixed size land in memory the caches hold
+    from the last instant's, not in fresh memory. Its contents are
+    undefined; it is valid until ``name`` is asked for again."""
+    need = rows * cols
+    buf = _WORK.get(name)
+    if buf is None or buf.shape[0] < need:
+        buf = _WORK[name] = _aligned((max(need, 0 if buf is None else buf.shape[0] * 3 // 2),))
+    return buf[:need].reshape(rows, cols)
 
 
 def _rows(a: np.ndarray) -> np.ndarray:
@@ -677,6 +723,19 @@ def _aligned(shape) -> np.ndarray:
     buf = np.zeros(size + 8)
     skip = (-buf.ctypes.data % 64) // 8
     return buf[skip:skip + size].reshape(shape)
+
+
+def _full_ids(size: int) -> np.ndarray:
+    """``np.full(size, -1, dtype=np.int64)``, on huge pages (``_huge_zeros``)
+    from a megabyte on: the slot and link arrays a large swarm reads at
+    random every instant (a batch's senders, its messages' slots)."""
+    if size * 8 >= HUGE_IDS:
+        huge = _huge_zeros(size * 8)
+        if huge is not None:
+            out = huge.view(np.int64)
+            out.fill(-1)
+            return out
+    return np.full(size, -1, dtype=np.int64)
 
 
 def _huge_zeros(nbytes: int):
@@ -829,7 +888,7 @@ class Localiser:
 
     @staticmethod
     def _vectors_block(geometry, ids, z, c, s, floor, out) -> None:
-        g = _take_rows(geometry, ids)     # each message's link: one row read
+        g = _take_rows(geometry, ids, work("geometry", len(ids), 4))   # a message's link: one row
         # the expressions of ``_range_bearing``, term for term, in place
         z *= g[:, 1]
         z += g[:, 0]          # r + z * sd (a sum is the same either way round)

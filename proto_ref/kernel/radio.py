@@ -319,17 +319,47 @@ def deliver(graph: CommGraph, comm, senders: np.ndarray, q: np.ndarray, d: np.nd
     ok = None   # (the first packet's mask is the start: no all-true array ANDed)
     p_reach = graph.reach_probability(d)
     single = int(packets.min(initial=1)) >= kmax
+    certain = np.isscalar(p_reach) and p_reach >= 1.0
     for k in range(kmax):  # per packet index (a handful), vectorised over links
-        # (every draw is made whatever its use: the random stream is the same)
-        tx_draw = rng.random(len(senders))
+        # (every draw is made whatever its use: the random stream is the same;
+        # one whose value is never read is only skipped over, ``skip``)
+        if comm.tx_loss > 0:
+            tx_draw = rng.random(len(senders))
+        else:
+            skip(rng, len(senders))
         rx_ok = rng.random(n_links) >= comm.rx_loss
-        reach = rng.random(n_links)
+        if certain:
+            skip(rng, n_links)
+        else:
+            reach = rng.random(n_links)
         # a draw in [0, 1) never fails a certain step: those are not compared
         if comm.tx_loss > 0:
             rx_ok &= (tx_draw >= comm.tx_loss)[q]
-        if not (np.isscalar(p_reach) and p_reach >= 1.0):
+        if not certain:
             rx_ok &= reach < p_reach
         # (single: every message has this packet)
         got = rx_ok if single else (packets[q] <= k) | rx_ok
         ok = got if ok is None else np.logical_and(ok, got, out=ok)
     return ok
+
+
+# bit generators whose ``advance(k)`` moves the state exactly as ``k``
+# float64 draws of ``Generator.random`` do (one 64-bit output each)
+_ADVANCING = (np.random.PCG64, np.random.PCG64DXSM)
+
+
+def skip(rng: np.random.Generator, k: int) -> None:
+    """Consume ``k`` draws of ``rng.random`` whose values are not needed:
+    the stream goes on exactly where ``rng.random(k)`` would leave it. A
+    PCG64 generator jumps there (``advance``: a few multiplications, not
+    ``k`` draws and an array), unless it holds a buffered 32-bit half,
+    which ``advance`` would drop and ``random`` keeps; any other generator
+    draws them."""
+    if k <= 0:
+        return
+    bg = rng.bit_generator
+    if type(bg) in _ADVANCING and not bg.state["has_uint32"]:
+        bg.advance(k)
+    else:
+        rng.random(k)
+
