@@ -186,16 +186,45 @@ def _sort(receiver, sender, n, order, start, rs):
         lo = hi
 
 
+def search_rows_py(receiver, sender, count, tsender, width, out):
+    """``out[i]``: the slot of sender ``sender[i]`` in row ``receiver[i]``
+    (``count[r] + 1`` senders from ``r * width``, ascending), its first
+    if twice, or -1: a binary search of the row, as
+    ``NeighbourTable._search``'s. Plain Python, compiled by ``search_rows``."""
+    m = receiver.shape[0]
+    for i in range(m):
+        if i + AHEAD < m:   # (a row ahead asked for: its count, then its senders)
+            r2 = receiver[i + AHEAD]
+            prefetch(tsender, r2 * width + (count[r2] >> 1))
+            if i + 2 * AHEAD < m:
+                prefetch(count, receiver[i + 2 * AHEAD])
+        r = receiver[i]
+        s = sender[i]
+        base = r * width
+        lo = 0
+        hi = count[r] + 1
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if tsender[base + mid] < s:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo <= count[r] and tsender[base + lo] == s:
+            out[i] = base + lo
+        else:
+            out[i] = -1
+
+
 def insert_rows(*args) -> int:
     """``insert_rows_py``, compiled with the prefetch hints (on first use,
     or loaded from numba's cache)."""
     hit = _COMPILED.get("insert_rows")
     if hit is None:
-        hit = _COMPILED["insert_rows"] = _jit_loop()
+        hit = _COMPILED["insert_rows"] = _jit_loop(insert_rows_py)
     return hit(*args)
 
 
-def _jit_loop():
+def _jit_loop(fn):
     import types
 
     from numba import njit
@@ -208,12 +237,20 @@ def _jit_loop():
             shared[name] = _prefetcher(write) or njit(inline="always")(plain)
         hints[name] = shared[name]
     sort = njit(cache=True, nogil=True)(_sort)
-    loop = types.FunctionType(insert_rows_py.__code__,
-                              dict(insert_rows_py.__globals__, _sort=sort, **hints),
-                              insert_rows_py.__name__)
+    loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _sort=sort, **hints),
+                              fn.__name__)
     return njit(cache=True, nogil=True)(loop)
+
+
+def search_rows(*args) -> None:
+    """``search_rows_py``, compiled with the prefetch hints."""
+    hit = _COMPILED.get("search_rows")
+    if hit is None:
+        hit = _COMPILED["search_rows"] = _jit_loop(search_rows_py)
+    hit(*args)
 
 
 _COMPILED: dict = {}
 
-__all__ = ["AHEAD", "SMALL_GROUP", "insert_rows", "insert_rows_py"]
+__all__ = ["AHEAD", "SMALL_GROUP", "insert_rows", "insert_rows_py", "search_rows",
+           "search_rows_py"]

@@ -252,6 +252,12 @@ class NeighbourTable:
         """Slots found by comparing each pair's sender with its receiver's row."""
         W = self.width
         m = len(receiver)
+        if self.compiled:   # (one loop of binary searches: the same slots)
+            out = np.empty(m, dtype=np.int64)
+            compiled_insert.search_rows(np.ascontiguousarray(receiver, dtype=np.int64),
+                                        np.ascontiguousarray(sender, dtype=np.int64),
+                                        self.count, self.sender, W, out)
+            return out
         if m * W <= ROW_SCAN:   # a few: each against its whole row
             eq = self.sender.reshape(self.n, W)[receiver] == sender[:, None]
             k = eq.argmax(axis=1)

@@ -156,3 +156,32 @@ def test_a_receiver_hearing_a_sender_twice_is_left_to_numpy(loop):
     _insert_both(plain, merged, rng, r, s, False)
     _same(plain, merged, sorted_rows=False)   # (row 2 holds sender 5 twice)
     assert loop == [-1]
+
+
+@pytest.mark.parametrize("loop_", ["python", "numba"])
+@pytest.mark.parametrize("many", [False, True])
+def test_the_compiled_search_is_the_numpy_search(monkeypatch, loop_, many):
+    """Pairs looked up by the compiled binary search find numpy's slots
+    (a few pairs: each against its whole row; many: numpy's binary
+    search): present and absent senders, own entries, full rows and rows
+    of only their own entry, senders below and above a row's."""
+    if loop_ == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if loop_ == "python":
+        monkeypatch.setattr(compiled_insert, "search_rows", compiled_insert.search_rows_py)
+    rng = np.random.default_rng(11)
+    n = 300
+    table = NeighbourTable(n, 10, 2, width=4)
+    r, s = _new_pairs(table, rng, range(0, 200), 10, "middle")   # full rows, 200 on own only
+    table._insert(r, s, _records(rng, len(r), table.record.shape[1]), np.full(len(r), -1))
+    m = 20000 if many else 40
+    qr = rng.integers(0, n, m)
+    pick = rng.integers(0, table.width, m)
+    qs = np.where(rng.random(m) < 0.6, table.sender[qr * table.width + pick], rng.integers(0, n, m))
+    qs[qs < 0] = n - 1
+    plain = table._search(qr, qs)
+    table.compiled = True
+    got = table._search(qr, qs)
+    assert np.array_equal(got, plain)
+    assert (plain >= 0).sum() > m // 3 and (plain < 0).sum() > m // 10
+    assert (many and m * table.width > 1 << 16) or (not many and m * table.width <= 1 << 16)

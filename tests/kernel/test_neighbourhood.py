@@ -349,6 +349,7 @@ def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch, loop):
         from proto_ref.kernel import compiled_insert as I   # (the merge's too)
 
         monkeypatch.setattr(I, "insert_rows", I.insert_rows_py)
+        monkeypatch.setattr(I, "search_rows", I.search_rows_py)
         monkeypatch.setattr(NeighbourTable, "compiled",
                             property(lambda self: True, lambda self, v: None))
     pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
