@@ -1,4 +1,4 @@
-"""Delivery's per-message loop compiled by numba (the optional extra).
+"""Delivery's per-message loop compiled by numba (a dependency; numpy where it is missing).
 
 A broadcast instant on a ranging platform (SwarmBots) stores some ten
 thousand messages in the neighbour tables: per message, its link's range

@@ -1,4 +1,4 @@
-"""The neighbour tables' expiry compiled by numba (the optional extra).
+"""The neighbour tables' expiry compiled by numba (a dependency; numpy where it is missing).
 
 At every firing instant ``NeighbourTable.expire`` looks for the rows
 whose bound says an entry may have timed out (a few in a thousand once

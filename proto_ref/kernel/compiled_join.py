@@ -1,4 +1,4 @@
-"""A deferred table batch's join compiled by numba (the optional extra).
+"""A deferred table batch's join compiled by numba (a dependency; numpy where it is missing).
 
 A deferred neighbour-table batch (grouping.TableJoin) reads, at its
 instant, each firing device's run of table slots into the group's

@@ -30,7 +30,7 @@ from .test_prop_mixed_shapes import mixed
 # second each): it runs fewer examples
 OTHERS = [b for b in available() if b not in ("interp", "numba")]
 JIT = [b for b in available() if b == "numba"]
-# auto on the properties' small batches is fused (numba only from 2^17 edges)
+# auto on the properties' small batches is fused (numba only from 2^15 edges)
 _RUN_BY_DEFAULT = "fused" if default() == "auto" else default()
 NOT_DEFAULT = [b for b in available() if b != _RUN_BY_DEFAULT]
 

@@ -24,7 +24,7 @@ from .library_calls import CALLS
 
 OTHERS = [b for b in available() if b != "interp"]
 needs_numba = pytest.mark.skipif(not have_numba(), reason="numba not installed "
-                                 "(the optional extra 'fast')")
+                                 "(a dependency; this install lacks it)")
 
 
 def _leaves(v):
@@ -78,9 +78,13 @@ def test_backend_names():
         make_machine(compile_program(parse("1")), backend="gpu")
 
 
-@pytest.mark.skipif(have_numba(), reason="numba is installed here")
-def test_numba_backend_needs_numba():
-    with pytest.raises(ScenarioError, match="proto-ref\\[fast\\]"):
+def test_numba_backend_needs_numba(monkeypatch):
+    # (numba is a dependency, so this install may have it: its absence, as on
+    # a platform without numba's wheel, is simulated)
+    from proto_ref.vm.backends import jit
+
+    monkeypatch.setattr(jit, "HAVE_NUMBA", False)
+    with pytest.raises(ScenarioError, match="needs numba.*pip install numba"):
         make_machine(compile_program(parse("(min-hood (nbr 1))")), backend="numba")
 
 

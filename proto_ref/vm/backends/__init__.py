@@ -10,9 +10,9 @@ of them; they differ only in how a round is executed, never in its result:
   function over whole-batch arrays (``fused.py``), bit-identical to
   ``interp``; scripts it does not cover run on ``interp``;
 * ``numba``  — ``fused`` with each min/max/any/all summary's edge work
-  compiled by numba into one loop (``jit.py``; the optional extra
-  ``pip install 'proto-ref[fast]'``);
-* ``auto``   — ``numba`` on batches of at least 2^17 edges (about 8,700
+  compiled by numba into one loop (``jit.py``; numba is a dependency,
+  but an install without it still runs every other backend);
+* ``auto``   — ``numba`` on batches of at least 2^15 edges (about 2,200
   devices at 15 neighbours) where numba is installed (kernels compiled on
   first use), else ``fused``; the interpreter where a trace is asked for.
 

@@ -1,5 +1,5 @@
 """The numba backend: the fused translation with each summary's edge work
-compiled into one loop (optional: ``pip install 'proto-ref[fast]'``).
+compiled into one loop (numba is a dependency; an install without it runs ``fused``).
 
 In the fused numpy code a summary such as ``(min-hood+ (+ (nbr d)
 (nbr-range)))`` is still a numpy pass per operation over the edges (the
@@ -57,7 +57,7 @@ import numpy as np
 from . import fused as F
 from . import fused_rt as rt
 
-try:                       # optional dependency
+try:                       # a dependency, but a platform may lack its wheel
     import numba  # noqa: F401
     HAVE_NUMBA = True
 except ImportError:        # pragma: no cover - depends on the install
@@ -691,8 +691,9 @@ class JitMachine(F.FusedMachine):
         if not HAVE_NUMBA:
             from ...language.errors import ScenarioError
 
-            raise ScenarioError("the numba backend needs numba: pip install "
-                                "'proto-ref[fast]'", key="backend")
+            raise ScenarioError("the numba backend needs numba, a dependency of "
+                                "proto-ref that this install lacks: pip install numba "
+                                "(or --backend fused)", key="backend")
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
@@ -714,15 +715,16 @@ class AutoMachine(JitMachine):
     batches of at least ``min_edges`` edges (below, the fused numpy code)."""
 
     backend = "auto"
-    # In one process, once loaded, the kernels beat the fused numpy code from
-    # about 10^4 devices (distance-to, 100 rounds: 0.25 vs 0.32 CPU s; at 10^3
-    # they do not: 0.166 vs 0.149 s). But a process pays to load them from
+    # In one process, once loaded, the kernels beat the fused numpy code on
+    # every batch size measured (ideal distance-to, 10^3 devices: 3.10 vs
+    # 2.46 M device-rounds per CPU s). But a process pays to load them from
     # numba's disk cache (or compile them: about 1.4 CPU s for distance-to's
-    # four): Fig. 12's whole compare (1,000 devices, about 20 k edges) took
-    # 7.6-7.7 s with them and 6.1-6.6 s without. So auto waits for batches
-    # of 2^17 edges (about 8,700 devices at 15 neighbours), where a round's
-    # saving soon pays the load.
-    min_edges = 1 << 17
+    # four): Fig. 12's whole compare (1,000 devices, about 20 k edges a
+    # batch) took 7.6-7.7 s with them and 6.1-6.6 s without. So auto waits
+    # for batches of 2^15 edges (about 2,200 devices at 15 neighbours): an
+    # asynchronous platform's groups at 10^4 devices (sim, swarmbot: about
+    # 5,000 devices, 75 k edges a VM step) take the kernels, Fig. 12 does not.
+    min_edges = 1 << 15
     compile_at_load = False
 
 
