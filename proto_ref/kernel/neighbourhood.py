@@ -401,9 +401,11 @@ class NeighbourTable:
             hi = min(m, lo + STORE_BLOCK)
             # (into a kept array: its lines are in the caches from the last
             # block's, not fresh memory per block)
+            at = slot[lo:hi]
+            _prefetch(self.record, at)
             rec = _take_rows(rows, via[lo:hi], work("store", hi - lo, rows.shape[1]))
             localiser.vectors_of(plan, lo, hi, rec[:, vec])
-            dest[slot[lo:hi]] = _rows(rec)
+            dest[at] = _rows(rec)
 
     def _follow_bounds(self, slot, via, expires, receiver) -> None:
         """The expiry bounds after messages ``via`` (timeouts ``expires``
@@ -692,6 +694,17 @@ def _take_rows(a: np.ndarray, at: np.ndarray, out=None) -> np.ndarray:
         return np.take(_rows(a), at).view(np.float64).reshape(len(at), a.shape[1])
     np.take(_rows(a), at, out=_rows(out), mode="clip")
     return out
+
+
+def _prefetch(a: np.ndarray, at: np.ndarray) -> None:
+    """Bring rows ``at`` of a C-contiguous 2-D float array into the caches:
+    one number of each row read by numpy's tight take loop, whose loads
+    overlap, before a scatter of whole rows into them (a copy call per row,
+    each waiting for its line). At 10^4 devices the store's scatter of a
+    block of messages into the tables, so read first, makes an instant ~4 %
+    faster overall (alternated instants of one run); a gather of whole rows
+    gains nothing by it (a batch's runs of slots, its links' geometry)."""
+    np.take(a.reshape(-1), at * a.shape[1], mode="clip")
 
 
 # kept work arrays by name (``work``)
