@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundOutput
+from .neighbourhood import void
 from .store import _copy_into, same_bits
 from .topology import BLOCK_EDGES, KernelHood, _build
 
@@ -225,7 +226,7 @@ class TableJoin:
         m = e1 - e0
         # the vectors as one item per edge (their columns are adjacent in a
         # record and in ``vec``): one strided copy, not one per coordinate
-        item = np.dtype((np.void, 8 * self.dim))
+        item = void(8 * self.dim)
         if m and self.dim:
             np.copyto(self.vec[e0:e1].view(item).reshape(m),
                       np.ndarray((m,), dtype=item, buffer=rec, offset=8 * f["vec"].start,
@@ -386,7 +387,7 @@ def _zero_rows(a: np.ndarray, rows: np.ndarray) -> None:
     item (a row of ``+0.0`` is all zero bits): one scatter, not numpy's
     two-dimensional assignment."""
     if a.ndim == 2 and a.shape[1] and a.flags.c_contiguous and a.dtype == np.float64:
-        item = np.dtype((np.void, 8 * a.shape[1]))
+        item = void(8 * a.shape[1])
         a.view(item)[:, 0][rows] = np.zeros((), dtype=item)
     else:
         a[rows] = 0.0

@@ -144,7 +144,7 @@ class NeighbourTable:
             # adjacent columns as one item per row: one strided copy (numpy
             # copies an (n, 2) strided view a row of two at a time)
             w = f.stop - f.start
-            item = np.dtype((np.void, 8 * w))
+            item = void(8 * w)
             out = np.empty((rec.shape[0], w))
             np.copyto(out.view(item).reshape(rec.shape[0]),
                       np.ndarray((rec.shape[0],), dtype=item, buffer=rec, offset=8 * f.start,
@@ -727,7 +727,20 @@ def work(name: str, rows: int, cols: int) -> np.ndarray:
 def _rows(a: np.ndarray) -> np.ndarray:
     """A contiguous 2-D array as a 1-D array of its rows (one item a row):
     numpy moves whole items by index faster than rows of a 2-D index."""
-    return a.view(np.dtype((np.void, a.shape[1] * a.itemsize))).reshape(-1)
+    return a.view(void(a.shape[1] * a.itemsize)).reshape(-1)
+
+
+_VOID: dict = {}
+
+
+def void(nbytes: int) -> np.dtype:
+    """The dtype of an ``nbytes``-byte item, made once per size (making one
+    calls back into Python: a few microseconds, paid a dozen times an
+    instant otherwise)."""
+    d = _VOID.get(nbytes)
+    if d is None:
+        d = _VOID[nbytes] = np.dtype((np.void, nbytes))
+    return d
 
 
 def _aligned(shape) -> np.ndarray:
