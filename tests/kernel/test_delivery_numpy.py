@@ -101,3 +101,24 @@ def test_kept_work_arrays_take_what_fresh_ones_do():
     assert np.array_equal(_full_ids(5), np.full(5, -1))
     big = _full_ids(nb.HUGE_IDS // 8 + 3)
     assert big.dtype == np.int64 and (big == -1).all() and big.flags.writeable
+
+
+def test_a_board_of_two_columns_reads_what_a_gather_does():
+    from proto_ref.kernel.topology import Topology
+
+    rng = np.random.default_rng(2)
+    n = 30
+    rows = np.arange(0, n, 3)
+    indptr = np.arange(0, 3 * len(rows) + 1, 3)
+    nbr = np.sort(rng.choice(n, (len(rows), 3)), axis=1).reshape(-1)
+    topo = Topology.build(rows, indptr, nbr)
+    block = rng.standard_normal((n, 2))          # columns strided: a fancy read
+    valid = rng.random(n) < 0.7
+    (x, y), ok = topo.values(block, valid, (None, None), topo.dst)
+    for got, c in ((x, 0), (y, 1)):
+        want = block[topo.dst, c]
+        want[topo.self_idx] = 0.0
+        assert np.array_equal(got, want)
+    want_ok = valid[topo.dst]
+    want_ok[topo.self_idx] = False
+    assert np.array_equal(ok, want_ok)
