@@ -94,7 +94,8 @@ def test_numba_kernels_are_used():
 
     script = compile_program(parse("(distance-to (< (vlen (coord)) 0.25))"))
     m = JitMachine(script)
-    assert m.covered and m.fused_source.count("rt_jit_ready") == 2
+    # (its two summaries: one group kernel, jit._group_source)
+    assert m.covered and m.fused_source.count("rt_jit_ready") == 1
     tr = ideal.run(None, make_medium(60, 3), rounds=6, script=script, backend="numba")
     ref = ideal.run(None, make_medium(60, 3), rounds=6, script=script, backend="interp")
     assert tr.info["machine"].fallbacks == 0
@@ -103,11 +104,17 @@ def test_numba_kernels_are_used():
 
 
 def _kernel_patterns(machine) -> list:
-    """Per compiled summary region, the validity patterns it has kernels for."""
-    from proto_ref.vm.backends.jit import _Lazy
+    """Per compiled summary region, the validity patterns it has kernels for
+    (a group kernel's: each of its regions' part of its patterns)."""
+    from proto_ref.vm.backends.jit import _Lazy, _LazyGroup
 
-    return [sorted(o.kernels) for o in machine._fn.__globals__.values()
-            if isinstance(o, _Lazy)]
+    out = []
+    for o in machine._fn.__globals__.values():
+        if isinstance(o, _Lazy):
+            out.append(sorted(o.kernels))
+        elif isinstance(o, _LazyGroup):
+            out += [sorted({key[r] for key in o.kernels}) for r in range(len(o.regions))]
+    return out
 
 
 @needs_numba

@@ -321,12 +321,13 @@ def test_lent_table_columns_with_absent_neighbours(monkeypatch, backend):
             "(tup (min-hood (+ (nbr (2nd (coord))) (nbr-range))) (max-hood+ (nbr (mid))) "
             "(min-hood (nbr (mid))) (sum-hood (nbr (2nd (coord))))) (tup 0 0 0 0))")
     used = set()
-    call = jit._Lazy.call
+    operands = jit._Lazy.operands
 
-    def spy(self, m, fields, valids, locals_):
-        used.update(tuple(self.kernels))
-        return call(self, m, fields, valids, locals_)
-    monkeypatch.setattr(jit._Lazy, "call", spy)
+    def spy(self, fields, valids):     # (a region's call, alone or in a group kernel)
+        got = operands(self, fields, valids)
+        used.add(got[0])
+        return got
+    monkeypatch.setattr(jit._Lazy, "operands", spy)
     run = _runner(prog, make_medium(60, 3), 5, platform="swarmbot")
     assert_same_runs(lambda: run("interp"), lambda: run(backend))
     if backend == "numba":

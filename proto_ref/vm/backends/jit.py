@@ -139,7 +139,34 @@ class _Region:
         """The numba source of the region's kernel (``_kernel``) for fields whose
         validity arrays are ``present`` (a tuple of bools: a field whose every
         neighbour is present passes none, and its test is not compiled in)."""
-        params, types_ = ["indptr", "is_self"], ["_I", "_B"]
+        params, types_ = self.params(present)
+        params, types_ = ["indptr", "is_self"] + params, ["_I", "_B"] + types_
+        two = self.folds_two()
+        if two:     # the out row and the buffer numpy refolds (see _fold_two)
+            params += ["out", "buf", "rows", "starts"]
+            types_ += ["_OUT", "_OUT", "_WI", "_WI"]
+        sig = ", ".join(types_)
+        lines = [f"@njit({'types.int64' if two else '_OUT'}({sig}), error_model='numpy', "
+                 "cache=True, nogil=True)",
+                 f"def _kernel({', '.join(params)}):",
+                 "    n = indptr.shape[0] - 1"]
+        if two:
+            lines += ["    cnt = 0", "    pos = 0"]
+        else:
+            lines.append("    out = np.empty(n)")
+        lines += ["    for i in range(n):",
+                  "        a, b = indptr[i], indptr[i + 1]"]
+        lines += self.row_lines(present)
+        if two:
+            lines += ["    starts[cnt] = pos", "    return cnt"]
+        else:
+            lines.append("    return out")
+        return _PRELUDE + "\n".join(lines) + "\n"
+
+    def params(self, present) -> tuple:
+        """(names, numba types) of the kernel's operands after ``indptr, is_self``:
+        each field's arrays, the validities passed, the locals."""
+        params, types_ = [], []
         for j, p in enumerate(present):
             if p & 4:   # an nbr read from a column over the edges, own values
                 params += [f"c{j}", f"o{j}"]
@@ -156,31 +183,34 @@ class _Region:
                 types_.append("_B")
         params += [f"l{j}" for j in range(len(self.locals))]
         types_ += ["_F"] * len(self.locals)
-        two = self.folds_two()
-        if two:     # the out row and the buffer numpy refolds (see _fold_two)
-            params += ["out", "buf", "rows", "starts"]
-            types_ += ["_OUT", "_OUT", "_WI", "_WI"]
-        sig = ", ".join(types_)
-        lines = [f"@njit({'types.int64' if two else '_OUT'}({sig}), error_model='numpy', "
-                 "cache=True, nogil=True)",
-                 f"def _kernel({', '.join(params)}):",
-                 "    n = indptr.shape[0] - 1"]
-        if two:
-            lines += ["    cnt = 0", "    pos = 0"]
-        else:
-            lines.append("    out = np.empty(n)")
-        lines += ["    for i in range(n):",
-                  "        a, b = indptr[i], indptr[i + 1]"]
+        return params, types_
+
+    def row_lines(self, present) -> list:
+        """The statements of one device's row ``i`` (edges ``a`` to ``b``), at
+        the indentation of a loop body inside the kernel."""
         if self.how in ("min", "max") and self._zero_one():
-            lines += self._fold_until(present, "1.0" if self.how == "max" else "0.0")
-        elif two:
-            lines += self._fold_two(present)
-            lines += ["    starts[cnt] = pos", "    return cnt"]
-        else:
-            lines += self._any_all(present)
-        if not two:
-            lines.append("    return out")
-        return _PRELUDE + "\n".join(lines) + "\n"
+            return self._fold_until(present, "1.0" if self.how == "max" else "0.0")
+        if self.folds_two():
+            return self._fold_two(present)
+        return self._any_all(present)
+
+    def rows_source(self, present, name: str) -> list:
+        """A function ``name`` running the region's rows ``[i0, i1)`` into
+        ``out`` (and, for ``_fold_two``, its refold buffers with the counts
+        carried in ``st``): one region's part of a group kernel (``_group_source``)."""
+        params, _types = self.params(present)
+        two = self.folds_two()
+        tail = ["out", "buf", "rows", "starts", "st"] if two else ["out"]
+        lines = ["@njit(error_model='numpy', cache=True, nogil=True)",
+                 f"def {name}(i0, i1, indptr, is_self, {', '.join(params + tail)}):"]
+        if two:
+            lines += ["    cnt = st[0]", "    pos = st[1]"]
+        lines += ["    for i in range(i0, i1):",
+                  "        a, b = indptr[i], indptr[i + 1]"]
+        lines += self.row_lines(present)
+        if two:
+            lines += ["    st[0] = cnt", "    st[1] = pos"]
+        return lines
 
     def _body(self, present, e: str, tag: str) -> tuple:
         """(statements, value, test) of the per-edge expression at edge ``e``."""
@@ -386,6 +416,7 @@ class _JitEmitter(F._Emitter):
             region.interior.sort(key=self.nodes.index)
             self.regions[id(node)] = region
             self.absorbed.update(id(n) for n in region.interior)
+        self.groups = self._group(self.regions)
         # an nbr read only by kernels is not gathered: they read the board
         inside = self.absorbed | set(self.regions)
         self.board_nbrs = {id(n) for n in self.nodes if n.op == "nbr" and (users := [
@@ -409,11 +440,48 @@ class _JitEmitter(F._Emitter):
         if not any(x is v for x in leaves):
             leaves.append(v)
 
+    def _group(self, regions: dict) -> dict:
+        """id(summary node) -> its group (a list of regions), for the regions
+        that run as one kernel (``_group_source``): consecutive summaries of
+        one restriction's scope, none of whose value is read before the
+        last of them (the group runs there: each one's operands are made by
+        then and none depends on another's value)."""
+        at = {id(n): k for k, n in enumerate(self.nodes)}
+        ordered = sorted(regions.values(), key=lambda r: at[id(r.root)])
+        groups, cur = [], []
+        for region in ordered:
+            if cur and self._joins(cur, region, at):
+                cur.append(region)
+                continue
+            if len(cur) > 1:
+                groups.append(cur)
+            cur = [region]
+        if len(cur) > 1:
+            groups.append(cur)
+        return {id(r.root): g for g in groups for r in g}
+
+    def _joins(self, group: list, region, at: dict) -> bool:
+        last = at[id(region.root)]
+        between = self.nodes[at[id(group[0].root)] + 1:last + 1]
+        if any(n.op in ("restrict", "unrestrict") for n in between):
+            return False
+        for r in group:
+            value = r.root.out
+            for n in self.nodes[at[id(r.root)] + 1:last + 1]:
+                if any(a is value for a in n.args):
+                    return False
+        return True
+
     def node(self, node) -> None:
         if id(node) in self.absorbed:
             return
         if id(node) in self.board_nbrs:
             return self._board_nbr(node)
+        group = self.groups.get(id(node))
+        if group is not None:
+            if node is group[-1].root:
+                self._group_call(group)
+            return
         region = self.regions.get(id(node))
         if region is None:
             return super().node(node)
@@ -451,6 +519,49 @@ class _JitEmitter(F._Emitter):
         for v in region.locals:
             v.lifted, v.ulifted = saved[id(v)]
 
+
+    def _patterns(self, region) -> list:
+        """The patterns a numba machine compiles at load for ``region``: a first
+        round's, a round where every neighbour is present, the board's."""
+        board = {id(v) for v in region.fields if id(v.node) in self.board_nbrs}
+        return [(False,) * len(region.fields), (True,) * len(region.fields),
+                tuple(2 if id(v) in board else 0 for v in region.fields),
+                # (and a table group's columns over the edges, every neighbour present)
+                tuple(6 if id(v) in board else 0 for v in region.fields)]
+
+    def _group_call(self, group) -> None:
+        """The group's kernel where its operands are plain, else each region's
+        fused numpy code in turn (``node``'s, region by region)."""
+        k = self.const(_LazyGroup(group), "g")
+        if self.compile_now:
+            for presents in set(zip(*[self._patterns(r) for r in group])):
+                self.globals[k].variant(presents)
+        fields = [v for r in group for v in r.fields]
+        locs = [v for r in group for v in r.locals]
+
+        def names(vs, suffix=""):
+            return "".join(f"{v.name}{suffix}, " for v in vs)
+        self.line(f"if rt_jit_ready(M, ({names(fields)}), ({names(locs)})):")
+        outs = "".join(f"{r.root.out.name}, " for r in group)
+        ops = ", ".join(f"(({names(r.fields)}), ({names(r.fields, '_k')}), ({names(r.locals)}))"
+                        for r in group)
+        self.line(f"    {outs}= {k}.call(M, {ops})")
+        self.line("else:")
+        saved = {id(v): (v.lifted, v.ulifted) for v in locs}
+        saved_indent = self.indent
+        self.indent += "    "
+        for region in group:
+            for v in region.fields:
+                if id(v.node) in self.board_nbrs:
+                    o, nb = v.name, v.node
+                    self.line(f"{o}, {o}_k = rt_gathered(M, inp, {nb.info['slot']}, "
+                              f"{nb.args[0].name}, {o}, {o}_k)")
+            for n in region.interior:
+                F._Emitter.node(self, n)
+            F._Emitter.node(self, region.root)
+        self.indent = saved_indent
+        for v in locs:
+            v.lifted, v.ulifted = saved[id(v)]
 
     def n_measure(self, node) -> None:
         if node.info["p"].name != "nbr-range":
@@ -496,6 +607,38 @@ class _Lazy:
         """The kernel for these operands: per field, its validity passed or
         not (1), and whether it is an nbr read from the board (2, ``_Board``)
         or from a column over the edges (2 | 4, a ``_Board`` without index)."""
+        present, args, ks = self.operands(fields, valids)
+        info = m.hood_info
+        fn = self.variant(present)
+        if not self.two:
+            return fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_)
+        n, e = m.n, m.n_edges
+        buf, rows, starts = self.scratch(n, e)
+        out = np.empty(n)
+        cnt = fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_, out, buf, rows, starts)
+        self.refold(out, cnt, buf, rows, starts)
+        return out
+
+    def scratch(self, n: int, e: int) -> tuple:
+        """The refold buffers ``(buf, rows, starts)`` for ``n`` rows, ``e`` edges
+        (kept between calls: read back within the call; a large batch's fresh
+        edge-sized buffer would be a mapping made and unmade a round)."""
+        buf, rows, starts = self._scratch
+        if buf.shape[0] < e or rows.shape[0] < n:
+            buf, rows = np.empty(max(e, buf.shape[0])), np.empty(max(n, rows.shape[0]),
+                                                                 dtype=np.int64)
+            starts = np.empty(rows.shape[0] + 1, dtype=np.int64)
+            self._scratch = (buf, rows, starts)
+        return buf, rows, starts
+
+    def refold(self, out, cnt: int, buf, rows, starts) -> None:
+        if cnt:
+            # the rows whose extremum is a zero or a nan: numpy's own reduction
+            # of the table's values (every copied segment is non-empty)
+            out[rows[:cnt]] = self.ufunc.reduceat(buf[:starts[cnt]], starts[:cnt])
+
+    def operands(self, fields, valids) -> tuple:
+        """(present pattern, field arrays, validity arrays) of the kernel's call."""
         present, args, ks = [], [], []
         for f, k in zip(fields, valids):
             if type(f) is _Board:
@@ -512,26 +655,7 @@ class _Lazy:
                 args.append(f)
                 if k is not None:
                     ks.append(np.ascontiguousarray(k, dtype=bool))
-        info = m.hood_info
-        fn = self.variant(tuple(present))
-        if not self.two:
-            return fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_)
-        n, e = m.n, m.n_edges
-        buf, rows, starts = self._scratch
-        if buf.shape[0] < e or rows.shape[0] < n:
-            # (kept between calls: read back within the call; a large batch's
-            # fresh edge-sized buffer would be a mapping made and unmade a round)
-            buf, rows = np.empty(max(e, buf.shape[0])), np.empty(max(n, rows.shape[0]),
-                                                                 dtype=np.int64)
-            starts = np.empty(rows.shape[0] + 1, dtype=np.int64)
-            self._scratch = (buf, rows, starts)
-        out = np.empty(n)
-        cnt = fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_, out, buf, rows, starts)
-        if cnt:
-            # the rows whose extremum is a zero or a nan: numpy's own reduction
-            # of the table's values (every copied segment is non-empty)
-            out[rows[:cnt]] = self.ufunc.reduceat(buf[:starts[cnt]], starts[:cnt])
-        return out
+        return tuple(present), args, ks
 
 
 class _Board:
@@ -544,6 +668,107 @@ class _Board:
 
     def __init__(self, column, valid, index, own):
         self.column, self.valid, self.index, self.own = column, valid, index, own
+
+
+# Rows a group kernel runs each of its regions over in turn: the edges of
+# this many devices (about 8,000 at 15 neighbours, their indices, measures
+# and the board's lines they read) stay in the core's cache from one
+# region's loop to the next (a block of 2^18 edges does not).
+GROUP_ROWS = 512
+
+
+def _group_source(regions, presents) -> str:
+    """One kernel for several summaries over one hood (``_JitEmitter``'s
+    groups): chunk by chunk of ``GROUP_ROWS`` rows, each region's row loop
+    (its own kernel's, the same statements) in program order, so the edges
+    one reads are in the cache for the next; the same values per device as
+    the regions' own kernels (each device's reduction is its region's,
+    whatever else runs between). Operands region after region, each
+    region's as its kernel's followed by its output (and refold buffers
+    with the counts, ``st``); the counts are written back, not returned."""
+    lines, params, types_, calls = [], ["indptr", "is_self"], ["_I", "_B"], []
+    for r, (region, present) in enumerate(zip(regions, presents)):
+        lines += region.rows_source(present, f"_rows{r}")
+        lines.append("")
+        own, own_types = region.params(present)
+        tail = ["out", "buf", "rows", "starts", "st"] if region.folds_two() else ["out"]
+        names = [f"g{r}_{x}" for x in own + tail]
+        params += names
+        types_ += own_types + (["_OUT", "_OUT", "_WI", "_WI", "_WI"] if region.folds_two()
+                               else ["_OUT"])
+        calls.append(f"        _rows{r}(i0, i1, indptr, is_self, {', '.join(names)})")
+    lines += [f"@njit(types.int64({', '.join(types_)}), error_model='numpy', cache=True, "
+              "nogil=True)",
+              f"def _kernel({', '.join(params)}):",
+              "    n = indptr.shape[0] - 1",
+              "    i0 = 0",
+              "    while i0 < n:",
+              f"        i1 = min(i0 + {GROUP_ROWS}, n)",
+              *calls,
+              "        i0 = i1",
+              "    return 0"]
+    return _PRELUDE + "\n".join(lines) + "\n"
+
+
+def _tiny(present, n_locals: int, two: bool) -> list:
+    """One region's operands of a group kernel over one row of one edge."""
+    args = []
+    for p in present:
+        args += ([np.zeros(1), np.zeros(1)] if p & 4 else
+                 [np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
+                 else [np.zeros(1)])
+    args += [np.ones(1, dtype=bool) for p in present if p & 1]
+    args += [np.zeros(1)] * n_locals + [np.empty(1)]
+    if two:
+        args += [np.empty(1), np.empty(1, dtype=np.int64), np.empty(2, dtype=np.int64),
+                 np.zeros(2, dtype=np.int64)]
+    return args
+
+
+class _LazyGroup:
+    """A group's kernels (``_group_source``), one per combination of its
+    regions' patterns (``_Lazy.call``'s), compiled as a region's are."""
+
+    def __init__(self, regions):
+        self.regions = regions
+        self.parts = [_Lazy(r) for r in regions]   # (their operands and refold buffers)
+        self.kernels: dict = {}
+
+    def variant(self, presents: tuple):
+        fn = self.kernels.get(presents)
+        if fn is None:
+            fn = load_kernel(_group_source(self.regions, presents))
+            indptr = np.array([0, 1], dtype=np.int64)
+            fn(indptr, np.ones(1, dtype=bool),
+               *[a for lz, p in zip(self.parts, presents) for a in _tiny(p, lz.n_locals, lz.two)])
+            self.kernels[presents] = fn
+        return fn
+
+    def call(self, m, *operands):
+        """Every region's value, given each one's ``(fields, valids, locals)``."""
+        n, e = m.n, m.n_edges
+        presents, args, outs, counts = [], [], [], []
+        for lz, (fields, valids, locals_) in zip(self.parts, operands):
+            present, fargs, ks = lz.operands(fields, valids)
+            presents.append(present)
+            out = np.empty(n)
+            args += fargs + ks + list(locals_) + [out]
+            st = None
+            if lz.two:
+                st = np.zeros(2, dtype=np.int64)
+                args += [*lz.scratch(n, e), st]
+            outs.append(out)
+            counts.append(st)
+        fn = self.variant(tuple(presents))
+        info = m.hood_info
+        fn(info.indptr_i64, info.is_self_b, *args)
+        for lz, out, st in zip(self.parts, outs, counts):
+            if st is not None:
+                buf, rows, starts = lz._scratch
+                cnt = int(st[0])
+                starts[cnt] = st[1]
+                lz.refold(out, cnt, buf, rows, starts)
+        return tuple(outs)
 
 
 # Each edge's range from its (x, y) vector in one pass (numpy's ``norms``
