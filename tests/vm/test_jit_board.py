@@ -53,3 +53,36 @@ def test_an_index_is_lent_only_in_bounds_at_the_self_edges():
     assert jit._self_index_in(m, index, 5)   # (asked again: the memo's answer)
     assert not jit._self_index_in(m, np.array([-1, 0, 1, 2]), 5)
     assert jit._self_index_in(_machine([]), np.zeros(0, dtype=np.int64), 0)
+
+
+X = "(let ((x (rep t 0 (+ t (1st (coord))))) (z (- (1st (coord)) (1st (coord))))) "
+GROUPED = X + "(tup (min-hood+ (nbr x)) (max-hood (* (nbr z) -1)) (any-hood (> (nbr-range) 0.2))))"
+CHAINED = X + "(max-hood (+ (nbr x) (min-hood (nbr x)))))"
+SCOPED = X + "(tup (min-hood (nbr x)) (if (< x 0.5) (max-hood (nbr x)) 0)))"
+NANS = X + "(tup (min-hood (/ (nbr z) (nbr z))) (max-hood+ (nbr z)) (min-hood+ (- (nbr z)))))"
+
+
+@needs_numba
+def test_summaries_share_a_kernel_only_when_independent_in_one_scope():
+    from proto_ref.compiler.api import compile_program
+
+    def kernels(text):
+        return jit.JitMachine(compile_program(parse(text))).fused_source.count("rt_jit_ready")
+    # (the second reads the first's value; the second is in a branch)
+    assert [kernels(t) for t in (GROUPED, CHAINED, SCOPED)] == [1, 2, 2]
+
+
+@needs_numba
+@pytest.mark.parametrize("platform", ["ideal", "swarmbot"])
+@pytest.mark.parametrize("text", [GROUPED, NANS])
+def test_a_group_kernel_is_the_interpreter(monkeypatch, platform, text):
+    """Chunks ending inside the batch; zeros of both signs and nans refolded
+    by numpy (the ``_fold_two`` regions); the board and a table's columns."""
+    monkeypatch.setattr(jit, "GROUP_ROWS", 7)
+    medium = make_medium(50, 4)
+
+    def run(b):
+        return engine.run(parse(text), medium, rounds=4, platform=platform,
+                          rng=np.random.default_rng(2), backend=b)
+    got = run("numba")
+    assert_same_runs(lambda: run("interp"), lambda: got)
