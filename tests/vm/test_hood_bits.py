@@ -97,9 +97,13 @@ def test_the_programs_meet_what_they_are_for():
 def test_the_float_folds_are_compiled():
     """On numba the min/max-hoods of these programs are kernels (not the
     fused numpy code), where numpy follows the kernels' max/min rule."""
-    from proto_ref.vm.backends.jit import numpy_rules
+    from proto_ref.vm.backends.jit import _Lazy, _LazyGroup, numpy_rules
 
     m = make_machine(compile_program(parse(PROGRAMS[0])), backend="numba")
     assert m.covered
-    # every summary but sum-hood's (fused numpy: pairwise summation)
-    assert m.fused_source.count("rt_jit_ready") == (9 if numpy_rules() else 0)
+    # every summary but sum-hood's (fused numpy: pairwise summation), alone
+    # or in a group kernel
+    held = list(m._fn.__globals__.values())
+    compiled = (sum(isinstance(o, _Lazy) for o in held)
+                + sum(len(o.regions) for o in held if isinstance(o, _LazyGroup)))
+    assert compiled == (9 if numpy_rules() else 0)
