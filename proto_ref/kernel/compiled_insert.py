@@ -215,6 +215,72 @@ def search_rows_py(receiver, sender, count, tsender, width, out):
             out[i] = -1
 
 
+def remove_rows_py(slots, width, count, self_pos, tsender, slot_link, record, cache,
+                   has_cache, changed, epoch, inf_bits):
+    """Drop the entries at flat ``slots`` (ascending, neighbour entries of
+    rows as ``insert_rows_py`` has them): each row's later entries moved
+    left over them (records as integers), its freed tail slots emptied
+    (sender and link -1, a record of zeros with timeout ``inf_bits``), the
+    removed slots' links unbound and the row's kept ones bound again
+    (``NeighbourTable.remove``'s order); every row changed gets
+    ``changed[r] = epoch``. Returns 0; nothing written and -2 when
+    ``slots`` is not strictly ascending, or -1 when one is not a
+    neighbour entry. Plain Python, compiled by ``remove_rows``."""
+    m = slots.shape[0]
+    for a in range(m):
+        if a > 0 and slots[a] <= slots[a - 1]:
+            return -2
+        r = slots[a] // width
+        if slots[a] - r * width > count[r] or tsender[slots[a]] == r:
+            return -1
+    if has_cache:   # (every removed link unbound before any is bound again; the
+        # removed slots' own links are overwritten below, moved over or emptied)
+        for a in range(m):
+            lk = slot_link[slots[a]]
+            if lk >= 0:
+                cache[lk] = -1
+    cols = record.shape[1]
+    a = 0
+    while a < m:
+        r = slots[a] // width
+        base = r * width
+        b = a + 1
+        while b < m and slots[b] < base + width:
+            b += 1
+        n_old = count[r] + 1
+        w = slots[a] - base      # the row's first removed entry: the ones before stay
+        nxt = a
+        for k in range(w, n_old):
+            src = base + k
+            if nxt < b and slots[nxt] == src:
+                nxt += 1
+                continue
+            dst = base + w
+            for c in range(cols):
+                record[dst, c] = record[src, c]
+            tsender[dst] = tsender[src]
+            slot_link[dst] = slot_link[src]
+            if tsender[dst] == r:
+                self_pos[r] = w
+            w += 1
+        if has_cache:
+            for q in range(w):
+                lk = slot_link[base + q]
+                if lk >= 0:
+                    cache[lk] = base + q
+        for q in range(w, n_old):
+            at = base + q
+            tsender[at] = -1
+            slot_link[at] = -1
+            record[at, 0] = inf_bits
+            for c in range(1, cols):
+                record[at, c] = 0
+        count[r] = w - 1
+        changed[r] = epoch
+        a = b
+    return 0
+
+
 def insert_rows(*args) -> int:
     """``insert_rows_py``, compiled with the prefetch hints (on first use,
     or loaded from numba's cache)."""
@@ -250,7 +316,15 @@ def search_rows(*args) -> None:
     hit(*args)
 
 
+def remove_rows(*args) -> int:
+    """``remove_rows_py``, compiled."""
+    hit = _COMPILED.get("remove_rows")
+    if hit is None:
+        hit = _COMPILED["remove_rows"] = _jit_loop(remove_rows_py)
+    return hit(*args)
+
+
 _COMPILED: dict = {}
 
-__all__ = ["AHEAD", "SMALL_GROUP", "insert_rows", "insert_rows_py", "search_rows",
-           "search_rows_py"]
+__all__ = ["AHEAD", "SMALL_GROUP", "insert_rows", "insert_rows_py", "remove_rows",
+           "remove_rows_py", "search_rows", "search_rows_py"]

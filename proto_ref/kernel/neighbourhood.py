@@ -52,6 +52,8 @@ HUGE_IDS = 1 << 20
 STORE_BLOCK = 1 << 11
 # the link cache the compiled merge is given when there is none (unread)
 _NO_LINKS = np.full(1, -1, dtype=np.int64)
+# an empty slot's timeout as the compiled loops write it (a record's bits)
+_INF_BITS = int(np.array(np.inf).view(np.int64))
 
 
 class NeighbourTable:
@@ -564,6 +566,8 @@ class NeighbourTable:
 
     def remove(self, slots: np.ndarray) -> None:
         """Drop the entries at flat ``slots`` (neighbour entries, not own ones)."""
+        if self.compiled and self._remove_compiled(slots):
+            return
         slots = np.unique(np.asarray(slots, dtype=np.int64))
         if not len(slots):
             return
@@ -589,6 +593,28 @@ class NeighbourTable:
         self.self_pos[rows] = dest[own] - rows * W
         self.count[rows] -= removed
         self._touch(rows)
+
+    def _remove_compiled(self, slots) -> bool:
+        """``remove`` by the compiled loop (``compiled_insert.remove_rows``:
+        the same bits); False, nothing changed, where it leaves the slots
+        to numpy (one not a neighbour entry)."""
+        slots = np.ascontiguousarray(slots, dtype=np.int64)
+        if not len(slots):
+            return True
+        cache = self._links[1] if self._links is not None else _NO_LINKS
+        for _ in range(2):   # (a second time sorted, if they were not)
+            got = compiled_insert.remove_rows(slots, self.width, self.count, self.self_pos,
+                                              self.sender, self.slot_link,
+                                              self.record.view(np.int64), cache,
+                                              self._links is not None, self.changed,
+                                              self.epoch + 1, _INF_BITS)
+            if got != -2:
+                break
+            slots = np.unique(slots)
+        if got != 0:
+            return False
+        self.epoch += 1
+        return True
 
     # whether ``expire`` may use the compiled loops (the kernel sets it:
     # under numba's backend, ``compiled.use_compiled``)

@@ -185,3 +185,44 @@ def test_the_compiled_search_is_the_numpy_search(monkeypatch, loop_, many):
     assert np.array_equal(got, plain)
     assert (plain >= 0).sum() > m // 3 and (plain < 0).sum() > m // 10
     assert (many and m * table.width > 1 << 16) or (not many and m * table.width <= 1 << 16)
+
+
+@pytest.mark.parametrize("loop_", ["python", "numba"])
+@pytest.mark.parametrize("linked", [False, True])
+def test_the_compiled_removal_is_the_numpy_removal(monkeypatch, loop_, linked):
+    """Removals by the compiled loop leave the table as numpy's removal
+    does: a row's first and last entries, every neighbour of a row (its
+    own entry left alone), several entries of one row, slots given out of
+    order and twice; then entries admitted again into the emptied slots."""
+    if loop_ == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if loop_ == "python":
+        monkeypatch.setattr(compiled_insert, "remove_rows", compiled_insert.remove_rows_py)
+        monkeypatch.setattr(compiled_insert, "insert_rows", compiled_insert.insert_rows_py)
+    rng = np.random.default_rng(2)
+    n = 60
+    plain, merged = _tables(n, 9, 4, linked)
+    r, s = _new_pairs(plain, rng, range(50), 9, "middle")
+    _insert_both(plain, merged, rng, r, s, linked)
+    W = plain.width
+
+    def neighbours(row):
+        at = row * W + np.arange(plain.count[row] + 1)
+        return at[plain.sender[at] != row]
+
+    picks = [   # (each of the table as the removals before it left it)
+        lambda: np.array([neighbours(0)[0], neighbours(1)[-1]]),            # a row's first, last
+        lambda: neighbours(2),                                               # all but its own
+        lambda: np.concatenate([neighbours(3)[1:4], neighbours(4)[::2]]),
+        lambda: np.array([neighbours(5)[2], neighbours(6)[0], neighbours(5)[2]]),  # unsorted, twice
+        lambda: plain.entries()[rng.random(plain.size) < 0.3],
+    ]
+    for pick in picks:
+        slots = pick()
+        plain.remove(slots)
+        merged.remove(slots)
+        _same(plain, merged)
+    assert plain.count[2] == 0 and plain.self_pos[2] == 0
+    r, s = _new_pairs(plain, rng, range(n), 3, "middle")
+    _insert_both(plain, merged, rng, r, s, linked)
+    _same(plain, merged)

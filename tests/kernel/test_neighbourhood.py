@@ -292,8 +292,11 @@ def test_the_compiled_expiry_is_the_numpy_expiry(monkeypatch, loop, seed):
     if loop == "numba" and not compiled.HAVE_NUMBA:
         pytest.skip("numba not installed")
     if loop == "python":
+        from proto_ref.kernel import compiled_insert as I   # (the removal's loop too)
+
         monkeypatch.setattr(E, "expiry_due", E.expiry_due_py)
         monkeypatch.setattr(E, "expiry_read", E.expiry_read_py)
+        monkeypatch.setattr(I, "remove_rows", I.remove_rows_py)
     plain, looped = _random_table(seed), _random_table(seed)
     looped.compiled = True
     dropped = 0
@@ -350,6 +353,7 @@ def test_expiry_in_a_run_drops_what_a_full_scan_drops(monkeypatch, loop):
 
         monkeypatch.setattr(I, "insert_rows", I.insert_rows_py)
         monkeypatch.setattr(I, "search_rows", I.search_rows_py)
+        monkeypatch.setattr(I, "remove_rows", I.remove_rows_py)
         monkeypatch.setattr(NeighbourTable, "compiled",
                             property(lambda self: True, lambda self, v: None))
     pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
