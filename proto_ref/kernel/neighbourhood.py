@@ -254,8 +254,8 @@ class NeighbourTable:
         """Slots found by comparing each pair's sender with its receiver's row."""
         W = self.width
         m = len(receiver)
-        if self.compiled:   # (one loop of binary searches: the same slots)
-            out = np.empty(m, dtype=np.int64)
+        if self.compiled and _within(receiver, self.n):   # (one loop of binary searches:
+            out = np.empty(m, dtype=np.int64)               # the same slots)
             compiled_insert.search_rows(np.ascontiguousarray(receiver, dtype=np.int64),
                                         np.ascontiguousarray(sender, dtype=np.int64),
                                         self.count, self.sender, W, out)
@@ -510,13 +510,18 @@ class NeighbourTable:
     def _insert_compiled(self, receiver, sender, rec, link_ids) -> bool:
         """``_insert`` by the compiled merge (``compiled_insert.insert_rows``:
         the same bits); False, and nothing changed, where it leaves the
-        batch to numpy (a receiver hearing one sender twice)."""
+        batch to numpy (a receiver hearing one sender twice, or an index
+        numpy would refuse)."""
         m = len(receiver)
         receiver = np.ascontiguousarray(receiver, dtype=np.int64)
         sender = np.ascontiguousarray(sender, dtype=np.int64)
         link_ids = np.ascontiguousarray(link_ids, dtype=np.int64)
         words = np.ascontiguousarray(rec).view(np.int64)   # (records moved as their bits)
         cache = self._links[1] if self._links is not None else _NO_LINKS
+        # (the loop checks no index: what numpy would refuse is left to it)
+        if (words.shape[1] != self.record.shape[1] or not _within(receiver, self.n)
+                or (self._links is not None and not _within(link_ids, len(cache), -1))):
+            return False
         order = np.empty(m, dtype=np.int64)
         placed = np.empty(m, dtype=np.int64)
         start = np.empty(self.n + 1 if m * 8 > self.n else 1, dtype=np.int64)
@@ -597,10 +602,12 @@ class NeighbourTable:
     def _remove_compiled(self, slots) -> bool:
         """``remove`` by the compiled loop (``compiled_insert.remove_rows``:
         the same bits); False, nothing changed, where it leaves the slots
-        to numpy (one not a neighbour entry)."""
+        to numpy (one not a neighbour entry, or not a slot)."""
         slots = np.ascontiguousarray(slots, dtype=np.int64)
         if not len(slots):
             return True
+        if not _within(slots, len(self.sender)):   # (the loop checks no index)
+            return False
         cache = self._links[1] if self._links is not None else _NO_LINKS
         for _ in range(2):   # (a second time sorted, if they were not)
             got = compiled_insert.remove_rows(slots, self.width, self.count, self.self_pos,
@@ -690,6 +697,12 @@ class NeighbourTable:
         gone[dev] = True
         e = self.entries()
         self.remove(e[gone[e // self.width] | gone[self.sender[e]]])
+
+
+def _within(ids: np.ndarray, n: int, least: int = 0) -> bool:
+    """Whether every one of ``ids`` is in ``least`` .. ``n - 1`` (what a
+    compiled loop, which checks no index, may be given)."""
+    return not len(ids) or (int(ids.min()) >= least and int(ids.max()) < n)
 
 
 def _group(ids: np.ndarray, n: int):

@@ -226,3 +226,17 @@ def test_the_compiled_removal_is_the_numpy_removal(monkeypatch, loop_, linked):
     r, s = _new_pairs(plain, rng, range(n), 3, "middle")
     _insert_both(plain, merged, rng, r, s, linked)
     _same(plain, merged)
+
+
+def test_indices_the_loops_would_not_check_are_left_to_numpy(loop):
+    """A receiver or slot beyond the table reaches numpy (which refuses
+    it), never the loops, which check no index."""
+    rng = np.random.default_rng(4)
+    plain, merged = _tables(10, 6, 3, False)
+    for table in (plain, merged):
+        with pytest.raises(IndexError):
+            table._insert(np.array([3, 10]), np.array([1, 2]), _records(rng, 2, 8),
+                          np.full(2, -1))
+        with pytest.raises(IndexError):
+            table.remove(np.array([len(table.sender) + 5]))
+    assert loop == []
