@@ -240,3 +240,52 @@ def test_indices_the_loops_would_not_check_are_left_to_numpy(loop):
         with pytest.raises(IndexError):
             table.remove(np.array([len(table.sender) + 5]))
     assert loop == []
+
+
+def test_a_swarmbot_run_with_the_table_loops_is_the_numpy_run(monkeypatch):
+    """The tables' loops as Python, forced on (as numba's backend uses
+    them compiled) in a SwarmBot run with kills, a move and newcomers:
+    every round's values, the counts and the final tables are the numpy
+    tables' bit for bit, and every loop did some of the work."""
+    from proto_ref.kernel import compiled_expiry as E
+    from proto_ref.kernel import faults as F
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.sensors import Environment
+
+    def run():
+        pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
+        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+        events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
+                  F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
+                  F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
+        kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
+                              environment=env, rng=np.random.default_rng(0),
+                              platform="swarmbot", faults=events, backend="fused")
+        trace = kernel.run(10)
+        return [np.asarray(r.value) for r in trace.rounds], dict(kernel.stats), kernel.table
+
+    plain = run()
+    calls = {}
+
+    def counted(name, fn):
+        def call(*args):
+            got = fn(*args)
+            calls.setdefault(name, []).append(got)
+            return got
+        return call
+
+    for name in ("insert_rows", "search_rows", "remove_rows"):
+        monkeypatch.setattr(compiled_insert, name,
+                            counted(name, getattr(compiled_insert, name + "_py")))
+    monkeypatch.setattr(E, "expiry_due", E.expiry_due_py)
+    monkeypatch.setattr(E, "expiry_read", E.expiry_read_py)
+    monkeypatch.setattr(NeighbourTable, "compiled",
+                        property(lambda self: True, lambda self, v: None))
+    looped = run()
+    assert looped[1] == plain[1]
+    for a, b in zip(looped[0], plain[0]):
+        assert np.array_equal(a, b, equal_nan=True)
+    _same(plain[2], looped[2])
+    assert 0 in calls["insert_rows"] and 0 in calls["remove_rows"] and calls["search_rows"]
