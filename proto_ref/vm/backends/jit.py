@@ -34,6 +34,13 @@ pairwise summation on the fused path. Where numpy's elementwise
 ``maximum``/``minimum`` turn out not to follow the rule above (another
 CPU), no region is compiled (``numpy_rules``): the backend is then fused.
 
+Consecutive summaries of one restriction's scope, none of whose values is
+read before the last of them, run as one *group* kernel (``_group_source``):
+chunk by chunk of ``GROUP_ROWS`` rows, each region's own row loop in turn,
+so what the first read of the chunk's edges is still in the core's cache
+for the next (distance-to's two summaries read a block's edges once, not
+twice); each device's reduction is its region's own.
+
 An ``nbr`` read only by kernels is not gathered where the driver lends its
 blackboard (``received.rows``): the kernel reads the neighbour's value in
 the board's column (``column[index[e]]``, the self edge the device's own),
