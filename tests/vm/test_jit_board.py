@@ -23,6 +23,7 @@ TWICE = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-
 @pytest.mark.parametrize("program", [TWICE, "(distance-to (< (1st (coord)) 0.4))"])
 def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
     monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)   # (kernels compiled as used)
     made = []
     inner = jit.nbr_board
 
@@ -36,7 +37,7 @@ def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
     def run(b):
         return engine.run(parse(program), medium, rounds=5, platform="ideal",
                           rng=np.random.default_rng(1), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("numba"))
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
     again = [(first, got) for first, got in made if type(first) is jit._Board]
     assert again and all(got is first for first, got in again)
 
@@ -67,7 +68,8 @@ def test_summaries_share_a_kernel_only_when_independent_in_one_scope():
     from proto_ref.compiler.api import compile_program
 
     def kernels(text):
-        return jit.JitMachine(compile_program(parse(text))).fused_source.count("rt_jit_ready")
+        # (auto's translation: the same source, no kernel compiled at load)
+        return jit.AutoMachine(compile_program(parse(text))).fused_source.count("rt_jit_ready")
     # (the second reads the first's value; the second is in a branch)
     assert [kernels(t) for t in (GROUPED, CHAINED, SCOPED)] == [1, 2, 2]
 
@@ -79,10 +81,18 @@ def test_a_group_kernel_is_the_interpreter(monkeypatch, platform, text):
     """Chunks ending inside the batch; zeros of both signs and nans refolded
     by numpy (the ``_fold_two`` regions); the board and a table's columns."""
     monkeypatch.setattr(jit, "GROUP_ROWS", 7)
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)   # (kernels compiled as used)
+    calls = []
+    inner = jit._LazyGroup.call
+
+    def call(self, m, *operands):
+        calls.append(m.n)
+        return inner(self, m, *operands)
+    monkeypatch.setattr(jit._LazyGroup, "call", call)
     medium = make_medium(50, 4)
 
     def run(b):
         return engine.run(parse(text), medium, rounds=4, platform=platform,
                           rng=np.random.default_rng(2), backend=b)
-    got = run("numba")
-    assert_same_runs(lambda: run("interp"), lambda: got)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    assert calls and max(calls) > 7        # (group kernels ran, over several chunks)
