@@ -121,7 +121,8 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
         record[at, vcol + 1] = y
 
 
-def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, txd):
+def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, txd,
+                reach_last=True):
     """``radio.deliver`` of senders ``tx`` over their links ``indptr[d]`` to
     ``indptr[d + 1]`` of a static graph, drawn from ``gen`` in its order:
     per packet index, a transmit draw per sender, a receive draw per link,
@@ -129,8 +130,10 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
     model, never compiled, reads it). ``ok[e]``: whether candidate link
     ``e`` (senders in turn, each one's links in order) got every packet of
     its message (``single``: every message has ``kmax`` packets, else
-    ``packets[q]``); ``txd`` holds the transmit draws. Returns how many
-    arrived. Plain Python, compiled by ``arrivals``."""
+    ``packets[q]``); ``txd`` holds the transmit draws. Without
+    ``reach_last`` the last packet's reach draws, the loop's last, are not
+    made: the caller moves the stream past them (``skip_draws``). Returns
+    how many arrived. Plain Python, compiled by ``arrivals``."""
     n_tx = tx.shape[0]
     e = 0
     for k in range(kmax):
@@ -152,13 +155,31 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
                 else:
                     ok[e] = ok[e] and got
                 e += 1
-        for _link in range(e):   # the reach draws
-            gen.random()
+        if reach_last or k < kmax - 1:
+            for _link in range(e):   # the reach draws
+                gen.random()
     m = 0
     for i in range(e):
         if ok[i]:
             m += 1
     return m
+
+
+def can_skip(gen) -> bool:
+    """Whether ``skip_draws`` can move ``gen`` past draws without making
+    them: numpy's PCG64 (a uniform draw one step of its state, and
+    ``advance`` the jump of as many steps) holding no buffered 32-bit half
+    (which ``advance`` would drop)."""
+    import numpy as np
+
+    bg = getattr(gen, "bit_generator", None)
+    return type(bg) is np.random.PCG64 and not bg.state["has_uint32"]
+
+
+def skip_draws(gen, n: int) -> None:
+    """``gen`` left where ``n`` uniform draws (``random()``) leave it, none
+    made (``can_skip``): the reach draws a compiled model never reads."""
+    gen.bit_generator.advance(n)
 
 
 def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
@@ -331,4 +352,5 @@ def arrivals(*args) -> int:
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
+           "can_skip", "skip_draws",
            "store_measured_py", "store_links", "store_links_py", "arrivals", "arrivals_py"]

@@ -954,8 +954,14 @@ class Kernel:
         if comm.tx_loss > 0 or comm.rx_loss > 0:   # (else every message arrives, nothing drawn)
             kmax = int(packets.max(initial=1))
             single = int(packets.min(initial=1)) >= kmax
+            # (the last reach draws, read by no compiled model, jumped over
+            # where the generator can jump: the same stream, ~2 % of a run)
+            skip = compiled.can_skip(self.rng)
             m = compiled.arrivals(self.rng, tx, indptr, packets, kmax, single,
-                                  float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"])
+                                  float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"],
+                                  not skip)
+            if skip:
+                compiled.skip_draws(self.rng, n_links)
         else:
             ok[:n_links] = True
             m = n_links
