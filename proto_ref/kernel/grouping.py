@@ -41,6 +41,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundOutput
+# (by module: a test's patch of the loop is seen, with no import paid a batch)
+from . import compiled_join
 from .neighbourhood import void
 from .store import _copy_into, same_bits
 from .topology import BLOCK_EDGES, KernelHood, _build
@@ -197,8 +199,6 @@ class TableJoin:
         loop straight from the table (``compiled_join``): the same columns
         and expiry bounds (``NeighbourTable.bound``), no topology, no copy
         of the records."""
-        from .compiled_join import join_runs
-
         e0, e1 = self.e, self.e + m
         if e1 > self.cap:
             self._grow(e1)
@@ -208,12 +208,12 @@ class TableJoin:
         self_idx = np.empty(n, dtype=np.int64)
         own = np.empty(n)
         f = self.fields
-        end = join_runs(table.record, table.sender, table.count, table.self_pos, table.soonest,
-                        rows,
-                        table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
-                        self.medium, weights, self.src_cols, self.bit_cols, self.vec,
-                        self.lag, self.weight, self.dst, self.col_block, self.bit_block,
-                        indptr, self_idx, own)
+        end = compiled_join.join_runs(
+            table.record, table.sender, table.count, table.self_pos, table.soonest, rows,
+            table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
+            self.medium, weights, self.src_cols, self.bit_cols, self.vec,
+            self.lag, self.weight, self.dst, self.col_block, self.bit_block,
+            indptr, self_idx, own)
         if end != e1:   # (the kernel counted them on this table, at this instant)
             raise RuntimeError(f"a table batch's runs are not the {m} edges counted")
         self.parts.append((indptr[:-1], self_idx, None if self.medium else own))

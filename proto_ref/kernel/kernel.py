@@ -37,6 +37,9 @@ from ..space.physics import Physics, velocity_columns
 from .clocks import Clocks
 from .faults import Schedule
 from . import compiled
+# (by module: a test's patch of its rule is seen; an import in the batch's
+# function was paid every instant)
+from . import compiled_join
 from .grouping import BoardSegment, Segment
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
@@ -416,9 +419,6 @@ class Kernel:
         reads them; decoded once for the whole group when it runs. (Vectors
         measured at firing and GPS fixes draw at their instant: ``_defer``
         reads those batches whole.)"""
-        from .compiled_join import use_compiled_join
-        from .topology import BLOCK_EDGES
-
         table = self.table
         self._table_due(t)
         topo = None   # (None: the runs read straight from the table, ``TableJoin.add_runs``)
@@ -426,7 +426,7 @@ class Kernel:
         if compiled.may_compile(backend):
             # (the batch's edges: its rows' entries and own slots)
             m = int(np.take(table.count, rows).sum()) + len(rows)
-            if not use_compiled_join(backend, m):
+            if not compiled_join.use_compiled_join(backend, m):
                 topo = self._table_topo(rows, t, due=False)
         else:
             topo = self._table_topo(rows, t, due=False)
