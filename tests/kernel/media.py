@@ -42,3 +42,26 @@ def make_medium(positions, radius, manifold=None, weights="voronoi"):
     except ImportError:
         return DeviceMedium(positions, radius, manifold)
     return Medium.from_points(positions, radius, manifold=manifold, weights=weights)
+
+
+def faulted_swarm(platform, backend, rounds, faults=True):
+    """CRF distance-to on 80 devices of a 4 m square under ``platform``,
+    with (``faults``) kills at 2.5 s, a move of the east side at 4.5 s and
+    six newcomers at 5.5 s, so the link graph changes and the tables are
+    searched, filled and emptied again: the kernel after ``rounds`` rounds
+    and its trace."""
+    from proto_ref.kernel import faults as F
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+    from proto_ref.space.sensors import Environment
+
+    pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
+              F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
+              F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
+    kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
+                          environment=env, rng=np.random.default_rng(0), platform=platform,
+                          faults=events if faults else (), backend=backend)
+    return kernel, kernel.run(rounds)

@@ -111,22 +111,9 @@ def _swarm(backend, rounds=8, faults=False, platform=None):
     """A SwarmBot run (noise, loss, tables; with faults: kills, a move and
     newcomers, so the link graph changes and slots are searched again):
     (each round's value, the message counts)."""
-    from proto_ref.kernel import faults as F
-    from proto_ref.kernel.engine import build_kernel
-    from proto_ref.language.loader import parse
-    from proto_ref.semantics.medium import Medium
-    from proto_ref.space.sensors import Environment
+    from .media import faulted_swarm
 
-    pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
-    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
-    events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
-              F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
-              F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
-    kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
-                          environment=env, rng=np.random.default_rng(0),
-                          platform=_swarmbot(platform),
-                          faults=events if faults else (), backend=backend)
-    trace = kernel.run(rounds)
+    kernel, trace = faulted_swarm(_swarmbot(platform), backend, rounds, faults)
     return [np.asarray(r.value) for r in trace.rounds], dict(kernel.stats)
 
 

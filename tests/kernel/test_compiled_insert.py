@@ -248,22 +248,11 @@ def test_a_swarmbot_run_with_the_table_loops_is_the_numpy_run(monkeypatch):
     every round's values, the counts and the final tables are the numpy
     tables' bit for bit, and every loop did some of the work."""
     from proto_ref.kernel import compiled_expiry as E
-    from proto_ref.kernel import faults as F
-    from proto_ref.kernel.engine import build_kernel
-    from proto_ref.language.loader import parse
-    from proto_ref.semantics.medium import Medium
-    from proto_ref.space.sensors import Environment
+
+    from .media import faulted_swarm
 
     def run():
-        pos = np.random.default_rng(0).uniform(0.0, 4.0, (80, 2))
-        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
-        events = [F.Kill(2.5, devices=tuple(range(0, 80, 9))),
-                  F.Displace(4.5, vector=(0.5, -0.3), region=lambda p: p[:, 0] > 3.0),
-                  F.Add(5.5, positions=np.random.default_rng(1).uniform(0.0, 4.0, (6, 2)))]
-        kernel = build_kernel(parse("(distance-to (sense 1))"), Medium.from_points(pos, 1.0),
-                              environment=env, rng=np.random.default_rng(0),
-                              platform="swarmbot", faults=events, backend="fused")
-        trace = kernel.run(10)
+        kernel, trace = faulted_swarm("swarmbot", "fused", 10)
         return [np.asarray(r.value) for r in trace.rounds], dict(kernel.stats), kernel.table
 
     plain = run()
