@@ -132,7 +132,7 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
     its message (``single``: every message has ``kmax`` packets, else
     ``packets[q]``); ``txd`` holds the transmit draws. Without
     ``reach_last`` the last packet's reach draws, the loop's last, are not
-    made: the caller moves the stream past them (``skip_draws``). Returns
+    made: the caller moves the stream past them (``radio.skip``). Returns
     how many arrived. Plain Python, compiled by ``arrivals``."""
     n_tx = tx.shape[0]
     e = 0
@@ -163,23 +163,6 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
         if ok[i]:
             m += 1
     return m
-
-
-def can_skip(gen) -> bool:
-    """Whether ``skip_draws`` can move ``gen`` past draws without making
-    them: numpy's PCG64 (a uniform draw one step of its state, and
-    ``advance`` the jump of as many steps) holding no buffered 32-bit half
-    (which ``advance`` would drop)."""
-    import numpy as np
-
-    bg = getattr(gen, "bit_generator", None)
-    return type(bg) is np.random.PCG64 and not bg.state["has_uint32"]
-
-
-def skip_draws(gen, n: int) -> None:
-    """``gen`` left where ``n`` uniform draws (``random()``) leave it, none
-    made (``can_skip``): the reach draws a compiled model never reads."""
-    gen.bit_generator.advance(n)
 
 
 def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
@@ -352,5 +335,4 @@ def arrivals(*args) -> int:
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
-           "can_skip", "skip_draws",
            "store_measured_py", "store_links", "store_links_py", "arrivals", "arrivals_py"]

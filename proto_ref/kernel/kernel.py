@@ -44,7 +44,8 @@ from .grouping import BoardSegment, Segment
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
-from .radio import Backoff, CommGraph, airtime, deliver, layout, packets_for
+from .radio import Backoff, CommGraph, airtime, can_skip, deliver, layout, packets_for
+from .radio import skip as skip_draws
 from .store import SlotStore, spans, width
 from .topology import BLOCK_EDGES, Topology, TopologyCache, _build
 from .timing import RoundTiming
@@ -956,12 +957,12 @@ class Kernel:
             single = int(packets.min(initial=1)) >= kmax
             # (the last reach draws, read by no compiled model, jumped over
             # where the generator can jump: the same stream, ~2 % of a run)
-            skip = compiled.can_skip(self.rng)
+            skip = can_skip(self.rng)
             m = compiled.arrivals(self.rng, tx, indptr, packets, kmax, single,
                                   float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"],
                                   not skip)
             if skip:
-                compiled.skip_draws(self.rng, n_links)
+                skip_draws(self.rng, n_links)
         else:
             ok[:n_links] = True
             m = n_links

@@ -357,9 +357,15 @@ def skip(rng: np.random.Generator, k: int) -> None:
     draws them."""
     if k <= 0:
         return
-    bg = rng.bit_generator
-    if type(bg) in _ADVANCING and not bg.state["has_uint32"]:
-        bg.advance(k)
+    if can_skip(rng):
+        rng.bit_generator.advance(k)
     else:
         rng.random(k)
+
+
+def can_skip(rng) -> bool:
+    """Whether ``skip`` jumps ``rng`` rather than drawing: a PCG64 bit
+    generator holding no buffered 32-bit half (which ``advance`` would drop)."""
+    bg = getattr(rng, "bit_generator", None)
+    return type(bg) in _ADVANCING and not bg.state["has_uint32"]
 

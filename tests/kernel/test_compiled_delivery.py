@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from proto_ref.kernel import compiled
+from proto_ref.kernel import compiled, radio
 from proto_ref.kernel.neighbourhood import LinkMeasures, Localiser, NeighbourTable
 
 N = 30
@@ -256,7 +256,7 @@ def test_arrivals_are_radio_deliver(tx_loss, rx_loss, mixed, jit):
 @pytest.mark.parametrize("jit", [False, True])
 def test_arrivals_skipping_the_last_reach_draws(mixed, jit):
     """The arrivals without their last reach draws, the stream then jumped
-    over them (``skip_draws``), give the same mask and leave the generator
+    over them (``radio.skip``), give the same mask and leave the generator
     in the same state as the arrivals that draw them."""
     if jit and not compiled.HAVE_NUMBA:
         pytest.skip("numba not installed")
@@ -268,11 +268,11 @@ def test_arrivals_skipping_the_last_reach_draws(mixed, jit):
     got = []
     for reach_last in (True, False):
         gen = np.random.default_rng(3)
-        assert compiled.can_skip(gen)
+        assert radio.can_skip(gen)
         ok, txd = np.zeros(links, dtype=bool), np.empty(len(tx))
         m = run(gen, tx, indptr, packets, kmax, single, 0.2, 0.3, ok, txd, reach_last)
         if not reach_last:
-            compiled.skip_draws(gen, links)
+            radio.skip(gen, links)
         got.append((m, ok, gen.bit_generator.state))
     assert got[0][0] == got[1][0] and np.array_equal(got[0][1], got[1][1])
     assert got[0][2] == got[1][2]
@@ -281,11 +281,11 @@ def test_arrivals_skipping_the_last_reach_draws(mixed, jit):
 def test_only_a_pcg64_without_a_buffered_half_is_skipped():
     """A generator whose jump would not be its draws' is drawn from."""
     gen = np.random.default_rng(0)
-    assert compiled.can_skip(gen)
+    assert radio.can_skip(gen)
     gen.integers(0, 10, dtype=np.int32)   # (a 32-bit draw: its other half kept)
-    assert not compiled.can_skip(gen)
-    assert not compiled.can_skip(np.random.Generator(np.random.Philox(0)))
-    assert not compiled.can_skip(np.random.RandomState(0))
+    assert not radio.can_skip(gen)
+    assert not radio.can_skip(np.random.Generator(np.random.Philox(0)))
+    assert not radio.can_skip(np.random.RandomState(0))
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
