@@ -44,7 +44,7 @@ def use_compiled_join(backend, edges: int) -> bool:
 
 def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
                  stamp_col, weight_col, vec_col, medium, weights, src_cols, bit_cols,
-                 vec, lag, weight, dst, cols, bits, indptr, self_idx, own):
+                 vec, lag, weight, dst, cols, bits, indptr, self_idx, own, every):
     """Rows ``rows``' runs of slots (row ``r``: slots ``r * width`` on,
     ``count[r] + 1`` of them, its own at ``self_pos[r]``; column 0 of a
     record its timeout, ``soonest[r]`` set to the least) into edges ``e0``
@@ -54,9 +54,12 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
     ``medium``), export columns ``src_cols`` (rows of ``cols``) and bit
     columns ``bit_cols`` as integers (rows of ``bits``); ``indptr[i]`` the
     first edge of row ``i`` and ``self_idx[i]`` its own (both counted from
-    edge 0, ``indptr`` one longer), ``own[i]`` its ``weights``. Returns
-    the edge after the last, or -1 (nothing written) if the runs would not
-    fit the columns. Plain Python, compiled by ``join_runs``."""
+    edge 0, ``indptr`` one longer), ``own[i]`` its ``weights``. The self
+    edges are written as the group reads them (``TableJoin.read``): vector
+    and age 0, bits all ones, and ``every[j]`` ANDed with bit column ``j``
+    over the other edges. Returns the edge after the last, or -1 (nothing
+    written) if the runs would not fit the columns. Plain Python, compiled
+    by ``join_runs``."""
     dim = vec.shape[1]
     nc = src_cols.shape[0]
     nb = bit_cols.shape[0]
@@ -120,10 +123,22 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
             c = src_cols[j]
             for k in range(n):
                 cols[j, e + k] = record[base + k, c]
+        # the self edge: its record is none of its own (the reader's value
+        # stands there), written in the lines just written
+        sp = self_pos[r]
+        for j in range(dim):
+            vec[e + sp, j] = 0.0
+        lag[e + sp] = 0.0
         for j in range(nb):
             c = bit_cols[j]
+            acc = every[j]
             for k in range(n):
-                bits[j, e + k] = int(record[base + k, c])
+                b = int(record[base + k, c])
+                bits[j, e + k] = b
+                if k != sp:
+                    acc &= b
+            bits[j, e + sp] = -1
+            every[j] = acc
         e += n
     indptr[rows.shape[0]] = e
     return e

@@ -86,7 +86,8 @@ PIECE = 1 << 12
 
 class TableSegment:
     """One instant's neighbour-table batch: its edges' records were copied at
-    its instant into the group's columns (``TableJoin``), edges ``span``."""
+    its instant into the group's columns (``TableJoin``), edges ``span``
+    (``indptr`` counted from the group's edge 0)."""
 
     def __init__(self, rows, t, indptr, span, dt, first):
         self.rows, self.t, self.indptr, self.span = rows, t, indptr, span
@@ -121,7 +122,18 @@ class TableJoin:
         self.dim = table.dim
         self.cap = 0
         self.e = 0
-        self.parts: list = []              # (indptr + e0, self_idx + e0, own weights)
+        # the segments' rows side by side: each row's first edge (one more:
+        # the edge after the last), its self edge and own weight, counted
+        # from the group's edge 0 (written in place: none joined at the read)
+        self.n = 0
+        self.row_cap = 0
+        self.indptr = np.zeros(1, dtype=np.int64)
+        self.self_idx = np.zeros(0, dtype=np.int64)
+        self.own = np.zeros(0)
+        # whether every segment's self edges are written as ``read`` hands
+        # them out (the compiled join's: vector and age 0, bits all ones,
+        # ``every`` each bit column's AND over the others)
+        self.selfs_done = True
         # the exports' columns and the validity bits (as integers from the
         # copy on: exact below 2^52) as the rows of one array each, so one
         # compiled loop writes them all (``compiled_join``)
@@ -130,6 +142,7 @@ class TableJoin:
                          for i in range(w)]
         self.src_cols = np.array([self.keys[key][0] + i for key, i in self.col_keys],
                                  dtype=np.int64)
+        self.every = np.full(len(self.bit_cols), -1, dtype=np.int64)
         self._grow(edges)
 
     def _views(self) -> None:
@@ -163,6 +176,23 @@ class TableJoin:
         self._views()
         self.cap = cap
 
+    def _rows(self, n: int) -> tuple:
+        """Room for ``n`` more rows; the next ``n`` rows' (indptr, one longer,
+        self_idx, own)."""
+        r0, r1 = self.n, self.n + n
+        if r1 > self.row_cap:
+            cap = max(r1, 2 * self.row_cap, 64)
+            indptr = np.empty(cap + 1, dtype=np.int64)
+            indptr[:r0 + 1] = self.indptr[:r0 + 1]
+            self.indptr = indptr
+            for name, dtype in (("self_idx", np.int64), ("own", float)):
+                new = np.empty(cap, dtype=dtype)
+                if r0:
+                    new[:r0] = getattr(self, name)[:r0]
+                setattr(self, name, new)
+            self.row_cap = cap
+        return self.indptr[r0:r1 + 1], self.self_idx[r0:r1], self.own[r0:r1]
+
     def add(self, table, topo, t: float, weights: np.ndarray) -> tuple:
         """Copy batch ``topo``'s records (``table``'s, now, at ``t``) into the
         group's columns; its edges' span in the group and its indptr."""
@@ -185,13 +215,16 @@ class TableJoin:
         table.bound(topo.rows, topo.indptr, expires)
         if self.medium:
             np.take(weights, topo.dst, out=self.weight[e0:e1], mode="clip")   # (ids in range)
-            own = None
-        else:
-            own = weights[topo.rows]
         self.dst[e0:e1] = topo.dst
-        self.parts.append((topo.indptr[:-1] + e0, topo.self_idx + e0, own))
+        indptr, self_idx, own = self._rows(len(topo.rows))
+        np.add(topo.indptr, e0, out=indptr)
+        np.add(topo.self_idx, e0, out=self_idx)
+        if not self.medium:
+            np.take(weights, topo.rows, out=own, mode="clip")
+        self.n += len(topo.rows)
         self.e = e1
-        return (e0, e1), topo.indptr
+        self.selfs_done = False   # (``read`` writes them)
+        return (e0, e1), indptr
 
     def add_runs(self, table, rows: np.ndarray, m: int, t: float, weights: np.ndarray) -> tuple:
         """``add`` of batch ``rows`` (``m`` edges: its runs of ``table``'s
@@ -203,22 +236,19 @@ class TableJoin:
         if e1 > self.cap:
             self._grow(e1)
         rows = np.ascontiguousarray(rows, dtype=np.int64)   # (one compiled signature)
-        n = len(rows)
-        indptr = np.empty(n + 1, dtype=np.int64)
-        self_idx = np.empty(n, dtype=np.int64)
-        own = np.empty(n)
+        indptr, self_idx, own = self._rows(len(rows))
         f = self.fields
         end = compiled_join.join_runs(
             table.record, table.sender, table.count, table.self_pos, table.soonest, rows,
             table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
             self.medium, weights, self.src_cols, self.bit_cols, self.vec,
             self.lag, self.weight, self.dst, self.col_block, self.bit_block,
-            indptr, self_idx, own)
+            indptr, self_idx, own, self.every)
         if end != e1:   # (the kernel counted them on this table, at this instant)
             raise RuntimeError(f"a table batch's runs are not the {m} edges counted")
-        self.parts.append((indptr[:-1], self_idx, None if self.medium else own))
+        self.n += len(rows)
         self.e = e1
-        return (e0, e1), indptr - e0
+        return (e0, e1), indptr
 
     def _split(self, rec: np.ndarray, e0: int, e1: int, t: float) -> None:
         """Records ``rec`` (read at ``t``) into the columns' edges [e0, e1)."""
@@ -242,23 +272,21 @@ class TableJoin:
     def read(self):
         """(hood, received) of the group (its columns' own arrays: one group
         reads them once)."""
-        e = self.e
-        indptr = np.empty(sum(len(p[0]) for p in self.parts) + 1, dtype=np.int64)
-        np.concatenate([p[0] for p in self.parts], out=indptr[:-1])
-        indptr[-1] = e
-        self_idx = np.concatenate([p[1] for p in self.parts])
+        e, n = self.e, self.n
+        indptr, self_idx = self.indptr[:n + 1], self.self_idx[:n]
         is_self = np.zeros(e, dtype=bool)
         is_self[self_idx] = True
         vec, lag, weight = self.vec[:e], self.lag[:e], self.weight[:e]
-        _zero_rows(vec, self_idx)
-        lag[self_idx] = 0.0
+        if not self.selfs_done:
+            _zero_rows(vec, self_idx)
+            lag[self_idx] = 0.0
         # (``src`` derived when first asked, the self edges' weights written
         # when first read: KernelHood)
-        hood = KernelHood(n=len(self_idx), indptr=indptr, src=None, dst=self.dst[:e], vec=vec,
+        hood = KernelHood(n=n, indptr=indptr, src=None, dst=self.dst[:e], vec=vec,
                           lag=lag, weight=weight, is_self=is_self)
         if not self.medium:
-            parts = self.parts
-            hood.weights_at(self_idx, lambda: np.concatenate([p[2] for p in parts]))
+            own = self.own[:n]
+            hood.weights_at(self_idx, lambda: own)
         hood.self_idx = self_idx
         hood._memo = [None, None]
         return hood, self._reader(self_idx)
@@ -277,7 +305,10 @@ class TableJoin:
         # key instead of a test of every edge per key (the common case: every
         # neighbour runs the program, every export in its domain).
         full = {}
-        for bc, col in self.bits.items():
+        for j, (bc, col) in enumerate(self.bits.items()):
+            if self.selfs_done:   # (ANDed by the join, the self edges all ones)
+                full[bc] = int(self.every[j])
+                continue
             bits = col[:e]
             bits[self_idx] = -1
             full[bc] = int(np.bitwise_and.reduce(bits)) if e else -1

@@ -19,7 +19,8 @@ N = 40
 
 def _receive(table, rng, t, keys, m=300):
     """``m`` random messages at ``t`` with exports ``keys`` (name -> width):
-    values with nan and -0.0 among them, about a third invalid."""
+    values with nan and -0.0 among them, about a third invalid ("v" always
+    valid: a key that arrived on every edge)."""
     recv = rng.integers(0, N, m)
     send = rng.integers(0, N, m)
     ok = recv != send
@@ -31,7 +32,7 @@ def _receive(table, rng, t, keys, m=300):
         if w:
             block[rng.random((m, w)) < 0.1] = np.nan
             block[rng.random((m, w)) < 0.1] = -0.0
-        payload[key] = (block, rng.random(m) > 0.3)
+        payload[key] = (block, np.ones(m, dtype=bool) if key == "v" else rng.random(m) > 0.3)
     table.receive(recv, send, t, t - rng.uniform(0, 1, m), t + rng.uniform(3, 6, m),
                   rng.normal(size=(m, table.dim)), rng.uniform(0.5, 2, m), payload)
 
@@ -42,7 +43,7 @@ def _batches(rng):
     [(table, [rows of each batch], t)], the table copied at each step."""
     table = NeighbourTable(N, 20, 2, width=3)
     steps = []
-    keys = {"a": 1, "b": 2, "c": 0}
+    keys = {"a": 1, "b": 2, "c": 0, "v": 1}
     for step, t in enumerate((1.0, 2.0, 3.0, 4.0)):
         if step == 2:
             keys["d"] = 8   # a new export: the records widen
@@ -90,12 +91,17 @@ def _join(steps, compiled, medium: bool):
 
 
 def _columns(join):
-    e = join.e
+    """The join's columns as the group reads them (the self edges as ``read``
+    hands them out, whoever wrote them), its rows and which keys arrived on
+    every edge."""
+    e, n = join.e, join.n
+    hood, received = join.read()
     cols = [join.vec[:e], join.lag[:e], join.weight[:e], join.dst[:e],
-            join.col_block[:, :e], join.bit_block[:, :e]]
-    for indptr, self_idx, own in join.parts:
-        cols += [indptr, self_idx] + ([] if own is None else [own])
-    return [np.ascontiguousarray(c).copy() for c in cols] + [sorted(join.cols), sorted(join.bits)]
+            join.col_block[:, :e], join.bit_block[:, :e], join.indptr[:n + 1],
+            join.self_idx[:n], hood.is_self] + ([] if join.medium else [join.own[:n]])
+    every = [received.every(key) for key in sorted(join.keys)]
+    return ([np.ascontiguousarray(c).copy() for c in cols]
+            + [sorted(join.cols), sorted(join.bits), every])
 
 
 def _same(a, b):
@@ -130,7 +136,11 @@ def test_python_loop_joins_the_numpy_columns(monkeypatch, medium):
     """The loop numba compiles, run as Python: numpy's columns, bit for bit."""
     monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
     steps = _batches(np.random.default_rng(4))
-    _same(_join(steps, True, medium), _join(steps, False, medium))
+    by_loop = _join(steps, True, medium)
+    _same(by_loop, _join(steps, False, medium))
+    # (the keys' ANDs both ways: "v" arrived on every edge, the others not)
+    everys = [cols[-1] for cols in by_loop if isinstance(cols, list)]
+    assert all(True in e and False in e for e in everys)
     _same(_join(steps, "mixed", medium), _join(steps, False, medium))
 
 

@@ -162,17 +162,23 @@ def test_board_reader_hands_out_the_board_only_while_no_row_was_replaced():
 
 
 @pytest.mark.parametrize("platform,piece", [("swarmbot", 5), ("swarmbot", 1 << 13),
-                                            ("topobo", 1 << 13)])
+                                            ("topobo", 1 << 13), ("swarmbot", "loop")])
 def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform, piece):
     """A table group's columns (grouping.TableJoin), copied at each member's
     instant and decoded when the group runs, against each member's batch read
     afresh at its instant (``Kernel._hood``): the same edges, measures and
     received values, bit for bit; and ``same`` says so exactly when two
-    exports arrived identical."""
-    from proto_ref.kernel import grouping
+    exports arrived identical. ``piece`` "loop": every batch joined by the
+    compiled join's loop (run as Python: compiled_join.join_runs_py)."""
+    from proto_ref.kernel import compiled, compiled_join, grouping
     from proto_ref.kernel.grouping import _concat
 
-    monkeypatch.setattr(grouping, "PIECE", piece)   # records split a piece at a time
+    if piece == "loop":
+        monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
+        monkeypatch.setattr(compiled_join, "use_compiled_join", lambda backend, m: True)
+        monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
+    else:
+        monkeypatch.setattr(grouping, "PIECE", piece)   # records split a piece at a time
 
     fresh = []
     checked = [0]
@@ -189,6 +195,7 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
     def checking_flush(self):
         join = self.group.table_join
         if join is not None:
+            assert join.selfs_done == (piece == "loop")   # (the loop's self edges)
             reads = fresh[-len(self.group.segments):]
             hood, received = join.read()
             for name in ("indptr", "src", "dst", "is_self", "vec", "lag", "weight"):
