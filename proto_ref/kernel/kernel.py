@@ -47,8 +47,9 @@ from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, can_skip, deliver, layout, packets_for
 from .radio import skip as skip_draws
 from .store import SlotStore, spans, width
-from .topology import BLOCK_EDGES, Topology, TopologyCache, _build
+from .topology import BLOCK_EDGES, LazyVectors, Topology, TopologyCache, _build
 from .timing import RoundTiming
+from .sensing import SensorCache as _SensorCache
 
 # Sensors every platform answers (geometry and identity of the kernel).
 ALWAYS_SENSED = ("mid", "hood-radius", "area", "density")
@@ -93,8 +94,36 @@ class DeviceBatch:
         self._received = received
 
     def sensors(self, name: str, args: tuple = ()):
-        """The platform's reading of sensor ``name`` on the batch (defaults if absent)."""
-        return self.kernel.sense(name, args, self.rows, self.t)
+        """The platform's reading of sensor ``name`` on the batch (defaults if absent).
+
+        A static reading (``sensing.SensorCache``'s kind) of a batch that
+        recurs as the same rows array, with the same argument objects, is
+        kept here between rounds and only its pokes applied again: the
+        cache's own look-up (its key, a comparison of the rows) cost more
+        than the reading of a synchronous round's small swarm."""
+        k = self.kernel
+        memo = k.__dict__.get("_sensed")
+        if memo is None:
+            memo = k._sensed = {}
+        key = (name,) + tuple(map(id, args))
+        hit = memo.get(key)
+        rows = self.rows
+        if hit is not None:
+            h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
+            # (the weights refreshed when due, as every reading does)
+            weights = k.weights_now()
+            if (h_rows is rows and weights is h_weights and k.pos_version == h_version
+                    and k.environment is h_env and all(a is b for a, b in zip(args, h_args))
+                    and _same_layers(h_env.layers.get(h_layers[0], ()), h_layers[1])):
+                return k._poked(name, args, rows, _copy_value(value))
+        raw = k._sense_raw(name, args, rows, self.t)
+        kept = _static_reading(k, name, args, rows)
+        if kept is not None:
+            if len(memo) >= 64:
+                memo.clear()
+            memo[key] = (rows, tuple(args), k.pos_version, k.weights_now(), kept,
+                         k.environment, _copy_value(raw))
+        return k._poked(name, args, rows, raw)
 
     def received(self, key):
         """(values over the hood's edges, valid mask) of export ``key``; None if never sent."""
@@ -114,6 +143,40 @@ class DeviceBatch:
         """The batch's devices forget ``key`` (a feedback not reached this round)."""
         if key in self.kernel.state.valid:
             self.kernel.state.valid[key][self.rows] = False
+
+
+def _static_reading(kernel, name: str, args: tuple, rows):
+    """``(layers key, layers)`` of a reading ``DeviceBatch.sensors`` may keep:
+    one the sensor cache would keep (``Kernel.sense_kept``'s kinds, static
+    sources: no GPS fix, no body, no count weights, not time), read with
+    arguments that cannot change in place (read-only arrays, as the VM's
+    literals are); None otherwise."""
+    p = kernel.platform
+    if (name in BODY_SENSED and name in p.devices.sensors
+            or not (name in ALWAYS_SENSED or p.has_sensor(name))
+            or name == "coord" and p.localisation.coordinates == "global"
+            or name in ("area", "density") and p.localisation.weights != "medium"
+            or type(kernel.sensor_cache).read is not _SensorCache.read):
+        return None
+    for a in args:
+        if type(a) is not np.ndarray or a.flags.writeable:
+            return None
+    found = kernel.sensor_cache._key(name, args, rows)
+    if found is None:
+        return None
+    key, layers = found
+    canon = kernel.environment._canonical(name, None)[0]
+    return (canon, key[1]), layers
+
+
+def _same_layers(now, kept: tuple) -> bool:
+    return len(now) == len(kept) and all(a is b for a, b in zip(now, kept))
+
+
+def _copy_value(v):
+    if isinstance(v, tuple):
+        return tuple(_copy_value(x) for x in v)
+    return np.array(v, copy=True)
 
 
 def _reader(get):
@@ -1123,10 +1186,12 @@ class Kernel:
         links or tables it came from are unchanged; the measurements and
         received values are read into edge order every batch."""
         loc = self.platform.localisation
+        # (a batch run now, blocked, may have its exact vectors made when read)
+        fire_vectors = self._static_vectors if blocked else self._fire_vectors
         if self.blackboard:
             topo = self._board_topo(rows)
             board, stamps = self.timing.board(self)
-            vec = self._fire_vectors(topo)
+            vec = fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
         else:
             table = self.table
@@ -1134,7 +1199,7 @@ class Kernel:
             # the batch's slots' records, read once (one row per edge)
             board = table.records_of(topo.hood_entries)
             if loc.measure_at == "fire":
-                vec = self._fire_vectors(topo)
+                vec = fire_vectors(topo)
             elif loc.coordinates == "global":
                 vec = topo.scatter(table.field("vec", board)[topo.where]
                                    - self.localiser.gps(self.positions[topo.obs]))
@@ -1162,7 +1227,7 @@ class Kernel:
                 hood, sub_board = topo.hood(vec, lag, w), board
             else:
                 e0, e1 = sub.span
-                hood = sub.hood(sub.part("vec", vec), lag[e0:e1], _part_of(sub, "weight", w))
+                hood = sub.hood(_vec_part(sub, vec), lag[e0:e1], _part_of(sub, "weight", w))
                 sub_board = board if self.blackboard else board[e0:e1]
             parts.append((sub.rows, (b0, b1), hood,
                           self._reader(sub, sub_board)))
@@ -1314,6 +1379,17 @@ class Kernel:
             return vec
         return topo.cached("vec", (pos, self.pos_version), exact)
 
+    def _static_vectors(self, topo: Topology):
+        """``_fire_vectors`` for a batch executed now (``execute``): exact
+        vectors as a ``LazyVectors``, made only if the program reads them (a
+        program that reads only ranges has them from the positions), one
+        object while the positions are; noisy ones drawn now, in order."""
+        if self.localiser.noisy:
+            return self._fire_vectors(topo)
+        pos = self.positions
+        return topo.cached("vec_lazy", (pos, self.pos_version), lambda: LazyVectors(
+            lambda: self._fire_vectors(topo), pos, topo.rows, topo.indptr, topo.dst))
+
     def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
         next value will be one period old (the observer's period)."""
@@ -1411,6 +1487,15 @@ def _part_of(sub: Topology, name: str, column):
     if callable(column):
         return lambda: sub.part(name, column())
     return sub.part(name, column)
+
+
+def _vec_part(sub: Topology, vec):
+    """A block's part of its batch's vectors (``Topology.part``); of lazy ones
+    (``LazyVectors``), lazy ones of the block, one object while the batch's are."""
+    if isinstance(vec, LazyVectors):
+        return sub.cached("vec_lazy", (vec,), lambda: LazyVectors(
+            lambda: sub.part("vec", vec()), vec.positions, sub.rows, sub.indptr, sub.dst))
+    return sub.part("vec", vec)
 
 
 def _share_same(parts: list) -> None:

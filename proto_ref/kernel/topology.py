@@ -108,6 +108,35 @@ class KernelHood(Neighbourhood):
         never read a weight)."""
         self._weight_fix = (rows, values)
 
+    _vec: np.ndarray = None
+    _vec_lazy = None
+
+    @property
+    def vec(self) -> np.ndarray:
+        lazy = self._vec_lazy
+        if lazy is not None and self._vec is None:   # (given lazily: made when first read)
+            self._vec = lazy()
+        return self._vec
+
+    @vec.setter
+    def vec(self, value) -> None:
+        if isinstance(value, LazyVectors):
+            self._vec, self._vec_lazy = None, value
+        else:
+            self._vec, self._vec_lazy = value, None
+
+    @property
+    def vec_key(self):
+        """What the ranges are kept by: the vectors, or where they were given
+        lazily the same ``LazyVectors`` (one object while the vectors are)."""
+        lazy = self._vec_lazy
+        return lazy if lazy is not None else self.vec
+
+    @property
+    def vec_lazy(self):
+        """The ``LazyVectors`` of vectors not made yet (None: made, or given)."""
+        return self._vec_lazy if self._vec is None else None
+
     @property
     def n_edges(self) -> int:
         return int(self.dst.shape[0])
@@ -115,12 +144,35 @@ class KernelHood(Neighbourhood):
     @property
     def range(self) -> np.ndarray:
         memo = self._memo
-        if memo is not None and memo[0] is self.vec:
+        key = self.vec_key
+        if memo is not None and memo[0] is key:
             return memo[1]
         r = norms(self.vec)
         if memo is not None:
-            memo[:] = [self.vec, r]
+            memo[:] = [key, r]
         return r
+
+
+class LazyVectors:
+    """A batch's (or block's) exact observer -> neighbour vectors, made when
+    first read: ``positions[dst] - positions[rows[observer]]`` (``make()``,
+    kept by the topology while the positions are). A program that reads only
+    ranges never makes them: the ranges are taken from the positions in one
+    pass (``vm.backends.jit.hood_range``), not from an (E, 2) array of fresh
+    pages (256 MB at 10^6 devices). One object while the vectors are the
+    same, so what is kept by it (the ranges) is kept between rounds."""
+
+    __slots__ = ("make", "positions", "rows", "indptr", "dst", "_made")
+
+    def __init__(self, make, positions, rows, indptr, dst):
+        self.make, self.positions, self.rows, self.indptr, self.dst = \
+            make, positions, rows, indptr, dst
+        self._made = None
+
+    def __call__(self) -> np.ndarray:
+        if self._made is None:
+            self._made = self.make()
+        return self._made
 
 
 def norms(vec) -> np.ndarray:

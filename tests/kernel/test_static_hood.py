@@ -71,3 +71,71 @@ def test_a_blackboard_vouches_every_edge_only_when_every_value_is_valid(many_blo
         _vals, ok = received(key)
         hears_7 |= bool((~ok & (hood.dst == 7) & ~hood.is_self).any())
     assert hears_7
+
+
+def test_exact_vectors_are_made_when_first_read(many_blocks):
+    k = _kernel()
+    k.run(2)
+    eager = k._hood(np.arange(k.n), float(k.t))[0]
+    parts = k._hood(np.arange(k.n), float(k.t), blocked=True)
+    assert len(parts) > 2
+    again = k._hood(np.arange(k.n), float(k.t), blocked=True)
+    for (_r, (b0, b1), hood, _rec), (_r2, _b2, hood2, _rec2) in zip(parts, again):
+        assert hood.vec_lazy is not None                 # not made yet
+        assert hood2.vec_key is hood.vec_key             # one object while nothing moved
+        e0, e1 = int(eager.indptr[b0]), int(eager.indptr[b1])
+        got = hood.vec
+        np.testing.assert_array_equal(got.view(np.int64), eager.vec[e0:e1].view(np.int64))
+        assert hood.vec is got and hood.vec_lazy is None
+        np.testing.assert_array_equal(hood.range, topology.norms(got))
+
+
+def _vectors(p, dst, k):
+    with np.errstate(invalid="ignore"):
+        return np.take(p, dst, axis=0) - np.repeat(p, k, axis=0)
+
+
+def test_lazy_ranges_are_the_vectors_ranges_bits():
+    jit = pytest.importorskip("proto_ref.vm.backends.jit")
+    if not jit.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(3)
+    pos = rng.normal(0, 1e3, (40, 2))
+    pos[3] = [np.inf, 1.0]          # an inf and a nan give a nan range: left to numpy
+    pos[5] = [-0.0, 0.0]
+    indptr = np.arange(0, 41 * 6, 6)[:41]
+    dst = rng.integers(0, 40, indptr[-1])
+    dst[indptr[3]] = 3              # (inf - inf: a nan range)
+    rows = np.arange(40)
+    topo = topology.Topology.of_csr(rows, indptr, np.repeat(rows, 6), dst)
+    m = type("M", (), {"use_jit": True})()
+    for p in (pos, np.where(np.isfinite(pos), pos, 0.0)):
+        lazy = topology.LazyVectors(lambda p=p: _vectors(p, dst, 6), p, rows, topo.indptr,
+                                    topo.dst)
+        hood = topo.hood(lazy, np.zeros(len(dst)), np.ones(len(dst)))
+        hood._memo = [None, None]
+        got = jit.hood_range(m, hood)
+        with np.errstate(invalid="ignore"):
+            want = topology.norms(lazy())
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+        assert jit.hood_range(m, hood) is got          # kept by the vectors' object
+
+
+def test_a_recurring_batch_reads_a_static_sensor_once(monkeypatch):
+    from proto_ref.kernel.kernel import Kernel
+
+    k = _kernel("(+ (distance-to (sense 1)) (hood-radius))")
+    reads = []
+    raw = Kernel._sense_raw
+    monkeypatch.setattr(Kernel, "_sense_raw", lambda self, *a: reads.append(a[0]) or raw(self, *a))
+    k.run(6)
+    assert sorted(reads) == ["hood-radius", "sense"]     # kept after the first round
+    # a reading with arguments that could change in place is not kept
+    batch = next(iter(k._sensed.values()))[0]
+    from proto_ref.kernel.kernel import DeviceBatch
+
+    b = DeviceBatch(k, batch, k.t, None, None, None, None)
+    ch = np.ones(k.n)
+    first = b.sensors("sense", (ch,))
+    assert b.sensors("sense", (ch,)) is not first
+    assert reads.count("sense") == 3

@@ -801,25 +801,87 @@ def _kernel(vec, out):
 '''
 
 
+# Each edge's range from the positions themselves (``LazyVectors``: vectors
+# not made): ``pos[dst[e]] - pos[rows[i]]`` per coordinate, the subtraction
+# the vectors are made with, then ``_RANGE_SOURCE``'s sum and root: the same
+# bits as the vectors' ranges, without an (E, 2) array of fresh pages.
+_RANGE_POS_SOURCE = _PRELUDE + '''
+_P2 = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(types.int64(_P2, _I, _I, _I, _OUT), error_model="numpy", cache=True, nogil=True)
+def _kernel(pos, rows, indptr, dst, out):
+    nans = 0
+    for i in range(rows.shape[0]):
+        o = rows[i]
+        ox = pos[o, 0]
+        oy = pos[o, 1]
+        for e in range(indptr[i], indptr[i + 1]):
+            j = dst[e]
+            x = pos[j, 0] - ox
+            y = pos[j, 1] - oy
+            r = np.sqrt(x * x + y * y)
+            out[e] = r
+            if r != r:
+                nans += 1
+    return nans
+'''
+
+_NBR_RANGE: list = []
+
+
+def _nbr_range(hood):
+    """The table's ``nbr-range`` (imported once, not at every call)."""
+    if not _NBR_RANGE:
+        from ...language.prim_impl.hood import nbr_range
+
+        _NBR_RANGE.append(nbr_range)
+    return _NBR_RANGE[0](hood)
+
+
+def _lazy_range(lazy):
+    """The ranges of ``LazyVectors`` not made yet, from the positions (None
+    where they are not plain arrays the kernel takes, or a range is nan:
+    then from the vectors, as numpy makes them)."""
+    pos, rows, indptr, dst = lazy.positions, lazy.rows, lazy.indptr, lazy.dst
+    if not (type(pos) is np.ndarray and pos.dtype == rt._F64 and pos.ndim == 2
+            and pos.shape[1] == 2 and pos.flags.c_contiguous
+            and _plain_col(rows, None, np.int64) and _plain_col(dst, None, np.int64)
+            and _plain_col(indptr, rows.shape[0] + 1, np.int64)
+            and indptr[0] == 0 and indptr[-1] == dst.shape[0]):
+        return None
+    if rows.shape[0] and (rows.min() < 0 or rows.max() >= pos.shape[0]):
+        return None
+    out = np.empty(dst.shape[0])
+    if load_kernel(_RANGE_POS_SOURCE)(pos, rows, indptr, dst, out):
+        return None
+    return out
+
+
 def hood_range(m, hood):
     """``(nbr-range)``: the hood's ranges, compiled where its vectors are a
-    C-contiguous (E, 2) float64 array and the kernels run; kept with the
-    hood's vectors where it keeps them (``KernelHood``: a later nbr-range
-    of the round, or of a later round on the same vectors, reads them)."""
-    from ...language.prim_impl.hood import nbr_range
-
-    vec = hood.vec
+    C-contiguous (E, 2) float64 array (or not made yet: from the positions,
+    ``LazyVectors``) and the kernels run; kept with the hood's vectors where
+    it keeps them (``KernelHood``: a later nbr-range of the round, or of a
+    later round on the same vectors, reads them)."""
+    key = getattr(hood, "vec_key", None)
+    if key is None:
+        key = hood.vec
     memo = getattr(hood, "_memo", None)
-    if memo is not None and memo[0] is vec:
+    if memo is not None and memo[0] is key:
         return memo[1]
-    if not (m.use_jit and type(vec) is np.ndarray and vec.dtype == rt._F64 and vec.ndim == 2
-            and vec.shape[1] == 2 and vec.flags.c_contiguous):
-        return nbr_range(hood)
-    out = np.empty(vec.shape[0])
-    if load_kernel(_RANGE_SOURCE)(vec, out):
-        return nbr_range(hood)
+    lazy = getattr(hood, "vec_lazy", None) if m.use_jit else None
+    out = _lazy_range(lazy) if lazy is not None else None
+    if out is None:
+        vec = hood.vec
+        if not (m.use_jit and type(vec) is np.ndarray and vec.dtype == rt._F64
+                and vec.ndim == 2 and vec.shape[1] == 2 and vec.flags.c_contiguous):
+            return _nbr_range(hood)
+        out = np.empty(vec.shape[0])
+        if load_kernel(_RANGE_SOURCE)(vec, out):
+            return _nbr_range(hood)
     if memo is not None:
-        memo[:] = [vec, out]
+        memo[:] = [key, out]
     return out
 
 
