@@ -166,86 +166,109 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
 
 
 def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
-                   theta, floor, vcol, z, miss_i, miss_q, miss_l, miss_c, miss_s):
+                   theta, floor, vcol, z, c, s, link, via, slot, miss):
     """A broadcast's candidate links, senders ``tx`` in turn and each one's
     links ``indptr[d]`` to ``indptr[d + 1]`` of a static graph (receiver
     ``j_all``), the ``m`` heard ones (``ok`` over the candidates) numbered
     in that order, measured as ``Localiser.link_draws`` measures them:
     their range draws from ``noise`` first (into ``z``), then, with a
     bearing error (``theta`` > 0 radians), each one's bearing draw as it
-    is stored (``theta g + 0``, its cosine and sine). Heard message ``i``
-    lowers its receiver's ``soonest`` to its expiry and, if its link has a
-    slot (``cache``), its sender's row ``rows[q]`` is written there with
-    the vector measured at columns ``vcol``, ``vcol + 1``. The others (a
-    new neighbour, or one the cache has not seen) are listed: message
-    ``miss_i``, sender row ``miss_q``, link ``miss_l``, bearing cosine and
-    sine ``miss_c``, ``miss_s`` (its range draw is ``z[miss_i]``); returns
-    how many. Plain Python, compiled by ``store_links``."""
+    is stored (``theta g + 0``), its cosine and sine into ``c``, ``s``.
+    Heard message ``i`` (link ``link[i]``, sender row ``via[i]``, slot
+    ``slot[i]``: all three written here) lowers its receiver's ``soonest``
+    to its expiry and, if its link has a slot (``cache``), its sender's
+    row ``rows[q]`` is written there with the vector measured at columns
+    ``vcol``, ``vcol + 1``. The others (a new neighbour, or one the cache
+    has not seen) are listed in ``miss``; returns how many. Plain Python,
+    compiled by ``store_links``.
+
+    Three passes, not one: the draws (no memory but the generator's), the
+    heard links listed with their slots (each sender's run of the link
+    arrays asked for ``AHEAD`` senders on), then the records written, each
+    message's line asked for ``LINE_AHEAD`` messages on. A message's
+    record line is then a prefetch of an address already known rather than
+    one waiting on its slot's load, and the writes overlap (measured at
+    10^4 devices, replayed and alternated in a run: ~10-15 % under the
+    single pass). The expiry bounds are left alone when no sender's
+    expiry is below any row's bound (the common case: a bound is a row's
+    earliest timeout, older than any sent now), as ``_follow_bounds``."""
     for i in range(m):
         z[i] = noise.standard_normal()
     rotate = theta > 0
-    width = rows.shape[1]
+    if rotate:
+        for i in range(m):
+            a = noise.standard_normal() * theta
+            a = a + 0.0    # (as numpy's ``a += 0.0``: a -0 made 0)
+            c[i] = math.cos(a)
+            s[i] = math.sin(a)
     n_tx = tx.shape[0]
+    lowest = math.inf
+    for q in range(n_tx):
+        if rows[q, 0] < lowest:
+            lowest = rows[q, 0]
+    bounded = True
+    for r in range(soonest.shape[0]):
+        if soonest[r] > lowest:   # (a nan bound is never lowered: as ``<``)
+            bounded = False
+            break
     e = 0
     i = 0
-    n_miss = 0
-    c = 1.0
-    s = 0.0
     for q in range(n_tx):
-        # the memory of later senders' links asked for ahead (the slots'
-        # record lines are scattered over the tables, beyond the caches: one
-        # message's wait would otherwise be the next one's too)
-        if q + 2 * AHEAD < n_tx:
-            d3 = tx[q + 2 * AHEAD]
-            prefetch(cache, indptr[d3])
-            prefetch(j_all, indptr[d3])
-        if q + AHEAD < n_tx:
+        if q + AHEAD < n_tx:   # (a run's first and last lines: ~15 links)
             d2 = tx[q + AHEAD]
-            for k2 in range(indptr[d2], indptr[d2 + 1]):
-                at2 = cache[k2]
-                if at2 >= 0:
-                    prefetch_write(record, at2)
-                if (k2 & 1) == 0:   # (two geometry rows a cache line)
-                    prefetch(geometry, k2)
+            lo = indptr[d2]
+            hi = indptr[d2 + 1]
+            for k2 in range(lo, hi, 8):
+                prefetch(cache, k2)
+            if hi > lo:
+                prefetch(cache, hi - 1)
         d = tx[q]
         ex = rows[q, 0]
         for k in range(indptr[d], indptr[d + 1]):
-            heard = ok[e]
-            e += 1
-            if not heard:
-                continue
-            if rotate:
-                a = noise.standard_normal() * theta
-                a = a + 0.0    # (as numpy's ``a += 0.0``: a -0 made 0)
-                c = math.cos(a)
-                s = math.sin(a)
-            row = j_all[k]
-            if ex < soonest[row]:
-                soonest[row] = ex
-            at = cache[k]
-            if at < 0:
-                miss_i[n_miss] = i
-                miss_q[n_miss] = q
-                miss_l[n_miss] = k
-                miss_c[n_miss] = c
-                miss_s[n_miss] = s
-                n_miss += 1
+            if ok[e]:
+                link[i] = k
+                via[i] = q
+                slot[i] = cache[k]
+                if not bounded:
+                    row = j_all[k]
+                    if ex < soonest[row]:
+                        soonest[row] = ex
                 i += 1
-                continue
-            x, y = measured_vector(geometry, k, z[i], c, s, floor, rotate)
-            for col in range(vcol):
-                record[at, col] = rows[q, col]
-            record[at, vcol] = x
-            record[at, vcol + 1] = y
-            for col in range(vcol + 2, width):
-                record[at, col] = rows[q, col]
-            i += 1
+            e += 1
+    width = rows.shape[1]
+    n_miss = 0
+    ci = 1.0
+    si = 0.0
+    for i in range(m):
+        if i + LINE_AHEAD < m:
+            at2 = slot[i + LINE_AHEAD]
+            if at2 >= 0:
+                prefetch_write(record, at2)
+            prefetch(geometry, link[i + LINE_AHEAD])
+        at = slot[i]
+        if at < 0:   # not a known neighbour: admitted (or not) by numpy
+            miss[n_miss] = i
+            n_miss += 1
+            continue
+        q = via[i]
+        if rotate:
+            ci = c[i]
+            si = s[i]
+        x, y = measured_vector(geometry, link[i], z[i], ci, si, floor, rotate)
+        for col in range(vcol):
+            record[at, col] = rows[q, col]
+        record[at, vcol] = x
+        record[at, vcol + 1] = y
+        for col in range(vcol + 2, width):
+            record[at, col] = rows[q, col]
     return n_miss
 
 
-# senders ahead whose memory ``store_links`` asks for (their links' index
-# entries twice as far); measured in a 10^4 SwarmBot run, the loop 25 % faster
-AHEAD = 2
+# senders ahead whose link arrays ``store_links`` asks for, and messages
+# ahead whose record lines and geometry (measured at 10^4 devices: 4 and 16
+# within noise of 2-6 and 8-32)
+AHEAD = 4
+LINE_AHEAD = 16
 
 
 def prefetch(a, i) -> None:

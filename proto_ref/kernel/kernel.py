@@ -1042,17 +1042,19 @@ class Kernel:
         rows = table._records(expires, stamp, weight, payload, None)
         geometry = loc.geometry(token, all_true)
         theta = math.radians(loc.loc.bearing_error_deg)
-        z, mi, mq, ml, mc, ms = (buf[k] for k in ("z", "mi", "mq", "ml", "mc", "ms"))
+        z, c, s, link, via = (buf[k] for k in ("z", "c", "s", "link", "via"))
         n_miss = compiled.store_links(loc.rng, m, tx, indptr, j_all, ok,
                                       table._link_cache((token, None, size)), table.record, rows,
                                       table.soonest, geometry, theta, loc.floor,
-                                      table.fields["vec"].start, z, mi, mq, ml, mc, ms)
+                                      table.fields["vec"].start, z, c, s, link, via, buf["slot"],
+                                      buf["miss"])
         stored = m - n_miss
-        if n_miss:
-            mi, mq, ml = mi[:n_miss], mq[:n_miss].copy(), ml[:n_miss].copy()
+        if n_miss:   # (new neighbours: each one's link, sender and draws by its number)
+            mi = buf["miss"][:n_miss]
+            mq, ml = np.take(via, mi), np.take(link, mi)
             rotate = theta > 0
-            vec = loc.vectors((geometry, ml, z[mi], mc[:n_miss].copy() if rotate else None,
-                               ms[:n_miss].copy() if rotate else None, loc.floor))
+            vec = loc.vectors((geometry, ml, np.take(z, mi), np.take(c, mi) if rotate else None,
+                               np.take(s, mi) if rotate else None, loc.floor))
             got = table.receive(np.take(j_all, ml), np.take(tx, mq), t, stamp, expires, vec,
                                 weight, payload, links=(token, ml, size), via=mq)
             stored += int(np.count_nonzero(got))
@@ -1070,8 +1072,9 @@ class Kernel:
             s = max(senders, int(grow * (0 if buf is None else len(buf["txd"]))))
             k = max(links, int(grow * (0 if buf is None else len(buf["ok"]))))
             buf = self._dbuf = {"txd": np.empty(s), "ok": np.empty(k, dtype=bool),
-                                "z": np.empty(k), "mc": np.empty(k), "ms": np.empty(k),
-                                **{n: np.empty(k, dtype=np.int64) for n in ("mi", "mq", "ml")}}
+                                "z": np.empty(k), "c": np.empty(k), "s": np.empty(k),
+                                **{n: np.empty(k, dtype=np.int64)
+                                   for n in ("link", "via", "slot", "miss")}}
         return buf
 
     def _link_vectors(self, token) -> np.ndarray:

@@ -411,3 +411,92 @@ def test_trigonometry_unlike_numpys_keeps_delivery_in_numpy(monkeypatch):
     declined = _swarm("fused", faults=False, platform=None)
     assert not used
     _same_runs(plain, declined)
+
+
+def _store_links_case(seed, heard, known, bearing, early):
+    """A random static graph's broadcast for ``store_links``: senders,
+    links, their arrivals (a share ``heard`` of the candidates), a link
+    cache with a share ``known`` of the links in slots, a table's records
+    and bounds (``early``: some rows' bounds above every expiry sent)."""
+    rng = np.random.default_rng(seed)
+    n, width = 40, 8
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(rng.integers(0, 7, n), out=indptr[1:])
+    size = int(indptr[-1])
+    j_all = rng.integers(0, n, size).astype(np.int64)
+    tx = np.sort(rng.choice(n, 25, replace=False)).astype(np.int64)
+    lens = indptr[tx + 1] - indptr[tx]
+    ok = np.zeros(int(lens.sum()) + 5, dtype=bool)   # (a kept buffer, longer than needed)
+    ok[:int(lens.sum())] = rng.random(int(lens.sum())) < heard
+    slots = rng.permutation(n * 4)[:size]
+    cache = np.where(rng.random(size) < known, slots, -1).astype(np.int64)
+    record = rng.normal(size=(n * 4, width))
+    rows = rng.normal(size=(len(tx), width))
+    rows[:, 0] = rng.uniform(5.0, 6.0, len(tx))
+    soonest = rng.uniform(1.0, 2.0, n)
+    if early:
+        soonest[::3] = np.inf
+    geometry = np.column_stack([rng.uniform(0.1, 1.0, size), rng.uniform(0.0, 0.05, size),
+                                rng.normal(size=(size, 2))])
+    return (int(ok.sum()), tx, indptr, j_all, ok, cache, record, rows, soonest, geometry,
+            math.radians(bearing), 0.01, 3)
+
+
+def _store_links_reference(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest,
+                           geometry, theta, floor, vcol):
+    """What ``store_links`` does, as one plain pass: every range draw,
+    then per heard message its bearing draw, bound and record; the misses'
+    (message, sender row, link, cosine, sine)."""
+    z = [noise.standard_normal() for _ in range(m)]
+    i, e, miss = 0, 0, []
+    for q, d in enumerate(tx):
+        for k in range(indptr[d], indptr[d + 1]):
+            e += 1
+            if not ok[e - 1]:
+                continue
+            c, s = 1.0, 0.0
+            if theta > 0:
+                a = noise.standard_normal() * theta + 0.0
+                c, s = math.cos(a), math.sin(a)
+            soonest[j_all[k]] = min(soonest[j_all[k]], rows[q, 0])
+            if cache[k] < 0:
+                miss.append((i, q, k, c, s))
+            else:
+                x, y = compiled.measured_vector(geometry, k, z[i], c, s, floor, theta > 0)
+                record[cache[k]] = rows[q]
+                record[cache[k], vcol:vcol + 2] = x, y
+            i += 1
+    return np.array(z), miss
+
+
+@pytest.mark.parametrize("heard,known,bearing,early", [
+    (0.9, 0.8, 2.0, False), (0.9, 0.8, 2.0, True), (0.9, 0.8, 0.0, True),
+    (0.0, 0.8, 2.0, False),    # no message heard
+    (0.9, 0.0, 2.0, True),     # every one a new neighbour
+    (1.0, 1.0, 0.0, False)])
+@pytest.mark.parametrize("jit", [False, True])
+def test_store_links_is_one_plain_pass(heard, known, bearing, early, jit):
+    """The loop (its three passes) stores what one plain pass over the
+    messages stores: the same records, bounds, range draws and misses, the
+    generator left in the same state."""
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    case = _store_links_case(4, heard, known, bearing, early)
+    m, tx, rows = case[0], case[1], case[7]
+    want = [a.copy() if isinstance(a, np.ndarray) else a for a in case]
+    a, b = np.random.default_rng(2), np.random.default_rng(2)
+    z_want, miss_want = _store_links_reference(a, *want)
+    got = [x.copy() if isinstance(x, np.ndarray) else x for x in case]
+    k = len(got[4])
+    z, c, s = np.empty(k), np.empty(k), np.empty(k)
+    link, via, slot, miss = (np.empty(k, dtype=np.int64) for _ in range(4))
+    run = compiled.store_links if jit else compiled.store_links_py
+    n_miss = run(b, *got, z, c, s, link, via, slot, miss)
+    _same([got[6], got[8], z[:m]], [want[6], want[8], z_want])
+    assert a.random() == b.random()
+    mi = miss[:n_miss]
+    rotate = bearing > 0
+    assert [(i, via[i], link[i]) + ((c[i], s[i]) if rotate else (1.0, 0.0)) for i in mi] \
+        == [tuple(x) for x in miss_want]
+    assert n_miss == len(miss_want) and (n_miss == m if known == 0 else n_miss < m or m == 0)
+    assert (m == 0) == (heard == 0) and len(rows) == len(tx)
