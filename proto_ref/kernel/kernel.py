@@ -1223,6 +1223,7 @@ class Kernel:
             w[topo.self_idx] = weights[rows]
         if not blocked:
             return topo.hood(vec, lag, w), self._reader(topo, board)
+        age = _static_age(topo, lag) if self.blackboard else None
         parts = []
         for b0, b1 in topo.blocks():
             sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
@@ -1232,6 +1233,8 @@ class Kernel:
                 e0, e1 = sub.span
                 hood = sub.hood(_vec_part(sub, vec), lag[e0:e1], _part_of(sub, "weight", w))
                 sub_board = board if self.blackboard else board[e0:e1]
+            if age is not None:
+                hood.lag_uniform = (hood.lag, age)
             parts.append((sub.rows, (b0, b1), hood,
                           self._reader(sub, sub_board)))
         if len(parts) > 1:
@@ -1490,6 +1493,15 @@ def _part_of(sub: Topology, name: str, column):
     if callable(column):
         return lambda: sub.part(name, column())
     return sub.part(name, column)
+
+
+def _static_age(topo: Topology, lag):
+    """The one age of every edge but the self edges (0.0) where ``lag`` is
+    ``Kernel._same_age``'s array (a synchronous blackboard's), else None."""
+    hit = topo.memo.get("lag")
+    if hit is None or hit[1] is not lag:
+        return None
+    return float(hit[0][0])
 
 
 def _vec_part(sub: Topology, vec):

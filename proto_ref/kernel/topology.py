@@ -67,6 +67,9 @@ class KernelHood(Neighbourhood):
 
     _memo: list = None
     self_idx: np.ndarray = None
+    # (lag, age): the lag array is ``age`` on every edge but the self edges
+    # (0.0), as the kernel made it (a compiled kernel reads the one value)
+    lag_uniform: tuple = None
     _src: np.ndarray = None
 
     @property

@@ -96,3 +96,45 @@ def test_a_group_kernel_is_the_interpreter(monkeypatch, platform, text):
                           rng=np.random.default_rng(2), backend=b)
     assert_same_runs(lambda: run("interp"), lambda: run("auto"))
     assert calls and max(calls) > 7        # (group kernels ran, over several chunks)
+
+
+LAGGED = X + "(tup (min-hood (+ (nbr x) (nbr-lag))) (max-hood+ (* (nbr-lag) (nbr x)))))"
+LAG_ALONE = X + "(min-hood (- (nbr x) (nbr-lag))))"
+
+
+@needs_numba
+@pytest.mark.parametrize("text", ["(distance-to (< (1st (coord)) 0.4))", LAGGED, LAG_ALONE])
+def test_lean_operands_are_the_interpreter(monkeypatch, text):
+    """A large static batch's kernels read int32 board indices and a uniform
+    lag as one value (the self edge's 0.0 where a summary reads it)."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)   # (kernels compiled as used)
+    monkeypatch.setattr(jit, "LEAN_EDGES", 0)
+    patterns = []
+    inner = jit._Lazy.operands
+
+    def operands(self, fields, valids, m=None):
+        got = inner(self, fields, valids, m)
+        patterns.append(got[0])
+        return got
+    monkeypatch.setattr(jit._Lazy, "operands", operands)
+    medium = make_medium(60, 2)
+
+    def run(b):
+        return engine.run(parse(text), medium, rounds=5, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    flags = {p for pattern in patterns for p in pattern}
+    assert any(p & 8 for p in flags) and any(p & 16 for p in flags)
+
+
+def test_a_board_index_is_copied_when_seen_again():
+    m = SimpleNamespace(fused_rounds=3)
+    index = np.arange(5)
+    assert jit._index32(m, index, 5) is None            # first seen this round
+    assert jit._index32(m, index, 5) is None            # (again in the same round)
+    m.fused_rounds = 4
+    copy = jit._index32(m, index, 5)
+    assert copy.dtype == np.int32 and np.array_equal(copy, index)
+    assert jit._index32(m, index, 5) is copy
+    assert jit._index32(m, np.arange(5), 5) is None     # another array

@@ -57,6 +57,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,7 @@ from numba import njit, types
 # it, so one compiled signature serves whatever flags the driver's arrays
 # carry (a read-only shared lag array, a fresh received column)
 _I = types.Array(types.int64, 1, "C", readonly=True)
+_I32 = types.Array(types.int32, 1, "C", readonly=True)
 _B = types.Array(types.boolean, 1, "C", readonly=True)
 _F = types.Array(types.float64, 1, "C", readonly=True)
 _OUT = types.Array(types.float64, 1, "C")
@@ -180,7 +182,10 @@ class _Region:
                 types_ += ["_F", "_F"]
             elif p & 2:   # an nbr read from the board: column, index, own values
                 params += [f"c{j}", f"x{j}", f"o{j}"]
-                types_ += ["_F", "_I", "_F"]
+                types_ += ["_F", "_I32" if p & 8 else "_I", "_F"]
+            elif p & 16:   # a field of one value on every edge but the self edges
+                params.append(f"f{j}")
+                types_.append("types.float64")
             else:
                 params.append(f"f{j}")
                 types_.append("_F")
@@ -229,6 +234,9 @@ class _Region:
                 # used, so the column is read there too, without the branch;
                 # ``nbr_board`` made sure the index is in bounds there)
                 names[id(v)] = f"c{j}[{at}]"
+            elif present[j] & 16:
+                # (0.0 at the self edge: a uniform lag's, ``_uniform_lag``)
+                names[id(v)] = f"f{j}" if self.plus else f"(0.0 if is_self[{e}] else f{j})"
             else:
                 names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[{at}])" if present[j] & 2
                                 else f"f{j}[{e}]")
@@ -395,9 +403,7 @@ def warm(fn, present: tuple, n_locals: int, two: bool = False) -> None:
     indptr[1] = 1
     fields = []
     for p in present:
-        fields += ([np.zeros(1), np.zeros(1)] if p & 4 else
-                   [np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
-                   else [np.zeros(1)])
+        fields += _tiny_field(p)
     fn(indptr, np.ones(1, dtype=bool), *fields,
        *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals,
        *((np.empty(1), np.empty(1), np.empty(1, dtype=np.int64), np.empty(2, dtype=np.int64))
@@ -614,7 +620,7 @@ class _Lazy:
         """The kernel for these operands: per field, its validity passed or
         not (1), and whether it is an nbr read from the board (2, ``_Board``)
         or from a column over the edges (2 | 4, a ``_Board`` without index)."""
-        present, args, ks = self.operands(fields, valids)
+        present, args, ks = self.operands(fields, valids, m if _lean(m, (fields,)) else None)
         info = m.hood_info
         fn = self.variant(present)
         if not self.two:
@@ -644,22 +650,32 @@ class _Lazy:
             # of the table's values (every copied segment is non-empty)
             out[rows[:cnt]] = self.ufunc.reduceat(buf[:starts[cnt]], starts[:cnt])
 
-    def operands(self, fields, valids) -> tuple:
-        """(present pattern, field arrays, validity arrays) of the kernel's call."""
+    def operands(self, fields, valids, m=None) -> tuple:
+        """(present pattern, field arrays, validity arrays) of the kernel's call;
+        with the machine ``m`` (a call ``_lean`` says may), every board index
+        as its int32 copy (8) and a uniform lag as its one value (16): the
+        same values, less of the batch's edges read from memory."""
         present, args, ks = [], [], []
+        lean = m is not None
         for f, k in zip(fields, valids):
             if type(f) is _Board:
                 if f.index is None:
                     present.append(6 | (f.valid is not None))
                     args += [f.column, f.own]
                 else:
-                    present.append(2 | (f.valid is not None))
-                    args += [f.column, f.index, f.own]
+                    index = _index32(m, f.index, f.column.shape[0]) if lean else None
+                    present.append(2 | (f.valid is not None) | (8 if index is not None else 0))
+                    args += [f.column, f.index if index is None else index, f.own]
                 if f.valid is not None:
                     ks.append(f.valid)
             else:
-                present.append(int(k is not None))
-                args.append(f)
+                u = _uniform_lag(m, f) if lean else None
+                if u is not None:
+                    present.append(16 | (k is not None))
+                    args.append(u)
+                else:
+                    present.append(int(k is not None))
+                    args.append(f)
                 if k is not None:
                     ks.append(np.ascontiguousarray(k, dtype=bool))
         return tuple(present), args, ks
@@ -675,6 +691,69 @@ class _Board:
 
     def __init__(self, column, valid, index, own):
         self.column, self.valid, self.index, self.own = column, valid, index, own
+
+
+# Batches (or blocks) of this many edges or more read a recurring board
+# index as int32 and a uniform lag as one value (``_Lazy.operands``): at
+# 10^5-10^6 devices (blocks of about 2^18 edges) a round's edges are read
+# from memory, not the caches, so every byte an edge carries counts.
+# Smaller batches (10^4 devices, 1.6e5 edges: in the caches) keep the
+# patterns a machine loads first; the lean ones are loaded when first used
+# (about 14 ms from numba's disk cache), not compiled at load, so a test
+# or a small run never compiles them.
+LEAN_EDGES = 3 << 16
+
+
+def _index32(m, index, size: int):
+    """An int32 copy of a board index seen in an earlier round (a kept
+    topology's: the same array every round), made when seen again and kept
+    while the index is; None for one not seen before this round (a group's
+    index, new every step: a copy would be one more pass) or whose ids do
+    not fit."""
+    memo = m.__dict__.setdefault("_index32", {})
+    now = m.fused_rounds
+    hit = memo.get(id(index))
+    if hit is not None:
+        ref, copy, seen = hit
+        if ref() is index:
+            if copy is None and seen < now and size < (1 << 31):
+                copy = index.astype(np.int32)
+                memo[id(index)] = (ref, copy, seen)
+            return copy
+    if len(memo) >= 256:
+        memo.clear()
+    try:
+        memo[id(index)] = (weakref.ref(index), None, now)
+    except TypeError:    # (an array type without weak references: not kept)
+        pass
+    return None
+
+
+def _lean(m, operands) -> bool:
+    """Whether a kernel call on ``m``'s batch takes lean operands
+    (``_Lazy.operands``): a batch of ``LEAN_EDGES`` edges or more reading the
+    board, whose every board index has its int32 copy (all or none: the
+    patterns loaded at load are the board's and the lean one)."""
+    if m.n_edges < LEAN_EDGES:
+        return False
+    ok = boards = False
+    for fields in operands:
+        for f in fields:
+            if type(f) is _Board and f.index is not None:
+                got = _index32(m, f.index, f.column.shape[0]) is not None
+                ok, boards = (got if not boards else ok and got), True
+    return ok
+
+
+def _uniform_lag(m, f):
+    """The one lag of every edge but the self edges (whose lag is 0.0) where
+    ``f`` is the batch's lag and the driver says it is uniform
+    (``hood.lag_uniform``: the array and its value); None otherwise."""
+    hood = m.hood
+    u = getattr(hood, "lag_uniform", None)
+    if u is None or f is not u[0] or hood.lag is not f:
+        return None
+    return u[1]
 
 
 # Rows a group kernel runs each of its regions over in turn: the edges of
@@ -717,13 +796,22 @@ def _group_source(regions, presents) -> str:
     return _PRELUDE + "\n".join(lines) + "\n"
 
 
+def _tiny_field(p) -> list:
+    """A field's operands (pattern ``p``) over one edge."""
+    if p & 4:
+        return [np.zeros(1), np.zeros(1)]
+    if p & 2:
+        return [np.zeros(1), np.zeros(1, dtype=np.int32 if p & 8 else np.int64), np.zeros(1)]
+    if p & 16:
+        return [0.0]
+    return [np.zeros(1)]
+
+
 def _tiny(present, n_locals: int, two: bool) -> list:
     """One region's operands of a group kernel over one row of one edge."""
     args = []
     for p in present:
-        args += ([np.zeros(1), np.zeros(1)] if p & 4 else
-                 [np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1)] if p & 2
-                 else [np.zeros(1)])
+        args += _tiny_field(p)
     args += [np.ones(1, dtype=bool) for p in present if p & 1]
     args += [np.zeros(1)] * n_locals + [np.empty(1)]
     if two:
@@ -755,8 +843,9 @@ class _LazyGroup:
         """Every region's value, given each one's ``(fields, valids, locals)``."""
         n, e = m.n, m.n_edges
         presents, args, outs, counts = [], [], [], []
+        lean = m if _lean(m, [o[0] for o in operands]) else None
         for lz, (fields, valids, locals_) in zip(self.parts, operands):
-            present, fargs, ks = lz.operands(fields, valids)
+            present, fargs, ks = lz.operands(fields, valids, lean)
             presents.append(present)
             out = np.empty(n)
             args += fargs + ks + list(locals_) + [out]
