@@ -264,6 +264,39 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
     return n_miss
 
 
+def sender_rows_py(tx, expires, stamp, weight, blocks, valids, keys, out) -> None:
+    """``NeighbourTable._records`` of senders ``tx`` read from the outbox:
+    row ``q`` of ``out`` (zeroed first: spare columns stay zero) is sender
+    ``tx[q]``'s expiry ``expires[q]``, its stamp and weight (``stamp``,
+    ``weight`` over the swarm), then per export key ``k`` (``keys[k]``:
+    first column, width, bit column, bit) the key's values ``blocks[k]``
+    and its validity ``valids[k]`` as its bit of the bit column (powers of
+    two summed: exact in any order, so numpy's bits). Plain Python,
+    compiled by ``sender_rows``."""
+    cols = out.shape[1]
+    n_tx = tx.shape[0]
+    for q in range(n_tx):
+        r = tx[q]
+        for col in range(cols):
+            out[q, col] = 0.0
+        out[q, 0] = expires[q]
+        out[q, 1] = stamp[r]
+        out[q, 2] = weight[r]
+    for k in range(keys.shape[0]):   # (key by key: a tuple indexed once a key)
+        block = blocks[k]
+        valid = valids[k]
+        c = keys[k, 0]
+        w = keys[k, 1]
+        bc = keys[k, 2]
+        bit = float(1 << keys[k, 3])
+        for q in range(n_tx):
+            r = tx[q]
+            for j in range(w):
+                out[q, c + j] = block[r, j]
+            if valid[r]:
+                out[q, bc] += bit
+
+
 # senders ahead whose link arrays ``store_links`` asks for, and messages
 # ahead whose record lines and geometry (measured at 10^4 devices: 4 and 16
 # within noise of 2-6 and 8-32)
@@ -352,10 +385,16 @@ def store_links(*args) -> int:
     return _compiled(store_links_py)(*args)
 
 
+def sender_rows(*args) -> None:
+    """``sender_rows_py``, compiled."""
+    _compiled(sender_rows_py)(*args)
+
+
 def arrivals(*args) -> int:
     """``arrivals_py``, compiled."""
     return _compiled(arrivals_py)(*args)
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
-           "store_measured_py", "store_links", "store_links_py", "arrivals", "arrivals_py"]
+           "store_measured_py", "store_links", "store_links_py", "sender_rows", "sender_rows_py",
+           "arrivals", "arrivals_py"]

@@ -975,6 +975,10 @@ class Kernel:
 
     def _sent(self, tx: np.ndarray, t: float):
         """(expiry, payload) of what senders ``tx`` send at ``t``, over them."""
+        return self._expiry(tx, t), self._payload(tx)
+
+    def _expiry(self, tx: np.ndarray, t: float) -> np.ndarray:
+        """When the entries of senders ``tx``'s messages at ``t`` expire, over them."""
         # The entry's own timeout: the platform's, or — for a sender backing
         # off — long enough that one lost message does not drop it (per
         # sender, then to its messages).
@@ -985,10 +989,13 @@ class Kernel:
             gap = period * 4
         expires = np.maximum(self.platform.neighbours.timeout, gap)
         expires += t
+        return expires
+
+    def _payload(self, tx: np.ndarray) -> dict:
+        """What senders ``tx`` send, per export key (values, validity) over them."""
         outbox = self.outbox
-        payload = {key: (_rows_of(outbox.blocks[key], tx), outbox.valid[key][tx])
-                   for key in outbox.keys()}
-        return expires, payload
+        return {key: (_rows_of(outbox.blocks[key], tx), outbox.valid[key][tx])
+                for key in outbox.keys()}
 
     def _deliver_compiled(self, tx: np.ndarray, t: float, packets: np.ndarray) -> bool:
         """``_deliver`` of an instant on a static ranging swarm by two
@@ -1035,11 +1042,17 @@ class Kernel:
         def all_true():
             return self._link_vectors(token)
 
-        expires, payload = self._sent(tx, t)
+        expires = self._expiry(tx, t)
         table = self.table
-        stamp, weight = self.outbox_stamp[tx], self.est_weight[tx]
         size = len(j_all)
-        rows = table._records(expires, stamp, weight, payload, None)
+        # the senders' record rows read from the outbox by one loop (numpy's
+        # gathers where it does not apply)
+        rows = (table.sender_rows(tx, expires, self.outbox_stamp, self.est_weight,
+                                  self.outbox.blocks, self.outbox.valid)
+                if tx.dtype == np.int64 else None)
+        if rows is None:
+            rows = table._records(expires, self.outbox_stamp[tx], self.est_weight[tx],
+                                  self._payload(tx), None)
         geometry = loc.geometry(token, all_true)
         theta = math.radians(loc.loc.bearing_error_deg)
         z, c, s, link, via = (buf[k] for k in ("z", "c", "s", "link", "via"))
@@ -1055,8 +1068,9 @@ class Kernel:
             rotate = theta > 0
             vec = loc.vectors((geometry, ml, np.take(z, mi), np.take(c, mi) if rotate else None,
                                np.take(s, mi) if rotate else None, loc.floor))
-            got = table.receive(np.take(j_all, ml), np.take(tx, mq), t, stamp, expires, vec,
-                                weight, payload, links=(token, ml, size), via=mq)
+            got = table.receive(np.take(j_all, ml), np.take(tx, mq), t, self.outbox_stamp[tx],
+                                expires, vec, self.est_weight[tx], self._payload(tx),
+                                links=(token, ml, size), via=mq)
             stored += int(np.count_nonzero(got))
         self.stats["receipts"] += stored
         self.stats["dropped_capacity"] += m - stored

@@ -28,7 +28,7 @@ import mmap
 import numpy as np
 
 from ..runtime import Neighbourhood
-from . import compiled_expiry, compiled_insert   # (numba itself is imported only when a loop is first used)
+from . import compiled, compiled_expiry, compiled_insert   # (numba itself is imported only when a loop is first used)
 from .store import flatten, same_bits, unflatten
 
 
@@ -101,6 +101,7 @@ class NeighbourTable:
         self.shapes: dict = {}
         self.fields = {"expires": 0, "stamp": 1, "weight": 2, "vec": slice(3, 3 + dim)}
         self.keys: dict = {}       # export key -> (first column, width, bit column, bit)
+        self._key_desc: dict = {}  # a tuple of keys -> their rows of ``keys`` (``sender_rows``)
         self._bit_cols: list = []
         # the link graph's links' slots (or -1) and each slot's link (or -1),
         # kept exact through every move, so a known neighbour is found by
@@ -386,6 +387,30 @@ class NeighbourTable:
         if via is None:
             return out
         return _take_rows(out, via)
+
+    def sender_rows(self, tx, expires, stamp, weight, blocks: dict, valid: dict):
+        """``_records`` of senders ``tx`` (their ``expires``; ``stamp``,
+        ``weight`` over the swarm) with the export keys' values and
+        validity read straight from the swarm-wide ``blocks`` and
+        ``valid`` (the outbox's), by one compiled loop
+        (``compiled.sender_rows``: the same bits) into a kept work array
+        (valid until the next call); None, nothing done, where that does
+        not apply (an export key the table has no columns for yet, a block
+        not C-contiguous, no keys)."""
+        keys = tuple(blocks)
+        desc = self._key_desc.get(keys)
+        if desc is None:
+            if not keys or any(k not in self.keys for k in keys):
+                return None
+            desc = self._key_desc[keys] = np.array([self.keys[k] for k in keys], dtype=np.int64)
+        bs = tuple(blocks[k] for k in keys)
+        vs = tuple(valid[k] for k in keys)
+        for b, v in zip(bs, vs):   # (one array type each: the loop indexes them by key)
+            if not (b.flags.c_contiguous and v.flags.c_contiguous and v.dtype == np.bool_):
+                return None
+        out = work("sender_rows", len(tx), self.record.shape[1])
+        compiled.sender_rows(tx, expires, stamp, weight, bs, vs, desc, out)
+        return out
 
     def _store_known(self, slot, via, rows, receiver, plan, localiser, known) -> None:
         """Messages ``known`` (all if None; the others' slots are -1) stored

@@ -145,6 +145,7 @@ def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults, pla
     monkeypatch.setattr(compiled, "store_links", links)
     monkeypatch.setattr(compiled, "arrivals", compiled.arrivals_py)
     monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
+    monkeypatch.setattr(compiled, "sender_rows", compiled.sender_rows_py)
     looped = _swarm("fused", faults=faults, platform=platform)
     _same_runs(plain, looped)
     assert misses and max(misses) > 0 and min(misses) == 0
@@ -500,3 +501,31 @@ def test_store_links_is_one_plain_pass(heard, known, bearing, early, jit):
         == [tuple(x) for x in miss_want]
     assert n_miss == len(miss_want) and (n_miss == m if known == 0 else n_miss < m or m == 0)
     assert (m == 0) == (heard == 0) and len(rows) == len(tx)
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_sender_rows_are_the_records(monkeypatch, jit):
+    """Senders' record rows read straight from the outbox (values of
+    widths 0, 1 and 3, validity bits over two bit columns, invalid rows)
+    are ``_records`` of the gathered payload, bit for bit; a key the table
+    has no columns for, or no key, is left to numpy."""
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if not jit:
+        monkeypatch.setattr(compiled, "sender_rows", compiled.sender_rows_py)
+    rng = np.random.default_rng(8)
+    n = 50
+    widths = [1, 0, 3] * 20    # (60 keys: a second bit column)
+    blocks = {k: rng.normal(size=(n, w)) for k, w in enumerate(widths)}
+    valid = {k: rng.random(n) > 0.3 for k in blocks}
+    tx = np.sort(rng.choice(n, 17, replace=False)).astype(np.int64)
+    expires, stamp, weight = rng.uniform(3, 4, len(tx)), rng.normal(size=n), rng.random(n)
+    table = NeighbourTable(n, 8, 2)
+    assert table.sender_rows(tx, expires, stamp, weight, blocks, valid) is None   # (no columns yet)
+    payload = {k: (blocks[k][tx], valid[k][tx]) for k in blocks}
+    want = table._records(expires, stamp[tx], weight[tx], payload, None)
+    got = table.sender_rows(tx, expires, stamp, weight, blocks, valid)
+    assert len(table._bit_cols) == 2 and got.shape == want.shape
+    _same([got], [want])
+    assert table.sender_rows(tx, expires, stamp, weight, {}, {}) is None
+    assert table.sender_rows(tx[:0], expires[:0], stamp, weight, blocks, valid).shape == (0, want.shape[1])
