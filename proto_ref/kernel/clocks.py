@@ -15,7 +15,10 @@ scheduler's resolution (as MIT Proto's simulator stepped time), which is
 what lets thousands of free-running devices share batches.
 
 Under numba's backend a batch of free-running clocks fires by one compiled
-loop over its rows (``fire_rows``, the same operations as the numpy path).
+loop over its rows (``fire_rows``, the same operations as the numpy path),
+and with a tick the next instant and the devices due at it are read off a
+calendar of the ticks ahead (calendar.py) that loop keeps, not found by a
+pass over every device.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import math
 
 import numpy as np
 
+from . import calendar
 from .store import spans
 
 
@@ -90,10 +94,14 @@ class Clocks:
 
     def _set_fire(self, idx, t, ordered: bool = False, rows=None) -> None:
         self._fire_moves += 1
+        if self._cal is not None:
+            self._drop_calendar()   # (a time written by numpy: the calendar is filled anew)
         _set(self._fire_at, self._fires, idx, t, ordered, rows)
 
     def _set_send(self, idx, t, ordered: bool = False, rows=None) -> None:
         self._send_moves += 1
+        if self._cal is not None:
+            self._drop_calendar()
         _set(self._send_at, self._sends, idx, t, ordered, rows)
 
     # writes to the snapped next executions / broadcasts so far, and
@@ -137,6 +145,7 @@ class Clocks:
             self.limit[idx] = limit
         self.serial += 1
         self._least_limit = int(self.limit.min()) if self.limit.size else 0
+        self._all_below = bool((self.count < self.limit).all())
         self._refresh(None if idx is None else np.asarray(idx))
 
     def start(self, idx: np.ndarray, t: float) -> None:
@@ -206,6 +215,12 @@ class Clocks:
         n = self._fire_at.shape[0]
         if self._due_rows is None or self._due_rows.shape[1] != n:
             self._due_rows = np.empty((2, n), dtype=np.int64)
+        got = self._calendar_next() if self.spec.tick > 0 else None
+        if got is not None:
+            f, s, nf, ns = got
+            self._least_seen = (self._fire_moves, self._send_moves, f, s)
+            self._found = (self._fire_moves, self._send_moves, nf, ns)
+            return min(f, s)
         f, s, nf, ns, nan = scan_due(self._fire_at, self._send_at, self._due_rows)
         if nan or f == 0.0 or s == 0.0:
             # (NaN: numpy's reduction says which; a zero least: its sign as
@@ -220,6 +235,68 @@ class Clocks:
     # broadcast) of the last compiled scan (their ids: ``_due_rows``)
     _found = None
     _due_rows = None
+
+    # The calendar (calendar.py) of the compiled clocks with a tick: (bits,
+    # counts) of the executions and broadcasts due at each tick of a ring
+    # from tick ``_cal_base`` on, kept by ``fire``'s loop and ``sent``; None
+    # while not filled (a time written by numpy drops it). ``_cal_used``:
+    # instants it answered since filled; ``_cal_wait``: instants to scan
+    # before filling it again (after it could not hold the times, or was
+    # dropped as soon as filled: the numpy path writes every instant).
+    _cal = None
+    _cal_base = -1
+    _cal_used = 0
+    _cal_wait = 0
+    CAL_RING_MAX = 64
+    CAL_WAIT = 64
+
+    def _calendar_next(self):
+        """(least execution, least broadcast, devices at each) from the
+        calendar, their ids in ``_due_rows`` (what ``scan_due`` answers);
+        the calendar filled first if it is not. None where it cannot be."""
+        if self._cal is None:
+            if self._cal_wait > 0:
+                self._cal_wait -= 1
+                return None
+            if not self._fill_calendar():
+                self._cal_wait = self.CAL_WAIT
+                return None
+        bits, count = self._cal
+        f, s, nf, ns, first = calendar.next_due(bits, count, self._cal_base, self._fire_at,
+                                                self._send_at, self._due_rows)
+        if first >= 0:
+            self._cal_base = first   # (nothing is due before the least tick)
+        self._cal_used += 1
+        return f, s, nf, ns
+
+    def _fill_calendar(self) -> bool:
+        """The calendar filled from the times as they are; False where they
+        do not fit one ring (NaN, not positive, too far apart)."""
+        tick = float(self.spec.tick)
+        lo, hi, ok = calendar.span(self._fire_at, self._send_at, tick)
+        if not ok:
+            return False
+        if lo > hi:
+            lo = hi = 1   # (nothing due: an empty ring)
+        longest = float(self.period.max()) if self.period.size else 0.0
+        # (a device is next due at most a period and a tick ahead: twice that)
+        need = max(hi - lo + 1, 2 * math.ceil(longest / tick) + 4)
+        ring = 1 << (need - 1).bit_length()
+        if ring > self.CAL_RING_MAX:
+            return False
+        words = (self._fire_at.shape[0] + 63) >> 6
+        bits = np.empty((2, ring, words), dtype=np.uint64)
+        count = np.empty((2, ring), dtype=np.int64)
+        calendar.fill(self._fire_at, self._send_at, tick, bits, count)
+        self._cal = (bits, count)
+        self._cal_base = lo
+        self._cal_used = 0
+        return True
+
+    def _drop_calendar(self) -> None:
+        if self._cal_used < 2:
+            self._cal_wait = self.CAL_WAIT   # (dropped as soon as filled: the next would be too)
+        self._cal = None
 
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
@@ -310,6 +387,7 @@ class Clocks:
         if due is not None:
             nxt = np.where(due, nxt, np.inf)
         self._below = (rows, self.serial, below)
+        self._all_below = self._all_below and bool(below)
         if self.spec.synchronous and self._uniform:
             self._keep_count(rows, idx, count, same)
         # (rows the agenda handed out are ascending: not checked again; and
@@ -327,13 +405,19 @@ class Clocks:
         m = len(idx)
         dt = np.empty(m)
         first = np.empty(m, dtype=bool)
-        below = fire_rows(idx, float(t), self.count, self.period, self.rate, self.phase,
-                          self.last_fire, self.send_at, self._fire_at, self._send_at,
-                          self.limit, float(self.spec.tick), self._unit_rate, dt, first)
+        cal = self._cal
+        bits, count, base = (cal[0], cal[1], self._cal_base) if cal is not None else _NO_CAL
+        below, kept = fire_rows(idx, float(t), self.count, self.period, self.rate, self.phase,
+                                self.last_fire, self.send_at, self._fire_at, self._send_at,
+                                self.limit, float(self.spec.tick), self._unit_rate, dt, first,
+                                bits, count, base)
+        if cal is not None and not kept:
+            self._drop_calendar()
         self.serial += 1
         self._fire_moves += 1
         self._send_moves += 1
         self._below = (rows, self.serial, bool(below))
+        self._all_below = self._all_below and bool(below)
         return dt, first
 
     # whether ``fire`` may use the compiled loop (the kernel sets it: under
@@ -345,6 +429,9 @@ class Clocks:
     # (rows, serial, (count, phase or None, least limit)).
     _kept = None
     _below = None
+    # every device's count below its limit: true until an execution reaches
+    # one (``fire``; ``start`` only lowers counts), made exact by ``set_limit``
+    _all_below = True
     _least_limit = np.iinfo(np.int64).max   # (of every device: set_limit keeps it)
     serial = 0   # bumped whenever a count, phase, limit or running flag changes
 
@@ -375,15 +462,28 @@ class Clocks:
     def below_limit(self, rows) -> bool:
         """Whether every row of ``rows`` is known below its limit of executions
         (its clock counted the last execution and will fire again): the
-        answer of the last ``fire`` of the same array, while no clock changed."""
+        answer of the last ``fire`` of the same array, while no clock changed;
+        or of every device while none has reached its limit (the members of
+        a group, fired before the last one, are known so too)."""
+        if self._all_below:
+            return True
         b = self._below
         return b is not None and b[0] is rows and b[1] == self.serial and b[2]
 
     def sent(self, idx: np.ndarray) -> None:
         """Devices ``idx`` broadcast: none pending (``send_at`` is left as it
         is, ``_pending_send``)."""
-        rows, idx = idx, _index(idx)
         self._send_moves += 1
+        cal = self._cal
+        if cal is not None and self.compiled and isinstance(idx, np.ndarray) and idx.dtype == np.int64:
+            # (the calendar's bits cleared by the loop that writes the times)
+            if not calendar.clear(self._send_at, idx, float(self.spec.tick), self._cal_base,
+                                  cal[0], cal[1], 1):
+                self._drop_calendar()
+            return
+        rows, idx = idx, _index(idx)
+        if cal is not None:
+            self._drop_calendar()
         _set(self._send_at, self._sends, idx, math.inf, rows=rows)   # (due at no instant)
 
 
@@ -608,7 +708,7 @@ def _set(current, agenda, idx, t, ordered: bool = False, rows=None) -> None:
 
 
 def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_at,
-                 send_snap, limit, tick, unit_rate, dt, first) -> bool:
+                 send_snap, limit, tick, unit_rate, dt, first, bits, due, base):
     """``Clocks.fire`` of devices ``rows`` at ``t`` (free-running clocks of
     unequal periods, all running, scheduler tick ``tick``, no agenda), row
     by row: each device's ``first`` and ``dt`` (its clock's interval since
@@ -617,8 +717,15 @@ def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_a
     tick (an execution beyond its limit at none); whether every row is
     below its limit. The expressions of ``Clocks.fire`` and ``snap``,
     operation for operation (numba compiles no fused multiply-add unless
-    asked), so the same floats. Plain Python, compiled by ``fire_rows``."""
+    asked), so the same floats. With a calendar (calendar.py: ``bits``,
+    ``due``, its ring from tick ``base``; ``base`` -1: none) each row's bits
+    move from its old instants to its new ones. Returns (whether every row
+    is below its limit, whether the calendar could hold every new time).
+    Plain Python, compiled by ``fire_rows``."""
     below = True
+    kept = True
+    ring = due.shape[1]
+    mask = ring - 1
     for i in range(rows.shape[0]):
         r = rows[i]
         c = count[r]
@@ -641,9 +748,34 @@ def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_a
         if c >= limit[r]:
             below = False
             nxt = np.inf
-        fire_at[r] = np.ceil(nxt / tick - 1e-9) * tick
-        send_snap[r] = np.ceil(s / tick - 1e-9) * tick
-    return below
+        kf = np.ceil(nxt / tick - 1e-9)
+        ks = np.ceil(s / tick - 1e-9)
+        if base >= 0:
+            for a in range(2):
+                x = fire_at[r] if a == 0 else send_snap[r]
+                if x < np.inf:   # (its old instant's bit cleared)
+                    k = int(np.rint(x / tick))
+                    if k < base or k >= base + ring:
+                        kept = False
+                    else:
+                        bits[a, k & mask, r >> 6] &= ~(_BIT << np.uint64(r & 63))
+                        due[a, k & mask] -= 1
+                u = kf if a == 0 else ks
+                if u < np.inf:   # (its new instant's set)
+                    k = int(u)
+                    if k < base or k >= base + ring:
+                        kept = False
+                    else:
+                        bits[a, k & mask, r >> 6] |= _BIT << np.uint64(r & 63)
+                        due[a, k & mask] += 1
+        fire_at[r] = kf * tick
+        send_snap[r] = ks * tick
+    return below, kept
+
+
+_BIT = np.uint64(1)
+# (no calendar: ``fire_rows``' bits, counts and base)
+_NO_CAL = (np.zeros((2, 1, 1), dtype=np.uint64), np.zeros((2, 1), dtype=np.int64), -1)
 
 
 def scan_due_py(fire_at, send_at, rows):

@@ -51,6 +51,22 @@ def _drive(clocks, rng, steps, ops):
     return seen
 
 
+def _python_twins(m):
+    """The clocks' compiled loops (fire, the due scan, the calendar) replaced
+    by their plain-Python twins."""
+    from proto_ref.kernel import calendar
+
+    m.setattr(C, "fire_rows", C.fire_rows_py)
+    m.setattr(C, "scan_due", C.scan_due_py)
+    for name, twin in (("span", "span_py"), ("fill", "fill_py"), ("next_due", "next_py"),
+                       ("clear", "clear_py")):
+        m.setattr(calendar, name, getattr(calendar, twin))
+
+    def no_numba(fn):
+        raise AssertionError(f"{fn.__name__} compiled where its twin should run")
+    m.setattr(calendar, "_jit", no_numba)
+
+
 def _same(a, b):
     assert len(a) == len(b) > 10
     for x, y in zip(a, b):
@@ -115,9 +131,9 @@ def test_the_compiled_fire_is_the_numpy_fire(monkeypatch, platform, loop):
 
     def run(comp: bool):
         with monkeypatch.context() as m:
+            if loop == "python":   # (the compiled clocks' due scan and calendar too, as Python)
+                _python_twins(m)
             m.setattr(C, "fire_rows", counted)
-            if loop == "python":   # (the compiled clocks' due scan too, as Python)
-                m.setattr(C, "scan_due", C.scan_due_py)
             clocks = C.Clocks(n, spec, np.random.default_rng(4))
             clocks.compiled = comp
             clocks.start(np.arange(n), 0.0)
@@ -142,13 +158,15 @@ def test_a_kept_count_is_dropped_when_a_clock_changes():
     assert clocks._same_count(rows) == (1, 0.0, 50)
     assert clocks.below_limit(rows)
     assert clocks._same_count(rows.copy()) is None   # found by identity only
-    for change in (lambda: clocks.start(np.array([8]), 1.0),
-                   lambda: clocks.stop(np.array([3])),
-                   lambda: clocks.set_limit(np.array([2]), 1)):
+    # (a start or a stop leaves every clock below its limit: the rows are
+    # still known below theirs; a limit a clock has reached is not)
+    for change, below in ((lambda: clocks.start(np.array([8]), 1.0), True),
+                          (lambda: clocks.stop(np.array([3])), True),
+                          (lambda: clocks.set_limit(np.array([2]), 1), False)):
         clocks.fire(rows, 1.0)
         assert clocks._same_count(rows) is not None
         change()
-        assert clocks._same_count(rows) is None and not clocks.below_limit(rows)
+        assert clocks._same_count(rows) is None and clocks.below_limit(rows) == below
 
 
 def test_below_limit_is_false_at_the_last_round():
@@ -279,8 +297,7 @@ def test_the_remembered_least_instants_answer_the_scan(monkeypatch, platform, co
                         return got
                     m.setattr(C.Clocks, name, counted)
             if comp == "python":   # (the compiled loops' Python twins)
-                m.setattr(C, "fire_rows", C.fire_rows_py)
-                m.setattr(C, "scan_due", C.scan_due_py)
+                _python_twins(m)
             clocks = C.Clocks(n, spec, np.random.default_rng(5))
             clocks.compiled = bool(comp)
             clocks.start(np.arange(n - 6), 0.0)
@@ -374,3 +391,86 @@ def test_a_sent_broadcast_stays_sent_through_a_refresh(monkeypatch, platform):
             return _drive(clocks, np.random.default_rng(6), len(ops), ops)
 
     _same(run(False), run(True))
+
+
+@pytest.mark.parametrize("loop", ["python", "numba"])
+@pytest.mark.parametrize("platform", ["swarmbot", "mica2"])
+def test_the_calendar_answers_the_scan(monkeypatch, loop, platform):
+    """The compiled clocks' calendar (calendar.py: the devices due at each
+    tick, kept by the fire loop and ``sent``) answers, instant by instant,
+    what the numpy scan does, with clocks stopped, started (it is dropped
+    and filled again), limited and fired in parts; it answered most
+    instants. As Python, or by numba."""
+    from proto_ref.kernel import calendar, compiled
+
+    if loop == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    spec = load_platform(platform).clock
+    n = 150   # (three words of bits)
+    ops = np.random.default_rng(8).choice([0] * 12 + [1, 2, 3, 4, 4], 300)
+    answered = []
+
+    def run(comp: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "CAL_WAIT", 0)   # (filled again at once after a drop)
+            if loop == "python":
+                _python_twins(m)
+            inner = calendar.next_due
+
+            def counted(*args):
+                answered.append(1)
+                return inner(*args)
+            m.setattr(calendar, "next_due", counted)
+            clocks = C.Clocks(n, spec, np.random.default_rng(9))
+            clocks.compiled = comp
+            clocks.start(np.arange(n - 10), 0.0)
+            clocks.set_limit(None, 40)
+            return _drive(clocks, np.random.default_rng(9), len(ops), ops)
+
+    plain = run(False)
+    assert not answered
+    _same(run(True), plain)
+    assert len(answered) > 200
+
+
+def test_the_calendar_loops_answer_numpy():
+    """The calendar's loops (as Python): filled from snapped times, the rows at
+    the least tick of each kind are ``flatnonzero`` of the times there,
+    ascending, across words; cleared rows leave it; a NaN, a non-positive
+    time or one off the tick grid is refused."""
+    from proto_ref.kernel import calendar as K
+
+    rng = np.random.default_rng(1)
+    tick = 0.1
+    for case in range(40):
+        n = int(rng.integers(1, 200))
+        f = np.ceil(rng.uniform(3.05, 4.2, n) / tick - 1e-9) * tick
+        s = np.ceil(rng.uniform(3.05, 3.6, n) / tick - 1e-9) * tick
+        f[rng.random(n) < 0.2] = np.inf
+        s[rng.random(n) < 0.3] = np.inf
+        lo, hi, ok = K.span_py(f, s, tick)
+        assert ok
+        fin = np.concatenate([f[np.isfinite(f)], s[np.isfinite(s)]])
+        if not fin.size:
+            continue
+        assert lo == round(fin.min() / tick) and hi == round(fin.max() / tick)
+        bits = np.empty((2, 32, (n + 63) >> 6), dtype=np.uint64)
+        count = np.empty((2, 32), dtype=np.int64)
+        K.fill_py(f, s, tick, bits, count)
+        rows = np.empty((2, n), dtype=np.int64)
+        for step in range(3):
+            fm, sm, nf, ns, first = K.next_py(bits, count, lo, f, s, rows)
+            want = C.scan_due_py(f, s, np.empty((2, n), dtype=np.int64))
+            assert (fm, sm, nf, ns) == want[:4]
+            for a, least, k in ((f, fm, nf), (s, sm, ns)):
+                np.testing.assert_array_equal(rows[int(a is s), :k],
+                                              (a == least).nonzero()[0] if k else [])
+            if first >= 0:
+                assert first == round(min(fm, sm) / tick)
+                lo = first
+            # the least broadcasts go out, half the least executions stop
+            assert K.clear_py(s, rows[1, :ns].copy(), tick, lo, bits, count, 1)
+            assert K.clear_py(f, rows[0, :nf:2].copy(), tick, lo, bits, count, 0)
+    for bad in (np.nan, 0.0, -0.3, 0.15):
+        assert not K.span_py(np.array([0.3, bad]), np.array([np.inf, 0.5]), tick)[2]
+    assert not K.clear_py(np.array([9.0]), np.array([0]), tick, 1, bits, count, 0)
