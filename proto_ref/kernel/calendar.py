@@ -19,7 +19,7 @@ every equal time and checked to give the time back (``k * tick == time``)
 when the calendar is filled; a time it cannot hold (NaN, not positive, or
 beyond the ring) makes a loop answer False and the clocks scan again until
 the calendar is filled anew. Every function here is plain Python, what
-numba compiles (``_jit``), so a test runs them without numba.
+numba compiles (``compile_loop``), so a test runs them without numba.
 """
 
 from __future__ import annotations
@@ -158,19 +158,28 @@ def clear_py(times, rows, tick, base, bits, count, a):
 _COMPILED: dict = {}
 
 
-def _jit(fn):
-    """``fn`` compiled (on first use, or loaded from numba's cache), against
-    the compiled ``_rows_of`` (numba calls only compiled functions)."""
+def compile_loop(fn):
+    """``fn`` compiled (on first use, or loaded from numba's cache) against
+    the compiled ``_rows_of`` and prefetch hints (numba calls only compiled
+    functions; the plain ones stay for Python)."""
     hit = _COMPILED.get(fn.__name__)
     if hit is None:
         import types
 
         from numba import njit
 
+        from . import compiled
+
         inner = _COMPILED.get("_rows_of")
         if inner is None:
             inner = _COMPILED["_rows_of"] = njit(cache=True, nogil=True)(_rows_of)
-        loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _rows_of=inner),
+        hints = {}
+        for name, write in (("prefetch", False), ("prefetch_write", True)):
+            if name not in _COMPILED:
+                plain = getattr(compiled, name)
+                _COMPILED[name] = compiled._prefetcher(write) or njit(inline="always")(plain)
+            hints[name] = _COMPILED[name]
+        loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _rows_of=inner, **hints),
                                   fn.__name__, fn.__defaults__, fn.__closure__)
         hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(loop)
     return hit
@@ -178,22 +187,22 @@ def _jit(fn):
 
 def span(*args):
     """``span_py``, compiled."""
-    return _jit(span_py)(*args)
+    return compile_loop(span_py)(*args)
 
 
 def fill(*args):
     """``fill_py``, compiled."""
-    return _jit(fill_py)(*args)
+    return compile_loop(fill_py)(*args)
 
 
 def next_due(*args):
     """``next_py``, compiled."""
-    return _jit(next_py)(*args)
+    return compile_loop(next_py)(*args)
 
 
 def clear(*args) -> bool:
     """``clear_py``, compiled."""
-    return _jit(clear_py)(*args)
+    return compile_loop(clear_py)(*args)
 
 
 __all__ = ["span", "span_py", "fill", "fill_py", "next_due", "next_py", "clear", "clear_py"]

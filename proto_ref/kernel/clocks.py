@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from . import calendar
+from .compiled import prefetch_write
 from .store import spans
 
 
@@ -72,12 +73,8 @@ class Clocks:
         # (contiguous: a blackboard reads every device's, as its values' stamps)
         self.last_fire = np.full(n, np.nan)           # true time of the last execution
         self.running = np.zeros(n, dtype=bool)
-        self.limit = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
-        # the snapped next execution and broadcast of every device, kept up to
-        # date row by row (every instant asks for them; only the rows that
-        # fired, sent, started or stopped change)
-        self._fire_at = np.full(n, np.inf)
-        self._send_at = np.full(n, np.inf)
+        self.limit = state.view(np.int64)[:, 5]
+        self.limit[:] = np.iinfo(np.int64).max
         # with a scheduler tick the devices share a few instants a round: the
         # rows due at each are kept by instant (Agenda) instead of scanning
         # every device at every instant; without one each device has its own
@@ -86,6 +83,17 @@ class Clocks:
         least = self.AGENDA_MIN if clock.period_variance <= 0 else self.AGENDA_MIN_VARIED
         kept = n >= self.AGENDA_MIN_SYNC if clock.synchronous else \
             (clock.tick > 0 and n >= least)
+        # the snapped next execution and broadcast of every device, kept up to
+        # date row by row (every instant asks for them; only the rows that
+        # fired, sent, started or stopped change). Without an agenda, where
+        # the compiled clocks keep a calendar (a tick) and scan no array,
+        # the execution's is in the state line too (fire writes it with the
+        # rest; the broadcast's is read alone, by ``sent``)
+        packed = not kept and clock.tick > 0
+        self._fire_at = state[:, 6] if packed else np.empty(n)
+        self._send_at = np.empty(n)
+        self._fire_at[:] = np.inf
+        self._send_at[:] = np.inf
         self._fires = Agenda(n) if kept else None
         self._sends = Agenda(n) if kept else None
         self._uniform = True      # one period for every device (a scalar in ``fire``)
@@ -345,6 +353,9 @@ class Clocks:
         else:   # (every row at one count: the same arrays as the gathers give)
             any_first = same[0] == 0
             first = np.ones(m, dtype=bool) if any_first else np.zeros(m, dtype=bool)
+        if self.watch >= 0:
+            self._tallied(rows, int(np.count_nonzero(count == self.watch)) if same is None
+                          else (m if same[0] == self.watch else 0))
         # (a uniform period is read as a scalar and a unit rate not at all:
         # the same floats as the per-device gathers give)
         period = self.period[0] if self._uniform else self.period[idx]
@@ -407,12 +418,14 @@ class Clocks:
         first = np.empty(m, dtype=bool)
         cal = self._cal
         bits, count, base = (cal[0], cal[1], self._cal_base) if cal is not None else _NO_CAL
-        below, kept = fire_rows(idx, float(t), self.count, self.period, self.rate, self.phase,
-                                self.last_fire, self.send_at, self._fire_at, self._send_at,
-                                self.limit, float(self.spec.tick), self._unit_rate, dt, first,
-                                bits, count, base)
+        below, kept, hits = fire_rows(idx, float(t), self.count, self.period, self.rate,
+                                      self.phase, self.last_fire, self.send_at, self._fire_at,
+                                      self._send_at, self.limit, float(self.spec.tick),
+                                      self._unit_rate, dt, first, bits, count, base, self.watch)
         if cal is not None and not kept:
             self._drop_calendar()
+        if self.watch >= 0:
+            self._tallied(rows, hits)
         self.serial += 1
         self._fire_moves += 1
         self._send_moves += 1
@@ -458,6 +471,16 @@ class Clocks:
         phase = self.phase[idx]
         p0 = phase[0] if float(phase.min()) == float(phase.max()) else None
         self._kept = (rows, self.serial, (c, p0, int(self.limit[idx].min())))
+
+    # The count whose rows a firing tallies (-1: none), and (rows, how many
+    # were at it) of the last firing that did: the kernel's slowest round
+    # (``Kernel._fired``) read where ``fire`` reads the counts anyway.
+    watch = -1
+    tally = None
+
+    def _tallied(self, rows, hits: int) -> None:
+        self.tally = (rows, hits)
+        self.watch = -1
 
     def below_limit(self, rows) -> bool:
         """Whether every row of ``rows`` is known below its limit of executions
@@ -640,7 +663,8 @@ class Agenda:
 
 
 # columns of a clocks' state row (count, period, rate, phase, send_at,
-# spare): one 64-byte line
+# limit, the snapped next execution when not kept apart, spare): one
+# 64-byte line
 STATE_WIDTH = 8
 
 
@@ -708,7 +732,7 @@ def _set(current, agenda, idx, t, ordered: bool = False, rows=None) -> None:
 
 
 def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_at,
-                 send_snap, limit, tick, unit_rate, dt, first, bits, due, base):
+                 send_snap, limit, tick, unit_rate, dt, first, bits, due, base, watch):
     """``Clocks.fire`` of devices ``rows`` at ``t`` (free-running clocks of
     unequal periods, all running, scheduler tick ``tick``, no agenda), row
     by row: each device's ``first`` and ``dt`` (its clock's interval since
@@ -720,15 +744,29 @@ def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_a
     asked), so the same floats. With a calendar (calendar.py: ``bits``,
     ``due``, its ring from tick ``base``; ``base`` -1: none) each row's bits
     move from its old instants to its new ones. Returns (whether every row
-    is below its limit, whether the calendar could hold every new time).
-    Plain Python, compiled by ``fire_rows``."""
+    is below its limit, whether the calendar could hold every new time,
+    how many rows were at count ``watch`` before: ``Clocks.watch``).
+
+    The rows are spread over the swarm and their lines out of the caches:
+    the lines of the row ``FIRE_AHEAD`` on are asked for while this one is
+    done (one miss at a time otherwise: each row's stores wait on its
+    loads). Plain Python, compiled by ``fire_rows``."""
     below = True
     kept = True
+    hits = 0
     ring = due.shape[1]
     mask = ring - 1
-    for i in range(rows.shape[0]):
+    m = rows.shape[0]
+    for i in range(m):
+        if i + FIRE_AHEAD < m:
+            ahead = rows[i + FIRE_AHEAD]
+            prefetch_write(count, ahead)
+            prefetch_write(last_fire, ahead)
+            prefetch_write(send_snap, ahead)
         r = rows[i]
         c = count[r]
+        if c == watch:
+            hits += 1
         if c == 0:
             first[i] = True
             dt[i] = 0.0
@@ -770,9 +808,13 @@ def fire_rows_py(rows, t, count, period, rate, phase, last_fire, send_at, fire_a
                         due[a, k & mask] += 1
         fire_at[r] = kf * tick
         send_snap[r] = ks * tick
-    return below, kept
+    return below, kept, hits
 
 
+# rows ahead whose lines ``fire_rows`` asks for (a 10^4 SwarmBot run: the
+# loop with the slowest round's tally 90 us an instant, against 150 us
+# without the hints and 110 us with the kernel gathering the counts first)
+FIRE_AHEAD = 16
 _BIT = np.uint64(1)
 # (no calendar: ``fire_rows``' bits, counts and base)
 _NO_CAL = (np.zeros((2, 1, 1), dtype=np.uint64), np.zeros((2, 1), dtype=np.int64), -1)
@@ -816,14 +858,10 @@ def scan_due_py(fire_at, send_at, rows):
 _COMPILED: dict = {}
 
 
-def fire_rows(*args) -> bool:
-    """``fire_rows_py``, compiled (on first use, or loaded from numba's cache)."""
-    fn = _COMPILED.get("fire_rows")
-    if fn is None:
-        from numba import njit
-
-        fn = _COMPILED["fire_rows"] = njit(cache=True, nogil=True)(fire_rows_py)
-    return fn(*args)
+def fire_rows(*args):
+    """``fire_rows_py``, compiled (on first use, or loaded from numba's cache),
+    with prefetch instructions for its hints."""
+    return calendar.compile_loop(fire_rows_py)(*args)
 
 
 def scan_due(fire_at, send_at, rows):

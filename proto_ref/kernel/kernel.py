@@ -357,6 +357,8 @@ class Kernel:
         """The rounds the slowest live device has executed (``rounds`` when none
         is live). Counted once and kept: it moves only when the last devices
         at that count fire (``_fired``) or a fault changes who is live."""
+        if self._tally is not None:
+            self._settle()
         if self._done is None:
             live = self.alive
             if not live.any():
@@ -367,25 +369,53 @@ class Kernel:
             self._live = int(c.shape[0])
         return self._done
 
+    # the rows whose hits at the slowest count the clocks tally as they fire
+    # them (``Clocks.watch``), not yet settled
+    _tally = None
+
     def _fired(self, rows: np.ndarray) -> None:
         """``rows`` are about to execute: the slowest count may move on."""
+        if self._tally is not None:
+            self._settle()
         if self._done is not None:
             if len(rows) == self._at_done == self._live:
                 # the whole live swarm fires, all at the slowest count (the
                 # rows due are distinct running devices, and running is live)
                 self._done += 1
                 return
-            c = self.clocks.count[rows]
-            if self.based:
-                c = c + self.round_base[rows]
-            hits = int(np.count_nonzero(c == self._done))
-            if hits == self._at_done == len(rows) == self._live:
-                # the whole live swarm at the slowest count fired (synchronous)
-                self._done += 1
+            if not self.based:
+                # (how many are at the slowest count is counted by the clocks
+                # as they fire the rows, where each row's count is read anyway:
+                # a gather of the counts here costs a cache miss a row)
+                self.clocks.watch = self._done
+                self.clocks.tally = None
+                self._tally = rows
                 return
-            self._at_done -= hits
-            if self._at_done <= 0:
-                self._done = None
+            c = self.clocks.count[rows] + self.round_base[rows]
+            self._hits(rows, int(np.count_nonzero(c == self._done)))
+
+    def _settle(self) -> None:
+        """The tallied rows' hits at the slowest count taken into it (counted
+        now where the clocks have not fired them)."""
+        rows, self._tally = self._tally, None
+        got, clocks = self.clocks.tally, self.clocks
+        clocks.watch, clocks.tally = -1, None
+        if self._done is None:
+            return   # (a fault since: counted afresh)
+        if got is not None and got[0] is rows:
+            hits = got[1]
+        else:
+            hits = int(np.count_nonzero(clocks.count[rows] == self._done))
+        self._hits(rows, hits)
+
+    def _hits(self, rows: np.ndarray, hits: int) -> None:
+        if hits == self._at_done == len(rows) == self._live:
+            # the whole live swarm at the slowest count fired (synchronous)
+            self._done += 1
+            return
+        self._at_done -= hits
+        if self._at_done <= 0:
+            self._done = None
 
     def instant(self, t: float) -> None:
         # Bodies move lazily: only when something at this instant looks at

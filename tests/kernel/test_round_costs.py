@@ -64,7 +64,7 @@ def _python_twins(m):
 
     def no_numba(fn):
         raise AssertionError(f"{fn.__name__} compiled where its twin should run")
-    m.setattr(calendar, "_jit", no_numba)
+    m.setattr(calendar, "compile_loop", no_numba)
 
 
 def _same(a, b):
@@ -474,3 +474,40 @@ def test_the_calendar_loops_answer_numpy():
     for bad in (np.nan, 0.0, -0.3, 0.15):
         assert not K.span_py(np.array([0.3, bad]), np.array([np.inf, 0.5]), tick)[2]
     assert not K.clear_py(np.array([9.0]), np.array([0]), tick, 1, bits, count, 0)
+
+
+@pytest.mark.parametrize("backend", ["fused", "numba"])
+@pytest.mark.parametrize("platform", ["swarmbot", "ideal"])
+def test_the_slowest_round_tallied_by_the_clocks_is_a_recount(monkeypatch, backend, platform):
+    """The slowest live device's round (``Kernel._rounds_done``), moved on by
+    the hits the clocks tally as they fire (``Clocks.watch``) or by a
+    gather, is at every instant the least count a recount of every live
+    device gives, through kills, a move and newcomers (round bases); on
+    free-running clocks the clocks tallied."""
+    from proto_ref.kernel import compiled
+    from proto_ref.kernel.kernel import Kernel
+
+    from .media import faulted_swarm
+
+    if backend == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    inner, tallied, checked = Kernel._rounds_done, C.Clocks._tallied, []
+
+    def checked_done(self, rounds):
+        got = inner(self, rounds)
+        live = self.alive
+        if live.any():
+            assert got == int((self.clocks.count + self.round_base)[live].min())
+            checked.append(got)
+        return got
+
+    def counted(self, rows, hits):
+        checked.append(-1)
+        return tallied(self, rows, hits)
+    monkeypatch.setattr(Kernel, "_rounds_done", checked_done)
+    monkeypatch.setattr(C.Clocks, "_tallied", counted)
+    faulted_swarm(platform, backend, 9)
+    tallies = checked.count(-1)
+    assert len(checked) - tallies > 8
+    if platform == "swarmbot":   # (a synchronous swarm fires whole: nothing to tally)
+        assert tallies > 20
