@@ -96,15 +96,15 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
         # column by column along the run (its slots are adjacent records):
         # short loops of independent loads, the run's lines in the cache
         # after the first (one loop over the slots writing every column is
-        # about a third slower: fewer loads in flight)
+        # about a third slower: fewer loads in flight), two columns a loop
+        # (a short loop's own cost paid half as often: ~8 % of the loop)
         for k in range(n):
             dst[e + k] = sender[base + k]
-        for k in range(n):
-            lag[e + k] = t - record[base + k, stamp_col]
         # the row's expiry bound made exact (``NeighbourTable.bound``): the
         # least timeout of its run (the own slot's is +inf)
         lo = math.inf
         for k in range(n):
+            lag[e + k] = t - record[base + k, stamp_col]
             x = record[base + k, 0]
             if x < lo:
                 lo = x
@@ -115,11 +115,26 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
         else:
             for k in range(n):
                 weight[e + k] = record[base + k, weight_col]
-        for j in range(dim):
+        j = 0
+        while j + 1 < dim:
             c = vec_col + j
             for k in range(n):
                 vec[e + k, j] = record[base + k, c]
-        for j in range(nc):
+                vec[e + k, j + 1] = record[base + k, c + 1]
+            j += 2
+        if j < dim:
+            c = vec_col + j
+            for k in range(n):
+                vec[e + k, j] = record[base + k, c]
+        j = 0
+        while j + 1 < nc:
+            c0 = src_cols[j]
+            c1 = src_cols[j + 1]
+            for k in range(n):
+                cols[j, e + k] = record[base + k, c0]
+                cols[j + 1, e + k] = record[base + k, c1]
+            j += 2
+        if j < nc:
             c = src_cols[j]
             for k in range(n):
                 cols[j, e + k] = record[base + k, c]

@@ -37,16 +37,18 @@ def _receive(table, rng, t, keys, m=300):
                   rng.normal(size=(m, table.dim)), rng.uniform(0.5, 2, m), payload)
 
 
-def _batches(rng):
+def _batches(rng, dim=2):
     """A table filled in steps (its rows widening, a new
     export widening its records), each step followed by a few batches:
-    [(table, [rows of each batch], t)], the table copied at each step."""
-    table = NeighbourTable(N, 20, 2, width=3)
+    [(table, [rows of each batch], t)], the table copied at each step. (The
+    loop copies two columns at a time: an odd count of export columns
+    before the new export, an even one after, and ``dim`` 2 or 3.)"""
+    table = NeighbourTable(N, 20, dim, width=3)
     steps = []
-    keys = {"a": 1, "b": 2, "c": 0, "v": 1}
+    keys = {"a": 1, "b": 2, "c": 0, "v": 1, "e": 1}
     for step, t in enumerate((1.0, 2.0, 3.0, 4.0)):
         if step == 2:
-            keys["d"] = 8   # a new export: the records widen
+            keys["d"] = 7   # a new export: the records widen
         _receive(table, rng, t, keys, m=40 if step == 0 else 150)
         batches = [np.sort(rng.choice(N, size, replace=False)) for size in (7, 13, 1)]
         steps.append((table.width, table.record.shape, batches, t, _snapshot(table)))
@@ -131,11 +133,11 @@ def test_the_batches_widen_the_table_and_hold_nan_and_negative_zero():
     assert np.isnan(a).any() and (np.signbit(a) & (a == 0)).any()
 
 
-@pytest.mark.parametrize("medium", [False, True])
-def test_python_loop_joins_the_numpy_columns(monkeypatch, medium):
+@pytest.mark.parametrize("medium,dim", [(False, 2), (True, 2), (False, 3)])
+def test_python_loop_joins_the_numpy_columns(monkeypatch, medium, dim):
     """The loop numba compiles, run as Python: numpy's columns, bit for bit."""
     monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
-    steps = _batches(np.random.default_rng(4))
+    steps = _batches(np.random.default_rng(4), dim)
     by_loop = _join(steps, True, medium)
     _same(by_loop, _join(steps, False, medium))
     # (the keys' ANDs both ways: "v" arrived on every edge, the others not)
@@ -145,9 +147,9 @@ def test_python_loop_joins_the_numpy_columns(monkeypatch, medium):
 
 
 @pytest.mark.skipif(not compiled_join.HAVE_NUMBA, reason="numba not installed")
-@pytest.mark.parametrize("medium", [False, True])
-def test_compiled_loop_joins_the_numpy_columns(medium):
-    steps = _batches(np.random.default_rng(4))
+@pytest.mark.parametrize("medium,dim", [(False, 2), (True, 2), (False, 3)])
+def test_compiled_loop_joins_the_numpy_columns(medium, dim):
+    steps = _batches(np.random.default_rng(4), dim)
     _same(_join(steps, True, medium), _join(steps, False, medium))
 
 
