@@ -113,7 +113,7 @@ class TableJoin:
     first.
     """
 
-    def __init__(self, table, shapes: dict, medium: bool, edges: int):
+    def __init__(self, table, shapes: dict, medium: bool, edges: int, rows: int = 0):
         self.keys = dict(table.keys)       # key -> (first column, width, bit column, bit)
         self.layout = (table.record.shape[1], len(table.keys))
         self.shapes = shapes
@@ -144,6 +144,7 @@ class TableJoin:
                                  dtype=np.int64)
         self.every = np.full(len(self.bit_cols), -1, dtype=np.int64)
         self._grow(edges)
+        self._rows(rows)   # (room made for ``rows`` rows, none taken)
 
     def _views(self) -> None:
         """Each bit column and export column as its row of its block."""
@@ -647,7 +648,7 @@ class Group:
         if self.table_join is None:
             # (room for a few segments like this one, within a block)
             self.table_join = TableJoin(table, shapes, medium,
-                                        max(m, min(8 * m, BLOCK_EDGES)))
+                                        max(m, min(8 * m, BLOCK_EDGES)), 8 * len(rows))
         join = self.table_join
         if topo is None:
             span, indptr = join.add_runs(table, rows, m, t, weights)
