@@ -236,6 +236,7 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
                 i += 1
             e += 1
     width = rows.shape[1]
+    line = width == 8 and vcol == 3   # (a 2-D table's record of 8 columns)
     n_miss = 0
     ci = 1.0
     si = 0.0
@@ -255,6 +256,22 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
             ci = c[i]
             si = s[i]
         x, y = measured_vector(geometry, link[i], z[i], ci, si, floor, rotate)
+        if line:   # (one 64-byte line, written as straight code: ~5 % faster)
+            r0 = rows[q, 0]
+            r1 = rows[q, 1]
+            r2 = rows[q, 2]
+            r5 = rows[q, 5]
+            r6 = rows[q, 6]
+            r7 = rows[q, 7]
+            record[at, 0] = r0
+            record[at, 1] = r1
+            record[at, 2] = r2
+            record[at, 3] = x
+            record[at, 4] = y
+            record[at, 5] = r5
+            record[at, 6] = r6
+            record[at, 7] = r7
+            continue
         for col in range(vcol):
             record[at, col] = rows[q, col]
         record[at, vcol] = x

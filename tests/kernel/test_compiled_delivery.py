@@ -414,13 +414,13 @@ def test_trigonometry_unlike_numpys_keeps_delivery_in_numpy(monkeypatch):
     _same_runs(plain, declined)
 
 
-def _store_links_case(seed, heard, known, bearing, early):
+def _store_links_case(seed, heard, known, bearing, early, width=8):
     """A random static graph's broadcast for ``store_links``: senders,
     links, their arrivals (a share ``heard`` of the candidates), a link
     cache with a share ``known`` of the links in slots, a table's records
     and bounds (``early``: some rows' bounds above every expiry sent)."""
     rng = np.random.default_rng(seed)
-    n, width = 40, 8
+    n = 40
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(rng.integers(0, 7, n), out=indptr[1:])
     size = int(indptr[-1])
@@ -470,19 +470,20 @@ def _store_links_reference(noise, m, tx, indptr, j_all, ok, cache, record, rows,
     return np.array(z), miss
 
 
-@pytest.mark.parametrize("heard,known,bearing,early", [
-    (0.9, 0.8, 2.0, False), (0.9, 0.8, 2.0, True), (0.9, 0.8, 0.0, True),
-    (0.0, 0.8, 2.0, False),    # no message heard
-    (0.9, 0.0, 2.0, True),     # every one a new neighbour
-    (1.0, 1.0, 0.0, False)])
+@pytest.mark.parametrize("heard,known,bearing,early,width", [
+    (0.9, 0.8, 2.0, False, 8), (0.9, 0.8, 2.0, True, 8), (0.9, 0.8, 0.0, True, 8),
+    (0.9, 0.8, 2.0, False, 16),   # a record wider than a line
+    (0.0, 0.8, 2.0, False, 8),    # no message heard
+    (0.9, 0.0, 2.0, True, 8),     # every one a new neighbour
+    (1.0, 1.0, 0.0, False, 8)])
 @pytest.mark.parametrize("jit", [False, True])
-def test_store_links_is_one_plain_pass(heard, known, bearing, early, jit):
+def test_store_links_is_one_plain_pass(heard, known, bearing, early, width, jit):
     """The loop (its three passes) stores what one plain pass over the
     messages stores: the same records, bounds, range draws and misses, the
     generator left in the same state."""
     if jit and not compiled.HAVE_NUMBA:
         pytest.skip("numba not installed")
-    case = _store_links_case(4, heard, known, bearing, early)
+    case = _store_links_case(4, heard, known, bearing, early, width)
     m, tx, rows = case[0], case[1], case[7]
     want = [a.copy() if isinstance(a, np.ndarray) else a for a in case]
     a, b = np.random.default_rng(2), np.random.default_rng(2)
