@@ -227,29 +227,42 @@ class TableJoin:
         self.selfs_done = False   # (``read`` writes them)
         return (e0, e1), indptr
 
-    def add_runs(self, table, rows: np.ndarray, m: int, t: float, weights: np.ndarray) -> tuple:
-        """``add`` of batch ``rows`` (``m`` edges: its runs of ``table``'s
-        slots, as ``NeighbourTable.hood_of`` lists them) by one compiled
-        loop straight from the table (``compiled_join``): the same columns
-        and expiry bounds (``NeighbourTable.bound``), no topology, no copy
-        of the records."""
-        e0, e1 = self.e, self.e + m
-        if e1 > self.cap:
-            self._grow(e1)
+    @staticmethod
+    def edges_of(table, rows: np.ndarray) -> int:
+        """The edges of batch ``rows`` on ``table``: its rows' entries and own slots."""
+        return int(np.take(table.count, rows).sum()) + len(rows)
+
+    def add_runs(self, table, rows: np.ndarray, m, t: float, weights: np.ndarray) -> tuple:
+        """``add`` of batch ``rows`` (``m`` edges, None: not counted yet; its
+        runs of ``table``'s slots, as ``NeighbourTable.hood_of`` lists them)
+        by one compiled loop straight from the table (``compiled_join``):
+        the same columns and expiry bounds (``NeighbourTable.bound``), no
+        topology, no copy of the records. The loop counts the runs itself,
+        and writes nothing if they would not fit the columns (they are then
+        counted here, and the columns widened)."""
+        e0 = self.e
+        if m is not None and e0 + m > self.cap:
+            self._grow(e0 + m)
         rows = np.ascontiguousarray(rows, dtype=np.int64)   # (one compiled signature)
         indptr, self_idx, own = self._rows(len(rows))
         f = self.fields
-        end = compiled_join.join_runs(
-            table.record, table.sender, table.count, table.self_pos, table.soonest, rows,
-            table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
-            self.medium, weights, self.src_cols, self.bit_cols, self.vec,
-            self.lag, self.weight, self.dst, self.col_block, self.bit_block,
-            indptr, self_idx, own, self.every)
-        if end != e1:   # (the kernel counted them on this table, at this instant)
+        for _try in range(2):
+            end = compiled_join.join_runs(
+                table.record, table.sender, table.count, table.self_pos, table.soonest, rows,
+                table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
+                self.medium, weights, self.src_cols, self.bit_cols, self.vec,
+                self.lag, self.weight, self.dst, self.col_block, self.bit_block,
+                indptr, self_idx, own, self.every)
+            if end >= 0 or m is not None:
+                break
+            m = self.edges_of(table, rows)   # (beyond the columns: widened, joined again)
+            self._grow(e0 + m)
+        if end < 0 or (m is not None and end != e0 + m):
+            # (the kernel counted them on this table, at this instant)
             raise RuntimeError(f"a table batch's runs are not the {m} edges counted")
         self.n += len(rows)
-        self.e = e1
-        return (e0, e1), indptr
+        self.e = end
+        return (e0, end), indptr
 
     def _split(self, rec: np.ndarray, e0: int, e1: int, t: float) -> None:
         """Records ``rec`` (read at ``t``) into the columns' edges [e0, e1)."""
@@ -643,9 +656,11 @@ class Group:
                   edges: int = None) -> None:
         """Defer a neighbour-table batch: its records copied now (``TableJoin``);
         ``topo`` None: by the compiled loop (``TableJoin.add_runs``), the
-        batch's runs of ``edges`` slots read from the table."""
+        batch's runs of ``edges`` slots (None: not counted) read from the table."""
         m = topo.n_edges if topo is not None else edges
         if self.table_join is None:
+            if m is None:   # (the first batch's count sizes the columns)
+                m = TableJoin.edges_of(table, rows)
             # (room for a few segments like this one, within a block)
             self.table_join = TableJoin(table, shapes, medium,
                                         max(m, min(8 * m, BLOCK_EDGES)), 8 * len(rows))

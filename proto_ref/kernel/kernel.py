@@ -40,7 +40,7 @@ from . import compiled
 # (by module: a test's patch of its rule is seen; an import in the batch's
 # function was paid every instant)
 from . import compiled_join
-from .grouping import BoardSegment, Segment
+from .grouping import BoardSegment, Segment, TableJoin
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
@@ -517,18 +517,25 @@ class Kernel:
         self._table_due(t)
         topo = None   # (None: the runs read straight from the table, ``TableJoin.add_runs``)
         backend = self._backend()
+        # the batch's edges (its rows' entries and own slots), counted only
+        # where they decide something (the compiled join counts its runs):
+        # at least one a row, at most the table's width a row
+        m = None
         if compiled.may_compile(backend):
-            # (the batch's edges: its rows' entries and own slots)
-            m = int(np.take(table.count, rows).sum()) + len(rows)
-            if not compiled_join.use_compiled_join(backend, m):
-                topo = self._table_topo(rows, t, due=False)
+            if not compiled_join.use_compiled_join(backend, len(rows)):
+                m = TableJoin.edges_of(table, rows)
+                if not compiled_join.use_compiled_join(backend, m):
+                    topo = self._table_topo(rows, t, due=False)
         else:
             topo = self._table_topo(rows, t, due=False)
             m = topo.n_edges
         weights = self.weights_now()
         g = self.group
-        if g.edges + m > BLOCK_EDGES:
-            self.flush()   # a group stays within the size of one block
+        if g.edges + (len(rows) * table.width if m is None else m) > BLOCK_EDGES:
+            if m is None:
+                m = TableJoin.edges_of(table, rows)
+            if g.edges + m > BLOCK_EDGES:
+                self.flush()   # a group stays within the size of one block
         shapes = self._export_shapes()
         if g.table_join is not None and not g.table_join.fits(table, shapes):
             self.flush()   # the table's layout or an export's shape changed

@@ -82,7 +82,9 @@ def _join(steps, compiled, medium: bool):
             join = TableJoin(table, shapes, medium, 8)   # (small: it grows on the way)
         for i, rows in enumerate(batches):
             if compiled is True or (compiled == "mixed" and i % 2):
-                m = int(table.count[rows].sum()) + len(rows)
+                # (every other batch not counted: the loop counts it, and on
+                # the join's small columns finds it would not fit first)
+                m = int(table.count[rows].sum()) + len(rows) if i % 2 else None
                 span, indptr = join.add_runs(table, rows, m, t, weights)
             else:
                 topo = Topology.of_runs(rows, *table.hood_of(rows))
