@@ -12,8 +12,10 @@ A compiled instant on a static link graph (``arrivals`` then
 ``store_links``) also makes its random draws in the loops, from the
 kernel's generator itself (numba's ``Generator`` methods run numpy's
 algorithms on the same bit generator: the same values, the stream left
-where numpy leaves it), in numpy's order: the arrivals' draws, then every
-heard message's range draw, then their bearing draws. The cosine and sine
+where numpy leaves it; for numpy's default PCG64 the generator's step is
+made in the loop itself, ``_pcg64_draws``), in numpy's order: the
+arrivals' draws, then every heard message's range draw, then their
+bearing draws. The cosine and sine
 are the C library's, as numpy's are; numba compiles no fused multiply-add
 unless asked (``fastmath``), so each product and sum is rounded as numpy
 rounds it: the stored bits are those of the numpy path
@@ -121,25 +123,27 @@ def store_measured_py(record, slot, via, rows, receiver, soonest, ids, geometry,
         record[at, vcol + 1] = y
 
 
-def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, txd,
+def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, txd, u,
                 reach_last=True):
     """``radio.deliver`` of senders ``tx`` over their links ``indptr[d]`` to
     ``indptr[d + 1]`` of a static graph, drawn from ``gen`` in its order:
-    per packet index, a transmit draw per sender, a receive draw per link,
-    then a reach draw per link (drawn, not read: only a probabilistic
-    model, never compiled, reads it). ``ok[e]``: whether candidate link
-    ``e`` (senders in turn, each one's links in order) got every packet of
-    its message (``single``: every message has ``kmax`` packets, else
-    ``packets[q]``); ``txd`` holds the transmit draws. Without
-    ``reach_last`` the last packet's reach draws, the loop's last, are not
-    made: the caller moves the stream past them (``radio.skip``). Returns
-    how many arrived. Plain Python, compiled by ``arrivals``."""
+    per packet index, a transmit draw per sender (into ``txd``), a receive
+    draw per link (into ``u``), then a reach draw per link (drawn, not
+    read: only a probabilistic model, never compiled, reads it). ``ok[e]``:
+    whether candidate link ``e`` (senders in turn, each one's links in
+    order) got every packet of its message (``single``: every message has
+    ``kmax`` packets, else ``packets[q]``). Without ``reach_last`` the last
+    packet's reach draws, the loop's last, are not made: the caller moves
+    the stream past them (``radio.skip``). Returns how many arrived. Plain
+    Python, compiled by ``arrivals``."""
     n_tx = tx.shape[0]
     e = 0
+    for q in range(n_tx):
+        e += indptr[tx[q] + 1] - indptr[tx[q]]
     for k in range(kmax):
-        for q in range(n_tx):
-            txd[q] = gen.random()
-        e = 0
+        fill_uniform(gen, txd, n_tx)
+        fill_uniform(gen, u, e)
+        i = 0
         for q in range(n_tx):
             d = tx[q]
             sent = True
@@ -148,16 +152,15 @@ def arrivals_py(gen, tx, indptr, packets, kmax, single, tx_loss, rx_loss, ok, tx
             # (single: every message has this packet)
             spare = (not single) and packets[q] <= k
             for _link in range(indptr[d], indptr[d + 1]):
-                got = gen.random() >= rx_loss
+                got = u[i] >= rx_loss
                 got = (got and sent) or spare
                 if k == 0:
-                    ok[e] = got
+                    ok[i] = got
                 else:
-                    ok[e] = ok[e] and got
-                e += 1
+                    ok[i] = ok[i] and got
+                i += 1
         if reach_last or k < kmax - 1:
-            for _link in range(e):   # the reach draws
-                gen.random()
+            advance(gen, e)   # the reach draws
     m = 0
     for i in range(e):
         if ok[i]:
@@ -192,12 +195,12 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
     single pass). The expiry bounds are left alone when no sender's
     expiry is below any row's bound (the common case: a bound is a row's
     earliest timeout, older than any sent now), as ``_follow_bounds``."""
-    for i in range(m):
-        z[i] = noise.standard_normal()
+    fill_normal(noise, z, m)
     rotate = theta > 0
     if rotate:
+        fill_normal(noise, c, m)
         for i in range(m):
-            a = noise.standard_normal() * theta
+            a = c[i] * theta
             a = a + 0.0    # (as numpy's ``a += 0.0``: a -0 made 0)
             c[i] = math.cos(a)
             s[i] = math.sin(a)
@@ -321,6 +324,219 @@ AHEAD = 4
 LINE_AHEAD = 16
 
 
+def fill_normal(gen, out, n) -> None:
+    """``out[:n]``: ``n`` standard normal draws of ``gen`` in turn (numpy
+    fills an array as it draws one at a time). Plain Python; compiled, a
+    loop of ``gen``'s draws, or for a PCG64 generator the same draws with
+    its step made in the loop (``_pcg64_draws``)."""
+    out[:n] = gen.standard_normal(n)
+
+
+def fill_uniform(gen, out, n) -> None:
+    """``out[:n]``: ``n`` uniform draws of ``gen`` in turn (``random``),
+    compiled as ``fill_normal``."""
+    out[:n] = gen.random(n)
+
+
+def advance(gen, n) -> None:
+    """``n`` uniform draws of ``gen`` made and not kept, compiled as ``fill_normal``."""
+    gen.random(n)
+
+
+def _generic_draws():
+    """``fill_normal``, ``fill_uniform``, ``advance`` compiled as loops of
+    the generator's own draws (numba's Generator methods: numpy's
+    algorithms through the bit generator's functions)."""
+    from numba import njit
+
+    @njit(inline="always")
+    def fill_normal_loop(gen, out, n):
+        for i in range(n):
+            out[i] = gen.standard_normal()
+
+    @njit(inline="always")
+    def fill_uniform_loop(gen, out, n):
+        for i in range(n):
+            out[i] = gen.random()
+
+    @njit(inline="always")
+    def advance_loop(gen, n):
+        for _ in range(n):
+            gen.random()
+
+    return fill_normal_loop, fill_uniform_loop, advance_loop
+
+
+# numpy's PCG64: the 128-bit multiplier of its linear congruential step
+_PCG64_MULT = 0x2360ED051FC65DA44385DF649FCCF645
+_PCG: list = []
+
+
+def is_pcg64(gen) -> bool:
+    """Whether ``gen`` draws from numpy's PCG64 laid out as this module's
+    inlined step reads it (its state and increment as native 128-bit
+    integers, low word first: checked once against a generator's state)."""
+    if type(getattr(gen, "bit_generator", None)) is not _np().random.PCG64:
+        return False
+    if not _PCG:
+        import ctypes
+
+        np = _np()
+        g = np.random.PCG64(12345)
+        g.random_raw(3)
+        words = ctypes.cast(ctypes.cast(g.ctypes.state_address, ctypes.POINTER(ctypes.c_void_p))[0],
+                            ctypes.POINTER(ctypes.c_uint64))
+        st = g.state["state"]
+        want = [st["state"] & (2**64 - 1), st["state"] >> 64, st["inc"] & (2**64 - 1), st["inc"] >> 64]
+        _PCG.append([words[k] for k in range(4)] == want)
+    return _PCG[0]
+
+
+def _np():
+    import numpy
+
+    return numpy
+
+
+def _pcg64_draws():
+    """``fill_normal``, ``fill_uniform``, ``advance`` compiled for a PCG64
+    generator: its state read once, stepped in registers (state = state x
+    multiplier + increment, mod 2^128; output XSL-RR) and written back, not
+    a call through its function pointer per draw, whose state goes through
+    memory (a normal ~4 -> ~2 ns). numpy's algorithms on numpy's bits (a
+    standard normal by numpy's ziggurat, as numba translates it, over its
+    tables; a uniform as the output's 53 high bits), so the same values and
+    the stream left where numpy leaves it (tests compare them). None if
+    this numba cannot build them."""
+    try:
+        import numpy as np
+        from llvmlite import ir
+        from numba import njit, types
+        from numba.core import cgutils
+        from numba.extending import intrinsic
+        from numba.np.random._constants import (fi_double, ki_double, wi_double,
+                                                ziggurat_nor_inv_r, ziggurat_nor_r)
+    except Exception:   # (an API this numba does not have)
+        return None
+    i64, i128 = ir.IntType(64), ir.IntType(128)
+    u64 = types.uint64
+
+    def words(context, builder, gentype, gen):
+        """The generator's PCG64 state words (state low, high, increment low, high)."""
+        g = cgutils.create_struct_proxy(gentype)(context, builder, value=gen)
+        bg = cgutils.create_struct_proxy(types.NumPyRandomBitGeneratorType("bit_generator"))(
+            context, builder, value=g.bit_generator)
+        # (the bit generator's state begins with a pointer to the 128-bit words)
+        return builder.load(builder.inttoptr(bg.state, i64.as_pointer().as_pointer()))
+
+    @intrinsic
+    def pcg_load(typingctx, gen):
+        def codegen(context, builder, signature, args):
+            w = words(context, builder, signature.args[0], args[0])
+            vals = [builder.load(builder.gep(w, [ir.Constant(i64, k)])) for k in range(4)]
+            return context.make_tuple(builder, signature.return_type, vals)
+
+        return types.UniTuple(u64, 4)(gen), codegen
+
+    @intrinsic
+    def pcg_store(typingctx, gen, lo, hi):
+        def codegen(context, builder, signature, args):
+            w = words(context, builder, signature.args[0], args[0])
+            builder.store(args[1], builder.gep(w, [ir.Constant(i64, 0)]))
+            builder.store(args[2], builder.gep(w, [ir.Constant(i64, 1)]))
+            return context.get_dummy_value()
+
+        return types.void(gen, lo, hi), codegen
+
+    @intrinsic
+    def pcg_step(typingctx, lo, hi, ilo, ihi):
+        def codegen(context, builder, signature, args):
+            def wide(a, b):
+                return builder.or_(builder.zext(a, i128),
+                                   builder.shl(builder.zext(b, i128), ir.Constant(i128, 64)))
+
+            new = builder.add(builder.mul(wide(args[0], args[1]), ir.Constant(i128, _PCG64_MULT)),
+                              wide(args[2], args[3]))
+            nlo = builder.trunc(new, i64)
+            nhi = builder.trunc(builder.lshr(new, ir.Constant(i128, 64)), i64)
+            return context.make_tuple(builder, signature.return_type, [nlo, nhi])
+
+        return types.UniTuple(u64, 2)(u64, u64, u64, u64), codegen
+
+    @intrinsic
+    def pcg_out(typingctx, lo, hi):
+        def codegen(context, builder, signature, args):
+            x = builder.xor(args[1], args[0])
+            rot = builder.lshr(args[1], ir.Constant(i64, 58))
+            back = builder.and_(builder.sub(ir.Constant(i64, 0), rot), ir.Constant(i64, 63))
+            return builder.or_(builder.lshr(x, rot), builder.shl(x, back))
+
+        return u64(u64, u64), codegen
+
+    @njit(inline="always")
+    def pcg_next(lo, hi, ilo, ihi):
+        lo, hi = pcg_step(lo, hi, ilo, ihi)
+        return lo, hi, pcg_out(lo, hi)
+
+    @njit(inline="always")
+    def normal(lo, hi, ilo, ihi):
+        # (numba's translation of numpy's random_standard_normal, term for
+        # term, each next_uint64 a step here; returns the draw and the state)
+        while 1:
+            lo, hi, r = pcg_next(lo, hi, ilo, ihi)
+            idx = r & 0xff
+            r >>= 8
+            sign = r & 0x1
+            rabs = (r >> 1) & 0x000fffffffffffff
+            x = rabs * wi_double[idx]
+            if (sign & 0x1):
+                x = -x
+            if rabs < ki_double[idx]:
+                return x, lo, hi
+            if idx == 0:
+                while 1:
+                    lo, hi, r1 = pcg_next(lo, hi, ilo, ihi)
+                    xx = -ziggurat_nor_inv_r * np.log1p(-((r1 >> 11) * (1.0 / 9007199254740992.0)))
+                    lo, hi, r2 = pcg_next(lo, hi, ilo, ihi)
+                    yy = -np.log1p(-((r2 >> 11) * (1.0 / 9007199254740992.0)))
+                    if (yy + yy > xx * xx):
+                        if ((rabs >> 8) & 0x1):
+                            return -(ziggurat_nor_r + xx), lo, hi
+                        else:
+                            return ziggurat_nor_r + xx, lo, hi
+            else:
+                lo, hi, r3 = pcg_next(lo, hi, ilo, ihi)
+                if (((fi_double[idx - 1] - fi_double[idx]) *
+                        ((r3 >> 11) * (1.0 / 9007199254740992.0)) + fi_double[idx]) <
+                        np.exp(-0.5 * x * x)):
+                    return x, lo, hi
+
+    @njit(inline="always")
+    def fill_normal_pcg(gen, out, n):
+        lo, hi, ilo, ihi = pcg_load(gen)
+        for i in range(n):
+            x, lo, hi = normal(lo, hi, ilo, ihi)
+            out[i] = x
+        pcg_store(gen, lo, hi)
+
+    @njit(inline="always")
+    def fill_uniform_pcg(gen, out, n):
+        lo, hi, ilo, ihi = pcg_load(gen)
+        for i in range(n):
+            lo, hi, r = pcg_next(lo, hi, ilo, ihi)
+            out[i] = (r >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+        pcg_store(gen, lo, hi)
+
+    @njit(inline="always")
+    def advance_pcg(gen, n):
+        lo, hi, ilo, ihi = pcg_load(gen)
+        for _ in range(n):
+            lo, hi, r = pcg_next(lo, hi, ilo, ihi)
+        pcg_store(gen, lo, hi)
+
+    return fill_normal_pcg, fill_uniform_pcg, advance_pcg
+
+
 def prefetch(a, i) -> None:
     """Ask for row ``i`` of ``a`` to be brought into the caches: nothing in
     Python; compiled, a prefetch instruction (``_prefetcher``)."""
@@ -364,9 +580,12 @@ def _prefetcher(write: bool):
 _COMPILED: dict = {}
 
 
-def _compiled(fn):
-    """``fn`` compiled (on first use, or loaded from numba's cache)."""
-    hit = _COMPILED.get(fn.__name__)
+def _compiled(fn, pcg: bool = False):
+    """``fn`` compiled (on first use, or loaded from numba's cache); with
+    ``pcg``, its draws (``normal``, ``uniform``) those of a PCG64 generator
+    inlined (``_pcg64_draws``; a loop compiled apart, under its own name)."""
+    name = fn.__name__ + ("_pcg64" if pcg else "")
+    hit = _COMPILED.get(name)
     if hit is None:
         import types
 
@@ -380,16 +599,30 @@ def _compiled(fn):
             inner = _COMPILED["measured_vector"] = njit(inline="always", cache=True)(
                 measured_vector)
         hints = {}
-        for name, write in (("prefetch", False), ("prefetch_write", True)):
-            if name not in _COMPILED:
-                _COMPILED[name] = _prefetcher(write) or njit(inline="always")(
+        for hint, write in (("prefetch", False), ("prefetch_write", True)):
+            if hint not in _COMPILED:
+                _COMPILED[hint] = _prefetcher(write) or njit(inline="always")(
                     prefetch_write if write else prefetch)
-            hints[name] = _COMPILED[name]
+            hints[hint] = _COMPILED[hint]
+        kind = "pcg64_draws" if pcg else "generic_draws"
+        if kind not in _COMPILED:
+            _COMPILED[kind] = _pcg64_draws() if pcg else _generic_draws()
+        draws = dict(zip(("fill_normal", "fill_uniform", "advance"), _COMPILED[kind]))
         loop = types.FunctionType(fn.__code__,
-                                  dict(fn.__globals__, measured_vector=inner, **hints),
-                                  fn.__name__, fn.__defaults__, fn.__closure__)
-        hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(loop)
+                                  dict(fn.__globals__, measured_vector=inner, **hints, **draws),
+                                  name, fn.__defaults__, fn.__closure__)
+        loop.__qualname__ = name   # (numba's cache is by name: one file per loop)
+        hit = _COMPILED[name] = njit(cache=True, nogil=True)(loop)
     return hit
+
+
+def _inline_draws(gen) -> bool:
+    """Whether a loop drawing from ``gen`` is the one with PCG64's draws inlined."""
+    if not is_pcg64(gen):
+        return False
+    if "pcg64_draws" not in _COMPILED:
+        _COMPILED["pcg64_draws"] = _pcg64_draws()
+    return _COMPILED["pcg64_draws"] is not None
 
 
 def store_measured(*args) -> None:
@@ -399,7 +632,7 @@ def store_measured(*args) -> None:
 
 def store_links(*args) -> int:
     """``store_links_py``, compiled."""
-    return _compiled(store_links_py)(*args)
+    return _compiled(store_links_py, _inline_draws(args[0]))(*args)
 
 
 def sender_rows(*args) -> None:
@@ -409,7 +642,7 @@ def sender_rows(*args) -> None:
 
 def arrivals(*args) -> int:
     """``arrivals_py``, compiled."""
-    return _compiled(arrivals_py)(*args)
+    return _compiled(arrivals_py, _inline_draws(args[0]))(*args)
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",

@@ -1067,7 +1067,7 @@ class Kernel:
             skip = can_skip(self.rng)
             m = compiled.arrivals(self.rng, tx, indptr, packets, kmax, single,
                                   float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"],
-                                  not skip)
+                                  buf["u"], not skip)
             if skip:
                 skip_draws(self.rng, n_links)
         else:
@@ -1124,6 +1124,7 @@ class Kernel:
             k = max(links, int(grow * (0 if buf is None else len(buf["ok"]))))
             buf = self._dbuf = {"txd": np.empty(s), "ok": np.empty(k, dtype=bool),
                                 "z": np.empty(k), "c": np.empty(k), "s": np.empty(k),
+                                "u": np.empty(k),
                                 **{n: np.empty(k, dtype=np.int64)
                                    for n in ("link", "via", "slot", "miss")}}
         return buf

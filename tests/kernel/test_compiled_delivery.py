@@ -247,7 +247,9 @@ def test_arrivals_are_radio_deliver(tx_loss, rx_loss, mixed, jit):
     ok = np.ones(len(q) + 7, dtype=bool)          # (a kept buffer, longer than needed)
     txd = np.empty(len(tx) + 3)
     run = compiled.arrivals if jit else compiled.arrivals_py
-    m = run(b, tx, indptr, packets, kmax, bool(packets.min() >= kmax), tx_loss, rx_loss, ok, txd)
+    u = np.empty(len(q) + 5)
+    m = run(b, tx, indptr, packets, kmax, bool(packets.min() >= kmax), tx_loss, rx_loss, ok, txd,
+            u)
     assert m == int(want.sum()) and np.array_equal(ok[:len(q)], want)
     assert 0 < m < len(q)
     assert a.random() == b.random()
@@ -271,7 +273,8 @@ def test_arrivals_skipping_the_last_reach_draws(mixed, jit):
         gen = np.random.default_rng(3)
         assert radio.can_skip(gen)
         ok, txd = np.zeros(links, dtype=bool), np.empty(len(tx))
-        m = run(gen, tx, indptr, packets, kmax, single, 0.2, 0.3, ok, txd, reach_last)
+        m = run(gen, tx, indptr, packets, kmax, single, 0.2, 0.3, ok, txd, np.empty(links),
+                reach_last)
         if not reach_last:
             radio.skip(gen, links)
         got.append((m, ok, gen.bit_generator.state))
@@ -530,3 +533,60 @@ def test_sender_rows_are_the_records(monkeypatch, jit):
     _same([got], [want])
     assert table.sender_rows(tx, expires, stamp, weight, {}, {}) is None
     assert table.sender_rows(tx[:0], expires[:0], stamp, weight, blocks, valid).shape == (0, want.shape[1])
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+def test_inlined_pcg64_draws_are_numpys():
+    """The loops' draws with PCG64's step inlined give numpy's values
+    (enough normals to take the ziggurat's rare branches) and leave the
+    generator where numpy leaves it; other generators are drawn through
+    their own functions."""
+    from numba import njit
+
+    assert compiled.is_pcg64(np.random.default_rng(0))
+    assert not compiled.is_pcg64(np.random.Generator(np.random.Philox(0)))
+    assert not compiled.is_pcg64(np.random.Generator(np.random.PCG64DXSM(0)))
+    fill_normal, fill_uniform, advance = compiled._pcg64_draws()
+
+    @njit
+    def draws(gen, a, b):
+        fill_normal(gen, a, a.shape[0])
+        fill_uniform(gen, b, 7)
+        advance(gen, 5)
+        fill_uniform(gen, b[7:], b.shape[0] - 7)
+
+    a, b = np.empty(300_000), np.empty(20)
+    gen, ref = np.random.default_rng(11), np.random.default_rng(11)
+    draws(gen, a, b)
+    want_a = ref.standard_normal(len(a))
+    want_b = np.concatenate([ref.random(7), ref.random(5)[:0], ref.random(13)])
+    _same([a, b], [want_a, want_b])
+    assert gen.bit_generator.state == ref.bit_generator.state
+
+
+@pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("bits", [np.random.PCG64, np.random.Philox])
+def test_compiled_loops_draw_as_python_on_any_generator(bits):
+    """``store_links`` and ``arrivals`` compiled (PCG64's draws inlined, or
+    another generator's own) store and draw as their Python loops."""
+    case = _store_links_case(5, 0.9, 0.7, 2.0, True)
+    out = []
+    for run in (compiled.store_links, compiled.store_links_py):
+        got = [x.copy() if isinstance(x, np.ndarray) else x for x in case]
+        k = len(got[4])
+        bufs = [np.empty(k) for _ in range(3)] + [np.zeros(k, dtype=np.int64) for _ in range(4)]
+        gen = np.random.Generator(bits(6))
+        n = run(gen, *got, *bufs)
+        out.append([got[6], got[8], bufs[0][:got[0]], bufs[6][:n], np.array([gen.random()])])
+    _same(out[0], out[1])
+    tx, indptr, packets, _comm = _arrivals_case(9, 0.2, 0.3, True)
+    links = int((indptr[tx + 1] - indptr[tx]).sum())
+    got = []
+    for run in (compiled.arrivals, compiled.arrivals_py):
+        gen = np.random.Generator(bits(4))
+        ok = np.zeros(links, dtype=bool)
+        m = run(gen, tx, indptr, packets, int(packets.max()), False, 0.2, 0.3, ok,
+                np.empty(len(tx)), np.empty(links))
+        got.append((m, ok, gen.random()))
+    assert got[0][0] == got[1][0] and np.array_equal(got[0][1], got[1][1])
+    assert got[0][2] == got[1][2]
