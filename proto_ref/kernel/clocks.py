@@ -343,8 +343,7 @@ class Clocks:
         idx = _index(idx)
         m = len(rows)
         same = self._same_count(rows)
-        if (self.compiled and same is None and self._fires is None and not self._uniform
-                and self._all_running and self.spec.tick > 0):
+        if same is None and self.fires_compiled():
             return self._fire_compiled(rows, t)
         if same is None:
             count = self.count[idx]
@@ -407,6 +406,12 @@ class Clocks:
         self._set_fire(idx, self.snap(nxt), ordered, rows)
         self._set_send(idx, self.snap(send), ordered, rows)
         return dt, first
+
+    def fires_compiled(self) -> bool:
+        """Whether a batch that is not a recurring one (``_same_count``) fires
+        by the compiled loop (``_fire_compiled``)."""
+        return (self.compiled and self._fires is None and not self._uniform
+                and self._all_running and self.spec.tick > 0)
 
     def _fire_compiled(self, rows, t: float):
         """``fire`` of free-running clocks of unequal periods, every one

@@ -383,10 +383,11 @@ class Kernel:
                 # rows due are distinct running devices, and running is live)
                 self._done += 1
                 return
-            if not self.based:
-                # (how many are at the slowest count is counted by the clocks
-                # as they fire the rows, where each row's count is read anyway:
-                # a gather of the counts here costs a cache miss a row)
+            if not self.based and self.clocks.fires_compiled():
+                # (how many are at the slowest count is counted by the clocks'
+                # loop as it fires the rows, where each row's count is read
+                # anyway: a gather of the counts here costs a cache miss a
+                # row; numpy's fire gathers them after this one, at no miss)
                 self.clocks.watch = self._done
                 self.clocks.tally = None
                 self._tally = rows

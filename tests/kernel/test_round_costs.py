@@ -482,8 +482,8 @@ def test_the_slowest_round_tallied_by_the_clocks_is_a_recount(monkeypatch, backe
     """The slowest live device's round (``Kernel._rounds_done``), moved on by
     the hits the clocks tally as they fire (``Clocks.watch``) or by a
     gather, is at every instant the least count a recount of every live
-    device gives, through kills, a move and newcomers (round bases); on
-    free-running clocks the clocks tallied."""
+    device gives, with and without kills, a move and newcomers (round
+    bases); the compiled clocks tallied."""
     from proto_ref.kernel import compiled
     from proto_ref.kernel.kernel import Kernel
 
@@ -506,8 +506,14 @@ def test_the_slowest_round_tallied_by_the_clocks_is_a_recount(monkeypatch, backe
         return tallied(self, rows, hits)
     monkeypatch.setattr(Kernel, "_rounds_done", checked_done)
     monkeypatch.setattr(C.Clocks, "_tallied", counted)
-    faulted_swarm(platform, backend, 9)
-    tallies = checked.count(-1)
-    assert len(checked) - tallies > 8
-    if platform == "swarmbot":   # (a synchronous swarm fires whole: nothing to tally)
-        assert tallies > 20
+    for faults in (True, False):
+        checked.clear()
+        faulted_swarm(platform, backend, 9, faults=faults)
+        tallies = checked.count(-1)
+        assert len(checked) - tallies > 8
+        if platform == "swarmbot" and backend == "numba" and not faults:
+            # (by the compiled fire only: every slot's clock running, so no
+            # newcomer to come; a synchronous swarm fires whole)
+            assert tallies > 40
+        else:
+            assert not tallies
