@@ -141,9 +141,26 @@ class Clocks:
 
     def _shape(self) -> None:
         """What ``fire`` may take as uniform (recomputed when clocks start or stop)."""
-        self._uniform = bool(self.period.size) and float(self.period.min()) == float(self.period.max())
+        least = float(self.period.min()) if self.period.size else math.inf
+        self._uniform = bool(self.period.size) and least == float(self.period.max())
+        self._least_period = least
         self._unit_rate = bool((self.rate == 1.0).all())
         self._all_running = bool(self.running.all())
+
+    _least_period = math.inf   # (of every device slot: ``_shape`` keeps it)
+
+    def apart(self, t: float):
+        """(executions, broadcast): at instant ``t`` no device is due to execute
+        less than the first after its last execution, nor to broadcast less
+        than the second after it (true times, less a margin for the tick's
+        rounding and the floats'). A device's executions are ``phase + k *
+        period`` and its broadcast half a period after one, each snapped up
+        by less than a tick (``snap``), and a device executes at the instant
+        it is due (the least instant: ``next_instant``)."""
+        tick = max(float(self.spec.tick), 0.0)
+        slack = 1e-6 * tick + 1e-9 * max(1.0, abs(t))
+        p = self._least_period
+        return p - tick - slack, p / 2 - slack
 
     def set_limit(self, idx, limit) -> None:
         """Devices ``idx`` stop after ``limit`` executions (``idx`` None: all)."""

@@ -436,7 +436,7 @@ class Kernel:
             g = self.group
             if not g.segments:
                 pass   # nothing deferred: nothing to run first, nothing to save
-            elif g.has_any(send) or g.full(BLOCK_EDGES):
+            elif self._in_group(send, t, 1) or g.full(BLOCK_EDGES):
                 self.flush()
             elif self.blackboard:
                 # the waiting segments read the board as it is now (grouping.Overwritten)
@@ -453,7 +453,7 @@ class Kernel:
             self._fired(fire)
             self.advance(t)
             if self._can_group():
-                if self.group.has_any(fire):
+                if self._in_group(fire, t, 0):
                     self.flush()
                 self._defer(fire, t)
             else:
@@ -462,6 +462,18 @@ class Kernel:
         self.t = t
 
     # ------------------------------------------------------------ grouping
+    def _in_group(self, rows: np.ndarray, t: float, sending: int) -> bool:
+        """Whether some of ``rows`` (due at ``t`` to execute, or ``sending``)
+        executed in the group (``Group.has_any``). Every execution since the
+        group's first one is in it, so none is where that first one is less
+        than a period (a half period) before ``t``: a device is due to
+        execute again no sooner, nor to send after its execution
+        (``Clocks.apart``); then the rows are not looked up."""
+        g = self.group
+        if g.segments and t - g.segments[0].t < self.clocks.apart(t)[sending]:
+            return False
+        return g.has_any(rows)
+
     def _can_group(self) -> bool:
         """Whether executions may be deferred and run together (grouping.py)."""
         if self._groupable is None:

@@ -517,3 +517,30 @@ def test_the_slowest_round_tallied_by_the_clocks_is_a_recount(monkeypatch, backe
             assert tallies > 40
         else:
             assert not tallies
+
+
+@pytest.mark.parametrize("platform", ["swarmbot", "sim"])
+@pytest.mark.parametrize("faults", [True, False])
+def test_a_young_group_holds_none_of_the_rows_due(monkeypatch, platform, faults):
+    """Where the group's first execution is less than ``Clocks.apart`` before
+    an instant, ``Kernel._in_group`` answers that none of the rows due then
+    executed in it without looking them up: the group's own answer
+    (``Group.has_any``) is False at every such instant, through kills, a
+    move and newcomers; the lookup was skipped at many instants and taken
+    at some."""
+    from proto_ref.kernel.kernel import Kernel
+
+    from .media import faulted_swarm
+
+    inner, seen = Kernel._in_group, []
+
+    def checked(self, rows, t, sending):
+        got = inner(self, rows, t, sending)
+        g = self.group
+        young = bool(g.segments) and t - g.segments[0].t < self.clocks.apart(t)[sending]
+        assert got == g.has_any(rows)
+        seen.append(young)
+        return got
+    monkeypatch.setattr(Kernel, "_in_group", checked)
+    faulted_swarm(platform, "fused", 12, faults=faults)
+    assert sum(seen) > 30 and len(seen) - sum(seen) > 5
