@@ -842,6 +842,31 @@ _BIT = np.uint64(1)
 _NO_CAL = (np.zeros((2, 1, 1), dtype=np.uint64), np.zeros((2, 1), dtype=np.int64), -1)
 
 
+def slowest_py(count, base, live, based):
+    """(least count, devices at it, live devices) over the live devices'
+    counts (plus their round bases where ``based``): ``Kernel._rounds_done``'s
+    recount in one pass, no temporaries. Plain Python, compiled by
+    ``slowest``."""
+    least = 1 << 62
+    at = 0
+    n = 0
+    for r in range(count.shape[0]):
+        if live[r]:
+            c = count[r] + base[r] if based else count[r]
+            n += 1
+            if c < least:
+                least = c
+                at = 1
+            elif c == least:
+                at += 1
+    return least, at, n
+
+
+def slowest(*args):
+    """``slowest_py``, compiled."""
+    return calendar.compile_loop(slowest_py)(*args)
+
+
 def scan_due_py(fire_at, send_at, rows):
     """One pass over the snapped next executions and broadcasts: (least
     execution, least broadcast, how many devices are at each (their ids in

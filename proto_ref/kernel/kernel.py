@@ -34,6 +34,7 @@ import numpy as np
 
 from ..runtime import RoundOutput, Trace
 from ..space.physics import Physics, velocity_columns
+from . import clocks as _clocks   # (by module: a test's patch of a loop is seen)
 from .clocks import Clocks
 from .faults import Schedule
 from . import compiled
@@ -361,6 +362,13 @@ class Kernel:
             self._settle()
         if self._done is None:
             live = self.alive
+            if self.clocks.compiled:   # (one pass: no temporaries over the swarm)
+                least, at, n = _clocks.slowest(self.clocks.count, self.round_base, live,
+                                                  self.based)
+                if not n:
+                    return rounds
+                self._done, self._at_done, self._live = int(least), int(at), int(n)
+                return self._done
             if not live.any():
                 return rounds
             c = (self.clocks.count + self.round_base)[live]

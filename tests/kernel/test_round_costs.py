@@ -544,3 +544,20 @@ def test_a_young_group_holds_none_of_the_rows_due(monkeypatch, platform, faults)
     monkeypatch.setattr(Kernel, "_in_group", checked)
     faulted_swarm(platform, "fused", 12, faults=faults)
     assert sum(seen) > 30 and len(seen) - sum(seen) > 5
+
+
+def test_the_slowest_count_in_one_pass_is_numpys():
+    """``slowest`` (as Python): the least count of the live devices (plus the
+    round bases where they are added), how many are at it and how many are
+    live, as numpy's recount gives; none live: no device counted."""
+    rng = np.random.default_rng(2)
+    for case in range(30):
+        n = int(rng.integers(1, 60))
+        count = rng.integers(0, 5, n)
+        base = rng.integers(0, 3, n) if case % 2 else np.zeros(n, dtype=np.int64)
+        live = rng.random(n) < (0.0 if case % 7 == 3 else 0.7)
+        least, at, m = C.slowest_py(count, base, live, bool(case % 2))
+        c = (count + base)[live]
+        assert m == c.shape[0]
+        if m:
+            assert (least, at) == (c.min(), np.count_nonzero(c == c.min()))
