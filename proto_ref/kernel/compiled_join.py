@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .compiled import HAVE_NUMBA, _compiled, prefetch
 
 # rows ahead whose runs' lines the loop asks for (their counts twice as
@@ -44,7 +46,7 @@ def use_compiled_join(backend, edges: int) -> bool:
 
 def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
                  stamp_col, weight_col, vec_col, medium, weights, src_cols, bit_cols,
-                 vec, lag, weight, dst, cols, bits, indptr, self_idx, own, every):
+                 vec, lag, weight, dst, cols, bits, indptr, self_idx, own, every, differ):
     """Rows ``rows``' runs of slots (row ``r``: slots ``r * width`` on,
     ``count[r] + 1`` of them, its own at ``self_pos[r]``; column 0 of a
     record its timeout, ``soonest[r]`` set to the least) into edges ``e0``
@@ -57,10 +59,14 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
     edge 0, ``indptr`` one longer), ``own[i]`` its ``weights``. The self
     edges are written as the group reads them (``TableJoin.read``): vector
     and age 0, bits all ones, and ``every[j]`` ANDed with bit column ``j``
-    over the other edges. Returns the edge after the last, or -1 (nothing
-    written) if the runs would not fit the columns. Plain Python, compiled
-    by ``join_runs``."""
+    over the other edges; ``differ[p]``, while 0, ORed with the XOR of the
+    bits of export columns ``2p`` and ``2p + 1`` over the other edges (so
+    it stays 0 exactly when the two are the same bits wherever they are
+    read: ``TableJoin``'s ``same``). Returns the edge after the last, or -1
+    (nothing written) if the runs would not fit the columns. Plain Python,
+    compiled by ``join_runs``."""
     dim = vec.shape[1]
+    words = record.view(np.int64)   # (the records' bits, to tell columns apart)
     nc = src_cols.shape[0]
     nb = bit_cols.shape[0]
     e = e0
@@ -126,13 +132,32 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
             c = vec_col + j
             for k in range(n):
                 vec[e + k, j] = record[base + k, c]
+        sp = self_pos[r]
         j = 0
         while j + 1 < nc:
             c0 = src_cols[j]
             c1 = src_cols[j + 1]
-            for k in range(n):
-                cols[j, e + k] = record[base + k, c0]
-                cols[j + 1, e + k] = record[base + k, c1]
+            if differ[j >> 1] == 0:
+                # the pair told apart as it is copied (the lines in the
+                # cache; a column compare when the group runs reads both
+                # from memory again): over the whole run, and on a
+                # difference again without the self edge (its record none
+                # of its own)
+                d = 0
+                for k in range(n):
+                    cols[j, e + k] = record[base + k, c0]
+                    cols[j + 1, e + k] = record[base + k, c1]
+                    d |= words[base + k, c0] ^ words[base + k, c1]
+                if d != 0:
+                    d = 0
+                    for k in range(n):
+                        if k != sp:
+                            d |= words[base + k, c0] ^ words[base + k, c1]
+                    differ[j >> 1] = d
+            else:
+                for k in range(n):
+                    cols[j, e + k] = record[base + k, c0]
+                    cols[j + 1, e + k] = record[base + k, c1]
             j += 2
         if j < nc:
             c = src_cols[j]
@@ -140,7 +165,6 @@ def join_runs_py(record, sender, count, self_pos, soonest, rows, width, t, e0,
                 cols[j, e + k] = record[base + k, c]
         # the self edge: its record is none of its own (the reader's value
         # stands there), written in the lines just written
-        sp = self_pos[r]
         for j in range(dim):
             vec[e + sp, j] = 0.0
         lag[e + sp] = 0.0

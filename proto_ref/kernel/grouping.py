@@ -143,6 +143,10 @@ class TableJoin:
         self.src_cols = np.array([self.keys[key][0] + i for key, i in self.col_keys],
                                  dtype=np.int64)
         self.every = np.full(len(self.bit_cols), -1, dtype=np.int64)
+        # export columns 2p and 2p + 1 told apart by the compiled join (0:
+        # the same bits on every edge but the self edges)
+        self.differ = np.zeros(len(self.col_keys) // 2, dtype=np.int64)
+        self.col_index = {ck: j for j, ck in enumerate(self.col_keys)}
         self._grow(edges)
         self._rows(rows)   # (room made for ``rows`` rows, none taken)
 
@@ -252,7 +256,7 @@ class TableJoin:
                 table.width, float(t), e0, f["stamp"], f["weight"], f["vec"].start,
                 self.medium, weights, self.src_cols, self.bit_cols, self.vec,
                 self.lag, self.weight, self.dst, self.col_block, self.bit_block,
-                indptr, self_idx, own, self.every)
+                indptr, self_idx, own, self.every, self.differ)
             if end >= 0 or m is not None:
                 break
             m = self.edges_of(table, rows)   # (beyond the columns: widened, joined again)
@@ -304,6 +308,16 @@ class TableJoin:
         hood.self_idx = self_idx
         hood._memo = [None, None]
         return hood, self._reader(self_idx)
+
+    def _same_column(self, key, other, i: int, cols: dict, self_idx) -> bool:
+        """Whether column ``i`` of ``key`` and of ``other`` are the same bits
+        on every edge but the self edges: as the compiled join told them
+        apart when they are one of its pairs, else compared."""
+        a, b = self.col_index[(key, i)], self.col_index[(other, i)]
+        lo, hi = min(a, b), max(a, b)
+        if self.selfs_done and lo % 2 == 0 and hi == lo + 1:
+            return not self.differ[lo >> 1]
+        return _same_but_self(cols[(key, i)], cols[(other, i)], self_idx)
 
     def _reader(self, self_idx):
         e = self.e
@@ -365,7 +379,7 @@ class TableJoin:
             if key not in keys or other not in keys or shapes.get(key) != shapes.get(other):
                 return False
             wa, wb = keys[key][1], keys[other][1]
-            if wa != wb or not all(_same_but_self(cols[(key, i)], cols[(other, i)], self_idx)
+            if wa != wb or not all(self._same_column(key, other, i, cols, self_idx)
                                    for i in range(wa)):
                 return False
             if every_key[key] and every_key[other]:

@@ -20,7 +20,7 @@ N = 40
 def _receive(table, rng, t, keys, m=300):
     """``m`` random messages at ``t`` with exports ``keys`` (name -> width):
     values with nan and -0.0 among them, about a third invalid ("v" always
-    valid: a key that arrived on every edge)."""
+    valid: a key that arrived on every edge; "w" sent as "v" is)."""
     recv = rng.integers(0, N, m)
     send = rng.integers(0, N, m)
     ok = recv != send
@@ -28,6 +28,9 @@ def _receive(table, rng, t, keys, m=300):
     m = len(recv)
     payload = {}
     for key, w in keys.items():
+        if key == "w":
+            payload[key] = payload["v"]
+            continue
         block = rng.normal(size=(m, w))
         if w:
             block[rng.random((m, w)) < 0.1] = np.nan
@@ -41,15 +44,19 @@ def _batches(rng, dim=2):
     """A table filled in steps (its rows widening, a new
     export widening its records), each step followed by a few batches:
     [(table, [rows of each batch], t)], the table copied at each step. (The
-    loop copies two columns at a time: an odd count of export columns
-    before the new export, an even one after, and ``dim`` 2 or 3.)"""
+    loop copies two columns at a time, and tells each pair apart: an odd
+    count of export columns before the new export, an even one after, and
+    ``dim`` 2 or 3; "v" and "w" a pair alike but at the self edges, "a"
+    and "x" a pair unlike.)"""
     table = NeighbourTable(N, 20, dim, width=3)
     steps = []
-    keys = {"a": 1, "b": 2, "c": 0, "v": 1, "e": 1}
+    keys = {"v": 1, "w": 1, "a": 1, "x": 1, "b": 2, "c": 0, "e": 1}
     for step, t in enumerate((1.0, 2.0, 3.0, 4.0)):
         if step == 2:
             keys["d"] = 7   # a new export: the records widen
         _receive(table, rng, t, keys, m=40 if step == 0 else 150)
+        # (the own slots' records are none of theirs: "w" unlike "v" there)
+        table.record[np.arange(N) * table.width + table.self_pos, table.keys["w"][0]] = 7.0
         batches = [np.sort(rng.choice(N, size, replace=False)) for size in (7, 13, 1)]
         steps.append((table.width, table.record.shape, batches, t, _snapshot(table)))
     return steps
@@ -104,8 +111,9 @@ def _columns(join):
             join.col_block[:, :e], join.bit_block[:, :e], join.indptr[:n + 1],
             join.self_idx[:n], hood.is_self] + ([] if join.medium else [join.own[:n]])
     every = [received.every(key) for key in sorted(join.keys)]
+    same = {(a, b): received.same(a, b) for a in join.keys for b in join.keys}
     return ([np.ascontiguousarray(c).copy() for c in cols]
-            + [sorted(join.cols), sorted(join.bits), every])
+            + [sorted(join.cols), sorted(join.bits), same, every])
 
 
 def _same(a, b):
@@ -142,9 +150,13 @@ def test_python_loop_joins_the_numpy_columns(monkeypatch, medium, dim):
     steps = _batches(np.random.default_rng(4), dim)
     by_loop = _join(steps, True, medium)
     _same(by_loop, _join(steps, False, medium))
-    # (the keys' ANDs both ways: "v" arrived on every edge, the others not)
+    # (the keys' ANDs both ways: "v" arrived on every edge, the others not;
+    # "v" and "w" alike but at the self edges, "a" and "x" not)
     everys = [cols[-1] for cols in by_loop if isinstance(cols, list)]
     assert all(True in e and False in e for e in everys)
+    sames = [cols[-2] for cols in by_loop if isinstance(cols, list)]
+    assert all(same["v", "w"] and same["w", "v"] and not same["a", "x"]
+               and not same["a", "v"] for same in sames)
     _same(_join(steps, "mixed", medium), _join(steps, False, medium))
 
 
