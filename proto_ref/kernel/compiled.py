@@ -387,7 +387,8 @@ def is_pcg64(gen) -> bool:
         words = ctypes.cast(ctypes.cast(g.ctypes.state_address, ctypes.POINTER(ctypes.c_void_p))[0],
                             ctypes.POINTER(ctypes.c_uint64))
         st = g.state["state"]
-        want = [st["state"] & (2**64 - 1), st["state"] >> 64, st["inc"] & (2**64 - 1), st["inc"] >> 64]
+        low = 2**64 - 1
+        want = [st["state"] & low, st["state"] >> 64, st["inc"] & low, st["inc"] >> 64]
         _PCG.append([words[k] for k in range(4)] == want)
     return _PCG[0]
 

@@ -532,7 +532,8 @@ def test_sender_rows_are_the_records(monkeypatch, jit):
     assert len(table._bit_cols) == 2 and got.shape == want.shape
     _same([got], [want])
     assert table.sender_rows(tx, expires, stamp, weight, {}, {}) is None
-    assert table.sender_rows(tx[:0], expires[:0], stamp, weight, blocks, valid).shape == (0, want.shape[1])
+    none = table.sender_rows(tx[:0], expires[:0], stamp, weight, blocks, valid)
+    assert none.shape == (0, want.shape[1])
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
