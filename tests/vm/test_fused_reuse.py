@@ -323,8 +323,8 @@ def test_lent_table_columns_with_absent_neighbours(monkeypatch, backend):
     used = set()
     operands = jit._Lazy.operands
 
-    def spy(self, fields, valids):     # (a region's call, alone or in a group kernel)
-        got = operands(self, fields, valids)
+    def spy(self, fields, valids, m=None):   # (a region's call, alone or in a group kernel)
+        got = operands(self, fields, valids, m)
         used.add(got[0])
         return got
     monkeypatch.setattr(jit._Lazy, "operands", spy)

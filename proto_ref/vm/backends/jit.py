@@ -620,7 +620,8 @@ class _Lazy:
         """The kernel for these operands: per field, its validity passed or
         not (1), and whether it is an nbr read from the board (2, ``_Board``)
         or from a column over the edges (2 | 4, a ``_Board`` without index)."""
-        present, args, ks = self.operands(fields, valids, m if _lean(m, (fields,)) else None)
+        present, args, ks = (self.operands(fields, valids, m) if _lean(m, (fields,))
+                             else self.operands(fields, valids))
         info = m.hood_info
         fn = self.variant(present)
         if not self.two:
@@ -845,7 +846,8 @@ class _LazyGroup:
         presents, args, outs, counts = [], [], [], []
         lean = m if _lean(m, [o[0] for o in operands]) else None
         for lz, (fields, valids, locals_) in zip(self.parts, operands):
-            present, fargs, ks = lz.operands(fields, valids, lean)
+            present, fargs, ks = (lz.operands(fields, valids, lean) if lean is not None
+                                  else lz.operands(fields, valids))
             presents.append(present)
             out = np.empty(n)
             args += fargs + ks + list(locals_) + [out]
