@@ -74,63 +74,98 @@ def fill_py(fire_at, send_at, tick, bits, count):
                 count[a, slot] += 1
 
 
-def next_py(bits, count, base, fire_at, send_at, rows):
-    """``scan_due``'s answer from the calendar: (least execution, least
-    broadcast, how many devices are at each, their ids in ``rows[0]`` and
-    ``rows[1]`` ascending, the least tick of the two (-1: none)), every
-    time due at tick ``base`` or later."""
+def next_py(bits, count, base, fire_at, send_at):
+    """``scan_due``'s least times from the calendar: (least execution, least
+    broadcast, how many devices are at each, the tick of each (-1: none)),
+    every time due at tick ``base`` or later; the devices themselves are
+    read off their slot when asked (``rows_py``)."""
     ring = count.shape[1]
     mask = ring - 1
     f = _INF
     s = _INF
     nf = 0
     ns = 0
-    first = -1
+    kf = -1
+    ks = -1
     for j in range(ring):
         slot = (base + j) & mask
         if count[0, slot]:
-            nf = _rows_of(bits[0, slot], rows[0])
-            f = fire_at[rows[0, 0]]
-            first = base + j
+            nf = count[0, slot]
+            f = fire_at[_first_of(bits[0, slot])]
+            kf = base + j
             break
     for j in range(ring):
         slot = (base + j) & mask
         if count[1, slot]:
-            ns = _rows_of(bits[1, slot], rows[1])
-            s = send_at[rows[1, 0]]
-            if first < 0 or base + j < first:
-                first = base + j
+            ns = count[1, slot]
+            s = send_at[_first_of(bits[1, slot])]
+            ks = base + j
             break
-    return f, s, nf, ns, first
+    return f, s, nf, ns, kf, ks
+
+
+def rows_py(bits, a, slot, out) -> int:
+    """The devices due at ``slot`` of kind ``a`` into ``out``, ascending; how many."""
+    return _rows_of(bits[a, slot], out)
+
+
+def _first_of(words) -> int:
+    """The lowest set bit of ``words`` (some is set)."""
+    for w in range(words.shape[0]):
+        x = words[w]
+        if x:
+            return w * 64 + _low_bit(x)
+    return -1
 
 
 def _rows_of(words, out) -> int:
     """The set bits of ``words`` (bit b of word w: row 64 w + b) into
-    ``out``, ascending; how many. Each word's lowest bit is isolated and
-    its position found by halving (the same operations in Python and
-    compiled)."""
+    ``out``, ascending; how many: each word's lowest set bit, then the
+    next (``_low_bit``)."""
     n = 0
     for w in range(words.shape[0]):
         x = words[w]
         while x:
-            low = x & (~x + _ONE)
-            b = 0
-            if low & np.uint64(0xFFFFFFFF00000000):
-                b += 32
-            if low & np.uint64(0xFFFF0000FFFF0000):
-                b += 16
-            if low & np.uint64(0xFF00FF00FF00FF00):
-                b += 8
-            if low & np.uint64(0xF0F0F0F0F0F0F0F0):
-                b += 4
-            if low & np.uint64(0xCCCCCCCCCCCCCCCC):
-                b += 2
-            if low & np.uint64(0xAAAAAAAAAAAAAAAA):
-                b += 1
-            out[n] = w * 64 + b
+            out[n] = w * 64 + _low_bit(x)
             n += 1
-            x ^= low
+            x &= x - _ONE
     return n
+
+
+def _low_bit(x) -> int:
+    """The position of the lowest set bit of ``x`` (a non-zero uint64): its
+    lowest bit isolated, then found by halving. Compiled, the processor's
+    count of trailing zeros (``compile_loop``)."""
+    low = x & (~x + _ONE)
+    b = 0
+    if low & np.uint64(0xFFFFFFFF00000000):
+        b += 32
+    if low & np.uint64(0xFFFF0000FFFF0000):
+        b += 16
+    if low & np.uint64(0xFF00FF00FF00FF00):
+        b += 8
+    if low & np.uint64(0xF0F0F0F0F0F0F0F0):
+        b += 4
+    if low & np.uint64(0xCCCCCCCCCCCCCCCC):
+        b += 2
+    if low & np.uint64(0xAAAAAAAAAAAAAAAA):
+        b += 1
+    return b
+
+
+def _trailing_zeros():
+    """``_low_bit`` compiled as the processor's instruction (numba's
+    intrinsic), or the halving compiled where this numba has none."""
+    from numba import njit
+
+    try:
+        from numba.cpython.unsafe.numbers import trailing_zeros
+    except ImportError:   # (not in this numba: the halving)
+        return njit(inline="always")(_low_bit)
+
+    def low_bit(x):
+        return trailing_zeros(x)
+    return njit(inline="always")(low_bit)
 
 
 def clear_py(times, rows, tick, base, bits, count, a):
@@ -155,6 +190,16 @@ def clear_py(times, rows, tick, base, bits, count, a):
     return ok
 
 
+def clear_slot_py(times, rows, bits, count, a, slot):
+    """``clear_py`` of every device due at ``slot`` of kind ``a`` at once:
+    ``rows`` are all of them (what ``next_py`` read off it, nothing moved
+    since), so its bits and count are zeroed, not cleared one by one."""
+    for i in range(rows.shape[0]):
+        times[rows[i]] = _INF
+    bits[a, slot, :] = 0
+    count[a, slot] = 0
+
+
 _COMPILED: dict = {}
 
 
@@ -172,14 +217,20 @@ def compile_loop(fn):
 
         inner = _COMPILED.get("_rows_of")
         if inner is None:
-            inner = _COMPILED["_rows_of"] = njit(cache=True, nogil=True)(_rows_of)
+            low = _trailing_zeros()
+            for name, helper in (("_rows_of", _rows_of), ("_first_of", _first_of)):
+                loop = types.FunctionType(helper.__code__,
+                                          dict(helper.__globals__, _low_bit=low), name)
+                _COMPILED[name] = njit(cache=True, nogil=True)(loop)
+            inner = _COMPILED["_rows_of"]
         hints = {}
         for name, write in (("prefetch", False), ("prefetch_write", True)):
             if name not in _COMPILED:
                 plain = getattr(compiled, name)
                 _COMPILED[name] = compiled._prefetcher(write) or njit(inline="always")(plain)
             hints[name] = _COMPILED[name]
-        loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _rows_of=inner, **hints),
+        loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _rows_of=inner,
+                                                    _first_of=_COMPILED["_first_of"], **hints),
                                   fn.__name__, fn.__defaults__, fn.__closure__)
         hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(loop)
     return hit
@@ -200,9 +251,20 @@ def next_due(*args):
     return compile_loop(next_py)(*args)
 
 
+def rows(*args) -> int:
+    """``rows_py``, compiled."""
+    return compile_loop(rows_py)(*args)
+
+
 def clear(*args) -> bool:
     """``clear_py``, compiled."""
     return compile_loop(clear_py)(*args)
 
 
-__all__ = ["span", "span_py", "fill", "fill_py", "next_due", "next_py", "clear", "clear_py"]
+def clear_slot(*args) -> None:
+    """``clear_slot_py``, compiled."""
+    compile_loop(clear_slot_py)(*args)
+
+
+__all__ = ["span", "span_py", "fill", "fill_py", "next_due", "next_py", "clear", "clear_py",
+           "clear_slot", "clear_slot_py", "rows", "rows_py"]

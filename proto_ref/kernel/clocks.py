@@ -220,6 +220,8 @@ class Clocks:
         return np.ceil(np.asarray(t) / tick - 1e-9) * tick
 
     def next_instant(self) -> float:
+        if self._cal is not None and self.compiled:   # (the calendar filled: read off it)
+            return self._calendar_instant()
         if self._fires is not None:
             return min(self._fires.first(self._fire_at), self._sends.first(self._send_at))
         if not self._fire_at.size:
@@ -240,12 +242,11 @@ class Clocks:
         n = self._fire_at.shape[0]
         if self._due_rows is None or self._due_rows.shape[1] != n:
             self._due_rows = np.empty((2, n), dtype=np.int64)
-        got = self._calendar_next() if self.spec.tick > 0 else None
-        if got is not None:
-            f, s, nf, ns = got
-            self._least_seen = (self._fire_moves, self._send_moves, f, s)
-            self._found = (self._fire_moves, self._send_moves, nf, ns)
-            return min(f, s)
+        if self.spec.tick > 0:
+            if self._cal_wait > 0:
+                self._cal_wait -= 1
+            elif self._fill_calendar():
+                return self._calendar_instant()
         f, s, nf, ns, nan = scan_due(self._fire_at, self._send_at, self._due_rows)
         if nan or f == 0.0 or s == 0.0:
             # (NaN: numpy's reduction says which; a zero least: its sign as
@@ -253,11 +254,12 @@ class Clocks:
             self._found = None
             return None
         self._least_seen = (self._fire_moves, self._send_moves, f, s)
-        self._found = (self._fire_moves, self._send_moves, nf, ns)
+        self._found = (self._fire_moves, self._send_moves, nf, ns, None)
         return min(f, s)
 
     # (fire moves, send moves, rows at the least execution, at the least
-    # broadcast) of the last compiled scan (their ids: ``_due_rows``)
+    # broadcast, where they are) of the last compiled scan (their ids:
+    # ``_due_rows``; or the calendar's (bits, execution slot, broadcast slot))
     _found = None
     _due_rows = None
 
@@ -275,24 +277,29 @@ class Clocks:
     CAL_RING_MAX = 64
     CAL_WAIT = 64
 
-    def _calendar_next(self):
-        """(least execution, least broadcast, devices at each) from the
-        calendar, their ids in ``_due_rows`` (what ``scan_due`` answers);
-        the calendar filled first if it is not. None where it cannot be."""
-        if self._cal is None:
-            if self._cal_wait > 0:
-                self._cal_wait -= 1
-                return None
-            if not self._fill_calendar():
-                self._cal_wait = self.CAL_WAIT
-                return None
+    def _calendar_instant(self) -> float:
+        """``next_instant`` read off the calendar: the least execution and
+        broadcast, and how many devices are at each (what ``scan_due``
+        answers; their ids read off their slots by ``due_fire`` and
+        ``due_send``)."""
         bits, count = self._cal
-        f, s, nf, ns, first = calendar.next_due(bits, count, self._cal_base, self._fire_at,
-                                                self._send_at, self._due_rows)
-        if first >= 0:
-            self._cal_base = first   # (nothing is due before the least tick)
+        f, s, nf, ns, kf, ks = calendar.next_due(bits, count, self._cal_base, self._fire_at,
+                                                 self._send_at)
+        if kf >= 0 or ks >= 0:   # (nothing is due before the least tick)
+            self._cal_base = min(kf, ks) if kf >= 0 and ks >= 0 else max(kf, ks)
         self._cal_used += 1
-        return f, s, nf, ns
+        moves = (self._fire_moves, self._send_moves)
+        self._least_seen = moves + (f, s)
+        mask = count.shape[1] - 1
+        self._cal_send = ks & mask if ks >= 0 else -1
+        # (the rows are read off their slots when asked: due_fire, due_send)
+        self._found = moves + (nf, ns, (bits, kf & mask, self._cal_send))
+        return min(f, s)
+
+    # the calendar's slot of the broadcasts ``_found`` holds (-1: none), and
+    # (the array ``due_send`` handed out of it, send moves then)
+    _cal_send = -1
+    _handed = None
 
     def _fill_calendar(self) -> bool:
         """The calendar filled from the times as they are; False where they
@@ -300,6 +307,7 @@ class Clocks:
         tick = float(self.spec.tick)
         lo, hi, ok = calendar.span(self._fire_at, self._send_at, tick)
         if not ok:
+            self._cal_wait = self.CAL_WAIT
             return False
         if lo > hi:
             lo = hi = 1   # (nothing due: an empty ring)
@@ -308,6 +316,7 @@ class Clocks:
         need = max(hi - lo + 1, 2 * math.ceil(longest / tick) + 4)
         ring = 1 << (need - 1).bit_length()
         if ring > self.CAL_RING_MAX:
+            self._cal_wait = self.CAL_WAIT
             return False
         words = (self._fire_at.shape[0] + 63) >> 6
         bits = np.empty((2, ring, words), dtype=np.uint64)
@@ -323,6 +332,17 @@ class Clocks:
             self._cal_wait = self.CAL_WAIT   # (dropped as soon as filled: the next would be too)
         self._cal = None
 
+    def _found_rows(self, found, a: int) -> np.ndarray:
+        """The rows the last compiled scan found at the least execution (``a``
+        0) or broadcast (1): copied from the scan's, or read off the
+        calendar's slot."""
+        at = found[4]
+        if at is None:
+            return self._due_rows[a, :found[2 + a]].copy()   # (the scan's rows at the least)
+        rows = np.empty(found[2 + a], dtype=np.int64)
+        calendar.rows(at[0], a, at[1 + a], rows)
+        return rows
+
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
         if self._fires is not None:
@@ -333,7 +353,7 @@ class Clocks:
                 return _NONE   # (none is due before the least, unmoved since)
             found = self._found
             if found is not None and found[0] == self._fire_moves and seen[2] == t:
-                return self._due_rows[0, :found[2]].copy()   # (the scan's rows at the least)
+                return self._found_rows(found, 0)
         return (self._fire_at <= t).nonzero()[0]   # (flatnonzero's answer, one call)
 
     def due_send(self, t: float) -> np.ndarray:
@@ -346,7 +366,9 @@ class Clocks:
                 return _NONE
             found = self._found
             if found is not None and found[1] == self._send_moves and seen[3] == t:
-                return self._due_rows[1, :found[3]].copy()
+                rows = self._found_rows(found, 1)
+                self._handed = (rows, self._send_moves)
+                return rows
         return (self._send_at <= t).nonzero()[0]
 
     def fire(self, idx: np.ndarray, t: float):
@@ -518,14 +540,23 @@ class Clocks:
     def sent(self, idx: np.ndarray) -> None:
         """Devices ``idx`` broadcast: none pending (``send_at`` is left as it
         is, ``_pending_send``)."""
+        cal, handed = self._cal, self._handed
+        self._handed = None
+        if cal is not None and self.compiled:
+            if (handed is not None and handed[0] is idx and handed[1] == self._send_moves
+                    and self._cal_send >= 0):
+                # (every device the calendar had at that instant: its slot emptied)
+                calendar.clear_slot(self._send_at, idx, cal[0], cal[1], 1, self._cal_send)
+                self._send_moves += 1
+                return
+            if isinstance(idx, np.ndarray) and idx.dtype == np.int64:
+                # (the calendar's bits cleared by the loop that writes the times)
+                if not calendar.clear(self._send_at, idx, float(self.spec.tick),
+                                      self._cal_base, cal[0], cal[1], 1):
+                    self._drop_calendar()
+                self._send_moves += 1
+                return
         self._send_moves += 1
-        cal = self._cal
-        if cal is not None and self.compiled and isinstance(idx, np.ndarray) and idx.dtype == np.int64:
-            # (the calendar's bits cleared by the loop that writes the times)
-            if not calendar.clear(self._send_at, idx, float(self.spec.tick), self._cal_base,
-                                  cal[0], cal[1], 1):
-                self._drop_calendar()
-            return
         rows, idx = idx, _index(idx)
         if cal is not None:
             self._drop_calendar()

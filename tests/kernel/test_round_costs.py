@@ -59,7 +59,8 @@ def _python_twins(m):
     m.setattr(C, "fire_rows", C.fire_rows_py)
     m.setattr(C, "scan_due", C.scan_due_py)
     for name, twin in (("span", "span_py"), ("fill", "fill_py"), ("next_due", "next_py"),
-                       ("clear", "clear_py")):
+                       ("clear", "clear_py"), ("clear_slot", "clear_slot_py"),
+                       ("rows", "rows_py")):
         m.setattr(calendar, name, getattr(calendar, twin))
 
     def no_numba(fn):
@@ -400,7 +401,8 @@ def test_the_calendar_answers_the_scan(monkeypatch, loop, platform):
     tick, kept by the fire loop and ``sent``) answers, instant by instant,
     what the numpy scan does, with clocks stopped, started (it is dropped
     and filled again), limited and fired in parts; it answered most
-    instants. As Python, or by numba."""
+    instants, and emptied a whole slot at most broadcasts. As Python, or
+    by numba."""
     from proto_ref.kernel import calendar, compiled
 
     if loop == "numba" and not compiled.HAVE_NUMBA:
@@ -415,12 +417,17 @@ def test_the_calendar_answers_the_scan(monkeypatch, loop, platform):
             m.setattr(C.Clocks, "CAL_WAIT", 0)   # (filled again at once after a drop)
             if loop == "python":
                 _python_twins(m)
-            inner = calendar.next_due
+            inner, whole = calendar.next_due, calendar.clear_slot
 
             def counted(*args):
                 answered.append(1)
                 return inner(*args)
+
+            def emptied(*args):
+                answered.append(0)
+                return whole(*args)
             m.setattr(calendar, "next_due", counted)
+            m.setattr(calendar, "clear_slot", emptied)
             clocks = C.Clocks(n, spec, np.random.default_rng(9))
             clocks.compiled = comp
             clocks.start(np.arange(n - 10), 0.0)
@@ -430,7 +437,7 @@ def test_the_calendar_answers_the_scan(monkeypatch, loop, platform):
     plain = run(False)
     assert not answered
     _same(run(True), plain)
-    assert len(answered) > 200
+    assert sum(answered) > 200 and answered.count(0) > 100
 
 
 def test_the_calendar_loops_answer_numpy():
@@ -459,18 +466,26 @@ def test_the_calendar_loops_answer_numpy():
         K.fill_py(f, s, tick, bits, count)
         rows = np.empty((2, n), dtype=np.int64)
         for step in range(3):
-            fm, sm, nf, ns, first = K.next_py(bits, count, lo, f, s, rows)
+            fm, sm, nf, ns, kf, ks = K.next_py(bits, count, lo, f, s)
+            for a, k in ((0, kf), (1, ks)):
+                assert K.rows_py(bits, a, k & 31, rows[a]) == (nf, ns)[a] if k >= 0 else True
             want = C.scan_due_py(f, s, np.empty((2, n), dtype=np.int64))
             assert (fm, sm, nf, ns) == want[:4]
-            for a, least, k in ((f, fm, nf), (s, sm, ns)):
+            for a, least, k, tk in ((f, fm, nf, kf), (s, sm, ns, ks)):
                 np.testing.assert_array_equal(rows[int(a is s), :k],
                                               (a == least).nonzero()[0] if k else [])
-            if first >= 0:
-                assert first == round(min(fm, sm) / tick)
-                lo = first
-            # the least broadcasts go out, half the least executions stop
-            assert K.clear_py(s, rows[1, :ns].copy(), tick, lo, bits, count, 1)
+                assert tk == (round(least / tick) if k else -1)
+            if kf >= 0 or ks >= 0:
+                lo = min(k for k in (kf, ks) if k >= 0)
+            # the least broadcasts go out (their slot at once, or one by one),
+            # half the least executions stop
+            if step % 2 and ns:
+                K.clear_slot_py(s, rows[1, :ns].copy(), bits, count, 1, ks & 31)
+            else:
+                assert K.clear_py(s, rows[1, :ns].copy(), tick, lo, bits, count, 1)
             assert K.clear_py(f, rows[0, :nf:2].copy(), tick, lo, bits, count, 0)
+            ticks = np.round(s[np.isfinite(s)] / tick).astype(np.int64) % 32
+            assert (count[1] == np.bincount(ticks, minlength=32)).all()
     for bad in (np.nan, 0.0, -0.3, 0.15):
         assert not K.span_py(np.array([0.3, bad]), np.array([np.inf, 0.5]), tick)[2]
     assert not K.clear_py(np.array([9.0]), np.array([0]), tick, 1, bits, count, 0)
@@ -561,3 +576,17 @@ def test_the_slowest_count_in_one_pass_is_numpys():
         assert m == c.shape[0]
         if m:
             assert (least, at) == (c.min(), np.count_nonzero(c == c.min()))
+
+
+def test_the_lowest_bit_compiled_is_the_halving():
+    """The compiled ``_low_bit`` (the processor's count of trailing zeros)
+    answers the plain halving at every bit, alone and with higher bits."""
+    from proto_ref.kernel import calendar as K, compiled
+
+    if not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    low = K._trailing_zeros()
+    for b in range(64):
+        for above in (0, (1 << 63) if b < 63 else 0, 0x5555555555555555 << b & (2**64 - 1)):
+            x = np.uint64((1 << b) | above)
+            assert low(x) == K._low_bit(x) == b
