@@ -85,12 +85,11 @@ class Clocks:
             (clock.tick > 0 and n >= least)
         # the snapped next execution and broadcast of every device, kept up to
         # date row by row (every instant asks for them; only the rows that
-        # fired, sent, started or stopped change). Without an agenda, where
-        # the compiled clocks keep a calendar (a tick) and scan no array,
-        # the execution's is in the state line too (fire writes it with the
-        # rest; the broadcast's is read alone, by ``sent``)
-        packed = not kept and clock.tick > 0
-        self._fire_at = state[:, 6] if packed else np.empty(n)
+        # fired, sent, started or stopped change). Where the compiled clocks
+        # keep a calendar (no agenda, a tick) and scan no array, the
+        # execution's is moved into the state line (``compiled``: fire
+        # writes it with the rest; numpy's scans read it contiguous)
+        self._fire_at = np.empty(n)
         self._send_at = np.empty(n)
         self._fire_at[:] = np.inf
         self._send_at[:] = np.inf
@@ -479,7 +478,21 @@ class Clocks:
 
     # whether ``fire`` may use the compiled loop (the kernel sets it: under
     # numba's backend, ``compiled.use_compiled``)
-    compiled = False
+    _compiled = False
+
+    @property
+    def compiled(self) -> bool:
+        return self._compiled
+
+    @compiled.setter
+    def compiled(self, on) -> None:
+        self._compiled = on = bool(on)
+        packed = on and self._fires is None and self.spec.tick > 0
+        column = self._state[:, 6]
+        if packed != (self._fire_at.base is not None and np.shares_memory(self._fire_at, column)):
+            moved = column if packed else np.empty(len(column))
+            moved[:] = self._fire_at   # (the same times, in the state line or apart)
+            self._fire_at = moved
 
     # What is known of a recurring batch (synchronous clocks: the whole swarm
     # fires as one array every round) while no clock changed since it fired:
