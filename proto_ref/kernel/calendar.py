@@ -79,29 +79,21 @@ def next_py(bits, count, base, fire_at, send_at):
     broadcast, how many devices are at each, the tick of each (-1: none)),
     every time due at tick ``base`` or later; the devices themselves are
     read off their slot when asked (``rows_py``)."""
+    f, nf, kf = _earliest(bits, count, 0, base, fire_at)
+    s, ns, ks = _earliest(bits, count, 1, base, send_at)
+    return f, s, nf, ns, kf, ks
+
+
+def _earliest(bits, count, a, base, times):
+    """(time, devices, tick) of kind ``a``'s first slot with a device due, at
+    tick ``base`` or later (+inf, 0, -1: none)."""
     ring = count.shape[1]
     mask = ring - 1
-    f = _INF
-    s = _INF
-    nf = 0
-    ns = 0
-    kf = -1
-    ks = -1
     for j in range(ring):
         slot = (base + j) & mask
-        if count[0, slot]:
-            nf = count[0, slot]
-            f = fire_at[_first_of(bits[0, slot])]
-            kf = base + j
-            break
-    for j in range(ring):
-        slot = (base + j) & mask
-        if count[1, slot]:
-            ns = count[1, slot]
-            s = send_at[_first_of(bits[1, slot])]
-            ks = base + j
-            break
-    return f, s, nf, ns, kf, ks
+        if count[a, slot]:
+            return times[_first_of(bits[a, slot])], count[a, slot], base + j
+    return _INF, 0, -1
 
 
 def rows_py(bits, a, slot, out) -> int:
@@ -218,9 +210,12 @@ def compile_loop(fn):
         inner = _COMPILED.get("_rows_of")
         if inner is None:
             low = _trailing_zeros()
-            for name, helper in (("_rows_of", _rows_of), ("_first_of", _first_of)):
+            for name, helper in (("_rows_of", _rows_of), ("_first_of", _first_of),
+                                 ("_earliest", _earliest)):
+                # (each helper sees the compiled ones before it: numba calls no plain function)
                 loop = types.FunctionType(helper.__code__,
-                                          dict(helper.__globals__, _low_bit=low), name)
+                                          dict(helper.__globals__, _low_bit=low,
+                                               _first_of=_COMPILED.get("_first_of")), name)
                 _COMPILED[name] = njit(cache=True, nogil=True)(loop)
             inner = _COMPILED["_rows_of"]
         hints = {}
@@ -230,7 +225,8 @@ def compile_loop(fn):
                 _COMPILED[name] = compiled._prefetcher(write) or njit(inline="always")(plain)
             hints[name] = _COMPILED[name]
         loop = types.FunctionType(fn.__code__, dict(fn.__globals__, _rows_of=inner,
-                                                    _first_of=_COMPILED["_first_of"], **hints),
+                                                    _first_of=_COMPILED["_first_of"],
+                                                    _earliest=_COMPILED["_earliest"], **hints),
                                   fn.__name__, fn.__defaults__, fn.__closure__)
         hit = _COMPILED[fn.__name__] = njit(cache=True, nogil=True)(loop)
     return hit
