@@ -376,12 +376,13 @@ def is_pcg64(gen) -> bool:
     """Whether ``gen`` draws from numpy's PCG64 laid out as this module's
     inlined step reads it (its state and increment as native 128-bit
     integers, low word first: checked once against a generator's state)."""
-    if type(getattr(gen, "bit_generator", None)) is not _np().random.PCG64:
+    import numpy as np
+
+    if type(getattr(gen, "bit_generator", None)) is not np.random.PCG64:
         return False
     if not _PCG:
         import ctypes
 
-        np = _np()
         g = np.random.PCG64(12345)
         g.random_raw(3)
         words = ctypes.cast(ctypes.cast(g.ctypes.state_address, ctypes.POINTER(ctypes.c_void_p))[0],
@@ -391,12 +392,6 @@ def is_pcg64(gen) -> bool:
         want = [st["state"] & low, st["state"] >> 64, st["inc"] & low, st["inc"] >> 64]
         _PCG.append([words[k] for k in range(4)] == want)
     return _PCG[0]
-
-
-def _np():
-    import numpy
-
-    return numpy
 
 
 def _pcg64_draws():
