@@ -418,12 +418,18 @@ def _pcg64_draws():
     u64 = types.uint64
 
     def words(context, builder, gentype, gen):
-        """The generator's PCG64 state words (state low, high, increment low, high)."""
-        g = cgutils.create_struct_proxy(gentype)(context, builder, value=gen)
-        bg = cgutils.create_struct_proxy(types.NumPyRandomBitGeneratorType("bit_generator"))(
-            context, builder, value=g.bit_generator)
+        """The generator's PCG64 state words (state low, high, increment low,
+        high); ``gen`` a Generator, or the address of its bit generator's
+        state as an integer (``_draws_of``)."""
+        if isinstance(gentype, types.Integer):
+            state = gen
+        else:
+            g = cgutils.create_struct_proxy(gentype)(context, builder, value=gen)
+            state = cgutils.create_struct_proxy(
+                types.NumPyRandomBitGeneratorType("bit_generator"))(
+                context, builder, value=g.bit_generator).state
         # (the bit generator's state begins with a pointer to the 128-bit words)
-        return builder.load(builder.inttoptr(bg.state, i64.as_pointer().as_pointer()))
+        return builder.load(builder.inttoptr(state, i64.as_pointer().as_pointer()))
 
     @intrinsic
     def pcg_load(typingctx, gen):
@@ -621,14 +627,38 @@ def _inline_draws(gen) -> bool:
     return _COMPILED["pcg64_draws"] is not None
 
 
+# generator -> (generator, its PCG64 state's address): held, so the address
+# stays its (a few kernels' generators; emptied when full)
+_STATES: dict = {}
+
+
+def _draws_of(gen) -> tuple:
+    """(what a loop drawing from ``gen`` is given for it, whether PCG64's
+    draws are inlined): for an inlined PCG64, the address of its state as
+    an integer, not the Generator, whose unboxing on every call (its ctypes
+    interface read, three function pointers cast) costs a call ~7 us, of
+    the loop's ~60-100 us at 10^4 devices; the same draws either way."""
+    hit = _STATES.get(id(gen))
+    if hit is not None and hit[0] is gen:
+        return hit[1], True
+    if not _inline_draws(gen):
+        return gen, False
+    if len(_STATES) >= 16:
+        _STATES.clear()
+    addr = int(gen.bit_generator.ctypes.state.value)
+    _STATES[id(gen)] = (gen, addr)
+    return addr, True
+
+
 def store_measured(*args) -> None:
     """``store_measured_py``, compiled."""
     _compiled(store_measured_py)(*args)
 
 
-def store_links(*args) -> int:
+def store_links(gen, *args) -> int:
     """``store_links_py``, compiled."""
-    return _compiled(store_links_py, _inline_draws(args[0]))(*args)
+    g, pcg = _draws_of(gen)
+    return _compiled(store_links_py, pcg)(g, *args)
 
 
 def sender_rows(*args) -> None:
@@ -636,9 +666,10 @@ def sender_rows(*args) -> None:
     _compiled(sender_rows_py)(*args)
 
 
-def arrivals(*args) -> int:
+def arrivals(gen, *args) -> int:
     """``arrivals_py``, compiled."""
-    return _compiled(arrivals_py, _inline_draws(args[0]))(*args)
+    g, pcg = _draws_of(gen)
+    return _compiled(arrivals_py, pcg)(g, *args)
 
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",

@@ -563,6 +563,19 @@ def test_inlined_pcg64_draws_are_numpys():
     want_b = np.concatenate([ref.random(7), ref.random(5)[:0], ref.random(13)])
     _same([a, b], [want_a, want_b])
     assert gen.bit_generator.state == ref.bit_generator.state
+    # the same draws given the generator's state by its address (how the
+    # kernel's loops are handed it: ``_draws_of``), the stream left as numpy's
+    arg, inlined = compiled._draws_of(gen)
+    assert inlined and arg == gen.bit_generator.ctypes.state.value
+    assert compiled._draws_of(gen) == (arg, True)
+    a2, b2 = np.empty(len(a)), np.empty(len(b))
+    draws(arg, a2, b2)
+    _same([a2, b2], [ref.standard_normal(len(a)),
+                     np.concatenate([ref.random(7), ref.random(5)[:0], ref.random(13)])])
+    assert gen.bit_generator.state == ref.bit_generator.state
+    other = np.random.Generator(np.random.Philox(0))
+    got, inlined = compiled._draws_of(other)
+    assert got is other and not inlined
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")
