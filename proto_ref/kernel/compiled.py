@@ -284,6 +284,31 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
     return n_miss
 
 
+def links_of_py(tx, indptr, packets, out) -> None:
+    """``out``: the links of senders ``tx`` (``indptr[d]`` to ``indptr[d +
+    1]``), the most and the fewest of their ``packets`` (1 where there are
+    no senders, as numpy's ``max``/``min`` with ``initial=1`` of none).
+    One pass, not five numpy calls and two temporaries an instant. Plain
+    Python, compiled by ``links_of``."""
+    e = 0
+    most = 1
+    fewest = 1
+    if tx.shape[0]:
+        most = packets[0]
+        fewest = packets[0]
+    for q in range(tx.shape[0]):
+        d = tx[q]
+        e += indptr[d + 1] - indptr[d]
+        k = packets[q]
+        if k > most:
+            most = k
+        if k < fewest:
+            fewest = k
+    out[0] = e
+    out[1] = most if most > 1 else 1
+    out[2] = fewest if fewest < 1 else 1
+
+
 def sender_rows_py(tx, expires, stamp, weight, blocks, valids, keys, out) -> None:
     """``NeighbourTable._records`` of senders ``tx`` read from the outbox:
     row ``q`` of ``out`` (zeroed first: spare columns stay zero) is sender
@@ -666,6 +691,11 @@ def sender_rows(*args) -> None:
     _compiled(sender_rows_py)(*args)
 
 
+def links_of(*args) -> None:
+    """``links_of_py``, compiled."""
+    _compiled(links_of_py)(*args)
+
+
 def arrivals(gen, *args) -> int:
     """``arrivals_py``, compiled."""
     g, pcg = _draws_of(gen)
@@ -674,4 +704,5 @@ def arrivals(gen, *args) -> int:
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
            "store_measured_py", "store_links", "store_links_py", "sender_rows", "sender_rows_py",
+           "links_of", "links_of_py",
            "arrivals", "arrivals_py"]

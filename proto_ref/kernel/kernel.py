@@ -46,7 +46,6 @@ from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
 from .radio import Backoff, CommGraph, airtime, can_skip, deliver, layout, packets_for
-from .radio import skip as skip_draws
 from .store import SlotStore, spans, width
 from .topology import BLOCK_EDGES, LazyVectors, Topology, TopologyCache, _build
 from .timing import RoundTiming
@@ -1073,7 +1072,14 @@ class Kernel:
             return False
         token, indptr, j_all = static
         comm, loc = self.platform.comm, self.localiser
-        n_links = int(np.take(indptr, tx + 1).sum() - np.take(indptr, tx).sum())
+        if tx.dtype == np.int64 and packets.dtype == np.int64:
+            # the senders' links and the most and fewest packets, by one loop
+            counts = np.empty(3, dtype=np.int64)
+            compiled.links_of(tx, indptr, packets, counts)
+            n_links, kmax, fewest = (int(x) for x in counts)
+        else:
+            n_links = int(np.take(indptr, tx + 1).sum() - np.take(indptr, tx).sum())
+            kmax, fewest = int(packets.max(initial=1)), int(packets.min(initial=1))
         if not use_compiled(backend, n_links):
             return False
         buf = self._delivery_buffers(len(tx), n_links)
@@ -1081,16 +1087,15 @@ class Kernel:
         if n_links == 0:
             return True
         if comm.tx_loss > 0 or comm.rx_loss > 0:   # (else every message arrives, nothing drawn)
-            kmax = int(packets.max(initial=1))
-            single = int(packets.min(initial=1)) >= kmax
+            single = fewest >= kmax
             # (the last reach draws, read by no compiled model, jumped over
             # where the generator can jump: the same stream, ~2 % of a run)
             skip = can_skip(self.rng)
             m = compiled.arrivals(self.rng, tx, indptr, packets, kmax, single,
                                   float(comm.tx_loss), float(comm.rx_loss), ok, buf["txd"],
                                   buf["u"], not skip)
-            if skip:
-                skip_draws(self.rng, n_links)
+            if skip:   # (``radio.skip``, whose question is answered)
+                self.rng.bit_generator.advance(n_links)
         else:
             ok[:n_links] = True
             m = n_links

@@ -23,6 +23,7 @@ one per unchanged send up to ``backoff_cap`` and reset to 0 by a change.
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -267,17 +268,38 @@ def airtime(packets: int, comm) -> float:
 class Backoff:
     """Exponential backoff of transmission while exports do not change."""
 
+    # the widest range of exponents given a table of their intervals
+    TABLE = 64
+
     def __init__(self, n: int, cap: int, enabled: bool):
         self.enabled = enabled
         self.cap = int(cap)
         self.b = np.zeros(n, dtype=np.int64)
         self.wait = np.zeros(n, dtype=np.int64)   # rounds still to skip
+        # R = ceil(1.6^b) of every exponent ``decide`` can leave (0 to the
+        # cap, either way), computed as ``rounds`` computes it: looked up
+        # by the exponent, not a power taken per device and instant
+        lo, hi = min(0, self.cap), max(0, self.cap)
+        self._lo = lo
+        self._table = (self.rounds(np.arange(lo, hi + 1, dtype=np.int64))
+                       if hi - lo <= self.TABLE else None)
+
+    @staticmethod
+    def rounds(b: np.ndarray) -> np.ndarray:
+        """R = ceil(1.6^b) of exponents ``b``."""
+        return np.ceil(1.6 ** b).astype(np.int64)
+
+    def _rounds_of(self, b: np.ndarray) -> np.ndarray:
+        """``rounds(b)`` of exponents ``b`` (in ``decide``'s range), by the table."""
+        if self._table is None:
+            return self.rounds(b)
+        return np.take(self._table, b - self._lo)
 
     def interval(self, idx) -> np.ndarray:
         """R = ceil(1.6^b): rounds between sends of each device."""
         if not self.enabled:   # b stays 0 (only ``decide`` raises it): R = 1
             return np.ones(len(idx), dtype=np.int64)
-        return np.ceil(1.6 ** self.b[idx]).astype(np.int64)
+        return self._rounds_of(self.b[idx])
 
     def decide(self, idx: np.ndarray, changed: np.ndarray) -> np.ndarray:
         """Which of ``idx`` transmit at this send opportunity."""
@@ -291,7 +313,7 @@ class Backoff:
         grow = send & ~changed
         b = np.where(grow, np.minimum(b + 1, self.cap), b)
         self.b[idx] = b
-        nxt = np.ceil(1.6 ** b).astype(np.int64) - 1
+        nxt = self._rounds_of(b) - 1
         self.wait[idx] = np.where(send, nxt, wait - 1)
         return send
 
@@ -367,5 +389,35 @@ def can_skip(rng) -> bool:
     """Whether ``skip`` jumps ``rng`` rather than drawing: a PCG64 bit
     generator holding no buffered 32-bit half (which ``advance`` would drop)."""
     bg = getattr(rng, "bit_generator", None)
-    return type(bg) in _ADVANCING and not bg.state["has_uint32"]
+    if type(bg) not in _ADVANCING:
+        return False
+    flag = _half_flag(bg)
+    return not (bg.state["has_uint32"] if flag is None else flag.value)
+
+
+# bit generator class -> whether its state's buffered-half flag is read in
+# place (``_half_flag``)
+_FLAG_READ: dict = {}
+
+
+def _half_flag(bg):
+    """The bit generator's "has a buffered 32-bit half" flag as a C int in
+    its state (after the pointer to the 128-bit words), read in place: its
+    ``state`` dictionary, built with the words as Python integers, costs a
+    call ~2 us, twice an instant. None where that layout is not found
+    (checked once per class against ``state``: then asked there)."""
+    kind = type(bg)
+    ok = _FLAG_READ.get(kind)
+    if ok is None:
+        g = kind(7)
+        flags = []
+        for _ in range(3):   # (a 32-bit draw leaves a half, the next one takes it)
+            flags.append((ctypes.c_int.from_address(g.ctypes.state_address + ctypes.sizeof(
+                ctypes.c_void_p)).value, int(g.state["has_uint32"])))
+            np.random.Generator(g).integers(0, 2, dtype=np.int32)
+        ok = _FLAG_READ[kind] = (all(a == b for a, b in flags)
+                                 and [b for _a, b in flags] == [0, 1, 0])
+    if not ok:
+        return None
+    return ctypes.c_int.from_address(bg.ctypes.state_address + ctypes.sizeof(ctypes.c_void_p))
 

@@ -290,6 +290,30 @@ def test_only_a_pcg64_without_a_buffered_half_is_skipped():
     assert not radio.can_skip(gen)
     assert not radio.can_skip(np.random.Generator(np.random.Philox(0)))
     assert not radio.can_skip(np.random.RandomState(0))
+    # (the flag read in place, as the state dictionary has it)
+    for bits in (np.random.PCG64, np.random.PCG64DXSM):
+        gen = np.random.Generator(bits(2))
+        for _ in range(5):
+            assert radio.can_skip(gen) == (not gen.bit_generator.state["has_uint32"])
+            gen.integers(0, 10, dtype=np.int32)
+        assert radio._half_flag(gen.bit_generator) is not None
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_links_of_is_numpys_count(jit):
+    """The senders' links and their packets' most and fewest (at least and
+    at most one, as numpy's ``initial=1``), compiled and as Python."""
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    run = compiled.links_of if jit else compiled.links_of_py
+    tx, indptr, packets, _comm = _arrivals_case(9, 0.2, 0.3, True)
+    for sel, pk in ((tx, packets), (tx[:0], packets[:0]), (tx[:3], np.zeros(3, np.int64)),
+                    (tx, np.full(len(tx), 2))):
+        out = np.empty(3, dtype=np.int64)
+        run(sel, indptr, pk, out)
+        want = (int(indptr[sel + 1].sum() - indptr[sel].sum()), int(pk.max(initial=1)),
+                int(pk.min(initial=1)))
+        assert tuple(int(x) for x in out) == want
 
 
 @pytest.mark.skipif(not compiled.HAVE_NUMBA, reason="numba not installed")

@@ -139,6 +139,27 @@ def test_backoff_intervals():
     assert b.b[0] == 11 and b.interval(np.array([0]))[0] == math.ceil(1.6 ** 11)
 
 
+@pytest.mark.parametrize("cap", [0, 3, 11, -2, 70])
+def test_backoff_intervals_by_table_are_the_powers(cap):
+    """The intervals looked up by exponent (``Backoff._table``; none for a
+    cap too wide) are ``ceil(1.6^b)`` as numpy computes them per device,
+    in ``interval`` and in ``decide``'s waits (a reference decide in step)."""
+    b = Backoff(4, cap=cap, enabled=True)
+    assert (b._table is None) == (abs(cap) > Backoff.TABLE)
+    ref_b, ref_wait = np.zeros(4, dtype=np.int64), np.zeros(4, dtype=np.int64)
+    idx = np.arange(4)
+    for step in range(60):
+        changed = np.array([step % 7 == 0, False, step % 13 == 5, step % 3 == 0])
+        send = b.decide(idx, changed)
+        rb, rw = np.where(changed, 0, ref_b), np.where(changed, 0, ref_wait)
+        go = rw <= 0
+        rb = np.where(go & ~changed, np.minimum(rb + 1, cap), rb)
+        ref_b, ref_wait = rb, np.where(go, np.ceil(1.6 ** rb).astype(np.int64) - 1, rw - 1)
+        assert np.array_equal(send, go)
+        assert np.array_equal(b.b, ref_b) and np.array_equal(b.wait, ref_wait)
+        assert np.array_equal(b.interval(idx), np.ceil(1.6 ** ref_b).astype(np.int64))
+
+
 def test_backoff_cuts_messages_on_converged_distance():
     pos = np.random.default_rng(0).uniform(0, 4, (80, 2))
     runs = {}
