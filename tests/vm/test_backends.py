@@ -110,10 +110,14 @@ def _kernel_patterns(machine) -> list:
 
     out = []
     for o in machine._fn.__globals__.values():
+        # (a kernel's key: its patterns and whether it takes the self edges by
+        # row, as every kernel hood's are, jit._selfs)
         if isinstance(o, _Lazy):
-            out.append(sorted(o.kernels))
+            assert all(by_row for _p, by_row in o.kernels)
+            out.append(sorted({p for p, _by_row in o.kernels}))
         elif isinstance(o, _LazyGroup):
-            out += [sorted({key[r] for key in o.kernels}) for r in range(len(o.regions))]
+            assert all(by_row for _p, by_row in o.kernels)
+            out += [sorted({p[r] for p, _by_row in o.kernels}) for r in range(len(o.regions))]
     return out
 
 

@@ -98,6 +98,28 @@ def test_a_group_kernel_is_the_interpreter(monkeypatch, platform, text):
     assert calls and max(calls) > 7        # (group kernels ran, over several chunks)
 
 
+@needs_numba
+def test_kernels_taking_the_self_edges_by_edge_are_the_interpreter(monkeypatch):
+    """A hood whose self edges are not one per row in row order passes the
+    edges' mask (``jit._selfs``): those kernels' results, on every kind of
+    region (the ``_fold_two`` refolds included), are the interpreter's too."""
+    monkeypatch.setattr(jit, "GROUP_ROWS", 7)
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    seen = []
+
+    def by_edge(info):
+        seen.append(info.self_in_order)
+        return False, info.is_self_b
+    monkeypatch.setattr(jit, "_selfs", by_edge)
+    medium = make_medium(50, 4)
+
+    def run(b):
+        return engine.run(parse(NANS), medium, rounds=3, platform="ideal",
+                          rng=np.random.default_rng(2), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    assert seen and all(seen)     # (every kernel hood's would be taken by row)
+
+
 LAGGED = X + "(tup (min-hood (+ (nbr x) (nbr-lag))) (max-hood+ (* (nbr-lag) (nbr x)))))"
 LAG_ALONE = X + "(min-hood (- (nbr x) (nbr-lag))))"
 

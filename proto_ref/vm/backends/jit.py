@@ -81,6 +81,18 @@ _SUMMARIES = {"min-hood": ("min", False), "min-hood+": ("min", True),
               "any-hood": ("any", False), "any-hood+": ("any", True),
               "all-hood": ("all", False), "all-hood+": ("all", True)}
 _IDENT = {"min": "np.inf", "max": "-np.inf"}
+# A kernel's self edges: a mask over the edges (``is_self[e]``), or where every
+# row holds one self edge in row order (``HoodInfo.self_in_order``: every
+# kernel hood) each row's (``sidx[i]``, compared with the edge: no edge-sized
+# array read, no load in a summary's dependency chain; 16 % of distance-to's
+# group kernel at 10^6 devices)
+_SELFS = {False: "is_self", True: "sidx"}
+_SELF_TYPES = {False: "_B", True: "_I"}
+
+
+def _row_head(by_row: bool) -> list:
+    """The first statements of row ``i``'s loop body: its edges (and self edge)."""
+    return ["        a, b = indptr[i], indptr[i + 1]"] + (["        si = sidx[i]"] if by_row else [])
 
 
 def _expr(name: str, a: list) -> str:
@@ -144,12 +156,13 @@ class _Region:
         self.fields: list = []        # field leaves (values over edges)
         self.locals: list = []        # local leaves (read at the device's row)
 
-    def kernel_source(self, present) -> str:
+    def kernel_source(self, present, by_row: bool = False) -> str:
         """The numba source of the region's kernel (``_kernel``) for fields whose
         validity arrays are ``present`` (a tuple of bools: a field whose every
-        neighbour is present passes none, and its test is not compiled in)."""
+        neighbour is present passes none, and its test is not compiled in);
+        ``by_row``: the self edges given by row (``_selfs``), not by edge."""
         params, types_ = self.params(present)
-        params, types_ = ["indptr", "is_self"] + params, ["_I", "_B"] + types_
+        params, types_ = ["indptr", _SELFS[by_row]] + params, ["_I", _SELF_TYPES[by_row]] + types_
         two = self.folds_two()
         if two:     # the out row and the buffer numpy refolds (see _fold_two)
             params += ["out", "buf", "rows", "starts"]
@@ -163,9 +176,8 @@ class _Region:
             lines += ["    cnt = 0", "    pos = 0"]
         else:
             lines.append("    out = np.empty(n)")
-        lines += ["    for i in range(n):",
-                  "        a, b = indptr[i], indptr[i + 1]"]
-        lines += self.row_lines(present)
+        lines += ["    for i in range(n):", *_row_head(by_row)]
+        lines += self.row_lines(present, by_row)
         if two:
             lines += ["    starts[cnt] = pos", "    return cnt"]
         else:
@@ -197,16 +209,17 @@ class _Region:
         types_ += ["_F"] * len(self.locals)
         return params, types_
 
-    def row_lines(self, present) -> list:
-        """The statements of one device's row ``i`` (edges ``a`` to ``b``), at
-        the indentation of a loop body inside the kernel."""
+    def row_lines(self, present, by_row: bool = False) -> list:
+        """The statements of one device's row ``i`` (edges ``a`` to ``b``; with
+        ``by_row``, its self edge ``si``), at the indentation of a loop body
+        inside the kernel."""
         if self.how in ("min", "max") and self._zero_one():
-            return self._fold_until(present, "1.0" if self.how == "max" else "0.0")
+            return self._fold_until(present, "1.0" if self.how == "max" else "0.0", by_row)
         if self.folds_two():
-            return self._fold_two(present)
-        return self._any_all(present)
+            return self._fold_two(present, by_row)
+        return self._any_all(present, by_row)
 
-    def rows_source(self, present, name: str) -> list:
+    def rows_source(self, present, name: str, by_row: bool = False) -> list:
         """A function ``name`` running the region's rows ``[i0, i1)`` into
         ``out`` (and, for ``_fold_two``, its refold buffers with the counts
         carried in ``st``): one region's part of a group kernel (``_group_source``)."""
@@ -214,18 +227,18 @@ class _Region:
         two = self.folds_two()
         tail = ["out", "buf", "rows", "starts", "st"] if two else ["out"]
         lines = ["@njit(error_model='numpy', cache=True, nogil=True)",
-                 f"def {name}(i0, i1, indptr, is_self, {', '.join(params + tail)}):"]
+                 f"def {name}(i0, i1, indptr, {_SELFS[by_row]}, {', '.join(params + tail)}):"]
         if two:
             lines += ["    cnt = st[0]", "    pos = st[1]"]
-        lines += ["    for i in range(i0, i1):",
-                  "        a, b = indptr[i], indptr[i + 1]"]
-        lines += self.row_lines(present)
+        lines += ["    for i in range(i0, i1):", *_row_head(by_row)]
+        lines += self.row_lines(present, by_row)
         if two:
             lines += ["    st[0] = cnt", "    st[1] = pos"]
         return lines
 
-    def _body(self, present, e: str, tag: str) -> tuple:
+    def _body(self, present, e: str, tag: str, by_row: bool = False) -> tuple:
         """(statements, value, test) of the per-edge expression at edge ``e``."""
+        is_self = f"({e} == si)" if by_row else f"is_self[{e}]"
         names = {}
         for j, v in enumerate(self.fields):
             at = f"{e}" if present[j] & 4 else f"x{j}[{e}]"
@@ -236,9 +249,9 @@ class _Region:
                 names[id(v)] = f"c{j}[{at}]"
             elif present[j] & 16:
                 # (0.0 at the self edge: a uniform lag's, ``_uniform_lag``)
-                names[id(v)] = f"f{j}" if self.plus else f"(0.0 if is_self[{e}] else f{j})"
+                names[id(v)] = f"f{j}" if self.plus else f"(0.0 if {is_self} else f{j})"
             else:
-                names[id(v)] = (f"(o{j}[i] if is_self[{e}] else c{j}[{at}])" if present[j] & 2
+                names[id(v)] = (f"(o{j}[i] if {is_self} else c{j}[{at}])" if present[j] & 2
                                 else f"f{j}[{e}]")
         for j, v in enumerate(self.locals):
             names[id(v)] = f"l{j}[i]"
@@ -248,11 +261,11 @@ class _Region:
             body.append(f"t{tag}{k} = {_expr(node.info['p'].name, args)}")
             names[id(node.out)] = f"t{tag}{k}"
         # (a lent validity may say no at the self edge, which is always present)
-        tests = [(f"k{j}[{e}]" if not present[j] & 2 else f"(is_self[{e}] or k{j}[{e}])"
-                  if present[j] & 4 else f"(is_self[{e}] or k{j}[x{j}[{e}]])")
+        tests = [(f"k{j}[{e}]" if not present[j] & 2 else f"({is_self} or k{j}[{e}])"
+                  if present[j] & 4 else f"({is_self} or k{j}[x{j}[{e}]])")
                  for j in range(len(self.fields)) if present[j] & 1]
         if self.plus:
-            tests.insert(0, f"not is_self[{e}]")
+            tests.insert(0, f"not {is_self}")
         return body, names[id(self.root.args[0])], " and ".join(tests) or "True"
 
     def folds_two(self) -> bool:
@@ -265,11 +278,11 @@ class _Region:
         return any(n.out is arg and n.info["p"].name in ("<", "<=", ">", ">=", "=", "not")
                    for n in self.interior)
 
-    def _fold_until(self, present, absorbing: str) -> list:
+    def _fold_until(self, present, absorbing: str, by_row: bool = False) -> list:
         """min/max of a 0/1 value: the table's fold (the identity where a
         neighbour is absent, op(ident, x) = x), left as soon as it holds the
         value no later edge can change (1.0 for max, 0.0 for min)."""
-        body, value, ok = self._body(present, "e", "")
+        body, value, ok = self._body(present, "e", "", by_row)
         ind = " " * 16
         return [f"        r = {_IDENT[self.how]}",
                 "        for e in range(a, b):",
@@ -280,7 +293,7 @@ class _Region:
                 f"{ind}    break",
                 "        out[i] = r"]
 
-    def _fold_two(self, present) -> list:
+    def _fold_two(self, present, by_row: bool = False) -> list:
         """min/max of floats: two accumulators over alternate edges (half the
         dependency chain of one). The extremum of numbers that are not zero
         or nan is one bit pattern whatever the order. A segment whose result
@@ -290,9 +303,9 @@ class _Region:
         ``starts[k]`` for row ``rows[k]``, and the wrapper reduces them with
         numpy's ``reduceat`` (``_Lazy.call``); the kernel returns how many."""
         ident, how = _IDENT[self.how], self.how
-        b0, v0, ok0 = self._body(present, "e", "a")
-        b1, v1, ok1 = self._body(present, "e + 1", "b")
-        bs, vs, oks = self._body(present, "e", "")
+        b0, v0, ok0 = self._body(present, "e", "a", by_row)
+        b1, v1, ok1 = self._body(present, "e + 1", "b", by_row)
+        bs, vs, oks = self._body(present, "e", "", by_row)
         ind, ind3 = " " * 12, " " * 16
         return ["        r0 = r1 = " + ident,
                 "        e = a",
@@ -318,9 +331,9 @@ class _Region:
                 "                pos += 1",
                 "        out[i] = r"]
 
-    def _any_all(self, present) -> list:
+    def _any_all(self, present, by_row: bool = False) -> list:
         """any/all: over the present edges, of value != 0, left at the first hit."""
-        body, value, ok = self._body(present, "e", "")
+        body, value, ok = self._body(present, "e", "", by_row)
         hit, miss = ("1.0", "0.0") if self.how == "any" else ("0.0", "1.0")
         test = "!=" if self.how == "any" else "=="
         ind = " " * 16
@@ -395,7 +408,7 @@ def load_kernel(source: str):
     return fn
 
 
-def warm(fn, present: tuple, n_locals: int, two: bool = False) -> None:
+def warm(fn, present: tuple, n_locals: int, two: bool = False, by_row: bool = False) -> None:
     """Call ``fn`` once on tiny arrays: its one signature is compiled (or
     loaded from the cache) when its module loads; this proves it runs
     (``two``: a ``_fold_two`` kernel, with its output and refold buffers)."""
@@ -404,7 +417,7 @@ def warm(fn, present: tuple, n_locals: int, two: bool = False) -> None:
     fields = []
     for p in present:
         fields += _tiny_field(p)
-    fn(indptr, np.ones(1, dtype=bool), *fields,
+    fn(indptr, _tiny_selfs(by_row), *fields,
        *[np.ones(1, dtype=bool) for p in present if p & 1], *[np.zeros(1)] * n_locals,
        *((np.empty(1), np.empty(1), np.empty(1, dtype=np.int64), np.empty(2, dtype=np.int64))
          if two else ()))
@@ -609,11 +622,12 @@ class _Lazy:
         self._scratch = (np.empty(0), np.empty(0, dtype=np.int64), np.empty(1, dtype=np.int64))
         self.kernels: dict = {}
 
-    def variant(self, present: tuple):
-        fn = self.kernels.get(present)
+    def variant(self, present: tuple, by_row: bool = True):
+        key = (present, by_row)
+        fn = self.kernels.get(key)
         if fn is None:
-            fn = self.kernels[present] = load_kernel(self.region.kernel_source(present))
-            warm(fn, present, self.n_locals, self.two)
+            fn = self.kernels[key] = load_kernel(self.region.kernel_source(present, by_row))
+            warm(fn, present, self.n_locals, self.two, by_row)
         return fn
 
     def call(self, m, fields, valids, locals_):
@@ -623,13 +637,14 @@ class _Lazy:
         present, args, ks = (self.operands(fields, valids, m) if _lean(m, (fields,))
                              else self.operands(fields, valids))
         info = m.hood_info
-        fn = self.variant(present)
+        by_row, selfs = _selfs(info)
+        fn = self.variant(present, by_row)
         if not self.two:
-            return fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_)
+            return fn(info.indptr_i64, selfs, *args, *ks, *locals_)
         n, e = m.n, m.n_edges
         buf, rows, starts = self.scratch(n, e)
         out = np.empty(n)
-        cnt = fn(info.indptr_i64, info.is_self_b, *args, *ks, *locals_, out, buf, rows, starts)
+        cnt = fn(info.indptr_i64, selfs, *args, *ks, *locals_, out, buf, rows, starts)
         self.refold(out, cnt, buf, rows, starts)
         return out
 
@@ -764,7 +779,7 @@ def _uniform_lag(m, f):
 GROUP_ROWS = 512
 
 
-def _group_source(regions, presents) -> str:
+def _group_source(regions, presents, by_row: bool = False) -> str:
     """One kernel for several summaries over one hood (``_JitEmitter``'s
     groups): chunk by chunk of ``GROUP_ROWS`` rows, each region's row loop
     (its own kernel's, the same statements) in program order, so the edges
@@ -773,9 +788,10 @@ def _group_source(regions, presents) -> str:
     whatever else runs between). Operands region after region, each
     region's as its kernel's followed by its output (and refold buffers
     with the counts, ``st``); the counts are written back, not returned."""
-    lines, params, types_, calls = [], ["indptr", "is_self"], ["_I", "_B"], []
+    sx = _SELFS[by_row]
+    lines, params, types_, calls = [], ["indptr", sx], ["_I", _SELF_TYPES[by_row]], []
     for r, (region, present) in enumerate(zip(regions, presents)):
-        lines += region.rows_source(present, f"_rows{r}")
+        lines += region.rows_source(present, f"_rows{r}", by_row)
         lines.append("")
         own, own_types = region.params(present)
         tail = ["out", "buf", "rows", "starts", "st"] if region.folds_two() else ["out"]
@@ -783,7 +799,7 @@ def _group_source(regions, presents) -> str:
         params += names
         types_ += own_types + (["_OUT", "_OUT", "_WI", "_WI", "_WI"] if region.folds_two()
                                else ["_OUT"])
-        calls.append(f"        _rows{r}(i0, i1, indptr, is_self, {', '.join(names)})")
+        calls.append(f"        _rows{r}(i0, i1, indptr, {sx}, {', '.join(names)})")
     lines += [f"@njit(types.int64({', '.join(types_)}), error_model='numpy', cache=True, "
               "nogil=True)",
               f"def _kernel({', '.join(params)}):",
@@ -795,6 +811,22 @@ def _group_source(regions, presents) -> str:
               "        i0 = i1",
               "    return 0"]
     return _PRELUDE + "\n".join(lines) + "\n"
+
+
+def _tiny_selfs(by_row: bool):
+    """The self edges of one row of one edge (``_SELFS``)."""
+    return np.zeros(1, dtype=np.int64) if by_row else np.ones(1, dtype=bool)
+
+
+def _selfs(info) -> tuple:
+    """``(by_row, array)``: the self edges a kernel of the hood ``info`` takes
+    (``_SELFS``): each row's where it holds one in row order, else the mask."""
+    hit = info.__dict__.get("_jit_selfs")
+    if hit is None:
+        si = info.self_idx
+        by_row = bool(info.self_in_order and _plain_col(si, info.n, np.int64))
+        hit = info._jit_selfs = (by_row, si if by_row else info.is_self_b)
+    return hit
 
 
 def _tiny_field(p) -> list:
@@ -830,14 +862,15 @@ class _LazyGroup:
         self.parts = [_Lazy(r) for r in regions]   # (their operands and refold buffers)
         self.kernels: dict = {}
 
-    def variant(self, presents: tuple):
-        fn = self.kernels.get(presents)
+    def variant(self, presents: tuple, by_row: bool = True):
+        key = (presents, by_row)
+        fn = self.kernels.get(key)
         if fn is None:
-            fn = load_kernel(_group_source(self.regions, presents))
+            fn = load_kernel(_group_source(self.regions, presents, by_row))
             indptr = np.array([0, 1], dtype=np.int64)
-            fn(indptr, np.ones(1, dtype=bool),
+            fn(indptr, _tiny_selfs(by_row),
                *[a for lz, p in zip(self.parts, presents) for a in _tiny(p, lz.n_locals, lz.two)])
-            self.kernels[presents] = fn
+            self.kernels[key] = fn
         return fn
 
     def call(self, m, *operands):
@@ -857,9 +890,10 @@ class _LazyGroup:
                 args += [*lz.scratch(n, e), st]
             outs.append(out)
             counts.append(st)
-        fn = self.variant(tuple(presents))
         info = m.hood_info
-        fn(info.indptr_i64, info.is_self_b, *args)
+        by_row, selfs = _selfs(info)
+        fn = self.variant(tuple(presents), by_row)
+        fn(info.indptr_i64, selfs, *args)
         for lz, out, st in zip(self.parts, outs, counts):
             if st is not None:
                 buf, rows, starts = lz._scratch
