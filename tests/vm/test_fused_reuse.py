@@ -166,7 +166,8 @@ def _table(indptr, is_self, x, how, plus):
 @pytest.mark.skipif("numba" not in OTHERS, reason="numba not installed")
 @pytest.mark.parametrize("text,how,plus", [("(min-hood+ (+ (nbr x) (nbr-range)))", "min", True),
                                            ("(max-hood (* (nbr x) 1))", "max", False)])
-def test_two_accumulator_folds_are_the_tables(text, how, plus):
+@pytest.mark.parametrize("by_row", [False, True])
+def test_two_accumulator_folds_are_the_tables(text, how, plus, by_row):
     """The numba kernels fold floats with two accumulators; a segment whose
     extremum is a zero or a nan is reduced again by numpy's ``reduceat``:
     bit for bit the interpreter's reduction, zeros of both signs and nans of
@@ -175,18 +176,21 @@ def test_two_accumulator_folds_are_the_tables(text, how, plus):
     from types import SimpleNamespace
 
     from proto_ref.compiler.api import compile_program
-    from proto_ref.vm.backends.jit import JitMachine, _Lazy
+    from proto_ref.vm.backends.jit import JitMachine, _Lazy, _selfs
 
     script = compile_program(parse(f"(let ((x (rep t 0 (+ t 1)))) {text})"))
     m = JitMachine(script)
     lazy = [o for o in m._fn.__globals__.values() if isinstance(o, _Lazy)]
     assert len(lazy) == 1
     rng = np.random.default_rng(0)
-    deg = rng.integers(0, 40, 400)          # rows short and long (SIMD lanes and tails)
+    # rows short and long (SIMD lanes and tails); by row (``jit._selfs``):
+    # every row holds its self edge, anywhere in its run
+    deg = rng.integers(1 if by_row else 0, 40, 400)
     indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
     e = int(indptr[-1])
     is_self = np.zeros(e, dtype=bool)
-    is_self[indptr[:-1][deg > 0]] = True
+    self_idx = indptr[:-1] + (rng.integers(0, 1 << 20, len(deg)) % np.maximum(deg, 1))
+    is_self[self_idx[deg > 0]] = True
     pool = np.array([0.0, -0.0, np.nan, -np.nan, 1.5, -2.0, np.inf, -np.inf, 0.0, -0.0])
     x = pool[rng.integers(0, len(pool), e)]
     x[indptr[1:-1:3][deg[:-1:3] > 0] - 1] = -np.nan         # nans in the tails too
@@ -194,11 +198,13 @@ def test_two_accumulator_folds_are_the_tables(text, how, plus):
     n_fields = lazy[0].n_fields
     fields = (x, ranges) if n_fields == 2 else (x,)
     machine = SimpleNamespace(n=len(deg), n_edges=e, hood_info=SimpleNamespace(
-        indptr_i64=indptr, is_self_b=is_self))
+        indptr_i64=indptr, is_self_b=is_self, n=len(deg), self_idx=self_idx,
+        self_in_order=by_row))
     got = lazy[0].call(machine, fields, (None,) * n_fields,
                        tuple([np.ones(len(deg))] * lazy[0].n_locals))
     want = _table(indptr, is_self, x + ranges if n_fields == 2 else x * 1, how, plus)
     assert np.array_equal(got.view(np.int64), want.view(np.int64))
+    assert _selfs(machine.hood_info)[0] is by_row
     # (the rows meet both nans and both zeros)
     assert {0x7FF8000000000000, 0xFFF8000000000000, 0, 1 << 63} <= set(
         want.view(np.uint64).tolist())

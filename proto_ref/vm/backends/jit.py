@@ -823,8 +823,8 @@ def _selfs(info) -> tuple:
     (``_SELFS``): each row's where it holds one in row order, else the mask."""
     hit = info.__dict__.get("_jit_selfs")
     if hit is None:
-        si = info.self_idx
-        by_row = bool(info.self_in_order and _plain_col(si, info.n, np.int64))
+        si = getattr(info, "self_idx", None)
+        by_row = bool(getattr(info, "self_in_order", False) and _plain_col(si, info.n, np.int64))
         hit = info._jit_selfs = (by_row, si if by_row else info.is_self_b)
     return hit
 
