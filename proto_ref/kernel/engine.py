@@ -85,14 +85,17 @@ class VMExecutor:
         slots = {}
         for key in keys:
             value, valid = batch.read_state(key)
-            if valid.any():
+            if np.count_nonzero(valid):
                 slots[key] = (value, valid)
-        self.machine.state = self._BatchState(slots)
-        inp = RoundInput(t=batch.t, dt=batch.dt, hood=batch.hood, sensors=batch.sensors,
-                         received=_received(batch), first=batch.first)
-        out = self.machine.step(inp)
-        new = self.machine.state.slots
-        for key in set(keys) | set(new):
+        machine = self.machine
+        machine.state = self._BatchState(slots)
+        out = machine.step(RoundInput(batch.t, batch.dt, batch.hood, batch.sensors,
+                                      _received(batch), batch.first))
+        new = machine.state.slots
+        # (the same slots as before, the common case: no set to build; every
+        # slot is its own store, so the order of the writes changes nothing)
+        for key in (new if len(new) == len(keys) and all(k in new for k in keys)
+                    else set(keys) | set(new)):
             if key in new:
                 value, mask = new[key]
                 batch.write_state(key, value, mask)

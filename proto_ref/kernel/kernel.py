@@ -113,8 +113,8 @@ class DeviceBatch:
             # (the weights refreshed when due, as every reading does)
             weights = k.weights_now()
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
-                    and k.environment is h_env and all(a is b for a, b in zip(args, h_args))
-                    and _same_layers(h_env.layers.get(h_layers[0], ()), h_layers[1])):
+                    and k.environment is h_env and _same_items(args, h_args)
+                    and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
                 return k._poked(name, args, rows, _copy_value(value))
         raw = k._sense_raw(name, args, rows, self.t)
         kept = _static_reading(k, name, args, rows)
@@ -169,8 +169,22 @@ def _static_reading(kernel, name: str, args: tuple, rows):
     return (canon, key[1]), layers
 
 
-def _same_layers(now, kept: tuple) -> bool:
-    return len(now) == len(kept) and all(a is b for a, b in zip(now, kept))
+def _same_items(now, kept: tuple) -> bool:
+    """Whether two sequences hold the same objects (arguments, layers), by
+    identity; a loop, not a generator: they hold none to two items."""
+    if len(now) != len(kept):
+        return False
+    for a, b in zip(now, kept):
+        if a is not b:
+            return False
+    return True
+
+
+def _all_true(a) -> bool:
+    """``a.all()`` of an array by numpy's count of its nonzero items: the same
+    answer, a fifth of the time on a small swarm's validity (2.5 -> 0.5 us at
+    10^3) and no slower on a large one."""
+    return np.count_nonzero(a) == a.size
 
 
 def _copy_value(v):
@@ -1179,11 +1193,18 @@ class Kernel:
                 parts = [(rows,) + tuple(parts[0][1:])]
             dt, first = self._fire(rows, t)
             outs = []
+            timing, step = self.timing, self.executor.step
             for sub, (b0, b1), hood, received in parts:
-                self.timing.lag(hood, dt[b0:b1])
-                out = self.timing.step(lambda d, f: self.executor.step(
-                    DeviceBatch(self, sub, t, d, f, hood, received)), dt[b0:b1], first[b0:b1])
-                self._watch(sub, t, hood, received, out)
+                timing.lag(hood, dt[b0:b1])
+                if timing.runs == 1:   # (one run: no closure for the policy to call)
+                    out = step(DeviceBatch(self, sub, t, dt[b0:b1], first[b0:b1], hood,
+                                           received))
+                else:
+                    out = timing.step(lambda d, f: step(
+                        DeviceBatch(self, sub, t, d, f, hood, received)), dt[b0:b1],
+                        first[b0:b1])
+                if self.watch:
+                    self._watch(sub, t, hood, received, out)
                 outs.append(out)
             last = len(parts) - 1
             # (the blocks are the batch's rows: under their limits when it is)
@@ -1373,7 +1394,7 @@ class Kernel:
                 once per batch where it runs in blocks, ``_share_same``)."""
                 hit = memo.get(key)
                 if hit is None:
-                    hit = memo[key] = bool(key in board.blocks and board.valid[key].all())
+                    hit = memo[key] = key in board.blocks and _all_true(board.valid[key])
                 return hit
             received.every = every
         return received

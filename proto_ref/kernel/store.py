@@ -214,7 +214,7 @@ class SlotStore:
                 asked = mask
                 if not (type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,)):
                     mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
-                every = bool(mask.all())
+                every = np.count_nonzero(mask) == m   # (mask.all(), a fifth of its time)
                 seen = (asked, mask, every)
             if every and shape is None:   # (a scalar everywhere: one column, one flag)
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
@@ -290,7 +290,7 @@ class SlotStore:
         ok = other.valid[key][idx]
         block = self.blocks[key]
         if block.shape[1]:
-            if ok.all():
+            if np.count_nonzero(ok) == ok.size:   # (ok.all(), a fifth of its time)
                 _copy_into(block, other.blocks[key], idx)
             else:   # only the valid rows' values are stored (write's rule)
                 sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start

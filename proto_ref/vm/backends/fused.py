@@ -644,7 +644,7 @@ class FusedMachine(Machine):
         self.self_idx = self.hood_info.self_idx
         if inp.first is not None:
             self.first = np.asarray(inp.first, dtype=bool)
-            self.any_first = bool(self.first.any())
+            self.any_first = np.count_nonzero(self.first) != 0
         else:
             self.first, self.any_first = np.zeros(n, dtype=bool), False
         self.mask = np.ones(n, dtype=bool)

@@ -1015,12 +1015,20 @@ def _plain_col(v, n=None, dtype=rt._F64) -> bool:
             and v.flags.c_contiguous and (n is None or v.shape[0] == n))
 
 
+# Boards of fewer devices than this lend a second nbr of the same value its own
+# column, not asked whether it is the first's (``received.same``): on a small
+# swarm both columns stay in the caches, and the comparison of two columns and
+# their validity cost more (about 10 us a round at 10^3 devices) than the
+# kernel's reads of a second one. The kernel reads the same bits either way.
+SAME_ROWS = 1 << 16
+
+
 def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
     """``(nbr value)`` for kernels only: a ``_Board`` (and no validity array:
     it travels inside) where the driver lends its board (``received.rows``)
     and the kernels will run; otherwise the field gathered, as ``rt.nbr`` (or
     ``rt.nbr_again`` after an nbr of the same value, ``first``)."""
-    if type(first) is _Board:
+    if type(first) is _Board and first.column.shape[0] >= SAME_ROWS:
         # (an nbr of the same value under the same mask, the two slots arrived
         # identical: the first's board read again, one column in the caches)
         same = getattr(inp.received, "same", None)
@@ -1037,7 +1045,7 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
                      and _self_index_in(m, index, column.shape[0]))
                 and _plain_col(value, m.n)):
             m.exports[slot] = (value, m.mask)
-            every = rt._every(inp, slot) or valid.all()
+            every = rt._every(inp, slot) or rt.all_true(valid)
             return _Board(column, None if every else valid, index, value), None
     if first is not None and type(first) is not _Board:
         return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
