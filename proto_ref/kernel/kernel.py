@@ -1311,6 +1311,14 @@ class Kernel:
             lag = t - board[:, table.fields["stamp"]]
             lag[topo.self_idx] = 0.0
         weights = self.weights_now()
+        reuse = blocked and self.blackboard and loc.weights == "medium"
+        if reuse:
+            kept = self._kept_hoods
+            if (kept is not None and kept[0] is topo and kept[1] is vec and kept[2] is lag
+                    and kept[3] is weights and kept[4] is board):
+                # a recurring batch on an unchanged board, vectors, lags and
+                # weights (a synchronous round): its hoods again, fresh readers
+                return self._blocks_read(kept[5], board)
         if loc.weights == "medium":
             # (gathered when a program first reads a weight: most never do)
             def w():
@@ -1323,7 +1331,7 @@ class Kernel:
         if not blocked:
             return topo.hood(vec, lag, w), self._reader(topo, board)
         age = _static_age(topo, lag) if self.blackboard else None
-        parts = []
+        blocks = []
         for b0, b1 in topo.blocks():
             sub = topo if (b0, b1) == (0, len(rows)) else topo.block(b0, b1)
             if sub is topo:
@@ -1334,8 +1342,23 @@ class Kernel:
                 sub_board = board if self.blackboard else board[e0:e1]
             if age is not None:
                 hood.lag_uniform = (hood.lag, age)
-            parts.append((sub.rows, (b0, b1), hood,
-                          self._reader(sub, sub_board)))
+            blocks.append((sub, (b0, b1), hood, sub_board))
+        # (the rows array, topology and board held, so none is another's while kept)
+        self._kept_hoods = (topo, vec, lag, weights, board, blocks) if reuse else None
+        return self._blocks_read(blocks, None)
+
+    # the last blocked blackboard batch's (topology, vectors, lags, weights,
+    # board, blocks): its hoods are made again only when one of these changed
+    # (``_hood``); nothing writes a hood once made (the VM's locals are never
+    # written in place, and a policy's lags replace the hood's array)
+    _kept_hoods = None
+
+    def _blocks_read(self, blocks: list, board):
+        """``_hood``'s blocks, each with its ``received`` (new every batch: it
+        remembers what it read of this batch's board); ``board``: every
+        block's (else each block's own)."""
+        parts = [(sub.rows, bounds, hood, self._reader(sub, sub_board if board is None else board))
+                 for sub, bounds, hood, sub_board in blocks]
         if len(parts) > 1:
             _share_same(parts)
         return parts

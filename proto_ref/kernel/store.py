@@ -137,6 +137,17 @@ def _copy_into(dst: np.ndarray, src: np.ndarray, idx) -> None:
         dst[idx] = src[idx]
 
 
+def _flat_pair(value, m: int) -> bool:
+    """Whether ``value`` is a tuple of float64 columns of ``m`` rows (its
+    shape ``(None, ..., None)``, its columns ``_columns``' as they are)."""
+    if type(value) is not tuple:
+        return False
+    for c in value:
+        if type(c) is not np.ndarray or c.dtype != np.float64 or c.shape != (m,):
+            return False
+    return True
+
+
 class SlotStore:
     """Values by key over a fixed set of rows, each with a validity mask.
 
@@ -200,7 +211,12 @@ class SlotStore:
         blocks, shapes, valid = self.blocks, self.shapes, self.valid
         idx = rows if sl is None else sl
         for key, (value, mask) in items:
-            shape = None if type(value) is np.ndarray else shape_of(value)
+            if type(value) is np.ndarray:
+                shape = None
+            elif type(value) is tuple and not value:
+                shape = ()   # (an empty value, a presence place: shape_of's answer)
+            else:
+                shape = shape_of(value)
             block = blocks.get(key)
             if block is None or shapes[key] != shape:
                 block = self._fresh(key, shape)
@@ -218,6 +234,14 @@ class SlotStore:
                 seen = (asked, mask, every)
             if every and shape is None:   # (a scalar everywhere: one column, one flag)
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
+                valid[key][idx] = True
+                continue
+            if every and (shape == () or _flat_pair(value, m)):
+                # (an empty value everywhere: the flag only; a tuple of plain
+                # columns, as distance-to's state: each column, the flag)
+                if shape:
+                    for c, col in enumerate(value):
+                        block[:, c][idx] = col
                 valid[key][idx] = True
                 continue
             self._store(key, rows, sl, shape, value, mask, every)

@@ -592,6 +592,7 @@ class FusedMachine(Machine):
         self._literal_base: dict = {}  # constant -> (rows, read-only value)
         self._uniform: dict = {}       # lift site -> (bits, float) of its last uniform local
         self._views_edges = -1
+        self._last_info = None         # the last batch's rt.HoodInfo
         self.views, self.bool_views = [], []
         try:
             self._fn, nb, nbb, self.fused_source, self._draws = translate(
@@ -640,11 +641,18 @@ class FusedMachine(Machine):
         n = hood.n
         self.inp, self.hood, self.n, self.rows = inp, hood, n, n
         self.n_edges = e
-        self.hood_info = rt.hood_info(self, hood)
-        self.self_idx = self.hood_info.self_idx
-        if inp.first is not None:
-            self.first = np.asarray(inp.first, dtype=bool)
-            self.any_first = np.count_nonzero(self.first) != 0
+        info = self._last_info
+        if info is None or info.indptr is not hood.indptr or info.is_self is not hood.is_self:
+            # (a recurring batch hands the same structure back: no memo look-up)
+            info = self._last_info = rt.hood_info(self, hood)
+        self.hood_info = info
+        self.self_idx = info.self_idx
+        first = inp.first
+        if first is not None:
+            if type(first) is not np.ndarray or first.dtype != np.bool_:
+                first = np.asarray(first, dtype=bool)
+            self.first = first
+            self.any_first = np.count_nonzero(first) != 0
         else:
             self.first, self.any_first = np.zeros(n, dtype=bool), False
         self.mask = np.ones(n, dtype=bool)
