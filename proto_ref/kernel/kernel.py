@@ -1367,6 +1367,8 @@ class Kernel:
         """``received(key)`` of a batch (or block) over its edges: from the
         blackboard, or from a table's records of the batch's slots (``board``
         then holds them, one row per edge)."""
+        if self.blackboard:
+            return _BoardReader(topo, board)
         decoded: dict = {}   # a table's validity bits, read once for every key
 
         def received(key):
@@ -1615,6 +1617,49 @@ def _part_of(sub: Topology, name: str, column):
     if callable(column):
         return lambda: sub.part(name, column())
     return sub.part(name, column)
+
+
+class _BoardReader:
+    """``received`` of a blackboard batch (or block): ``Kernel._reader``'s, one
+    object a batch rather than four closures. ``same``, ``rows`` and
+    ``every`` as the readers of tables have them, ``every`` remembering its
+    answers for the batch (``_share_same`` replaces both per block)."""
+
+    fresh = True   # new arrays on every call: the evaluator may write them
+
+    def __init__(self, topo: Topology, board):
+        self.topo, self.board, self._memo = topo, board, {}
+
+    def __call__(self, key):
+        board, topo = self.board, self.topo
+        if key not in board.blocks:
+            return None
+        return topo.values(board.blocks[key], board.valid[key], board.shapes[key], topo.dst)
+
+    def same(self, key, other) -> bool:
+        """Whether ``received(key)`` is, bit for bit, ``received(other)`` (a
+        program exporting one value twice, as the two ``nbr d`` of
+        distance-to): compared on the board's rows, not gathered."""
+        return self.board.same(key, other)
+
+    def rows(self, key):
+        """A scalar export ``key`` as the board holds it, not gathered:
+        ``(column over devices, valid over devices, index)``, the neighbour of
+        each edge being ``column[index]`` (the self edge excepted: an
+        evaluator uses its own value there); None where there is no such
+        column (not posted yet, a tuple). An empty export (a presence place)
+        has no column: ``(None, valid, index)``."""
+        return self.board.column(key, self.topo.dst)
+
+    def every(self, key) -> bool:
+        """Whether ``key`` arrived on every edge but the self edges: every
+        device's posted value is valid (a look over the devices, once; once
+        per batch where it runs in blocks, ``_share_same``)."""
+        hit = self._memo.get(key)
+        if hit is None:
+            board = self.board
+            hit = self._memo[key] = key in board.blocks and _all_true(board.valid[key])
+        return hit
 
 
 def _static_age(topo: Topology, lag):

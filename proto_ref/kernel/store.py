@@ -137,6 +137,16 @@ def _copy_into(dst: np.ndarray, src: np.ndarray, idx) -> None:
         dst[idx] = src[idx]
 
 
+def _flat_shape(shape) -> bool:
+    """Whether ``shape`` is a tuple's of scalars only, ``(None, ..., None)``."""
+    if type(shape) is not tuple or not shape:
+        return False
+    for s in shape:
+        if s is not None:
+            return False
+    return True
+
+
 def _flat_pair(value, m: int) -> bool:
     """Whether ``value`` is a tuple of float64 columns of ``m`` rows (its
     shape ``(None, ..., None)``, its columns ``_columns``' as they are)."""
@@ -192,10 +202,16 @@ class SlotStore:
         sl = spans(rows)
         idx = rows if sl is None else sl
         block = self.blocks[key]
-        if self.shapes[key] is None:   # a scalar: one column, copied straight out
+        shape = self.shapes[key]
+        if shape is None:   # a scalar: one column, copied straight out
             col = block[:, 0][idx]
             return (col.copy() if sl is not None else col), self.valid[key][idx].copy()
-        return _gather_value(block, idx, self.shapes[key]), self.valid[key][idx].copy()
+        if sl is not None and _flat_shape(shape):
+            # (a tuple of scalars, as distance-to's state, of a span: each
+            # column copied out, _gather_value's arrays without its walk)
+            return (tuple([block[:, c][sl].copy() for c in range(len(shape))]),
+                    self.valid[key][sl].copy())
+        return _gather_value(block, idx, shape), self.valid[key][idx].copy()
 
     def write(self, key, rows: np.ndarray, value, mask=None):
         """Store ``value`` (over ``rows``) where ``mask``; rows outside mask become invalid."""

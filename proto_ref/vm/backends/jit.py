@@ -1039,17 +1039,32 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
     got = rows(slot) if rows is not None and m.use_jit else None
     if got is not None:
         column, valid, index = got
-        if (_plain_col(column) and _plain_col(valid, column.shape[0], np.bool_)
-                and (_plain_col(column, m.n_edges) if index is None
-                     else _plain_col(index, m.n_edges, np.int64)
-                     and _self_index_in(m, index, column.shape[0]))
-                and _plain_col(value, m.n)):
+        if _lendable(m, column, valid, index) and _plain_col(value, m.n):
             m.exports[slot] = (value, m.mask)
             every = rt._every(inp, slot) or rt.all_true(valid)
             return _Board(column, None if every else valid, index, value), None
     if first is not None and type(first) is not _Board:
         return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
     return rt.nbr(m, inp, slot, value)
+
+
+def _lendable(m, column, valid, index) -> bool:
+    """Whether a lent board (``received.rows``) is what a kernel reads: a plain
+    float64 column, its bool validity, and an int64 index over the edges in
+    its bounds (or, index None, the column itself over the edges); the
+    ``_plain_col`` tests in one frame (two lent boards a round)."""
+    if (type(column) is not np.ndarray or column.dtype != rt._F64 or column.ndim != 1
+            or not column.flags.c_contiguous):
+        return False
+    size, e = column.shape[0], m.n_edges
+    if (type(valid) is not np.ndarray or valid.dtype != np.bool_ or valid.ndim != 1
+            or not valid.flags.c_contiguous or valid.shape[0] != size):
+        return False
+    if index is None:
+        return size == e
+    return (type(index) is np.ndarray and index.dtype == np.int64 and index.ndim == 1
+            and index.flags.c_contiguous and index.shape[0] == e
+            and _self_index_in(m, index, size))
 
 
 def _self_index_in(m, index, size: int) -> bool:
@@ -1081,15 +1096,15 @@ def _jit_ready(m, fields, locals_) -> bool:
     """Whether a region's operands are what its kernel takes (plain columns)."""
     if not m.use_jit:
         return False
-    e, n = m.n_edges, m.n
+    e, n, f64, board = (m.n_edges,), (m.n,), rt._F64, _Board
     for v in fields:
-        if type(v) is _Board:
+        if type(v) is board:
             continue    # (checked when made)
-        if (type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (e,)
+        if (type(v) is not np.ndarray or v.dtype != f64 or v.shape != e
                 or not v.flags.c_contiguous):
             return False
     for v in locals_:
-        if (type(v) is not np.ndarray or v.dtype != rt._F64 or v.shape != (n,)
+        if (type(v) is not np.ndarray or v.dtype != f64 or v.shape != n
                 or not v.flags.c_contiguous):
             return False
     return m.hood_info.indptr_i64 is not None
