@@ -24,6 +24,7 @@ TWICE = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-
 def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
     monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
     monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)   # (kernels compiled as used)
+    monkeypatch.setattr(jit, "SAME_ROWS", 0)   # (a small swarm asks too)
     made = []
     inner = jit.nbr_board
 
@@ -40,6 +41,39 @@ def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
     assert_same_runs(lambda: run("interp"), lambda: run("auto"))
     again = [(first, got) for first, got in made if type(first) is jit._Board]
     assert again and all(got is first for first, got in again)
+
+
+@needs_numba
+def test_a_small_swarms_second_board_nbr_is_its_own_column(monkeypatch):
+    """Under ``SAME_ROWS`` devices the second nbr of a value is not compared
+    with the first (``received.same`` never asked): its own board, the same
+    values as the interpreter's."""
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    made, asked = [], []
+    inner = jit.nbr_board
+
+    def spy(m, inp, slot, value, first_slot=None, first=None, first_k=None):
+        same = getattr(inp.received, "same", None)
+        if same is not None and not getattr(same, "spied", False):
+            def counted(a, b, same=same):
+                asked.append((a, b))
+                return same(a, b)
+            counted.spied = True
+            inp.received.same = counted
+        before = len(asked)
+        got = inner(m, inp, slot, value, first_slot, first, first_k)
+        made.append((first, got[0], len(asked) - before))
+        return got
+    monkeypatch.setattr(jit, "nbr_board", spy)
+    medium = make_medium(60, 2)
+
+    def run(b):
+        return engine.run(parse(TWICE), medium, rounds=5, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    again = [(first, got, n) for first, got, n in made if type(first) is jit._Board]
+    assert again and all(type(got) is jit._Board and got is not first and n == 0
+                         for first, got, n in again)
 
 
 def _machine(self_idx):
