@@ -1090,7 +1090,7 @@ class Kernel:
             # the senders' links and the most and fewest packets, by one loop
             counts = np.empty(3, dtype=np.int64)
             compiled.links_of(tx, indptr, packets, counts)
-            n_links, kmax, fewest = (int(x) for x in counts)
+            n_links, kmax, fewest = counts.tolist()
         else:
             n_links = int(np.take(indptr, tx + 1).sum() - np.take(indptr, tx).sum())
             kmax, fewest = int(packets.max(initial=1)), int(packets.min(initial=1))

@@ -310,10 +310,19 @@ class SlotStore:
         if self.compiled and sl is None and len(rows) and rows.dtype == np.int64:
             # (a broadcast's senders, spread over the swarm: per key one loop
             # instead of a gather, a test, a gather and two scatters)
-            for key in list(other.blocks):
+            keys = list(other.blocks)
+            for key in keys:
                 shape = other.shapes[key]
                 if key not in self.blocks or self.shapes[key] != shape:
                     self._fresh(key, shape)
+            arrays = [tuple(d[key] for key in keys)
+                      for d in (self.blocks, self.valid, other.blocks, other.valid)]
+            if keys and all(_plain(a, float, 2) for a in arrays[0] + arrays[2]) and all(
+                    _plain(a, bool, 1) for a in arrays[1] + arrays[3]):
+                # (every key by one call: one array type each, indexed by key)
+                copy_valid_keys(rows, *arrays)
+                return
+            for key in keys:
                 copy_valid_rows(rows, self.blocks[key], self.valid[key],
                                 other.blocks[key], other.valid[key])
             return
@@ -361,6 +370,29 @@ def copy_valid_rows_py(rows, dst, dst_valid, src, src_valid) -> None:
                 dst[r, c] = src[r, c]
 
 
+def copy_valid_keys_py(rows, dsts, dst_valids, srcs, src_valids) -> None:
+    """``copy_valid_rows_py`` of every key ``k``: ``dsts[k]``,
+    ``dst_valids[k]``, ``srcs[k]``, ``src_valids[k]`` (tuples of one array
+    type each), key by key. Plain Python, compiled by ``copy_valid_keys``."""
+    for k in range(len(dsts)):
+        dst, dst_valid, src, src_valid = dsts[k], dst_valids[k], srcs[k], src_valids[k]
+        w = dst.shape[1]
+        for i in range(rows.shape[0]):
+            r = rows[i]
+            ok = src_valid[r]
+            dst_valid[r] = ok
+            if ok:
+                for c in range(w):
+                    dst[r, c] = src[r, c]
+
+
+def _plain(a, dtype, ndim: int) -> bool:
+    """Whether ``a`` is a C-contiguous array of ``dtype`` and ``ndim`` (one
+    compiled type)."""
+    return (type(a) is np.ndarray and a.dtype == dtype and a.ndim == ndim
+            and a.flags.c_contiguous)
+
+
 _COMPILED: dict = {}
 
 
@@ -372,3 +404,13 @@ def copy_valid_rows(rows, dst, dst_valid, src, src_valid) -> None:
 
         fn = _COMPILED["copy"] = njit(cache=True, nogil=True)(copy_valid_rows_py)
     fn(rows, dst, dst_valid, src, src_valid)
+
+
+def copy_valid_keys(rows, dsts, dst_valids, srcs, src_valids) -> None:
+    """``copy_valid_keys_py``, compiled (on first use, or from numba's cache)."""
+    fn = _COMPILED.get("copy_keys")
+    if fn is None:
+        from numba import njit
+
+        fn = _COMPILED["copy_keys"] = njit(cache=True, nogil=True)(copy_valid_keys_py)
+    fn(rows, dsts, dst_valids, srcs, src_valids)

@@ -330,18 +330,23 @@ def test_the_compiled_scan_is_numpys():
             np.testing.assert_array_equal(got[:k], want)
 
 
-@pytest.mark.parametrize("loop", ["python", "numba"])
+@pytest.mark.parametrize("loop", ["python", "numba", "numba-by-key"])
 def test_the_compiled_copy_of_the_exports_is_copy_keys(monkeypatch, loop):
-    """``copy_keys`` of scattered rows by one loop a key (as under numba's
-    backend) leaves every block and validity bit for bit as the numpy copy
+    """``copy_keys`` of scattered rows by one loop over every key (as under
+    numba's backend; or one loop a key, where the blocks are not of one
+    type) leaves every block and validity bit for bit as the numpy copy
     does: scalars, tuples and presence slots, partly valid (invalid rows'
     old values kept), a key whose shape changes, NaN payloads and -0.0."""
     from proto_ref.kernel import compiled, store as S
 
-    if loop == "numba" and not compiled.HAVE_NUMBA:
+    if loop != "python" and not compiled.HAVE_NUMBA:
         pytest.skip("numba not installed")
     if loop == "python":
         monkeypatch.setattr(S, "copy_valid_rows", S.copy_valid_rows_py)
+        monkeypatch.setattr(S, "copy_valid_keys", S.copy_valid_keys_py)
+    if loop == "numba-by-key":
+        monkeypatch.setattr(S, "copy_valid_keys", None)   # (never called)
+        monkeypatch.setattr(S, "_plain", lambda a, dtype, ndim: False)
     n = 50
     stores = {}
     for comp in (False, True):
