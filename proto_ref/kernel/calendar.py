@@ -197,8 +197,8 @@ _COMPILED: dict = {}
 
 def compile_loop(fn):
     """``fn`` compiled (on first use, or loaded from numba's cache) against
-    the compiled ``_rows_of`` and prefetch hints (numba calls only compiled
-    functions; the plain ones stay for Python)."""
+    the compiled ``_rows_of`` and prefetch hints (``compiled._prefetcher``;
+    numba calls only compiled functions; the plain ones stay for Python)."""
     hit = _COMPILED.get(fn.__name__)
     if hit is None:
         import types

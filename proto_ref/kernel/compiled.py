@@ -573,10 +573,24 @@ def prefetch_write(a, i) -> None:
     """``prefetch`` of a row about to be written."""
 
 
+# how near the core a read hint brings its line (LLVM's locality: 3 every
+# cache level, x86 ``prefetcht0``; 1 the outer levels, ``prefetcht2``). A
+# hint into the first level holds one of its dozen or so line-fill buffers
+# until the line arrives, so at most that many of a loop's scattered lines
+# are in flight; into the second level the hints queue there, several
+# dozen deep. Measured on 10^4 SwarmBot runs (bench/kernel_loops.py, seven
+# alternated passes, every loop's hints at once): store_links 52-84 ns a
+# heard message against 66-95 at 3, join_runs 33-52 ns an edge against
+# 47-57, the run's CPU 0.93-1.22 s against 1.00-1.30 (locality 2 between).
+# A write hint is ``prefetchw`` (into the first level, owned) where the
+# processor has it, whatever the locality.
+READ_LOCALITY = 1
+
+
 def _prefetcher(write: bool):
     """A numba intrinsic issuing LLVM's prefetch of row ``i`` of an array
-    (for reading or writing, kept in every cache level): a hint, never a
-    change of any value; None if this numba cannot make one."""
+    (for reading, into the outer caches, ``READ_LOCALITY``; or for writing):
+    a hint, never a change of any value; None if this numba cannot make one."""
     try:
         from llvmlite import ir
         from numba import types
@@ -592,8 +606,9 @@ def _prefetcher(write: bool):
                 i32 = ir.IntType(32)
                 fn = builder.module.declare_intrinsic(
                     "llvm.prefetch", [byte], ir.FunctionType(ir.VoidType(), [byte, i32, i32, i32]))
+                locality = 3 if write else READ_LOCALITY
                 builder.call(fn, [builder.inttoptr(at, byte), ir.Constant(i32, int(write)),
-                                  ir.Constant(i32, 3), ir.Constant(i32, 1)])
+                                  ir.Constant(i32, locality), ir.Constant(i32, 1)])
                 return context.get_dummy_value()
 
             return types.void(arr, idx), codegen

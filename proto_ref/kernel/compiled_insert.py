@@ -34,7 +34,8 @@ from .compiled import prefetch, prefetch_write
 # row's share of an instant is a handful); more by numpy's sort
 SMALL_GROUP = 32
 
-# new entries ahead whose records, and rows' runs, the merge asks for
+# new entries ahead whose records, and rows' runs, the merge asks for (a
+# read's hint into the outer caches, ``compiled.READ_LOCALITY``)
 # (measured on a 10^5-device table filling: the merge ~15 % faster than
 # with the next row's records only)
 AHEAD = 8

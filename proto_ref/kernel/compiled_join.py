@@ -29,7 +29,8 @@ import numpy as np
 from .compiled import HAVE_NUMBA, _compiled, prefetch
 
 # rows ahead whose runs' lines the loop asks for (their counts twice as
-# far); measured on 10^4 SwarmBot batches, the loop 15-20 % faster
+# far; into the outer caches, ``compiled.READ_LOCALITY``); measured on 10^4
+# SwarmBot batches, the loop 15-20 % faster
 AHEAD = 2
 
 # a batch of fewer edges than this is joined by numpy under ``auto``
