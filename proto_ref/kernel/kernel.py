@@ -1524,8 +1524,10 @@ class Kernel:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
         next value will be one period old (the observer's period)."""
         if stamps.size:
-            lo, hi = stamps.min(), stamps.max()
-            if lo == hi:   # (no NaN, one stamp: every value the same age, as below)
+            lo = stamps[0]
+            # (no NaN, one stamp: every value the same age, as below; one
+            # comparison and a count, not a min and a max)
+            if np.count_nonzero(stamps == lo) == stamps.size:
                 return self._same_age(topo, float(t - lo))
         never = np.isnan(stamps)
         period = self.clocks.period

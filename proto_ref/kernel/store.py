@@ -90,7 +90,9 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     if a.shape != b.shape or a.dtype != b.dtype or a.dtype != np.float64:
         return False
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-    return bool(np.array_equal(a.view(np.int64), b.view(np.int64)))
+    # (array_equal's answer on equal shapes: its checks and wrappers cost as
+    # much as the comparison on a small swarm's column)
+    return np.count_nonzero(a.view(np.int64) != b.view(np.int64)) == 0
 
 
 def span_of(rows: np.ndarray):
@@ -177,9 +179,10 @@ class SlotStore:
         """Whether slots ``key`` and ``other`` hold the same shape, bits and validity."""
         if key not in self.blocks or other not in self.blocks:
             return False
+        va, vb = self.valid[key], self.valid[other]
         return (self.shapes[key] == self.shapes[other]
                 and same_bits(self.blocks[key], self.blocks[other])
-                and np.array_equal(self.valid[key], self.valid[other]))
+                and va.shape == vb.shape and np.count_nonzero(va != vb) == 0)
 
     def column(self, key, index):
         """A scalar slot as it is held, not gathered: ``(column over rows, valid

@@ -218,7 +218,7 @@ def lift_uniform(m, v, bi=None):
     if type(v) is np.ndarray and v.dtype == _F64 and v.shape == (n,) and n:
         bits = v.view(np.int64)
         b0 = bits[0]
-        if b0 == bits[-1] and b0 == bits[n >> 1] and (bits == b0).all():
+        if b0 == bits[-1] and b0 == bits[n >> 1] and np.count_nonzero(bits == b0) == n:
             last = m._uniform.get(bi)
             if last is not None and last[0] == b0:
                 return last[1]
