@@ -49,7 +49,7 @@ class Recorder:
         kn = self.kernel
         value = out.value if out is not None else None   # None: a device with no program
         if value is not None:
-            kn.value.write("value", rows, value)
+            kn.value.write_all(rows, (("value", (value, None)),))   # (write's own call)
         if kn.record_mode == "final" and not self.pending and (below or kn.clocks.below_limit(rows)):
             # (each clock's limit is what is left of the run's rounds: under
             # it, none of these executions is the last round)

@@ -620,6 +620,7 @@ class _Lazy:
         self.two = region.folds_two()
         self.ufunc = np.maximum if region.how == "max" else np.minimum
         self._scratch = (np.empty(0), np.empty(0, dtype=np.int64), np.empty(1, dtype=np.int64))
+        self.counts = np.zeros(2, dtype=np.int64)   # a group kernel's refold count and end
         self.kernels: dict = {}
 
     def variant(self, present: tuple, by_row: bool = True):
@@ -886,7 +887,9 @@ class _LazyGroup:
             args += fargs + ks + list(locals_) + [out]
             st = None
             if lz.two:
-                st = np.zeros(2, dtype=np.int64)
+                # (the counts' pair, read back within this call: one per region, kept)
+                st = lz.counts
+                st[:] = 0
                 args += [*lz.scratch(n, e), st]
             outs.append(out)
             counts.append(st)
