@@ -284,6 +284,23 @@ def store_links_py(noise, m, tx, indptr, j_all, ok, cache, record, rows, soonest
     return n_miss
 
 
+def expiry_py(tx, period, b, rounds, lo, backoff, timeout, t, out) -> None:
+    """``out[q]``: when sender ``tx[q]``'s entries from its message at
+    ``t`` expire, as ``Kernel._expiry`` computes it term for term: the
+    larger of ``timeout`` (NaN wins, as numpy's ``maximum``) and the gap,
+    ``2 (R + 1)`` periods for a sender backing off (``backoff``: R its
+    interval ``rounds[b[r] - lo]``, ``Backoff``'s table) or else four, then
+    plus ``t``. Plain Python, compiled by ``expiry``."""
+    for q in range(tx.shape[0]):
+        r = tx[q]
+        if backoff:
+            gap = float(2 * (rounds[b[r] - lo] + 1)) * period[r]
+        else:
+            gap = period[r] * 4.0
+        v = gap if (gap >= timeout or gap != gap) else timeout
+        out[q] = v + t
+
+
 def links_of_py(tx, indptr, packets, out) -> None:
     """``out``: the links of senders ``tx`` (``indptr[d]`` to ``indptr[d +
     1]``), the most and the fewest of their ``packets`` (1 where there are
@@ -706,6 +723,11 @@ def sender_rows(*args) -> None:
     _compiled(sender_rows_py)(*args)
 
 
+def expiry(*args) -> None:
+    """``expiry_py``, compiled."""
+    _compiled(expiry_py)(*args)
+
+
 def links_of(*args) -> None:
     """``links_of_py``, compiled."""
     _compiled(links_of_py)(*args)
@@ -719,5 +741,5 @@ def arrivals(gen, *args) -> int:
 
 __all__ = ["HAVE_NUMBA", "AUTO_MESSAGES", "may_compile", "use_compiled", "trig_agrees", "store_measured",
            "store_measured_py", "store_links", "store_links_py", "sender_rows", "sender_rows_py",
-           "links_of", "links_of_py",
+           "links_of", "links_of_py", "expiry", "expiry_py",
            "arrivals", "arrivals_py"]

@@ -1062,6 +1062,21 @@ class Kernel:
         expires += t
         return expires
 
+    def _expiry_compiled(self, tx: np.ndarray, t: float) -> np.ndarray:
+        """``_expiry`` by one compiled loop (``compiled.expiry``: the same
+        terms in the same order), not eight numpy calls and their
+        temporaries an instant; numpy's where the loop does not apply."""
+        period, b = self.clocks.period, self.backoff.b
+        rounds = self.backoff._table
+        if (tx.dtype != np.int64 or period.dtype != np.float64
+                or (self.backoff.enabled and rounds is None)):
+            return self._expiry(tx, t)
+        out = np.empty(len(tx))
+        compiled.expiry(tx, period, b, rounds if rounds is not None else b[:0],
+                        self.backoff._lo, bool(self.backoff.enabled),
+                        float(self.platform.neighbours.timeout), float(t), out)
+        return out
+
     def _payload(self, tx: np.ndarray) -> dict:
         """What senders ``tx`` send, per export key (values, validity) over them."""
         outbox = self.outbox
@@ -1119,7 +1134,7 @@ class Kernel:
         def all_true():
             return self._link_vectors(token)
 
-        expires = self._expiry(tx, t)
+        expires = self._expiry_compiled(tx, t)
         table = self.table
         size = len(j_all)
         # the senders' record rows read from the outbox by one loop (numpy's

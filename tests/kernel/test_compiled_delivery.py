@@ -628,3 +628,31 @@ def test_compiled_loops_draw_as_python_on_any_generator(bits):
         got.append((m, ok, gen.random()))
     assert got[0][0] == got[1][0] and np.array_equal(got[0][1], got[1][1])
     assert got[0][2] == got[1][2]
+
+
+@pytest.mark.parametrize("jit", [False, True])
+@pytest.mark.parametrize("enabled", [False, True])
+@pytest.mark.parametrize("timeout", [2.5, math.inf, math.nan, 0.0])
+def test_compiled_expiry_is_the_kernels(monkeypatch, jit, enabled, timeout):
+    """The senders' entry timeouts by one loop (``Kernel._expiry_compiled``,
+    ``compiled.expiry``; and the Python loop numba compiles) are
+    ``Kernel._expiry``'s bits: backing off or not, a NaN or infinite
+    timeout, NaN, zero and strided periods."""
+    from proto_ref.kernel.kernel import Kernel
+
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if not jit:
+        monkeypatch.setattr(compiled, "expiry", compiled.expiry_py)
+    rng = np.random.default_rng(4)
+    n = 300
+    state = rng.uniform(0.5, 1.5, (n, 3))
+    state[:5, 1] = [np.nan, 0.0, -0.0, np.inf, 1e-300]
+    backoff = radio.Backoff(n, 6, enabled)
+    backoff.b[:] = rng.integers(0, 7, n)
+    fake = SimpleNamespace(clocks=SimpleNamespace(period=state[:, 1]), backoff=backoff,
+                           platform=SimpleNamespace(neighbours=SimpleNamespace(timeout=timeout)))
+    fake._expiry = lambda tx, t: Kernel._expiry(fake, tx, t)
+    for tx in (np.arange(n), np.sort(rng.choice(n, 40, replace=False)), np.arange(0)):
+        tx = tx.astype(np.int64)
+        _same([Kernel._expiry_compiled(fake, tx, 12.75)], [Kernel._expiry(fake, tx, 12.75)])
