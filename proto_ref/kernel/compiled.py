@@ -355,8 +355,10 @@ def sender_rows_py(tx, expires, stamp, weight, blocks, valids, keys, out) -> Non
             r = tx[q]
             for j in range(w):
                 out[q, c + j] = block[r, j]
-            if valid[r]:
-                out[q, bc] += bit
+            # (the bit added times the validity, not under a branch: a
+            # sender's validity is a coin to the predictor; adding +0 to
+            # the column, a sum of powers of two from +0, leaves its bits)
+            out[q, bc] += bit * valid[r]
 
 
 # senders ahead whose link arrays ``store_links`` asks for, and messages

@@ -320,8 +320,7 @@ class SlotStore:
                     self._fresh(key, shape)
             arrays = [tuple(d[key] for key in keys)
                       for d in (self.blocks, self.valid, other.blocks, other.valid)]
-            if keys and all(_plain(a, float, 2) for a in arrays[0] + arrays[2]) and all(
-                    _plain(a, bool, 1) for a in arrays[1] + arrays[3]):
+            if keys and self._all_plain(arrays):
                 # (every key by one call: one array type each, indexed by key)
                 copy_valid_keys(rows, *arrays)
                 return
@@ -331,6 +330,21 @@ class SlotStore:
             return
         for key in list(other.blocks):
             self._copy_key(other, key, rows, sl)
+
+    def _all_plain(self, arrays: list) -> bool:
+        """Whether the blocks (``arrays[0]``, ``arrays[2]``) and validities
+        (``[1]``, ``[3]``) are each of one compiled array type; asked again
+        only when one of them is another array than last time (they are
+        replaced only when a key is new or changes shape)."""
+        memo = self.__dict__.get("_plain_memo")
+        if memo is not None and len(memo[0]) == len(arrays) and all(
+                len(a) == len(b) and all(x is y for x, y in zip(a, b))
+                for a, b in zip(memo[0], arrays)):
+            return memo[1]
+        ok = (all(_plain(a, float, 2) for a in arrays[0] + arrays[2])
+              and all(_plain(a, bool, 1) for a in arrays[1] + arrays[3]))
+        self._plain_memo = (arrays, ok)
+        return ok
 
     def _copy_key(self, other, key, rows, sl) -> None:
         shape = other.shapes[key]
@@ -384,9 +398,10 @@ def copy_valid_keys_py(rows, dsts, dst_valids, srcs, src_valids) -> None:
             r = rows[i]
             ok = src_valid[r]
             dst_valid[r] = ok
-            if ok:
-                for c in range(w):
-                    dst[r, c] = src[r, c]
+            # (the old value kept by a choice, not a branch: a row's
+            # validity is a coin to the predictor)
+            for c in range(w):
+                dst[r, c] = src[r, c] if ok else dst[r, c]
 
 
 def _plain(a, dtype, ndim: int) -> bool:
