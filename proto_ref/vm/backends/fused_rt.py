@@ -172,7 +172,8 @@ def lift(m, v, bi=None):
     is made, so the buffer holds it for the round)."""
     if bi is not None and type(v) is np.ndarray and v.dtype == _F64 and v.shape == (m.n,):
         # (every index is in range: 'wrap' only spares numpy's checked copy)
-        return np.take(v, m.hood.src, out=m.buf(bi), mode="wrap")
+        # (the array's own take: np.take's wrapper costs ~0.6 us a call)
+        return v.take(m.hood.src, out=m.buf(bi), mode="wrap")
     return take(v, m.hood.src)
 
 
@@ -379,7 +380,7 @@ def _board_nbr(m, inp, slot, value, bi):
         vals = m.buf(bi)
         np.copyto(vals, column)
     else:
-        vals = np.take(column, index, out=m.buf(bi), mode="wrap")   # (indices in range)
+        vals = column.take(index, out=m.buf(bi), mode="wrap")   # (indices in range)
     vals[info.self_idx] = value if info.self_in_order else value[info.self_src]
     if _every(inp, slot) or all_true(valid):
         return vals, None
