@@ -1062,8 +1062,14 @@ class Localiser:
             r = np.sqrt(np.einsum("ij,ij->i", vb, vb))
             gb[:, 0] = r
             gb[:, 1] = l.range_error * r / l.error_at_range
-            np.divide(vb, r[:, None], out=gb[:, 2:], where=r[:, None] > 0)
-            gb[:, 2:][~(r > 0)] = 0.0
+            # every link divided (a masked divide into strided columns is
+            # numpy's slow path, several times this one), then the few of
+            # no length (or NaN) given the zero vector, as the mask gave
+            with np.errstate(divide="ignore", invalid="ignore"):
+                np.divide(vb, r[:, None], out=gb[:, 2:])
+            flat = ~(r > 0)
+            if flat.any():
+                gb[:, 2:][flat] = 0.0
         return g
 
     def _range_bearing(self, v: np.ndarray) -> np.ndarray:

@@ -187,6 +187,28 @@ def test_link_geometry_is_the_same_by_blocks():
     assert np.array_equal(whole[3], [0.0, 0.0, 0.0, 0.0])
 
 
+def test_link_geometry_is_the_masked_division():
+    """The geometry's unit vectors (every link divided, the ones of no
+    length or NaN length zeroed after) are those of a division masked to
+    the links of positive length, bit for bit: zero, NaN, infinite and
+    subnormal vectors, -0 coordinates."""
+    rng = np.random.default_rng(8)
+    v = rng.normal(size=(400, 2))
+    v[:8] = [[0.0, 0.0], [-0.0, 0.0], [np.nan, 1.0], [np.inf, 0.0], [5e-324, 0.0],
+             [1e-300, -1e-300], [-0.0, 3.0], [np.inf, np.inf]]
+    l = SimpleNamespace(coordinates="relative", range_error=0.02, bearing_error_deg=2.0,
+                        error_at_range=0.5)
+    loc = Localiser(l, 1.0, np.random.default_rng(0))
+    with np.errstate(invalid="ignore", over="ignore"):
+        got = loc._geometry_of(v)
+        r = np.sqrt(np.einsum("ij,ij->i", v, v))
+        want = np.zeros((len(v), 4))
+        want[:, 0] = r
+        want[:, 1] = l.range_error * r / l.error_at_range
+        np.divide(v, r[:, None], out=want[:, 2:], where=r[:, None] > 0)
+    _same([got], [want])
+
+
 @pytest.mark.parametrize("bearing", [2.0, 0.0])
 def test_vectors_are_the_same_by_blocks(monkeypatch, bearing):
     """Messages' vectors computed a block at a time are the whole
