@@ -1380,18 +1380,13 @@ class Kernel:
 
     def _reader(self, topo: Topology, board):
         """``received(key)`` of a batch (or block) over its edges: from the
-        blackboard, or from a table's records of the batch's slots (``board``
-        then holds them, one row per edge)."""
+        blackboard (``_BoardReader``), or from a table's records of the batch's
+        slots (``board`` then holds them, one row per edge)."""
         if self.blackboard:
             return _BoardReader(topo, board)
         decoded: dict = {}   # a table's validity bits, read once for every key
 
         def received(key):
-            if self.blackboard:
-                if key not in board.blocks:
-                    return None
-                return topo.values(board.blocks[key], board.valid[key], board.shapes[key],
-                                   topo.dst)
             got = self.table.export(key, board, decoded)
             if got is None:
                 return None
@@ -1405,38 +1400,19 @@ class Kernel:
         def same(key, other) -> bool:
             """Whether ``received(key)`` is, bit for bit, ``received(other)``
             (a program exporting one value twice, as the two ``nbr d`` of
-            distance-to): compared on the store's rows, not gathered."""
-            if self.blackboard:
-                return board.same(key, other)
+            distance-to): compared on the batch's records, what the two
+            readings are gathered from, not gathered."""
             sa = self.outbox.shapes.get(key, self.table.shapes.get(key))
             sb = self.outbox.shapes.get(other, self.table.shapes.get(other))
-            # (on the batch's records: what the two readings are gathered from)
             return sa == sb and self.table.same(key, other, board)
 
         def rows(key):
-            """A blackboard's scalar export ``key`` as the board holds it, not
-            gathered: ``(column over devices, valid over devices, index)``,
-            the neighbour of each edge being ``column[index]`` (the self edge
-            excepted: an evaluator uses its own value there); None where
-            there is no such column (not posted yet, a tuple, tables). An empty
-            export (a presence place) has no column: ``(None, valid, index)``."""
-            return board.column(key, topo.dst) if self.blackboard else None
+            """No column to lend: a table's records are per edge (``_BoardReader.rows``)."""
+            return None
 
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
         received.rows = rows
-        if self.blackboard:
-            memo: dict = {}
-
-            def every(key) -> bool:
-                """Whether ``key`` arrived on every edge but the self edges: every
-                device's posted value is valid (a look over the devices, once;
-                once per batch where it runs in blocks, ``_share_same``)."""
-                hit = memo.get(key)
-                if hit is None:
-                    hit = memo[key] = key in board.blocks and _all_true(board.valid[key])
-                return hit
-            received.every = every
         return received
 
     def _board_topo(self, rows) -> Topology:
