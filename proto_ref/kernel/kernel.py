@@ -115,7 +115,7 @@ class DeviceBatch:
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
                     and k.environment is h_env and _same_items(args, h_args)
                     and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
-                return k._poked(name, args, rows, _copy_value(value))
+                return k._poked(name, args, rows, _read_only(value))
         raw = k._sense_raw(name, args, rows, self.t)
         kept = _static_reading(k, name, args, rows)
         if kept is not None:
@@ -185,6 +185,18 @@ def _all_true(a) -> bool:
     answer, a fifth of the time on a small swarm's validity (2.5 -> 0.5 us at
     10^3) and no slower on a large one."""
     return np.count_nonzero(a) == a.size
+
+
+def _read_only(v):
+    """A kept reading handed out again: a read-only view of each column (the
+    kept arrays are never written, and a write through the view would
+    raise, never reach a later round), not a copy (two copies of a column a
+    round: 8 MB each at 10^6 devices)."""
+    if isinstance(v, tuple):
+        return tuple(_read_only(x) for x in v)
+    out = v.view()
+    out.flags.writeable = False
+    return out
 
 
 def _copy_value(v):
