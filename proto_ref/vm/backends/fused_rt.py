@@ -457,6 +457,11 @@ def feedback(m, slot, init, top=False):
     if (top and not m.any_first and type(valid) is np.ndarray and valid.dtype == np.bool_
             and valid.shape == (m.n,)):
         keep = valid
+        if all_true(valid) and (_flat_cols(value, init, (m.n,)) or _plain_rows(value, init, m.n)):
+            # every row keeps its state (a steady round): the where's values
+            # are the state's own, read fresh for this round and never
+            # written (a local never is), so handed on as they are
+            return value
     else:
         keep = valid & m.mask & ~m.first
     if isinstance(value, tuple) or isinstance(init, tuple):
@@ -466,6 +471,12 @@ def feedback(m, slot, init, top=False):
             return _where(keep, value, init)
         return select(keep, value, init, pad=True)
     return np.where(keep, value, init)
+
+
+def _plain_rows(a, b, n: int) -> bool:
+    """Two float64 arrays of ``n`` rows (a where of them is float64 too)."""
+    return (type(a) is np.ndarray and type(b) is np.ndarray and a.dtype == _F64
+            and b.dtype == _F64 and a.shape == (n,) and b.shape == (n,))
 
 
 def act(m, p, depth, args):
