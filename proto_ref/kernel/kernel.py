@@ -325,6 +325,9 @@ class Kernel:
         self.outbox = SlotStore(n)     # exports as last broadcast
         self.outbox_stamp = np.full(n, np.nan)
         self.busy_until = np.full(n, -np.inf)
+        # no device's radio is busy past this (``_busy_after``): a broadcast
+        # instant later than it reads no device's ``busy_until``
+        self._busy_max = -math.inf
         self.pokes: dict = {}          # (sensor, index) -> (mask over devices, value)
         self.actuators = SlotStore(n)
         self.value = SlotStore(n)
@@ -895,11 +898,15 @@ class Kernel:
             k_each = np.full(len(tx), k)
             k_each += script_pkt >= 0
             # on air for its packets (a script packet adds one)
-            self.busy_until[tx] = t + k_each * air
+            busy = t + k_each * air
+            self.busy_until[tx] = busy
+            self._busy_after(float(busy.max(initial=-math.inf)))
             packets = int(k_each.sum())
         else:
             if air:   # (no airtime: never busy at a later instant, nothing to keep)
-                self.busy_until[tx] = t + k * air
+                busy = t + k * air
+                self.busy_until[tx] = busy
+                self._busy_after(float(busy))
             packets = k * len(tx)
         self.outbox.copy_keys(self.pending, tx)
         at = spans(tx) or tx   # (the whole swarm: a slice, no gather)
@@ -921,17 +928,31 @@ class Kernel:
                 changed |= self.distribution.helping_until[send] >= t
             go = self.backoff.decide(send, changed)
             self.stats["backoff_skips"] += int((~go).sum())
+            if self._busy_max <= t:   # (every radio free: none read)
+                return send[go]
             free = self.busy_until[send] <= t
             self.stats["skipped_busy"] += int((go & ~free).sum())
             return send[go & free]
         if not airtime(1, self.platform.comm):
             return send   # no airtime: never busy at a later instant than it sent
+        if self._busy_max <= t:
+            # every radio free by ``t`` (the common case: a radio is busy
+            # for milliseconds, a device sends once a period): no gather of
+            # the senders' ``busy_until``, whose lines a 10^4 swarm's table
+            # traffic has evicted (~30 us an instant in a run)
+            return send
         free = self.busy_until[send] <= t
         if free.all():
             return send
         self.stats["skipped_busy"] += int((~free).sum())
         return send[free]
 
+
+    def _busy_after(self, until: float) -> None:
+        """A radio is now busy until ``until``: the bound of them all follows
+        (a NaN, never below ``t``, disables the bound)."""
+        if not until <= self._busy_max:
+            self._busy_max = until if until == until else math.inf
 
     def _changed(self, send: np.ndarray) -> np.ndarray:
         """Whether each sender's exports differ from what it last broadcast."""

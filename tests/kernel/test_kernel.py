@@ -128,6 +128,34 @@ def test_bandwidth_bounds_messages_per_second():
     assert k.stats["skipped_busy"] >= 15 and k.stats["messages"] <= 22
 
 
+@pytest.mark.parametrize("backoff", [False, True])
+def test_the_busy_bound_only_skips_reading_free_radios(monkeypatch, backoff):
+    """A broadcast instant past every radio's busy time (``Kernel._busy_max``)
+    reads no ``busy_until``: the same senders go on air, the same skips
+    counted, as when every instant reads them (the bound disabled), on a
+    link slow enough that every other send is skipped."""
+    slow = TABLE.with_(comm={"packet_bytes": 32, "bit_rate": 256.0, "backoff": backoff})
+
+    class Big(Counter):
+        def step(self, batch):
+            out = super().step(batch)
+            out.exports["big"] = (tuple(np.zeros(batch.n) for _ in range(12)),
+                                  np.ones(batch.n, bool))
+            return out
+
+    runs = []
+    for bound in (True, False):
+        if not bound:
+            monkeypatch.setattr(Kernel, "_busy_after",
+                                lambda self, until: setattr(self, "_busy_max", math.inf))
+        k = Kernel(Big(), line(3), platform=slow, radius=1.0, rng=np.random.default_rng(0))
+        k.run(30)
+        runs.append((dict(k.stats), k.busy_until.copy(), k.outbox_stamp.copy()))
+    assert runs[0][0] == runs[1][0] and runs[0][0]["skipped_busy"] >= 15
+    for a, b in zip(runs[0][1:], runs[1][1:]):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_backoff_intervals():
     b = Backoff(1, cap=11, enabled=True)
     sends = [bool(b.decide(np.array([0]), np.array([False]))[0]) for _ in range(60)]
