@@ -1608,6 +1608,8 @@ class Kernel:
         self._actuate(rows, out.actuators)
 
     def _actuate(self, rows: np.ndarray, actuators: dict) -> None:
+        if not actuators and self._still:
+            return   # (nothing actuated, no body moving: no velocity to clear)
         p = self.platform
         mov = actuators.get("mov") if p.has_actuator("mov") else None
         if mov is not None or self._moving():
