@@ -793,13 +793,12 @@ def _local(m, f, index32) -> tuple:
     key = ("local", column.__array_interface__["data"][0], column.strides[0], id(inv))
     hit = memo.get(key)
     if hit is None:
-        # (into the machine's buffers: a fresh 8 MB a round is pages faulted
-        # in; every index is in range: 'wrap' spares numpy's buffered copy)
+        # (into the machine's buffers: a fresh 8 MB a round is pages faulted in)
         bufs = m.__dict__.setdefault("_local_bufs", [])
         k = memo.setdefault("local_count", 0)
         if k == len(bufs) or bufs[k].shape[0] != column.shape[0]:
             bufs[k:k + 1] = [np.empty(column.shape[0])]
-        hit = memo[key] = np.take(column, perm, out=bufs[k], mode="wrap")
+        hit = memo[key] = np.take(column, perm, out=bufs[k])
         memo["local_count"] = k + 1
     return hit, _local_index(m, index32, inv)
 
