@@ -1713,13 +1713,10 @@ def _share_same(parts: list) -> None:
     sent between their executions), so whether two slots arrived identical
     (``received.same``, a comparison over every device) is asked once per
     batch, not once per block; so is whether a slot arrived from every
-    device (a blackboard's ``received.every``). ``received.batch_memo``: one
-    dict for the batch's blocks (what an evaluator makes of the board once)."""
+    device (a blackboard's ``received.every``)."""
     memo: dict = {}
     everys: dict = {}
-    batch: dict = {}     # (what a reader keeps for the batch: jit._local)
     for _rows, _bounds, _hood, received in parts:
-        received.batch_memo = batch
         each = getattr(received, "every", None)
         if each is not None:
             def every(key, each=each):

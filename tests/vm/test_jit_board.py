@@ -162,20 +162,10 @@ LAG_ALONE = X + "(min-hood (- (nbr x) (nbr-lag))))"
 @pytest.mark.parametrize("text", ["(distance-to (< (1st (coord)) 0.4))", LAGGED, LAG_ALONE])
 def test_lean_operands_are_the_interpreter(monkeypatch, text):
     """A large static batch's kernels read int32 board indices and a uniform
-    lag as one value (the self edge's 0.0 where a summary reads it), the
-    board's column in a spatial order of the devices (``jit._local``)."""
+    lag as one value (the self edge's 0.0 where a summary reads it)."""
     monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
     monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)   # (kernels compiled as used)
     monkeypatch.setattr(jit, "LEAN_EDGES", 0)
-    monkeypatch.setattr(jit, "LOCAL_ROWS", 0)
-    local = []
-    inner_local = jit._local
-
-    def spy(m, f, index32):
-        got = inner_local(m, f, index32)
-        local.append(got[0] is not f.column)
-        return got
-    monkeypatch.setattr(jit, "_local", spy)
     patterns = []
     inner = jit._Lazy.operands
 
@@ -192,23 +182,6 @@ def test_lean_operands_are_the_interpreter(monkeypatch, text):
     assert_same_runs(lambda: run("interp"), lambda: run("auto"))
     flags = {p for pattern in patterns for p in pattern}
     assert any(p & 8 for p in flags) and any(p & 16 for p in flags)
-    assert any(local)
-
-
-def test_a_spatial_order_is_a_permutation_of_near_devices():
-    pos = np.random.default_rng(0).uniform(0.0, 10.0, (2000, 2))
-    m = SimpleNamespace(hood=SimpleNamespace(vec_lazy=SimpleNamespace(positions=pos)))
-    perm, inv = jit._order(m, 2000)
-    assert np.array_equal(np.sort(perm), np.arange(2000)) and inv.dtype == np.int32
-    assert np.array_equal(inv[perm], np.arange(2000))
-    assert jit._order(m, 2000)[0] is perm                     # (kept with the positions)
-    # consecutive devices of the order are near (a Z-order curve), ids are not
-    step = np.linalg.norm(np.diff(pos[perm], axis=0), axis=1)
-    assert np.median(step) < 0.25 * np.median(np.linalg.norm(np.diff(pos, axis=0), axis=1))
-    pos[3, 1] = np.nan
-    assert jit._order(SimpleNamespace(hood=SimpleNamespace(vec_lazy=SimpleNamespace(
-        positions=pos.copy()))), 2000) is None                # (no order of a nan)
-    assert jit._order(m, 1999) is None                         # (another column)
 
 
 def test_a_board_index_is_copied_when_seen_again():

@@ -682,10 +682,7 @@ class _Lazy:
                 else:
                     index = _index32(m, f.index, f.column.shape[0]) if lean else None
                     present.append(2 | (f.valid is not None) | (8 if index is not None else 0))
-                    column = f.column
-                    if index is not None:
-                        column, index = _local(m, f, index)
-                    args += [column, f.index if index is None else index, f.own]
+                    args += [f.column, f.index if index is None else index, f.own]
                 if f.valid is not None:
                     ks.append(f.valid)
             else:
@@ -763,128 +760,6 @@ def _lean(m, operands) -> bool:
                 got = _index32(m, f.index, f.column.shape[0]) is not None
                 ok, boards = (got if not boards else ok and got), True
     return ok
-
-
-# Board columns of this many devices or more (2 MB of float64: beyond a core's
-# L2) are read in a spatial order of the devices (``_local``).
-LOCAL_ROWS = 1 << 18
-
-
-def _local(m, f, index32) -> tuple:
-    """``(column, index)`` a kernel reads the board ``f`` through: where its
-    batch runs in blocks, every neighbour present, over a column of
-    ``LOCAL_ROWS`` devices or more whose positions the hood has, the column
-    in a spatial order of the devices (``column[perm]``, made once for the
-    batch) and the index relabelled (``inv[index]``, kept with the index):
-    the same value at every edge (``column[perm[inv[j]]]`` is ``column[j]``),
-    but the neighbours of a device, near one another, near one another in the
-    column too: a few cache lines a row, not one an edge (ids are in no
-    spatial order; at 10^6 devices the 8 MB column is read from beyond the
-    core's L2; distance-to's group kernel 12 % faster). Otherwise the board's
-    own column and ``index32``."""
-    column = f.column
-    memo = getattr(getattr(m.inp, "received", None), "batch_memo", None)
-    if f.valid is not None or column.shape[0] < LOCAL_ROWS or memo is None:
-        return column, index32
-    order = _order(m, column.shape[0])
-    if order is None:
-        return column, index32
-    perm, inv = order
-    key = ("local", column.__array_interface__["data"][0], column.strides[0], id(inv))
-    hit = memo.get(key)
-    if hit is None:
-        # (into the machine's buffers: a fresh 8 MB a round is pages faulted in)
-        bufs = m.__dict__.setdefault("_local_bufs", [])
-        k = memo.setdefault("local_count", 0)
-        if k == len(bufs) or bufs[k].shape[0] != column.shape[0]:
-            bufs[k:k + 1] = [np.empty(column.shape[0])]
-        hit = memo[key] = np.take(column, perm, out=bufs[k])
-        memo["local_count"] = k + 1
-    return hit, _local_index(m, index32, inv)
-
-
-def _local_index(m, index32, inv):
-    """``inv[index32]`` (int32), kept while the index is (a kept topology's)."""
-    memo = m.__dict__.setdefault("_local_index", {})
-    hit = memo.get(id(index32))
-    if hit is not None and hit[0]() is index32 and hit[1] is inv:
-        return hit[2]
-    if len(memo) >= 256:
-        memo.clear()
-    x = inv[index32]
-    memo[id(index32)] = (weakref.ref(index32), inv, x)
-    return x
-
-
-def _order(m, n: int):
-    """``(perm, inv)``: the ``n`` devices sorted along a Z-order curve of their
-    positions (``perm[k]`` the k-th, ``inv`` its inverse, int32), from the
-    hood's positions (``LazyVectors``; None where there are none, or they are
-    not finite); kept while the positions array is (a stale order after an
-    in-place move is still an order: only slower)."""
-    pos = getattr(getattr(m.hood, "vec_lazy", None), "positions", None)
-    if not (type(pos) is np.ndarray and pos.dtype == rt._F64 and pos.ndim == 2
-            and pos.shape[0] == n and pos.shape[1] >= 2 and pos.flags.c_contiguous
-            and n < (1 << 31)):
-        return None
-    memo = m.__dict__.setdefault("_orders", {})
-    hit = memo.get(n)
-    if hit is not None and hit[0]() is pos:
-        return hit[1]
-    perm, inv = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int32)
-    got = (perm, inv) if load_kernel(_ORDER_SOURCE)(pos, perm, inv) else None
-    memo[n] = (weakref.ref(pos), got)
-    return got
-
-
-# Devices along a Z-order curve of their first two coordinates, quantised to
-# a grid of 2^10 x 2^10 cells (about one device a cell at 10^6), by one
-# counting sort; 0 (no order) where a coordinate is not finite.
-_ORDER_SOURCE = _PRELUDE + '''
-_P2 = types.Array(types.float64, 2, "C", readonly=True)
-_W32 = types.Array(types.int32, 1, "C")
-
-
-@njit(inline="always")
-def _spread(v):
-    v = (v | (v << 8)) & 0x00FF00FF
-    v = (v | (v << 4)) & 0x0F0F0F0F
-    v = (v | (v << 2)) & 0x33333333
-    return (v | (v << 1)) & 0x55555555
-
-
-@njit(types.int64(_P2, _WI, _W32), cache=True, nogil=True)
-def _kernel(pos, perm, inv):
-    n = pos.shape[0]
-    if n == 0:
-        return 1
-    lx, ly = pos[0, 0], pos[0, 1]
-    hx, hy = lx, ly
-    for i in range(n):
-        x, y = pos[i, 0], pos[i, 1]
-        if not (abs(x) < np.inf and abs(y) < np.inf):
-            return 0
-        lx, hx, ly, hy = min(lx, x), max(hx, x), min(ly, y), max(hy, y)
-    span = max(hx - lx, hy - ly)
-    scale = 1023.0 / span if span > 0.0 else 0.0
-    count = np.zeros((1 << 20) + 1, dtype=np.int64)
-    code = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        qx = min(int((pos[i, 0] - lx) * scale), 1023)
-        qy = min(int((pos[i, 1] - ly) * scale), 1023)
-        c = _spread(qx) | (_spread(qy) << 1)
-        code[i] = c
-        count[c + 1] += 1
-    for c in range(1 << 20):
-        count[c + 1] += count[c]
-    for i in range(n):
-        c = code[i]
-        k = count[c]
-        count[c] = k + 1
-        perm[k] = i
-        inv[i] = k
-    return 1
-'''
 
 
 def _uniform_lag(m, f):
