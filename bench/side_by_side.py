@@ -173,6 +173,12 @@ def environment(x_max=1.0):
     return Environment().set_region("sense", 1, lambda p: p[:, 0] < x_max)
 
 
+# A run's first rounds build what later rounds keep (links, hoods, ranges,
+# the lag board, first touches of big arrays); the rounds after them are the
+# marginal cost of a device-round, printed beside the whole run's.
+STEADY_FROM = 2
+
+
 def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None):
     """(timer, trace, kernel); ``tm.vm_cpu`` is the CPU time inside ``Machine.step``
     (the VM's share; the rest is the kernel's)."""
@@ -193,9 +199,18 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
         finally:
             spent[0] += time.process_time() - c0
     machine.step = step
+    mark = []   # (slowest device's rounds, CPU time) when it first reached STEADY_FROM
+
+    def progress(done, _total):
+        if done >= STEADY_FROM and not mark:
+            mark.append((done, time.process_time()))
     with Timer() as tm:
-        trace = kernel.run(rounds)
+        trace = kernel.run(rounds, progress=progress)
     tm.vm_cpu, tm.vm_steps = spent
+    tm.steady = None
+    if mark and rounds > mark[0][0]:
+        done, c = mark[0]
+        tm.steady = (rounds - done, tm.c0 + tm.cpu - c)
     return tm, trace, kernel
 
 
@@ -218,6 +233,10 @@ def _final(trace):
 
 def make_row(base, path, tm, baseline, **extra) -> dict:
     work = base["devices"] * base["rounds"]
+    steady = getattr(tm, "steady", None)
+    if steady is not None:   # the rounds after STEADY_FROM (run_vm)
+        extra = {**extra, "steady_rounds": steady[0], "steady_cpu_seconds": steady[1],
+                 "steady_device_rounds_per_cpu_s": base["devices"] * steady[0] / steady[1]}
     return {**base, "path": path, "cpu_seconds": tm.cpu, "wall_seconds": tm.wall,
             "ratio": tm.cpu / baseline.cpu, "wall_ratio": tm.wall / baseline.wall,
             "device_rounds_per_cpu_s": work / tm.cpu, "peak_rss": peak_rss_bytes(), **extra}
@@ -338,6 +357,8 @@ def report(row) -> None:
         extra += f"  batches {row['batches']}"
     if "vm_steps" in row:
         extra += f" ({row['vm_steps']} VM steps)"
+    if "steady_device_rounds_per_cpu_s" in row:
+        extra += f"  steady {row['steady_device_rounds_per_cpu_s'] / 1e6:.3f} M"
     if "agrees_with_numpy" in row:
         extra += f"  agrees {row['agrees_with_numpy']}"
     print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['cpu_seconds']:>9.3f} s "
@@ -382,13 +403,21 @@ def verdicts(rows: list) -> list:
         got = sorted((r for r in rows if r["path"] == label), key=lambda r: r["devices"])
         if len(got) < 2:
             continue
-        rates = [r["device_rounds_per_cpu_s"] for r in got]
-        spread = max(rates) / min(rates)
-        each = ", ".join(f"{r['devices']:.0e}: {x / 1e6:.2f} M" for r, x in zip(got, rates))
-        lines.append(f"{label:>16} flat +-{FLAT:.0%}  {each}  max/min {spread:.2f} "
-                     f"(<= {(1 + FLAT) / (1 - FLAT):.2f}) "
-                     f"{'met' if spread <= (1 + FLAT) / (1 - FLAT) else 'NOT met'}")
+        lines.append(_flat_line(label, got, "device_rounds_per_cpu_s", "whole run"))
+        if all("steady_device_rounds_per_cpu_s" in r for r in got):
+            lines.append(_flat_line(label, got, "steady_device_rounds_per_cpu_s",
+                                    f"rounds after {STEADY_FROM}"))
     return lines
+
+
+def _flat_line(label: str, got: list, key: str, what: str) -> str:
+    """The flatness verdict of one rate (``key``) of rows ``got`` across sizes."""
+    rates = [r[key] for r in got]
+    spread = max(rates) / min(rates)
+    each = ", ".join(f"{r['devices']:.0e}: {x / 1e6:.2f} M" for r, x in zip(got, rates))
+    bound = (1 + FLAT) / (1 - FLAT)
+    return (f"{label:>16} flat +-{FLAT:.0%} ({what})  {each}  max/min {spread:.2f} "
+            f"(<= {bound:.2f}) {'met' if spread <= bound else 'NOT met'}")
 
 
 def machine() -> dict:

@@ -41,3 +41,22 @@ def test_one_pass_is_the_default_and_lists_no_passes(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert [r["path"] for r in rows] == ["numpy", "ideal/fused"]
     assert all("cpu_seconds_passes" not in r for r in rows)
+
+
+def test_rounds_after_the_first_two_are_timed_apart(tmp_path):
+    # the steady rate counts the rounds after STEADY_FROM only, inside the run's
+    # own CPU time; a run of no more rounds than that has none
+    sbs = _bench()
+    out = tmp_path / "rows.json"
+    assert sbs.main(["--sizes", "150", "300", "--paths", "ideal", "--rounds", "6",
+                     "--backend", "fused", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for r in (r for r in data["rows"] if r["path"] == "ideal/fused"):
+        assert r["steady_rounds"] == 6 - sbs.STEADY_FROM
+        assert 0 < r["steady_cpu_seconds"] <= r["cpu_seconds"]
+        assert r["steady_device_rounds_per_cpu_s"] == \
+            r["devices"] * r["steady_rounds"] / r["steady_cpu_seconds"]
+    assert any("rounds after 2" in line for line in data["targets"])
+    assert sbs.main(["--sizes", "150", "--paths", "ideal", "--rounds", "2",
+                     "--backend", "fused", "--json", str(out)]) == 0
+    assert all("steady_rounds" not in r for r in json.loads(out.read_text())["rows"])
