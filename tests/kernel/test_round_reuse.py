@@ -20,12 +20,17 @@ def _kernel(n=60, seed=3):
                         environment=env, rng=np.random.default_rng(seed), platform="ideal")
 
 
-def test_a_recurring_batch_keeps_its_hoods_and_reads_its_board_afresh():
+def _settled():
+    """(kernel, every row, its time, its hoods) after three rounds."""
     k = _kernel()
     k.run(3)
     rows = np.arange(k.n)
     t = float(k.t)
-    first = k._hood(rows, t, blocked=True)
+    return k, rows, t, k._hood(rows, t, blocked=True)
+
+
+def test_a_recurring_batch_keeps_its_hoods_and_reads_its_board_afresh():
+    k, rows, t, first = _settled()
     again = k._hood(rows, t, blocked=True)
     assert [p[2] for p in again] == [p[2] for p in first]
     assert all(a[2] is b[2] for a, b in zip(first, again))          # the hoods kept
@@ -39,11 +44,7 @@ def test_a_recurring_batch_keeps_its_hoods_and_reads_its_board_afresh():
 
 
 def test_moved_positions_make_the_hoods_again():
-    k = _kernel()
-    k.run(3)
-    rows = np.arange(k.n)
-    t = float(k.t)
-    first = k._hood(rows, t, blocked=True)
+    k, rows, t, first = _settled()
     k.positions = k.positions + 0.0      # the same places, another array: a new version
     k.pos_version += 1
     moved = k._hood(rows, t, blocked=True)

@@ -16,6 +16,16 @@ from .helpers import make_medium
 from .test_backends import assert_same_runs
 
 needs_numba = pytest.mark.skipif(not have_numba(), reason="numba not installed")
+
+
+def _interp_and_auto_alike(text, medium, rounds, seed, platform="ideal"):
+    """``text`` run on the interpreter and on ``auto`` gives the same runs."""
+    def run(b):
+        return engine.run(parse(text), medium, rounds=rounds, platform=platform,
+                          rng=np.random.default_rng(seed), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+
+
 TWICE = "(let ((x (rep t 0 (+ t (1st (coord)))))) (tup (min-hood+ (nbr x)) (max-hood (nbr x))))"
 
 
@@ -33,12 +43,7 @@ def test_a_second_board_nbr_reads_the_first_board(monkeypatch, program):
         made.append((first, got[0]))
         return got
     monkeypatch.setattr(jit, "nbr_board", spy)
-    medium = make_medium(60, 2)
-
-    def run(b):
-        return engine.run(parse(program), medium, rounds=5, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    _interp_and_auto_alike(program, make_medium(60, 2), rounds=5, seed=1)
     again = [(first, got) for first, got in made if type(first) is jit._Board]
     assert again and all(got is first for first, got in again)
 
@@ -65,12 +70,7 @@ def test_a_small_swarms_second_board_nbr_is_its_own_column(monkeypatch):
         made.append((first, got[0], len(asked) - before))
         return got
     monkeypatch.setattr(jit, "nbr_board", spy)
-    medium = make_medium(60, 2)
-
-    def run(b):
-        return engine.run(parse(TWICE), medium, rounds=5, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    _interp_and_auto_alike(TWICE, make_medium(60, 2), rounds=5, seed=1)
     again = [(first, got, n) for first, got, n in made if type(first) is jit._Board]
     assert again and all(type(got) is jit._Board and got is not first and n == 0
                          for first, got, n in again)
@@ -123,12 +123,7 @@ def test_a_group_kernel_is_the_interpreter(monkeypatch, platform, text):
         calls.append(m.n)
         return inner(self, m, *operands)
     monkeypatch.setattr(jit._LazyGroup, "call", call)
-    medium = make_medium(50, 4)
-
-    def run(b):
-        return engine.run(parse(text), medium, rounds=4, platform=platform,
-                          rng=np.random.default_rng(2), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    _interp_and_auto_alike(text, make_medium(50, 4), rounds=4, seed=2, platform=platform)
     assert calls and max(calls) > 7        # (group kernels ran, over several chunks)
 
 
@@ -145,12 +140,7 @@ def test_kernels_taking_the_self_edges_by_edge_are_the_interpreter(monkeypatch):
         seen.append(info.self_in_order)
         return False, info.is_self_b
     monkeypatch.setattr(jit, "_selfs", by_edge)
-    medium = make_medium(50, 4)
-
-    def run(b):
-        return engine.run(parse(NANS), medium, rounds=3, platform="ideal",
-                          rng=np.random.default_rng(2), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    _interp_and_auto_alike(NANS, make_medium(50, 4), rounds=3, seed=2)
     assert seen and all(seen)     # (every kernel hood's would be taken by row)
 
 
@@ -174,12 +164,7 @@ def test_lean_operands_are_the_interpreter(monkeypatch, text):
         patterns.append(got[0])
         return got
     monkeypatch.setattr(jit._Lazy, "operands", operands)
-    medium = make_medium(60, 2)
-
-    def run(b):
-        return engine.run(parse(text), medium, rounds=5, platform="ideal",
-                          rng=np.random.default_rng(1), backend=b)
-    assert_same_runs(lambda: run("interp"), lambda: run("auto"))
+    _interp_and_auto_alike(text, make_medium(60, 2), rounds=5, seed=1)
     flags = {p for pattern in patterns for p in pattern}
     assert any(p & 8 for p in flags) and any(p & 16 for p in flags)
 
