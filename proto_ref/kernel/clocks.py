@@ -167,9 +167,17 @@ class Clocks:
             self.limit[:] = limit
         else:
             self.limit[idx] = limit
+        kept = self._kept
         self.serial += 1
         self._least_limit = int(self.limit.min()) if self.limit.size else 0
         self._all_below = bool((self.count < self.limit).all())
+        if kept is not None and kept[1] == self.serial - 1:
+            # (a new limit moves no count and no phase: the recurring batch
+            # keeps its one count, with its rows' least limit read anew, so a
+            # run's first round fires as the others do, not by the gathers)
+            rows = kept[0]
+            least = int(self.limit[_index(rows)].min()) if len(rows) else kept[2][2]
+            self._kept = (rows, self.serial, kept[2][:2] + (least,))
         self._refresh(None if idx is None else np.asarray(idx))
 
     def start(self, idx: np.ndarray, t: float) -> None:

@@ -1631,9 +1631,14 @@ class Kernel:
 
     def _finish(self) -> None:
         # the motion after the last round (one period), so final positions match
-        last = self.clocks.last_fire[self.alive]
+        alive = self.alive
+        # (every device live, the common case: the columns as they are, not
+        # two masked gathers of every row; the same values, the same maximum)
+        every = np.count_nonzero(alive) == alive.shape[0]
+        last = self.clocks.last_fire if every else self.clocks.last_fire[alive]
         if last.size and np.isfinite(last).any():
-            t_end = float(np.nanmax(last + self.clocks.period[self.alive]))
+            period = self.clocks.period if every else self.clocks.period[alive]
+            t_end = float(np.nanmax(last + period))
             self.advance(t_end)
         self.recorder.emit_complete(final=True)
 

@@ -105,7 +105,13 @@ class Recorder:
         if callable(behind):
             behind = behind()
         count = kn.clocks.count if behind is None else kn.clocks.count - behind
-        done = (count + kn.round_base)[: kn.n_started][live]
+        # (no round base: none added; every device live: no mask, the same
+        # counts, so the same least, without two 8 MB temporaries at 10^6)
+        done = count[: kn.n_started]
+        if kn.based:
+            done = done + kn.round_base[: kn.n_started]
+        if np.count_nonzero(live) != live.shape[0]:
+            done = done[live]
         ready = int(done.min()) - 1 if done.size else 0
         for k in sorted(self.pending):
             if k < ready or final:
@@ -121,7 +127,9 @@ class Recorder:
             block[missing] = kn.value.blocks["value"][missing]
         pos = rec["pos"]
         nopos = np.isnan(pos[:, 0])
-        pos[nopos] = kn.positions[nopos]
+        # (the positions copied where a row has none: the same values as a
+        # masked assignment, without its gather and scatter of every row)
+        np.copyto(pos, kn.positions, where=nopos[:, None])
         acts = {}
         for name in kn.actuators.keys():
             v, ok = kn.actuators.read(name, np.arange(kn.n))

@@ -160,10 +160,10 @@ def test_a_kept_count_is_dropped_when_a_clock_changes():
     assert clocks.below_limit(rows)
     assert clocks._same_count(rows.copy()) is None   # found by identity only
     # (a start or a stop leaves every clock below its limit: the rows are
-    # still known below theirs; a limit a clock has reached is not)
+    # still known below theirs; a limit a clock has reached is not, and a
+    # limit keeps the count, its least limit read anew: test_run_slices.py)
     for change, below in ((lambda: clocks.start(np.array([8]), 1.0), True),
-                          (lambda: clocks.stop(np.array([3])), True),
-                          (lambda: clocks.set_limit(np.array([2]), 1), False)):
+                          (lambda: clocks.stop(np.array([3])), True)):
         clocks.fire(rows, 1.0)
         assert clocks._same_count(rows) is not None
         change()
