@@ -115,14 +115,17 @@ class DeviceBatch:
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
                     and k.environment is h_env and _same_items(args, h_args)
                     and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
-                return k._poked(name, args, rows, _read_only(value))
+                return k._poked(name, args, rows, value)
         raw = k._sense_raw(name, args, rows, self.t)
         kept = _static_reading(k, name, args, rows)
         if kept is not None:
             if len(memo) >= 64:
                 memo.clear()
+            # (kept as one read-only copy, handed out itself on every hit: no
+            # view made a round; a write through it raises, never reaches a
+            # later round)
             memo[key] = (rows, tuple(args), k.pos_version, k.weights_now(), kept,
-                         k.environment, _copy_value(raw))
+                         k.environment, _frozen_copy(raw))
         return k._poked(name, args, rows, raw)
 
     def received(self, key):
@@ -195,6 +198,15 @@ def _read_only(v):
     if isinstance(v, tuple):
         return tuple(_read_only(x) for x in v)
     out = v.view()
+    out.flags.writeable = False
+    return out
+
+
+def _frozen_copy(v):
+    """A read-only copy of a reading (each column copied, then frozen)."""
+    if isinstance(v, tuple):
+        return tuple(_frozen_copy(x) for x in v)
+    out = np.array(v, copy=True)
     out.flags.writeable = False
     return out
 

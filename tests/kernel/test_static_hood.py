@@ -139,3 +139,18 @@ def test_a_recurring_batch_reads_a_static_sensor_once(monkeypatch):
     first = b.sensors("sense", (ch,))
     assert b.sensors("sense", (ch,)) is not first
     assert reads.count("sense") == 3
+
+
+def test_a_kept_sensor_reading_is_one_read_only_copy_of_the_fresh_one():
+    from proto_ref.kernel.kernel import DeviceBatch
+
+    k = _kernel("(+ (distance-to (sense 1)) (hood-radius))")
+    k.run(3)
+    rows = next(iter(k._sensed.values()))[0]
+    b = DeviceBatch(k, rows, k.t, None, None, None, None)
+    got = b.sensors("hood-radius")
+    assert b.sensors("hood-radius") is got             # handed out itself, no view a round
+    assert not got.flags.writeable                     # a write raises, never reaches a round
+    fresh = k._sense_raw("hood-radius", (), rows, k.t)
+    assert fresh is not got and fresh.flags.writeable
+    np.testing.assert_array_equal(got, fresh)

@@ -150,3 +150,28 @@ def test_a_drivers_self_edges_are_checked_not_trusted():
     assert not _self_edges_are(good.astype(np.int32), is_self)
     assert not _self_edges_are(None, is_self)
     assert _self_edges_are(np.zeros(0, dtype=np.int64), np.zeros(3, dtype=bool))
+
+
+def test_the_round_mask_is_a_fresh_writable_all_true_array():
+    # (FusedMachine._prepare copies a kept all-true mask: each round's its own)
+    import numpy as np
+    from proto_ref.kernel.engine import build_kernel
+    from proto_ref.language.loader import parse
+    from proto_ref.semantics.medium import Medium
+
+    pos = np.random.default_rng(1).uniform(0, 3, (30, 2))
+    k = build_kernel(parse("(min-hood (nbr 1))"), Medium.from_points(pos, 1.0), platform="ideal",
+                     backend="fused", rng=np.random.default_rng(1))
+    m = k.executor.machine
+    masks = []
+    prepare = m._prepare
+
+    def spy(inp):
+        prepare(inp)
+        masks.append(m.mask)
+    m._prepare = spy
+    k.run(3)
+    assert len(masks) >= 3 and masks[0] is not masks[1]
+    for mask in masks:
+        assert mask.dtype == bool and mask.flags.writeable and mask.all()
+        assert mask.shape == (30,)

@@ -592,6 +592,7 @@ class FusedMachine(Machine):
         self._literal_base: dict = {}  # constant -> (rows, read-only value)
         self._uniform: dict = {}       # lift site -> (bits, float) of its last uniform local
         self._views_edges = -1
+        self._ones = np.ones(0, dtype=bool)   # the all-true mask copied each round
         self._last_info = None         # the last batch's rt.HoodInfo
         self.views, self.bool_views = [], []
         try:
@@ -655,7 +656,13 @@ class FusedMachine(Machine):
             self.any_first = np.count_nonzero(first) != 0
         else:
             self.first, self.any_first = np.zeros(n, dtype=bool), False
-        self.mask = np.ones(n, dtype=bool)
+        ones = self._ones
+        if ones.shape[0] != n:
+            ones = self._ones = np.ones(n, dtype=bool)
+            ones.flags.writeable = False
+        # (a fresh all-true mask a round, as np.ones gives, by one copy of a
+        # kept one: np.ones is an allocation and a fill behind a Python wrapper)
+        self.mask = ones.copy()
         self.exports, self.new_state, self.actuations = {}, {}, []
         self.fn_depth = 0
         self._pairs = {}      # this round's n-ary first steps (rt.arith_edges)
