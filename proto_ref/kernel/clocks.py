@@ -397,7 +397,7 @@ class Clocks:
             any_first = bool(first.any())
         else:   # (every row at one count: the same arrays as the gathers give)
             any_first = same[0] == 0
-            first = np.ones(m, dtype=bool) if any_first else np.zeros(m, dtype=bool)
+            first = np.ones(m, dtype=bool) if any_first else self._none_first(m)
         if self.watch >= 0:
             self._tallied(rows, int(np.count_nonzero(count == self.watch)) if same is None
                           else (m if same[0] == self.watch else 0))
@@ -405,7 +405,7 @@ class Clocks:
         # the same floats as the per-device gathers give)
         period = self.period[0] if self._uniform else self.period[idx]
         if self.spec.tick <= 0:
-            interval = np.full(m, period) if self._uniform \
+            interval = self._uniform_interval(m, period) if self._uniform \
                 else np.array(self.period[idx], dtype=float)
         else:
             interval = t - self.last_fire[idx]
@@ -414,14 +414,14 @@ class Clocks:
         dt = np.where(first, 0.0, interval) if any_first else interval
         self.last_fire[idx] = t
         send = t + period / 2
-        self.send_at[idx] = send
         self.serial += 1
         if same is None:
+            self.send_at[idx] = send
             count = count + 1
             self.count[idx] = count
         else:
             count = same[0] + 1
-            self.count[idx] = count
+            self._stamp(idx, count, send)
         # the next execution and broadcast (``_refresh`` on the values at hand)
         if same is not None and same[1] is not None:
             nxt = same[1] + count * period   # one phase: one instant
@@ -452,6 +452,39 @@ class Clocks:
         self._set_fire(idx, self.snap(nxt), ordered, rows)
         self._set_send(idx, self.snap(send), ordered, rows)
         return dt, first
+
+    # a recurring batch's dt (its clocks' one period) and first (none), kept
+    # while its size and the period are: read-only, so a write raises and
+    # never reaches a later round (an 8 MB np.full a round fewer at 10^6)
+    _interval = None
+    _first = None
+
+    def _uniform_interval(self, m: int, period) -> np.ndarray:
+        kept = self._interval
+        if kept is None or kept[0] != m or kept[1] != period:
+            interval = np.full(m, period)
+            interval.flags.writeable = False
+            kept = self._interval = (m, period, interval)
+        return kept[2]
+
+    def _none_first(self, m: int) -> np.ndarray:
+        kept = self._first
+        if kept is None or kept.shape[0] != m:
+            kept = self._first = np.zeros(m, dtype=bool)
+            kept.flags.writeable = False
+        return kept
+
+    def _stamp(self, idx, count: int, send) -> None:
+        """``send_at[idx] = send`` and ``count[idx] = count`` (one count, one
+        broadcast time); of a span by the compiled clocks in one pass over
+        the state lines (two numpy writes each touch every row's line)."""
+        if self.compiled and type(idx) is slice and idx.step is None \
+                and isinstance(send, (float, np.floating)):
+            a, b, _ = idx.indices(self.count.shape[0])
+            stamp_span(self._state, self._state.view(np.int64), a, b, int(count), float(send))
+            return
+        self.send_at[idx] = send
+        self.count[idx] = count
 
     def fires_compiled(self) -> bool:
         """Whether a batch that is not a recurring one (``_same_count``) fires
@@ -955,6 +988,20 @@ def scan_due_py(fire_at, send_at, rows):
 
 
 _COMPILED: dict = {}
+
+
+def stamp_span_py(state, istate, a, b, count, send):
+    """Rows ``a`` to ``b`` of the clocks' state lines: count ``count`` (column
+    0) and pending broadcast ``send`` (column 4), each line touched once.
+    Plain Python, compiled by ``stamp_span``."""
+    for i in range(a, b):
+        istate[i, 0] = count
+        state[i, 4] = send
+
+
+def stamp_span(*args):
+    """``stamp_span_py``, compiled."""
+    return calendar.compile_loop(stamp_span_py)(*args)
 
 
 def fire_rows(*args):

@@ -61,3 +61,45 @@ def test_a_new_limit_keeps_the_batch_count_with_its_least_limit():
     dt, first = clocks.fire(rows, 1.0)
     assert not clocks.below_limit(rows) and np.isinf(clocks._fire_at[4])
     assert np.isfinite(np.delete(clocks._fire_at, 4)).all()
+
+
+@pytest.mark.parametrize("agenda", [True, False])
+def test_the_recurring_batch_stamped_in_one_pass_is_numpys(monkeypatch, agenda):
+    """Synchronous clocks firing the whole swarm: the compiled one-pass stamp
+    of the counts and broadcasts (``stamp_span``) and the kept read-only dt
+    and first give what numpy's writes and fresh arrays give, through
+    limits, stops and starts."""
+    from proto_ref.kernel import clocks as C, compiled
+    from proto_ref.platforms import load_platform
+    from tests.kernel.test_round_costs import _drive, _same
+
+    if not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    spec = load_platform("ideal").clock   # (synchronous: the batch recurs)
+    # (the batch recurring first; then stops, starts and limits, after which
+    # the counts differ and numpy's path answers)
+    rng = np.random.default_rng(2)
+    ops = np.concatenate([np.zeros(30, dtype=int), rng.choice([0, 0, 1, 2, 3], 60)])
+    calls = []
+    inner = C.stamp_span
+
+    def counted(*args):
+        calls.append(args[3] - args[2])
+        return inner(*args)
+
+    def run(comp: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C, "stamp_span", counted)
+            if agenda:   # (the same rows array each round)
+                m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0)
+            clocks = C.Clocks(30, spec, np.random.default_rng(1))
+            clocks.compiled = comp
+            clocks.start(np.arange(30), 0.0)
+            clocks.set_limit(None, 40)
+            return _drive(clocks, np.random.default_rng(1), len(ops), ops)
+
+    plain = run(False)
+    assert not calls
+    _same(run(True), plain)
+    if agenda:   # (the agenda hands out the same rows: the batch recurs, stamped)
+        assert len(calls) > 10
