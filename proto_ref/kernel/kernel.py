@@ -115,7 +115,7 @@ class DeviceBatch:
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
                     and k.environment is h_env and _same_items(args, h_args)
                     and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
-                return k._poked(name, args, rows, value)
+                return k._poked(name, args, rows, value) if k.pokes else value
         raw = k._sense_raw(name, args, rows, self.t)
         kept = _static_reading(k, name, args, rows)
         if kept is not None:

@@ -175,3 +175,30 @@ def test_the_round_mask_is_a_fresh_writable_all_true_array():
     for mask in masks:
         assert mask.dtype == bool and mask.flags.writeable and mask.all()
         assert mask.shape == (30,)
+
+
+def test_the_pair_mux_and_binary_arith_fast_paths_give_the_general_paths_bits():
+    from types import SimpleNamespace
+
+    from proto_ref.vm.backends import fused_rt as rt
+
+    nan, rng = float("nan"), np.random.default_rng(3)
+    cols = [np.array([0.0, -0.0, 1.0, nan, -1.0, np.inf]), rng.normal(size=6)]
+    test = np.array([0.0, -0.0, nan, 2.0, 1.0, 0.0])
+    a, b = (cols[0], cols[1]), (cols[1] * 2, -cols[0])
+
+    def bits(v):
+        return [x.view(np.int64).tolist() for x in v]
+
+    def no_impl(*_):
+        raise AssertionError("the fast path should answer")
+    got = rt.mux(SimpleNamespace(), no_impl, test, a, b)
+    assert type(got) is tuple and bits(got) == bits(rt._where(test != 0.0, a, b))
+    for ufunc in (np.add, np.true_divide, np.maximum):
+        want = ufunc(cols[0], cols[1])
+        assert bits([rt.arith(ufunc, no_impl, None, *cols)]) == bits([want])
+        out = np.empty(6)
+        assert rt.arith(ufunc, no_impl, out, *cols) is out and bits([out]) == bits([want])
+    # off the fast path (a uniform float, a column of another length): the table's
+    assert rt.arith(np.add, lambda *v: "table", None, cols[0], 1.0) == "table"
+    assert rt.arith(np.add, lambda *v: "table", None, cols[0], cols[0][:3]) == "table"

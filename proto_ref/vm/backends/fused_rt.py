@@ -284,6 +284,16 @@ def mux(m, impl, test, a, b):
         if (type(a) is np.ndarray and type(b) is np.ndarray and a.dtype == _F64
                 and b.dtype == _F64 and a.shape == shape and b.shape == shape):
             return np.where(test != 0.0, a, b)
+        if type(a) is tuple and type(b) is tuple and len(a) == len(b) == 2:
+            # (a pair of columns, distance-to's (d, v): _flat_cols' tests here)
+            a0, a1 = a
+            b0, b1 = b
+            if (type(a0) is np.ndarray and type(a1) is np.ndarray and type(b0) is np.ndarray
+                    and type(b1) is np.ndarray and a0.dtype == _F64 and a1.dtype == _F64
+                    and b0.dtype == _F64 and b1.dtype == _F64 and a0.shape == shape
+                    and a1.shape == shape and b0.shape == shape and b1.shape == shape):
+                t = test != 0.0
+                return (np.where(t, a0, b0), np.where(t, a1, b1))
         if _flat_cols(a, b, shape):
             t = test != 0.0
             return tuple([np.where(t, x, y) for x, y in zip(a, b)])
@@ -594,6 +604,13 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
 def arith(ufunc, impl, out, *args):
     """An n-ary ``+ - * / max min``: left to right as ``functools.reduce`` of
     the table's binary operation, into ``out`` (an edge buffer) if given."""
+    if len(args) == 2:   # (the common binary case: _plain's tests in this frame)
+        a, b = args
+        if (type(a) is not np.ndarray or type(b) is not np.ndarray or a.dtype != _F64
+                or b.dtype != _F64 or a.ndim != 1 or a.shape != b.shape
+                or (out is not None and out.shape != a.shape)):
+            return impl(*args)
+        return ufunc(a, b) if out is None else ufunc(a, b, out=out)
     if not _plain(*args) or (out is not None and out.shape != args[0].shape):
         return impl(*args)
     if out is None:
