@@ -20,6 +20,7 @@ import numpy as np
 from ..language.errors import PlatformError, ScenarioError
 from ..platforms import load_platform
 from ..runtime import RoundInput
+from ..runtime import nonzero_count
 from ..vm import isa
 from ..vm.machine import Machine
 from .kernel import DeviceBatch, Kernel
@@ -85,7 +86,7 @@ class VMExecutor:
         slots = {}
         for key in keys:
             value, valid = batch.read_state(key)
-            if np.count_nonzero(valid):
+            if nonzero_count(valid):
                 slots[key] = (value, valid)
         machine = self.machine
         machine.state = self._BatchState(slots)

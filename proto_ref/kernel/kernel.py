@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..runtime import RoundOutput, Trace
+from ..runtime import RoundOutput, Trace, nonzero_count
 from ..space.physics import Physics, velocity_columns
 from . import clocks as _clocks   # (by module: a test's patch of a loop is seen)
 from .clocks import Clocks
@@ -187,7 +187,7 @@ def _all_true(a) -> bool:
     """``a.all()`` of an array by numpy's count of its nonzero items: the same
     answer, a fifth of the time on a small swarm's validity (2.5 -> 0.5 us at
     10^3) and no slower on a large one."""
-    return np.count_nonzero(a) == a.size
+    return nonzero_count(a) == a.size
 
 
 def _read_only(v):
@@ -1563,7 +1563,7 @@ class Kernel:
             lo = stamps[0]
             # (no NaN, one stamp: every value the same age, as below; one
             # comparison and a count, not a min and a max)
-            if np.count_nonzero(stamps == lo) == stamps.size:
+            if nonzero_count(stamps == lo) == stamps.size:
                 return self._same_age(topo, float(t - lo))
         never = np.isnan(stamps)
         period = self.clocks.period

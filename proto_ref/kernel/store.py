@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..runtime import nonzero_count
 
 def shape_of(value):
     """The nesting of a runtime value: ``None`` for an array, a tuple of shapes otherwise."""
@@ -249,7 +250,7 @@ class SlotStore:
                 asked = mask
                 if not (type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,)):
                     mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
-                every = np.count_nonzero(mask) == m   # (mask.all(), a fifth of its time)
+                every = nonzero_count(mask) == m   # (mask.all(), a fifth of its time)
                 seen = (asked, mask, every)
             if every and shape is None:   # (a scalar everywhere: one column, one flag)
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
@@ -356,7 +357,7 @@ class SlotStore:
         ok = other.valid[key][idx]
         block = self.blocks[key]
         if block.shape[1]:
-            if np.count_nonzero(ok) == ok.size:   # (ok.all(), a fifth of its time)
+            if nonzero_count(ok) == ok.size:   # (ok.all(), a fifth of its time)
                 _copy_into(block, other.blocks[key], idx)
             else:   # only the valid rows' values are stored (write's rule)
                 sel = rows[ok] if sl is None else np.flatnonzero(ok) + sl.start

@@ -62,6 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...runtime import RoundOutput, resolve_actuations
+from ...runtime import nonzero_count
 from ..isa import Op
 from ..machine import BatchState, Machine
 from . import fused_rt as rt
@@ -653,7 +654,7 @@ class FusedMachine(Machine):
             if type(first) is not np.ndarray or first.dtype != np.bool_:
                 first = np.asarray(first, dtype=bool)
             self.first = first
-            self.any_first = np.count_nonzero(first) != 0
+            self.any_first = nonzero_count(first) != 0
         else:
             self.first, self.any_first = np.zeros(n, dtype=bool), False
         ones = self._ones

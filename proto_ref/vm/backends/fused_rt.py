@@ -12,6 +12,7 @@ import numpy as np
 
 from ...runtime import (Actuation, constant, mux_validity, probe_channel,  # noqa: F401
                         select, take)
+from ...runtime import nonzero_count
 from ..values import assign, assign_in_place
 
 _F64 = np.dtype(np.float64)
@@ -331,7 +332,7 @@ def all_true(a) -> bool:
     """``a.all()`` of an array (a validity, a mask) by numpy's count of its
     nonzero items: the same answer, about a fifth of the time on a small
     batch (0.5 against 2.5 us at 10^3 rows), no slower on a large one."""
-    return np.count_nonzero(a) == a.size
+    return nonzero_count(a) == a.size
 
 
 def _every(inp, slot) -> bool:
