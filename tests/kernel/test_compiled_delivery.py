@@ -553,16 +553,22 @@ def test_store_links_is_one_plain_pass(heard, known, bearing, early, width, jit)
     assert (m == 0) == (heard == 0) and len(rows) == len(tx)
 
 
+def _compiled_or_twin(monkeypatch, jit, name):
+    """The compiled loop ``name`` (skipped without numba), or its plain-Python
+    twin ``name_py`` in its place."""
+    if jit and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    if not jit:
+        monkeypatch.setattr(compiled, name, getattr(compiled, name + "_py"))
+
+
 @pytest.mark.parametrize("jit", [False, True])
 def test_sender_rows_are_the_records(monkeypatch, jit):
     """Senders' record rows read straight from the outbox (values of
     widths 0, 1 and 3, validity bits over two bit columns, invalid rows)
     are ``_records`` of the gathered payload, bit for bit; a key the table
     has no columns for, or no key, is left to numpy."""
-    if jit and not compiled.HAVE_NUMBA:
-        pytest.skip("numba not installed")
-    if not jit:
-        monkeypatch.setattr(compiled, "sender_rows", compiled.sender_rows_py)
+    _compiled_or_twin(monkeypatch, jit, "sender_rows")
     rng = np.random.default_rng(8)
     n = 50
     widths = [1, 0, 3] * 20    # (60 keys: a second bit column)
@@ -662,10 +668,7 @@ def test_compiled_expiry_is_the_kernels(monkeypatch, jit, enabled, timeout):
     timeout, NaN, zero and strided periods."""
     from proto_ref.kernel.kernel import Kernel
 
-    if jit and not compiled.HAVE_NUMBA:
-        pytest.skip("numba not installed")
-    if not jit:
-        monkeypatch.setattr(compiled, "expiry", compiled.expiry_py)
+    _compiled_or_twin(monkeypatch, jit, "expiry")
     rng = np.random.default_rng(4)
     n = 300
     state = rng.uniform(0.5, 1.5, (n, 3))
