@@ -227,8 +227,11 @@ try:   # numpy's count of nonzero items itself, without the Python wrapper and
     # dispatch of np.count_nonzero (~0.2 us a call, a dozen calls a round):
     # the same count of an array (the wrapper's own call without an axis)
     from numpy._core.multiarray import count_nonzero as nonzero_count
-except ImportError:   # (numpy 1.x)
-    from numpy.core.multiarray import count_nonzero as nonzero_count
+except ImportError:   # (numpy 1.x, or a numpy that moved it: the public one)
+    try:
+        from numpy.core.multiarray import count_nonzero as nonzero_count
+    except ImportError:
+        from numpy import count_nonzero as nonzero_count
 
 
 def take(v, idx):
