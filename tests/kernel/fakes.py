@@ -72,3 +72,15 @@ class Counter:
         if got is not None:
             np.add.at(heard, batch.hood.src, got[1].astype(float))
         return RoundOutput(value=(c, heard, batch.dt.copy()), exports={"c": (c, np.ones(batch.n, bool))})
+
+
+def python_loops(monkeypatch):
+    """Every compiled delivery loop of ``kernel.compiled`` replaced by its
+    plain-Python twin (``name_py``): a test that forces the compiled path on
+    runs as it would where numba is, without needing numba."""
+    from proto_ref.kernel import compiled
+
+    for name in compiled.__all__:
+        twin = getattr(compiled, name + "_py", None)
+        if twin is not None:
+            monkeypatch.setattr(compiled, name, twin)

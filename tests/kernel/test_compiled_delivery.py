@@ -11,6 +11,8 @@ import pytest
 from proto_ref.kernel import compiled, radio
 from proto_ref.kernel.neighbourhood import LinkMeasures, Localiser, NeighbourTable
 
+from .fakes import python_loops
+
 N = 30
 
 
@@ -142,10 +144,8 @@ def test_swarmbot_run_is_the_same_with_the_python_loops(monkeypatch, faults, pla
 
     monkeypatch.setattr(K, "use_compiled", lambda backend, m: True)
     monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
+    python_loops(monkeypatch)
     monkeypatch.setattr(compiled, "store_links", links)
-    monkeypatch.setattr(compiled, "arrivals", compiled.arrivals_py)
-    monkeypatch.setattr(compiled, "store_measured", compiled.store_measured_py)
-    monkeypatch.setattr(compiled, "sender_rows", compiled.sender_rows_py)
     looped = _swarm("fused", faults=faults, platform=platform)
     _same_runs(plain, looped)
     assert misses and max(misses) > 0 and min(misses) == 0

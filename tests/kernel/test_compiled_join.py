@@ -14,6 +14,8 @@ from proto_ref.kernel.grouping import TableJoin
 from proto_ref.kernel.neighbourhood import NeighbourTable
 from proto_ref.kernel.topology import Topology
 
+from .fakes import python_loops
+
 N = 40
 
 
@@ -186,6 +188,7 @@ def test_the_kernel_joins_by_the_loop_as_by_numpy(monkeypatch):
         monkeypatch.setattr(compiled, "may_compile", lambda backend: loop)
         monkeypatch.setattr(compiled_join, "use_compiled_join", lambda backend, m: loop)
         monkeypatch.setattr(compiled_join, "join_runs", py_loop)
+        python_loops(monkeypatch)   # (the delivery's loops too, numba or not)
         rng = np.random.default_rng(2)
         pos = rng.uniform(0, 4, (50, 2))
         env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)

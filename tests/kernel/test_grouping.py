@@ -18,6 +18,8 @@ from proto_ref.language.loader import parse
 from proto_ref.semantics.medium import Medium
 from proto_ref.space.sensors import Environment
 
+from .fakes import python_loops
+
 PROGRAMS = [
     "(distance-to (sense 1))",
     "(if (sense 1) (sum-hood (nbr-lag)) (max-hood (nbr (1st (coord)))))",
@@ -177,6 +179,7 @@ def test_a_groups_table_columns_are_what_each_instant_read(monkeypatch, platform
         monkeypatch.setattr(compiled, "may_compile", lambda backend: True)
         monkeypatch.setattr(compiled_join, "use_compiled_join", lambda backend, m: True)
         monkeypatch.setattr(compiled_join, "join_runs", compiled_join.join_runs_py)
+        python_loops(monkeypatch)   # (the delivery's loops too, numba or not)
     else:
         monkeypatch.setattr(grouping, "PIECE", piece)   # records split a piece at a time
 
