@@ -12,6 +12,7 @@ import numpy as np
 
 from ..runtime import nonzero_count
 
+
 def shape_of(value):
     """The nesting of a runtime value: ``None`` for an array, a tuple of shapes otherwise."""
     if isinstance(value, tuple):
