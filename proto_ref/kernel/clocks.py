@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from . import calendar
+from ..runtime import nonzero_count
 from .compiled import prefetch_write
 from .store import spans
 
@@ -100,12 +101,16 @@ class Clocks:
         self._all_running = False
 
     def _set_fire(self, idx, t, ordered: bool = False, rows=None) -> None:
+        if self._cyc is not None:
+            self._uncycle()
         self._fire_moves += 1
         if self._cal is not None:
             self._drop_calendar()   # (a time written by numpy: the calendar is filled anew)
         _set(self._fire_at, self._fires, idx, t, ordered, rows)
 
     def _set_send(self, idx, t, ordered: bool = False, rows=None) -> None:
+        if self._cyc is not None:
+            self._uncycle()
         self._send_moves += 1
         if self._cal is not None:
             self._drop_calendar()
@@ -169,6 +174,7 @@ class Clocks:
             self.limit[idx] = limit
         kept = self._kept
         self.serial += 1
+        self._cyc_missed = None
         self._least_limit = int(self.limit.min()) if self.limit.size else 0
         self._all_below = bool((self.count < self.limit).all())
         if kept is not None and kept[1] == self.serial - 1:
@@ -201,6 +207,7 @@ class Clocks:
         self.send_at[idx] = np.inf
         self.running[idx] = True
         self.serial += 1
+        self._cyc_missed = None
         self._shape()
         self._refresh(idx)
 
@@ -208,6 +215,7 @@ class Clocks:
         self.running[idx] = False
         self.send_at[idx] = np.inf
         self.serial += 1
+        self._cyc_missed = None
         self._shape()
         self._refresh(idx)
 
@@ -227,6 +235,9 @@ class Clocks:
         return np.ceil(np.asarray(t) / tick - 1e-9) * tick
 
     def next_instant(self) -> float:
+        cyc = self._cyc
+        if cyc is not None:   # (the cycle's two instants: what the agendas would answer)
+            return min(cyc[2], cyc[3])
         if self._cal is not None and self.compiled:   # (the calendar filled: read off it)
             return self._calendar_instant()
         if self._fires is not None:
@@ -352,6 +363,9 @@ class Clocks:
 
     def due_fire(self, t: float) -> np.ndarray:
         """The devices whose execution is due at ``t``, ascending."""
+        cyc = self._cyc
+        if cyc is not None:
+            return cyc[0] if cyc[2] <= t else _NONE
         if self._fires is not None:
             return self._fires.due(t, self._fire_at)
         seen = self._least_seen
@@ -365,6 +379,9 @@ class Clocks:
 
     def due_send(self, t: float) -> np.ndarray:
         """The devices whose broadcast is due at ``t``, ascending."""
+        cyc = self._cyc
+        if cyc is not None:
+            return cyc[0] if cyc[3] <= t else _NONE
         if self._sends is not None:
             return self._sends.due(t, self._send_at)
         seen = self._least_seen
@@ -386,6 +403,11 @@ class Clocks:
         device's period exactly (no rounding from ``k * period`` sums).
         """
         rows = idx
+        cyc = self._cyc
+        if cyc is not None and rows is cyc[0]:
+            got = self._fire_cycle(rows, t, cyc)
+            if got is not None:
+                return got
         idx = _index(idx)
         m = len(rows)
         same = self._same_count(rows)
@@ -451,6 +473,88 @@ class Clocks:
         ordered = self._fires is not None and rows is self._fires.last
         self._set_fire(idx, self.snap(nxt), ordered, rows)
         self._set_send(idx, self.snap(send), ordered, rows)
+        if (ordered and due is None and same is not None and same[1] is not None
+                and self.CYCLE and self.spec.synchronous and self._uniform
+                and rows is not self._cyc_missed):
+            self._enter_cycle(rows, idx, self.snap(nxt), self.snap(send))
+        return dt, first
+
+    # The synchronous cycle. While every scheduled device is in one rows
+    # array the agenda handed out, at one count and one phase, firing
+    # together (a synchronous swarm's recurring batch), the agendas are not
+    # told of each firing and broadcast: ``_cyc`` = [rows, their index, the
+    # instant they execute at, the one they broadcast at (inf: sent)] is
+    # all they would hold (every other device at no instant), and the
+    # instants' questions are answered from it. ``_uncycle`` writes it into
+    # fresh agendas before anything else moves a time (``_set``: a start,
+    # a stop, a limit, another batch). The snapped times are written as the
+    # agendas' pushes write them; a round's ``fire``, ``sent`` and four
+    # look-ups then cost a few assignments (``CYCLE`` False: never entered).
+    CYCLE = True
+    _cyc = None
+    _cyc_missed = None   # (rows found not to be every scheduled device)
+
+    def _enter_cycle(self, rows, idx, tf, ts) -> None:
+        """Enter the cycle after ``rows`` fired (the agendas just told): when
+        no other device is at any instant."""
+        m = len(rows)
+        if (nonzero_count(self._fire_at != math.inf) != m
+                or nonzero_count(self._send_at != math.inf) != m):
+            self._cyc_missed = rows
+            return
+        self._cyc = [rows, idx, float(tf), float(ts)]
+
+    def _uncycle(self) -> None:
+        """The agendas as the cycle holds them (each instant's one entry,
+        exact), and the cycle left."""
+        rows, _idx, tf, ts = self._cyc
+        self._cyc = None
+        n = self._fire_at.shape[0]
+        fires, sends = Agenda(n), Agenda(n)
+        for agenda, u in ((fires, tf), (sends, ts)):
+            if math.isfinite(u) and len(rows):
+                agenda._add(u, rows, ordered=True)
+                agenda.checked[u] = agenda.gen
+            agenda.known = (rows, agenda.moves, u, False)
+        fires.last = rows   # (ascending: handed out by an agenda)
+        self._fires, self._sends = fires, sends
+
+    def _fire_cycle(self, rows, t: float, cyc):
+        """``fire`` of the cycle's rows (the same values, the agendas' writes
+        to the snapped times made here), or None where this firing leaves
+        it: not every row at the kept count and phase, some row reaching
+        its limit, a clock stopped, periods unequal."""
+        same = self._same_count(rows)
+        if (same is None or same[1] is None or not self._uniform or not self._all_running
+                or same[0] + 1 >= same[2]):
+            return None
+        idx = cyc[1]
+        m = len(rows)
+        any_first = same[0] == 0
+        first = np.ones(m, dtype=bool) if any_first else self._none_first(m)
+        if self.watch >= 0:
+            self._tallied(rows, m if same[0] == self.watch else 0)
+        period = self.period[0]
+        if self.spec.tick <= 0:
+            interval = self._uniform_interval(m, period)
+        else:
+            interval = t - self.last_fire[idx]
+        if not self._unit_rate:
+            interval = interval * self.rate[idx]
+        dt = np.where(first, 0.0, interval) if any_first else interval
+        self.last_fire[idx] = t
+        send = t + period / 2
+        self.serial += 1
+        count = same[0] + 1
+        self._stamp(idx, count, send)
+        self._below = (rows, self.serial, True)
+        self._kept = (rows, self.serial, (count,) + same[1:])
+        tf, ts = self.snap(same[1] + count * period), self.snap(send)
+        self._fire_moves += 1
+        self._fire_at[idx] = tf
+        self._send_moves += 1
+        self._send_at[idx] = ts
+        cyc[2], cyc[3] = float(tf), float(ts)
         return dt, first
 
     # a recurring batch's dt (its clocks' one period) and first (none), kept
@@ -596,6 +700,14 @@ class Clocks:
         is, ``_pending_send``)."""
         cal, handed = self._cal, self._handed
         self._handed = None
+        cyc = self._cyc
+        if cyc is not None:
+            if idx is cyc[0]:   # (the cycle's rows: the agenda's push of no instant)
+                self._send_moves += 1
+                self._send_at[cyc[1]] = math.inf
+                cyc[3] = math.inf
+                return
+            self._uncycle()
         if cal is not None and self.compiled:
             if (handed is not None and handed[0] is idx and handed[1] == self._send_moves
                     and self._cal_send >= 0):

@@ -1,0 +1,82 @@
+"""A synchronous swarm's steady round replayed from what the last one kept
+changes no result: each fast path is switched off and the run compared
+with it on, on a case that takes it every round and on cases that leave
+it (a stop, a limit reached, a newcomer, faults)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel.clocks import Clocks
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.kernel.faults import Add, Kill, Poke
+from proto_ref.language.loader import parse
+from proto_ref.platforms.platform import load_platform
+from proto_ref.semantics.medium import Medium
+from proto_ref.space.sensors import Environment
+
+
+def _clock_log(cycle: bool, n=12, rounds=9, events=()):
+    """Every answer and every array of synchronous clocks driven as the
+    kernel drives them, ``events`` ({instant index: action}) in between."""
+    c = Clocks(n, load_platform("ideal").clock, np.random.default_rng(0))
+    c.CYCLE = cycle
+    c.start(np.arange(n - 2), 0.0)    # (two slots idle until started)
+    c.set_limit(None, rounds)
+    log, entered = [], 0
+    for i in range(4 * rounds):
+        if i in events:
+            events[i](c)
+        t = c.next_instant()
+        if not math.isfinite(t):
+            break
+        send = c.due_send(t)
+        if len(send):
+            c.sent(send)
+        fire = c.due_fire(t)
+        got = c.fire(fire, t) if len(fire) else None
+        entered += c._cyc is not None
+        # (arrays by their bytes: NaN equal to NaN, -0.0 not to 0.0)
+        log.append((t, send.tolist(), fire.tolist(),
+                    None if got is None else (got[0].tobytes(), got[1].tobytes()),
+                    c._fire_at.tobytes(), c._send_at.tobytes(), c.count.tobytes(),
+                    c.last_fire.tobytes(), c.send_at.tobytes(), c.below_limit(fire)))
+    return log, entered
+
+
+@pytest.mark.parametrize("events", [
+    {},                                                       # every round in the cycle
+    {7: lambda c: c.stop(np.array([3]))},                     # a stop leaves it
+    {9: lambda c: c.start(np.array([10, 11]), c.last_fire[0])},   # newcomers join
+    {5: lambda c: c.set_limit(np.array([2]), 3)},             # a limit reached early
+], ids=["steady", "stop", "start", "limit"])
+def test_the_clocks_cycle_is_the_agendas(events):
+    on, entered = _clock_log(True, events=events)
+    off, never = _clock_log(False, events=events)
+    assert entered > 0 and never == 0   # (the cycle was taken, and only where allowed)
+    assert on == off
+
+
+def _crf_run(platform, faults=(), rounds=8, n=40, backend=None):
+    rng = np.random.default_rng(3)
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    k = build_kernel(parse("(distance-to (sense 1))"),
+                     Medium.from_points(rng.uniform(0, 4, (n, 2)), 1.0, weights="mit"),
+                     environment=env, rng=np.random.default_rng(3), platform=platform,
+                     faults=faults, record="all", backend=backend)
+    tr = k.run(rounds)
+    return ([np.asarray(r.value, dtype=float).tobytes() for r in tr.rounds],
+            [r.t for r in tr.rounds], [r.fired.tolist() for r in tr.rounds], dict(k.stats))
+
+
+@pytest.mark.parametrize("faults", [
+    (),
+    (Kill(2.25, devices=(7, 3)), Add(4.15, positions=np.array([[1.0, 1.0]])),
+     Poke(3.65, sensor="sense", value=1.0, devices=(10, 11), index=1)),
+], ids=["steady", "faults"])
+def test_a_kernel_run_with_the_clocks_cycle_is_without_it(monkeypatch, faults):
+    on = _crf_run("ideal", faults)
+    monkeypatch.setattr(Clocks, "CYCLE", False)
+    off = _crf_run("ideal", faults)
+    assert on == off
