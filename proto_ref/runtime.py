@@ -77,6 +77,26 @@ class Neighbourhood:
         return np.sqrt(np.einsum("ij,ij->i", self.vec, self.vec))
 
 
+class UniformLag:
+    """A hood's ``lag`` that is ``age`` on every edge but the self edges
+    (0.0), made when first read (``make()``, once): a synchronous blackboard
+    round's lags. A compiled kernel reads the one value (``age``) and never
+    needs the array (128 MB at 10^6 devices, whose fresh pages cost more
+    than a steady round's summaries); numpy code reads the array, the same
+    bits as if it had been made eagerly. One object while the lags are."""
+
+    __slots__ = ("make", "age", "made")
+
+    def __init__(self, make: Callable[[], np.ndarray], age: float):
+        self.make, self.age, self.made = make, age, None
+
+    def __call__(self) -> np.ndarray:
+        if self.made is None:
+            self.made = self.make()
+            self.make = None
+        return self.made
+
+
 @dataclass
 class RoundInput:
     """What a driver gives an evaluator for one round of a batch of points.

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..runtime import RoundOutput, Trace, nonzero_count
+from ..runtime import RoundOutput, Trace, UniformLag, nonzero_count
 from ..space.physics import Physics, velocity_columns
 from . import clocks as _clocks   # (by module: a test's patch of a loop is seen)
 from .clocks import Clocks
@@ -1398,10 +1398,11 @@ class Kernel:
                 hood, sub_board = topo.hood(vec, lag, w), board
             else:
                 e0, e1 = sub.span
-                hood = sub.hood(_vec_part(sub, vec), lag[e0:e1], _part_of(sub, "weight", w))
+                hood = sub.hood(_vec_part(sub, vec), _lag_part(sub, lag),
+                                _part_of(sub, "weight", w))
                 sub_board = board if self.blackboard else board[e0:e1]
             if age is not None:
-                hood.lag_uniform = (hood.lag, age)
+                hood.lag_uniform = (hood.lag_lazy, age)
             blocks.append((sub, (b0, b1), hood, sub_board))
         # (the rows array, topology and board held, so none is another's while kept)
         self._kept_hoods = (topo, vec, lag, weights, board, blocks) if reuse else None
@@ -1580,14 +1581,15 @@ class Kernel:
 
     @staticmethod
     def _same_age(topo: Topology, age: float) -> np.ndarray:
-        """Every edge's lag ``age`` (the self edge's 0): the same array while the
-        age is (shared like the vectors: never written)."""
+        """Every edge's lag ``age`` (the self edge's 0), a ``UniformLag``: the
+        same array while the age is (shared like the vectors: never written)."""
         def same_age():
             lag = np.full(topo.n_edges, age)
             lag[topo.self_idx] = 0.0
             lag.flags.writeable = False     # a write would reach later rounds
             return lag
-        return topo.cached("lag", (age,), same_age)
+        # (made when some numpy code reads it: a compiled kernel reads ``age``)
+        return topo.cached("lag", (age,), lambda: UniformLag(same_age, age))
 
     def _links_version(self):
         """Cache key of the link graph: positions unchanged since the last
@@ -1709,11 +1711,22 @@ class _BoardReader:
 
 def _static_age(topo: Topology, lag):
     """The one age of every edge but the self edges (0.0) where ``lag`` is
-    ``Kernel._same_age``'s array (a synchronous blackboard's), else None."""
+    ``Kernel._same_age``'s (a synchronous blackboard's), else None."""
     hit = topo.memo.get("lag")
     if hit is None or hit[1] is not lag:
         return None
     return float(hit[0][0])
+
+
+def _lag_part(sub: Topology, lag):
+    """A block's part of its batch's lags: of a ``UniformLag``, a lazy one of
+    the block (a view of the batch's array when made), one object while the
+    batch's is."""
+    if type(lag) is UniformLag:
+        e0, e1 = sub.span
+        return sub.cached("lag_lazy", (lag,), lambda: UniformLag(lambda: lag()[e0:e1], lag.age))
+    e0, e1 = sub.span
+    return lag[e0:e1]
 
 
 def _vec_part(sub: Topology, vec):

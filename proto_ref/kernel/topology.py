@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..runtime import BLOCK_EDGES, Neighbourhood, blocks_of
+from ..runtime import BLOCK_EDGES, Neighbourhood, UniformLag, blocks_of
 from .neighbourhood import merge_self
 
 # A batch is executed in blocks of about BLOCK_EDGES edges by the one rule
@@ -67,8 +67,9 @@ class KernelHood(Neighbourhood):
 
     _memo: list = None
     self_idx: np.ndarray = None
-    # (lag, age): the lag array is ``age`` on every edge but the self edges
-    # (0.0), as the kernel made it (a compiled kernel reads the one value)
+    # (lag, age): the lag (a ``UniformLag``) is ``age`` on every edge but the
+    # self edges (0.0), as the kernel made it (a compiled kernel reads the
+    # one value, and the array is then never made)
     lag_uniform: tuple = None
     _src: np.ndarray = None
 
@@ -127,6 +128,25 @@ class KernelHood(Neighbourhood):
             self._vec, self._vec_lazy = None, value
         else:
             self._vec, self._vec_lazy = value, None
+
+    _lag = None
+
+    @property
+    def lag(self) -> np.ndarray:
+        lag = self._lag
+        if type(lag) is UniformLag:   # (given lazily: made when first read)
+            lag = self._lag = lag()
+        return lag
+
+    @lag.setter
+    def lag(self, value) -> None:
+        self._lag = value
+
+    @property
+    def lag_lazy(self):
+        """The ``UniformLag`` of lags not made yet (None: made, or given)."""
+        lag = self._lag
+        return lag if type(lag) is UniformLag else None
 
     @property
     def vec_key(self):

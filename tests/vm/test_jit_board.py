@@ -179,3 +179,103 @@ def test_a_board_index_is_copied_when_seen_again():
     assert copy.dtype == np.int32 and np.array_equal(copy, index)
     assert jit._index32(m, index, 5) is copy
     assert jit._index32(m, np.arange(5), 5) is None     # another array
+
+
+def _made_lags(monkeypatch) -> list:
+    """The arrays of ``UniformLag``s made during a test (a spy on ``__call__``)."""
+    from proto_ref import runtime
+
+    made = []
+    inner = runtime.UniformLag.__call__
+
+    def call(self):
+        fresh = self.made is None
+        got = inner(self)
+        if fresh:
+            made.append(got)
+        return got
+    monkeypatch.setattr(runtime.UniformLag, "__call__", call)
+    return made
+
+
+@needs_numba
+@pytest.mark.parametrize("text", [LAGGED, LAG_ALONE])
+def test_a_uniform_lag_read_only_by_kernels_is_never_made(monkeypatch, text):
+    """A synchronous blackboard's lag (``Kernel._same_age``, a ``UniformLag``)
+    read only by kernels on a large batch is their one value: the array is
+    never made, and the runs are the interpreter's."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    monkeypatch.setattr(jit, "LEAN_EDGES", 0)
+    lazy = []
+    inner = jit.hood_lag
+
+    def spy(m, hood, impl):
+        got = inner(m, hood, impl)
+        lazy.append(type(got).__name__)
+        return got
+    monkeypatch.setattr(jit, "hood_lag", spy)
+    made = _made_lags(monkeypatch)
+
+    def run(b):
+        made.clear()
+        return engine.run(parse(text), make_medium(60, 2), rounds=4, platform="ideal",
+                          rng=np.random.default_rng(1), backend=b)
+    assert_same_runs(lambda: run("interp"), lambda: run("auto"))    # (in this order)
+    assert lazy and set(lazy) == {"UniformLag"} and made == []
+
+
+@needs_numba
+@pytest.mark.parametrize("text", [LAGGED, LAG_ALONE])
+def test_a_uniform_lag_a_fallback_reads_is_the_eager_array(monkeypatch, text):
+    """Where a round's operands are refused (``rt_jit_ready`` says no, every
+    other call) the fused numpy code makes the lazy lag: the same array the
+    hood gives, and the interpreter's runs."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    monkeypatch.setattr(jit, "LEAN_EDGES", 0)
+    calls = []
+    inner = jit._jit_ready
+
+    def sometimes(m, fields, locals_):
+        calls.append(m)
+        return len(calls) % 2 == 0 and inner(m, fields, locals_)
+    monkeypatch.setattr(jit, "_jit_ready", sometimes)
+    seen = []
+    made_by = jit.lag_made
+
+    def made(f):
+        got = made_by(f)
+        seen.append((f, got))
+        return got
+    monkeypatch.setattr(jit, "lag_made", made)
+    _interp_and_auto_alike(text, make_medium(60, 2), rounds=4, seed=1)
+    lazies = [(f, got) for f, got in seen if type(f).__name__ == "UniformLag"]
+    assert lazies and all(got is f() and not got.flags.writeable for f, got in lazies)
+
+
+def test_a_uniform_lag_is_the_eager_array():
+    """``Kernel._same_age``'s lag, made when read (through a hood or a block's
+    part), holds the bits of the array it replaced: ``age`` everywhere but
+    the self edges' 0.0; a block's is a view of the batch's."""
+    from proto_ref.kernel.kernel import Kernel, _lag_part
+    from proto_ref.runtime import UniformLag
+
+    indptr = np.array([0, 3, 5, 9])
+    dst = np.array([0, 1, 2, 0, 1, 0, 1, 2, 2])
+    topo = topology.Topology.of_csr(np.arange(3), indptr, np.repeat(np.arange(3), np.diff(indptr)),
+                                    dst)
+    lag = Kernel._same_age(topo, 0.25)
+    assert type(lag) is UniformLag and lag.made is None
+    assert Kernel._same_age(topo, 0.25) is lag       # (one object while the age is)
+    sub = topo.block(1, 3)
+    part = _lag_part(sub, lag)
+    assert _lag_part(sub, lag) is part and part.made is None
+    hood = sub.hood(None, part, None)
+    assert hood.lag_lazy is part and lag.made is None
+    eager = np.full(9, 0.25)
+    eager[topo.self_idx] = 0.0
+    got = hood.lag                       # (a read makes the batch's array, then the part)
+    assert hood.lag_lazy is None and got is part()
+    assert np.array_equal(lag(), eager) and not lag().flags.writeable
+    assert np.array_equal(got, eager[3:]) and got.base is lag()

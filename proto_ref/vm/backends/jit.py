@@ -62,6 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...runtime import UniformLag
 from . import fused as F
 from . import fused_rt as rt
 
@@ -448,6 +449,11 @@ class _JitEmitter(F._Emitter):
         self.board_nbrs = {id(n) for n in self.nodes if n.op == "nbr" and (users := [
             u for u in self.nodes if any(a is n.out for a in u.args)]) and all(
                 id(u) in inside for u in users)}
+        # so is an nbr-lag's: a uniform one is then never made (``hood_lag``)
+        self.kernel_lags = {id(n) for n in self.nodes if n.op == "measure"
+                            and n.info["p"].name == "nbr-lag" and (users := [
+                                u for u in self.nodes if any(a is n.out for a in u.args)])
+                            and all(id(u) in inside for u in users)}
 
     def _grow(self, region, v, producer):
         node = producer.get(id(v))
@@ -538,6 +544,8 @@ class _JitEmitter(F._Emitter):
                 o, nb = v.name, v.node
                 self.line(f"{o}, {o}_k = rt_gathered(M, inp, {nb.info['slot']}, "
                           f"{nb.args[0].name}, {o}, {o}_k)")
+            elif id(v.node) in self.kernel_lags:
+                self.line(f"{v.name} = rt_lag_made({v.name})")
         for n in region.interior:
             super().node(n)
         super().node(node)
@@ -582,6 +590,8 @@ class _JitEmitter(F._Emitter):
                     o, nb = v.name, v.node
                     self.line(f"{o}, {o}_k = rt_gathered(M, inp, {nb.info['slot']}, "
                               f"{nb.args[0].name}, {o}, {o}_k)")
+                elif id(v.node) in self.kernel_lags:
+                    self.line(f"{v.name} = rt_lag_made({v.name})")
             for n in region.interior:
                 F._Emitter.node(self, n)
             F._Emitter.node(self, region.root)
@@ -590,9 +600,14 @@ class _JitEmitter(F._Emitter):
             v.lifted, v.ulifted = saved[id(v)]
 
     def n_measure(self, node) -> None:
+        o = node.out.name
+        if id(node) in self.kernel_lags:
+            impl = self.const(node.info["p"].impl, "f")
+            self.line(f"{o} = rt_lag(M, hood, {impl})")
+            self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
+            return None
         if node.info["p"].name != "nbr-range":
             return super().n_measure(node)
-        o = node.out.name
         self.line(f"{o} = rt_range(M, hood)")
         self.line(f"{o}_k = rt.presence(M, inp, {node.info['slot']})")
 
@@ -686,7 +701,8 @@ class _Lazy:
                 if f.valid is not None:
                     ks.append(f.valid)
             else:
-                u = _uniform_lag(m, f) if lean else None
+                # (a lag not made, ``hood_lag``: its one value, whatever the size)
+                u = f.age if type(f) is UniformLag else _uniform_lag(m, f) if lean else None
                 if u is not None:
                     present.append(16 | (k is not None))
                     args.append(u)
@@ -764,13 +780,35 @@ def _lean(m, operands) -> bool:
 
 def _uniform_lag(m, f):
     """The one lag of every edge but the self edges (whose lag is 0.0) where
-    ``f`` is the batch's lag and the driver says it is uniform
-    (``hood.lag_uniform``: the array and its value); None otherwise."""
+    ``f`` is the batch's lag (its ``UniformLag`` or the array it made) and
+    the driver says it is uniform (``hood.lag_uniform``: the ``UniformLag``
+    and its value); None otherwise (or where a policy replaced the lags)."""
     hood = m.hood
     u = getattr(hood, "lag_uniform", None)
-    if u is None or f is not u[0] or hood.lag is not f:
+    if u is None or u[0] is None:
+        return None
+    lazy = u[0]
+    raw = hood._lag
+    if (f is not lazy and f is not lazy.made) or (raw is not lazy and raw is not lazy.made):
         return None
     return u[1]
+
+
+def hood_lag(m, hood, impl):
+    """``(nbr-lag)`` for kernels only (``_JitEmitter.kernel_lags``): a uniform
+    lag not made yet, ``UniformLag``, where the kernels will run on a batch
+    of ``LEAN_EDGES`` edges or more (its one value is what they read: the
+    array is never made); otherwise ``impl(hood)``, the array."""
+    lazy = getattr(hood, "lag_lazy", None)
+    if (lazy is not None and m.use_jit and m.n_edges >= LEAN_EDGES
+            and _uniform_lag(m, lazy) is not None):
+        return lazy
+    return impl(hood)
+
+
+def lag_made(f):
+    """A ``hood_lag`` field as numpy code reads it: the array (made now)."""
+    return f() if type(f) is UniformLag else f
 
 
 # Rows a group kernel runs each of its regions over in turn: the edges of
@@ -1101,7 +1139,7 @@ def _jit_ready(m, fields, locals_) -> bool:
         return False
     e, n, f64, board = (m.n_edges,), (m.n,), rt._F64, _Board
     for v in fields:
-        if type(v) is board:
+        if type(v) is board or type(v) is UniformLag:
             continue    # (checked when made)
         if (type(v) is not np.ndarray or v.dtype != f64 or v.shape != e
                 or not v.flags.c_contiguous):
@@ -1142,7 +1180,8 @@ class JitMachine(F.FusedMachine):
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
-                                        rt_gathered=gathered, rt_range=hood_range)
+                                        rt_gathered=gathered, rt_range=hood_range,
+                                        rt_lag=hood_lag, rt_lag_made=lag_made)
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)
