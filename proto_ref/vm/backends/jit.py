@@ -65,6 +65,7 @@ import numpy as np
 from ...runtime import UniformLag
 from . import fused as F
 from . import fused_rt as rt
+from . import jit_tail as _tail
 
 try:                       # a dependency, but a platform may lack its wheel
     import numba  # noqa: F401
@@ -454,6 +455,18 @@ class _JitEmitter(F._Emitter):
                             and n.info["p"].name == "nbr-lag" and (users := [
                                 u for u in self.nodes if any(a is n.out for a in u.args)])
                             and all(id(u) in inside for u in users)}
+        self._plan_tails()
+
+    def _plan_tails(self) -> None:
+        """The pointwise tails (``jit_tail``): id(node each runs before) ->
+        its tails; the ids of the nodes they run (and of the literals only
+        their numpy code makes), not emitted where they stand."""
+        self.tails: dict = {}
+        self.tail_skip: set = set()
+        for t in _tail.Planner(self.nodes, self._script.constants, self._literal_index,
+                               numpy_rules()).plan():
+            self.tails.setdefault(id(t.at), []).append(t)
+            self.tail_skip.update(id(n) for n in t.members + t.lits)
 
     def _grow(self, region, v, producer):
         node = producer.get(id(v))
@@ -505,6 +518,10 @@ class _JitEmitter(F._Emitter):
         return True
 
     def node(self, node) -> None:
+        for t in self.tails.get(id(node), ()):
+            self._tail_call(t)     # (before the node that reads its values, wherever it runs)
+        if id(node) in self.tail_skip:
+            return
         if id(node) in self.absorbed:
             return
         if id(node) in self.board_nbrs:
@@ -598,6 +615,27 @@ class _JitEmitter(F._Emitter):
         self.indent = saved_indent
         for v in locs:
             v.lifted, v.ulifted = saved[id(v)]
+
+    def _tail_call(self, tail) -> None:
+        """A tail's kernel where its operands are what it takes and it writes
+        no nan, else its nodes' fused numpy code, unchanged."""
+        lazy = _tail.LazyTail(_tail.kernel_source(tail, _PRELUDE), len(tail.kernel_leaves),
+                              len(tail.outs))
+        k = self.const(lazy, "t")
+        if self.compile_now:
+            lazy.kernel()
+        spec = self.const(tail.spec, "s")
+        o = f"_o{k}"
+        vals = "".join(f"{v.name}, " for v in tail.inputs)
+        self.line(f"{o} = {k}.call(M, rt_tail_args(M, ({vals}), {spec}))")
+        self.line(f"if {o} is None:")
+        self.indent += "    "
+        for n in tail.lits + tail.members:
+            F._Emitter.node(self, n)
+        self.indent = self.indent[:-4]
+        self.line("else:")
+        for v, expr in tail.results:
+            self.line(f"    {v.name} = {expr.replace('{o}', o)}")
 
     def n_measure(self, node) -> None:
         o = node.out.name
@@ -1181,7 +1219,8 @@ class JitMachine(F.FusedMachine):
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
                                         rt_gathered=gathered, rt_range=hood_range,
-                                        rt_lag=hood_lag, rt_lag_made=lag_made)
+                                        rt_lag=hood_lag, rt_lag_made=lag_made,
+                                        rt_tail_args=_tail.tail_args)
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)
