@@ -1,0 +1,145 @@
+"""The numba backend's pointwise tails (``jit_tail``) give the numpy code's
+bits: nans of both signs, infinities, zeros of both signs, denormals,
+literals for operands, constant mux tests; operands the kernel does not
+take (a bool column, a strided or short one, a 0-d value, another tuple
+structure) leave the round to the numpy code.
+
+The devices read two user sensors whose values are chosen by row, so that
+every awkward float meets every other in the tails' operations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from proto_ref.compiler.api import compile_program
+from proto_ref.language.loader import parse
+from proto_ref.space.sensors import Environment
+from proto_ref.vm import ideal
+from proto_ref.vm.backends import available, make_machine
+
+from .helpers import make_medium
+
+OTHERS = [b for b in available() if b != "interp"]
+needs_numba = pytest.mark.skipif("numba" not in available(), reason="numba not installed")
+
+NAN = np.float64(np.nan)
+# no nan in any result (infinities from the operations: 1/0, overflow, the
+# literals): the kernel's own bits are kept
+FINITE = np.array([-0.0, 0.0, 1.5, -2.0, 5e-324, 1e308, 3.0, -1e-300, 7.25, -1e308])
+# nans of both signs and infinities in: rounds whose results hold a nan run
+# the numpy code
+AWKWARD = np.concatenate([FINITE, [NAN, -NAN, np.inf, -np.inf]])
+
+_OPS = ("(tup (+ x y) (- x y 2) (* x y 0.1) (/ x (+ y 1) 7) (/ x) (- x) (max x y) (min x (- 0)) "
+        "(max y x 0) (< x y) (<= x 0) (>= y x) (= x (- 0)) (not x) (abs x) (neg y) "
+        "(muxand x y) (muxor x 0) (xor x y) (is-zero y) (is-neg x) (is-pos x) "
+        "(mux (< x y) (tup (+ x 1) x) (tup y (- y))) (mux 1 x y) (mux 0 (* x 3) y) "
+        "(mux x (inf) (- (inf))) (1st (tup (+ x y 1e308 1e308) y)) (elt (tup y (- x)) 1))")
+PROGRAM = f"(let ((x (sense 2)) (y (sense 3))) {_OPS})"
+
+
+def _env(values):
+    n = values.shape[0]
+    # (x and y at different strides, so that every pair of values meets)
+    return (Environment().set("sense", lambda pos: np.resize(values, pos.shape[0]), 2)
+            .set("sense", lambda pos: np.resize(values[np.arange(n) * 7 % n],
+                                                pos.shape[0]), 3))
+
+
+def _bits(v):
+    if isinstance(v, tuple):
+        return [b for x in v for b in _bits(x)]
+    return [np.asarray(v, dtype=np.float64).view(np.uint64)]
+
+
+def _run(values, backend, text=PROGRAM):
+    return ideal.run(parse(text), make_medium(36, 3), rounds=3, environment=_env(values),
+                     rng=np.random.default_rng(4), backend=backend)
+
+
+def _tails(trace):
+    from proto_ref.vm.backends.jit_tail import LazyTail
+
+    m = trace.info["machine"]
+    return [v for v in m._fn.__globals__.values() if isinstance(v, LazyTail)]
+
+
+def _assert_same_bits(ref, got):
+    assert got.info["machine"].fallbacks == 0
+    for k, (a, b) in enumerate(zip(ref.rounds, got.rounds)):
+        for j, (x, y) in enumerate(zip(_bits(a.value), _bits(b.value))):
+            bad = np.flatnonzero(x != y)
+            assert bad.size == 0, (f"round {k} leaf {j} devices {bad[:6]}: "
+                                   f"{[hex(v) for v in x[bad[:3]]]} vs {[hex(v) for v in y[bad[:3]]]}")
+
+
+@pytest.mark.parametrize("backend", [b for b in OTHERS if b != "fused"])
+@pytest.mark.parametrize("values", [FINITE, AWKWARD], ids=["finite", "nans"])
+def test_tail_bits_are_the_numpy_codes(values, backend):
+    """The kernel's bits are those of the fused numpy code it replaces."""
+    _assert_same_bits(_run(values, "fused"), _run(values, backend))
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_tail_bits_are_the_interpreters(backend):
+    """... and the interpreter's. (Not with nans: the table subtracts by
+    adding the negation, the fused code by numpy's subtract, and of a
+    number minus a nan x86 keeps the nan's sign, so ``(- x y 2)`` differs
+    in a nan's sign there, on the fused code as on main before the tails.)"""
+    _assert_same_bits(_run(FINITE, "interp"), _run(FINITE, backend))
+
+
+@needs_numba
+def test_the_tail_is_one_kernel_and_runs():
+    """On numba the program's operations are one tail, whose kernel gives the
+    rounds without a nan and leaves those with one to numpy."""
+    finite, nans = _run(FINITE, "numba"), _run(AWKWARD, "numba")
+    (t,), (u,) = _tails(finite), _tails(nans)
+    assert t.calls == 3 and u.calls == 0
+    src = finite.info["machine"].fused_source
+    assert "rt.mux(" not in src.split("if _o_t")[0]      # (none before the tail's call)
+    # and the interpreter's nans are of both signs (the test above can fail)
+    leaves = _bits(_run(AWKWARD, "interp").rounds[-1].value)
+    seen = {int(b) for leaf in leaves for b in leaf}
+    assert {0x7FF8000000000000, 0xFFF8000000000000} <= seen
+
+
+@needs_numba
+def test_operands_the_kernel_does_not_take():
+    from proto_ref.vm.backends.jit_tail import tail_args
+
+    class M:
+        use_jit, n = True, 4
+
+    col = np.arange(4.0)
+    flags = np.array([True, False, True, False])
+    got = tail_args(M, (col, flags), (True, True))
+    assert got[0] is col and got[1].dtype == np.float64 and list(got[1]) == [1, 0, 1, 0]
+    strided = np.arange(8.0)[::2]
+    assert tail_args(M, (strided,), (True,))[0].flags.c_contiguous
+    # a 0-d value, a short column, an int column, a tuple where a column is
+    # asked and a column where a tuple is: the numpy code
+    for v, s in ((np.array(2.0), True), (col[:3], True), (np.arange(4), True),
+                 ((col, col), True), (col, (True, True)), ((col,), (True, True))):
+        assert tail_args(M, (v,), (s,)) is None
+    # a leaf only handed on is not asked to be a column
+    assert tail_args(M, ((col, "anything"),), ((True, False),)) == [col]
+    M.use_jit = False
+    assert tail_args(M, (col,), (True,)) is None
+
+
+@needs_numba
+def test_a_value_handed_on_is_the_operand_itself():
+    """``(tup x (+ x 1))``: the first leaf of the tail's result is ``x``'s
+    array (as numpy's code hands it on), a literal handed on the literal's."""
+    text = "(let ((x (sense 2))) (tup x 5 (+ x 1) (* x 2)))"
+    m = make_machine(compile_program(parse(text)), backend="numba")
+    src = m.fused_source
+    assert "_o_t" in src
+    got = _run(FINITE, "numba", text)
+    ref = _run(FINITE, "fused", text)
+    for a, b in zip(_bits(ref.rounds[-1].value), _bits(got.rounds[-1].value)):
+        assert np.array_equal(a, b)
+    (t,) = _tails(got)
+    assert t.calls == 3
