@@ -151,15 +151,30 @@ def _flat_shape(shape) -> bool:
     return True
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _flat_pair(value, m: int) -> bool:
     """Whether ``value`` is a tuple of float64 columns of ``m`` rows (its
     shape ``(None, ..., None)``, its columns ``_columns``' as they are)."""
     if type(value) is not tuple:
         return False
     for c in value:
-        if type(c) is not np.ndarray or c.dtype != np.float64 or c.shape != (m,):
+        if (type(c) is not np.ndarray or c.shape != (m,)
+                or c.dtype is not _F64 and c.dtype != _F64):   # (numpy's one float64 first)
             return False
     return True
+
+
+_FLAT_SHAPES: dict = {}
+
+
+def _flat_shape_of(w: int) -> tuple:
+    """``(None,) * w``: ``shape_of`` of a ``_flat_pair`` value of ``w`` columns."""
+    got = _FLAT_SHAPES.get(w)
+    if got is None:
+        got = _FLAT_SHAPES[w] = (None,) * w
+    return got
 
 
 class SlotStore:
@@ -176,6 +191,26 @@ class SlotStore:
         self.blocks: dict = {}
         self.valid: dict = {}
         self.shapes: dict = {}
+
+    # Blocks made so far (``_fresh``: nothing else replaces a block or a
+    # validity), and (rows, blocks made, {key: (views of its columns over
+    # the rows' span, view of its validity)}) of the last span written or
+    # copied: a recurring batch (the whole swarm, every round) writes
+    # through the same views, not new ones a column and a round.
+    _made = 0
+    _views = None
+
+    def _span_views(self, rows, sl, key):
+        """``key``'s column views and validity view over the span ``sl`` of ``rows``."""
+        memo = self._views
+        if memo is None or memo[0] is not rows or memo[1] != self._made:
+            memo = self._views = (rows, self._made, {})
+        got = memo[2].get(key)
+        if got is None:
+            block = self.blocks[key]
+            got = memo[2][key] = (tuple([block[:, c][sl] for c in range(block.shape[1])]),
+                                  self.valid[key][sl])
+        return got
 
     def same(self, key, other) -> bool:
         """Whether slots ``key`` and ``other`` hold the same shape, bits and validity."""
@@ -232,10 +267,14 @@ class SlotStore:
         blocks, shapes, valid = self.blocks, self.shapes, self.valid
         idx = rows if sl is None else sl
         for key, (value, mask) in items:
+            flat = False
             if type(value) is np.ndarray:
                 shape = None
             elif type(value) is tuple and not value:
                 shape = ()   # (an empty value, a presence place: shape_of's answer)
+            elif _flat_pair(value, m):
+                # (plain columns, as distance-to's state: shape_of's answer, no walk)
+                shape, flat = _flat_shape_of(len(value)), True
             else:
                 shape = shape_of(value)
             block = blocks.get(key)
@@ -253,11 +292,21 @@ class SlotStore:
                     mask = np.broadcast_to(np.asarray(mask, dtype=bool), (m,))
                 every = nonzero_count(mask) == m   # (mask.all(), a fifth of its time)
                 seen = (asked, mask, every)
+            if every and sl is not None and (shape is None or flat or shape == ()):
+                # (a span, every row valid: through the kept views)
+                cols, ok = self._span_views(rows, sl, key)
+                if shape is None:
+                    cols[0][...] = value
+                else:
+                    for c, col in enumerate(value):   # (none for an empty value)
+                        cols[c][...] = col
+                ok[...] = True
+                continue
             if every and shape is None:   # (a scalar everywhere: one column, one flag)
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)
                 valid[key][idx] = True
                 continue
-            if every and (shape == () or _flat_pair(value, m)):
+            if every and (shape == () or flat):
                 # (an empty value everywhere: the flag only; a tuple of plain
                 # columns, as distance-to's state: each column, the flag)
                 if shape:
@@ -296,6 +345,7 @@ class SlotStore:
     def _fresh(self, key, shape):
         """A new all-invalid block for ``key`` of ``shape`` (returned)."""
         self.shapes[key] = shape
+        self._made += 1
         block = self.blocks[key] = np.zeros((self.n, width(shape)))
         self.valid[key] = np.zeros(self.n, dtype=bool)
         return block
@@ -330,8 +380,42 @@ class SlotStore:
                 copy_valid_rows(rows, self.blocks[key], self.valid[key],
                                 other.blocks[key], other.valid[key])
             return
+        if sl is not None:
+            self._copy_span(other, rows, sl)
+            return
         for key in list(other.blocks):
             self._copy_key(other, key, rows, sl)
+
+    # (rows, source store, blocks made here, there, [(key, column views here,
+    # there, validity views here, there)]) of the last span copied: a
+    # recurring broadcast (the whole swarm, every round) copies through the
+    # same views, the keys and shapes not looked at again
+    _copy_plan = None
+
+    def _copy_span(self, other: "SlotStore", rows, sl) -> None:
+        """``_copy_key`` of every key of ``other`` over the span ``sl`` of ``rows``."""
+        plan = self._copy_plan
+        if (plan is None or plan[0] is not rows or plan[1] is not other
+                or plan[2] != self._made or plan[3] != other._made):
+            for key in list(other.blocks):
+                shape = other.shapes[key]
+                if key not in self.blocks or self.shapes[key] != shape:
+                    self._fresh(key, shape)
+            parts = []
+            for key in list(other.blocks):
+                dst, dst_ok = self._span_views(rows, sl, key)
+                src, src_ok = other._span_views(rows, sl, key)
+                parts.append((key, dst, src, dst_ok, src_ok))
+            plan = self._copy_plan = (rows, other, self._made, other._made, parts)
+        m = len(rows)
+        for key, dst, src, dst_ok, src_ok in plan[4]:
+            if dst:
+                if nonzero_count(src_ok) != m:   # (ok.all(), a fifth of its time)
+                    self._copy_key(other, key, rows, sl)   # (the valid rows' values only)
+                    continue
+                for d, c in zip(dst, src):
+                    d[...] = c
+            dst_ok[...] = src_ok
 
     def _all_plain(self, arrays: list) -> bool:
         """Whether the blocks (``arrays[0]``, ``arrays[2]``) and validities

@@ -80,3 +80,48 @@ def test_a_kernel_run_with_the_clocks_cycle_is_without_it(monkeypatch, faults):
     monkeypatch.setattr(Clocks, "CYCLE", False)
     off = _crf_run("ideal", faults)
     assert on == off
+
+
+def _store_log(general: bool, monkeypatch):
+    """Writes and copies of a whole swarm's span, as a round makes them, and
+    ones that leave the kept views (a mask, a new shape, a new key, a row
+    made invalid in place); every block, validity and shape after each."""
+    from proto_ref.kernel import store as S
+
+    if general:   # (no span found: every write and copy by the rows' gathers)
+        monkeypatch.setattr(S, "spans", lambda rows: None)
+    n = 9
+    rows = np.arange(n)
+    pending, outbox = S.SlotStore(n), S.SlotStore(n)
+    rng = np.random.default_rng(1)
+    ones = np.ones(n, dtype=bool)
+    half = rng.uniform(size=n) < 0.5
+    log = []
+
+    def snap():
+        for st in (pending, outbox):
+            log.append(sorted((k, st.shapes[k], st.blocks[k].tobytes(), st.valid[k].tobytes())
+                              for k in st.blocks))
+
+    def write(items):
+        pending.write_all(rows, items)
+        snap()
+        outbox.copy_keys(pending, rows)
+        snap()
+
+    for _ in range(2):   # (the second round through the kept views and plan)
+        write([(0, (rng.normal(size=n), ones)), (1, ((), ones)),
+               (2, ((rng.normal(size=n), rng.normal(size=n)), None))])
+    pending.write_all(rows, [(0, (rng.normal(size=n), ones))])      # (not copied: the invalid
+    write([(0, (rng.normal(size=n), half)), (1, ((), half))])       # rows' values stay behind)
+    write([(0, ((rng.normal(size=n), -np.zeros(n)), ones))])        # a new shape
+    write([(3, (np.float64(2.5), ones)), (1, ((), ones))])         # a new key, a 0-d value
+    pending.valid[2][4] = False   # (as DeviceBatch.drop_state writes it)
+    write([(0, ((rng.normal(size=n), np.full(n, np.nan)), ones))])
+    return log
+
+
+def test_the_stores_kept_views_are_the_general_writes(monkeypatch):
+    kept = _store_log(False, monkeypatch)
+    general = _store_log(True, monkeypatch)
+    assert kept == general
