@@ -1698,6 +1698,19 @@ class _BoardReader:
         has no column: ``(None, valid, index)``."""
         return self.board.column(key, self.topo.dst)
 
+    def absent(self, key):
+        """What a compiled kernel may read for a slot no device has posted yet
+        (a first round's): ``rows``' triple of a column of zeros none of whose
+        rows is valid, every edge's neighbour absent (the kernel tests an
+        edge's validity before its value counts, and the self edge takes the
+        device's own); None where the slot was posted. The edges' values
+        are then not gathered (two edge-sized arrays of fresh pages a block
+        and nbr, at 10^6 devices)."""
+        board = self.board
+        if key in board.blocks:
+            return None
+        return (*_nothing_posted(board.n), self.topo.dst)
+
     def every(self, key) -> bool:
         """Whether ``key`` arrived on every edge but the self edges: every
         device's posted value is valid (a look over the devices, once; once
@@ -1707,6 +1720,19 @@ class _BoardReader:
             board = self.board
             hit = self._memo[key] = key in board.blocks and _all_true(board.valid[key])
         return hit
+
+
+_NOTHING: list = [None]
+
+
+def _nothing_posted(n: int) -> tuple:
+    """(zeros, all-false validity) over ``n`` rows, read only, the last kept."""
+    hit = _NOTHING[0]
+    if hit is None or hit[0].shape[0] != n:
+        column, valid = np.zeros(n), np.zeros(n, dtype=bool)
+        column.flags.writeable = valid.flags.writeable = False
+        hit = _NOTHING[0] = (column, valid)
+    return hit
 
 
 def _static_age(topo: Topology, lag):

@@ -73,10 +73,14 @@ class KernelHood(Neighbourhood):
     lag_uniform: tuple = None
     _src: np.ndarray = None
 
+    _src_of = None    # (the topology whose ``src`` this is, made when read)
+
     @property
     def src(self) -> np.ndarray:
         if self._src is None:
-            self._src = np.repeat(np.arange(len(self.indptr) - 1), np.diff(self.indptr))
+            of = self._src_of
+            self._src = (of.src if of is not None
+                         else np.repeat(np.arange(len(self.indptr) - 1), np.diff(self.indptr)))
         return self._src
 
     @src.setter
@@ -240,11 +244,16 @@ class Topology:
         self.memo: dict = {}                  # name -> (key, value)
         self.range_memo: list = [None, None]  # (vec, range)
 
+    # (a block's: its part of the batch's, made when first asked for)
+    _src_make = None
+
     @property
     def src(self) -> np.ndarray:
         """Observer row of every edge (derived from ``indptr`` when first asked)."""
         if self._src is None:
-            self._src = np.repeat(np.arange(len(self.rows)), np.diff(self.indptr))
+            make = self._src_make
+            self._src = (make() if make is not None
+                         else np.repeat(np.arange(len(self.rows)), np.diff(self.indptr)))
         return self._src
 
     @property
@@ -345,9 +354,12 @@ class Topology:
             return hit[1]
         e0, e1 = int(self.indptr[b0]), int(self.indptr[b1])
         he = None if self.hood_entries is None else self.hood_entries[e0:e1]
-        sub = Topology(self.rows[b0:b1], self.indptr[b0:b1 + 1] - e0, self.src[e0:e1] - b0,
+        sub = Topology(self.rows[b0:b1], self.indptr[b0:b1 + 1] - e0, None,
                        self.dst[e0:e1], self.is_self[e0:e1], self.self_idx[b0:b1] - e0,
                        hood_entries=he, span=(e0, e1))
+        # (renumbered when first read: a compiled evaluator reads the rows by
+        # indptr, and at 10^6 devices the blocks' are 128 MB of fresh pages)
+        sub._src_make = lambda: self.src[e0:e1] - b0
         self.memo[key] = (key, sub)
         return sub
 
@@ -385,8 +397,10 @@ class Topology:
         return value
 
     def hood(self, vec, lag, weight) -> KernelHood:
-        h = KernelHood(n=len(self.rows), indptr=self.indptr, src=self.src, dst=self.dst,
+        h = KernelHood(n=len(self.rows), indptr=self.indptr, src=self._src, dst=self.dst,
                        vec=vec, lag=lag, weight=weight, is_self=self.is_self)
+        if self._src is None:      # (this topology's, when first read: ``src``)
+            h._src_of = self
         h._memo = self.range_memo
         h.self_idx = self.self_idx
         return h

@@ -279,3 +279,44 @@ def test_a_uniform_lag_is_the_eager_array():
     assert hood.lag_lazy is None and got is part()
     assert np.array_equal(lag(), eager) and not lag().flags.writeable
     assert np.array_equal(got, eager[3:]) and got.base is lag()
+
+
+@needs_numba
+@pytest.mark.parametrize("text", [TWICE, "(distance-to (< (1st (coord)) 0.4))", LAGGED])
+def test_a_first_rounds_nbr_is_a_board_of_nobody(monkeypatch, text):
+    """Before anyone posted a slot (a first round) its nbr is lent as a board
+    none of whose rows is valid (``_BoardReader.absent``): not gathered, and
+    the same runs as the interpreter's."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    monkeypatch.setattr(jit, "SAME_ROWS", 0)
+    lent = []
+    inner = jit.nbr_board
+
+    def spy(m, inp, slot, value, first_slot=None, first=None, first_k=None):
+        got = inner(m, inp, slot, value, first_slot, first, first_k)
+        if type(got[0]) is jit._Board and not got[0].valid.any():
+            lent.append((got[0], first))
+        return got
+    monkeypatch.setattr(jit, "nbr_board", spy)
+    _interp_and_auto_alike(text, make_medium(60, 2), rounds=3, seed=1)
+    assert lent and all(not b.column.any() and not b.column.flags.writeable for b, _ in lent)
+    # (a second nbr of the value, nobody posted either: the first's board)
+    assert all(b is first for b, first in lent if type(first) is jit._Board)
+
+
+def test_a_blocks_observer_rows_are_made_when_read():
+    """A block's ``src`` (its part of the batch's, renumbered) is made when
+    first read, through the block or a hood of it, once, with the values the
+    eager slice had."""
+    indptr = np.array([0, 3, 5, 9])
+    src = np.repeat(np.arange(3), np.diff(indptr))
+    topo = topology.Topology.of_csr(np.arange(3), indptr, src,
+                                    np.array([0, 1, 2, 0, 1, 0, 1, 2, 2]))
+    sub = topo.block(1, 3)
+    assert sub._src is None
+    hood = sub.hood(None, None, None)
+    assert sub._src is None and hood._src is None
+    got = hood.src
+    assert np.array_equal(got, src[3:] - 1) and sub.src is got
+    assert topo.block(2, 3).hood(None, None, None).src.tolist() == [0, 0, 0, 0]

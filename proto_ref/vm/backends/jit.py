@@ -1116,6 +1116,19 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
             return first, None
     rows = getattr(inp.received, "rows", None)
     got = rows(slot) if rows is not None and m.use_jit else None
+    if got is None and rows is not None and m.use_jit:
+        # a slot nobody posted (a first round): a board none of whose rows
+        # is valid, read by the kernels' validity tests only (``absent``)
+        absent = getattr(inp.received, "absent", None)
+        got = absent(slot) if absent is not None else None
+        if (got is not None and _lendable(m, *got) and _plain_col(value, m.n)
+                and got[1].shape[0] > 0):
+            m.exports[slot] = (value, m.mask)
+            if (type(first) is _Board and first.column is got[0] and first.valid is got[1]
+                    and first.index is got[2] and got[0].shape[0] >= SAME_ROWS):
+                return first, None     # (the first nbr's, nobody posted it either)
+            return _Board(got[0], got[1], got[2], value), None
+        got = None
     if got is not None:
         column, valid, index = got
         if _lendable(m, column, valid, index) and _plain_col(value, m.n):
