@@ -143,3 +143,35 @@ def test_a_value_handed_on_is_the_operand_itself():
         assert np.array_equal(a, b)
     (t,) = _tails(got)
     assert t.calls == 3
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_a_tuple_state_through_the_tail(backend):
+    """A feedback's pair read by the tail's ``elt``s (an operand of the
+    inferred structure, tested leaf by leaf) gives the interpreter's bits."""
+    text = ("(let ((x (sense 2))) (rep (tup d v) (tup 0 1) "
+            "(mux (< d 50) (tup (+ d (max x 1) v) (* v 2)) (tup (- d 1) (/ v 2)))))")
+    _assert_same_bits(_run(FINITE, "interp", text), _run(FINITE, backend, text))
+    if backend == "numba":
+        (t,) = _tails(_run(FINITE, backend, text))
+        assert t.calls == 3 and any(s is not True for s in t.spec)
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_an_operand_of_another_shape_raises_the_interpreters_error(backend):
+    """A sensor that reads a pair where the tail expects a number: the
+    round's numpy code raises, and the machine the interpreter's located error."""
+    from proto_ref.language.errors import ProtoError
+
+    text = "(let ((x (sense 2))) (tup (+ (* x 2) 1) (- x 3)))"
+    env = Environment().set("sense", (1.0, 2.0), 2)
+
+    def outcome(b):
+        try:
+            ideal.run(parse(text), make_medium(12, 3), rounds=2, environment=env,
+                      rng=np.random.default_rng(4), backend=b)
+        except ProtoError as e:
+            return type(e), str(e)
+        return None
+    ref = outcome("interp")
+    assert ref is not None and outcome(backend) == ref

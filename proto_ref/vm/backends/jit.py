@@ -620,14 +620,14 @@ class _JitEmitter(F._Emitter):
         """A tail's kernel where its operands are what it takes and it writes
         no nan, else its nodes' fused numpy code, unchanged."""
         lazy = _tail.LazyTail(_tail.kernel_source(tail, _PRELUDE), len(tail.kernel_leaves),
-                              len(tail.outs))
+                              len(tail.outs), tail.spec)
         k = self.const(lazy, "t")
         if self.compile_now:
             lazy.kernel()
-        spec = self.const(tail.spec, "s")
+        entry = self.const(lazy.entry, "tc")
         o = f"_o{k}"
-        vals = "".join(f"{v.name}, " for v in tail.inputs)
-        self.line(f"{o} = {k}.call(M, rt_tail_args(M, ({vals}), {spec}))")
+        vals = "".join(f", {v.name}" for v in tail.inputs)
+        self.line(f"{o} = {entry}(M{vals})")
         self.line(f"if {o} is None:")
         self.indent += "    "
         for n in tail.lits + tail.members:
@@ -1232,8 +1232,7 @@ class JitMachine(F.FusedMachine):
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
                                         rt_gathered=gathered, rt_range=hood_range,
-                                        rt_lag=hood_lag, rt_lag_made=lag_made,
-                                        rt_tail_args=_tail.tail_args)
+                                        rt_lag=hood_lag, rt_lag_made=lag_made)
 
     def _prepare(self, inp) -> None:
         super()._prepare(inp)

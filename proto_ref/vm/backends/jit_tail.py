@@ -454,12 +454,13 @@ def tail_args(m, values, spec):
 
 class LazyTail:
     """A tail's kernel, compiled (or loaded from numba's cache) at load or
-    on first use, as a region's."""
+    on first use, as a region's; ``entry`` is what the round calls."""
 
-    def __init__(self, source: str, n_in: int, n_out: int):
-        self.source, self.n_in, self.n_out = source, n_in, n_out
+    def __init__(self, source: str, n_in: int, n_out: int, spec: tuple):
+        self.source, self.n_in, self.n_out, self.spec = source, n_in, n_out, spec
         self.fn = None
         self.calls = 0
+        self.entry = self._entry()
 
     def kernel(self):
         if self.fn is None:
@@ -478,7 +479,41 @@ class LazyTail:
             return None
         n = m.n
         outs = [np.empty(n) for _ in range(self.n_out)]
-        if self.kernel()(*args, *outs):
+        if (self.fn or self.kernel())(*args, *outs):
             return None
         self.calls += 1
         return outs
+
+    def _entry(self):
+        """``entry(M, *operands)``: ``call(M, tail_args(M, operands, spec))``,
+        with, where every operand is one leaf the kernel reads, the common
+        case (float64 columns of the batch's rows) tested in one generated
+        frame and the outputs made there (a round at 10^3 devices pays about
+        a microsecond a Python call)."""
+        k = len(self.spec)
+        names = [f"a{j}" for j in range(k)]
+        params = ", ".join(["M"] + names)
+        if k == 0 or any(s is not True for s in self.spec):
+            src = (f"def entry({params}):\n"
+                   f"    return T.call(M, tail_args(M, ({''.join(x + ', ' for x in names)}), "
+                   "T.spec))\n")
+        else:
+            tests = " and ".join(f"type({a}) is nd and {a}.dtype is F64 and {a}.shape == s "
+                                 f"and {a}.flags.c_contiguous" for a in names)
+            outs = [f"o{j}" for j in range(self.n_out)]
+            src = "\n".join([
+                f"def entry({params}):",
+                "    n = M.n",
+                "    s = (n,)",
+                f"    if M.use_jit and {tests}:",
+                *[f"        {o} = empty(n)" for o in outs],
+                f"        if (T.fn or T.kernel())({', '.join(names + outs)}):",
+                "            return None",
+                "        T.calls += 1",
+                f"        return ({''.join(o + ', ' for o in outs)})",
+                f"    return T.call(M, tail_args(M, ({''.join(x + ', ' for x in names)}), "
+                "T.spec))", ""])
+        ns = {"T": self, "nd": np.ndarray, "F64": _F64, "empty": np.empty,
+              "tail_args": tail_args}
+        exec(compile(src, "<tail entry>", "exec"), ns)  # noqa: S102
+        return ns["entry"]
