@@ -523,10 +523,11 @@ class Clocks:
         """``fire`` of the cycle's rows (the same values, the agendas' writes
         to the snapped times made here), or None where this firing leaves
         it: not every row at the kept count and phase, some row reaching
-        its limit, a clock stopped, periods unequal."""
+        its limit, periods unequal. (Every row of the cycle is running: a
+        stop moves its times, which leaves the cycle first; idle slots
+        elsewhere change nothing.)"""
         same = self._same_count(rows)
-        if (same is None or same[1] is None or not self._uniform or not self._all_running
-                or same[0] + 1 >= same[2]):
+        if same is None or same[1] is None or not self._uniform or same[0] + 1 >= same[2]:
             return None
         idx = cyc[1]
         m = len(rows)
@@ -542,18 +543,26 @@ class Clocks:
         if not self._unit_rate:
             interval = interval * self.rate[idx]
         dt = np.where(first, 0.0, interval) if any_first else interval
-        self.last_fire[idx] = t
         send = t + period / 2
         self.serial += 1
         count = same[0] + 1
-        self._stamp(idx, count, send)
+        tf, ts = self.snap(same[1] + count * period), self.snap(send)
+        if self.compiled and type(idx) is slice and idx.step is None:
+            # (the five writes in one pass over the rows: the state lines'
+            # count and broadcast, the last execution, the snapped times)
+            a, b, _ = idx.indices(self.count.shape[0])
+            cycle_span(self._state, self._state.view(np.int64), self.last_fire, self._fire_at,
+                       self._send_at, a, b, int(count), float(send), float(t), float(tf),
+                       float(ts))
+        else:
+            self.last_fire[idx] = t
+            self._stamp(idx, count, send)
+            self._fire_at[idx] = tf
+            self._send_at[idx] = ts
         self._below = (rows, self.serial, True)
         self._kept = (rows, self.serial, (count,) + same[1:])
-        tf, ts = self.snap(same[1] + count * period), self.snap(send)
         self._fire_moves += 1
-        self._fire_at[idx] = tf
         self._send_moves += 1
-        self._send_at[idx] = ts
         cyc[2], cyc[3] = float(tf), float(ts)
         return dt, first
 
@@ -1114,6 +1123,25 @@ def stamp_span_py(state, istate, a, b, count, send):
 def stamp_span(*args):
     """``stamp_span_py``, compiled."""
     return calendar.compile_loop(stamp_span_py)(*args)
+
+
+def cycle_span_py(state, istate, last_fire, fire_at, send_snap, a, b, count, send, t, tf, ts):
+    """Rows ``a`` to ``b`` fired at ``t`` in the synchronous cycle
+    (``Clocks._fire_cycle``): ``stamp_span_py``'s count and pending
+    broadcast, the last execution ``t``, the snapped next execution ``tf``
+    and broadcast ``ts``; each array written in one pass. Plain Python,
+    compiled by ``cycle_span``."""
+    for i in range(a, b):
+        istate[i, 0] = count
+        state[i, 4] = send
+        last_fire[i] = t
+        fire_at[i] = tf
+        send_snap[i] = ts
+
+
+def cycle_span(*args):
+    """``cycle_span_py``, compiled."""
+    return calendar.compile_loop(cycle_span_py)(*args)
 
 
 def fire_rows(*args):

@@ -81,15 +81,20 @@ def test_the_recurring_batch_stamped_in_one_pass_is_numpys(monkeypatch, agenda):
     rng = np.random.default_rng(2)
     ops = np.concatenate([np.zeros(30, dtype=int), rng.choice([0, 0, 1, 2, 3], 60)])
     calls = []
-    inner = C.stamp_span
+    inner, cycle = C.stamp_span, C.cycle_span
 
     def counted(*args):
         calls.append(args[3] - args[2])
         return inner(*args)
 
+    def cycled(*args):   # (the synchronous cycle's pass: the stamp and the times)
+        calls.append(args[6] - args[5])
+        return cycle(*args)
+
     def run(comp: bool):
         with monkeypatch.context() as m:
             m.setattr(C, "stamp_span", counted)
+            m.setattr(C, "cycle_span", cycled)
             if agenda:   # (the same rows array each round)
                 m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0)
             clocks = C.Clocks(30, spec, np.random.default_rng(1))

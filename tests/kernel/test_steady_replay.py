@@ -17,11 +17,12 @@ from proto_ref.semantics.medium import Medium
 from proto_ref.space.sensors import Environment
 
 
-def _clock_log(cycle: bool, n=12, rounds=9, events=()):
+def _clock_log(cycle: bool, n=12, rounds=9, events=(), compiled=False):
     """Every answer and every array of synchronous clocks driven as the
     kernel drives them, ``events`` ({instant index: action}) in between."""
     c = Clocks(n, load_platform("ideal").clock, np.random.default_rng(0))
     c.CYCLE = cycle
+    c.compiled = compiled   # (the cycle's writes by one compiled pass over a span)
     c.start(np.arange(n - 2), 0.0)    # (two slots idle until started)
     c.set_limit(None, rounds)
     log, entered = [], 0
@@ -51,8 +52,11 @@ def _clock_log(cycle: bool, n=12, rounds=9, events=()):
     {9: lambda c: c.start(np.array([10, 11]), c.last_fire[0])},   # newcomers join
     {5: lambda c: c.set_limit(np.array([2]), 3)},             # a limit reached early
 ], ids=["steady", "stop", "start", "limit"])
-def test_the_clocks_cycle_is_the_agendas(events):
-    on, entered = _clock_log(True, events=events)
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
+def test_the_clocks_cycle_is_the_agendas(events, compiled):
+    if compiled:
+        pytest.importorskip("numba")
+    on, entered = _clock_log(True, events=events, compiled=compiled)
     off, never = _clock_log(False, events=events)
     assert entered > 0 and never == 0   # (the cycle was taken, and only where allowed)
     assert on == off
