@@ -840,9 +840,13 @@ class Kernel:
         def read():
             m = self.n_started
             sub = tuple(np.full(m, np.asarray(a, dtype=float).flat[0]) for a in args)
-            info = _Info(self.radius, weights[:m].copy(), self.dim, m)
-            return self.environment.values(name, sub, self.positions[:m].copy(), t,
-                                           np.arange(m), info)
+            # (the weights are read by the defaults alone, which never write
+            # them; the positions are copied only for a sensor with sources,
+            # whose user code might: 24 MB of fresh pages a sensor at 10^6)
+            info = _Info(self.radius, _read_only(weights[:m]), self.dim, m)
+            pos = self.positions[:m]
+            pos = pos.copy() if self.environment.sourced(name) else _read_only(pos)
+            return self.environment.values(name, sub, pos, t, np.arange(m), info)
         return read
 
     def _poked(self, name: str, args: tuple, rows: np.ndarray, value):
@@ -1568,6 +1572,11 @@ class Kernel:
                 return self._same_age(topo, float(t - lo))
         never = np.isnan(stamps)
         period = self.clocks.period
+        if (never.size and nonzero_count(never) == never.size and len(period)
+                and period.min() == period.max()):
+            # nobody heard yet (a first round), one period: what the uniform
+            # per-device ages below give, without their two arrays
+            return self._same_age(topo, float(period[0]))
         if never.any() and period.min() != period.max():
             st = stamps[topo.nbr]
             return topo.scatter(np.where(np.isnan(st), period[topo.obs], t - st))

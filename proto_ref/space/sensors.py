@@ -83,6 +83,16 @@ def _as_rows(value, n: int):
     return np.array(a, dtype=float)
 
 
+def _one_number(v) -> bool:
+    """Whether a source's value is one number (``_as_rows`` fills a column with it)."""
+    return not isinstance(v, (tuple, list)) and np.ndim(v) == 0
+
+
+def _column(value, n: int) -> bool:
+    return (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1
+            and value.shape[0] == n)
+
+
 def _zeros_shaped(value):
     if isinstance(value, tuple):
         return tuple(_zeros_shaped(v) for v in value)
@@ -138,6 +148,12 @@ class Environment:
             index = int(index)
         return name, index
 
+    def sourced(self, name: str) -> bool:
+        """Whether any source is set for sensor ``name`` (any channel): else a
+        reading is the default's, which never writes the arrays it is given."""
+        canon, _index = self._canonical(name, None)
+        return any(key[0] == canon and layers for key, layers in self.layers.items())
+
     # ----------------------------------------------------------- reading
     def values(self, name: str, args: tuple, positions, t: float, index, medium_info):
         """The reading of sensor ``name`` at every point of a batch.
@@ -166,7 +182,10 @@ class Environment:
 
     def _indexed(self, name, which, positions, t, index, info):
         n = positions.shape[0]
-        keys = np.unique(which) if n else np.array([])
+        # (one channel on every row, the common case: np.unique's one key
+        # without its sort; the channels are checked, so no nan)
+        keys = (which.ravel()[:1] if n and which.min() == which.max() else np.unique(which)
+                if n else np.array([]))
         if keys.size == 1:
             return self._read(name, int(keys[0]), positions, t, index, info)
         out = np.zeros(n)
@@ -181,6 +200,12 @@ class Environment:
         for layer in self.layers.get((name, idx), ()):
             v = layer.value
             v = _call_space_time(v, positions, t) if callable(v) else v
+            if layer.region is not None and _one_number(v) and _column(value, n):
+                # (a number inside a region over a column: np.where of the
+                # number itself, the bits of its np.full column's)
+                number = float(np.asarray(v, dtype=float))
+                value = np.where(_region_mask(layer.region, positions, t, index), number, value)
+                continue
             v = _as_rows(v, n)
             if layer.region is None:
                 value = v

@@ -144,3 +144,27 @@ def test_stable_order_is_the_stable_argsort(n):
 
     ids = np.random.default_rng(n).integers(0, n, 5000)
     np.testing.assert_array_equal(stable_order(ids, n), np.argsort(ids, kind="stable"))
+
+
+def test_a_swarm_reading_copies_the_positions_only_for_user_code():
+    """A reading over the whole swarm (``Kernel._read_swarm``) hands a sensor
+    with sources (user code, which may write) a copy of the positions, and a
+    default reading read-only views: neither can change the kernel's."""
+    seen = []
+
+    def region(p):
+        seen.append(p)
+        p[:, 0] += 100.0          # (a source that writes what it is given)
+        return p[:, 0] < 101.0
+    k = build_kernel(parse("(sense 1)"), Medium.from_points(
+        np.random.default_rng(4).uniform(0, 4, (70, 2)), 1.0, weights="mit"),
+        environment=Environment().set_region("sense", 1, region),
+        rng=np.random.default_rng(4), platform="ideal")
+    before = k.positions.copy()
+    got = k._read_swarm("sense", (np.ones(70),), 0.0, k.weights_now())()
+    assert seen and seen[-1] is not k.positions and np.array_equal(k.positions, before)
+    assert np.array_equal(got, (before[:, 0] < 1.0).astype(float))
+    hood = k._read_swarm("hood-radius", (), 0.0, k.weights_now())()
+    area = k._read_swarm("area", (), 0.0, k.weights_now())()
+    assert np.array_equal(hood, np.full(70, 1.0))
+    assert np.array_equal(area, k.weights_now()) and area.flags.writeable

@@ -63,3 +63,36 @@ def test_time_dependent_source():
 def test_programs_read_the_environment():
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] > 0.5, value=3.0)
     assert final("(* 2 (sense 1))", environment=env) == [0.0, 6.0, 6.0]
+
+
+def _eager_region_read(env, name, index, positions):
+    """``Environment._read``'s layers as they were read before the one-number
+    path: every source's value as a column (``np.full``), then ``np.where``."""
+    from proto_ref.space.sensors import _as_rows, _overwrite, _region_mask
+
+    value = Environment._default(name, positions, None, None)
+    for layer in env.layers[(name, index)]:
+        v = _as_rows(layer.value, positions.shape[0])
+        value = v if layer.region is None else _overwrite(
+            value, _region_mask(layer.region, positions, 0.0), v)
+    return value
+
+
+def test_a_number_in_a_region_is_its_column_bit_for_bit():
+    """A number set inside a region is ``np.where`` of the number itself (no
+    column made of it): the bits of the column's, nans and signed zeros too."""
+    pts = np.random.default_rng(3).uniform(-1, 1, (50, 2))
+    for v in (1, 2.5, -0.0, math.nan, True, np.float32(0.1), np.array(7.0)):
+        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 0, v)
+        env.set_region("sense", 1, Disk((0.5, 0.5), 0.4), -3.0)
+        got = env.values("sense", (np.ones(50),), pts, 0.0, np.arange(50), None)
+        want = _eager_region_read(env, "sense", 1, pts)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
+def test_one_channel_on_every_row_reads_that_channel():
+    env = Environment().set("sense", 2.0, 2).set("sense", 1.0, 1)
+    assert _read(env, "sense", (np.array([2.0, 2.0]),)).tolist() == [2.0, 2.0]
+    assert _read(env, "sense", (np.array([2.0, 1.0]),)).tolist() == [2.0, 1.0]
+    assert env.sourced("is-orange") and env.sourced("sense") and not env.sourced("coord")
+    assert not Environment().sourced("sense")
