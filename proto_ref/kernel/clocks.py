@@ -59,6 +59,7 @@ class Clocks:
         # miss a row (fire ~5x slower than with the arrays in the caches)
         state = _aligned((n, STATE_WIDTH))
         self._state = state
+        self._istate = state.view(np.int64)   # (the integer columns' view, made once)
         self.count = state.view(np.int64)[:, 0]       # executions done
         self.period = state[:, 1]
         self.period[:] = float(clock.period)
@@ -502,12 +503,14 @@ class Clocks:
                 or nonzero_count(self._send_at != math.inf) != m):
             self._cyc_missed = rows
             return
-        self._cyc = [rows, idx, float(tf), float(ts)]
+        span = idx.indices(self.count.shape[0]) if type(idx) is slice else None
+        span = span[:2] if span is not None and span[2] == 1 else None
+        self._cyc = [rows, idx, float(tf), float(ts), span]
 
     def _uncycle(self) -> None:
         """The agendas as the cycle holds them (each instant's one entry,
         exact), and the cycle left."""
-        rows, _idx, tf, ts = self._cyc
+        rows, _idx, tf, ts, _span = self._cyc
         self._cyc = None
         n = self._fire_at.shape[0]
         fires, sends = Agenda(n), Agenda(n)
@@ -526,33 +529,36 @@ class Clocks:
         its limit, periods unequal. (Every row of the cycle is running: a
         stop moves its times, which leaves the cycle first; idle slots
         elsewhere change nothing.)"""
-        same = self._same_count(rows)
-        if same is None or same[1] is None or not self._uniform or same[0] + 1 >= same[2]:
+        kept = self._kept
+        if kept is None or kept[0] is not rows or kept[1] != self.serial:
             return None
+        same = kept[2]
+        if same[1] is None or not self._uniform or same[0] + 1 >= same[2] or same[0] == 0:
+            return None   # (no execution of the cycle's is a first one: the rows fired)
         idx = cyc[1]
         m = len(rows)
-        any_first = same[0] == 0
-        first = np.ones(m, dtype=bool) if any_first else self._none_first(m)
+        first = self._none_first(m)
         if self.watch >= 0:
             self._tallied(rows, m if same[0] == self.watch else 0)
         period = self.period[0]
-        if self.spec.tick <= 0:
-            interval = self._uniform_interval(m, period)
+        tick = self.spec.tick
+        if tick <= 0:
+            dt = self._uniform_interval(m, period)
         else:
-            interval = t - self.last_fire[idx]
+            dt = t - self.last_fire[idx]
         if not self._unit_rate:
-            interval = interval * self.rate[idx]
-        dt = np.where(first, 0.0, interval) if any_first else interval
+            dt = dt * self.rate[idx]
         send = t + period / 2
         self.serial += 1
         count = same[0] + 1
-        tf, ts = self.snap(same[1] + count * period), self.snap(send)
-        if self.compiled and type(idx) is slice and idx.step is None:
+        tf = same[1] + count * period
+        tf, ts = (tf, send) if tick <= 0 else (self.snap(tf), self.snap(send))
+        span = cyc[4]
+        if span is not None and self.compiled:
             # (the five writes in one pass over the rows: the state lines'
             # count and broadcast, the last execution, the snapped times)
-            a, b, _ = idx.indices(self.count.shape[0])
-            cycle_span(self._state, self._state.view(np.int64), self.last_fire, self._fire_at,
-                       self._send_at, a, b, int(count), float(send), float(t), float(tf),
+            cycle_span(self._state, self._istate, self.last_fire, self._fire_at, self._send_at,
+                       span[0], span[1], int(count), float(send), float(t), float(tf),
                        float(ts))
         else:
             self.last_fire[idx] = t

@@ -266,6 +266,12 @@ class SlotStore:
         seen = None   # (mask, every) of the last mask asked
         blocks, shapes, valid = self.blocks, self.shapes, self.valid
         idx = rows if sl is None else sl
+        views = None
+        if sl is not None:   # (``_span_views``' memo, looked up once for every key)
+            memo = self._views
+            if memo is None or memo[0] is not rows or memo[1] != self._made:
+                memo = self._views = (rows, self._made, {})
+            views = memo[2]
         for key, (value, mask) in items:
             flat = False
             if type(value) is np.ndarray:
@@ -280,6 +286,8 @@ class SlotStore:
             block = blocks.get(key)
             if block is None or shapes[key] != shape:
                 block = self._fresh(key, shape)
+                if views is not None:
+                    views.pop(key, None)   # (the views of the block replaced)
             if m == 0:
                 continue
             if mask is None:
@@ -294,13 +302,14 @@ class SlotStore:
                 seen = (asked, mask, every)
             if every and sl is not None and (shape is None or flat or shape == ()):
                 # (a span, every row valid: through the kept views)
-                cols, ok = self._span_views(rows, sl, key)
+                got = views.get(key)
+                cols, ok = got if got is not None else self._span_views(rows, sl, key)
                 if shape is None:
                     cols[0][...] = value
                 else:
                     for c, col in enumerate(value):   # (none for an empty value)
                         cols[c][...] = col
-                ok[...] = True
+                ok.fill(True)
                 continue
             if every and shape is None:   # (a scalar everywhere: one column, one flag)
                 block[:, 0][idx] = value   # (a column's 1-D index: twice a 2-D one's speed)

@@ -120,6 +120,8 @@ def _store_log(general: bool, monkeypatch):
     write([(0, (rng.normal(size=n), half)), (1, ((), half))])       # rows' values stay behind)
     write([(0, ((rng.normal(size=n), -np.zeros(n)), ones))])        # a new shape
     write([(3, (np.float64(2.5), ones)), (1, ((), ones))])         # a new key, a 0-d value
+    write([(1, ((), ones)), (0, (rng.normal(size=n), ones)),          # a shape changed among
+           (2, ((rng.normal(size=n), rng.normal(size=n)), ones))])   # kept views, one call
     pending.valid[2][4] = False   # (as DeviceBatch.drop_state writes it)
     write([(0, ((rng.normal(size=n), np.full(n, np.nan)), ones))])
     return log
