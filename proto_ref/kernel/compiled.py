@@ -609,33 +609,11 @@ READ_LOCALITY = 1
 def _prefetcher(write: bool):
     """A numba intrinsic issuing LLVM's prefetch of row ``i`` of an array
     (for reading, into the outer caches, ``READ_LOCALITY``; or for writing):
-    a hint, never a change of any value; None if this numba cannot make one."""
-    try:
-        from llvmlite import ir
-        from numba import types
-        from numba.extending import intrinsic
+    a hint, never a change of any value; None if this numba cannot make one
+    (``vm.backends.hints``, whose hints the VM's kernels take too)."""
+    from ..vm.backends.hints import prefetcher
 
-        def hint(typingctx, arr, idx):
-            def codegen(context, builder, signature, args):
-                ary = context.make_array(signature.args[0])(context, builder, args[0])
-                stride = builder.extract_value(ary.strides, 0)
-                base = builder.ptrtoint(ary.data, ir.IntType(64))
-                at = builder.add(base, builder.mul(args[1], stride))
-                byte = ir.IntType(8).as_pointer()
-                i32 = ir.IntType(32)
-                fn = builder.module.declare_intrinsic(
-                    "llvm.prefetch", [byte], ir.FunctionType(ir.VoidType(), [byte, i32, i32, i32]))
-                locality = 3 if write else READ_LOCALITY
-                builder.call(fn, [builder.inttoptr(at, byte), ir.Constant(i32, int(write)),
-                                  ir.Constant(i32, locality), ir.Constant(i32, 1)])
-                return context.get_dummy_value()
-
-            return types.void(arr, idx), codegen
-
-        hint.__name__ = "prefetch_write" if write else "prefetch"
-        return intrinsic(hint)
-    except Exception:   # (an API this numba does not have: no hint)
-        return None
+    return prefetcher(write, 3 if write else READ_LOCALITY)
 
 
 _COMPILED: dict = {}

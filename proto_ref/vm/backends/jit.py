@@ -1008,19 +1008,30 @@ def _kernel(vec, out):
 # Each edge's range from the positions themselves (``LazyVectors``: vectors
 # not made): ``pos[dst[e]] - pos[rows[i]]`` per coordinate, the subtraction
 # the vectors are made with, then ``_RANGE_SOURCE``'s sum and root: the same
-# bits as the vectors' ranges, without an (E, 2) array of fresh pages.
-_RANGE_POS_SOURCE = _PRELUDE + '''
+# bits as the vectors' ranges, without an (E, 2) array of fresh pages. The
+# neighbours' positions are read where their ids fall, over the swarm: the
+# line of the edge ``RANGE_AHEAD`` on is hinted into the caches
+# (``hints.read_hint``; about a third off the pass at 10^6 devices, 64 as
+# good as 32 or 128 there).
+RANGE_AHEAD = 64
+_RANGE_POS_SOURCE = _PRELUDE + f'''
+from proto_ref.vm.backends.hints import read_hint
+
+_hint = read_hint()
 _P2 = types.Array(types.float64, 2, "C", readonly=True)
 
 
 @njit(types.int64(_P2, _I, _I, _I, _OUT), error_model="numpy", cache=True, nogil=True)
 def _kernel(pos, rows, indptr, dst, out):
     nans = 0
+    last = dst.shape[0] - {RANGE_AHEAD}
     for i in range(rows.shape[0]):
         o = rows[i]
         ox = pos[o, 0]
         oy = pos[o, 1]
         for e in range(indptr[i], indptr[i + 1]):
+            if e < last:
+                _hint(pos, dst[e + {RANGE_AHEAD}])
             j = dst[e]
             x = pos[j, 0] - ox
             y = pos[j, 1] - oy
