@@ -1355,9 +1355,8 @@ class Kernel:
         # (a batch run now, blocked, may have its exact vectors made when read)
         fire_vectors = self._static_vectors if blocked else self._fire_vectors
         if self.blackboard:
-            topo = self._board_topo(rows)
+            topo, vec = self._board_structure(rows, fire_vectors, blocked)
             board, stamps = self.timing.board(self)
-            vec = fire_vectors(topo)
             lag = self._board_lag(topo, stamps, t)
         else:
             table = self.table
@@ -1411,6 +1410,32 @@ class Kernel:
         # (the rows array, topology and board held, so none is another's while kept)
         self._kept_hoods = (topo, vec, lag, weights, board, blocks) if reuse else None
         return self._blocks_read(blocks, None)
+
+    # (rows, links version, the topology cache's batches, positions,
+    # topology, vectors) of the last blocked blackboard batch with static
+    # links and exact vectors: a recurring batch (a synchronous round) finds
+    # its structure by one look (``_board_structure``; HOOD_PLAN False: never)
+    _kept_board = None
+    HOOD_PLAN = True
+
+    def _board_structure(self, rows, fire_vectors, blocked: bool):
+        """(topology, vectors) of a blackboard batch: ``_board_topo`` and
+        ``fire_vectors``' answers, the kept ones while nothing they depend on
+        changed (the rows array, the links' version, the cache's batches, the
+        positions; vectors drawn with noise are drawn every batch)."""
+        kept = self._kept_board
+        if blocked and kept is not None and kept[0] is rows:
+            version = self._links_version()
+            if (version is not None and kept[1] == version and kept[2] is self.topologies.batches
+                    and kept[3] is self.positions and not self.localiser.noisy):
+                return kept[4], kept[5]
+        topo = self._board_topo(rows)
+        vec = fire_vectors(topo)
+        version = self._links_version() if blocked and self.HOOD_PLAN else None
+        if version is not None and not self.localiser.noisy:
+            # (the rows array and positions held: no id reused while kept)
+            self._kept_board = (rows, version, self.topologies.batches, self.positions, topo, vec)
+        return topo, vec
 
     # the last blocked blackboard batch's (topology, vectors, lags, weights,
     # board, blocks): its hoods are made again only when one of these changed

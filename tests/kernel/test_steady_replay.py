@@ -10,7 +10,7 @@ import pytest
 
 from proto_ref.kernel.clocks import Clocks
 from proto_ref.kernel.engine import build_kernel
-from proto_ref.kernel.faults import Add, Kill, Poke
+from proto_ref.kernel.faults import Add, Displace, Kill, Poke
 from proto_ref.language.loader import parse
 from proto_ref.platforms.platform import load_platform
 from proto_ref.semantics.medium import Medium
@@ -62,10 +62,11 @@ def test_the_clocks_cycle_is_the_agendas(events, compiled):
     assert on == off
 
 
-def _crf_run(platform, faults=(), rounds=8, n=40, backend=None):
+def _crf_run(platform, faults=(), rounds=8, n=40, backend=None,
+             program="(distance-to (sense 1))"):
     rng = np.random.default_rng(3)
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
-    k = build_kernel(parse("(distance-to (sense 1))"),
+    k = build_kernel(parse(program),
                      Medium.from_points(rng.uniform(0, 4, (n, 2)), 1.0, weights="mit"),
                      environment=env, rng=np.random.default_rng(3), platform=platform,
                      faults=faults, record="all", backend=backend)
@@ -131,3 +132,31 @@ def test_the_stores_kept_views_are_the_general_writes(monkeypatch):
     kept = _store_log(False, monkeypatch)
     general = _store_log(True, monkeypatch)
     assert kept == general
+
+
+def _noisy_ideal():
+    """``ideal`` with a ranging error: vectors drawn afresh every batch."""
+    import dataclasses
+
+    p = load_platform("ideal")
+    return dataclasses.replace(p, localisation=dataclasses.replace(p.localisation,
+                                                                   range_error=0.05))
+
+
+@pytest.mark.parametrize("case", [
+    ("ideal", (), "(distance-to (sense 1))"),
+    ("ideal", (Kill(2.25, devices=(7, 3)), Displace(3.45, vector=(0.3, 0.0), devices=(5, 6)),
+               Add(4.15, positions=np.array([[1.0, 1.0]]))), "(distance-to (sense 1))"),
+    ("ideal", (), "(mov (disperse))"),                 # moving: links queried per batch
+    ("noisy", (), "(tup (distance-to (sense 1)) (sum-hood (nbr-range)))"),
+    ("mit2010", (), "(distance-to (sense 1))"),
+], ids=["steady", "faults", "motion", "noisy", "mit2010"])
+def test_a_kept_board_structure_is_the_one_looked_up(monkeypatch, case):
+    from proto_ref.kernel.kernel import Kernel
+
+    platform, faults, program = case
+    platform = _noisy_ideal() if platform == "noisy" else platform
+    on = _crf_run(platform, faults, program=program)
+    monkeypatch.setattr(Kernel, "HOOD_PLAN", False)
+    off = _crf_run(platform, faults, program=program)
+    assert on == off
