@@ -837,9 +837,10 @@ def hood_lag(m, hood, impl):
     lag not made yet, ``UniformLag``, where the kernels will run on a batch
     of ``LEAN_EDGES`` edges or more (its one value is what they read: the
     array is never made); otherwise ``impl(hood)``, the array."""
+    if m.n_edges < LEAN_EDGES:     # (a small batch: the array, as numpy code reads it)
+        return impl(hood)
     lazy = getattr(hood, "lag_lazy", None)
-    if (lazy is not None and m.use_jit and m.n_edges >= LEAN_EDGES
-            and _uniform_lag(m, lazy) is not None):
+    if lazy is not None and m.use_jit and _uniform_lag(m, lazy) is not None:
         return lazy
     return impl(hood)
 
