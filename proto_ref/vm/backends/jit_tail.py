@@ -495,6 +495,8 @@ class LazyTail:
         params = ", ".join(["M"] + names)
         if k == 0 or any(s is not True for s in self.spec):
             src = (f"def entry({params}):\n"
+                   "    if not M.use_jit:\n"
+                   "        return None\n"
                    f"    return T.call(M, tail_args(M, ({''.join(x + ', ' for x in names)}), "
                    "T.spec))\n")
         else:
@@ -503,9 +505,11 @@ class LazyTail:
             outs = [f"o{j}" for j in range(self.n_out)]
             src = "\n".join([
                 f"def entry({params}):",
+                "    if not M.use_jit:",
+                "        return None",
                 "    n = M.n",
                 "    s = (n,)",
-                f"    if M.use_jit and {tests}:",
+                f"    if {tests}:",
                 *[f"        {o} = empty(n)" for o in outs],
                 f"        if (T.fn or T.kernel())({', '.join(names + outs)}):",
                 "            return None",
