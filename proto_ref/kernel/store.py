@@ -243,6 +243,16 @@ class SlotStore:
         idx = rows if sl is None else sl
         block = self.blocks[key]
         shape = self.shapes[key]
+        if sl is not None and (shape is None or _flat_shape(shape)):
+            # (a span of a scalar or of a tuple of scalars, as distance-to's
+            # state: each column copied out of the kept views)
+            memo = self._views
+            got = (memo[2].get(key) if memo is not None and memo[0] is rows
+                   and memo[1] == self._made else None)
+            cols, ok = got if got is not None else self._span_views(rows, sl, key)
+            if shape is None:
+                return cols[0].copy(), ok.copy()
+            return tuple([c.copy() for c in cols]), ok.copy()
         if shape is None:   # a scalar: one column, copied straight out
             col = block[:, 0][idx]
             return (col.copy() if sl is not None else col), self.valid[key][idx].copy()

@@ -107,6 +107,11 @@ def _store_log(general: bool, monkeypatch):
         for st in (pending, outbox):
             log.append(sorted((k, st.shapes[k], st.blocks[k].tobytes(), st.valid[k].tobytes())
                               for k in st.blocks))
+            for k in sorted(st.blocks):   # (and read back: fresh, writable arrays)
+                value, ok = st.read(k, rows)
+                cols = value if isinstance(value, tuple) else (value,)
+                assert all(c.flags.writeable and c.flags.owndata for c in cols + (ok,))
+                log.append((k, [c.tobytes() for c in cols], ok.tobytes()))
 
     def write(items):
         pending.write_all(rows, items)
