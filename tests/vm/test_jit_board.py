@@ -320,3 +320,30 @@ def test_a_blocks_observer_rows_are_made_when_read():
     got = hood.src
     assert np.array_equal(got, src[3:] - 1) and sub.src is got
     assert topo.block(2, 3).hood(None, None, None).src.tolist() == [0, 0, 0, 0]
+
+
+ALONE = X + ("(tup (min-hood (/ (nbr z) (nbr z))) (max-hood (- (nbr z))) (all-hood (> (nbr x) -1))"
+             " (any-hood+ (< (nbr x) 9)) (max-hood (< (+ (nbr x) (nbr-lag)) 9))))")
+
+
+@needs_numba
+@pytest.mark.parametrize("text", [ALONE, NANS, CHAINED, SCOPED, LAG_ALONE,
+                                  "(distance-to (< (1st (coord)) 0.4))"])
+def test_a_first_round_kernel_over_the_self_edges_is_the_interpreter(monkeypatch, text):
+    """A call all of whose regions read a board nobody posted runs over the
+    self edges alone (``_self_only``), a zero's or a nan's row refolded as
+    the batch's row would be (``refold_alone``: a nan's sign is numpy's):
+    the interpreter's runs, in blocks, over chunks, singly and grouped."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))
+    monkeypatch.setattr(jit, "GROUP_ROWS", 7)
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    alone = []
+    inner = jit._self_only
+
+    def spy(m, field_lists):
+        got = inner(m, field_lists)
+        alone.append(got is not None)
+        return got
+    monkeypatch.setattr(jit, "_self_only", spy)
+    _interp_and_auto_alike(text, make_medium(50, 4), rounds=3, seed=2)
+    assert any(alone) and not all(alone)    # (the first round's, not the later ones)

@@ -688,18 +688,27 @@ class _Lazy:
         """The kernel for these operands: per field, its validity passed or
         not (1), and whether it is an nbr read from the board (2, ``_Board``)
         or from a column over the edges (2 | 4, a ``_Board`` without index)."""
-        present, args, ks = (self.operands(fields, valids, m) if _lean(m, (fields,))
-                             else self.operands(fields, valids))
         info = m.hood_info
         by_row, selfs = _selfs(info)
+        indptr, n, e = info.indptr_i64, m.n, m.n_edges
+        alone = _self_only(m, [fields])
+        if alone is not None:     # (a first round's: the self edges' hood)
+            indptr, selfs, (fields,) = alone
+            valids, e = _valids_at_self(valids, info.self_idx), n
+            present, args, ks = self.operands(fields, valids)
+        else:
+            present, args, ks = (self.operands(fields, valids, m) if _lean(m, (fields,))
+                                 else self.operands(fields, valids))
         fn = self.variant(present, by_row)
         if not self.two:
-            return fn(info.indptr_i64, selfs, *args, *ks, *locals_)
-        n, e = m.n, m.n_edges
+            return fn(indptr, selfs, *args, *ks, *locals_)
         buf, rows, starts = self.scratch(n, e)
         out = np.empty(n)
-        cnt = fn(info.indptr_i64, selfs, *args, *ks, *locals_, out, buf, rows, starts)
-        self.refold(out, cnt, buf, rows, starts)
+        cnt = fn(indptr, selfs, *args, *ks, *locals_, out, buf, rows, starts)
+        if alone is not None:
+            self.refold_alone(out, cnt, buf, rows, starts, info)
+        else:
+            self.refold(out, cnt, buf, rows, starts)
         return out
 
     def scratch(self, n: int, e: int) -> tuple:
@@ -719,6 +728,24 @@ class _Lazy:
             # the rows whose extremum is a zero or a nan: numpy's own reduction
             # of the table's values (every copied segment is non-empty)
             out[rows[:cnt]] = self.ufunc.reduceat(buf[:starts[cnt]], starts[:cnt])
+
+    def refold_alone(self, out, cnt: int, buf, rows, starts, info) -> None:
+        """``refold`` after a kernel over the self edges alone (``_self_only``):
+        each row's values as the batch's kernel copies them, the identity at
+        every edge but the self edge, whose value is its one copied value
+        (numpy's reduction of a row of them has bits of its own: a nan's
+        sign)."""
+        if not cnt:
+            return
+        r = rows[:cnt]
+        ip = np.asarray(info.indptr, dtype=np.int64)
+        lo = ip[r]
+        lens = ip[r + 1] - lo
+        at = np.zeros(cnt, dtype=np.int64)
+        np.cumsum(lens[:-1], out=at[1:])
+        vals = np.full(int(lens.sum()), -np.inf if self.region.how == "max" else np.inf)
+        vals[at + (info.self_idx[r] - lo)] = buf[starts[:cnt]]
+        out[r] = self.ufunc.reduceat(vals, at)
 
     def operands(self, fields, valids, m=None) -> tuple:
         """(present pattern, field arrays, validity arrays) of the kernel's call;
@@ -758,10 +785,55 @@ class _Board:
     column is over the edges, index None; the self edge the device's own
     ``own``), for a kernel to read where it needs them."""
 
-    __slots__ = ("column", "valid", "index", "own")
+    __slots__ = ("column", "valid", "index", "own", "absent")
 
-    def __init__(self, column, valid, index, own):
+    def __init__(self, column, valid, index, own, absent=False):
         self.column, self.valid, self.index, self.own = column, valid, index, own
+        self.absent = absent    # (a slot nobody posted: no row valid, ``nbr_board``)
+
+
+def _self_only(m, field_lists):
+    """``(indptr, sidx, fields of each region)`` of a kernel call all of whose
+    regions read a board nobody posted (``_Board.absent``, a first round's):
+    every edge but the self edge then fails that field's test, so each
+    region's summary is its fold of the self edge alone, which a hood of
+    the self edges only (one edge a row, the operands taken there) gives
+    without a pass over the batch's edges. None otherwise, or where the
+    self edges are not one a row in row order."""
+    if not field_lists or not all(any(type(f) is _Board and f.absent for f in fields)
+                                  for fields in field_lists):
+        return None
+    by_row, sidx = _selfs(m.hood_info)
+    n = m.n
+    if not by_row or sidx.shape[0] != n or n == 0 or any(
+            type(f) is _Board and f.index is not None and not f.column.shape[0]
+            for fields in field_lists for f in fields):
+        return None
+    kept = m.__dict__.get("_self_hood")
+    if kept is None or kept[0].shape[0] != n + 1:
+        ids = np.arange(n + 1, dtype=np.int64)
+        kept = m._self_hood = (ids, ids[:n], np.zeros(n, dtype=np.int64))
+    indptr, selfs, zeros = kept
+    return indptr, selfs, [[_at_self(f, sidx, zeros) for f in fields] for fields in field_lists]
+
+
+def _at_self(f, sidx, zeros):
+    """A field as the self-edge hood reads it (``_self_only``): a board at
+    the row's own value (an index in bounds, read only where the value is
+    not used), a lag of one value as it is, a column over the edges taken
+    at the self edges."""
+    if type(f) is _Board:
+        if f.index is None:
+            return _Board(f.column[sidx], None if f.valid is None else f.valid[sidx], None,
+                          f.own)
+        return _Board(f.column, f.valid, zeros, f.own)
+    if type(f) is UniformLag:
+        return f
+    return f[sidx]
+
+
+def _valids_at_self(valids, sidx):
+    return [None if k is None else np.asarray(k, dtype=bool)[sidx] for k in valids]
 
 
 # Batches (or blocks) of this many edges or more read a recurring board
@@ -955,7 +1027,18 @@ class _LazyGroup:
         """Every region's value, given each one's ``(fields, valids, locals)``."""
         n, e = m.n, m.n_edges
         presents, args, outs, counts = [], [], [], []
-        lean = m if _lean(m, [o[0] for o in operands]) else None
+        info = m.hood_info
+        by_row, selfs = _selfs(info)
+        indptr = info.indptr_i64
+        alone = _self_only(m, [o[0] for o in operands])
+        if alone is not None:     # (a first round's: the self edges' hood)
+            indptr, selfs, fields_at = alone
+            e, sidx = n, info.self_idx
+            operands = [(f, _valids_at_self(k, sidx), loc)
+                        for f, (_f, k, loc) in zip(fields_at, operands)]
+            lean = None
+        else:
+            lean = m if _lean(m, [o[0] for o in operands]) else None
         for lz, (fields, valids, locals_) in zip(self.parts, operands):
             present, fargs, ks = (lz.operands(fields, valids, lean) if lean is not None
                                   else lz.operands(fields, valids))
@@ -970,16 +1053,17 @@ class _LazyGroup:
                 args += [*lz.scratch(n, e), st]
             outs.append(out)
             counts.append(st)
-        info = m.hood_info
-        by_row, selfs = _selfs(info)
         fn = self.variant(tuple(presents), by_row)
-        fn(info.indptr_i64, selfs, *args)
+        fn(indptr, selfs, *args)
         for lz, out, st in zip(self.parts, outs, counts):
             if st is not None:
                 buf, rows, starts = lz._scratch
                 cnt = int(st[0])
                 starts[cnt] = st[1]
-                lz.refold(out, cnt, buf, rows, starts)
+                if alone is not None:
+                    lz.refold_alone(out, cnt, buf, rows, starts, info)
+                else:
+                    lz.refold(out, cnt, buf, rows, starts)
         return tuple(outs)
 
 
@@ -1139,7 +1223,7 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
             if (type(first) is _Board and first.column is got[0] and first.valid is got[1]
                     and first.index is got[2] and got[0].shape[0] >= SAME_ROWS):
                 return first, None     # (the first nbr's, nobody posted it either)
-            return _Board(got[0], got[1], got[2], value), None
+            return _Board(got[0], got[1], got[2], value, True), None
         got = None
     if got is not None:
         column, valid, index = got
