@@ -175,3 +175,20 @@ def test_an_operand_of_another_shape_raises_the_interpreters_error(backend):
         return None
     ref = outcome("interp")
     assert ref is not None and outcome(backend) == ref
+
+
+@pytest.mark.parametrize("backend", OTHERS)
+def test_tails_inside_restrictions(backend):
+    """A tail in each branch of an ``if`` (closed where the branch ends, run
+    only where some device entered it): the interpreter's bits."""
+    # (a summary in each branch: the compiler keeps the restriction, no mux)
+    text = ("(let ((x (sense 2)) (y (sense 3))) (if (< x 1) "
+            "(tup (+ x y 1) (+ x (max (min-hood+ (nbr y)) 2)) (- y 1)) "
+            "(tup (- x y) (/ (max-hood (nbr x)) (+ x 3)) (* y 2))))")
+    _assert_same_bits(_run(FINITE, "interp", text), _run(FINITE, backend, text))
+    _assert_same_bits(_run(AWKWARD, "fused", text), _run(AWKWARD, backend, text))
+    if backend == "numba":
+        run = _run(FINITE, backend, text)
+        assert "rt.restrict(" in run.info["machine"].fused_source
+        tails = _tails(run)
+        assert len(tails) == 2 and all(t.calls == 3 for t in tails)
