@@ -192,3 +192,16 @@ def test_tails_inside_restrictions(backend):
         assert "rt.restrict(" in run.info["machine"].fused_source
         tails = _tails(run)
         assert len(tails) == 2 and all(t.calls == 3 for t in tails)
+
+
+@pytest.mark.parametrize("backend", [b for b in OTHERS if b != "fused"])
+def test_nan_literals(backend):
+    """A nan literal (its payload not written in source) is an operand; a
+    pair literal holding one keeps its shape (the state it starts)."""
+    for text in ("(let ((x (sense 2))) (tup (+ x (/ 0 0)) (* x 2) (- x (- (/ 0 0)))))",
+                 "(let ((x (sense 2))) (rep (tup a b) (tup (/ 0 0) 1) "
+                 "(mux (< x 0) (tup (+ a x) (* b 2)) (tup (- a) (+ b x)))))"):
+        _assert_same_bits(_run(AWKWARD, "fused", text), _run(AWKWARD, backend, text))
+    if backend == "numba":
+        (t,) = _tails(_run(FINITE, backend, text))
+        assert t.spec == ((True, True), True)

@@ -70,6 +70,19 @@ def _struct_of_constant(c):
     return _struct_leaves(v)
 
 
+def _shape_of_constant(c):
+    """The structure of a literal a kernel takes as an operand (a nan in it)."""
+    try:
+        v = constant(c, 1)
+    except Exception:   # noqa: BLE001 - not a literal a column is made of
+        return _S
+    return _shape(v)
+
+
+def _shape(v):
+    return tuple(_shape(x) for x in v) if isinstance(v, tuple) else _S
+
+
 def _struct_leaves(v):
     if isinstance(v, tuple):
         parts = [_struct_leaves(x) for x in v]
@@ -202,8 +215,9 @@ class Planner:
         if out is None:
             return
         if node.op == "lit":
-            got = self.consts[id(out)] = _struct_of_constant(self._constant(node))
-            self.struct[id(out)] = got[0] if got is not None else _S
+            c = self._constant(node)
+            got = self.consts[id(out)] = _struct_of_constant(c)
+            self.struct[id(out)] = got[0] if got is not None else _shape_of_constant(c)
             return
         s = _S
         if node.op == "feedback" or node.op == "unrestrict":
