@@ -70,8 +70,8 @@ def _assert_same_bits(ref, got):
     for k, (a, b) in enumerate(zip(ref.rounds, got.rounds)):
         for j, (x, y) in enumerate(zip(_bits(a.value), _bits(b.value))):
             bad = np.flatnonzero(x != y)
-            assert bad.size == 0, (f"round {k} leaf {j} devices {bad[:6]}: "
-                                   f"{[hex(v) for v in x[bad[:3]]]} vs {[hex(v) for v in y[bad[:3]]]}")
+            want, got_ = [hex(v) for v in x[bad[:3]]], [hex(v) for v in y[bad[:3]]]
+            assert bad.size == 0, f"round {k} leaf {j} devices {bad[:6]}: {want} vs {got_}"
 
 
 @pytest.mark.parametrize("backend", [b for b in OTHERS if b != "fused"])
