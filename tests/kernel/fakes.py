@@ -84,3 +84,16 @@ def python_loops(monkeypatch):
         twin = getattr(compiled, name + "_py", None)
         if twin is not None:
             monkeypatch.setattr(compiled, name, twin)
+
+
+def next_due(clocks):
+    """One instant of ``clocks`` driven as the kernel drives them: the next
+    instant, its due broadcasts (sent) and its due firings, or None when no
+    instant is left. The caller fires the devices."""
+    t = clocks.next_instant()
+    if not np.isfinite(t):
+        return None
+    send = clocks.due_send(t)
+    if len(send):
+        clocks.sent(send)
+    return t, send, clocks.due_fire(t)

@@ -13,6 +13,8 @@ from proto_ref.kernel import clocks as C
 from proto_ref.kernel.store import SlotStore
 from proto_ref.platforms import load_platform
 
+from .fakes import next_due
+
 
 def _drive(clocks, rng, steps, ops):
     """A seeded sequence of instants on ``clocks``: at each, the due sends
@@ -32,13 +34,10 @@ def _drive(clocks, rng, steps, ops):
             clocks.start(rng.choice(n, 4, replace=False), t)
         elif op == 3:
             clocks.set_limit(rng.choice(n, 5, replace=False), int(rng.integers(2, 9)))
-        t = clocks.next_instant()
-        if not np.isfinite(t):
+        due = next_due(clocks)
+        if due is None:
             break
-        send = clocks.due_send(t)
-        if len(send):
-            clocks.sent(send)
-        fire = clocks.due_fire(t)
+        t, send, fire = due
         out = []
         if len(fire):
             parts = [fire] if op != 4 else [fire[: len(fire) // 2], fire[len(fire) // 2:]]

@@ -3,8 +3,6 @@ changes no result: each fast path is switched off and the run compared
 with it on, on a case that takes it every round and on cases that leave
 it (a stop, a limit reached, a newcomer, faults)."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -15,6 +13,8 @@ from proto_ref.language.loader import parse
 from proto_ref.platforms.platform import load_platform
 from proto_ref.semantics.medium import Medium
 from proto_ref.space.sensors import Environment
+
+from .fakes import next_due
 
 
 def _clock_log(cycle: bool, n=12, rounds=9, events=(), compiled=False):
@@ -29,13 +29,10 @@ def _clock_log(cycle: bool, n=12, rounds=9, events=(), compiled=False):
     for i in range(4 * rounds):
         if i in events:
             events[i](c)
-        t = c.next_instant()
-        if not math.isfinite(t):
+        due = next_due(c)
+        if due is None:
             break
-        send = c.due_send(t)
-        if len(send):
-            c.sent(send)
-        fire = c.due_fire(t)
+        t, send, fire = due
         got = c.fire(fire, t) if len(fire) else None
         entered += c._cyc is not None
         # (arrays by their bytes: NaN equal to NaN, -0.0 not to 0.0)
