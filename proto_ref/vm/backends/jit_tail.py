@@ -60,23 +60,28 @@ _SHAPE = {"tup": None, "elt": "k", "1st": 0, "2nd": 1, "3rd": 2}
 _S = "S"       # the structure of a scalar leaf (a column over the rows)
 
 
+_NOT_LITERAL = object()
+
+
+def _literal(c):
+    """A literal's value as a column of one row, or ``_NOT_LITERAL``."""
+    try:
+        return constant(c, 1)
+    except Exception:   # noqa: BLE001 - not a literal a column is made of
+        return _NOT_LITERAL
+
+
 def _struct_of_constant(c):
     """(structure, leaf floats) of a literal, or None where a leaf is a nan
     (its payload is not written in source) or the literal no number."""
-    try:
-        v = constant(c, 1)
-    except Exception:   # noqa: BLE001 - not a literal a column is made of
-        return None
-    return _struct_leaves(v)
+    v = _literal(c)
+    return None if v is _NOT_LITERAL else _struct_leaves(v)
 
 
 def _shape_of_constant(c):
     """The structure of a literal a kernel takes as an operand (a nan in it)."""
-    try:
-        v = constant(c, 1)
-    except Exception:   # noqa: BLE001 - not a literal a column is made of
-        return _S
-    return _shape(v)
+    v = _literal(c)
+    return _S if v is _NOT_LITERAL else _shape(v)
 
 
 def _shape(v):
