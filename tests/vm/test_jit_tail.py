@@ -41,9 +41,10 @@ PROGRAM = f"(let ((x (sense 2)) (y (sense 3))) {_OPS})"
 
 def _env(values):
     n = values.shape[0]
-    # (x and y at different strides, so that every pair of values meets)
+    # (y a permutation of x's values, 3 coprime to their count: each value of y,
+    # the nans included, meets a different x)
     return (Environment().set("sense", lambda pos: np.resize(values, pos.shape[0]), 2)
-            .set("sense", lambda pos: np.resize(values[np.arange(n) * 7 % n],
+            .set("sense", lambda pos: np.resize(values[np.arange(n) * 3 % n],
                                                 pos.shape[0]), 3))
 
 
@@ -82,12 +83,12 @@ def test_tail_bits_are_the_numpy_codes(values, backend):
 
 
 @pytest.mark.parametrize("backend", OTHERS)
-def test_tail_bits_are_the_interpreters(backend):
-    """... and the interpreter's. (Not with nans: the table subtracts by
-    adding the negation, the fused code by numpy's subtract, and of a
-    number minus a nan x86 keeps the nan's sign, so ``(- x y 2)`` differs
-    in a nan's sign there, on the fused code as on main before the tails.)"""
-    _assert_same_bits(_run(FINITE, "interp"), _run(FINITE, backend))
+@pytest.mark.parametrize("values", [FINITE, AWKWARD], ids=["finite", "nans"])
+def test_tail_bits_are_the_interpreters(values, backend):
+    """... and the interpreter's, nans included: a number minus a nan keeps
+    the nan's sign on every engine (the table subtracts, as numpy does, not
+    adds the negation, which flips it)."""
+    _assert_same_bits(_run(values, "interp"), _run(values, backend))
 
 
 @needs_numba

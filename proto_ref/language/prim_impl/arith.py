@@ -34,11 +34,21 @@ def add(*vs):
     return functools.reduce(_add2, vs)
 
 
+def _sub2(a, b):
+    if not is_tup(a) and not is_tup(b):
+        # (a subtraction, not an addition of the negation: the same number
+        # for every operand but a nan, whose sign x86 keeps in a subtraction
+        # and flips in a negation; numpy's subtract, the compiled backends'
+        # and MIT Proto's C++ keep it)
+        return arr(a) - arr(b)
+    return _add2(a, _neg(b))
+
+
 @quiet
 def sub(*vs):
     if len(vs) == 1:
         return _neg(vs[0])
-    return functools.reduce(lambda a, b: _add2(a, _neg(b)), vs)
+    return functools.reduce(_sub2, vs)
 
 
 @quiet
