@@ -347,3 +347,32 @@ def test_a_first_round_kernel_over_the_self_edges_is_the_interpreter(monkeypatch
     monkeypatch.setattr(jit, "_self_only", spy)
     _interp_and_auto_alike(text, make_medium(50, 4), rounds=3, seed=2)
     assert any(alone) and not all(alone)    # (the first round's, not the later ones)
+
+
+BOARDS = X + ("(tup (min-hood+ (nbr x)) (max-hood (* (nbr x) -1)) (any-hood (> (nbr x) 0.5)) "
+              "(all-hood+ (< (nbr x) 0.9))))")
+
+
+@needs_numba
+@pytest.mark.parametrize("text", ["(distance-to (< (1st (coord)) 0.4))", BOARDS, NANS])
+def test_hinted_lean_kernels_give_the_unhinted_bits(monkeypatch, text):
+    """The lean kernels with their board reads hinted ahead (``GROUP_AHEAD``;
+    3 edges, so the hint's index is clamped near each index's end) give the
+    runs of the unhinted ones: every kind of fold, nans and zeros refolded."""
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))   # many blocks
+    monkeypatch.setattr(jit.AutoMachine, "min_edges", 0)
+    monkeypatch.setattr(jit, "LEAN_EDGES", 0)
+    sources = []
+    inner = jit.load_kernel
+
+    def load(source):
+        sources.append(source)
+        return inner(source)
+    monkeypatch.setattr(jit, "load_kernel", load)
+
+    def run(ahead):
+        monkeypatch.setattr(jit, "GROUP_AHEAD", ahead)
+        return engine.run(parse(text), make_medium(60, 2), rounds=5, platform="ideal",
+                          rng=np.random.default_rng(1), backend="auto")
+    assert_same_runs(lambda: run(0), lambda: run(3))
+    assert any("_hint(c0, np.int64(x0[min(e + 3, hx0)]))" in s for s in sources)

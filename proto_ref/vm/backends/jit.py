@@ -151,6 +151,51 @@ def _min(a, b):
 '''
 
 
+# A lean kernel's board reads (a batch of ``LEAN_EDGES`` edges or more: the
+# board's column, 8 bytes a device, out of the core's caches at 10^6 devices,
+# read at neighbours spread over the swarm) may hint the line of the edge
+# ``GROUP_AHEAD`` on into the caches (``hints.read_hint``); a hint changes no
+# value. Off (0): on the 2-core host of docs/performance.md the hinted group
+# kernel of a steady 10^6 round was 10-15 % slower at every distance from 16
+# to 128 (bench/group_kernel.py): the loop's scattered loads are independent,
+# so the core already has them in flight, and the hints are extra work. A
+# distance above 0 compiles the hints into the lean kernels only; the other
+# kernels' sources are the same either way.
+GROUP_AHEAD = 0
+_HINT_PRELUDE = """
+from proto_ref.vm.backends.hints import read_hint
+
+_hint = read_hint()
+
+"""
+
+
+def _hinted(present) -> list:
+    """The fields of pattern ``present`` whose board reads are hinted (none
+    while ``GROUP_AHEAD`` is 0): the lean ones (an int32 index,
+    ``_Lazy.operands``'s 8)."""
+    if GROUP_AHEAD <= 0:
+        return []
+    return [j for j, p in enumerate(present) if p & 8 and p & 2 and not p & 4]
+
+
+def _prelude(presents) -> str:
+    """The kernel module's prelude (with the hint where a field is hinted)."""
+    return _PRELUDE + (_HINT_PRELUDE if any(_hinted(p) for p in presents) else "")
+
+
+def _hint_heads(present) -> list:
+    """A kernel's first statements for its hints: each hinted index's last edge."""
+    return [f"    hx{j} = x{j}.shape[0] - 1" for j in _hinted(present)]
+
+
+def _hints(present, e: str) -> list:
+    """The hints of edge ``e``'s loop body (12 spaces in): the board line of
+    the edge ``GROUP_AHEAD`` on (the index's last edge near its end: in bounds)."""
+    return [f"            _hint(c{j}, np.int64(x{j}[min({e} + {GROUP_AHEAD}, hx{j})]))"
+            for j in _hinted(present)]
+
+
 class _Region:
     def __init__(self, root, how, plus):
         self.root, self.how, self.plus = root, how, plus
@@ -173,7 +218,7 @@ class _Region:
         lines = [f"@njit({'types.int64' if two else '_OUT'}({sig}), error_model='numpy', "
                  "cache=True, nogil=True)",
                  f"def _kernel({', '.join(params)}):",
-                 "    n = indptr.shape[0] - 1"]
+                 "    n = indptr.shape[0] - 1", *_hint_heads(present)]
         if two:
             lines += ["    cnt = 0", "    pos = 0"]
         else:
@@ -184,7 +229,7 @@ class _Region:
             lines += ["    starts[cnt] = pos", "    return cnt"]
         else:
             lines.append("    return out")
-        return _PRELUDE + "\n".join(lines) + "\n"
+        return _prelude([present]) + "\n".join(lines) + "\n"
 
     def params(self, present) -> tuple:
         """(names, numba types) of the kernel's operands after ``indptr, is_self``:
@@ -229,7 +274,8 @@ class _Region:
         two = self.folds_two()
         tail = ["out", "buf", "rows", "starts", "st"] if two else ["out"]
         lines = ["@njit(error_model='numpy', cache=True, nogil=True)",
-                 f"def {name}(i0, i1, indptr, {_SELFS[by_row]}, {', '.join(params + tail)}):"]
+                 f"def {name}(i0, i1, indptr, {_SELFS[by_row]}, {', '.join(params + tail)}):",
+                 *_hint_heads(present)]
         if two:
             lines += ["    cnt = st[0]", "    pos = st[1]"]
         lines += ["    for i in range(i0, i1):", *_row_head(by_row)]
@@ -288,6 +334,7 @@ class _Region:
         ind = " " * 16
         return [f"        r = {_IDENT[self.how]}",
                 "        for e in range(a, b):",
+                *_hints(present, "e"),
                 f"            if {ok}:",
                 *[ind + x for x in body],
                 f"{ind}r = _{self.how}(r, {value})",
@@ -312,6 +359,7 @@ class _Region:
         return ["        r0 = r1 = " + ident,
                 "        e = a",
                 "        while e + 1 < b:",
+                *_hints(present, "e"), *_hints(present, "e + 1"),
                 *[ind + x for x in b0 + b1],
                 f"{ind}r0 = _{how}(r0, {v0} if {ok0} else {ident})",
                 f"{ind}r1 = _{how}(r1, {v1} if {ok1} else {ident})",
@@ -341,6 +389,7 @@ class _Region:
         ind = " " * 16
         return [f"        r = {miss}",
                 "        for e in range(a, b):",
+                *_hints(present, "e"),
                 f"            if {ok}:",
                 *[ind + x for x in body],
                 f"{ind}if {value} {test} 0.0:",
@@ -960,7 +1009,7 @@ def _group_source(regions, presents, by_row: bool = False) -> str:
               *calls,
               "        i0 = i1",
               "    return 0"]
-    return _PRELUDE + "\n".join(lines) + "\n"
+    return _prelude(presents) + "\n".join(lines) + "\n"
 
 
 def _tiny_selfs(by_row: bool):
