@@ -97,32 +97,6 @@ def _row_head(by_row: bool) -> list:
     return ["        a, b = indptr[i], indptr[i + 1]"] + (["        si = sidx[i]"] if by_row else [])
 
 
-def _expr(name: str, a: list) -> str:
-    """The per-edge expression of one operation on operand names ``a``."""
-    if name in ("+", "*") or (name in ("-", "/") and len(a) > 1):
-        out = a[0]
-        for x in a[1:]:
-            out = f"({out} {name} {x})"
-        return out
-    if name == "-":
-        return f"(-{a[0]})"
-    if name == "/":
-        return f"(1.0 / {a[0]})"
-    if name in ("max", "min"):
-        out = a[0]
-        for x in a[1:]:
-            # numpy's maximum/minimum: the first if it wins or is nan, else the second
-            out = f"_{name}({out}, {x})"
-        return out
-    if name in ("<", "<=", ">", ">="):
-        return f"(1.0 if {a[0]} {name} {a[1]} else 0.0)"
-    if name == "=":
-        return f"(1.0 if {a[0]} == {a[1]} else 0.0)"
-    if name == "abs":
-        return f"abs({a[0]})"
-    return f"(1.0 if {a[0]} == 0.0 else 0.0)"          # not
-
-
 _PRELUDE = '''import numpy as np
 from numba import njit, types
 
@@ -306,7 +280,7 @@ class _Region:
         body = []
         for k, node in enumerate(self.interior):
             args = [names[id(a)] for a in node.args]
-            body.append(f"t{tag}{k} = {_expr(node.info['p'].name, args)}")
+            body.append(f"t{tag}{k} = {_tail.op_source(node.info['p'].name, args)}")
             names[id(node.out)] = f"t{tag}{k}"
         # (a lent validity may say no at the self edge, which is always present)
         tests = [(f"k{j}[{e}]" if not present[j] & 2 else f"({is_self} or k{j}[{e}])"

@@ -109,8 +109,9 @@ def _float_source(x: float) -> str:
     return f"({x!r})"
 
 
-def _opexpr(name: str, a: list) -> str:
-    """One operation's expression on leaf expressions ``a`` (floats)."""
+def op_source(name: str, a: list) -> str:
+    """One operation's expression on leaf expressions ``a`` (floats): a
+    tail's per device, and a region's per edge (``jit._OPS``, a subset)."""
     if name in ("+", "*", "-", "/") and len(a) > 1:
         out = a[0]
         for x in a[1:]:
@@ -123,6 +124,7 @@ def _opexpr(name: str, a: list) -> str:
     if name in ("max", "min"):
         out = a[0]
         for x in a[1:]:
+            # numpy's maximum/minimum: the first if it wins or is nan, else the second
             out = f"_{name}({out}, {x})"
         return out
     if name in ("<", "<=", ">", ">="):
@@ -340,7 +342,7 @@ class Planner:
                 c = temp(f"{expr(value(args[0]))} != 0.0")
                 tree = muxed(c.a, value(args[1]), value(args[2]))
             else:
-                tree = temp(_opexpr(name, [expr(value(a)) for a in args]))
+                tree = temp(op_source(name, [expr(value(a)) for a in args]))
             sym[id(node.out)] = tree
         outs: dict = {}
         inside = {id(m) for m in tail.members}
