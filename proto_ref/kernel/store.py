@@ -200,16 +200,22 @@ class SlotStore:
     _made = 0
     _views = None
 
-    def _span_views(self, rows, sl, key):
-        """``key``'s column views and validity view over the span ``sl`` of ``rows``."""
+    def _span_memo(self, rows) -> dict:
+        """{key: its span views} kept for ``rows`` (a new one when the rows or
+        the blocks changed)."""
         memo = self._views
         if memo is None or memo[0] is not rows or memo[1] != self._made:
             memo = self._views = (rows, self._made, {})
-        got = memo[2].get(key)
+        return memo[2]
+
+    def _span_views(self, rows, sl, key):
+        """``key``'s column views and validity view over the span ``sl`` of ``rows``."""
+        views = self._span_memo(rows)
+        got = views.get(key)
         if got is None:
             block = self.blocks[key]
-            got = memo[2][key] = (tuple([block[:, c][sl] for c in range(block.shape[1])]),
-                                  self.valid[key][sl])
+            got = views[key] = (tuple([block[:, c][sl] for c in range(block.shape[1])]),
+                               self.valid[key][sl])
         return got
 
     def same(self, key, other) -> bool:
@@ -246,10 +252,7 @@ class SlotStore:
         if sl is not None and (shape is None or _flat_shape(shape)):
             # (a span of a scalar or of a tuple of scalars, as distance-to's
             # state: each column copied out of the kept views)
-            memo = self._views
-            got = (memo[2].get(key) if memo is not None and memo[0] is rows
-                   and memo[1] == self._made else None)
-            cols, ok = got if got is not None else self._span_views(rows, sl, key)
+            cols, ok = self._span_views(rows, sl, key)
             if shape is None:
                 return cols[0].copy(), ok.copy()
             return tuple([c.copy() for c in cols]), ok.copy()
@@ -278,10 +281,7 @@ class SlotStore:
         idx = rows if sl is None else sl
         views = None
         if sl is not None:   # (``_span_views``' memo, looked up once for every key)
-            memo = self._views
-            if memo is None or memo[0] is not rows or memo[1] != self._made:
-                memo = self._views = (rows, self._made, {})
-            views = memo[2]
+            views = self._span_memo(rows)
         for key, (value, mask) in items:
             flat = False
             if type(value) is np.ndarray:
