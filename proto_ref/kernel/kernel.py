@@ -1782,10 +1782,9 @@ def _lag_part(sub: Topology, lag):
     """A block's part of its batch's lags: of a ``UniformLag``, a lazy one of
     the block (a view of the batch's array when made), one object while the
     batch's is."""
-    if type(lag) is UniformLag:
-        e0, e1 = sub.span
-        return sub.cached("lag_lazy", (lag,), lambda: UniformLag(lambda: lag()[e0:e1], lag.age))
     e0, e1 = sub.span
+    if type(lag) is UniformLag:
+        return sub.cached("lag_lazy", (lag,), lambda: UniformLag(lambda: lag()[e0:e1], lag.age))
     return lag[e0:e1]
 
 
