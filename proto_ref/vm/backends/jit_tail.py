@@ -28,7 +28,7 @@ table's order (n-ary operators fold left to right; ``max``/``min`` are
 numpy's rule, ``_max``/``_min``; a comparison is 1.0/0.0; a bool operand
 is its float, as ``arr`` makes it; ``error_model="numpy"``: a division by
 zero is inf or nan, no exception; no ``fastmath``: no contraction, no
-reassociation). A literal is compiled in by its bits (``float.hex``; a nan
+reassociation). A literal is compiled in by its ``repr`` (which reads back as the same double, -0.0 included; a nan
 literal is passed as an operand instead). An IEEE operation of numbers
 has one correctly rounded result, so every result that is not a nan has
 numpy's bits; a nan's payload and sign are the compiler's choice (LLVM may
