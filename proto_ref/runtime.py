@@ -254,6 +254,49 @@ except ImportError:   # (numpy 1.x, or a numpy that moved it: the public one)
         from numpy import count_nonzero as nonzero_count
 
 
+# numpy's float warnings off for a stretch of code, as ``np.errstate(all=
+# "ignore")`` sets them (its context variable, set and reset), without the
+# context manager's object and its extobj made anew at every entry (~1.8 us
+# a round's step and a primitive's call): the ignoring extobj is made once
+# per context it is made under (the same bufsize and call as errstate's),
+# and where it is already the context's (a primitive inside a VM step)
+# nothing is set at all.
+try:
+    from numpy._core._ufunc_config import _extobj_contextvar as _EXTOBJ
+    from numpy._core._ufunc_config import _make_extobj
+except ImportError:   # (a numpy without them: errstate itself, ``quiet_on``'s None)
+    _EXTOBJ = _make_extobj = None
+
+_QUIET = (None, None)   # (the extobj the ignoring one was made under, the ignoring one)
+
+
+def quiet_on():
+    """numpy's float warnings off; a token for ``quiet_off`` (or, where numpy
+    lacks the context variable, the ``np.errstate`` entered)."""
+    if _EXTOBJ is None:
+        state = np.errstate(all="ignore")
+        state.__enter__()
+        return state
+    global _QUIET
+    cur = _EXTOBJ.get()
+    q = _QUIET
+    if cur is q[1]:
+        return None   # (already ignoring: nothing to set, nothing to reset)
+    if cur is not q[0]:
+        q = _QUIET = (cur, _make_extobj(all="ignore"))   # (one pair, swapped whole)
+    return _EXTOBJ.set(q[1])
+
+
+def quiet_off(token) -> None:
+    """numpy's float warnings as ``quiet_on`` found them."""
+    if token is None:
+        return
+    if _EXTOBJ is None:
+        token.__exit__(None, None, None)
+        return
+    _EXTOBJ.reset(token)
+
+
 def take(v, idx):
     """Rows ``idx`` of a value (a gather; works through tuples)."""
     if isinstance(v, tuple):

@@ -82,10 +82,12 @@ class VMExecutor:
     def step(self, batch):
         if self.trace is not None:
             self._select_trace(batch)
-        keys = batch.state_keys()
+        store = self._store(batch)
+        rows = batch.rows
+        keys = list(store.keys()) if store is not None else batch.state_keys()
         slots = {}
         for key in keys:
-            value, valid = batch.read_state(key)
+            value, valid = store.read(key, rows) if store is not None else batch.read_state(key)
             if nonzero_count(valid):
                 slots[key] = (value, valid)
         machine = self.machine
@@ -95,14 +97,41 @@ class VMExecutor:
         new = machine.state.slots
         # (the same slots as before, the common case: no set to build; every
         # slot is its own store, so the order of the writes changes nothing)
-        for key in (new if len(new) == len(keys) and all(k in new for k in keys)
-                    else set(keys) | set(new)):
+        if len(new) == len(keys) and _all_in(keys, new):
+            if store is not None:   # (every slot by one call: write's, slot by slot)
+                store.write_all(rows, new.items())
+                return out
+            for key, (value, mask) in new.items():
+                batch.write_state(key, value, mask)
+            return out
+        for key in set(keys) | set(new):
             if key in new:
                 value, mask = new[key]
                 batch.write_state(key, value, mask)
             else:
                 batch.drop_state(key)
         return out
+
+
+    @staticmethod
+    def _store(batch):
+        """The state store a kernel's own batch reads and writes (its methods'
+        own calls made straight); None for a view of a batch, which keeps
+        its methods (``distribution.VersionView``)."""
+        cls = type(batch)
+        if cls is DeviceBatch or (cls.read_state is DeviceBatch.read_state
+                                  and cls.write_state is DeviceBatch.write_state
+                                  and cls.state_keys is DeviceBatch.state_keys):
+            return batch.kernel.state
+        return None
+
+
+def _all_in(keys, new) -> bool:
+    """Whether every one of ``keys`` is a key of ``new`` (a loop: one or two keys)."""
+    for k in keys:
+        if k not in new:
+            return False
+    return True
 
 
 def _received(batch):

@@ -1254,7 +1254,20 @@ class Kernel:
             # block sees another's results, as in one batch
             parts = self._hood(rows, t, blocked=True)
             if len(parts) == 1:   # (the batch's own array: what the clocks know it by)
-                parts = [(rows,) + tuple(parts[0][1:])]
+                dt, first = self._fire(rows, t)
+                _sub, _b, hood, received = parts[0]
+                timing = self.timing
+                timing.lag(hood, dt)
+                if timing.runs == 1:   # (one run: no closure for the policy to call)
+                    out = self.executor.step(DeviceBatch(self, rows, t, dt, first, hood,
+                                                         received))
+                else:
+                    out = timing.step(lambda d, f: self.executor.step(
+                        DeviceBatch(self, rows, t, d, f, hood, received)), dt, first)
+                if self.watch:
+                    self._watch(rows, t, hood, received, out)
+                self._executed(rows, t, hood, out)
+                return
             dt, first = self._fire(rows, t)
             outs = []
             timing, step = self.timing, self.executor.step

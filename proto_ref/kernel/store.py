@@ -191,6 +191,7 @@ class SlotStore:
         self.blocks: dict = {}
         self.valid: dict = {}
         self.shapes: dict = {}
+        self._columns: dict = {}   # key -> (block, its column's view): ``column``
 
     # Blocks made so far (``_fresh``: nothing else replaces a block or a
     # validity), and (rows, blocks made, {key: (views of its columns over
@@ -238,7 +239,13 @@ class SlotStore:
             return None, self.valid[key], index
         if shape is not None:
             return None
-        return self.blocks[key][:, 0], self.valid[key], index
+        block = self.blocks[key]
+        kept = self._columns.get(key)
+        if kept is None or kept[0] is not block:
+            # (one view of a block's column while the block is: a reader that
+            # keeps what it learnt of the lent arrays knows it by identity)
+            kept = self._columns[key] = (block, block[:, 0])
+        return kept[1], self.valid[key], index
 
     def read(self, key, rows: np.ndarray):
         """(value over rows, valid mask over rows); (None, all False) if never written.

@@ -10,6 +10,8 @@ import functools
 
 import numpy as np
 
+from ...runtime import quiet_off, quiet_on
+
 
 class PrimitiveShapeError(Exception):
     """A primitive got values of shapes it cannot combine.
@@ -20,11 +22,16 @@ class PrimitiveShapeError(Exception):
 
 
 def quiet(fn):
-    """Run ``fn`` with numpy's float warnings off: inf and nan flow silently."""
+    """Run ``fn`` with numpy's float warnings off: inf and nan flow silently
+    (``runtime.quiet_on``: nothing set where they already are off, as in a
+    VM step)."""
     @functools.wraps(fn)
     def wrapper(*args):
-        with np.errstate(all="ignore"):
+        token = quiet_on()
+        try:
             return fn(*args)
+        finally:
+            quiet_off(token)
     return wrapper
 
 

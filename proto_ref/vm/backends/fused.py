@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...runtime import RoundOutput, resolve_actuations
-from ...runtime import nonzero_count
+from ...runtime import nonzero_count, quiet_off, quiet_on
 from ..isa import Op
 from ..machine import BatchState, Machine
 from . import fused_rt as rt
@@ -675,10 +675,13 @@ class FusedMachine(Machine):
         saved = self.rng.bit_generator.state if self._draws else None
         try:
             self._prepare(inp)
-            with np.errstate(all="ignore"):
+            quiet = quiet_on()   # (np.errstate(all="ignore")'s, without its object)
+            try:
                 value = self._fn(self, inp)
                 actuators = (resolve_actuations(self.actuations, self.n) if self.actuations
                              else {})
+            finally:
+                quiet_off(quiet)
         except Exception:   # noqa: BLE001 - the interpreter gives the located error
             self.fallbacks += 1
             if self.fallbacks >= 8 and self.fallbacks > self.fused_rounds:

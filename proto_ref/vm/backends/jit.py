@@ -1250,13 +1250,32 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
         got = None
     if got is not None:
         column, valid, index = got
-        if _lendable(m, column, valid, index) and _plain_col(value, m.n):
+        if _lendable_kept(m, slot, column, valid, index) and _plain_col(value, m.n):
             m.exports[slot] = (value, m.mask)
             every = rt._every(inp, slot) or rt.all_true(valid)
             return _Board(column, None if every else valid, index, value), None
     if first is not None and type(first) is not _Board:
         return rt.nbr_again(m, inp, slot, value, first_slot, first, first_k)
     return rt.nbr(m, inp, slot, value)
+
+
+def _lendable_kept(m, slot, column, valid, index) -> bool:
+    """``_lendable``'s answer, kept per slot while the board lends the same
+    arrays over as many edges (a recurring batch's: the store's kept column
+    view, its validity and the topology's index, every round): what it
+    checks are the arrays' types and flags and the index's bounds, which
+    an array keeps (``_self_index_in`` keeps the bounds by identity too)."""
+    memo = m.__dict__.get("_lent")
+    if memo is None:
+        memo = m._lent = {}
+    hit = memo.get(slot)
+    e = m.n_edges
+    if (hit is not None and hit[0] is column and hit[1] is valid and hit[2] is index
+            and hit[3] == e):
+        return hit[4]
+    ok = _lendable(m, column, valid, index)
+    memo[slot] = (column, valid, index, e, ok)   # (the arrays held: no id reused)
+    return ok
 
 
 def _lendable(m, column, valid, index) -> bool:

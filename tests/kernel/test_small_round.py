@@ -1,0 +1,114 @@
+"""A small swarm's steady round without its per-round checks: each kept
+answer (numpy's error state, a lent board's checks, a store's column view,
+the executor's store read and written straight) gives what the general
+path gives, and is dropped where what it kept changed."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from proto_ref import runtime
+from proto_ref.kernel import engine
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.kernel.faults import Add, Kill, Poke
+from proto_ref.kernel.store import SlotStore
+from proto_ref.language.loader import parse
+from proto_ref.semantics.medium import Medium
+from proto_ref.space.sensors import Environment
+from proto_ref.vm.backends import have_numba
+
+
+def test_quiet_is_errstate_and_restores_the_state():
+    before = np.geterr()
+    token = runtime.quiet_on()
+    assert np.geterr() == {k: "ignore" for k in before}
+    inner = runtime.quiet_on()
+    assert inner is None   # (already ignoring: nothing set)
+    runtime.quiet_off(inner)
+    assert np.geterr() == {k: "ignore" for k in before}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        np.array([1.0]) / 0.0   # (no warning raised)
+    runtime.quiet_off(token)
+    assert np.geterr() == before
+    # under another state (raise on divide), the ignoring one is made anew
+    with np.errstate(divide="raise"):
+        token = runtime.quiet_on()
+        assert token is not None and np.geterr()["divide"] == "ignore"
+        runtime.quiet_off(token)
+        with pytest.raises(FloatingPointError):
+            np.array([1.0]) / 0.0
+
+
+def test_a_store_column_view_is_kept_while_its_block_is():
+    s = SlotStore(5)
+    s.write_all(np.arange(5), ((0, (np.arange(5.0), None)),))
+    a = s.column(0, None)[0]
+    assert s.column(0, None)[0] is a and np.shares_memory(a, s.blocks[0])
+    s.write_all(np.arange(5), ((0, ((np.ones(5), np.ones(5)), None)),))   # (a tuple: replaced)
+    assert s.column(0, None) is None
+    s.write_all(np.arange(5), ((0, (np.full(5, 2.0), None)),))   # (a scalar again: a new block)
+    b = s.column(0, None)[0]
+    assert b is not a and b.tolist() == [2.0] * 5 and np.shares_memory(b, s.blocks[0])
+
+
+def _run(backend, faults=(), rounds=7, n=40, program="(distance-to (sense 1))"):
+    rng = np.random.default_rng(5)
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    k = build_kernel(parse(program),
+                     Medium.from_points(rng.uniform(0, 4, (n, 2)), 1.0, weights="mit"),
+                     environment=env, rng=np.random.default_rng(5), platform="ideal",
+                     faults=faults, record="all", backend=backend)
+    tr = k.run(rounds)
+    return ([np.asarray(r.value, dtype=float).tobytes() for r in tr.rounds],
+            [r.fired.tolist() for r in tr.rounds], dict(k.stats))
+
+
+FAULTS = (Kill(2.25, devices=(7, 3)), Add(4.15, positions=np.array([[1.0, 1.0]])),
+          Poke(3.65, sensor="sense", value=1.0, devices=(10, 11), index=1))
+
+
+@pytest.mark.parametrize("faults", [(), FAULTS], ids=["steady", "faults"])
+@pytest.mark.parametrize("backend", ["fused", "numba"])
+def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, faults):
+    if backend == "numba" and not have_numba():
+        pytest.skip("numba not installed")
+    from proto_ref.vm.backends import jit
+
+    fast = _run(backend, faults)
+    # the general path: every check made afresh every round, the executor
+    # through the batch's methods, numpy's errstate itself
+    monkeypatch.setattr(jit, "_lendable_kept", lambda m, slot, c, v, i: jit._lendable(m, c, v, i))
+    monkeypatch.setattr(runtime, "_EXTOBJ", None)
+    monkeypatch.setattr(engine.VMExecutor, "_store", staticmethod(lambda batch: None))
+    assert _run(backend, faults) == fast
+    assert _run("interp", faults) == fast
+
+
+@pytest.mark.skipif(not have_numba(), reason="numba not installed")
+def test_a_lent_boards_kept_check_is_dropped_when_its_arrays_change():
+    from types import SimpleNamespace
+
+    from proto_ref.vm.backends import jit
+
+    calls = []
+    inner = jit._lendable
+
+    def counted(m, c, v, i):
+        calls.append(1)
+        return inner(m, c, v, i)
+
+    m = SimpleNamespace(n_edges=3, n=2, hood_info=SimpleNamespace(self_idx=np.array([0, 2])))
+    col, ok, idx = np.zeros(2), np.ones(2, dtype=bool), np.array([0, 1, 1])
+    jit._lendable, saved = counted, jit._lendable
+    try:
+        assert jit._lendable_kept(m, 0, col, ok, idx)
+        assert jit._lendable_kept(m, 0, col, ok, idx) and len(calls) == 1   # (kept)
+        assert jit._lendable_kept(m, 0, col.copy(), ok, idx) and len(calls) == 2
+        bad = np.array([0, 1, 5])   # (out of the column's bounds at a self edge)
+        assert not jit._lendable_kept(m, 0, col, ok, bad) and len(calls) == 3
+        m.n_edges = 4   # (another batch's edges: asked again, and refused)
+        assert not jit._lendable_kept(m, 0, col, ok, idx) and len(calls) == 4
+    finally:
+        jit._lendable = saved
