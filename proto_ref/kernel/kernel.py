@@ -60,6 +60,9 @@ BODY_SENSED = ("speed", "bearing", "radius", "wall-bump")
 # Observers per piece of an exact vector column (about 250 k edges at 15
 # neighbours: temporaries the allocator reuses, not an edge-sized mapping).
 VEC_PIECE = 1 << 14
+# Static readings a kernel keeps by (sensor, rows, arguments) (``DeviceBatch.sensors``):
+# a large batch's blocks and their sensors fit (61 blocks at 10^6 devices).
+SENSED_KEPT = 512
 
 
 def ball_measure(radius: float, dim: int) -> float:
@@ -105,9 +108,12 @@ class DeviceBatch:
         memo = k.__dict__.get("_sensed")
         if memo is None:
             memo = k._sensed = {}
-        key = (name,) + tuple(map(id, args))
-        hit = memo.get(key)
         rows = self.rows
+        # (by the rows too: each block of a large batch recurs on its own, 61
+        # of them at 10^6 devices; kept by sensor alone they evicted each
+        # other every block, and every block read its sensors afresh)
+        key = (name, id(rows)) + tuple(map(id, args))
+        hit = memo.get(key)
         if hit is not None:
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
@@ -119,8 +125,11 @@ class DeviceBatch:
         raw = k._sense_raw(name, args, rows, self.t)
         kept = _static_reading(k, name, args, rows)
         if kept is not None:
-            if len(memo) >= 64:
-                memo.clear()
+            held = k.__dict__.get("_sensed_rows", 0)
+            if len(memo) >= SENSED_KEPT or held > 4 * k.n + (1 << 20):
+                memo.clear()   # (bounded: its readings' rows at most a few swarms')
+                held = 0
+            k._sensed_rows = held + len(rows)
             # (kept as one read-only copy, handed out itself on every hit: no
             # view made a round; a write through it raises, never reaches a
             # later round)

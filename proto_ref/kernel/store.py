@@ -113,19 +113,27 @@ def span_of(rows: np.ndarray):
 
 
 class _Spans:
-    """``span_of`` remembered for the last eight row arrays (a round passes the
-    same rows array to every store; the array is held, so its id is not
-    reused while remembered)."""
+    """``span_of`` remembered by row array (a round passes the same rows array
+    to every store, and a large batch's blocks each theirs: 61 at 10^6
+    devices). The arrays are held, so an id is not reused while remembered;
+    forgotten all at once past ``KEPT`` arrays or ``HELD`` rows."""
+
+    KEPT = 256
+    HELD = 1 << 23
 
     def __init__(self):
-        self.memo: list = []
+        self.memo: dict = {}
+        self.held = 0
 
     def __call__(self, rows):
-        for r, s in self.memo:
-            if r is rows:
-                return s
+        got = self.memo.get(id(rows))
+        if got is not None and got[0] is rows:
+            return got[1]
         s = span_of(rows)
-        self.memo = [(rows, s)] + self.memo[:7]
+        if len(self.memo) >= self.KEPT or self.held > self.HELD:
+            self.memo, self.held = {}, 0
+        self.memo[id(rows)] = (rows, s)
+        self.held += rows.shape[0]
         return s
 
 

@@ -1,0 +1,78 @@
+"""A large synchronous round (many blocks of edges, topology.BLOCK_EDGES):
+what it keeps or skips between blocks and rounds gives the general path's
+bits. Blocks are made small here (``many_blocks``) so a small swarm runs
+as a 10^6 one does."""
+
+import numpy as np
+import pytest
+
+from proto_ref.kernel import kernel as K
+from proto_ref.kernel import store as S
+from proto_ref.kernel import topology
+from proto_ref.kernel.engine import build_kernel
+from proto_ref.language.loader import parse
+from proto_ref.semantics.medium import Medium
+from proto_ref.space.sensors import Environment
+
+PROGRAM = "(+ (distance-to (sense 1)) (hood-radius))"
+
+
+def _kernel(program=PROGRAM, n=90, platform="ideal", seed=3, backend=None):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 4, (n, 2))
+    env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+    return build_kernel(parse(program), Medium.from_points(pos, 1.0, weights="mit"),
+                        environment=env, rng=np.random.default_rng(seed), platform=platform,
+                        backend=backend)
+
+
+@pytest.fixture
+def many_blocks(monkeypatch):
+    monkeypatch.setattr(topology.block_bounds, "__defaults__", (60,))
+
+
+def _values(trace):
+    return [np.asarray(r.value).tobytes() for r in trace.rounds]
+
+
+def test_each_block_reads_its_static_sensors_once(many_blocks, monkeypatch):
+    k = _kernel()
+    reads = []
+    raw = K.Kernel._sense_raw
+    monkeypatch.setattr(K.Kernel, "_sense_raw",
+                        lambda self, *a: reads.append((a[0], len(a[2]))) or raw(self, *a))
+    got = _values(k.run(6))
+    blocks = len(k._kept_hoods[5])
+    assert blocks > 4
+    # the first round's readings only: each block's kept by its own rows
+    assert sorted(reads) == sorted((name, len(sub.rows)) for sub, *_ in k._kept_hoods[5]
+                                   for name in ("sense", "hood-radius"))
+    reads.clear()
+    monkeypatch.setattr(K, "_static_reading", lambda *a: None)   # never kept: the general path
+    assert _values(_kernel().run(6)) == got
+    assert len(reads) >= 6 * 2 * blocks   # (every block, every round)
+
+
+def test_kept_readings_are_forgotten_past_the_bound(many_blocks, monkeypatch):
+    monkeypatch.setattr(K, "SENSED_KEPT", 3)
+    k = _kernel()
+    got = _values(k.run(5))
+    assert len(k._sensed) <= 3
+    monkeypatch.setattr(K, "_static_reading", lambda *a: None)
+    assert _values(_kernel().run(5)) == got
+
+
+def test_spans_are_remembered_by_array_and_forgotten_past_the_bound(monkeypatch):
+    spans = S._Spans()
+    arrays = [np.arange(i, i + 5) for i in range(300)] + [np.array([3, 1, 2]),
+                                                        np.array([0, 2, 3]), np.arange(0)]
+    for a in arrays + arrays:
+        assert spans(a) == S.span_of(a)
+    assert len(spans.memo) <= spans.KEPT
+    monkeypatch.setattr(S._Spans, "HELD", 12)
+    spans = S._Spans()
+    for a in arrays:
+        assert spans(a) == S.span_of(a)
+        assert spans.held <= 12 + 5
+    a = arrays[0]
+    assert spans(a) is spans(a)
