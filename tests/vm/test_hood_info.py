@@ -115,3 +115,54 @@ def test_a_kernel_hoods_pending_weights_are_written_when_first_read():
     h.weights_at(np.array([1]), lambda: np.array([9.0]))
     h.weight = np.zeros(5)                           # replaced: the pending write is void
     np.testing.assert_array_equal(h.weight, np.zeros(5))
+
+
+def _lifting(h, rounds):
+    """``rt.lift`` of one local over hood ``h`` in each of ``rounds`` fused
+    rounds (a machine's fields as ``FusedMachine._prepare`` sets them)."""
+    from types import SimpleNamespace
+
+    info = rt.HoodInfo(h)
+    bufs = [np.empty(h.n_edges), np.empty(h.n_edges)]
+    m = SimpleNamespace(n=h.n, hood=h, hood_info=info, fused_rounds=0, buf=bufs.__getitem__)
+    nan = np.float64(np.nan)
+    v = np.array([1.5, -0.0, nan, -nan, np.inf, 5e-324, 3.0, -2.0][:h.n])
+    v.view(np.int64)[2] |= 7            # (a nan with a payload of its own)
+    got = []
+    for r in range(rounds):
+        m.fused_rounds = r
+        got.append(rt.lift(m, v, 0))
+        got.append(rt.lift(m, v, 1))    # (a second lift the same round)
+    return v, info, [(x, x is bufs[0] or x is bufs[1]) for x in got]
+
+
+def test_a_recurring_hood_lifts_by_its_degrees_with_the_gathers_bits():
+    h, rows = _hood([3, 1, 4, 2, 5, 1, 2, 3], [0, 0, 2, 1, 4, 0, 1, 2])
+    h.src = None                        # (a kernel hood's: derived from indptr if read)
+    v, info, got = _lifting(h, 3)
+    want = v.take(rows).view(np.int64)
+    for x, _ in got:
+        np.testing.assert_array_equal(x.view(np.int64), want)
+    assert info.src_rows is True
+    assert h._src is None and h._src_of is None   # by construction: never derived
+    assert not any(b for _, b in got)             # (repeated from the first)
+
+
+def test_observers_given_are_compared_once_and_others_gathered():
+    deg = [3, 1, 4, 2]
+    h, rows = _hood(deg, [0, 0, 2, 1], src=np.repeat(np.arange(4), deg))
+    h._src_of = object()                        # (not derivable: compared)
+    _, info, got = _lifting(h, 3)
+    assert info.src_rows is True
+    # the first round's lifts gather into the buffers (the hood may never
+    # recur: not compared), later ones repeat
+    assert [b for _, b in got] == [True, True, False, False, False, False]
+    # observers that are not the rows of indptr (outside Neighbourhood's
+    # contract): the gather by src, as the interpreter's
+    odd = rows[::-1].copy()
+    h, _ = _hood(deg, [0, 0, 2, 1], src=odd)
+    v, info, got = _lifting(h, 3)
+    assert info.src_rows is False
+    for x, buffered in got:
+        np.testing.assert_array_equal(x.view(np.int64), v.take(odd).view(np.int64))
+        assert buffered

@@ -60,6 +60,31 @@ class HoodInfo:
     def deg(self):
         return np.diff(self._indptr)
 
+    # the fused round (``FusedMachine.fused_rounds``) that first lifted over
+    # this hood (``_recurs``); whether its observers are its rows, once
+    # known (``rows_are_src``)
+    first_lift = None
+    src_rows = None
+
+    def rows_are_src(self, hood, recurs: bool):
+        """Whether ``hood.src`` is each edge's row of ``indptr`` (the
+        Neighbourhood's CSR order), so that a local lifted to the edges is
+        ``np.repeat`` of it by the rows' degrees: the same bits as the gather
+        by ``src``, from one read of the degrees instead of the edges'
+        observers (``lift``). A kernel hood whose observers would be derived
+        from ``indptr`` is so by construction (they are then never made);
+        any other is compared once it ``recurs`` (a table platform's batch,
+        seen once, is not looked at: None, not known). As ``self_src``, what
+        is found of the first hood is taken for every hood of this structure."""
+        if getattr(hood, "_src", 0) is None and getattr(hood, "_src_of", 0) is None:
+            self.src_rows = True
+        elif recurs:
+            src = hood.src
+            self.src_rows = bool(
+                type(src) is np.ndarray and src.shape == (self.n_edges,)
+                and np.array_equal(src, np.repeat(np.arange(self.n), self.deg)))
+        return self.src_rows
+
     @cached_property
     def nonempty(self):
         return self.deg > 0
@@ -170,12 +195,31 @@ def _plain(*vs) -> bool:
 def lift(m, v, bi=None):
     """A local over the edges (``take`` by ``hood.src``, as ``Machine.edges_of``),
     a float64 column into edge buffer ``bi`` (a value never written after it
-    is made, so the buffer holds it for the round)."""
+    is made, so the buffer holds it for the round). Over a hood whose
+    observers are its rows (``HoodInfo.rows_are_src``), ``np.repeat`` by
+    the degrees: the same bits without reading the edges' observers (at
+    10^6 devices a block's 2 MB of them, out of cache every round: ~25 %
+    of the lift)."""
     if bi is not None and type(v) is np.ndarray and v.dtype == _F64 and v.shape == (m.n,):
+        info = m.hood_info
+        rows = info.src_rows
+        if rows is None:
+            rows = info.rows_are_src(m.hood, _recurs(m, info))
+        if rows:
+            return np.repeat(v, info.deg)
         # (every index is in range: 'wrap' only spares numpy's checked copy)
         # (the array's own take: np.take's wrapper costs ~0.6 us a call)
         return v.take(m.hood.src, out=m.buf(bi), mode="wrap")
     return take(v, m.hood.src)
+
+
+def _recurs(m, info) -> bool:
+    """Whether ``info``'s hood was lifted over in an earlier fused round."""
+    first = info.first_lift
+    if first is None:
+        info.first_lift = m.fused_rounds
+        return False
+    return first != m.fused_rounds
 
 
 def _freeze(v):
