@@ -34,8 +34,62 @@ from .compiled import prefetch_write
 from .store import spans
 
 
+def _owed_array(name: str):
+    """An array attribute of ``Clocks`` the synchronous cycle may owe writes
+    to (``Clocks._owed``): paid before it is handed out or replaced."""
+    def get(self):
+        if self._owed is not None:
+            self._pay()
+        return self.__dict__[name]
+
+    def put(self, value):
+        if self._owed is not None:
+            self._pay()
+        self.__dict__[name] = value
+
+    return property(get, put)
+
+
 class Clocks:
     """Clocks of ``n`` device slots (slots beyond those started are idle)."""
+
+    # The synchronous cycle's writes of its last firing and broadcast, not
+    # made yet: (first row, end row, count, pending broadcast, last
+    # execution, snapped next execution, snapped next broadcast) of the
+    # cycle's span (``_fire_cycle``). A round writes the same one value of
+    # each to every row (at 10^6 devices a pass over 64 MB of state lines
+    # and three 8 MB arrays a round, the lines' two words a cache miss
+    # each) while nothing reads them: a synchronous round answers its
+    # instants from the cycle and a broadcast stamps its one time
+    # (``last_fire_over``). They are written by one pass (``cycle_span``,
+    # the latest values: what every round's pass leaves) as soon as any of
+    # these arrays is asked for (``_owed_array``), or the cycle is left.
+    _owed = None
+    OWE = True   # (False: written every round, as by the pass)
+    count = _owed_array("_c_count")
+    send_at = _owed_array("_c_send_at")
+    last_fire = _owed_array("_c_last_fire")
+    _fire_at = _owed_array("_c_fire_at")
+    _send_at = _owed_array("_c_send_snap")
+    _state = _owed_array("_c_state")
+    _istate = _owed_array("_c_istate")
+
+    def _pay(self) -> None:
+        """The owed writes made (``_owed``)."""
+        owed, self._owed = self._owed, None
+        d = self.__dict__
+        a, b, count, send, t, tf, ts = owed
+        cycle_span(d["_c_state"], d["_c_istate"], d["_c_last_fire"], d["_c_fire_at"],
+                   d["_c_send_snap"], a, b, count, send, t, tf, ts)
+
+    def last_fire_over(self, at):
+        """``last_fire[at]``; the one time the cycle owes every row of ``at``
+        where ``at`` is its span (a float: the same values, not paid)."""
+        owed = self._owed
+        if (owed is not None and type(at) is slice and at.start == owed[0]
+                and at.stop == owed[1] and at.step is None):
+            return owed[4]
+        return self.last_fire[at]
 
     # below this many free-running devices a scan of every device costs less
     # than the agenda (about period / tick instants a round)
@@ -512,6 +566,8 @@ class Clocks:
         exact), and the cycle left."""
         rows, _idx, tf, ts, _span = self._cyc
         self._cyc = None
+        if self._owed is not None:
+            self._pay()
         n = self._fire_at.shape[0]
         fires, sends = Agenda(n), Agenda(n)
         for agenda, u in ((fires, tf), (sends, ts)):
@@ -554,9 +610,14 @@ class Clocks:
         tf = same[1] + count * period
         tf, ts = (tf, send) if tick <= 0 else (self.snap(tf), self.snap(send))
         span = cyc[4]
-        if span is not None and self.compiled:
-            # (the five writes in one pass over the rows: the state lines'
-            # count and broadcast, the last execution, the snapped times)
+        if span is not None and self.compiled and self.OWE:
+            # (the five writes owed, made in one pass over the rows when
+            # asked for: the state lines' count and broadcast, the last
+            # execution, the snapped times; a previous round's owed ones
+            # are overwritten, as its pass would be)
+            self._owed = (span[0], span[1], int(count), float(send), float(t), float(tf),
+                          float(ts))
+        elif span is not None and self.compiled:
             cycle_span(self._state, self._istate, self.last_fire, self._fire_at, self._send_at,
                        span[0], span[1], int(count), float(send), float(t), float(tf),
                        float(ts))
@@ -719,7 +780,11 @@ class Clocks:
         if cyc is not None:
             if idx is cyc[0]:   # (the cycle's rows: the agenda's push of no instant)
                 self._send_moves += 1
-                self._send_at[cyc[1]] = math.inf
+                owed = self._owed
+                if owed is not None:   # (owed with the cycle's other writes)
+                    self._owed = owed[:6] + (math.inf,)
+                else:
+                    self._send_at[cyc[1]] = math.inf
                 cyc[3] = math.inf
                 return
             self._uncycle()

@@ -935,7 +935,8 @@ class Kernel:
             packets = k * len(tx)
         self.outbox.copy_keys(self.pending, tx)
         at = spans(tx) or tx   # (the whole swarm: a slice, no gather)
-        self.outbox_stamp[at] = self.clocks.last_fire[at]
+        # (a synchronous swarm's one time, the clocks' owed write: a fill)
+        self.outbox_stamp[at] = self.clocks.last_fire_over(at)
         self.stats["messages"] += len(tx)
         self.stats["packets"] += packets
         if not self.blackboard:

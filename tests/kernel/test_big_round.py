@@ -76,3 +76,67 @@ def test_spans_are_remembered_by_array_and_forgotten_past_the_bound(monkeypatch)
         assert spans.held <= 12 + 5
     a = arrays[0]
     assert spans(a) is spans(a)
+
+
+def _clock_arrays(c):
+    return [a.tobytes() for a in (c.count, c.send_at, c.last_fire, c._fire_at, c._send_at,
+                                  c._state, c._istate)]
+
+
+@pytest.mark.parametrize("reads", [1, 3, 1000])
+def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads):
+    """Synchronous clocks in their cycle owe a round's writes until an array
+    is asked for (``Clocks._owed``): read every round, every third, or at the
+    end, the arrays are the ones every round's pass writes, and so is every
+    answer the clocks give meanwhile."""
+    from proto_ref.kernel import clocks as C, compiled
+    from proto_ref.platforms import load_platform
+    from tests.kernel.fakes import next_due
+
+    if not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    spec = load_platform("ideal").clock
+
+    def run(owe: bool):
+        with monkeypatch.context() as m:
+            m.setattr(C.Clocks, "OWE", owe)
+            m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0)
+            c = C.Clocks(30, spec, np.random.default_rng(1))
+            c.compiled = True
+            c.start(np.arange(30), 0.0)
+            c.set_limit(None, 40)
+            seen, owed = [], 0
+            for step in range(50):
+                t, send, fire = next_due(c)
+                # (the one time owed, or the times written)
+                stamp = np.broadcast_to(c.last_fire_over(slice(0, 30)), (30,))
+                got = [t, send.tobytes(), stamp.tobytes()]
+                if len(fire):
+                    got += [x.tobytes() for x in c.fire(fire, t)]
+                owed += c._owed is not None
+                if step % reads == 0:
+                    got += _clock_arrays(c)
+                seen.append(got)
+            seen.append(_clock_arrays(c))
+            return seen, owed
+
+    kept, owed = run(True)
+    plain, none = run(False)
+    assert kept == plain
+    assert none == 0 and owed > 20
+
+
+def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch):
+    """A whole run (final records: nothing reads the clocks' arrays between
+    rounds) and a second one after it give the same trace, stamps and
+    clocks whether the cycle's writes are owed or made every round."""
+    def run(owe: bool):
+        with monkeypatch.context() as m:
+            m.setattr(__import__("proto_ref.kernel.clocks", fromlist=["x"]).Clocks, "OWE", owe)
+            k = _kernel("(distance-to (sense 1))", backend="numba")
+            k.record_mode = "final"
+            first = _values(k.run(8))
+            stamps = k.outbox_stamp.tobytes()
+            return first, stamps, _values(k.run(12)), _clock_arrays(k.clocks)
+
+    assert run(True) == run(False)
