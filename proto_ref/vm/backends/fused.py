@@ -543,7 +543,7 @@ class _Emitter:
             ufunc, ident, plus = _SUMMARIES[p.name]
             own = f.buffered and f.uses == 1
             self.line(f"{o.name} = rt.summary(M, np.{ufunc}, {self.const(float(ident), 'i')}, "
-                      f"{plus}, {own}, {impl}, {fv}, {fk})")
+                      f"{plus}, {own}, {impl}, {fv}, {fk}, {self.memo_slot()})")
         else:
             self.line(f"{o.name} = rt.summary_generic(M, {impl}, {fv}, {fk}{rest})")
 
@@ -592,6 +592,7 @@ class FusedMachine(Machine):
         self._inv_last: dict = {}      # call site -> its last (operands, result, edges)
         self._literal_base: dict = {}  # constant -> (rows, read-only value)
         self._uniform: dict = {}       # lift site -> (bits, float) of its last uniform local
+        self._bits_skip: dict = {}     # summary site -> calls left without rt._min_by_bits
         self._views_edges = -1
         self._ones = np.ones(0, dtype=bool)   # the all-true mask copied each round
         self._last_info = None         # the last batch's rt.HoodInfo

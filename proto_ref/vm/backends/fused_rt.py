@@ -706,8 +706,13 @@ def _or_segments(m, x):
     return out
 
 
-def _reduce_segments(m, ufunc, x, ident):
-    """``hood._segment_reduce`` with the hood's segments found once."""
+def _reduce_segments(m, ufunc, x, ident, site=None):
+    """``hood._segment_reduce`` with the hood's segments found once; a
+    minimum by its bits where that gives the float minimum (``_min_by_bits``)."""
+    if ufunc is np.minimum and x.shape[0]:
+        got = _min_by_bits(m, x, ident, site)
+        if got is not None:
+            return got
     info = m.hood_info
     if info.all_nonempty:
         return ufunc.reduceat(x, info.starts)
@@ -717,13 +722,52 @@ def _reduce_segments(m, ufunc, x, ident):
     return out
 
 
+_INF_BITS = int(np.float64(np.inf).view(np.int64))
+
+# calls a summary site that met a value the bits cannot order skips the
+# bits' minimum for (a program whose minima are negative pays once in so many)
+_BITS_SKIP = 64
+
+
+def _min_by_bits(m, x, ident, site):
+    """Each row's minimum of float64 ``x`` as the minimum of its bits read as
+    int64 (numpy's integer ``minimum.reduceat`` costs about half the float
+    one's per row, most of a 10^6 block's summary), or None where that may
+    not be the float minimum's bits. The bits of a float from +0.0 to +inf
+    order as the floats do, and such a row (no -0.0, no nan) holds one
+    minimal value, whatever the fold: the float reduction's. Any value with
+    its sign bit set (a negative, -0.0, a nan so signed) makes its row's
+    bits' minimum negative, which is seen in the answers; a nan without
+    it is seen as bits above +inf's, looked for over the whole block."""
+    skip = m.__dict__.get("_bits_skip") if site is not None else None
+    if skip is not None and skip.get(site):
+        skip[site] -= 1
+        return None
+    bits = x.view(np.int64)
+    info = m.hood_info
+    out = None
+    if bits.max() <= _INF_BITS:
+        if info.all_nonempty:
+            out = np.minimum.reduceat(bits, info.starts)
+        else:
+            out = np.full(m.n, np.float64(ident).view(np.int64), dtype=np.int64)
+            if info.any_nonempty:
+                out[info.nonempty] = np.minimum.reduceat(bits, info.starts_ne)
+        if out.min() >= 0:
+            return out.view(np.float64)
+    if skip is not None:
+        skip[site] = _BITS_SKIP
+    return None
+
+
 def summary_generic(m, impl, vals, k, *rest):
     return impl(vals, m.hood, m.hood_info.ones if k is None else k, *rest)
 
 
-def summary(m, ufunc, ident, plus, own, impl, vals, k):
+def summary(m, ufunc, ident, plus, own, impl, vals, k, site=None):
     """min/max/sum-hood(+) of a scalar field: the table's ``where`` and
-    ``reduceat`` on the same values, the mask skipped where all are present."""
+    ``reduceat`` on the same values, the mask skipped where all are present
+    (``site``: the call's, for ``_min_by_bits``)."""
     if not _plain(vals) or vals.shape[0] != m.n_edges:
         return summary_generic(m, impl, vals, k)
     info = m.hood_info
@@ -736,7 +780,7 @@ def summary(m, ufunc, ident, plus, own, impl, vals, k):
     else:
         ok = k & info.notself if plus else k
         x = np.where(ok, vals, ident)
-    return _reduce_segments(m, ufunc, x, ident)
+    return _reduce_segments(m, ufunc, x, ident, site)
 
 
 def summary_bool(m, how, plus, b, k, impl, fvals):
