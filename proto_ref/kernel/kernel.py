@@ -112,7 +112,7 @@ class DeviceBatch:
         # (by the rows too: each block of a large batch recurs on its own, 61
         # of them at 10^6 devices; kept by sensor alone they evicted each
         # other every block, and every block read its sensors afresh)
-        key = (name, id(rows)) + tuple(map(id, args))
+        key = (name, id(rows), *map(id, args)) if args else (name, id(rows))
         hit = memo.get(key)
         if hit is not None:
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
@@ -1375,10 +1375,10 @@ class Kernel:
         links or tables it came from are unchanged; the measurements and
         received values are read into edge order every batch."""
         loc = self.platform.localisation
-        # (a batch run now, blocked, may have its exact vectors made when read)
-        fire_vectors = self._static_vectors if blocked else self._fire_vectors
         if self.blackboard:
-            topo, vec = self._board_structure(rows, fire_vectors, blocked)
+            # (a batch run now, blocked, may have its exact vectors made when read)
+            topo, vec = self._board_structure(rows, self._static_vectors if blocked
+                                              else self._fire_vectors, blocked)
             board, stamps = self.timing.board(self)
             lag = self._board_lag(topo, stamps, t)
         else:
@@ -1387,7 +1387,7 @@ class Kernel:
             # the batch's slots' records, read once (one row per edge)
             board = table.records_of(topo.hood_entries)
             if loc.measure_at == "fire":
-                vec = fire_vectors(topo)
+                vec = (self._static_vectors if blocked else self._fire_vectors)(topo)
             elif loc.coordinates == "global":
                 vec = topo.scatter(table.field("vec", board)[topo.where]
                                    - self.localiser.gps(self.positions[topo.obs]))
@@ -1404,7 +1404,11 @@ class Kernel:
                     and kept[3] is weights and kept[4] is board):
                 # a recurring batch on an unchanged board, vectors, lags and
                 # weights (a synchronous round): its hoods again, fresh readers
-                return self._blocks_read(kept[5], board)
+                blocks = kept[5]
+                if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
+                    sub, bounds, hood, _b = blocks[0]
+                    return [(sub.rows, bounds, hood, _BoardReader(sub, board))]
+                return self._blocks_read(blocks, board)
         if loc.weights == "medium":
             # (gathered when a program first reads a weight: most never do)
             def w():
@@ -1775,7 +1779,9 @@ class _BoardReader:
         hit = self._memo.get(key)
         if hit is None:
             board = self.board
-            hit = self._memo[key] = key in board.blocks and _all_true(board.valid[key])
+            valid = board.valid.get(key)   # (_all_true's count, in this frame)
+            hit = self._memo[key] = (valid is not None and key in board.blocks
+                                     and nonzero_count(valid) == valid.size)
         return hit
 
 

@@ -298,6 +298,21 @@ class SlotStore:
         if sl is not None:   # (``_span_views``' memo, looked up once for every key)
             views = self._span_memo(rows)
         for key, (value, mask) in items:
+            if views is not None and seen is not None and seen[0] is mask and seen[2]:
+                # (a later value under a mask already found all true, its span
+                # views kept, of the block's shape: a column, or an empty
+                # value's flag only; as the loop below writes them)
+                got = views.get(key)
+                if got is not None:
+                    tv = type(value)
+                    if tv is np.ndarray:
+                        if shapes[key] is None:
+                            got[0][0][...] = value
+                            got[1].fill(True)
+                            continue
+                    elif tv is tuple and not value and shapes[key] == ():
+                        got[1].fill(True)
+                        continue
             flat = False
             if type(value) is np.ndarray:
                 shape = None

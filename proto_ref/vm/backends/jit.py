@@ -823,8 +823,7 @@ def _self_only(m, field_lists):
     the self edges only (one edge a row, the operands taken there) gives
     without a pass over the batch's edges. None otherwise, or where the
     self edges are not one a row in row order."""
-    if not field_lists or not all(any(type(f) is _Board and f.absent for f in fields)
-                                  for fields in field_lists):
+    if not _every_list_absent(field_lists):
         return None
     by_row, sidx = _selfs(m.hood_info)
     n = m.n
@@ -838,6 +837,20 @@ def _self_only(m, field_lists):
         kept = m._self_hood = (ids, ids[:n], np.zeros(n, dtype=np.int64))
     indptr, selfs, zeros = kept
     return indptr, selfs, [[_at_self(f, sidx, zeros) for f in fields] for fields in field_lists]
+
+
+def _every_list_absent(field_lists) -> bool:
+    """Whether every list of fields holds a board nobody posted (loops: a
+    steady round's first field list answers at its first board)."""
+    if not field_lists:
+        return False
+    for fields in field_lists:
+        for f in fields:
+            if type(f) is _Board and f.absent:
+                break
+        else:
+            return False
+    return True
 
 
 def _at_self(f, sidx, zeros):
@@ -1053,7 +1066,8 @@ class _LazyGroup:
         info = m.hood_info
         by_row, selfs = _selfs(info)
         indptr = info.indptr_i64
-        alone = _self_only(m, [o[0] for o in operands])
+        field_lists = [o[0] for o in operands]
+        alone = _self_only(m, field_lists)
         if alone is not None:     # (a first round's: the self edges' hood)
             indptr, selfs, fields_at = alone
             e, sidx = n, info.self_idx
@@ -1061,19 +1075,23 @@ class _LazyGroup:
                         for f, (_f, k, loc) in zip(fields_at, operands)]
             lean = None
         else:
-            lean = m if _lean(m, [o[0] for o in operands]) else None
+            lean = m if _lean(m, field_lists) else None
         for lz, (fields, valids, locals_) in zip(self.parts, operands):
-            present, fargs, ks = (lz.operands(fields, valids, lean) if lean is not None
-                                  else lz.operands(fields, valids))
+            present, fargs, ks = lz.operands(fields, valids, lean)
             presents.append(present)
             out = np.empty(n)
-            args += fargs + ks + list(locals_) + [out]
+            args += fargs
+            if ks:
+                args += ks
+            args += locals_
+            args.append(out)
             st = None
             if lz.two:
                 # (the counts' pair, read back within this call: one per region, kept)
                 st = lz.counts
-                st[:] = 0
-                args += [*lz.scratch(n, e), st]
+                st.fill(0)
+                args += lz.scratch(n, e)
+                args.append(st)
             outs.append(out)
             counts.append(st)
         fn = self.variant(tuple(presents), by_row)
