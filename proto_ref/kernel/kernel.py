@@ -910,6 +910,7 @@ class Kernel:
         if len(tx) == 0:
             return
         comm = self.platform.comm
+        air = self._airtime(comm)
         if math.isinf(comm.packet_bytes):
             k = 1   # (packets_for's answer whatever the exports' size)
         else:
@@ -917,7 +918,6 @@ class Kernel:
             coords = self.dim if self.platform.localisation.coordinates == "global" else 0
             k = packets_for(numbers, comm, coords * self.sizes["coordinate"], self.sizes)
         script_pkt = None
-        air = airtime(1, comm)
         if self.distribution is not None:
             script_pkt = self.distribution.outgoing(tx, t)
             k_each = np.full(len(tx), k)
@@ -945,6 +945,15 @@ class Kernel:
             q, j, _d = self.graph.links(self.positions, self.alive, tx, self._links_version())
             self.fresh_program(self.distribution.heard(j, tx[q], script_pkt[q], t))
 
+    _air = (None, 0.0)   # (comm, its airtime of one packet): ``_airtime``
+
+    def _airtime(self, comm) -> float:
+        """``airtime(1, comm)``, kept while the platform's comm (frozen) is the same."""
+        kept = self._air
+        if kept[0] is not comm:
+            kept = self._air = (comm, airtime(1, comm))
+        return kept[1]
+
     def _transmitting(self, send: np.ndarray, t: float) -> np.ndarray:
         """The senders that go on air: not backing off, radio not busy (``send``
         itself when all do)."""
@@ -959,7 +968,7 @@ class Kernel:
             free = self.busy_until[send] <= t
             self.stats["skipped_busy"] += int((go & ~free).sum())
             return send[go & free]
-        if not airtime(1, self.platform.comm):
+        if not self._airtime(self.platform.comm):
             return send   # no airtime: never busy at a later instant than it sent
         if self._busy_max <= t:
             # every radio free by ``t`` (the common case: a radio is busy
@@ -1365,7 +1374,7 @@ class Kernel:
         if self.platform.localisation.weights == "count":
             sizes = np.diff(hood.indptr)
             self.est_weight[rows] = ball_measure(self.radius, self.dim) / np.maximum(sizes, 1)
-        self._record(rows, t, out, emit, below)
+        self.recorder.record(rows, t, out, emit, below=below)   # (``_record``'s call)
 
     def _hood(self, rows: np.ndarray, t: float, blocked: bool = False):
         """The batch's neighbourhood and its ``received`` reader; ``blocked``:
@@ -1374,6 +1383,10 @@ class Kernel:
         The edge structure is kept between rounds (topology.py) while the
         links or tables it came from are unchanged; the measurements and
         received values are read into edge order every batch."""
+        if blocked and self.blackboard:
+            got = self._steady_hood(rows, t)
+            if got is not None:
+                return got
         loc = self.platform.localisation
         if self.blackboard:
             # (a batch run now, blocked, may have its exact vectors made when read)
@@ -1437,6 +1450,32 @@ class Kernel:
         # (the rows array, topology and board held, so none is another's while kept)
         self._kept_hoods = (topo, vec, lag, weights, board, blocks) if reuse else None
         return self._blocks_read(blocks, None)
+
+    def _steady_hood(self, rows, t: float):
+        """``_hood``'s blocks of a recurring blocked blackboard batch on an
+        unchanged board, vectors, lags and weights (a synchronous round), by
+        the kept structure's and kept hoods' checks in one frame (what
+        ``_board_structure`` and the kept hoods' test ask, for bodies at
+        rest, medium weights and exact vectors); None where one of them does
+        not hold (``_hood`` then looks everything up)."""
+        kb, kh = self._kept_board, self._kept_hoods
+        if (kb is None or kh is None or kb[0] is not rows or not self._still
+                or kb[1] != self.pos_version or kb[2] is not self.topologies.batches
+                or kb[3] is not self.positions or self.localiser.noisy
+                or self.platform.localisation.weights != "medium"):
+            return None
+        topo = kb[4]
+        board, stamps = self.timing.board(self)
+        lag = self._board_lag(topo, stamps, t)
+        weights = self.weights_now()
+        if not (kh[0] is topo and kh[1] is kb[5] and kh[2] is lag and kh[3] is weights
+                and kh[4] is board):
+            return None
+        blocks = kh[5]
+        if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
+            sub, bounds, hood, _b = blocks[0]
+            return [(sub.rows, bounds, hood, _BoardReader(sub, board))]
+        return self._blocks_read(blocks, board)
 
     # (rows, links version, the topology cache's batches, positions,
     # topology, vectors) of the last blocked blackboard batch with static

@@ -4,6 +4,7 @@ the executor's store read and written straight) gives what the general
 path gives, and is dropped where what it kept changed."""
 
 import warnings
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from proto_ref import runtime
 from proto_ref.kernel import engine
 from proto_ref.kernel.engine import build_kernel
 from proto_ref.kernel.faults import Add, Kill, Poke
+from proto_ref.kernel.kernel import Kernel
 from proto_ref.kernel.store import SlotStore
 from proto_ref.language.loader import parse
 from proto_ref.semantics.medium import Medium
@@ -65,6 +67,11 @@ def _run(backend, faults=(), rounds=7, n=40, program="(distance-to (sense 1))"):
             [r.fired.tolist() for r in tr.rounds], dict(k.stats))
 
 
+def _note(log, got):
+    log.append(got is not None)
+    return got
+
+
 FAULTS = (Kill(2.25, devices=(7, 3)), Add(4.15, positions=np.array([[1.0, 1.0]])),
           Poke(3.65, sensor="sense", value=1.0, devices=(10, 11), index=1))
 
@@ -76,12 +83,23 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
         pytest.skip("numba not installed")
     from proto_ref.vm.backends import jit
 
+    replays, hoods = [], []
+    inner, steady = jit._LazyGroup._replay, Kernel._steady_hood
+    monkeypatch.setattr(jit._LazyGroup, "_replay", lambda g, m, ops: _note(
+        replays, inner(g, m, ops)))
+    monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: _note(hoods, steady(k, rows, t)))
     fast = _run(backend, faults)
+    taken = 1 if faults else 3
+    assert sum(hoods) >= taken and (backend == "fused" or sum(replays) >= taken)
+    # (left after the first round only where a fault changed one)
+    assert (not all(hoods[1:])) == bool(faults)
     # the general path: every check made afresh every round, the executor
     # through the batch's methods, numpy's errstate itself
     monkeypatch.setattr(jit, "_lendable_kept", lambda m, slot, c, v, i: jit._lendable(m, c, v, i))
     monkeypatch.setattr(runtime, "_EXTOBJ", None)
     monkeypatch.setattr(engine.VMExecutor, "_store", staticmethod(lambda batch: None))
+    monkeypatch.setattr(jit._LazyGroup, "PLAN", False)
+    monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: None)
     assert _run(backend, faults) == fast
     assert _run("interp", faults) == fast
 
@@ -112,3 +130,52 @@ def test_a_lent_boards_kept_check_is_dropped_when_its_arrays_change():
         assert not jit._lendable_kept(m, 0, col, ok, idx) and len(calls) == 4
     finally:
         jit._lendable = saved
+
+
+@pytest.mark.skipif(not have_numba(), reason="numba not installed")
+def test_a_group_kernels_plan_is_replayed_only_on_its_own_operands(monkeypatch):
+    from proto_ref.vm.backends import jit
+
+    seen = []
+    inner = jit._LazyGroup.call
+
+    def call(g, m, *ops):
+        seen.append((g, m, ops))
+        return inner(g, m, *ops)
+    monkeypatch.setattr(jit._LazyGroup, "call", call)
+    _run("numba", rounds=4)
+    g, m, ops = seen[-1]
+    assert g._plan is not None
+    general = inner.__get__(g)
+    planned = g._replay(m, ops)
+    plan = g._plan
+    g._plan = None
+    assert [a.tobytes() for a in planned] == [a.tobytes() for a in general(m, *ops)]
+    g._plan = plan
+
+    def swap(r, j, f):
+        out = [list(o) for o in ops]
+        fields = list(out[r][0])
+        fields[j] = f
+        out[r][0] = tuple(fields)
+        return [tuple(o) for o in out]
+    boards = [(r, j, f) for r, o in enumerate(ops) for j, f in enumerate(o[0])
+              if type(f) is jit._Board]
+    arrays = [(r, j, f) for r, o in enumerate(ops) for j, f in enumerate(o[0])
+              if type(f) is np.ndarray]
+    assert boards and arrays
+    r, j, b = boards[0]
+    assert g._replay(m, swap(r, j, jit._Board(b.column.copy(), b.valid, b.index, b.own))) is None
+    assert g._replay(m, swap(r, j, jit._Board(b.column, np.ones(len(b.column), dtype=bool),
+                                              b.index, b.own))) is None
+    assert g._replay(m, swap(r, j, jit._Board(b.column, b.valid, b.index, b.own, True))) is None
+    r, j, f = arrays[0]
+    assert g._replay(m, swap(r, j, f.copy())) is None
+    valids = [list(o[1]) for o in ops]
+    valids[r][j] = np.ones(len(f), dtype=bool)
+    assert g._replay(m, [(o[0], tuple(v), o[2]) for o, v in zip(ops, valids)]) is None
+    assert g._replay(m, [(o[0], o[1], tuple(o[2]) + (np.zeros(m.n),)) for o in ops]) is None
+    info, m.hood_info = m.hood_info, SimpleNamespace(**vars(m.hood_info))
+    assert g._replay(m, ops) is None   # (another hood's structure)
+    m.hood_info = info
+    assert g._replay(m, ops) is not None

@@ -1059,8 +1059,19 @@ class _LazyGroup:
             self.kernels[key] = fn
         return fn
 
+    # (hood info, rows, edges, [per region (field keys, locals, output's
+    # place, its counts and refold buffers)], kernel, operand template,
+    # [(place of a board's own values, its field's index)]) of the last call
+    # whose operands a later one may take again (``_planned``): a recurring
+    # batch's (the same lent boards, ranges and lags every round)
+    _plan = None
+    PLAN = True
+
     def call(self, m, *operands):
         """Every region's value, given each one's ``(fields, valids, locals)``."""
+        got = self._replay(m, operands) if self._plan is not None else None
+        if got is not None:
+            return got
         n, e = m.n, m.n_edges
         presents, args, outs, counts = [], [], [], []
         info = m.hood_info
@@ -1105,6 +1116,90 @@ class _LazyGroup:
                     lz.refold_alone(out, cnt, buf, rows, starts, info)
                 else:
                     lz.refold(out, cnt, buf, rows, starts)
+        # (a batch of LEAN_EDGES edges or more is not planned: its operands
+        # turn lean once its board's index has been seen, ``_lean``)
+        self._plan = (self._planned(m, operands, fn, indptr, selfs, args)
+                      if alone is None and lean is None and self.PLAN and e < LEAN_EDGES
+                      else None)
+        return tuple(outs)
+
+    def _planned(self, m, operands, fn, indptr, selfs, args):
+        """The plan a later call with the same lent boards (column, index,
+        validity), the same edge fields (by identity: a kept range, a kept
+        lag) and none of their validities may replay (``_replay``): this
+        call's operands (``_Lazy.operands``' unlean ones, in its order), the
+        places of what is new every round (a board's own values, the
+        locals, the outputs) to be filled in; None where a field is another
+        kind or an edge field's validity is passed (made every round)."""
+        regions, places, pos = [], [], 0
+        for lz, (fields, valids, locals_) in zip(self.parts, operands):
+            keys = []
+            for j, (f, k) in enumerate(zip(fields, valids)):
+                if type(f) is _Board:
+                    if f.absent:
+                        return None
+                    keys.append((_Board, f.column, f.index, f.valid))
+                    pos += 2 if f.index is None else 3
+                    places.append(pos - 1)   # (own: a board's last operand)
+                elif k is None and (type(f) is UniformLag or type(f) is np.ndarray):
+                    keys.append(f)
+                    pos += 1
+                else:
+                    return None
+            pos += sum(1 for f in fields if type(f) is _Board and f.valid is not None)
+            at_locals = pos
+            pos += len(locals_)
+            out_at = pos
+            pos += 1
+            scratch = lz._scratch if lz.two else None
+            if lz.two:
+                pos += 4
+            regions.append((tuple(keys), len(locals_), at_locals, out_at, scratch))
+        if pos != len(args):
+            return None   # (not the layout read here: never replayed)
+        return (m.hood_info, m.n, m.n_edges, regions, fn, indptr, selfs, list(args), places)
+
+    def _replay(self, m, operands):
+        """``call``'s values by its plan (``_planned``), or None where this
+        call's operands are not the plan's: another hood or size, another
+        board, field or validity, another count of locals."""
+        plan = self._plan
+        info, n, e, regions, fn, indptr, selfs, template, places = plan
+        if info is not m.hood_info or n != m.n or e != m.n_edges or len(operands) != len(regions):
+            return None
+        args = template.copy()
+        owns = []
+        for (fields, valids, locals_), (keys, n_loc, at_locals, out_at, scratch), lz in zip(
+                operands, regions, self.parts):
+            if len(fields) != len(keys) or len(locals_) != n_loc:
+                return None
+            for f, k, key in zip(fields, valids, keys):
+                if type(key) is tuple:
+                    if (type(f) is not _Board or f.column is not key[1] or f.index is not key[2]
+                            or f.valid is not key[3] or f.absent):
+                        return None
+                    owns.append(f.own)
+                elif f is not key or k is not None:
+                    return None
+            if scratch is not None and lz._scratch is not scratch:
+                return None
+            args[at_locals:at_locals + n_loc] = locals_
+        for at, own in zip(places, owns):
+            args[at] = own
+        outs = []
+        for (_k, _n, _a, out_at, scratch), lz in zip(regions, self.parts):
+            out = args[out_at] = np.empty(n)
+            outs.append(out)
+            if scratch is not None:
+                lz.counts.fill(0)
+        fn(indptr, selfs, *args)
+        for (_k, _n, _a, _o, scratch), lz, out in zip(regions, self.parts, outs):
+            if scratch is not None:
+                st = lz.counts
+                buf, rows, starts = scratch
+                cnt = int(st[0])
+                starts[cnt] = st[1]
+                lz.refold(out, cnt, buf, rows, starts)
         return tuple(outs)
 
 
