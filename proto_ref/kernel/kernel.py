@@ -1420,7 +1420,7 @@ class Kernel:
                 blocks = kept[5]
                 if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
                     sub, bounds, hood, _b = blocks[0]
-                    return [(sub.rows, bounds, hood, _BoardReader(sub, board))]
+                    return [(sub.rows, bounds, hood, self._reader(sub, board))]
                 return self._blocks_read(blocks, board)
         if loc.weights == "medium":
             # (gathered when a program first reads a weight: most never do)
@@ -1474,7 +1474,7 @@ class Kernel:
         blocks = kh[5]
         if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
             sub, bounds, hood, _b = blocks[0]
-            return [(sub.rows, bounds, hood, _BoardReader(sub, board))]
+            return [(sub.rows, bounds, hood, self._reader(sub, board))]
         return self._blocks_read(blocks, board)
 
     # (rows, links version, the topology cache's batches, positions,
