@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from proto_ref.vm.backends import fused_rt as rt
 
@@ -81,3 +82,71 @@ def test_declined_values_decline_exactly_and_a_site_skips_then_retries():
         assert rt._min_by_bits(m, ok, np.inf, 0) is None
     assert rt._min_by_bits(m, ok, np.inf, 0) is not None
     assert rt._min_by_bits(m, ok, np.inf, 1) is not None   # (another site: its own)
+
+
+def _row_machine(deg, self_at):
+    h, _ = _hood(deg, self_at)
+    e = h.n_edges
+    return SimpleNamespace(n=h.n, n_edges=e, hood=h, hood_info=rt.HoodInfo(h), fused_rounds=0,
+                           _uniform={}, _bits_skip={}, buf=[np.empty(e) for _ in range(2)].__getitem__,
+                           bool_buf=[np.empty(e, dtype=bool)].__getitem__)
+
+
+_CMPS = [(np.less, False), (np.less_equal, False), (np.greater, True), (np.greater_equal, True)]
+
+
+def test_a_row_comparison_is_the_lifted_comparisons_summary():
+    rng = np.random.default_rng(11)
+    pools = [np.array([0.0, 1.0, 2.0, 3.5, np.inf, 5e-324]), _SPECIALS]
+    took = 0
+    for trial in range(400):
+        deg = rng.integers(1, 7, rng.integers(1, 30))
+        m = _row_machine(deg, [rng.integers(d) for d in deg])
+        e, n = m.n_edges, m.n
+        x = _values(rng, e, pools[trial % 2])
+        d = _values(rng, n, _SPECIALS if trial % 3 else pools[0])
+        ufunc, left = _CMPS[trial % 4]
+        how = ("max", "any")[trial // 4 % 2]
+        plus = bool(trial // 8 % 2)
+        # the general path: the local lifted, compared, the bool summary
+        m2 = _row_machine(deg, [0] * len(deg))
+        m2.hood, m2.hood_info = m.hood, m.hood_info
+        u = rt.lift_uniform(m2, d, 0)
+        a, b = (u, x) if left else (x, u)
+        bv, fv = rt.compare_bool(m2, 0, ufunc, None, a, b)
+        want = rt.summary_bool(m2, how, plus, bv, None, None, fv).view(np.int64)
+        fast = rt._below(m, how, plus, True, ufunc, x.copy(), d)
+        if fast is not None:
+            took += 1
+            np.testing.assert_array_equal(fast.view(np.int64), want)
+        got = rt.summary_row(m, how, plus, True, 0, 1, ufunc, None, left, x.copy(), d, None, None)
+        np.testing.assert_array_equal(got.view(np.int64), want)
+    assert 100 < took < 400
+    # a row with only its self edge: no neighbour below +inf, even +inf itself
+    m = _row_machine([1, 2], [0, 0])
+    for how, want in (("any", [0.0, 1.0]), ("max", [-np.inf, 1.0])):
+        got = rt._below(m, how, True, True, np.less_equal, np.array([np.inf, 1.0, np.inf]),
+                        np.array([np.inf, np.inf]))
+        assert got.tolist() == want
+
+
+@pytest.mark.parametrize("text, fast", [
+    # a field below a local, every kind of row summary, a row without neighbours
+    ("(tup (max-hood+ (<= (+ (nbr (1st (coord))) (nbr-range)) (2nd (coord)))) "
+    "(any-hood (< (nbr-range) (1st (coord)))) (max-hood (>= (2nd (coord)) (nbr (1st (coord))))) "
+    "(any-hood+ (> (1st (coord)) (+ (nbr (2nd (coord))) (nbr-range)))))", True),
+    # infinities of both signs in the local, a uniform one
+    ("(tup (max-hood+ (<= (+ (nbr (/ 1 0)) (nbr-range)) (/ 1 (- (1st (coord)) 0.5)))) "
+     "(any-hood (< (nbr (2nd (coord))) 0.5)))", True),
+    # negative values and nans in the field: declined
+    ("(tup (max-hood+ (< (+ (nbr (- (1st (coord)) 0.5)) (nbr-range)) 0.1)) "
+     "(max-hood+ (<= (+ (nbr (/ 0 (- (1st (coord)) (1st (coord))))) (nbr-range)) 1)))", False),
+])
+def test_row_comparisons_are_the_interpreters(text, fast, monkeypatch):
+    from .test_fused_reuse import _ideal_runs
+
+    calls = []
+    below = rt._below
+    monkeypatch.setattr(rt, "_below", lambda *a: calls.append(r := below(*a)) or r)
+    _ideal_runs(text)
+    assert calls and any(c is not None for c in calls) == fast

@@ -294,6 +294,8 @@ _BOOL_SUMMARIES = {"max-hood": ("max", False), "max-hood+": ("max", True),
                    "min-hood": ("min", False), "min-hood+": ("min", True),
                    "any-hood": ("any", False), "any-hood+": ("any", True),
                    "all-hood": ("all", False), "all-hood+": ("all", True)}
+# summaries of a comparison a field's least value a row decides (rt.summary_row)
+_ROW_SUMMARIES = ("max-hood", "max-hood+", "any-hood", "any-hood+")
 # summaries of scalar fields the fast path reduces: name -> (ufunc, identity, plus)
 _SUMMARIES = {"max-hood": ("maximum", "-inf", False), "max-hood+": ("maximum", "-inf", True),
               "min-hood": ("minimum", "inf", False), "min-hood+": ("minimum", "inf", True),
@@ -476,6 +478,8 @@ class _Emitter:
             else:
                 self.line(f"{o.name} = {impl}({names})")
             return
+        if self._row_compare(node):
+            return
         fast = (p.name in _ARITH or p.name in _CMP) and len(args) >= 2
         edges = [self.on_edges(a, scalar_ok=fast) for a in args]
         vals = ", ".join(e[0] for e in edges)
@@ -521,6 +525,34 @@ class _Emitter:
             return None
         return k if k >= 0 else None
 
+    def _row_compare(self, node) -> bool:
+        """A field below a local (``(< f l)``, ``(<= f l)``, ``(> l f)``,
+        ``(>= l f)``) read only by a max- or any-hood(+): left for the summary
+        to compute with the local unlifted (``rt.summary_row``), which needs
+        only each row's least value of the field. Whether it is (and the
+        ``o.cmp`` the summary reads) or not."""
+        p, o, args = node.info["p"], node.out, node.args
+        if p.name not in ("<", "<=", ">", ">=") or len(args) != 2 or not self._bool_consumer(o):
+            return False
+        if self._summary_of(o).info["p"].name not in _ROW_SUMMARIES:
+            return False
+        local_left = args[0].kind == _LOCAL
+        loc, fld = (args[0], args[1]) if local_left else (args[1], args[0])
+        if (loc.kind != _LOCAL or fld.kind != _FIELD or local_left != (p.name in (">", ">="))
+                or loc.lifted is not None or loc.ulifted is not None):
+            return False
+        impl = self.const(p.impl, "f")
+        self.line(f"{o.name}_k = {fld.name}_k")
+        o.cmp = ("row", _CMP[p.name], impl, fld.name, loc.name, local_left,
+                 fld.buffered and fld.uses == 1)
+        return True
+
+    def _summary_of(self, v: _Val):
+        for node in self.nodes:
+            if node.op == "summary" and node.args and node.args[0] is v:
+                return node
+        return None
+
     def _bool_consumer(self, v: _Val) -> bool:
         if v.uses != 1:
             return False
@@ -535,7 +567,13 @@ class _Emitter:
         f = args[0]
         fv, fk = self.on_edges(f)
         rest = "".join(", " + a.name for a in args[1:])
-        if f.cmp is not None:
+        if f.cmp is not None and f.cmp[0] == "row":
+            how, plus = _BOOL_SUMMARIES[p.name]
+            _, ufunc, cimpl, fld, loc, left, own = f.cmp
+            self.line(f"{o.name} = rt.summary_row(M, {how!r}, {plus}, {own}, "
+                      f"{self.bool_buffer()}, {self.buffer()}, np.{ufunc}, {cimpl}, {left}, "
+                      f"{fld}, {loc}, {fk}, {impl})")
+        elif f.cmp is not None:
             how, plus = _BOOL_SUMMARIES[p.name]
             self.line(f"{o.name} = rt.summary_bool(M, {how!r}, {plus}, {fv}_b, {fk}, "
                       f"{impl}, {fv})")

@@ -783,6 +783,64 @@ def summary(m, ufunc, ident, plus, own, impl, vals, k, site=None):
     return _reduce_segments(m, ufunc, x, ident, site)
 
 
+def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, field, local, k,
+                impl):
+    """max/any-hood(+) of a comparison of ``field`` below ``local`` (``ufunc``:
+    less or less_equal with the field left, greater or greater_equal with
+    the local left) as ``summary_bool`` gives it: whether some edge's value
+    is below its row's local (``_below``), which is whether the row's least
+    value is, without lifting the local to the edges or a pass of
+    comparisons; else the comparison (the local lifted, ``compare_bool``)
+    and ``summary_bool``, as the fused code computes them apart."""
+    if k is None:
+        got = _below(m, how, plus, own, ufunc, field, local)
+        if got is not None:
+            return got
+    u = lift_uniform(m, local, lift_bi)
+    b, fvals = compare_bool(m, bi, ufunc, cmp_impl, *((u, field) if local_left else (field, u)))
+    return summary_bool(m, how, plus, b, k, impl, fvals)
+
+
+_STRICT = {np.less: True, np.less_equal: False, np.greater: True, np.greater_equal: False}
+
+
+def _below(m, how, plus, own, ufunc, x, d):
+    """Per row, as a max- or any-hood(+)'s 0.0/1.0 (-inf where a max has no
+    edge to fold), whether some edge (a + summary's: but the self edge) has
+    its value of ``x`` below (``ufunc``: strictly or not) the row's ``d``;
+    None where this does not answer. Some value is below ``d`` when the
+    least is, for values without a nan (a nan is below nothing, and would be
+    the float minimum); the least is ``_min_by_bits``'s, so the values are
+    also from +0.0 to +inf, and every neighbour is present (no validity).
+    A + summary's self edges are first made +inf (``x`` its own buffer, no
+    other reads it), which is below ``d`` only where ``d`` is +inf, as is
+    then every other edge's value: a row with another edge has the same
+    answer, one without none (the identity, or no edge found)."""
+    info = m.hood_info
+    n = m.n
+    if (not info.all_nonempty or type(x) is not np.ndarray or x.dtype != _F64
+            or x.shape != (m.n_edges,) or type(d) is not np.ndarray or d.dtype != _F64
+            or d.shape != (n,) or (plus and not (own and x.flags.writeable))):
+        return None
+    if plus:
+        x[info.self_idx] = np.inf
+    bits = x.view(np.int64)
+    if bits.max() > _INF_BITS:
+        return None
+    least = np.minimum.reduceat(bits, info.starts)
+    if least.min() < 0:
+        return None
+    least = least.view(np.float64)
+    hit = np.less(least, d) if _STRICT[ufunc] else np.less_equal(least, d)
+    lacks = info.no_other if plus else None
+    if lacks is not None:
+        hit[lacks] = False
+    out = hit.astype(np.float64)
+    if how == "max" and lacks is not None:
+        out[lacks] = -np.inf
+    return out
+
+
 def summary_bool(m, how, plus, b, k, impl, fvals):
     """min/max/any/all-hood(+) of a comparison kept boolean (``b``, this
     summary's own buffer): the same 0.0/1.0 (or identity) per point as the
