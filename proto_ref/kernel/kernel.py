@@ -747,6 +747,7 @@ class Kernel:
         self.table.forget_device(idx)
         self.outbox.clear(idx)
         self.outbox_stamp[idx] = np.nan
+        self._stamps_one = None
 
     def add(self, positions: np.ndarray) -> None:
         self._done = None
@@ -759,6 +760,7 @@ class Kernel:
             store.clear(idx)
         self.backoff.reset(idx)
         self.outbox_stamp[idx] = np.nan
+        self._stamps_one = None
         self.velocity[idx] = 0.0
         # A newcomer's records start at the round the swarm is in.
         older = self.alive & (np.arange(self.n) < idx[0])
@@ -774,6 +776,7 @@ class Kernel:
         for store in (self.state, self.pending, self.outbox):
             store.clear(idx)
         self.outbox_stamp[idx] = np.nan
+        self._stamps_one = None
         self.backoff.reset(idx)
 
     def displace(self, idx: np.ndarray, vector: np.ndarray) -> None:
@@ -936,7 +939,12 @@ class Kernel:
         self.outbox.copy_keys(self.pending, tx)
         at = spans(tx) or tx   # (the whole swarm: a slice, no gather)
         # (a synchronous swarm's one time, the clocks' owed write: a fill)
-        self.outbox_stamp[at] = self.clocks.last_fire_over(at)
+        stamp = self.clocks.last_fire_over(at)
+        self.outbox_stamp[at] = stamp
+        # (every device's stamp that one time, not NaN: ``_board_lag`` reads it)
+        self._stamps_one = (stamp if type(stamp) is float and stamp == stamp
+                            and type(at) is slice and at.start == 0 and at.stop
+                            and at.stop == self.outbox_stamp.shape[0] else None)
         self.stats["messages"] += len(tx)
         self.stats["packets"] += packets
         if not self.blackboard:
@@ -1652,9 +1660,18 @@ class Kernel:
         return topo.cached("vec_lazy", (pos, self.pos_version), lambda: LazyVectors(
             lambda: self._fire_vectors(topo), pos, topo.rows, topo.indptr, topo.dst))
 
+    # the one stamp every device's last broadcast holds, where the last
+    # broadcast stamped the whole swarm with one time (a synchronous round)
+    # and nothing stamped since; None otherwise
+    _stamps_one = None
+
     def _board_lag(self, topo: Topology, stamps: np.ndarray, t: float) -> np.ndarray:
         """Age of each neighbour's posted value; a neighbour not heard yet: its
         next value will be one period old (the observer's period)."""
+        one = self._stamps_one
+        if one is not None and stamps is self.outbox_stamp:
+            # (what the comparison below finds of such stamps, without it)
+            return self._same_age(topo, float(t - np.float64(one)))
         if stamps.size:
             lo = stamps[0]
             # (no NaN, one stamp: every value the same age, as below; one

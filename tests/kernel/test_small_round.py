@@ -55,13 +55,13 @@ def test_a_store_column_view_is_kept_while_its_block_is():
     assert b is not a and b.tolist() == [2.0] * 5 and np.shares_memory(b, s.blocks[0])
 
 
-def _run(backend, faults=(), rounds=7, n=40, program="(distance-to (sense 1))"):
+def _run(backend, faults=(), rounds=7, n=40, program="(distance-to (sense 1))", record="all"):
     rng = np.random.default_rng(5)
     env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
     k = build_kernel(parse(program),
                      Medium.from_points(rng.uniform(0, 4, (n, 2)), 1.0, weights="mit"),
                      environment=env, rng=np.random.default_rng(5), platform="ideal",
-                     faults=faults, record="all", backend=backend)
+                     faults=faults, record=record, backend=backend)
     tr = k.run(rounds)
     return ([np.asarray(r.value, dtype=float).tobytes() for r in tr.rounds],
             [r.fired.tolist() for r in tr.rounds], dict(k.stats))
@@ -76,9 +76,10 @@ FAULTS = (Kill(2.25, devices=(7, 3)), Add(4.15, positions=np.array([[1.0, 1.0]])
           Poke(3.65, sensor="sense", value=1.0, devices=(10, 11), index=1))
 
 
+@pytest.mark.parametrize("record", ["all", "final"])
 @pytest.mark.parametrize("faults", [(), FAULTS], ids=["steady", "faults"])
 @pytest.mark.parametrize("backend", ["fused", "numba"])
-def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, faults):
+def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, faults, record):
     if backend == "numba" and not have_numba():
         pytest.skip("numba not installed")
     from proto_ref.vm.backends import jit
@@ -88,7 +89,15 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
     monkeypatch.setattr(jit._LazyGroup, "_replay", lambda g, m, ops: _note(
         replays, inner(g, m, ops)))
     monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: _note(hoods, steady(k, rows, t)))
-    fast = _run(backend, faults)
+    stamps, lag = [], Kernel._board_lag
+
+    def board_lag(k, topo, st, t):
+        stamps.append(k._stamps_one is not None)
+        return lag(k, topo, st, t)
+    monkeypatch.setattr(Kernel, "_board_lag", board_lag)
+    fast = _run(backend, faults, record=record)
+    # (the one stamp read where the clocks owe their writes: compiled, final records)
+    assert sum(stamps) >= 3 or backend == "fused" or record == "all" or faults
     taken = 1 if faults else 3
     assert sum(hoods) >= taken and (backend == "fused" or sum(replays) >= taken)
     # (left after the first round only where a fault changed one)
@@ -100,8 +109,10 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
     monkeypatch.setattr(engine.VMExecutor, "_store", staticmethod(lambda batch: None))
     monkeypatch.setattr(jit._LazyGroup, "PLAN", False)
     monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: None)
-    assert _run(backend, faults) == fast
-    assert _run("interp", faults) == fast
+    monkeypatch.setattr(Kernel, "_board_lag", lambda k, topo, st, t: (
+        setattr(k, "_stamps_one", None), lag(k, topo, st, t))[1])   # (the stamps compared)
+    assert _run(backend, faults, record=record) == fast
+    assert _run("interp", faults, record=record) == fast
 
 
 @pytest.mark.skipif(not have_numba(), reason="numba not installed")
@@ -179,3 +190,21 @@ def test_a_group_kernels_plan_is_replayed_only_on_its_own_operands(monkeypatch):
     assert g._replay(m, ops) is None   # (another hood's structure)
     m.hood_info = info
     assert g._replay(m, ops) is not None
+
+
+@pytest.mark.skipif(not have_numba(), reason="numba not installed")
+@pytest.mark.parametrize("change", ["kill", "fresh"])
+def test_the_one_stamp_is_forgotten_when_a_stamp_is_written(change):
+    rng = np.random.default_rng(5)
+    k = build_kernel(parse("(distance-to (sense 1))"),
+                     Medium.from_points(rng.uniform(0, 4, (30, 2)), 1.0, weights="mit"),
+                     environment=Environment(), rng=np.random.default_rng(5), platform="ideal",
+                     record="final", backend="numba")
+    k.run(4)
+    one = k._stamps_one
+    assert one is not None and np.all(k.outbox_stamp == one)
+    if change == "kill":
+        k.kill(np.array([3]))
+    else:
+        k.fresh_program(np.array([4]))
+    assert k._stamps_one is None
