@@ -341,7 +341,7 @@ class Kernel:
         self.group = Group(n)          # deferred executions (grouping.py)
         self._groupable = None
 
-        self.state = SlotStore(n)      # VM feedback state
+        self.state = SlotStore(n, order="F")   # VM feedback state (read column by column)
         self.pending = SlotStore(n)    # exports of the last execution, not yet sent
         self.outbox = SlotStore(n)     # exports as last broadcast
         self.outbox_stamp = np.full(n, np.nan)

@@ -194,12 +194,19 @@ class SlotStore:
     by slices.
     """
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, order: str = "C"):
         self.n = n
+        # a block's memory order: "F" keeps each column contiguous (a state
+        # of several scalars, read and written column by column every round,
+        # as distance-to's (d, v): a copy of a contiguous column, not of a
+        # strided one); "C" a row's columns together (a table's rows)
+        self.order = order
         self.blocks: dict = {}
         self.valid: dict = {}
         self.shapes: dict = {}
         self._columns: dict = {}   # key -> (block, its column's view): ``column``
+
+    order = "C"
 
     # Blocks made so far (``_fresh``: nothing else replaces a block or a
     # validity), and (rows, blocks made, {key: (views of its columns over
@@ -395,7 +402,7 @@ class SlotStore:
         """A new all-invalid block for ``key`` of ``shape`` (returned)."""
         self.shapes[key] = shape
         self._made += 1
-        block = self.blocks[key] = np.zeros((self.n, width(shape)))
+        block = self.blocks[key] = np.zeros((self.n, width(shape)), order=self.order)
         self.valid[key] = np.zeros(self.n, dtype=bool)
         return block
 

@@ -208,3 +208,21 @@ def test_the_one_stamp_is_forgotten_when_a_stamp_is_written(change):
     else:
         k.fresh_program(np.array([4]))
     assert k._stamps_one is None
+
+
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_a_stores_memory_order_changes_no_value(order):
+    n, rows = 6, np.arange(6)
+    s, ref = SlotStore(n, order=order), SlotStore(n)
+    d, v = np.arange(6.0), -np.arange(6.0)
+    mask = np.array([1, 1, 0, 1, 1, 1], dtype=bool)
+    for store in (s, ref):
+        store.write_all(rows, ((0, ((d, v), None)), (1, (d, mask))))
+        store.write(0, np.array([4, 1]), (np.array([9.0, 8.0]), np.array([7.0, 6.0])),
+                    np.array([True, False]))
+        store.clear(np.array([2]))
+    assert s.blocks[0].flags.f_contiguous == (order == "F")
+    for key, sub in ((0, rows), (0, np.array([5, 1, 4])), (1, rows), (1, np.array([3, 2]))):
+        (a, ka), (b, kb) = s.read(key, sub), ref.read(key, sub)
+        a, b = (a if isinstance(a, tuple) else (a,)), (b if isinstance(b, tuple) else (b,))
+        assert [x.tobytes() for x in a] == [y.tobytes() for y in b] and ka.tolist() == kb.tolist()
