@@ -97,7 +97,8 @@ _CMPS = [(np.less, False), (np.less_equal, False), (np.greater, True), (np.great
 
 def test_a_row_comparison_is_the_lifted_comparisons_summary():
     rng = np.random.default_rng(11)
-    pools = [np.array([0.0, 1.0, 2.0, 3.5, np.inf, 5e-324]), _SPECIALS]
+    # (nans without their sign bit are below nothing, and taken)
+    pools = [np.array([0.0, 1.0, 2.0, 3.5, np.inf, 5e-324, np.nan]), _SPECIALS]
     took = 0
     for trial in range(400):
         deg = rng.integers(1, 7, rng.integers(1, 30))
@@ -122,11 +123,11 @@ def test_a_row_comparison_is_the_lifted_comparisons_summary():
         got = rt.summary_row(m, how, plus, True, 0, 1, ufunc, None, left, x.copy(), d, None, None)
         np.testing.assert_array_equal(got.view(np.int64), want)
     assert 100 < took < 400
-    # a row with only its self edge: no neighbour below +inf, even +inf itself
-    m = _row_machine([1, 2], [0, 0])
-    for how, want in (("any", [0.0, 1.0]), ("max", [-np.inf, 1.0])):
-        got = rt._below(m, how, True, True, np.less_equal, np.array([np.inf, 1.0, np.inf]),
-                        np.array([np.inf, np.inf]))
+    # a row with only its self edge, or only nans besides: nothing below +inf
+    m = _row_machine([1, 2, 3], [0, 0, 1])
+    x = np.array([np.inf, 1.0, np.inf, np.nan, np.inf, np.nan])
+    for how, want in (("any", [0.0, 1.0, 0.0]), ("max", [-np.inf, 1.0, 0.0])):
+        got = rt._below(m, how, True, True, np.less_equal, x.copy(), np.full(3, np.inf))
         assert got.tolist() == want
 
 

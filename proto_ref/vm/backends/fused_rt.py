@@ -804,18 +804,22 @@ def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, fie
 _STRICT = {np.less: True, np.less_equal: False, np.greater: True, np.greater_equal: False}
 
 
+# a nan's bits (+, all ones): above every other float's read as int64
+_TOP = np.int64(0x7FFFFFFFFFFFFFFF).view(np.float64)
+
+
 def _below(m, how, plus, own, ufunc, x, d):
     """Per row, as a max- or any-hood(+)'s 0.0/1.0 (-inf where a max has no
     edge to fold), whether some edge (a + summary's: but the self edge) has
     its value of ``x`` below (``ufunc``: strictly or not) the row's ``d``;
     None where this does not answer. Some value is below ``d`` when the
-    least is, for values without a nan (a nan is below nothing, and would be
-    the float minimum); the least is ``_min_by_bits``'s, so the values are
-    also from +0.0 to +inf, and every neighbour is present (no validity).
-    A + summary's self edges are first made +inf (``x`` its own buffer, no
-    other reads it), which is below ``d`` only where ``d`` is +inf, as is
-    then every other edge's value: a row with another edge has the same
-    answer, one without none (the identity, or no edge found)."""
+    least of those not nan is (a nan is below nothing); that least is the
+    minimum of the bits read as int64 (``_min_by_bits``) where the values
+    are from +0.0 to +inf or nans without their sign bit, whose bits are
+    above all others' (the least is a nan only where every value is); a
+    value with its sign bit set is seen in its row's least, and declines.
+    Every neighbour is present (no validity). A + summary's self edges are
+    first made such a nan (``x`` its own buffer, which no other reads)."""
     info = m.hood_info
     n = m.n
     if (not info.all_nonempty or type(x) is not np.ndarray or x.dtype != _F64
@@ -823,19 +827,14 @@ def _below(m, how, plus, own, ufunc, x, d):
             or d.shape != (n,) or (plus and not (own and x.flags.writeable))):
         return None
     if plus:
-        x[info.self_idx] = np.inf
-    bits = x.view(np.int64)
-    if bits.max() > _INF_BITS:
-        return None
-    least = np.minimum.reduceat(bits, info.starts)
+        x[info.self_idx] = _TOP
+    least = np.minimum.reduceat(x.view(np.int64), info.starts)
     if least.min() < 0:
         return None
     least = least.view(np.float64)
     hit = np.less(least, d) if _STRICT[ufunc] else np.less_equal(least, d)
-    lacks = info.no_other if plus else None
-    if lacks is not None:
-        hit[lacks] = False
     out = hit.astype(np.float64)
+    lacks = info.no_other if plus else None
     if how == "max" and lacks is not None:
         out[lacks] = -np.inf
     return out
