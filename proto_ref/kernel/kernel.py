@@ -936,7 +936,8 @@ class Kernel:
                 self.busy_until[tx] = busy
                 self._busy_after(float(busy))
             packets = k * len(tx)
-        self.outbox.copy_keys(self.pending, tx)
+        if not (self._exchangeable() and self.outbox.exchange_keys(self.pending, tx)):
+            self.outbox.copy_keys(self.pending, tx)
         at = spans(tx) or tx   # (the whole swarm: a slice, no gather)
         # (a synchronous swarm's one time, the clocks' owed write: a fill)
         stamp = self.clocks.last_fire_over(at)
@@ -961,6 +962,16 @@ class Kernel:
         if kept[0] is not comm:
             kept = self._air = (comm, airtime(1, comm))
         return kept[1]
+
+    def _exchangeable(self) -> bool:
+        """Whether a broadcast may hand the pending exports to the outbox by
+        exchanging the stores' blocks (``SlotStore.exchange_keys``), the
+        pending store left with the outbox's old ones: nothing reads a
+        device's pending exports before its next execution rewrites them
+        (it sends once per execution; no live board reads them, no deferred
+        execution waits to write them, no program version installs)."""
+        return (self.timing.exports != "live" and self.distribution is None
+                and not self.group.segments)
 
     def _transmitting(self, send: np.ndarray, t: float) -> np.ndarray:
         """The senders that go on air: not backing off, radio not busy (``send``

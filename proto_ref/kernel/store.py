@@ -473,6 +473,39 @@ class SlotStore:
                     d[...] = c
             dst_ok[...] = src_ok
 
+    # rows from which ``exchange_keys`` exchanges (below it the copy costs
+    # less than the readers' checks of new arrays a round)
+    EXCHANGE_MIN = 1 << 16
+
+    def exchange_keys(self, other: "SlotStore", rows: np.ndarray) -> bool:
+        """``copy_keys(other, rows)`` of every row of a large store, each key of
+        ``other`` valid on every row and held here in its shape, by
+        exchanging the two stores' blocks and validities (no copy: 16 MB a
+        scalar export at 10^6 devices); False (nothing done) otherwise.
+        ``other`` then holds what this store held: only for a caller that
+        writes every row of ``other`` before reading it again (the kernel's
+        pending exports: a device sends once per execution)."""
+        n = self.n
+        if n < self.EXCHANGE_MIN or other.n != n or len(rows) != n:
+            return False
+        sl = spans(rows)
+        if sl is None or sl.start != 0 or sl.stop != n:
+            return False
+        keys = list(other.blocks)
+        mine, theirs = self.blocks, other.blocks
+        for key in keys:
+            if (key not in mine or self.shapes[key] != other.shapes[key]
+                    or mine[key].strides != theirs[key].strides   # (each store's layout kept)
+                    or nonzero_count(other.valid[key]) != n):
+                return False
+        for key in keys:
+            mine[key], theirs[key] = theirs[key], mine[key]
+            self.valid[key], other.valid[key] = other.valid[key], self.valid[key]
+        # (each store's blocks are others now: its kept views made anew)
+        self._made += 1
+        other._made += 1
+        return True
+
     def _all_plain(self, arrays: list) -> bool:
         """Whether the blocks (``arrays[0]``, ``arrays[2]``) and validities
         (``[1]``, ``[3]``) are each of one compiled array type; asked again

@@ -140,3 +140,57 @@ def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch):
             return first, stamps, _values(k.run(12)), _clock_arrays(k.clocks)
 
     assert run(True) == run(False)
+
+
+def _faults(which: str):
+    from proto_ref.kernel import faults as F
+
+    if which == "none":
+        return ()
+    out = [F.Kill(6.0, devices=(3, 40, 41)),
+           F.Displace(11.0, vector=(0.5, -0.2), region=lambda p: p[:, 0] > 3.0),
+           F.Poke(12.0, sensor="sense", value=1.0, devices=(5, 6), index=1)]
+    if which == "add":   # (slots for newcomers: every device is not every slot)
+        out.append(F.Add(9.0, positions=[[1.0, 1.0], [2.5, 0.5]]))
+    return out
+
+
+@pytest.mark.parametrize("backend", ["numba", "fused"])
+@pytest.mark.parametrize("faults", ["none", "kill", "add"])
+def test_an_outbox_exchanged_is_the_copied_one(monkeypatch, backend, faults):
+    """A broadcast of every device hands the pending exports over by exchanging
+    the stores' blocks (``SlotStore.exchange_keys``, from any size here): the
+    trace, the outbox (every bit, every validity) and the stamps are the
+    copy's, before and after kills, a displacement and a poke (newcomers'
+    slots: never exchanged), and over a second run."""
+    from proto_ref.kernel import compiled
+
+    if backend == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    exchanged = []
+    orig = S.SlotStore.exchange_keys
+
+    def run(least: int):
+        with monkeypatch.context() as m:
+            m.setattr(S.SlotStore, "EXCHANGE_MIN", least)
+            m.setattr(S.SlotStore, "exchange_keys",
+                      lambda self, *a: exchanged.append(orig(self, *a)) or exchanged[-1])
+            rng = np.random.default_rng(4)
+            pos = rng.uniform(0, 4, (60, 2))
+            env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+            k = build_kernel(parse("(tup (distance-to (sense 1)) (max-hood (nbr (mid))))"),
+                             Medium.from_points(pos, 1.0, weights="mit"), environment=env,
+                             rng=np.random.default_rng(4), platform="ideal", backend=backend,
+                             faults=_faults(faults))
+            got = [_values(k.run(8)), _values(k.run(14))]
+            box = k.outbox
+            got += [sorted(box.shapes.items(), key=str), k.outbox_stamp.tobytes()]
+            got += [(key, box.blocks[key].tobytes(), box.valid[key].tobytes())
+                    for key in sorted(box.blocks, key=str)]
+            return got
+
+    kept = run(0)
+    assert any(exchanged) == (faults != "add")
+    exchanged.clear()
+    assert run(1 << 40) == kept
+    assert not any(exchanged)
