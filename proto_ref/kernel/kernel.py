@@ -893,13 +893,14 @@ class Kernel:
         """Measure weights: the medium's (recomputed after motion) or the count estimate."""
         if self.platform.localisation.weights != "medium":
             return self.est_weight
-        stale = self.weights_version != self.pos_version and self.weights_fn is not None
+        if self.weights_version == self.pos_version or self.weights_fn is None:
+            return self.weights   # (not stale: nothing to refresh, whenever due)
         # Free-running devices move at every instant; the weights (a Voronoi
         # decomposition of the whole swarm) are refreshed once per period,
         # as often as any device could notice. Synchronous: every round.
         due = self.platform.clock.synchronous or \
             self.t - self.weights_time >= self.platform.clock.period - 1e-12
-        if stale and (due or self.weights_version < 0):
+        if due or self.weights_version < 0:
             self.weights = np.asarray(self.weights_fn(self.positions, self.alive), dtype=float)
             self.weights_version = self.pos_version
             self.weights_time = self.t
@@ -1816,6 +1817,14 @@ class _BoardReader:
         program exporting one value twice, as the two ``nbr d`` of
         distance-to): compared on the board's rows, not gathered."""
         return self.board.same(key, other)
+
+    def lend(self, key):
+        """``(rows(key), every(key))`` in one call (``jit.nbr_board``); the
+        second only where the first is a column (else None)."""
+        got = self.board.column(key, self.topo.dst)
+        if got is None or got[0] is None:
+            return got, None
+        return got, self.every(key)
 
     def rows(self, key):
         """A scalar export ``key`` as the board holds it, not gathered:

@@ -13,7 +13,7 @@ from proto_ref import runtime
 from proto_ref.kernel import engine
 from proto_ref.kernel.engine import build_kernel
 from proto_ref.kernel.faults import Add, Kill, Poke
-from proto_ref.kernel.kernel import Kernel
+from proto_ref.kernel.kernel import Kernel, _BoardReader
 from proto_ref.kernel.store import SlotStore
 from proto_ref.language.loader import parse
 from proto_ref.semantics.medium import Medium
@@ -89,6 +89,8 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
     monkeypatch.setattr(jit._LazyGroup, "_replay", lambda g, m, ops: _note(
         replays, inner(g, m, ops)))
     monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: _note(hoods, steady(k, rows, t)))
+    lent, lend = [], _BoardReader.lend
+    monkeypatch.setattr(_BoardReader, "lend", lambda r, key: _note(lent, lend(r, key)))
     stamps, lag = [], Kernel._board_lag
 
     def board_lag(k, topo, st, t):
@@ -100,6 +102,7 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
     assert sum(stamps) >= 3 or backend == "fused" or record == "all" or faults
     taken = 1 if faults else 3
     assert sum(hoods) >= taken and (backend == "fused" or sum(replays) >= taken)
+    assert backend == "fused" or len(lent) >= 2 * taken
     # (left after the first round only where a fault changed one)
     assert (not all(hoods[1:])) == bool(faults)
     # the general path: every check made afresh every round, the executor
@@ -108,6 +111,7 @@ def test_the_kept_checks_give_the_general_paths_runs(monkeypatch, backend, fault
     monkeypatch.setattr(runtime, "_EXTOBJ", None)
     monkeypatch.setattr(engine.VMExecutor, "_store", staticmethod(lambda batch: None))
     monkeypatch.setattr(jit._LazyGroup, "PLAN", False)
+    monkeypatch.setattr(_BoardReader, "lend", None)   # (rows and every asked apart)
     monkeypatch.setattr(Kernel, "_steady_hood", lambda k, rows, t: None)
     monkeypatch.setattr(Kernel, "_board_lag", lambda k, topo, st, t: (
         setattr(k, "_stamps_one", None), lag(k, topo, st, t))[1])   # (the stamps compared)

@@ -1346,7 +1346,19 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
         if same is not None and same(slot, first_slot):
             m.exports[slot] = (value, m.mask)
             return first, None
-    rows = getattr(inp.received, "rows", None)
+    received = inp.received
+    lend = getattr(received, "lend", None)
+    if lend is not None and m.use_jit:
+        # (the board's column and whether every device's value is valid, in
+        # one call: a blackboard's reader, ``_BoardReader.lend``)
+        got, every = lend(slot)
+        if got is not None and got[0] is not None:
+            column, valid, index = got
+            if _lendable_kept(m, slot, column, valid, index) and _plain_col(value, m.n):
+                m.exports[slot] = (value, m.mask)
+                return _Board(column, None if every or rt.all_true(valid) else valid, index,
+                              value), None
+    rows = getattr(received, "rows", None)
     got = rows(slot) if rows is not None and m.use_jit else None
     if got is None and rows is not None and m.use_jit:
         # a slot nobody posted (a first round): a board none of whose rows
