@@ -118,8 +118,10 @@ class DeviceBatch:
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
             weights = k.weights_now()
+            # (the arguments are the kept ones: the key holds their ids, and the
+            # kept objects are held, so a live object of such an id is one)
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
-                    and k.environment is h_env and _same_items(args, h_args)
+                    and k.environment is h_env
                     and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
                 return k._poked(name, args, rows, value) if k.pokes else value
         raw = k._sense_raw(name, args, rows, self.t)
