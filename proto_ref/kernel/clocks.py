@@ -61,8 +61,10 @@ class Clocks:
     # and three 8 MB arrays a round, the lines' two words a cache miss
     # each) while nothing reads them: a synchronous round answers its
     # instants from the cycle and a broadcast stamps its one time
-    # (``last_fire_over``). They are written by one pass (``cycle_span``,
-    # the latest values: what every round's pass leaves) as soon as any of
+    # (``last_fire_over``). They are written (the latest values: what every
+    # round's writes leave; by one pass, ``cycle_span``, where the clocks
+    # are compiled, else numpy's five writes, two of them over the state
+    # lines: ~20 ms a round of the fused backend at 10^6) as soon as any of
     # these arrays is asked for (``_owed_array``), or the cycle is left.
     _owed = None
     OWE = True   # (False: written every round, as by the pass)
@@ -79,8 +81,16 @@ class Clocks:
         owed, self._owed = self._owed, None
         d = self.__dict__
         a, b, count, send, t, tf, ts = owed
-        cycle_span(d["_c_state"], d["_c_istate"], d["_c_last_fire"], d["_c_fire_at"],
-                   d["_c_send_snap"], a, b, count, send, t, tf, ts)
+        if self._compiled:
+            cycle_span(d["_c_state"], d["_c_istate"], d["_c_last_fire"], d["_c_fire_at"],
+                       d["_c_send_snap"], a, b, count, send, t, tf, ts)
+            return
+        # (numpy's writes of the cycle's firing, as ``_fire_cycle`` made them)
+        d["_c_last_fire"][a:b] = t
+        d["_c_send_at"][a:b] = send
+        d["_c_count"][a:b] = count
+        d["_c_fire_at"][a:b] = tf
+        d["_c_send_snap"][a:b] = ts
 
     def last_fire_over(self, at):
         """``last_fire[at]``; the one time the cycle owes every row of ``at``
@@ -610,7 +620,7 @@ class Clocks:
         tf = same[1] + count * period
         tf, ts = (tf, send) if tick <= 0 else (self.snap(tf), self.snap(send))
         span = cyc[4]
-        if span is not None and self.compiled and self.OWE:
+        if span is not None and self.OWE:
             # (the five writes owed, made in one pass over the rows when
             # asked for: the state lines' count and broadcast, the last
             # execution, the snapped times; a previous round's owed ones

@@ -83,17 +83,18 @@ def _clock_arrays(c):
                                   c._state, c._istate)]
 
 
+@pytest.mark.parametrize("comp", [True, False], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("reads", [1, 3, 1000])
-def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads):
+def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads, comp):
     """Synchronous clocks in their cycle owe a round's writes until an array
     is asked for (``Clocks._owed``): read every round, every third, or at the
-    end, the arrays are the ones every round's pass writes, and so is every
-    answer the clocks give meanwhile."""
+    end, the arrays are the ones every round's pass (or numpy's writes)
+    writes, and so is every answer the clocks give meanwhile."""
     from proto_ref.kernel import clocks as C, compiled
     from proto_ref.platforms import load_platform
     from tests.kernel.fakes import next_due
 
-    if not compiled.HAVE_NUMBA:
+    if comp and not compiled.HAVE_NUMBA:
         pytest.skip("numba not installed")
     spec = load_platform("ideal").clock
 
@@ -102,7 +103,7 @@ def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads):
             m.setattr(C.Clocks, "OWE", owe)
             m.setattr(C.Clocks, "AGENDA_MIN_SYNC", 0)
             c = C.Clocks(30, spec, np.random.default_rng(1))
-            c.compiled = True
+            c.compiled = comp
             c.start(np.arange(30), 0.0)
             c.set_limit(None, 40)
             seen, owed = [], 0
@@ -126,20 +127,32 @@ def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads):
     assert none == 0 and owed > 20
 
 
-def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch):
+@pytest.mark.parametrize("backend", ["numba", "fused"])
+def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch, backend):
     """A whole run (final records: nothing reads the clocks' arrays between
     rounds) and a second one after it give the same trace, stamps and
-    clocks whether the cycle's writes are owed or made every round."""
+    clocks whether the cycle's writes are owed or made every round (by the
+    compiled clocks' pass under numba, numpy's writes under fused)."""
+    from proto_ref.kernel import compiled
+
+    if backend == "numba" and not compiled.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    owed = []
+
     def run(owe: bool):
         with monkeypatch.context() as m:
-            m.setattr(__import__("proto_ref.kernel.clocks", fromlist=["x"]).Clocks, "OWE", owe)
-            k = _kernel("(distance-to (sense 1))", backend="numba")
+            C = __import__("proto_ref.kernel.clocks", fromlist=["x"])
+            m.setattr(C.Clocks, "OWE", owe)
+            pay = C.Clocks._pay
+            m.setattr(C.Clocks, "_pay", lambda self: owed.append(self._compiled) or pay(self))
+            k = _kernel("(distance-to (sense 1))", backend=backend)
             k.record_mode = "final"
             first = _values(k.run(8))
             stamps = k.outbox_stamp.tobytes()
             return first, stamps, _values(k.run(12)), _clock_arrays(k.clocks)
 
     assert run(True) == run(False)
+    assert owed and set(owed) == {backend == "numba"}
 
 
 def _faults(which: str):
