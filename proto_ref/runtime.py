@@ -264,7 +264,10 @@ except ImportError:   # (numpy 1.x, or a numpy that moved it: the public one)
 try:
     from numpy._core._ufunc_config import _extobj_contextvar as _EXTOBJ
     from numpy._core._ufunc_config import _make_extobj
-except ImportError:   # (a numpy without them: errstate itself, ``quiet_on``'s None)
+
+    _make_extobj(all="ignore")   # (private: a numpy that changed its call falls back too)
+    _EXTOBJ.get()
+except Exception:   # (a numpy without them: errstate itself, ``quiet_on``'s None)
     _EXTOBJ = _make_extobj = None
 
 _QUIET = (None, None)   # (the extobj the ignoring one was made under, the ignoring one)

@@ -43,6 +43,16 @@ def test_quiet_is_errstate_and_restores_the_state():
             np.array([1.0]) / 0.0
 
 
+def test_quiet_without_numpys_context_variable_is_errstate(monkeypatch):
+    # (a numpy whose private context variable moved: the public errstate)
+    monkeypatch.setattr(runtime, "_EXTOBJ", None)
+    before = np.geterr()
+    token = runtime.quiet_on()
+    assert token is not None and np.geterr() == {k: "ignore" for k in before}
+    runtime.quiet_off(token)
+    assert np.geterr() == before
+
+
 def test_a_store_column_view_is_kept_while_its_block_is():
     s = SlotStore(5)
     s.write_all(np.arange(5), ((0, (np.arange(5.0), None)),))
