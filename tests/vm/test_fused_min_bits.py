@@ -88,7 +88,7 @@ def _row_machine(deg, self_at):
     h, _ = _hood(deg, self_at)
     e = h.n_edges
     return SimpleNamespace(n=h.n, n_edges=e, hood=h, hood_info=rt.HoodInfo(h), fused_rounds=0,
-                           _uniform={}, _bits_skip={}, buf=[np.empty(e) for _ in range(2)].__getitem__,
+                           _uniform={}, _bits_skip={}, _folds={}, _least={}, buf=[np.empty(e) for _ in range(2)].__getitem__,
                            bool_buf=[np.empty(e, dtype=bool)].__getitem__)
 
 
@@ -150,4 +150,90 @@ def test_row_comparisons_are_the_interpreters(text, fast, monkeypatch):
     below = rt._below
     monkeypatch.setattr(rt, "_below", lambda *a: calls.append(r := below(*a)) or r)
     _ideal_runs(text)
+    assert calls and any(c is not None for c in calls) == fast
+
+
+def _fold_machine(deg, self_at):
+    m = _row_machine(deg, self_at)
+    m.__dict__.update(_inv_last={}, _invariants={}, _pairs={}, _folds={}, _least={},
+                      _off_self={})
+    return m
+
+
+def test_a_row_comparison_of_a_fold_is_read_off_its_first_steps_minima():
+    """(max/any-hood+ (<= (+ a b u) d)) with (min-hood+ (+ a b)) found by the
+    bits: each row's least a + b plus u's one value off the self edges, the
+    bits of the comparisons made edge by edge."""
+    rng = np.random.default_rng(5)
+    took = 0
+    for trial in range(200):
+        deg = rng.integers(1, 7, rng.integers(1, 25))
+        m = _fold_machine(deg, [rng.integers(d) for d in deg])
+        e, n = m.n_edges, m.n
+        a = rng.choice([0.0, 1.0, 2.5, 1e300, np.inf, 5e-324], e)
+        b = rng.choice([0.0, 0.5, 3.0, 1e300], e)
+        c = rng.choice([0.0, -0.0, 0.5, -0.75, -1e300, 5e-324, 1e-17, np.inf])
+        u = np.full(e, c)
+        u[m.hood_info.self_idx] = rng.choice([0.0, np.nan, -7.0])
+        u.flags.writeable = trial % 2 == 1      # (a kept operand, or a uniform float)
+        operand = u if trial % 2 else np.float64(c)
+        d = rng.choice([0.0, 1.0, 2.0, 3.5, np.inf, -1.0, np.nan, 1e300], n)
+        ufunc = (np.less, np.less_equal)[trial % 2 // 1 ^ trial // 2 % 2]
+        how = ("max", "any")[trial // 4 % 2]
+        m.fused_rounds = trial
+        p_buf, x_buf = np.empty(e), np.empty(e)
+        if type(operand) is np.ndarray:
+            operand.flags.writeable = False
+        x = rt.arith_edges(m, 0, np.add, None, x_buf, a, b, operand, partial=p_buf)
+        want_x = x.copy()
+        p = rt.arith_edges(m, 1, np.add, None, np.empty(e), a, b)
+        assert p is p_buf                        # (the fold's first step)
+        rt.summary(m, np.minimum, np.inf, True, True, None, p, None, 2)
+        fast = rt._below_by_fold(m, how, ufunc, x, d)
+        # the comparisons edge by edge, the bool summary
+        bv = ufunc(want_x, np.repeat(d, deg))
+        bv[m.hood_info.self_idx] = False
+        hit = np.logical_or.reduceat(bv, m.hood_info.starts)
+        want = hit.astype(float)
+        if how == "max" and m.hood_info.no_other is not None:
+            want[m.hood_info.no_other] = -np.inf
+        if fast is not None:
+            took += 1
+            np.testing.assert_array_equal(fast.view(np.int64), want.view(np.int64))
+        if not np.isfinite(c):
+            assert fast is None
+    assert took > 100
+
+
+@pytest.mark.parametrize("text, fast", [
+    ("(distance-to (< (1st (coord)) 0.3))", True),
+    # a negative uniform last operand; a varying one; an infinite one
+    ("(let ((x (1st (coord)))) (tup (max-hood+ (<= (+ (nbr x) (nbr-range) (- 0 (dt))) "
+     "(2nd (coord)))) (min-hood+ (+ (nbr x) (nbr-range)))))", True),
+    ("(let ((x (1st (coord)))) (tup (max-hood+ (< (+ (nbr x) (nbr-range) (nbr (2nd (coord)))) "
+     "0.5)) (min-hood+ (+ (nbr x) (nbr-range)))))", False),
+    ("(let ((x (1st (coord)))) (tup (any-hood+ (<= (+ (nbr x) (nbr-range) (/ 1 0)) "
+     "(2nd (coord)))) (min-hood+ (+ (nbr x) (nbr-range)))))", False),
+])
+def test_row_comparisons_of_folds_are_the_interpreters(text, fast, monkeypatch):
+    from proto_ref.kernel import engine
+    from proto_ref.language.loader import parse
+
+    from .helpers import make_medium
+    from .test_backends import assert_same_runs
+
+    calls = []
+    by_fold = rt._below_by_fold
+    monkeypatch.setattr(rt, "_below_by_fold", lambda *a: calls.append(r := by_fold(*a)) or r)
+    medium = make_medium(40, 2)
+
+    def run(b, rounds=6):
+        k = engine.build_kernel(parse(text), medium, platform="ideal", backend=b,
+                                rng=np.random.default_rng(1), record="all")
+        out = k.run(rounds)
+        assert getattr(k.executor.machine, "fallbacks", 0) == 0
+        return out
+    # (the fused code's: numba's emits each line where it stands, its kernels
+    # fold these summaries themselves)
+    assert_same_runs(lambda: run("interp"), lambda: run("fused"))
     assert calls and any(c is not None for c in calls) == fast

@@ -359,17 +359,31 @@ class _Emitter:
                 self.line(f"{v.lifted} = rt.lift(M, {v.name}, {self.buffer()})")
         return v.lifted, "None"
 
+    # a row comparison's summary is emitted where its value is first read
+    # (``rt.summary_row`` may then answer from a later summary's minima)
+    defer_rows = True
+
     def source(self) -> str:
         body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n", "    _V = M.views"]
+        self.pending: list = []     # (value, line) of deferred summaries, in order
         self.prepare()
         for node in self.nodes:
             self.node(node)
+        self.flush()
         return "\n".join(body + self.lines) + "\n"
+
+    def flush(self) -> None:
+        for _, text in self.pending:
+            self.line(text)
+        self.pending = []
 
     def prepare(self) -> None:
         """Hook: a subclass plans before emitting (``jit`` finds its regions)."""
 
     def node(self, node) -> None:
+        if self.pending and (node.op in ("restrict", "unrestrict", "halt") or any(
+                a is v for a in node.args for v, _ in self.pending)):
+            self.flush()       # (read here, or its scope ends)
         getattr(self, "n_" + node.op)(node)
 
     # -- one method per node kind
@@ -570,9 +584,13 @@ class _Emitter:
         if f.cmp is not None and f.cmp[0] == "row":
             how, plus = _BOOL_SUMMARIES[p.name]
             _, ufunc, cimpl, fld, loc, left, own = f.cmp
-            self.line(f"{o.name} = rt.summary_row(M, {how!r}, {plus}, {own}, "
-                      f"{self.bool_buffer()}, {self.buffer()}, np.{ufunc}, {cimpl}, {left}, "
-                      f"{fld}, {loc}, {fk}, {impl})")
+            text = (f"{o.name} = rt.summary_row(M, {how!r}, {plus}, {own}, "
+                    f"{self.bool_buffer()}, {self.buffer()}, np.{ufunc}, {cimpl}, {left}, "
+                    f"{fld}, {loc}, {fk}, {impl})")
+            if self.defer_rows:
+                self.pending.append((o, text))
+            else:
+                self.line(text)
         elif f.cmp is not None:
             how, plus = _BOOL_SUMMARIES[p.name]
             self.line(f"{o.name} = rt.summary_bool(M, {how!r}, {plus}, {fv}_b, {fk}, "
@@ -631,6 +649,9 @@ class FusedMachine(Machine):
         self._literal_base: dict = {}  # constant -> (rows, read-only value)
         self._uniform: dict = {}       # lift site -> (bits, float) of its last uniform local
         self._bits_skip: dict = {}     # summary site -> calls left without rt._min_by_bits
+        self._folds: dict = {}         # id(edge buffer) -> (step, buffer, first step, last operand)
+        self._least: dict = {}         # id(field) -> (step, field, its + summary's minima by bits)
+        self._off_self: dict = {}      # id(kept operand) -> (operand, its one value off the self edges)
         self._views_edges = -1
         self._ones = np.ones(0, dtype=bool)   # the all-true mask copied each round
         self._last_info = None         # the last batch's rt.HoodInfo

@@ -643,6 +643,8 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
     ufunc(partial, args[2], out=out)
     for c in args[3:]:
         ufunc(out, c, out=out)
+    if len(args) == 3 and ufunc is np.add:    # (for _below_by_fold)
+        m._folds[id(out)] = (m.fused_rounds, out, partial, args[2])
     return out
 
 
@@ -780,7 +782,12 @@ def summary(m, ufunc, ident, plus, own, impl, vals, k, site=None):
     else:
         ok = k & info.notself if plus else k
         x = np.where(ok, vals, ident)
-    return _reduce_segments(m, ufunc, x, ident, site)
+    out = _reduce_segments(m, ufunc, x, ident, site)
+    if plus and k is None and ufunc is np.minimum and x is vals and out.base is not None:
+        # (minima by the bits, _min_by_bits', of a field's edges but the self
+        # edges: what _below_by_fold reads)
+        m._least[id(vals)] = (m.fused_rounds, vals, out.base)
+    return out
 
 
 def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, field, local, k,
@@ -793,7 +800,9 @@ def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, fie
     comparisons; else the comparison (the local lifted, ``compare_bool``)
     and ``summary_bool``, as the fused code computes them apart."""
     if k is None:
-        got = _below(m, how, plus, own, ufunc, field, local)
+        got = (_below_by_fold(m, how, ufunc, field, local) if plus else None)
+        if got is None:
+            got = _below(m, how, plus, own, ufunc, field, local)
         if got is not None:
             return got
     u = lift_uniform(m, local, lift_bi)
@@ -802,6 +811,61 @@ def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, fie
 
 
 _STRICT = {np.less: True, np.less_equal: False, np.greater: True, np.greater_equal: False}
+
+
+def _below_by_fold(m, how, ufunc, x, d):
+    """``_below`` of a + summary where ``x`` is ``p + u`` this step (the
+    fold's first step ``p``, ``arith_edges``: distance-to's ``(+ (nbr d)
+    (nbr-range) (* v (+ (nbr-lag) (dt))))``), ``u`` one value ``c`` on every
+    edge but the self edges, and a + min summary of ``p`` was found by the
+    bits this step (``summary``: ``p``'s values from +0.0 to +inf, no nan):
+    each row's least ``x`` off the self edges is then its least ``p`` plus
+    ``c`` (a rounded addition never swaps two values' order), without a
+    pass over the edges. None where any of this does not hold."""
+    step = m.fused_rounds
+    rec = m._folds.get(id(x))
+    if rec is None or rec[0] != step or rec[1] is not x:
+        return None
+    p = rec[2]
+    least = m._least.get(id(p))
+    if least is None or least[0] != step or least[1] is not p:
+        return None
+    c = _off_self_value(m, rec[3])
+    n = m.n
+    if (c is None or not np.isfinite(c) or type(d) is not np.ndarray or d.dtype != _F64
+            or d.shape != (n,) or least[2].shape != (n,)):
+        return None
+    low = np.add(least[2].view(np.float64), c)
+    hit = np.less(low, d) if _STRICT[ufunc] else np.less_equal(low, d)
+    lacks = m.hood_info.no_other
+    if lacks is not None:
+        hit[lacks] = False
+    out = hit.astype(np.float64)
+    if how == "max" and lacks is not None:
+        out[lacks] = -np.inf
+    return out
+
+
+def _off_self_value(m, u):
+    """The one value of operand ``u`` on every edge but the self edges: a
+    uniform float's own; a kept read-only column's (the ideal platform's
+    ``(* v (+ (nbr-lag) (dt)))``), looked for once while it is kept; else None."""
+    if type(u) is np.float64:
+        return u
+    if (type(u) is not np.ndarray or u.dtype != _F64 or u.flags.writeable
+            or u.shape != (m.n_edges,)):
+        return None
+    memo = m._off_self
+    hit = memo.get(id(u))
+    if hit is not None and hit[0] is u:
+        return hit[1]
+    if len(memo) > 4 * _MEMO_HOODS:
+        memo.clear()
+    off = u[m.hood_info.notself]
+    bits = off.view(np.int64)
+    c = off[0] if off.size and bits.min() == bits.max() else None
+    memo[id(u)] = (u, c)
+    return c
 
 
 # a nan's bits (+, all ones): above every other float's read as int64

@@ -451,6 +451,9 @@ def warm(fn, present: tuple, n_locals: int, two: bool = False, by_row: bool = Fa
 class _JitEmitter(F._Emitter):
     """The fused emitter, with each compilable summary region as one kernel call."""
 
+    # (its regions and tails emit nodes of their own: every line where it stands)
+    defer_rows = False
+
     def prepare(self) -> None:
         producer = {id(n.out): n for n in self.nodes if n.out is not None}
         self.regions: dict = {}           # id(summary node) -> _Region
