@@ -92,6 +92,22 @@ class Clocks:
         d["_c_fire_at"][a:b] = tf
         d["_c_send_snap"][a:b] = ts
 
+    def count_owed(self, rows):
+        """The one count the cycle owes every row of ``rows`` (an array of
+        rows within its span; a slice ``(a, b)`` as ``(start, stop)``), or
+        None (then ``count`` says)."""
+        owed = self._owed
+        if owed is None:
+            return None
+        if type(rows) is tuple:
+            a, b = rows
+        else:
+            sl = spans(rows)
+            if sl is None:
+                return None
+            a, b = sl.start, sl.stop
+        return owed[2] if owed[0] <= a and b <= owed[1] else None
+
     def last_fire_over(self, at):
         """``last_fire[at]``; the one time the cycle owes every row of ``at``
         where ``at`` is its span (a float: the same values, not paid)."""

@@ -54,21 +54,30 @@ class Recorder:
             # (each clock's limit is what is left of the run's rounds: under
             # it, none of these executions is the last round)
             return
-        k_of = kn.clocks.count[rows] - 1
-        if kn.based:
-            k_of = k_of + kn.round_base[rows]
-        if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
-                and int(k_of.max()) < kn.rounds - 1):
-            return   # no round kept yet, none of these is the last (nothing to emit either)
+        one = kn.clocks.count_owed(rows) if len(rows) and not kn.based else None
+        if one is not None:
+            # (every row at the synchronous cycle's one count, owed by the
+            # clocks: the one round index ``_by_round`` finds, not gathered)
+            k = one - 1
+            if kn.record_mode == "final" and not self.pending and k < kn.rounds - 1:
+                return
+            by_prev, by_k = [(k - 1, slice(None))], [(k, slice(None))]
+        else:
+            k_of = kn.clocks.count[rows] - 1
+            if kn.based:
+                k_of = k_of + kn.round_base[rows]
+            if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
+                    and int(k_of.max()) < kn.rounds - 1):
+                return   # no round kept yet, none of these is the last (nothing to emit either)
+            by_prev, by_k = _by_round(k_of - 1), _by_round(k_of)
         # positions of the previous round: where the device stands before this one
-        prev = k_of - 1
-        for k, sel_k in _by_round(prev):
+        for k, sel_k in by_prev:
             rec = self.pending.get(k) if k >= 0 else None
             if rec is not None:
                 sel = rows[sel_k]
                 rec["pos"][sel] = kn.positions[sel]
         flat = None
-        for k, sel_k in _by_round(k_of):
+        for k, sel_k in by_k:
             if kn.record_mode == "final" and k < kn.rounds - 1:
                 continue   # never emitted (_emit): not kept either
             sel = rows[sel_k]
@@ -104,6 +113,14 @@ class Recorder:
         live = kn.alive[: kn.n_started]
         if callable(behind):
             behind = behind()
+        one = (kn.clocks.count_owed((0, kn.n_started))
+               if behind is None and not kn.based and kn.n_started else None)
+        if one is not None:   # (every device at the cycle's one count, owed: its least)
+            ready = one - 1
+            for k in sorted(self.pending):
+                if k < ready or final:
+                    self._emit(k, self.pending.pop(k))
+            return
         count = kn.clocks.count if behind is None else kn.clocks.count - behind
         # (no round base: none added; every device live: no mask, the same
         # counts, so the same least, without two 8 MB temporaries at 10^6)

@@ -127,12 +127,14 @@ def test_the_cycles_owed_writes_are_its_passes(monkeypatch, reads, comp):
     assert none == 0 and owed > 20
 
 
+@pytest.mark.parametrize("record", ["final", "all"])
 @pytest.mark.parametrize("backend", ["numba", "fused"])
-def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch, backend):
-    """A whole run (final records: nothing reads the clocks' arrays between
-    rounds) and a second one after it give the same trace, stamps and
-    clocks whether the cycle's writes are owed or made every round (by the
-    compiled clocks' pass under numba, numpy's writes under fused)."""
+def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch, backend, record):
+    """A whole run (nothing reads the clocks' arrays between rounds: every
+    round's records take the cycle's one count, ``Clocks.count_owed``) and a
+    second one after it give the same trace, stamps and clocks whether the
+    cycle's writes are owed or made every round (by the compiled clocks'
+    pass under numba, numpy's writes under fused)."""
     from proto_ref.kernel import compiled
 
     if backend == "numba" and not compiled.HAVE_NUMBA:
@@ -146,13 +148,14 @@ def test_a_run_on_owed_clocks_is_the_written_ones(monkeypatch, backend):
             pay = C.Clocks._pay
             m.setattr(C.Clocks, "_pay", lambda self: owed.append(self._compiled) or pay(self))
             k = _kernel("(distance-to (sense 1))", backend=backend)
-            k.record_mode = "final"
+            k.record_mode = record
             first = _values(k.run(8))
             stamps = k.outbox_stamp.tobytes()
             return first, stamps, _values(k.run(12)), _clock_arrays(k.clocks)
 
     assert run(True) == run(False)
     assert owed and set(owed) == {backend == "numba"}
+    assert len(owed) < 6   # (paid where a run starts or ends, not every round)
 
 
 def _faults(which: str):
