@@ -231,7 +231,10 @@ def test_row_comparisons_of_folds_are_the_interpreters(text, fast, monkeypatch):
         k = engine.build_kernel(parse(text), medium, platform="ideal", backend=b,
                                 rng=np.random.default_rng(1), record="all")
         out = k.run(rounds)
-        assert getattr(k.executor.machine, "fallbacks", 0) == 0
+        m = k.executor.machine
+        assert getattr(m, "fallbacks", 0) == 0
+        # the fold's last step left to the summary (made by it where it declines)
+        assert b == "interp" or "defer=True" in m.fused_source
         return out
     # (the fused code's: numba's emits each line where it stands, its kernels
     # fold these summaries themselves)

@@ -57,6 +57,7 @@ failed where the interpreter does not, gives the interpreter's result;
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,6 +77,9 @@ _COVERED = {Op.HALT, Op.LIT, Op.LIT_W, Op.LOAD, Op.LOAD_W, Op.STORE, Op.STORE_W,
             Op.UNRESTRICT_W}
 
 _LOCAL, _FIELD = "L", "F"
+
+# a fold's mark, replaced once the emitter knows whether its last step may wait
+_DEFER = re.compile(r"<<defer (\w+)>>")
 
 
 class Uncovered(Exception):
@@ -366,11 +370,14 @@ class _Emitter:
     def source(self) -> str:
         body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n", "    _V = M.views"]
         self.pending: list = []     # (value, line) of deferred summaries, in order
+        self.deferrable: set = set()  # folds whose last step a row summary may skip
         self.prepare()
         for node in self.nodes:
             self.node(node)
         self.flush()
-        return "\n".join(body + self.lines) + "\n"
+        lines = [_DEFER.sub(lambda g: ", defer=True" if g[1] in self.deferrable else "", x)
+                 for x in self.lines]
+        return "\n".join(body + lines) + "\n"
 
     def flush(self) -> None:
         for _, text in self.pending:
@@ -513,6 +520,8 @@ class _Emitter:
         if p.name in _ARITH and len(args) >= 2:
             o.buffered = True
             part = f", partial=_V[{self.buffer()}]" if len(args) > 2 else ""
+            if len(args) == 3 and p.name == "+":
+                part += f"<<defer {o.name}>>"    # (filled in by source)
             self.line(f"{o.name} = rt.arith_edges(M, {self.memo_slot()}, "
                       f"np.{_ARITH[p.name]}, {impl}, _V[{self.buffer()}], {vals}{part})")
         elif p.name in _CMP and len(args) == 2:
@@ -557,8 +566,12 @@ class _Emitter:
             return False
         impl = self.const(p.impl, "f")
         self.line(f"{o.name}_k = {fld.name}_k")
-        o.cmp = ("row", _CMP[p.name], impl, fld.name, loc.name, local_left,
-                 fld.buffered and fld.uses == 1)
+        own = fld.buffered and fld.uses == 1
+        o.cmp = ("row", _CMP[p.name], impl, fld.name, loc.name, local_left, own)
+        if own and self.defer_rows and self._summary_of(o).info["p"].name.endswith("+"):
+            # a + summary's field, read by nothing else: its fold's last step
+            # may be left to the summary (``rt.arith_edges``' ``defer``)
+            self.deferrable.add(fld.name)
         return True
 
     def _summary_of(self, v: _Val):

@@ -591,7 +591,7 @@ def _same_operands(held, args) -> bool:
     return True
 
 
-def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
+def arith_edges(m, slot, ufunc, impl, out, *args, partial=None, defer=False):
     """``arith`` over edges.
 
     Operands that cannot change between rounds (the ideal platform's
@@ -640,12 +640,28 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None):
         return _fold(ufunc, out, args)
     ufunc(args[0], args[1], out=partial)
     m._pairs[(ufunc, id(args[0]), id(args[1]))] = (args[0], args[1], partial)
+    if len(args) == 3 and ufunc is np.add:    # (for _below_by_fold)
+        # defer: the one reader, a + row summary, makes the last step if it
+        # needs it (rt.made), after which only the self edges may have moved
+        m._folds[id(out)] = [m.fused_rounds, out, partial, args[2], defer]
+        if defer:
+            return out
     ufunc(partial, args[2], out=out)
     for c in args[3:]:
         ufunc(out, c, out=out)
-    if len(args) == 3 and ufunc is np.add:    # (for _below_by_fold)
-        m._folds[id(out)] = (m.fused_rounds, out, partial, args[2])
     return out
+
+
+def made(m, x):
+    """``x`` as its fold made it, where ``arith_edges`` left the last step to
+    its reader (``defer``): made now from the first step's buffer, whose
+    values but the self edges' are as they were (a + summary has since
+    written its identity there at most: a + row summary never reads them)."""
+    rec = m._folds.get(id(x))
+    if rec is not None and rec[4] and rec[1] is x and rec[0] == m.fused_rounds:
+        np.add(rec[2], rec[3], out=x)
+        rec[4] = False
+    return x
 
 
 def arith(ufunc, impl, out, *args):
@@ -799,10 +815,13 @@ def summary_row(m, how, plus, own, bi, lift_bi, ufunc, cmp_impl, local_left, fie
     value is, without lifting the local to the edges or a pass of
     comparisons; else the comparison (the local lifted, ``compare_bool``)
     and ``summary_bool``, as the fused code computes them apart."""
+    if k is None and plus:
+        got = _below_by_fold(m, how, ufunc, field, local)
+        if got is not None:
+            return got
+    field = made(m, field)
     if k is None:
-        got = (_below_by_fold(m, how, ufunc, field, local) if plus else None)
-        if got is None:
-            got = _below(m, how, plus, own, ufunc, field, local)
+        got = _below(m, how, plus, own, ufunc, field, local)
         if got is not None:
             return got
     u = lift_uniform(m, local, lift_bi)
