@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundRecord
-from .store import flatten, shape_of, unflatten, width
+from .store import flatten, shape_of, spans, unflatten, width
 
 
 def _by_round(k_of: np.ndarray):
@@ -70,17 +70,20 @@ class Recorder:
                     and int(k_of.max()) < kn.rounds - 1):
                 return   # no round kept yet, none of these is the last (nothing to emit either)
             by_prev, by_k = _by_round(k_of - 1), _by_round(k_of)
+        # (every row at one round and the rows a span, a block of a large
+        # batch: the records' rows written as a slice, not by a scatter)
+        span = spans(rows) if len(by_k) == 1 and type(by_k[0][1]) is slice else None
         # positions of the previous round: where the device stands before this one
         for k, sel_k in by_prev:
             rec = self.pending.get(k) if k >= 0 else None
             if rec is not None:
-                sel = rows[sel_k]
+                sel = span if span is not None and type(sel_k) is slice else rows[sel_k]
                 rec["pos"][sel] = kn.positions[sel]
         flat = None
         for k, sel_k in by_k:
             if kn.record_mode == "final" and k < kn.rounds - 1:
                 continue   # never emitted (_emit): not kept either
-            sel = rows[sel_k]
+            sel = span if span is not None and type(sel_k) is slice else rows[sel_k]
             rec = self.pending.get(k)
             if rec is None:
                 if value is None:

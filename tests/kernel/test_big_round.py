@@ -210,3 +210,29 @@ def test_an_outbox_exchanged_is_the_copied_one(monkeypatch, backend, faults):
     exchanged.clear()
     assert run(1 << 40) == kept
     assert not any(exchanged)
+
+
+def _rounds(trace):
+    return [(r.t, np.asarray(r.value).tobytes(), r.positions.tobytes(), r.fired.tobytes(),
+             r.alive.tobytes()) for r in trace.rounds]
+
+
+@pytest.mark.parametrize("faults", ["none", "kill", "add"])
+def test_records_of_a_span_are_the_scattered_ones(many_blocks, monkeypatch, faults):
+    """A block's records (every row at one round, the rows a span) written by
+    slices give the records the scatter by rows gives: times, values,
+    positions, who fired, who lived, through kills, moves and newcomers."""
+    from proto_ref.kernel import records as R
+
+    def run():
+        rng = np.random.default_rng(6)
+        pos = rng.uniform(0, 4, (70, 2))
+        env = Environment().set_region("sense", 1, lambda p: p[:, 0] < 1.0)
+        k = build_kernel(parse(PROGRAM), Medium.from_points(pos, 1.0, weights="mit"),
+                         environment=env, rng=np.random.default_rng(6), platform="ideal",
+                         faults=_faults(faults), record="all")
+        return _rounds(k.run(14))
+
+    sliced = run()
+    monkeypatch.setattr(R, "spans", lambda rows: None)
+    assert run() == sliced
