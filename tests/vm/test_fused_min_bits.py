@@ -240,3 +240,22 @@ def test_row_comparisons_of_folds_are_the_interpreters(text, fast, monkeypatch):
     # fold these summaries themselves)
     assert_same_runs(lambda: run("interp"), lambda: run("fused"))
     assert calls and any(c is not None for c in calls) == fast
+
+
+def test_the_steps_records_do_not_gather(monkeypatch):
+    """A batch in blocks, round after round: the folds' and minima's records
+    (read only in their own step) hold one step's, the operands' looks none."""
+    from proto_ref.kernel import engine, topology
+    from proto_ref.language.loader import parse
+
+    from .helpers import make_medium
+
+    small = topology.block_bounds
+    monkeypatch.setattr(topology, "block_bounds", lambda indptr, block_edges=0: small(indptr, 90))
+    k = engine.build_kernel(parse("(distance-to (< (1st (coord)) 0.3))"), make_medium(40, 2),
+                            platform="ideal", backend="fused", rng=np.random.default_rng(1))
+    k.run(8)
+    m = k.executor.machine
+    assert m.fused_rounds > 20 and m.fallbacks == 0
+    assert len(m._folds) <= 2 and len(m._least) <= 2     # ("step" and this step's one)
+    assert all(type(v[0]).__name__ == "ReferenceType" for v in m._off_self.values())

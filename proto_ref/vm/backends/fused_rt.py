@@ -6,6 +6,7 @@ module docstring of ``fused`` describes; a value a fast path does not take
 
 from __future__ import annotations
 
+import weakref
 from functools import cached_property
 
 import numpy as np
@@ -643,13 +644,24 @@ def arith_edges(m, slot, ufunc, impl, out, *args, partial=None, defer=False):
     if len(args) == 3 and ufunc is np.add:    # (for _below_by_fold)
         # defer: the one reader, a + row summary, makes the last step if it
         # needs it (rt.made), after which only the self edges may have moved
-        m._folds[id(out)] = [m.fused_rounds, out, partial, args[2], defer]
+        _this_step(m, m._folds)[id(out)] = [m.fused_rounds, out, partial, args[2], defer]
         if defer:
             return out
     ufunc(partial, args[2], out=out)
     for c in args[3:]:
         ufunc(out, c, out=out)
     return out
+
+
+def _this_step(m, memo: dict) -> dict:
+    """``memo`` (``_folds``, ``_least``: read only in the step that wrote
+    them) emptied of earlier steps' entries, which would otherwise gather
+    a batch's every block's, round after round."""
+    step = m.fused_rounds
+    if memo.get("step") != step:
+        memo.clear()
+        memo["step"] = step
+    return memo
 
 
 def made(m, x):
@@ -802,7 +814,7 @@ def summary(m, ufunc, ident, plus, own, impl, vals, k, site=None):
     if plus and k is None and ufunc is np.minimum and x is vals and out.base is not None:
         # (minima by the bits, _min_by_bits', of a field's edges but the self
         # edges: what _below_by_fold reads)
-        m._least[id(vals)] = (m.fused_rounds, vals, out.base)
+        _this_step(m, m._least)[id(vals)] = (m.fused_rounds, vals, out.base)
     return out
 
 
@@ -876,14 +888,14 @@ def _off_self_value(m, u):
         return None
     memo = m._off_self
     hit = memo.get(id(u))
-    if hit is not None and hit[0] is u:
+    if hit is not None and hit[0]() is u:
         return hit[1]
     if len(memo) > 4 * _MEMO_HOODS:
         memo.clear()
     off = u[m.hood_info.notself]
     bits = off.view(np.int64)
     c = off[0] if off.size and bits.min() == bits.max() else None
-    memo[id(u)] = (u, c)
+    memo[id(u)] = (weakref.ref(u), c)     # (not holding the operand: the kept results do)
     return c
 
 
