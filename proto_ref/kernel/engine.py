@@ -217,6 +217,30 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
     return dist
 
 
+def _small_auto(backend, medium, n_total: int):
+    """``backend``, or ``fused`` where it is ``auto`` (numba installed) on a
+    medium of fewer edges than numba's VM kernels wait for
+    (``AutoMachine.min_edges``) and no devices to be added: no batch of it
+    reaches them, and the fused machine's own shortcuts (the row summaries
+    read off a fold's minima, ``FusedMachine``) are faster than the numba
+    machine's numpy fallback, which lacks them: at 10^3 devices of
+    distance-to ~20 % a round; the kernel's loops then run on numpy too, as
+    under ``fused`` (below 4,096 messages ``auto`` did that already). The
+    same bits either way: the backends are one semantics. (A mobile swarm
+    that gathers past the bound later keeps fused: speed, not values.)"""
+    from ..vm import backends
+
+    name = backends.default() if backend is None else backend
+    edges = getattr(medium, "n_edges", None)
+    if name != "auto" or edges is None or n_total != len(np.asarray(medium.positions)):
+        return backend
+    if not backends.have_numba():
+        return backend
+    from ..vm.backends.jit import AutoMachine
+
+    return "fused" if int(edges) < AutoMachine.min_edges else backend
+
+
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
                  period=None, updates=None, trace=None, trace_out=None, watch=(),
@@ -228,6 +252,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
     keep_freed_memory()   # edge-sized temporaries from the heap, not fresh mappings
 
     n_total = len(np.asarray(medium.positions)) + Schedule(faults).added
+    backend = _small_auto(backend, medium, n_total)
     if trace is not None and executor is not None:
         raise ValueError("trace needs the kernel's own VM executor (executor=None)")
     trace = check_trace(trace, n_total)

@@ -240,3 +240,25 @@ def test_a_stores_memory_order_changes_no_value(order):
         (a, ka), (b, kb) = s.read(key, sub), ref.read(key, sub)
         a, b = (a if isinstance(a, tuple) else (a,)), (b if isinstance(b, tuple) else (b,))
         assert [x.tobytes() for x in a] == [y.tobytes() for y in b] and ka.tolist() == kb.tolist()
+
+
+@pytest.mark.skipif(not have_numba(), reason="auto is fused without numba anyway")
+def test_auto_on_a_medium_below_the_vm_kernels_runs_fused(monkeypatch):
+    # (no batch of it reaches AutoMachine.min_edges: the fused machine, its
+    # shortcuts included; the same bits as the numba machine's fallback)
+    from proto_ref.vm.backends.fused import FusedMachine
+    from proto_ref.vm.backends.jit import AutoMachine
+
+    medium = Medium.from_points(np.random.default_rng(5).uniform(0, 4, (40, 2)), 1.0)
+    assert engine._small_auto("auto", medium, 40) == "fused"
+    assert engine._small_auto("auto", medium, 41) == "auto"  # (devices to be added)
+    assert engine._small_auto("numba", medium, 40) == "numba"
+    small = _run("auto", record="final")
+    monkeypatch.setattr(AutoMachine, "min_edges", 0)
+    assert engine._small_auto("auto", medium, 40) == "auto"
+    assert small[:2] == _run("auto", record="final")[:2]
+    k = build_kernel(parse("(distance-to (sense 1))"), medium, platform="ideal", backend="auto")
+    assert type(k.executor.machine) is AutoMachine
+    monkeypatch.setattr(AutoMachine, "min_edges", 1 << 15)
+    k = build_kernel(parse("(distance-to (sense 1))"), medium, platform="ideal", backend="auto")
+    assert type(k.executor.machine) is FusedMachine
