@@ -1287,6 +1287,20 @@ class Kernel:
         return getattr(getattr(self.executor, "machine", None), "backend", None)
 
     # ------------------------------------------------------------ execution
+    def _run_block(self, sub, t: float, dt, first, hood, received):
+        """The script's round on one block (or a one-block batch) ``sub``: its
+        lags set, its output (watched where asked)."""
+        timing, step = self.timing, self.executor.step
+        timing.lag(hood, dt)
+        if timing.runs == 1:   # (one run: no closure for the policy to call)
+            out = step(DeviceBatch(self, sub, t, dt, first, hood, received))
+        else:
+            out = timing.step(lambda d, f: step(
+                DeviceBatch(self, sub, t, d, f, hood, received)), dt, first)
+        if self.watch:
+            self._watch(sub, t, hood, received, out)
+        return out
+
     def execute(self, rows: np.ndarray, t: float) -> None:
         """Run the script once on the devices ``rows`` firing at ``t``."""
         if self.distribution is None:
@@ -1294,36 +1308,14 @@ class Kernel:
             # block is read before any runs and applied after all ran, so no
             # block sees another's results, as in one batch
             parts = self._hood(rows, t, blocked=True)
-            if len(parts) == 1:   # (the batch's own array: what the clocks know it by)
-                dt, first = self._fire(rows, t)
-                _sub, _b, hood, received = parts[0]
-                timing = self.timing
-                timing.lag(hood, dt)
-                if timing.runs == 1:   # (one run: no closure for the policy to call)
-                    out = self.executor.step(DeviceBatch(self, rows, t, dt, first, hood,
-                                                         received))
-                else:
-                    out = timing.step(lambda d, f: self.executor.step(
-                        DeviceBatch(self, rows, t, d, f, hood, received)), dt, first)
-                if self.watch:
-                    self._watch(rows, t, hood, received, out)
-                self._executed(rows, t, hood, out)
-                return
             dt, first = self._fire(rows, t)
-            outs = []
-            timing, step = self.timing, self.executor.step
-            for sub, (b0, b1), hood, received in parts:
-                timing.lag(hood, dt[b0:b1])
-                if timing.runs == 1:   # (one run: no closure for the policy to call)
-                    out = step(DeviceBatch(self, sub, t, dt[b0:b1], first[b0:b1], hood,
-                                           received))
-                else:
-                    out = timing.step(lambda d, f: step(
-                        DeviceBatch(self, sub, t, d, f, hood, received)), dt[b0:b1],
-                        first[b0:b1])
-                if self.watch:
-                    self._watch(sub, t, hood, received, out)
-                outs.append(out)
+            if len(parts) == 1:   # (the batch's own array: what the clocks know it by)
+                _sub, _b, hood, received = parts[0]
+                self._executed(rows, t, hood, self._run_block(rows, t, dt, first, hood,
+                                                              received))
+                return
+            outs = [self._run_block(sub, t, dt[b0:b1], first[b0:b1], hood, received)
+                    for sub, (b0, b1), hood, received in parts]
             last = len(parts) - 1
             # (the blocks are the batch's rows: under their limits when it is)
             below = last > 0 and self.clocks.below_limit(rows)
@@ -1439,11 +1431,7 @@ class Kernel:
                     and kept[3] is weights and kept[4] is board):
                 # a recurring batch on an unchanged board, vectors, lags and
                 # weights (a synchronous round): its hoods again, fresh readers
-                blocks = kept[5]
-                if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
-                    sub, bounds, hood, _b = blocks[0]
-                    return [(sub.rows, bounds, hood, self._reader(sub, board))]
-                return self._blocks_read(blocks, board)
+                return self._kept_blocks_read(kept[5], board)
         if loc.weights == "medium":
             # (gathered when a program first reads a weight: most never do)
             def w():
@@ -1493,8 +1481,11 @@ class Kernel:
         if not (kh[0] is topo and kh[1] is kb[5] and kh[2] is lag and kh[3] is weights
                 and kh[4] is board):
             return None
-        blocks = kh[5]
-        if len(blocks) == 1:   # (one block: ``_blocks_read``'s list, made here)
+        return self._kept_blocks_read(kh[5], board)
+
+    def _kept_blocks_read(self, blocks, board):
+        """``_blocks_read`` of kept blocks; one block's list made here."""
+        if len(blocks) == 1:
             sub, bounds, hood, _b = blocks[0]
             return [(sub.rows, bounds, hood, self._reader(sub, board))]
         return self._blocks_read(blocks, board)
