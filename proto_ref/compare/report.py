@@ -455,6 +455,7 @@ refined mesh {ref.get('refined_mesh_points') or 'not run'}.</p>
 
 
 def _png_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    """The figure as PNG bytes (``viz.figures.png_bytes``)."""
+    from ..viz.figures import png_bytes
+
+    return png_bytes(fig)

@@ -11,7 +11,12 @@ returns a ``matplotlib.figure.Figure``; the report saves them as PNG.
 
 from __future__ import annotations
 
+import io
+import weakref
+
 import numpy as np
+from matplotlib import rcParams
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 _METRIC_LABEL = {
@@ -23,9 +28,44 @@ _METRIC_LABEL = {
 }
 
 
+def _figure(figsize, **kw) -> Figure:
+    """A Figure with its Agg canvas from the start: the layout pass and the
+    PNG then share one renderer (and its text-metrics cache) instead of each
+    making its own."""
+    fig = Figure(figsize=figsize, dpi=100, **kw)
+    FigureCanvasAgg(fig)
+    _MADE_HERE.add(fig)
+    return fig
+
+
+_MADE_HERE: weakref.WeakSet = weakref.WeakSet()
+
+
+# savefig's own settings at matplotlib's defaults: savefig then writes what
+# the Agg canvas prints (same bytes), after a layout draw of its own first
+_SAVEFIG_DEFAULTS = (("savefig.dpi", "figure"), ("savefig.facecolor", "auto"),
+                     ("savefig.edgecolor", "auto"), ("savefig.bbox", None),
+                     ("savefig.transparent", False))
+
+
+def png_bytes(fig) -> bytes:
+    """The figure as PNG bytes, as ``fig.savefig(buf, format="png")`` writes
+    them. A figure of this module (its Agg canvas made with it) is printed
+    straight from its canvas: one draw, where savefig first draws it once
+    more, text and all, only to run a layout engine (constrained layout runs
+    in the one draw; a tight layout ran when the figure was built)."""
+    buf = io.BytesIO()
+    if fig in _MADE_HERE and isinstance(fig.canvas, FigureCanvasAgg) and all(
+            rcParams[k] == v for k, v in _SAVEFIG_DEFAULTS):
+        fig.canvas.print_png(buf)
+    else:
+        fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
 def error_over_time(rounds, curves: dict, perturbations=(), title: str = "") -> Figure:
     """``curves``: label → per-round values (None/nan gaps allowed)."""
-    fig = Figure(figsize=(7, 3.6), dpi=100)
+    fig = _figure((7, 3.6))
     ax = fig.add_subplot()
     for label, ys in curves.items():
         y = np.array([np.nan if v is None else v for v in ys], float)
@@ -51,7 +91,7 @@ def error_vs_distance(distance, estimate, reference=None, title: str = "",
     as Fig. 22), with the reference read at the same devices; the line
     y = x only where it means agreement (``diagonal``: a distance-like
     output, or the reference value on the x axis)."""
-    fig = Figure(figsize=(5.2, 4.4), dpi=100)
+    fig = _figure((5.2, 4.4))
     ax = fig.add_subplot()
     d = np.asarray(distance, float)
     e = np.asarray(estimate, float)
@@ -75,7 +115,7 @@ def error_vs_distance(distance, estimate, reference=None, title: str = "",
 
 def agreement_bands(bins: list, title: str = "", xlabel: str = "true distance band") -> Figure:
     """Bar per covariate band: the fraction of devices agreeing (Fig. 23c)."""
-    fig = Figure(figsize=(6, 3.6), dpi=100)
+    fig = _figure((6, 3.6))
     ax = fig.add_subplot()
     lo = np.array([b["lo"] for b in bins], float)
     hi = np.array([b["hi"] for b in bins], float)
@@ -132,7 +172,7 @@ def side_by_side(mesh_pos, mesh_val, dev_pos, dev_val, title: str = "",
     Scalars are coloured (infinite values grey); vectors are arrows. 3D
     positions are projected on the first two axes.
     """
-    fig = Figure(figsize=(10, 4.4), dpi=100, layout="constrained")
+    fig = _figure((10, 4.4), layout="constrained")
     axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
     if np.atleast_2d(np.asarray(mesh_pos)).shape[1] == 1 and not vectors:
         return _side_by_side_1d(fig, axes, mesh_pos, mesh_val, dev_pos, dev_val, title,
