@@ -226,18 +226,44 @@ def _RateColumn():
 
 
 def run(args) -> int:
-    from rich.console import Console
-
     from ..compare import compare
     from ..io import preflight
-    from ..io.text import printable
 
     folder = run_folder(args)
     preflight(files=[args.json], dirs=[folder])   # before the run, not after it
     print_warnings([n for n in (sibling_note(args),) if n])
-    with Progress() as progress:
-        report = compare(args.program, args.scenario, progress=progress,
-                         path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
+    drawer = figure_worker(args)
+    try:
+        with Progress() as progress:
+            report = compare(args.program, args.scenario, progress=progress,
+                             path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
+        report.draw_in(drawer)      # drawn while the table, JSON and CSV are made
+        return _report(args, report, folder)
+    finally:
+        if drawer is not None:
+            drawer.close()
+
+
+def figure_worker(args):
+    """For figures of the report's own only (``--budget`` adds one drawn
+    here): a process that imports matplotlib while this one sets up the run
+    and draws the figures after it (``viz.worker``); else None. Forked once
+    the compare modules are imported, so the child has them."""
+    if (args.no_plots and not args.html) or args.budget:
+        return None
+    from ..viz import worker
+
+    sys.stdout.flush()      # nothing buffered before the fork is written twice
+    sys.stderr.flush()
+    return worker.start()
+
+
+def _report(args, report, folder) -> int:
+    """Print the summary and write the report's files."""
+    from rich.console import Console
+
+    from ..io.text import printable
+
     report.player_rounds = args.player_rounds
     print_warnings(report.data.get("warnings", ()))
     console = Console()

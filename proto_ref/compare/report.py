@@ -165,6 +165,7 @@ class Report:
     arrays: dict = field(default_factory=dict)
     _figures: dict = field(default_factory=dict, repr=False)
     runs: object = field(default=None, repr=False)   # frames.Runs, when run here
+    _worker: object = field(default=None, repr=False)  # viz.worker.FigureWorker drawing them
     player_rounds: int = 200       # rounds the HTML player shows at most (sampled past it)
 
     def frames(self, max_rounds: int | None = None):
@@ -350,6 +351,26 @@ class Report:
                     left_label=a.get("mesh_label", "reference"))
         return figs
 
+    def png_figures(self) -> dict:
+        """Every picture as PNG bytes (name -> bytes), drawn in this process."""
+        return {name: _png_bytes(fig) for name, fig in self.make_figures().items()}
+
+    def draw_in(self, worker) -> None:
+        """Have ``worker`` (a ``viz.worker.FigureWorker``, or None) draw the
+        figures while the rest of the report is made; ``write`` takes its
+        PNGs, or draws them itself if there are none or figures were made
+        or added here since."""
+        if worker is not None and not self._figures and self._worker is None \
+                and worker.submit(self.data, self.arrays):
+            self._worker = worker
+
+    def _drawn_elsewhere(self) -> dict | None:
+        """The worker's PNGs, if it drew this report's figures as they are."""
+        worker, self._worker = self._worker, None
+        if worker is None or self._figures:
+            return None
+        return worker.result()
+
     # ------------------------------------------------------------ writing
     def write(self, out_dir, *, json_path=None, plots: bool = True, html_page: bool = False,
               stem: str | None = None, devices: bool = True,
@@ -381,16 +402,20 @@ class Report:
             written.append(write_file(json_path, self.json_text()))
         else:
             files[f"{stem}.json"] = self.json_text()
+        # the table before the figures: a worker drawing them meanwhile
+        table = self.device_files(stem) if devices else {}
         pngs = {}
         if plots or html_page:
-            figs = {n: f for n, f in self.figures.items() if not isinstance(f, Path)} \
-                or self.make_figures()
-            pngs = {name: _png_bytes(fig) for name, fig in figs.items()}
+            pngs = self._drawn_elsewhere()
+            if pngs is None:
+                figs = {n: f for n, f in self.figures.items() if not isinstance(f, Path)} \
+                    or self.make_figures()
+                pngs = {name: _png_bytes(fig) for name, fig in figs.items()}
             if plots:
                 files.update({f"{stem}-{name}.png": png for name, png in pngs.items()})
         if html_page:
             files[f"{stem}.html"] = self.html(pngs)
-        files.update(self.device_files(stem) if devices else {})
+        files.update(table)
         written += (write_set if as_set else write_many)(out_dir, files)
         if plots and pngs:
             self._figures = {name: out_dir / f"{stem}-{name}.png" for name in pngs}
