@@ -64,6 +64,7 @@ class FigureWorker:
             return None
         req_r, req_w = os.pipe()
         rep_r, rep_w = os.pipe()
+        parent = os.getpid()
         try:
             pid = os.fork()
         except OSError:
@@ -73,7 +74,7 @@ class FigureWorker:
         if pid == 0:                      # the child never returns from here
             os.close(req_w)
             os.close(rep_r)
-            _child(req_r, rep_w)
+            _child(req_r, rep_w, parent)
         os.close(req_r)
         os.close(rep_w)
         return cls(pid, req_w, rep_r)
@@ -172,12 +173,13 @@ def wanted() -> bool:
 
 
 # ------------------------------------------------------------ the child
-def _child(requests: int, replies: int) -> None:
+def _child(requests: int, replies: int, parent: int) -> None:
     """Import, wait for one report, draw it, answer, exit."""
     code = 0
     try:
-        # Ctrl-C is the parent's to handle: it closes the pipes and reaps us
+        # Ctrl-C is the parent's to handle: it kills and reaps us
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _die_with(parent)
         # the child prints nothing: its warnings go back to the parent
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -202,6 +204,19 @@ def _child(requests: int, replies: int) -> None:
         code = 1
     finally:
         os._exit(code)                    # never the parent's cleanup, atexit or buffers
+
+
+def _die_with(parent: int) -> None:
+    """Killed when the parent dies (PR_SET_PDEATHSIG), so a killed compare
+    leaves no process behind, even one whose pipe another child still holds."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:            # it died before the line above
+        os._exit(0)
 
 
 def _warm_up() -> None:

@@ -13,8 +13,15 @@ from proto_ref.compare import compare
 from proto_ref.compare.report import Report
 from proto_ref.viz import worker
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
-                                reason="the worker forks on Linux only")
+pytestmark = pytest.mark.skipif(
+    not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2,
+    reason="the worker forks on Linux with two cores or more only")
+
+
+@pytest.fixture(autouse=True)
+def _switched_on(monkeypatch):
+    monkeypatch.delenv(worker.ENV, raising=False)
+    monkeypatch.delenv("PROTO_REF_JOBS", raising=False)
 
 
 @pytest.fixture
@@ -112,7 +119,11 @@ def test_the_workers_warnings_reach_the_parent(synthetic, monkeypatch):
 
 
 def test_switched_off_by_the_environment(monkeypatch):
+    assert worker.wanted()
     monkeypatch.setenv(worker.ENV, "0")
+    assert worker.start() is None
+    monkeypatch.setenv(worker.ENV, "1")
+    monkeypatch.setenv("PROTO_REF_JOBS", "1")
     assert worker.start() is None
 
 
@@ -163,3 +174,28 @@ def test_no_worker_for_no_figures_or_a_budget(tmp_path):
 
     assert figure_worker(Namespace(no_plots=True, html=False, budget=False)) is None
     assert figure_worker(Namespace(no_plots=False, html=False, budget=True)) is None
+
+
+def test_the_worker_dies_with_its_parent(tmp_path):
+    import subprocess
+    import time
+
+    code = ("import os, sys\n"
+            "from proto_ref.viz import worker\n"
+            "w = worker.start()\n"
+            "print(w.pid, flush=True)\n"
+            "os._exit(0)\n")             # killed-like: no close, no reaping
+    env = dict(os.environ)
+    env.pop(worker.ENV, None)
+    env.pop("PROTO_REF_JOBS", None)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=env, timeout=60, check=True).stdout
+    pid = int(out.split()[0])
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"worker {pid} outlived its parent")
