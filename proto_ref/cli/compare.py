@@ -47,11 +47,24 @@ def add_scenario_arguments(p) -> None:
                         "function per round); all give the same values")
 
 
+def _jobs(text: str) -> int:
+    import argparse
+
+    if not text.strip().isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes of at "
+                                         f"least 1, got {text!r}")
+    return int(text)
+
+
 def add_arguments(p) -> None:
     add_scenario_arguments(p)
     p.add_argument("--json", metavar="FILE", help="where to write the JSON report "
                    "(default: DIR/<program>-<scenario>/<program>.json)")
     p.add_argument("--no-plots", action="store_true", help="write no PNG figures")
+    p.add_argument("--jobs", type=_jobs, metavar="N", default=None,
+                   help="processes to use: 1 runs everything in this one; 2 or more "
+                        "(default: PROTO_REF_JOBS, else one per core) runs the refined "
+                        "reference beside the swarm when that gains; the same values")
     p.add_argument("--html", action="store_true",
                    help="also write one self-contained HTML page with the run player")
     add_player_arguments(p)
@@ -237,7 +250,8 @@ def run(args) -> int:
     print_warnings([n for n in (sibling_note(args),) if n])
     with Progress() as progress:
         report = compare(args.program, args.scenario, progress=progress,
-                         path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
+                         path=tuple(args.path), sets=tuple(args.sets), jobs=args.jobs,
+                         **overrides(args))
     report.player_rounds = args.player_rounds
     print_warnings(report.data.get("warnings", ()))
     console = Console()

@@ -545,7 +545,7 @@ def load_setup(program, scenario, path, sets, overrides):
     return prog, prog_file, prog_text, sc, scenario_warnings(prog, sc)
 
 
-def compare(program, scenario=None, *, progress=None, path=(), sets=(),
+def compare(program, scenario=None, *, progress=None, path=(), sets=(), jobs=None,
             **overrides) -> Report:
     """Run the swarm and the reference on one scenario and compare them.
 
@@ -557,6 +557,10 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
             progress bar); None for silence.
         path: extra library search directories for the program.
         sets: ``"key=value"`` overrides of single scenario keys (``--set``).
+        jobs: processes to use: 1 runs everything here; 2 or more (the
+            default: ``PROTO_REF_JOBS``, else one per core) runs the refined
+            reference in a forked child beside the swarm when it is large
+            enough to gain (``beside.py``). The same bits either way.
         **overrides: ``count``, ``neighbours``, ``range``, ``platform``,
             ``rounds``, ``duration``, ``seed``, ``motion``,
             ``points_per_neighbourhood``, ``refine`` — over the file's values.
@@ -583,27 +587,27 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     t = time.perf_counter()
     mesh, refined = make_meshes(setup)
     timing["mesh_s"] = time.perf_counter() - t
-    _stage(progress, setup, f"swarm ({setup.count} devices)", setup.rounds)
-    t = time.perf_counter()
-    swarm = run_swarm(prog, setup, positions, env)
-    timing["swarm_s"] = time.perf_counter() - t
-    _stage(progress, setup, f"reference ({mesh.n} mesh points)", setup.rounds)
-    t = time.perf_counter()
-    # each run its own environment: a carried sensor remembers its points
-    ref = run_reference(prog, mesh, setup, build_environment(sc, setup.period),
-                        setup.rngs["reference"])
-    timing["reference_s"] = time.perf_counter() - t
-    ref2 = None
-    if refined is not None:
-        _stage(progress, setup, f"refined reference ({refined.n} mesh points)", setup.rounds)
+    # the refined reference, on the second core while the swarm runs here
+    beside = _start_refined(prog, refined, setup, sc, jobs)
+    try:
+        _stage(progress, setup, f"swarm ({setup.count} devices)", setup.rounds)
         t = time.perf_counter()
-        ref2 = run_reference(prog, refined, setup, build_environment(sc, setup.period),
-                             np.random.default_rng(
-            setup.rngs["reference"].bit_generator.seed_seq.spawn(1)[0]))
-        timing["refined_reference_s"] = time.perf_counter() - t
+        swarm = run_swarm(prog, setup, positions, env)
+        timing["swarm_s"] = time.perf_counter() - t
+        _stage(progress, setup, f"reference ({mesh.n} mesh points)", setup.rounds)
+        t = time.perf_counter()
+        # each run its own environment: a carried sensor remembers its points
+        ref = run_reference(prog, mesh, setup, build_environment(sc, setup.period),
+                            setup.rngs["reference"])
+        timing["reference_s"] = time.perf_counter() - t
 
-    plan = output_plan(prog, sc, swarm, ref)
-    settled = _settled_references(prog, sc, setup, mesh, plan, progress, timing)
+        plan = output_plan(prog, sc, swarm, ref)
+        settled = _settled_references(prog, sc, setup, mesh, plan, progress, timing)
+        ref2 = _finish_refined(beside, refined, setup, progress, timing)
+    except BaseException:
+        if beside is not None:
+            beside.cancel()
+        raise
 
     setup.feed = None
     progress.step("computing the approximation error")
@@ -627,6 +631,7 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
         "reference": {"mesh_points": int(mesh.n),
                       "points_per_neighbourhood": sc.points_per_neighbourhood,
                       "refined_mesh_points": int(refined.n) if refined is not None else None,
+                      "refined_beside": bool(beside is not None and beside.forked),
                       "engine": ref.engine},
         "swarm": {"engine": swarm.engine, "devices": int(setup.count),
                   "info": {k: v for k, v in swarm.info.items()
@@ -644,6 +649,59 @@ def compare(program, scenario=None, *, progress=None, path=(), sets=(),
     return Report(data=data, arrays=arrays,
                   runs=Runs(setup=setup, plan=plan, swarm=swarm, reference=ref, mesh=mesh,
                             initial_positions=positions))
+
+
+def _start_refined(prog, refined, setup: Setup, sc, jobs):
+    """The refined reference's run, started beside this process when it
+    gains (``beside.Beside``), else left to run here at its turn. Its
+    generator is drawn now, as a serial run draws it: the reference's
+    stream spawns it and nothing else does."""
+    if refined is None:
+        return None
+    from ..semantics import reference  # noqa: F401 - imported before any fork
+    from .beside import Beside
+
+    rng = np.random.default_rng(setup.rngs["reference"].bit_generator.seed_seq.spawn(1)[0])
+    return Beside(_refined_run, prog, refined, setup, sc, rng, jobs=jobs,
+                  work=int(refined.n) * int(setup.rounds))
+
+
+def _refined_run(prog, refined, setup: Setup, sc, rng):
+    """(trace, seconds) of the reference on the refined mesh. In a child the
+    progress feed is dropped (the child never draws), and so is the medium
+    the trace ends on (a moved mesh holds closures that do not pickle; the
+    parent has the mesh and the trace's last positions, ``_ended_on``)."""
+    from . import beside
+
+    if beside.IN_CHILD:
+        setup.feed = None
+    t = time.perf_counter()
+    trace = run_reference(prog, refined, setup, build_environment(sc, setup.period), rng)
+    secs = time.perf_counter() - t
+    if beside.IN_CHILD:
+        trace.info["medium"] = trace.info.get("medium") is not refined   # moved?
+    return trace, secs
+
+
+def _ended_on(trace, refined):
+    """The medium a child's refined trace ended on: the mesh itself, or the
+    mesh moved to the positions of its last round."""
+    moved = trace.info.get("medium")
+    if isinstance(moved, bool):
+        trace.info["medium"] = refined.moved(trace.rounds[-1].positions) if moved else refined
+
+
+def _finish_refined(beside, refined, setup: Setup, progress, timing):
+    if beside is None:
+        return None
+    label = f"refined reference ({refined.n} mesh points)"
+    if beside.forked:
+        progress.step(f"finishing the {label}, run beside the swarm")
+    # run here (no child, or it failed): this process's stage and counter
+    trace, secs = beside.result(here=lambda: _stage(progress, setup, label, setup.rounds))
+    _ended_on(trace, refined)
+    timing["refined_reference_s"] = secs
+    return trace
 
 
 def _settled_references(prog, sc, setup, mesh, plan, progress, timing):
