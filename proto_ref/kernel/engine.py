@@ -217,7 +217,7 @@ def _distribution(updates, first_executor, first_script, rng, optimise, n_total,
     return dist
 
 
-def _small_auto(backend, medium, n_total: int):
+def _small_auto(backend, medium, n_total: int, script=None):
     """``backend``, or ``fused`` where it is ``auto`` (numba installed) on a
     medium of fewer edges than numba's VM kernels wait for
     (``AutoMachine.min_edges``) and no devices to be added: no batch of it
@@ -227,7 +227,12 @@ def _small_auto(backend, medium, n_total: int):
     distance-to ~20 % a round; the kernel's loops then run on numpy too, as
     under ``fused`` (below 4,096 messages ``auto`` did that already). The
     same bits either way: the backends are one semantics. (A mobile swarm
-    that gathers past the bound later keeps fused: speed, not values.)"""
+    that gathers past the bound later keeps fused: speed, not values.)
+
+    Except where this process has already run ``script``'s kernels
+    (``jit.warm``): their load, what the bound saves a short run, is paid,
+    and the kernels beat the fused code on every batch size; auto keeps
+    them."""
     from ..vm import backends
 
     name = backends.default() if backend is None else backend
@@ -236,9 +241,11 @@ def _small_auto(backend, medium, n_total: int):
         return backend
     if not backends.have_numba():
         return backend
-    from ..vm.backends.jit import AutoMachine
+    from ..vm.backends.jit import AutoMachine, warm_script
 
-    return "fused" if int(edges) < AutoMachine.min_edges else backend
+    if int(edges) >= AutoMachine.min_edges or (script is not None and warm_script(script)):
+        return backend
+    return "fused"
 
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
@@ -252,7 +259,6 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
     keep_freed_memory()   # edge-sized temporaries from the heap, not fresh mappings
 
     n_total = len(np.asarray(medium.positions)) + Schedule(faults).added
-    backend = _small_auto(backend, medium, n_total)
     if trace is not None and executor is not None:
         raise ValueError("trace needs the kernel's own VM executor (executor=None)")
     trace = check_trace(trace, n_total)
@@ -274,7 +280,9 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
         # The VM draws from the caller's generator itself (so on an ideal
         # platform it sees the same stream as the reference); the kernel's
         # own randomness comes from an independent child of it.
-        executor = make_executor(script, rng, trace, trace_out, backend)
+        executor = make_executor(script, rng, trace, trace_out,
+                                 _small_auto(backend, medium, n_total, script))
+    backend = _small_auto(backend, medium, n_total, script)
     if script is not None:
         # the machine verified the code; the header must also fit this platform
         from ..vm.verify import header_fits

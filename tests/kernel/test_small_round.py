@@ -246,9 +246,11 @@ def test_a_stores_memory_order_changes_no_value(order):
 def test_auto_on_a_medium_below_the_vm_kernels_runs_fused(monkeypatch):
     # (no batch of it reaches AutoMachine.min_edges: the fused machine, its
     # shortcuts included; the same bits as the numba machine's fallback)
+    from proto_ref.vm.backends import jit
     from proto_ref.vm.backends.fused import FusedMachine
     from proto_ref.vm.backends.jit import AutoMachine
 
+    monkeypatch.setattr(jit, "_WARM", set())      # (no numba run of it in this process)
     medium = Medium.from_points(np.random.default_rng(5).uniform(0, 4, (40, 2)), 1.0)
     assert engine._small_auto("auto", medium, 40) == "fused"
     assert engine._small_auto("auto", medium, 41) == "auto"  # (devices to be added)
@@ -260,5 +262,32 @@ def test_auto_on_a_medium_below_the_vm_kernels_runs_fused(monkeypatch):
     k = build_kernel(parse("(distance-to (sense 1))"), medium, platform="ideal", backend="auto")
     assert type(k.executor.machine) is AutoMachine
     monkeypatch.setattr(AutoMachine, "min_edges", 1 << 15)
+    jit._WARM.clear()                 # (that run made its kernels warm)
     k = build_kernel(parse("(distance-to (sense 1))"), medium, platform="ideal", backend="auto")
     assert type(k.executor.machine) is FusedMachine
+
+
+@pytest.mark.skipif(not have_numba(), reason="auto is fused without numba anyway")
+def test_auto_keeps_the_kernels_of_a_script_this_process_ran_on_numba(monkeypatch):
+    # (their load is paid: on a small medium auto takes them on every batch)
+    from proto_ref.compiler.api import compile_program
+    from proto_ref.vm.backends import jit
+    from proto_ref.vm.backends.jit import AutoMachine
+
+    monkeypatch.setattr(jit, "_WARM", set())
+    program = "(distance-to (sense 1))"
+    medium = Medium.from_points(np.random.default_rng(5).uniform(0, 4, (40, 2)), 1.0)
+    script = compile_program(parse(program))
+    cold = _run("auto", record="final")
+    assert not jit.warm_script(script)
+    assert engine._small_auto("auto", medium, 40, script) == "fused"
+    on_numba = _run("numba", record="final")
+    assert jit.warm_script(script)
+    assert not jit.warm_script(compile_program(parse("(sum-hood 1)")))
+    assert engine._small_auto("auto", medium, 40, script) == "auto"
+    k = build_kernel(parse(program), medium, platform="ideal", backend="auto")
+    assert type(k.executor.machine) is AutoMachine
+    k.run(2)
+    assert k.executor.machine.use_jit            # below min_edges, the kernels
+    warm = _run("auto", record="final")
+    assert cold[:2] == on_numba[:2] == warm[:2]

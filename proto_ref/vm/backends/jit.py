@@ -397,6 +397,22 @@ def numpy_rules() -> bool:
 
 _KERNELS: dict = {}
 
+# the scripts (by their bytes' digest) a numba machine of this process has
+# run kernels of: loading them again costs nothing, so ``auto`` takes the
+# kernels on every batch of them (AutoMachine, engine._small_auto)
+_WARM: set = set()
+
+
+def script_key(script) -> str:
+    from .. import isa
+
+    return hashlib.sha1(isa.to_bytes(script)).hexdigest()
+
+
+def warm_script(script) -> bool:
+    """Whether this process has run ``script``'s numba kernels."""
+    return bool(_WARM) and script_key(script) in _WARM
+
 
 def _cache_dir() -> Path:
     d = os.environ.get("PROTO_REF_NUMBA_CACHE")
@@ -1495,6 +1511,7 @@ class JitMachine(F.FusedMachine):
                                 "proto-ref that this install lacks: pip install numba "
                                 "(or --backend fused)", key="backend")
         super().__init__(script, rng, trace=trace, trace_out=trace_out)
+        self._key = script_key(script)
         if self._fn is not None:
             self._fn.__globals__.update(rt_jit_ready=_jit_ready, rt_nbr_board=nbr_board,
                                         rt_gathered=gathered, rt_range=hood_range,
@@ -1508,12 +1525,16 @@ class JitMachine(F.FusedMachine):
             ip = np.asarray(info.indptr)
             info.indptr_i64 = (np.ascontiguousarray(ip) if ip.dtype == np.int64 and ip.ndim == 1
                                else None)
-        self.use_jit = self.n_edges >= self.min_edges
+        self.use_jit = self.n_edges >= self.min_edges or self._key in _WARM
+        if self.use_jit:
+            _WARM.add(self._key)
 
 
 class AutoMachine(JitMachine):
     """``auto`` with numba installed: kernels compiled lazily, used only on
-    batches of at least ``min_edges`` edges (below, the fused numpy code)."""
+    batches of at least ``min_edges`` edges (below, the fused numpy code),
+    or on every batch of a script whose kernels this process has already
+    run (``warm_script``: the load the bound saves is paid)."""
 
     backend = "auto"
     # In one process, once loaded, the kernels beat the fused numpy code on
