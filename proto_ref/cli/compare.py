@@ -47,11 +47,25 @@ def add_scenario_arguments(p) -> None:
                         "function per round); all give the same values")
 
 
+def _jobs(text: str) -> int:
+    import argparse
+
+    if not text.strip().isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes of at "
+                                         f"least 1, got {text!r}")
+    return int(text)
+
+
 def add_arguments(p) -> None:
     add_scenario_arguments(p)
     p.add_argument("--json", metavar="FILE", help="where to write the JSON report "
                    "(default: DIR/<program>-<scenario>/<program>.json)")
     p.add_argument("--no-plots", action="store_true", help="write no PNG figures")
+    p.add_argument("--jobs", type=_jobs, metavar="N", default=None,
+                   help="processes to use: 1 runs everything in this one; 2 or more "
+                        "(default: PROTO_REF_JOBS, else one per core) runs the refined "
+                        "reference beside the swarm when that gains, and draws the figures "
+                        "in a process of their own; the same values")
     p.add_argument("--html", action="store_true",
                    help="also write one self-contained HTML page with the run player")
     add_player_arguments(p)
@@ -236,7 +250,8 @@ def run(args) -> int:
     try:
         with Progress() as progress:
             report = compare(args.program, args.scenario, progress=progress,
-                             path=tuple(args.path), sets=tuple(args.sets), **overrides(args))
+                             path=tuple(args.path), sets=tuple(args.sets), jobs=args.jobs,
+                             **overrides(args))
         report.draw_in(drawer)      # drawn while the table, JSON and CSV are made
         return _report(args, report, folder)
     finally:
@@ -247,10 +262,13 @@ def run(args) -> int:
 def figure_worker(args):
     """For figures of the report's own only (``--budget`` adds one drawn
     here): a process that imports matplotlib while this one sets up the run
-    and draws the figures after it (``viz.worker``); else None. Forked once
+    and draws the figures after it (``viz.worker``); else None (and with one
+    process: ``--jobs 1``, ``PROTO_REF_JOBS=1``, one core). Forked once
     the compare modules are imported, so the child has them."""
-    if (args.no_plots and not args.html) or args.budget:
-        return None
+    from ..compare.beside import jobs_wanted
+
+    if (args.no_plots and not args.html) or args.budget or jobs_wanted(args.jobs) < 2:
+        return None             # --jobs 1 (PROTO_REF_JOBS=1, one core): one process
     from ..viz import worker
 
     sys.stdout.flush()      # nothing buffered before the fork is written twice

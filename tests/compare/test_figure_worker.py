@@ -172,8 +172,12 @@ def test_no_worker_for_no_figures_or_a_budget(tmp_path):
 
     from proto_ref.cli.compare import figure_worker
 
-    assert figure_worker(Namespace(no_plots=True, html=False, budget=False)) is None
-    assert figure_worker(Namespace(no_plots=False, html=False, budget=True)) is None
+    assert figure_worker(Namespace(no_plots=True, html=False, budget=False, jobs=None)) is None
+    assert figure_worker(Namespace(no_plots=False, html=False, budget=True, jobs=None)) is None
+    assert figure_worker(Namespace(no_plots=False, html=False, budget=False, jobs=1)) is None
+    w = figure_worker(Namespace(no_plots=True, html=True, budget=False, jobs=2))
+    assert w is not None
+    w.close()
 
 
 def test_the_worker_dies_with_its_parent(tmp_path):
