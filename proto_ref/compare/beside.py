@@ -87,6 +87,7 @@ class Beside:
 
     def _start(self) -> None:
         r, w = os.pipe()
+        parent = os.getpid()
         with warnings.catch_warnings():
             # Python 3.12+ warns of fork in a threaded process; the only
             # other thread is the progress display's (_only_progress_threads)
@@ -94,7 +95,7 @@ class Beside:
             pid = os.fork()
         if pid == 0:                                   # the child
             os.close(r)
-            _child(w, self._fn, self._args)            # never returns
+            _child(w, self._fn, self._args, parent)    # never returns
         os.close(w)
         self._pid, self._read, self.forked = pid, r, True
 
@@ -152,13 +153,13 @@ def _read_all(fd: int) -> bytes:
         chunks.append(b)
 
 
-def _child(w: int, fn, args) -> None:
+def _child(w: int, fn, args, parent: int) -> None:
     """Compute, send, leave: never returns, whatever happens."""
     global IN_CHILD
     IN_CHILD = True
     code = 0
     try:
-        _die_with_parent()
+        die_with_parent(parent)
         signal.signal(signal.SIGINT, signal.SIG_DFL)   # Ctrl-C ends it quietly
         try:
             data = pickle.dumps(("ok", fn(*args)), protocol=pickle.HIGHEST_PROTOCOL)
@@ -172,16 +173,18 @@ def _child(w: int, fn, args) -> None:
         os._exit(code)
 
 
-def _die_with_parent() -> None:
-    """Linux: the child is killed when the parent dies (a killed compare
-    leaves no process computing for nobody)."""
+def die_with_parent(parent: int) -> None:
+    """In a forked child, Linux: killed when the parent (pid ``parent``)
+    dies, so a killed compare leaves no process computing for nobody (or
+    waiting on a pipe another child still holds)."""
     try:
         import ctypes
 
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, int(signal.SIGKILL))             # PR_SET_PDEATHSIG
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    if os.getppid() != parent:            # it died before the line above
+        os._exit(0)
 
 
-__all__ = ["Beside", "MIN_WORK", "can_fork", "cores", "jobs_wanted"]
+__all__ = ["Beside", "MIN_WORK", "can_fork", "cores", "die_with_parent", "jobs_wanted"]

@@ -179,7 +179,9 @@ def _child(requests: int, replies: int, parent: int) -> None:
     try:
         # Ctrl-C is the parent's to handle: it kills and reaps us
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        _die_with(parent)
+        from ..compare.beside import die_with_parent
+
+        die_with_parent(parent)
         # the child prints nothing: its warnings go back to the parent
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -204,19 +206,6 @@ def _child(requests: int, replies: int, parent: int) -> None:
         code = 1
     finally:
         os._exit(code)                    # never the parent's cleanup, atexit or buffers
-
-
-def _die_with(parent: int) -> None:
-    """Killed when the parent dies (PR_SET_PDEATHSIG), so a killed compare
-    leaves no process behind, even one whose pipe another child still holds."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:            # it died before the line above
-        os._exit(0)
 
 
 def _warm_up() -> None:
