@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..runtime import RoundOutput
+from ..runtime import RoundOutput, nonzero_count
 # (by module: a test's patch of the loop is seen, with no import paid a batch)
 from . import compiled_join
 from .neighbourhood import void
@@ -475,6 +475,8 @@ class Overwritten:
         self.valid: dict = {}
         self.saved: list = []                     # (instant, rows replaced), in time order
         self.last = -np.inf                       # the latest instant a row was replaced
+        # the keys some kept row of is not valid (``all_valid``)
+        self.invalid: set = set()
 
     def conflicts(self, send, pending, board) -> bool:
         if self.saved and bool((self.when[send] > -np.inf).any()):
@@ -490,19 +492,31 @@ class Overwritten:
             if mine is None or mine.shape != block.shape:
                 mine = self.blocks[key] = np.zeros_like(block)
                 self.valid[key] = np.zeros(block.shape[0], dtype=bool)
+                if any(len(rows) for _t, rows in self.saved):
+                    self.invalid.add(key)   # (the rows kept before: no longer valid)
             if block.shape[1]:
                 _copy_into(mine, block, send)
-            self.valid[key][send] = board.valid[key][send]
+            ok = board.valid[key][send]
+            self.valid[key][send] = ok
+            if nonzero_count(ok) != ok.shape[0]:
+                self.invalid.add(key)
         self.stamp[send] = stamps[send]
         self.when[send] = t
         self.saved.append((t, send))
         self.last = t
+
+    def all_valid(self, key) -> bool:
+        """Whether every row kept of ``key`` is valid (``valid[key]`` over every
+        saved rows array: the rows of two saves are disjoint, one kept row per
+        device), known from the saves, not read again."""
+        return key not in self.invalid
 
     def clear(self) -> None:
         for _t, rows in self.saved:
             self.when[rows] = -np.inf
         self.saved = []
         self.last = -np.inf
+        self.invalid = set()
 
 
 class BoardJoin:
@@ -597,7 +611,8 @@ class BoardJoin:
                 col[self_idx] = 0.0
                 cols.append(col)
             kv = kept.valid[key] if any_stale else None
-            if valid.all() and (kv is None or all(kv[rows].all() for _t, rows in kept.saved)):
+            if (nonzero_count(valid) == valid.size   # (valid.all(), a fifth of its time)
+                    and (kv is None or kept.all_valid(key))):
                 ok = self.not_self.copy()   # every sender present: no gather
             else:
                 ok = self._gather(valid, kv, kept, times, dtype=bool)
@@ -623,9 +638,25 @@ class BoardJoin:
             (no row replaced after an older segment's instant); None otherwise."""
             return None if any_stale else board.column(key, self.dst)
 
+        vouched: dict = {}
+
+        def every(key) -> bool:
+            """Whether ``key`` arrived on every edge but the self edges: every
+            device's posted value valid, and every kept row's (``received``'s
+            validity then the not-self edges': not gathered by a reader that
+            asks this first, as a presence place does)."""
+            hit = vouched.get(key)
+            if hit is None:
+                valid = board.valid.get(key)
+                hit = vouched[key] = (valid is not None and key in board.blocks
+                                      and nonzero_count(valid) == valid.size
+                                      and (not any_stale or kept.all_valid(key)))
+            return hit
+
         received.fresh = True   # new arrays on every call: the evaluator may write them
         received.same = same
         received.rows = rows
+        received.every = every
         return received
 
 

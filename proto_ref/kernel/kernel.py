@@ -260,9 +260,55 @@ class GroupBatch(DeviceBatch):
 
         # a static reading is the same at every member's instant: read (and
         # kept) over the whole group, pokes applied to the whole group
-        kept = self.kernel.sense_kept(name, args, self.rows,
-                                      lambda: parts(self.kernel._sense_raw))
-        return kept if kept is not None else parts(self.kernel.sense)
+        k = self.kernel
+        kept = k.sense_kept(name, args, self.rows, lambda: parts(k._sense_raw))
+        if kept is not None:
+            return kept
+        never = getattr(k.sensor_cache, "never_kept", None)   # (a test's stand-in: none)
+        if never is not None and never(name, args, self.rows):
+            # (no member's reading is one the cache keeps either, a source of
+            # time, say: each read straight, the cache's look-up not paid a
+            # member; the same values, the cache answers them by the same read)
+            def uncached(name, args, rows, t):
+                return k._poked(name, args, rows, k._sense_raw(name, args, rows, t, False))
+            return parts(uncached)
+        return parts(k.sense)
+
+
+class _Behind:
+    """The executions a group's members have fired and not recorded yet, as
+    ``Recorder.emit_complete`` asks for them while ``flush`` records the
+    members in instant order: ``recorded()`` is the clocks' counts less one
+    on every row of a member after the current one (the members' rows are
+    disjoint). Made when first asked, then each member's rows put back as
+    it comes up (one gather and scatter of its rows, not a swarm-sized
+    indicator and subtraction a member); made afresh if a clock moved."""
+
+    def __init__(self, clocks, segments):
+        self.clocks, self.segments = clocks, segments
+        self.i = 0
+        # [clocks' serial, counts less the later members, the member they are
+        # of, the count array]
+        self._counts = None
+
+    def at(self, i: int) -> None:
+        self.i = i
+
+    def recorded(self) -> np.ndarray:
+        clocks, segs, i = self.clocks, self.segments, self.i
+        kept = self._counts
+        count = clocks.count
+        if kept is None or kept[0] != clocks.serial or kept[3] is not count or kept[2] > i:
+            b = np.zeros(count.shape[0], dtype=np.int64)
+            for later in segs[i + 1:]:
+                b[later.rows] = 1
+            kept = self._counts = [clocks.serial, count - b, i, count]
+        out = kept[1]
+        while kept[2] < i:   # (the members since come up: no longer behind)
+            kept[2] += 1
+            rows = segs[kept[2]].rows
+            out[rows] = count[rows]
+        return out
 
 
 def _slice_rows(v, a, b, n):
@@ -683,15 +729,9 @@ class Kernel:
         # record reads (actuators, values, weights) is applied and recorded
         # member by member, in instant order, as the batches would have been.
         self._apply(rows, RoundOutput(value=None, exports=out.exports, actuators={}))
-        at = [0]
-
-        def behind():   # fired, not yet recorded: the later members (only when asked)
-            b = np.zeros(self.n, dtype=np.int64)
-            for later in segs[at[0] + 1:]:
-                b[later.rows] = 1
-            return b
+        behind = _Behind(self.clocks, segs)
         for i, (s, part) in enumerate(zip(segs, parts)):
-            at[0] = i
+            behind.at(i)
             self._actuate(s.rows, part.actuators)
             if self.platform.localisation.weights == "count":
                 sizes = np.diff(s.indptr)
@@ -798,8 +838,10 @@ class Kernel:
     def sense(self, name: str, args: tuple, rows: np.ndarray, t: float):
         return self._poked(name, args, rows, self._sense_raw(name, args, rows, t))
 
-    def _sense_raw(self, name: str, args: tuple, rows: np.ndarray, t: float):
-        """The platform's reading before pokes."""
+    def _sense_raw(self, name: str, args: tuple, rows: np.ndarray, t: float,
+                   cached: bool = True):
+        """The platform's reading before pokes (``cached`` False: not asked of
+        the sensor cache, for a reading it is known not to keep)."""
         p = self.platform
         gps = name == "coord" and p.localisation.coordinates == "global"
         # (a GPS fix is drawn, and the weights refreshed when due, on every
@@ -816,7 +858,8 @@ class Kernel:
         if name in BODY_SENSED and name in p.devices.sensors:
             value = self._body_sense(name, rows)
         elif name in ALWAYS_SENSED or p.has_sensor(name):
-            if gps or (name in ("area", "density") and p.localisation.weights != "medium"):
+            if (gps or (name in ("area", "density") and p.localisation.weights != "medium")
+                    or not cached):
                 value = read()   # a fresh fix; count weights change in place
             else:
                 value = self.sensor_cache.read(name, args, rows, (self.pos_version, weights), read,

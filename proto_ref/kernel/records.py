@@ -69,7 +69,10 @@ class Recorder:
             if (kn.record_mode == "final" and not self.pending and k_of.shape[0]
                     and int(k_of.max()) < kn.rounds - 1):
                 return   # no round kept yet, none of these is the last (nothing to emit either)
-            by_prev, by_k = _by_round(k_of - 1), _by_round(k_of)
+            # (the previous round's selectors are the same rows': k_of - 1 == k - 1
+            # where k_of == k, so one pass finds both)
+            by_k = _by_round(k_of)
+            by_prev = [(k - 1, sel) for k, sel in by_k]
         # (every row at one round and the rows a span, a block of a large
         # batch: the records' rows written as a slice, not by a scatter)
         span = spans(rows) if len(by_k) == 1 and type(by_k[0][1]) is slice else None
@@ -89,7 +92,14 @@ class Recorder:
                 if value is None:
                     continue
                 rec = self._new_record(k, value)
-            if value is not None and shape_of(value) == rec["shape"]:
+            if value is None:
+                pass
+            elif (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1
+                  and rec["shape"] is None):
+                # (a scalar value: its column written by a 1-D index, the
+                # values ``flatten``'s one-column block holds)
+                rec["block"][:, 0][sel] = value if type(sel_k) is slice else value[sel_k]
+            elif shape_of(value) == rec["shape"]:
                 # (another program version's value of another shape stays NaN)
                 if flat is None:
                     flat = flatten(value, len(rows))
@@ -114,17 +124,23 @@ class Recorder:
             return   # nothing to emit (record = "final" until the last round)
         kn = self.kernel
         live = kn.alive[: kn.n_started]
-        if callable(behind):
-            behind = behind()
-        one = (kn.clocks.count_owed((0, kn.n_started))
-               if behind is None and not kn.based and kn.n_started else None)
-        if one is not None:   # (every device at the cycle's one count, owed: its least)
-            ready = one - 1
-            for k in sorted(self.pending):
-                if k < ready or final:
-                    self._emit(k, self.pending.pop(k))
-            return
-        count = kn.clocks.count if behind is None else kn.clocks.count - behind
+        recorded = getattr(behind, "recorded", None)
+        if recorded is not None:
+            # (the counts less the executions not recorded yet, kept up to date
+            # member by member: ``Kernel.flush``'s ``_Behind``)
+            count = recorded()
+        else:
+            if callable(behind):
+                behind = behind()
+            one = (kn.clocks.count_owed((0, kn.n_started))
+                   if behind is None and not kn.based and kn.n_started else None)
+            if one is not None:   # (every device at the cycle's one count, owed: its least)
+                ready = one - 1
+                for k in sorted(self.pending):
+                    if k < ready or final:
+                        self._emit(k, self.pending.pop(k))
+                return
+            count = kn.clocks.count if behind is None else kn.clocks.count - behind
         # (no round base: none added; every device live: no mask, the same
         # counts, so the same least, without two 8 MB temporaries at 10^6)
         done = count[: kn.n_started]

@@ -123,6 +123,34 @@ class SensorCache:
         self.kept[key] = (np.array(rows, copy=True), layers, version, _copy(value))
         return value
 
+    def never_kept(self, name: str, args: tuple, rows: np.ndarray) -> bool:
+        """Whether no reading of ``name`` with ``args`` on ``rows``, nor on any
+        part of the rows with the matching part of ``args``, is one ``read``
+        keeps: the sensor is not one of static defaults, or the one channel
+        every row names has a source that is not static (of time, say).
+        False where it depends on the part (several channels on the rows)."""
+        if not self.enabled or name not in STATIC_DEFAULTS:
+            return True
+        canon, alias_index = self.environment._canonical(name, None)
+        index = None
+        if args:
+            if canon != "sense" or len(args) != 1 or isinstance(args[0], tuple):
+                return True   # (``_key`` of any part says None on these alone)
+            a = np.asarray(args[0], dtype=float)
+            if a.ndim != 1 or a.shape[0] != rows.shape[0] or not a.size:
+                return False
+            lo = float(a.min())
+            if lo != float(a.max()) or lo not in (1.0, 2.0, 3.0):
+                return False
+            index = int(lo)
+        elif canon == "sense":
+            index = int(alias_index or 1)
+        layers = tuple(self.environment.layers.get((canon, index), ()))
+        hit = self._static.get((canon, index))
+        if hit is None or not _same_objects(hit[0], layers):
+            hit = self._static[(canon, index)] = (layers, _static_layers(layers))
+        return not hit[1]
+
     def _key(self, name: str, args: tuple, rows: np.ndarray):
         """(cache key, the sensor's sources) of a reading, or None when it may
         not be kept."""
