@@ -497,7 +497,9 @@ class Kernel:
                 self.clocks.tally = None
                 self._tally = rows
                 return
-            c = self.clocks.count[rows] + self.round_base[rows]
+            c = self.clocks.count[rows]
+            if self.based:   # (no round base: every one 0, not gathered and added)
+                c = c + self.round_base[rows]
             self._hits(rows, int(np.count_nonzero(c == self._done)))
 
     def _settle(self) -> None:
