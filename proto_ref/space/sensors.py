@@ -55,6 +55,17 @@ class _Layer:
     region: Callable | None = None   # positions, t -> bool mask (None: everywhere)
 
 
+def _check_channels(which) -> None:
+    """``check_sense_channels``: where every row names one channel 1, 2 or 3
+    (a batch's ``sense 1``) the two reductions say so, without np.isin's
+    Python (~20 us a reading, a swarm's batch reading at every instant)."""
+    if type(which) is np.ndarray and which.ndim == 1 and which.size:
+        lo = which.min()
+        if lo == which.max() and lo in (1.0, 2.0, 3.0):
+            return
+    check_sense_channels(which)
+
+
 def _call_space_time(fn, positions, t):
     try:
         n_params = len(inspect.signature(fn).parameters)
@@ -176,7 +187,7 @@ class Environment:
             which = args[0] if args else np.full(n, float(alias_index or 1))
             if isinstance(which, tuple):
                 raise ChannelError("sense reads user sensor 1, 2 or 3, not a tuple")
-            check_sense_channels(which)
+            _check_channels(which)
             return self._indexed(name, np.asarray(which), positions, t, index, medium_info)
         return self._read(name, None, positions, t, index, medium_info)
 
