@@ -104,17 +104,34 @@ class DeviceBatch:
         kept here between rounds and only its pokes applied again: the
         cache's own look-up (its key, a comparison of the rows) cost more
         than the reading of a synchronous round's small swarm."""
+        hit = self._kept_reading(name, args)
+        if hit is not None:
+            return hit
+        k = self.kernel
+        raw = k._sense_raw(name, args, self.rows, self.t)
+        self._keep_reading(name, args, raw)
+        return k._poked(name, args, self.rows, raw)
+
+    def _memo_key(self, name: str, args: tuple):
         k = self.kernel
         memo = k.__dict__.get("_sensed")
         if memo is None:
             memo = k._sensed = {}
-        rows = self.rows
         # (by the rows too: each block of a large batch recurs on its own, 61
         # of them at 10^6 devices; kept by sensor alone they evicted each
         # other every block, and every block read its sensors afresh)
+        rows = self.rows
         key = (name, id(rows), *map(id, args)) if args else (name, id(rows))
+        return memo, key
+
+    def _kept_reading(self, name: str, args: tuple):
+        """The reading kept for this batch's rows array and arguments (its
+        pokes applied), or None."""
+        k = self.kernel
+        memo, key = self._memo_key(name, args)
         hit = memo.get(key)
         if hit is not None:
+            rows = self.rows
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
             weights = k.weights_now()
@@ -124,9 +141,16 @@ class DeviceBatch:
                     and k.environment is h_env
                     and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
                 return k._poked(name, args, rows, value) if k.pokes else value
-        raw = k._sense_raw(name, args, rows, self.t)
+        return None
+
+    def _keep_reading(self, name: str, args: tuple, raw) -> None:
+        """Keep ``raw`` (before pokes) for this batch's rows array and
+        arguments where it is a static reading (``_static_reading``)."""
+        k = self.kernel
+        rows = self.rows
         kept = _static_reading(k, name, args, rows)
         if kept is not None:
+            memo, key = self._memo_key(name, args)
             held = k.__dict__.get("_sensed_rows", 0)
             if len(memo) >= SENSED_KEPT or held > 4 * k.n + (1 << 20):
                 memo.clear()   # (bounded: its readings' rows at most a few swarms')
@@ -137,7 +161,6 @@ class DeviceBatch:
             # later round)
             memo[key] = (rows, tuple(args), k.pos_version, k.weights_now(), kept,
                          k.environment, _frozen_copy(raw))
-        return k._poked(name, args, rows, raw)
 
     def received(self, key):
         """(values over the hood's edges, valid mask) of export ``key``; None if never sent."""
@@ -240,11 +263,14 @@ class GroupBatch(DeviceBatch):
     """Several instants' batches as one: each segment's sensors read at its own
     instant (grouping.py)."""
 
-    def __init__(self, kernel, segments, rows, hood, received):
+    def __init__(self, kernel, segments, rows, hood, received, recurring: bool = False):
         dt = np.concatenate([s.dt for s in segments])
         first = np.concatenate([s.first for s in segments])
         super().__init__(kernel, rows, segments[-1].t, dt, first, hood, received)
         self.segments = segments
+        # whether ``rows`` is an array a recurring group is handed again (its
+        # static readings then kept by it, as a batch's)
+        self.recurring = recurring
 
     def sensors(self, name: str, args: tuple = ()):
         from .grouping import _concat
@@ -260,10 +286,19 @@ class GroupBatch(DeviceBatch):
 
         # a static reading is the same at every member's instant: read (and
         # kept) over the whole group, pokes applied to the whole group
+        # (a group that recurs, as its members do, is handed the same joined
+        # rows array (grouping.BoardJoin): its static readings kept as a
+        # batch's are, by that array)
+        if self.recurring:
+            hit = self._kept_reading(name, args)
+            if hit is not None:
+                return hit
         k = self.kernel
-        kept = k.sense_kept(name, args, self.rows, lambda: parts(k._sense_raw))
-        if kept is not None:
-            return kept
+        raw = k.sense_kept(name, args, self.rows, lambda: parts(k._sense_raw), poked=False)
+        if raw is not None:
+            if self.recurring:
+                self._keep_reading(name, args, raw)
+            return k._poked(name, args, self.rows, raw)
         never = getattr(k.sensor_cache, "never_kept", None)   # (a test's stand-in: none)
         if never is not None and never(name, args, self.rows):
             # (no member's reading is one the cache keeps either, a source of
@@ -720,7 +755,10 @@ class Kernel:
             return
         else:
             rows, hood, received = g.rows(), g.hood(), g.received()
-        out = self.executor.step(GroupBatch(self, segs, rows, hood, received))
+        # (a blackboard group's rows: its joined structure's, the same array
+        # while the group recurs)
+        out = self.executor.step(GroupBatch(self, segs, rows, hood, received,
+                                            recurring=self.blackboard))
         parts = g.split(out)
         g.clear()
         self.stats["groups"] += 1
@@ -871,7 +909,7 @@ class Kernel:
                 else np.zeros(len(rows))
         return value
 
-    def sense_kept(self, name: str, args: tuple, rows: np.ndarray, parts):
+    def sense_kept(self, name: str, args: tuple, rows: np.ndarray, parts, poked: bool = True):
         """A group's reading of a static sensor (sensing.py) over all its rows at
         once, kept between groups like a batch's; None when the reading is not
         one that may be kept (then every segment reads at its own instant).
@@ -888,7 +926,9 @@ class Kernel:
         weights = self.weights_now()
         value = read_kept(name, args, rows, (self.pos_version, weights), parts,
                           self._read_swarm(name, args, self.t, weights))
-        return None if value is None else self._poked(name, args, rows, value)
+        if value is None or not poked:
+            return value   # (``poked`` False: before pokes)
+        return self._poked(name, args, rows, value)
 
     def _read_swarm(self, name: str, args: tuple, t: float, weights: np.ndarray):
         """``compute_all`` of a static reading (sensing.SensorCache): sensor

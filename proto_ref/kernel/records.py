@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..runtime import RoundRecord
+from .neighbourhood import void
 from .store import flatten, shape_of, spans, unflatten, width
 
 
@@ -27,6 +28,20 @@ def _by_round(k_of: np.ndarray):
     if lo == hi:
         return [(lo, slice(None))]
     return [(int(k), k_of == k) for k in np.unique(k_of)]
+
+
+def _copy_rows(dst: np.ndarray, src: np.ndarray, sel) -> None:
+    """``dst[sel] = src[sel]`` of two (n, d) float blocks; scattered rows of
+    C-contiguous blocks each moved as one item (a row's bytes: the same
+    bits), one 1-D gather and scatter instead of numpy's 2-D ones (a third
+    of their time on a batch's rows)."""
+    if (type(sel) is np.ndarray and dst.ndim == 2 and dst.shape[1] and dst.shape == src.shape
+            and dst.dtype == src.dtype == np.float64
+            and dst.flags.c_contiguous and src.flags.c_contiguous):
+        item = void(8 * dst.shape[1])
+        dst.view(item)[:, 0][sel] = src.view(item)[:, 0][sel]
+    else:
+        dst[sel] = src[sel]
 
 
 class Recorder:
@@ -81,7 +96,7 @@ class Recorder:
             rec = self.pending.get(k) if k >= 0 else None
             if rec is not None:
                 sel = span if span is not None and type(sel_k) is slice else rows[sel_k]
-                rec["pos"][sel] = kn.positions[sel]
+                _copy_rows(rec["pos"], kn.positions, sel)
         flat = None
         for k, sel_k in by_k:
             if kn.record_mode == "final" and k < kn.rounds - 1:
