@@ -439,8 +439,46 @@ class SlotStore:
         if sl is not None:
             self._copy_span(other, rows, sl)
             return
+        if len(rows):
+            self._copy_scattered(other, rows)
+            return
         for key in list(other.blocks):
             self._copy_key(other, key, rows, sl)
+
+    # (source store, blocks made here, there, [(key, width, column here, there,
+    # validity here, there)]) of the last scattered rows copied: a blackboard's
+    # broadcasts (a few hundred senders at an instant, other rows every
+    # instant) copy through the same columns, the keys and shapes not looked
+    # at again
+    _scatter_plan = None
+
+    def _copy_scattered(self, other: "SlotStore", rows) -> None:
+        """``_copy_key`` of every key of ``other`` at ``rows`` (not a span,
+        not empty): each one-column key's valid rows by its columns' 1-D
+        gather and scatter, as ``_copy_into`` copies them."""
+        plan = self._scatter_plan
+        if (plan is None or plan[0] is not other or plan[1] != self._made
+                or plan[2] != other._made):
+            for key in list(other.blocks):
+                shape = other.shapes[key]
+                if key not in self.blocks or self.shapes[key] != shape:
+                    self._fresh(key, shape)
+            parts = []
+            for key in list(other.blocks):
+                mine, theirs = self.blocks[key], other.blocks[key]
+                w = mine.shape[1]
+                parts.append((key, w, mine[:, 0] if w == 1 else None,
+                              theirs[:, 0] if w == 1 else None, self.valid[key], other.valid[key]))
+            plan = self._scatter_plan = (other, self._made, other._made, parts)
+        m = len(rows)
+        for key, w, dst, src, dst_ok, src_ok in plan[3]:
+            ok = src_ok[rows]
+            if w:
+                if dst is None or nonzero_count(ok) != m:   # (ok.all(), a fifth of its time)
+                    self._copy_key(other, key, rows, None)   # (the valid rows' values only)
+                    continue
+                dst[rows] = src[rows]
+            dst_ok[rows] = ok
 
     # (rows, source store, blocks made here, there, [(key, column views here,
     # there, validity views here, there)]) of the last span copied: a
