@@ -497,7 +497,7 @@ class Clocks:
         if same is None:
             count = self.count[idx]
             first = count == 0
-            any_first = bool(first.any())
+            any_first = nonzero_count(first) != 0   # (first.any(), a fifth of its time)
         else:   # (every row at one count: the same arrays as the gathers give)
             any_first = same[0] == 0
             first = np.ones(m, dtype=bool) if any_first else self._none_first(m)

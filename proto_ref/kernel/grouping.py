@@ -479,7 +479,7 @@ class Overwritten:
         self.invalid: set = set()
 
     def conflicts(self, send, pending, board) -> bool:
-        if self.saved and bool((self.when[send] > -np.inf).any()):
+        if self.saved and nonzero_count(self.when[send] > -np.inf):   # (.any(), by a count)
             return True
         return any(key not in board.blocks or board.shapes[key] != pending.shapes[key]
                    for key in pending.keys())
@@ -682,7 +682,7 @@ class Group:
         return bool(self.segments) and self.edges + self.segments[-1].n_edges > limit
 
     def has_any(self, rows) -> bool:
-        return bool(len(self.segments)) and bool(self.member[rows].any())
+        return bool(len(self.segments)) and nonzero_count(self.member[rows]) != 0
 
     def add(self, seg: Segment) -> None:
         self.segments.append(seg)
