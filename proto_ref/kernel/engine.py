@@ -233,17 +233,23 @@ def _small_auto(backend, medium, n_total: int, script=None):
     (``jit.warm``): their load, what the bound saves a short run, is paid,
     and the kernels beat the fused code on every batch size; auto keeps
     them."""
+    import importlib.util
+    import sys
+
     from ..vm import backends
 
     name = backends.default() if backend is None else backend
     edges = getattr(medium, "n_edges", None)
     if name != "auto" or edges is None or n_total != len(np.asarray(medium.positions)):
         return backend
-    if not backends.have_numba():
+    # decided without importing numba (~0.7 s cold, the most of a small
+    # run): the bound is a constant until the numba machine is loaded, and
+    # before that no script's kernels can be warm
+    jit = sys.modules.get("proto_ref.vm.backends.jit")
+    bound = jit.AutoMachine.min_edges if jit is not None else backends.AUTO_MIN_EDGES
+    if int(edges) >= bound or importlib.util.find_spec("numba") is None:
         return backend
-    from ..vm.backends.jit import AutoMachine, warm_script
-
-    if int(edges) >= AutoMachine.min_edges or (script is not None and warm_script(script)):
+    if jit is not None and script is not None and jit.warm_script(script):
         return backend
     return "fused"
 

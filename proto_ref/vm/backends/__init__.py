@@ -65,6 +65,11 @@ def using(backend: str | None):
         _current.pop()
 
 
+# the batch size (edges) from which ``auto`` takes numba's kernels
+# (``jit.AutoMachine.min_edges``; here, so that deciding needs no numba import)
+AUTO_MIN_EDGES = 1 << 15
+
+
 def have_numba() -> bool:
     try:
         import numba  # noqa: F401

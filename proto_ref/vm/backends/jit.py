@@ -63,6 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from ...runtime import UniformLag
+from . import AUTO_MIN_EDGES
 from . import fused as F
 from . import fused_rt as rt
 from . import jit_tail as _tail
@@ -1546,7 +1547,7 @@ class AutoMachine(JitMachine):
     # for batches of 2^15 edges (about 2,200 devices at 15 neighbours): an
     # asynchronous platform's groups at 10^4 devices (sim, swarmbot: about
     # 5,000 devices, 75 k edges a VM step) take the kernels, Fig. 12 does not.
-    min_edges = 1 << 15
+    min_edges = AUTO_MIN_EDGES
     compile_at_load = False
 
 
