@@ -245,7 +245,7 @@ class _RowsEvaluator(Evaluator):
     def __init__(self, program, rng, measures):
         super().__init__(program, rng)
         self.edge_measure = measures      # primitive -> value over all edges
-        self.edges = None                 # this batch's edges among all edges
+        self.edges = None                 # this batch's RowsHood (cuts the edges)
 
     def _measure(self, node, p, args, mask, path):
         if args or self._fn_depth or mask is None:
@@ -256,10 +256,12 @@ class _RowsEvaluator(Evaluator):
             whole, by_self = self.edge_measure(p)
             if by_self is not None:
                 # one value on the self edges and one elsewhere (nbr-lag on a
-                # synchronous medium): written from is_self, not gathered
-                value = np.where(self._hood.is_self, by_self[0], by_self[1])
+                # synchronous medium): written at the self edges, not gathered
+                # (and not np.where's pass over is_self)
+                value = np.full(self._hood.n_edges, by_self[1])
+                value[self._self_idx] = by_self[0]
             else:
-                value = take(whole, self.edges)
+                value = self.edges.cut(whole)
             self._measures[p.name] = value
         return Field(value, valid)
 
@@ -268,42 +270,93 @@ class RowsHood:
     """The neighbourhood of some points of a medium (a ``Neighbourhood`` in
     all but name): observers renumbered, ``dst`` global. Only what a round
     reads is gathered at once; the vectors, lags and weights, read by the
-    measures (which are cut from the whole medium's) and int-hood, are
-    gathered if asked."""
+    measures (which are cut from the whole medium's) and int-hood, and the
+    observers ``src`` (the evaluator broadcasts by ``indptr``), are gathered
+    if asked. ``self_off`` (each row's self edge, as its offset in the row,
+    when every row has exactly one) places the self edges from the rows
+    instead of gathering ``is_self`` over every edge."""
 
-    def __init__(self, hood: Neighbourhood, rows: np.ndarray):
+    def __init__(self, hood: Neighbourhood, rows: np.ndarray, self_off=None):
         indptr = np.asarray(hood.indptr)
         starts = indptr[rows]
         lens = indptr[rows + 1] - starts
         ptr = np.zeros(rows.size + 1, dtype=np.int64)
         np.cumsum(lens, out=ptr[1:])
-        self.edges = np.arange(ptr[-1]) + np.repeat(starts - ptr[:-1], lens)
-        self._whole = hood
+        self._whole, self._rows, self._lens, self._starts = hood, rows, lens, starts
+        self._runs = _edge_runs(rows, indptr, int(ptr[-1]))
+        self._edges = self._src = None
         self.n, self.indptr = int(rows.size), ptr
-        self.src = np.repeat(np.arange(rows.size), lens)
         self.csr = True              # src is repeat(arange(n), degree) by construction
-        self.dst = np.take(hood.dst, self.edges)
-        self.is_self = np.take(hood.is_self, self.edges)
+        self.dst = self.cut(hood.dst)
+        if self_off is None:
+            self.is_self = self.cut(hood.is_self)
+            self.self_idx = self.self_src = None
+        else:
+            self.self_idx = ptr[:-1] + self_off[rows]
+            self.self_src = np.arange(rows.size)
+            self.is_self = np.zeros(int(ptr[-1]), dtype=bool)
+            self.is_self[self.self_idx] = True
+
+    def cut(self, a) -> np.ndarray:
+        """``a`` (over the whole medium's edges) at this batch's edges, in
+        their order: the runs of consecutive rows copied as slices, which
+        is a gather without its index (tuples: each element)."""
+        if isinstance(a, tuple):
+            return tuple(self.cut(x) for x in a)
+        if self._runs is None:
+            return np.take(a, self.edges, axis=0)
+        return np.concatenate([a[i:j] for i, j in self._runs], axis=0)
+
+    @property
+    def edges(self) -> np.ndarray:
+        """This batch's edges among the whole medium's."""
+        if self._edges is None:
+            self._edges = np.repeat(self._starts - self.indptr[:-1], self._lens)
+            self._edges += np.arange(self.indptr[-1])
+        return self._edges
+
+    @property
+    def src(self) -> np.ndarray:
+        if self._src is None:
+            self._src = np.repeat(np.arange(self.n), self._lens)
+        return self._src
 
     @property
     def n_edges(self) -> int:
-        return int(self.src.shape[0])
+        return int(self.indptr[-1])
 
     @property
     def vec(self) -> np.ndarray:
-        return np.take(self._whole.vec, self.edges, axis=0)
+        return self.cut(self._whole.vec)
 
     @property
     def weight(self) -> np.ndarray:
-        return np.take(self._whole.weight, self.edges)
+        return self.cut(self._whole.weight)
 
     @property
     def lag(self) -> np.ndarray:
-        return np.take(self._whole.lag, self.edges)
+        return self.cut(self._whole.lag)
 
     @property
     def range(self) -> np.ndarray:
-        return np.take(self._whole.range, self.edges)
+        return self.cut(self._whole.range)
+
+
+RUN_EDGES = 64     # mean edges per run of rows below which a batch is gathered by index
+
+
+def _edge_runs(rows: np.ndarray, indptr: np.ndarray, n_edges: int):
+    """The edge ranges [e0, e1) of the maximal runs of consecutive ``rows``
+    (ascending), as a list of pairs; None when the runs are so many and
+    short that one gather by index is cheaper than their slices."""
+    if not rows.size or not n_edges:
+        return None
+    brk = np.flatnonzero(np.diff(rows) != 1)
+    if RUN_EDGES * (brk.size + 1) > n_edges:
+        return None
+    first = np.concatenate([rows[:1], rows[brk + 1]])
+    last = np.concatenate([rows[brk], rows[-1:]])
+    return list(zip(indptr[first].tolist(), indptr[last + 1].tolist()))
 
 
 def _rows_reader(environment, medium, t: float, rows: np.ndarray):
@@ -316,6 +369,58 @@ def _rows_reader(environment, medium, t: float, rows: np.ndarray):
     def sensors(name, args):
         return environment.values(name, args, positions, t, rows, info)
     return sensors
+
+
+def _known_reader(known: list, rows: np.ndarray, read):
+    """``read`` (``sensors(name, args)`` at ``rows``), except that the i-th
+    reading of a round whose name and arguments at ``rows`` are those of
+    ``known[i]`` (name, arguments, reading over all points, all read now)
+    is cut from it: a reading is a function of place, time and point
+    (``space.sensors``), whichever points are read with it."""
+    calls = iter(known)
+
+    def same(a, full) -> bool:
+        try:
+            return not _differs(a, take(full, rows), rows.size).any()
+        except _Unsupported:
+            return False
+
+    def sensors(name, args):
+        entry = next(calls, None)
+        if entry is not None and entry[0] == name and len(entry[1]) == len(args) and all(
+                same(a, full) for a, full in zip(args, entry[1])):
+            return take(entry[2], rows)
+        return read(name, args)
+    return sensors
+
+
+def _timeless(environment, name: str) -> bool:
+    """Whether sensor ``name`` reads the same at a point whenever it is read
+    (on a medium that did not move): every source of it a constant, a
+    region with ``contains``, or a callable of the positions alone. A source
+    of time (a callable of positions and time, or a region carried by its
+    points) may read otherwise."""
+    from ..space.sensors import Environment
+
+    if environment is None:
+        return True
+    canon = Environment._canonical(name, None)[0]
+    return all(_of_place(layer.value, region=False) and _of_place(layer.region, region=True)
+               for key, layers in environment.layers.items() if key[0] == canon
+               for layer in layers)
+
+
+def _of_place(f, *, region: bool) -> bool:
+    if f is None or not callable(f):
+        return True
+    if region and hasattr(f, "contains"):
+        return True          # what space.sensors asks of a region first
+    if getattr(f, "by_index", False):
+        return False
+    try:
+        return len(inspect.signature(f).parameters) == 1
+    except (TypeError, ValueError):
+        return False
 
 
 class Incremental:
@@ -336,6 +441,8 @@ class Incremental:
         self.stale = False           # the blocks' states are older than the snapshot
         self._measures: dict = {}
         self._heard = None           # (hood, transposed indptr, observers)
+        self._self_off = None        # (hood, each row's self edge offset or None)
+        self._known: list = []       # this round's readings over all points (_dirty)
         self.active = True
         self.rounds_run = 0          # rounds that ran on part of the medium
         self.points_run = 0
@@ -402,10 +509,21 @@ class Incremental:
         senders = np.flatnonzero(self.exported)
         if senders.size:
             dirty |= self._hearing(hood, senders)
-        if self.snap.sensors:
-            read = sensor_reader(environment, medium, t)
-            for name, args, reading in self.snap.sensors:
-                dirty |= _differs(reading, read(name, args), hood.n)
+        # every point's reading now, per logged read: the partial round's
+        # points take theirs from it rather than reading again
+        self._known = known = []
+        read = None
+        for name, args, reading in self.snap.sensors:
+            if _timeless(environment, name):
+                # of place alone, on a medium that did not move: the reading
+                # logged is the reading now
+                known.append((name, args, reading))
+                continue
+            if read is None:
+                read = sensor_reader(environment, medium, t)
+            now = read(name, args)
+            dirty |= _differs(reading, now, hood.n)
+            known.append((name, args, now))
         return dirty
 
     def _hearing(self, hood, senders: np.ndarray) -> np.ndarray:
@@ -481,18 +599,34 @@ class Incremental:
                                       actuators.items()} if not rows.size else actuators)
 
     def _chunk(self, rows, medium, hood, t, dt, environment, snap):
-        sub = RowsHood(hood, rows)
+        sub = RowsHood(hood, rows, self._self_offsets(hood))
         ev = self.ev
-        ev.edges = sub.edges
+        ev.edges = sub
         ev._state = {key: (take(v, rows), m[rows]) for key, (v, m) in snap.state.items()}
         m = rows.size
         log: list = []
         inp = RoundInput(t=t, dt=np.full(m, dt), hood=sub,
-                         sensors=logged(_rows_reader(environment, medium, t, rows), log),
+                         sensors=logged(_known_reader(self._known, rows, _rows_reader(
+                             environment, medium, t, rows)), log),
                          received=_receiver(snap.exports, sub, snap.n),
                          first=np.full(m, False))
         out = ev.step(inp)
         return ev._state, out, log
+
+    def _self_offsets(self, hood):
+        """Each row's self edge as its offset in the row, when every row of
+        ``hood`` (in CSR order) has exactly one; else None."""
+        if self._self_off is None or self._self_off[0] is not hood:
+            off = None
+            is_self = np.asarray(hood.is_self)
+            if is_self.dtype == bool:
+                indptr = np.asarray(hood.indptr)
+                idx = np.flatnonzero(is_self)
+                if idx.size == hood.n and (not idx.size or (
+                        (idx >= indptr[:-1]).all() and (idx < indptr[1:]).all())):
+                    off = idx - indptr[:-1]
+            self._self_off = (hood, off)
+        return self._self_off[1]
 
     def _edge_measure(self, p):
         """Measure ``p`` over all edges, computed block by block as the whole

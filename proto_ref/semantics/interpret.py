@@ -90,7 +90,12 @@ class Evaluator:
             self._measures = {}
             self._edges = EdgeBroadcast(hood)
             self._all_valid = np.ones(hood.n_edges, dtype=bool)
-            self._self_idx = np.flatnonzero(hood.is_self)
+            # (a hood that knows its self edges says so: a row subset
+            # builds them from its rows, not from a pass over its edges)
+            idx = getattr(hood, "self_idx", None)
+            self._self_idx = np.flatnonzero(hood.is_self) if idx is None else idx
+            own = getattr(hood, "self_src", None)
+            self._self_src = np.asarray(hood.src)[self._self_idx] if own is None else own
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n
         self._new_state, self._exports, self._actuations = {}, {}, []
@@ -215,7 +220,7 @@ class Evaluator:
     def _gather(self, key, value, node) -> Field:
         """The field of ``value``: own value on self edges, received elsewhere."""
         hood, idx = self._hood, self._self_idx
-        own = take(value, hood.src[idx])
+        own = take(value, self._self_src)
         got = self._inp.received(key)
         # A driver whose `received` hands out fresh arrays says so with
         # `received.fresh = True`; the self edges are then written in place.

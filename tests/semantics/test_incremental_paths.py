@@ -1,0 +1,92 @@
+"""The partial rounds' ways of cutting a batch (runs of consecutive rows or
+one gather, self edges placed from the rows or gathered) and of reading
+sensors (cut from this round's readings of every point, or read) give the
+trace of whole rounds, bit for bit (semantics/incremental.py)."""
+
+import numpy as np
+import pytest
+
+from proto_ref.language.loader import parse
+from proto_ref.semantics import incremental, reference
+from proto_ref.space.sensors import Environment
+
+from .helpers import TinyMedium
+from .test_incremental import PROGRAMS, _same, _trace, partial  # noqa: F401
+
+
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+@pytest.mark.parametrize("run_edges", [0, 10 ** 9])      # always slices / always a gather
+@pytest.mark.parametrize("self_off", [True, False])
+def test_every_way_of_cutting_a_batch_is_the_whole_round(name, run_edges, self_off,
+                                                         monkeypatch, partial):
+    monkeypatch.setattr(incremental, "RUN_EDGES", run_edges)
+    if not self_off:
+        monkeypatch.setattr(incremental.Incremental, "_self_offsets", lambda self, hood: None)
+    src = PROGRAMS[name]
+    _same(_trace(src, False, moves_at=9), _trace(src, True, moves_at=9))
+    assert partial["rounds"] > 0
+
+
+def test_edge_runs_cover_the_rows_edges_in_order(monkeypatch):
+    indptr = np.array([0, 2, 5, 5, 9, 10, 13])
+    rows = np.array([0, 1, 3, 4, 5])
+    assert incremental._edge_runs(rows, indptr, 13) is None      # short runs: a gather
+    monkeypatch.setattr(incremental, "RUN_EDGES", 1)
+    runs = incremental._edge_runs(rows, indptr, 13)
+    assert runs == [(0, 5), (5, 13)]
+    edges = np.concatenate([np.arange(indptr[r], indptr[r + 1]) for r in rows])
+    assert np.array_equal(np.concatenate([np.arange(i, j) for i, j in runs]), edges)
+
+
+def _counting_region(calls):
+    def region(p):                      # of place alone
+        calls.append(p.shape[0])
+        return p[:, 0] < 1.5
+    return region
+
+
+def test_a_sensor_of_place_alone_is_read_by_whole_rounds_only(partial):
+    """Its reading at a point never changes on a medium that did not move:
+    the partial rounds take the logged one, and the trace is the same."""
+    pts = np.random.default_rng(3).uniform(0, 8, (60, 2))
+    traces, calls = [], []
+    for inc in (False, True):
+        calls.append([])
+        env = Environment().set_region("sense", 1, _counting_region(calls[-1]))
+        traces.append(reference.run(parse(PROGRAMS["distance-to"]), TinyMedium(pts, 2.0),
+                                    rounds=30, environment=env, incremental=inc))
+    _same(*traces)
+    assert partial["rounds"] > 0
+    assert len(calls[0]) == 30                        # every round reads it once
+    assert len(calls[1]) == 30 - partial["rounds"]    # the whole rounds only
+
+
+def test_a_source_of_time_is_read_over_every_point_only(partial):
+    """Re-read over every point for the dirty set, and a partial round's
+    points take their readings from that reading: never read by rows."""
+    pts = np.random.default_rng(3).uniform(0, 8, (60, 2))
+    traces, calls = [], []
+    for inc in (False, True):
+        calls.append([])
+
+        def region(p, t, seen=calls[-1]):
+            seen.append(p.shape[0])
+            return (p[:, 0] < 1.5) if t < 9 else (p[:, 0] > 6.5)
+        env = Environment().set_region("sense", 1, incremental.pure(region))
+        traces.append(reference.run(parse(PROGRAMS["distance-to"]), TinyMedium(pts, 2.0),
+                                    rounds=30, environment=env, incremental=inc))
+    _same(*traces)
+    assert partial["rounds"] > 0
+    assert set(calls[1]) == {60} and len(calls[1]) >= 30
+
+
+def test_timeless_tells_sources_of_place_from_sources_of_time():
+    env = (Environment().set_region("sense", 1, lambda p: p[:, 0] < 1)
+           .set_region("sense", 2, incremental.pure(lambda p, t: p[:, 0] < t))
+           .set("speed", lambda p: p[:, 0]))
+    assert incremental._timeless(env, "sense") is False       # channel 2 is of time
+    assert incremental._timeless(Environment().set_region("sense", 1, lambda p: p[:, 0] < 1),
+                                 "is-orange")
+    assert incremental._timeless(env, "speed") and incremental._timeless(env, "coord")
+    assert not incremental._timeless(Environment().set("speed", lambda p, t: p[:, 0] * t),
+                                     "speed")
