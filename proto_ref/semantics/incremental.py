@@ -360,13 +360,18 @@ def _edge_runs(rows: np.ndarray, indptr: np.ndarray, n_edges: int):
 
 
 def _rows_reader(environment, medium, t: float, rows: np.ndarray):
-    """``sensors(name, args)`` at points ``rows`` of a medium."""
-    positions = np.asarray(medium.positions)[rows]
-    weights = np.asarray(medium.weights)[rows]
-    info = MediumInfo(radius=float(medium.radius), weights=weights, dim=int(medium.dim),
-                      n=int(rows.size))
+    """``sensors(name, args)`` at points ``rows`` of a medium (their
+    positions and weights gathered at the first reading: most partial
+    rounds cut every reading from one over all points)."""
+    cut: list = []
 
     def sensors(name, args):
+        if not cut:
+            weights = np.asarray(medium.weights)[rows]
+            cut.extend((np.asarray(medium.positions)[rows], MediumInfo(
+                radius=float(medium.radius), weights=weights, dim=int(medium.dim),
+                n=int(rows.size))))
+        positions, info = cut
         return environment.values(name, args, positions, t, rows, info)
     return sensors
 
@@ -513,8 +518,11 @@ class Incremental:
         # points take theirs from it rather than reading again
         self._known = known = []
         read = None
+        timeless: dict = {}
         for name, args, reading in self.snap.sensors:
-            if _timeless(environment, name):
+            if name not in timeless:
+                timeless[name] = _timeless(environment, name)
+            if timeless[name]:
                 # of place alone, on a medium that did not move: the reading
                 # logged is the reading now
                 known.append((name, args, reading))
@@ -540,6 +548,14 @@ class Incremental:
         _, ptr, observers = self._heard
         starts, lens = ptr[senders], ptr[senders + 1] - ptr[senders]
         total = int(lens.sum())
+        runs = _edge_runs(senders, ptr, total)
+        if runs is not None:
+            # the senders in runs of consecutive points: their observers are
+            # slices of the transposed edges, marked without an index built
+            out = np.zeros(hood.n, dtype=bool)
+            for i, j in runs:
+                out[observers[i:j]] = True
+            return out
         if 8 * total > observers.size:
             # many: one pass of booleans over every edge is cheaper
             indptr = np.asarray(hood.indptr)

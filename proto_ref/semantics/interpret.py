@@ -238,7 +238,9 @@ class Evaluator:
             raise ProtoTypeError("a neighbour's value of nbr has a different shape from this "
                                  "point's", node.span) from None
         valid[idx] = True
-        return Field(vals, valid)
+        # every neighbour present (the common case): the shared mask, as a
+        # measure's, so that lifting it with those skips the conjunctions
+        return Field(vals, self._all_valid if valid.all() else valid)
 
     # ------------------------------------------------------------ primitives
     def _prim(self, node, env, mask, path):
