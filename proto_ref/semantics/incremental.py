@@ -51,7 +51,7 @@ EXACT = frozenset({
     "len", "elt", "1st", "2nd", "3rd", "nul-tup", "slice", "find", "position", "assoc",
 })
 _KINDS = frozenset({"sensor", "actuator", "measure", "summary", "time"})
-WHOLE_ABOVE = 0.65     # share of the edges dirty above which a round runs whole
+WHOLE_ABOVE = 0.8      # share of the edges dirty above which a round runs whole
 
 
 class _Unsupported(Exception):
@@ -496,8 +496,9 @@ class Incremental:
             rows = np.flatnonzero(dirty)
             indptr = np.asarray(hood.indptr)
             if (indptr[rows + 1] - indptr[rows]).sum() > WHOLE_ABOVE * hood.n_edges:
-                # gathering the batch costs about half of evaluating it: past
-                # this share of the edges the whole medium is cheaper
+                # cutting the batch (its runs' slices, the observers of its
+                # senders) costs about a quarter of evaluating it: past this
+                # share of the edges the whole medium is cheaper
                 return None
             out = self._run(rows, medium, hood, t, dt, environment)
         except _Unsupported:
