@@ -290,12 +290,13 @@ class RowsHood:
         self.dst = self.cut(hood.dst)
         if self_off is None:
             self.is_self = self.cut(hood.is_self)
-            self.self_idx = self.self_src = None
+            self.self_edges = self.self_rows = None
         else:
-            self.self_idx = ptr[:-1] + self_off[rows]
-            self.self_src = np.arange(rows.size)
+            # (each row's one self edge, ascending: np.flatnonzero(is_self))
+            self.self_edges = ptr[:-1] + self_off[rows]
+            self.self_rows = np.arange(rows.size)        # src at them
             self.is_self = np.zeros(int(ptr[-1]), dtype=bool)
-            self.is_self[self.self_idx] = True
+            self.is_self[self.self_edges] = True
 
     def cut(self, a) -> np.ndarray:
         """``a`` (over the whole medium's edges) at this batch's edges, in

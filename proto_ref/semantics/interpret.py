@@ -92,9 +92,9 @@ class Evaluator:
             self._all_valid = np.ones(hood.n_edges, dtype=bool)
             # (a hood that knows its self edges says so: a row subset
             # builds them from its rows, not from a pass over its edges)
-            idx = getattr(hood, "self_idx", None)
+            idx = getattr(hood, "self_edges", None)
             self._self_idx = np.flatnonzero(hood.is_self) if idx is None else idx
-            own = getattr(hood, "self_src", None)
+            own = getattr(hood, "self_rows", None)
             self._self_src = np.asarray(hood.src)[self._self_idx] if own is None else own
         self._inp, self._hood, self._n = inp, hood, hood.n
         self._rows = hood.n

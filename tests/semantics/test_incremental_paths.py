@@ -90,3 +90,37 @@ def test_timeless_tells_sources_of_place_from_sources_of_time():
     assert incremental._timeless(env, "speed") and incremental._timeless(env, "coord")
     assert not incremental._timeless(Environment().set("speed", lambda p, t: p[:, 0] * t),
                                      "speed")
+
+
+@pytest.mark.parametrize("plus", [True, False])
+@pytest.mark.parametrize("present", ["all", "some"])
+@pytest.mark.parametrize("listed", [True, False])
+def test_a_summary_counts_the_same_edges_whether_the_hood_lists_its_self_edges(
+        plus, present, listed):
+    """min-hood(+)/max-hood(+) on a row subset (which lists its self
+    edges) are np.where over the mask, bit for bit, nan and -0.0 too."""
+    from proto_ref.language.prim_impl import hood as H
+    from proto_ref.runtime import Neighbourhood
+
+    rng = np.random.default_rng(5)
+    deg = rng.integers(1, 6, 40)
+    indptr = np.concatenate([[0], np.cumsum(deg)])
+    e = int(indptr[-1])
+    self_edges = indptr[:-1] + rng.integers(0, deg)
+    is_self = np.zeros(e, dtype=bool)
+    is_self[self_edges] = True
+    whole = Neighbourhood(n=40, indptr=indptr, src=np.repeat(np.arange(40), deg),
+                          dst=rng.integers(0, 40, e), vec=np.zeros((e, 2)), lag=np.zeros(e),
+                          weight=np.ones(e), is_self=is_self)
+    sub = incremental.RowsHood(whole, np.arange(40), self_edges - indptr[:-1])
+    assert np.array_equal(sub.is_self, is_self) and np.array_equal(sub.self_edges, self_edges)
+    values = rng.normal(size=e)
+    values[::7], values[::11] = np.nan, -0.0
+    valid = np.ones(e, dtype=bool) if present == "all" else rng.random(e) < 0.7
+    hood = sub if listed else whole
+    for largest, ident in ((False, np.inf), (True, -np.inf)):
+        want = H._segment_reduce(np.maximum if largest else np.minimum,
+                                 np.where(H._mask(whole, valid, plus), values, ident),
+                                 indptr, ident)
+        got = H._extremum(values, hood, valid, plus=plus, largest=largest)
+        assert np.array_equal(got.view(np.uint64), want.view(np.uint64))

@@ -71,6 +71,25 @@ def _scalar_reduce(ufunc, identity, values, hood, ok):
                            hood.indptr, identity)
 
 
+def _present(values, hood, valid, plus: bool, identity: float) -> np.ndarray:
+    """``values`` on the edges a summary counts, ``identity`` elsewhere:
+    ``np.where(_mask(...), values, identity)``. With every neighbour
+    present that is the values themselves, or (``plus``) a copy with the
+    identity at the self edges when the hood lists them (``self_edges``,
+    a row subset's): a copy and a scatter instead of np.where's pass."""
+    v = arr(values)
+    ok = np.asarray(valid, dtype=bool)
+    if v.shape == ok.shape and ok.all():
+        if not plus:
+            return v
+        idx = getattr(hood, "self_edges", None)
+        if idx is not None:
+            out = np.array(v, dtype=np.float64, copy=True)
+            out[idx] = identity
+            return out
+    return np.where(_mask(hood, valid, plus), v, identity)
+
+
 def _lex_pick(values, hood, ok, largest: bool) -> np.ndarray:
     """Per point, the first edge holding the lexicographic min (max) value.
 
@@ -103,11 +122,12 @@ def _lex_pick(values, hood, ok, largest: bool) -> np.ndarray:
 
 
 def _extremum(values, hood, valid, plus: bool, largest: bool):
-    ok = _mask(hood, valid, plus)
     ident = -np.inf if largest else np.inf
     if not is_tup(values):
         ufunc = np.maximum if largest else np.minimum
-        return _scalar_reduce(ufunc, ident, values, hood, ok)
+        return _segment_reduce(ufunc, _present(values, hood, valid, plus, ident),
+                               hood.indptr, ident)
+    ok = _mask(hood, valid, plus)
     pick = _lex_pick(values, hood, ok, largest)
     has = pick >= 0
     idx = np.where(has, pick, 0)
