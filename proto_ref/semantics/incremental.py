@@ -543,7 +543,10 @@ class Incremental:
             dst = np.asarray(hood.dst)
             if dst.size and (dst.min() < 0 or dst.max() >= hood.n):
                 raise _Unsupported
-            order = np.argsort(dst, kind="stable")
+            # (the same stable order by a narrower key: numpy radix-sorts
+            # 16-bit keys, where int64 ones take a comparison sort)
+            key = dst.astype(np.uint16) if hood.n <= 1 << 16 else dst
+            order = np.argsort(key, kind="stable")
             ptr = np.zeros(hood.n + 1, dtype=np.int64)
             np.cumsum(np.bincount(dst, minlength=hood.n), out=ptr[1:])
             self._heard = (hood, ptr, np.asarray(hood.src)[order])
@@ -672,14 +675,18 @@ def _two_valued(value, is_self: np.ndarray):
     if not isinstance(value, np.ndarray) or value.dtype != np.float64 \
             or value.shape != is_self.shape:
         return None
+    if not is_self.size:
+        return np.float64(0.0), np.float64(0.0)
     bits = value.view(np.uint64)
-    out = []
-    for part, vals in ((is_self, value), (~is_self, value)):
-        b = bits[part]
-        if b.size and not (b == b[0]).all():
-            return None
-        out.append(vals[part][0] if b.size else np.float64(0.0))
-    return out[0], out[1]
+    first_self, first_other = np.argmax(is_self), np.argmin(is_self)
+    has_self, has_other = bool(is_self[first_self]), not is_self[first_other]
+    a = value[first_self] if has_self else np.float64(0.0)
+    b = value[first_other] if has_other else np.float64(0.0)
+    # (one comparison with the two candidates' bits laid out, not two
+    # boolean selections of the edges)
+    if not (bits == np.where(is_self, a.view(np.uint64), b.view(np.uint64))).all():
+        return None
+    return a, b
 
 
 def _receiver(exports: dict, hood, n: int):

@@ -124,3 +124,17 @@ def test_a_summary_counts_the_same_edges_whether_the_hood_lists_its_self_edges(
                                  indptr, ident)
         got = H._extremum(values, hood, valid, plus=plus, largest=largest)
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+
+
+def test_two_valued_is_one_value_on_the_self_edges_and_one_elsewhere_by_bits():
+    two = incremental._two_valued
+    is_self = np.array([True, False, False, True, False])
+    got = two(np.where(is_self, 0.0, 1.0), is_self)
+    assert got == (0.0, 1.0)
+    assert two(np.where(is_self, -0.0, 1.0), is_self)[0].tobytes() == np.float64(-0.0).tobytes()
+    assert two(np.array([0.0, 1.0, 1.0, -0.0, 1.0]), is_self) is None     # -0.0 is not 0.0
+    assert two(np.array([0.0, 1.0, 2.0, 0.0, 1.0]), is_self) is None
+    nan = two(np.where(is_self, np.nan, 1.0), is_self)                    # nan equals itself
+    assert np.isnan(nan[0]) and nan[1] == 1.0
+    assert two(np.ones(3), np.zeros(3, dtype=bool)) == (0.0, 1.0)        # no self edge
+    assert two(np.zeros(0), np.zeros(0, dtype=bool)) == (0.0, 0.0)
