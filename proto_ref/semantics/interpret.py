@@ -124,7 +124,11 @@ class Evaluator:
 
     # ------------------------------------------------------------ core forms
     def _lit(self, node, env, mask, path):
-        return constant(node.value, self._rows)
+        c = node.value
+        if type(c) is float or type(c) is int:
+            # (runtime.constant's number case, without its tests and import)
+            return np.full(self._rows, float(c))
+        return constant(c, self._rows)
 
     def _var(self, node, env, mask, path):
         if node.name in env:
