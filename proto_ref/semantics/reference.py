@@ -56,6 +56,21 @@ def sub_hood(hood: Neighbourhood, b0: int, b1: int) -> Neighbourhood:
                          is_self=hood.is_self[e0:e1])
 
 
+def _listing_self_edges(h: Neighbourhood) -> Neighbourhood:
+    """``h``, told its self edges (``self_edges``, and ``self_rows`` their
+    observers) when each row has exactly one: the evaluator then takes
+    them as they are and the + summaries skip a pass over the edges
+    (``prim_impl.hood._present``). Once per neighbourhood and block."""
+    if getattr(h, "self_edges", None) is None:
+        is_self = np.asarray(h.is_self)
+        indptr = np.asarray(h.indptr)
+        if is_self.dtype == bool and indptr.shape[0] == h.n + 1:
+            idx = np.flatnonzero(is_self)
+            if idx.size == h.n and ((idx >= indptr[:-1]).all() and (idx < indptr[1:]).all()):
+                h.self_edges, h.self_rows = idx, np.asarray(h.src)[idx]
+    return h
+
+
 def _concat(parts: list):
     """Block values (runtime values over consecutive rows) as one value."""
     if len(parts) == 1:
@@ -104,7 +119,7 @@ class _BlockedEvaluator:
         sensor readings (``incremental.logged``)."""
         if hood is not self._hood:
             self._hood = hood
-            self._subs = [sub_hood(hood, b0, b1) for b0, b1 in self.blocks]
+            self._subs = [_listing_self_edges(sub_hood(hood, b0, b1)) for b0, b1 in self.blocks]
         outs = []
         for (b0, b1), ev, sub in zip(self.blocks, self.evaluators, self._subs):
             m = b1 - b0

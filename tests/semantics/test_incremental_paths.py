@@ -138,3 +138,32 @@ def test_two_valued_is_one_value_on_the_self_edges_and_one_elsewhere_by_bits():
     assert np.isnan(nan[0]) and nan[1] == 1.0
     assert two(np.ones(3), np.zeros(3, dtype=bool)) == (0.0, 1.0)        # no self edge
     assert two(np.zeros(0), np.zeros(0, dtype=bool)) == (0.0, 0.0)
+
+
+def test_a_whole_rounds_blocks_list_their_self_edges_only_when_each_row_has_one():
+    from proto_ref.runtime import Neighbourhood
+    from proto_ref.semantics.reference import _listing_self_edges
+
+    def hood(src, dst):
+        src, dst = np.array(src), np.array(dst)
+        indptr = np.searchsorted(src, np.arange(3 + 1))
+        e = src.size
+        return Neighbourhood(n=3, indptr=indptr, src=src, dst=dst, vec=np.zeros((e, 2)),
+                             lag=np.zeros(e), weight=np.ones(e))
+    h = _listing_self_edges(hood([0, 0, 1, 1, 2], [0, 1, 0, 1, 2]))
+    assert np.array_equal(h.self_edges, [0, 3, 4]) and np.array_equal(h.self_rows, [0, 1, 2])
+    missing = _listing_self_edges(hood([0, 0, 1, 2], [0, 1, 0, 2]))     # row 1: no self edge
+    assert getattr(missing, "self_edges", None) is None
+
+
+def test_whole_rounds_of_many_blocks_are_the_unblocked_rounds(monkeypatch):
+    from proto_ref import runtime
+    from .test_incremental import _bits
+
+    src = PROGRAMS["branches"]
+    one = _trace(src, False, moves_at=9)
+    monkeypatch.setattr(runtime, "BLOCK_EDGES", 40)
+    many = _trace(src, False, moves_at=9)
+    assert many.info["blocks"] > 3
+    for a, b in zip(one.rounds, many.rounds):
+        assert np.array_equal(_bits(a.value), _bits(b.value))
