@@ -81,7 +81,9 @@ def _present(values, hood, valid, plus: bool, identity: float) -> np.ndarray:
     ok = np.asarray(valid, dtype=bool)
     if v.shape == ok.shape and ok.all():
         if not plus:
-            return v
+            # (contiguous, as np.where's result: a reduction may take
+            # another loop over strided or broadcast input)
+            return np.ascontiguousarray(v)
         idx = getattr(hood, "self_edges", None)
         if idx is not None:
             out = np.array(v, dtype=np.float64, copy=True)
