@@ -233,7 +233,6 @@ def _small_auto(backend, medium, n_total: int, script=None):
     (``jit.warm``): their load, what the bound saves a short run, is paid,
     and the kernels beat the fused code on every batch size; auto keeps
     them."""
-    import importlib.util
     import sys
 
     from ..vm import backends
@@ -247,11 +246,21 @@ def _small_auto(backend, medium, n_total: int, script=None):
     # before that no script's kernels can be warm
     jit = sys.modules.get("proto_ref.vm.backends.jit")
     bound = jit.AutoMachine.min_edges if jit is not None else backends.AUTO_MIN_EDGES
-    if int(edges) >= bound or importlib.util.find_spec("numba") is None:
+    if int(edges) >= bound or not _numba_findable():
         return backend
     if jit is not None and script is not None and jit.warm_script(script):
         return backend
     return "fused"
+
+
+def _numba_findable() -> bool:
+    """Whether numba could be imported, told without importing it."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):        # a broken or blocked install: not there
+        return False
 
 
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
