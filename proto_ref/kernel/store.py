@@ -452,6 +452,14 @@ class SlotStore:
     # at again
     _scatter_plan = None
 
+    def _take_keys(self, other: "SlotStore") -> None:
+        """Every key of ``other`` here too, with its shape (fresh if new or
+        reshaped), before a copy plan is made of them."""
+        for key in list(other.blocks):
+            shape = other.shapes[key]
+            if key not in self.blocks or self.shapes[key] != shape:
+                self._fresh(key, shape)
+
     def _copy_scattered(self, other: "SlotStore", rows) -> None:
         """``_copy_key`` of every key of ``other`` at ``rows`` (not a span,
         not empty): each one-column key's valid rows by its columns' 1-D
@@ -459,10 +467,7 @@ class SlotStore:
         plan = self._scatter_plan
         if (plan is None or plan[0] is not other or plan[1] != self._made
                 or plan[2] != other._made):
-            for key in list(other.blocks):
-                shape = other.shapes[key]
-                if key not in self.blocks or self.shapes[key] != shape:
-                    self._fresh(key, shape)
+            self._take_keys(other)
             parts = []
             for key in list(other.blocks):
                 mine, theirs = self.blocks[key], other.blocks[key]
@@ -491,10 +496,7 @@ class SlotStore:
         plan = self._copy_plan
         if (plan is None or plan[0] is not rows or plan[1] is not other
                 or plan[2] != self._made or plan[3] != other._made):
-            for key in list(other.blocks):
-                shape = other.shapes[key]
-                if key not in self.blocks or self.shapes[key] != shape:
-                    self._fresh(key, shape)
+            self._take_keys(other)
             parts = []
             for key in list(other.blocks):
                 dst, dst_ok = self._span_views(rows, sl, key)
