@@ -128,10 +128,13 @@ class DeviceBatch:
         """The reading kept for this batch's rows array and arguments (its
         pokes applied), or None."""
         k = self.kernel
-        memo, key = self._memo_key(name, args)
-        hit = memo.get(key)
+        memo = k.__dict__.get("_sensed")
+        if memo is None:
+            return None   # (nothing kept yet)
+        rows = self.rows
+        # (``_memo_key``'s key, in this frame: two sensors read a round)
+        hit = memo.get((name, id(rows), *map(id, args)) if args else (name, id(rows)))
         if hit is not None:
-            rows = self.rows
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
             weights = k.weights_now()
@@ -465,6 +468,7 @@ class Kernel:
         self.rounds = rounds
         self._done = None
         shown = -1
+        clocks = self.clocks
         while True:
             done = self._rounds_done(rounds)
             if progress is not None and done != shown:
@@ -472,7 +476,10 @@ class Kernel:
                 progress(min(done, rounds), rounds)
             if done >= rounds:
                 break
-            t = min(self.clocks.next_instant(), self.schedule.next_time())
+            t = clocks.next_instant()
+            sched = self.schedule
+            if sched.pos < len(sched.events):   # (``Schedule.next_time``: an event left)
+                t = min(t, sched.events[sched.pos].t)
             if not math.isfinite(t):
                 break
             self.instant(t)
@@ -566,7 +573,9 @@ class Kernel:
         # exactly as the reference's motion does.
         # Deferred executions (grouping.py) run before anything could see
         # their results: a fault, a member's broadcast, a member firing again.
-        due = self.schedule.due(t)
+        sched = self.schedule
+        # (``Schedule.due``'s look without its call where no event is left)
+        due = sched.due(t) if sched.pos < len(sched.events) else ()
         if due:
             self._done = None   # who is live, and their counts, may change
             self.flush()
@@ -1001,7 +1010,8 @@ class Kernel:
         if len(tx) == 0:
             return
         comm = self.platform.comm
-        air = self._airtime(comm)
+        kept = self._air   # (``_airtime``'s answer kept, read here: once a round)
+        air = kept[1] if kept[0] is comm else self._airtime(comm)
         if math.isinf(comm.packet_bytes):
             k = 1   # (packets_for's answer whatever the exports' size)
         else:
@@ -1075,7 +1085,8 @@ class Kernel:
             free = self.busy_until[send] <= t
             self.stats["skipped_busy"] += int((go & ~free).sum())
             return send[go & free]
-        if not self._airtime(self.platform.comm):
+        comm, kept = self.platform.comm, self._air
+        if not (kept[1] if kept[0] is comm else self._airtime(comm)):
             return send   # no airtime: never busy at a later instant than it sent
         if self._busy_max <= t:
             # every radio free by ``t`` (the common case: a radio is busy
@@ -1376,7 +1387,8 @@ class Kernel:
         """The script's round on one block (or a one-block batch) ``sub``: its
         lags set, its output (watched where asked)."""
         timing, step = self.timing, self.executor.step
-        timing.lag(hood, dt)
+        if timing.nbr_lag_mode == "period":   # (``RoundTiming.lag``'s one case)
+            timing.lag(hood, dt)
         if timing.runs == 1:   # (one run: no closure for the policy to call)
             out = step(DeviceBatch(self, sub, t, dt, first, hood, received))
         else:
@@ -1790,6 +1802,13 @@ class Kernel:
     def _same_age(topo: Topology, age: float) -> np.ndarray:
         """Every edge's lag ``age`` (the self edge's 0), a ``UniformLag``: the
         same array while the age is (shared like the vectors: never written)."""
+        hit = topo.memo.get("lag")
+        if hit is not None:
+            # (``cached``'s look of its one float key, without a closure made
+            # and two calls: every round of a synchronous swarm hits)
+            key = hit[0]
+            if len(key) == 1 and type(key[0]) is float and key[0] == age:
+                return hit[1]
         def same_age():
             lag = np.full(topo.n_edges, age)
             lag[topo.self_idx] = 0.0
@@ -1826,7 +1845,9 @@ class Kernel:
                 else:
                     pending.valid[key][rows] = False
         self.table.shapes.update(pending.shapes)
-        self._actuate(rows, out.actuators)
+        actuators = out.actuators
+        if actuators or not self._still:   # (``_actuate``'s first test, not its call)
+            self._actuate(rows, actuators)
 
     def _actuate(self, rows: np.ndarray, actuators: dict) -> None:
         if not actuators and self._still:
