@@ -180,11 +180,8 @@ STEADY_FROM = 2
 
 
 def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None):
-    """(timer, trace, kernel); ``tm.vm_cpu`` is the time inside ``Machine.step``
-    (the VM's share; the rest is the kernel's). It is read off the wall clock:
-    the step runs on this one thread, so its wall time is its CPU time, and
-    a CPU clock read costs ~1.3 us here against ~0.1 us (two a round were
-    ~1 % of a 10^3 round, charged to the row being timed)."""
+    """(timer, trace, kernel); ``tm.vm_cpu`` is the CPU time inside ``Machine.step``
+    (the VM's share; the rest is the kernel's)."""
     from proto_ref.kernel.engine import build_kernel
     from proto_ref.language.loader import parse
 
@@ -196,11 +193,11 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
 
     def step(inp):
         spent[1] += 1
-        c0 = time.perf_counter()
+        c0 = time.process_time()
         try:
             return inner(inp)
         finally:
-            spent[0] += time.perf_counter() - c0
+            spent[0] += time.process_time() - c0
     machine.step = step
     mark = []   # (slowest device's rounds, CPU time) when it first reached STEADY_FROM
 
