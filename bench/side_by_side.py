@@ -179,9 +179,12 @@ def environment(x_max=1.0):
 STEADY_FROM = 2
 
 
-def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None):
+def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None,
+           instrument=True):
     """(timer, trace, kernel); ``tm.vm_cpu`` is the CPU time inside ``Machine.step``
-    (the VM's share; the rest is the kernel's)."""
+    (the VM's share; the rest is the kernel's), None where not ``instrument``:
+    its two CPU clock reads a step cost ~2.5 us here, ~1 % of a 10^3 round,
+    so a row timed in several passes reads them in its first pass only."""
     from proto_ref.kernel.engine import build_kernel
     from proto_ref.language.loader import parse
 
@@ -190,6 +193,8 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
                           backend=backend)
     machine = kernel.executor.machine
     inner, spent = machine.step, [0.0, 0]
+    if not instrument:
+        spent[0] = None
 
     def step(inp):
         spent[1] += 1
@@ -198,7 +203,8 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
             return inner(inp)
         finally:
             spent[0] += time.process_time() - c0
-    machine.step = step
+    if instrument:
+        machine.step = step
     mark = []   # (slowest device's rounds, CPU time) when it first reached STEADY_FROM
 
     def progress(done, _total):
@@ -261,6 +267,11 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
         tm, extra = _least(runs[label])
         if len(runs[label]) > 1:
             extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in runs[label]]}
+            first = runs[label][0][1]   # (the VM's share: read in the first pass only)
+            if "vm_cpu_seconds" in first:
+                extra["vm_cpu_seconds"] = first["vm_cpu_seconds"]
+                extra["vm_steps"] = first["vm_steps"]
+                extra["vm_share_of_pass"] = first["vm_cpu_seconds"] / runs[label][0][0].cpu
         out.append(make_row(base, label, tm, best_np, **extra))
         report(out[-1])
 
@@ -280,7 +291,7 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
             for backend in (backends if path != "reference" else (None,)):
                 label = path if backend is None else f"{path}/{backend}"
                 runs.setdefault(label, []).append(
-                    _crf_run(path, backend, medium, rounds, seed, d_np))
+                    _crf_run(path, backend, medium, rounds, seed, d_np, instrument=k == 0))
                 if k == passes - 1:
                     emit(label)
 
@@ -290,20 +301,22 @@ def _least(runs: list) -> tuple:
     return min(runs, key=lambda r: r[0].cpu)
 
 
-def _crf_run(path, backend, medium, rounds, seed, d_np) -> tuple:
+def _crf_run(path, backend, medium, rounds, seed, d_np, instrument=True) -> tuple:
     """(timer, extra) of one run of a CRF row; ideal and reference rows
-    checked against the hand-numpy result."""
+    checked against the hand-numpy result; the VM's share where ``instrument``."""
     env = environment()
     extra = {}
     if path == "reference":
         secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
     else:
-        secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend)
+        secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend,
+                                     instrument)
         extra["batches"] = int(kernel.stats["batches"])
-        # VM executions: a group of deferred batches runs as one (grouping.py)
-        extra["vm_steps"] = int(secs.vm_steps)
         extra["backend"] = backend
-        extra["vm_cpu_seconds"] = secs.vm_cpu
+        if instrument:
+            # VM executions: a group of deferred batches runs as one (grouping.py)
+            extra["vm_steps"] = int(secs.vm_steps)
+            extra["vm_cpu_seconds"] = secs.vm_cpu
     value = _final(trace)
     if path in ("ideal", "reference"):
         diff = np.abs(np.where(np.isfinite(value), value, 0)
@@ -352,7 +365,8 @@ def fine_mesh_rows(points, rounds, seed, out, per_hood=200.0):
 def report(row) -> None:
     extra = ""
     if "vm_cpu_seconds" in row:
-        extra += f"  vm {row['vm_cpu_seconds']:.3f} s ({100 * row['vm_cpu_seconds'] / row['cpu_seconds']:.0f}%)"
+        share = row.get("vm_share_of_pass", row["vm_cpu_seconds"] / row["cpu_seconds"])
+        extra += f"  vm {row['vm_cpu_seconds']:.3f} s ({100 * share:.0f}%)"
     if "batches" in row:
         extra += f"  batches {row['batches']}"
     if "vm_steps" in row:
