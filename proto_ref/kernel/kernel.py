@@ -141,8 +141,13 @@ class DeviceBatch:
             # (the arguments are the kept ones: the key holds their ids, and the
             # kept objects are held, so a live object of such an id is one)
             if (h_rows is rows and weights is h_weights and k.pos_version == h_version
-                    and k.environment is h_env
-                    and _same_items(h_env.layers.get(h_layers[0], ()), h_layers[1])):
+                    and k.environment is h_env):
+                now, kept = h_env.layers.get(h_layers[0], ()), h_layers[1]
+                if len(now) != len(kept):
+                    return None
+                for a, b in zip(now, kept):   # (the same objects, by identity: none to two)
+                    if a is not b:
+                        return None
                 return k._poked(name, args, rows, value) if k.pokes else value
         return None
 
@@ -207,17 +212,6 @@ def _static_reading(kernel, name: str, args: tuple, rows):
     key, layers = found
     canon = kernel.environment._canonical(name, None)[0]
     return (canon, key[1]), layers
-
-
-def _same_items(now, kept: tuple) -> bool:
-    """Whether two sequences hold the same objects (arguments, layers), by
-    identity; a loop, not a generator: they hold none to two items."""
-    if len(now) != len(kept):
-        return False
-    for a, b in zip(now, kept):
-        if a is not b:
-            return False
-    return True
 
 
 def _all_true(a) -> bool:
