@@ -84,20 +84,26 @@ class VMExecutor:
             self._select_trace(batch)
         store = self._store(batch)
         rows = batch.rows
-        keys = list(store.keys()) if store is not None else batch.state_keys()
-        slots = {}
-        for key in keys:
-            value, valid = store.read(key, rows) if store is not None else batch.read_state(key)
-            if nonzero_count(valid):
-                slots[key] = (value, valid)
+        if store is not None:
+            # (every slot valid somewhere read by one call: ``read``'s, key by key)
+            keys = list(store.blocks)
+            slots = store.read_valid(rows)
+        else:
+            keys = batch.state_keys()
+            slots = {}
+            for key in keys:
+                value, valid = batch.read_state(key)
+                if nonzero_count(valid):
+                    slots[key] = (value, valid)
         machine = self.machine
         machine.state = self._BatchState(slots)
         out = machine.step(RoundInput(batch.t, batch.dt, batch.hood, batch.sensors,
                                       _received(batch), batch.first))
         new = machine.state.slots
         # (the same slots as before, the common case: no set to build; every
-        # slot is its own store, so the order of the writes changes nothing)
-        if len(new) == len(keys) and _all_in(keys, new):
+        # slot is its own store, so the order of the writes changes nothing;
+        # every key in ``new`` asked by C calls, no frame)
+        if len(new) == len(keys) and all(map(new.__contains__, keys)):
             if store is not None:   # (every slot by one call: write's, slot by slot)
                 store.write_all(rows, new.items())
                 return out
@@ -124,14 +130,6 @@ class VMExecutor:
                                   and cls.state_keys is DeviceBatch.state_keys):
             return batch.kernel.state
         return None
-
-
-def _all_in(keys, new) -> bool:
-    """Whether every one of ``keys`` is a key of ``new`` (a loop: one or two keys)."""
-    for k in keys:
-        if k not in new:
-            return False
-    return True
 
 
 def _received(batch):

@@ -176,6 +176,9 @@ def _flat_pair(value, m: int) -> bool:
 
 _FLAT_SHAPES: dict = {}
 
+_UNASKED = object()   # (no mask asked yet: ``SlotStore.write_all``)
+_copy = np.ndarray.copy   # (mapped over a tuple's columns: no Python frame a column)
+
 
 def _flat_shape_of(w: int) -> tuple:
     """``(None,) * w``: ``shape_of`` of a ``_flat_pair`` value of ``w`` columns."""
@@ -221,8 +224,34 @@ class SlotStore:
         the blocks changed)."""
         memo = self._views
         if memo is None or memo[0] is not rows or memo[1] != self._made:
-            memo = self._views = (rows, self._made, {})
+            memo = self._views = (rows, self._made, {}, None)
         return memo[2]
+
+    def _steady(self, rows):
+        """``{key: (w, column views, validity view)}`` over the span of ``rows``
+        of every key of a scalar (``w`` None), empty (0) or flat tuple (``w``
+        columns) shape, in the blocks' order: what ``write_all`` and
+        ``read_valid`` of a recurring span (the whole swarm, every round) go
+        through without looking at the span, the shapes or the blocks again.
+        Kept with the span views, so made anew when the rows or the blocks
+        change (``_made``: a block and its validity are replaced only by
+        ``_fresh`` and ``exchange_keys``); None when the rows are no span."""
+        memo = self._views
+        if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
+            return memo[3]
+        sl = spans(rows) if len(rows) else None
+        if sl is None:
+            return None
+        views = self._span_memo(rows)
+        plan = {}
+        shapes = self.shapes
+        for key in self.blocks:
+            shape = shapes[key]
+            if shape is None or shape == () or _flat_shape(shape):
+                cols, ok = self._span_views(rows, sl, key)
+                plan[key] = (None if shape is None else len(shape), cols, ok)
+        self._views = (rows, self._made, views, plan)
+        return plan
 
     def _span_views(self, rows, sl, key):
         """``key``'s column views and validity view over the span ``sl`` of ``rows``."""
@@ -288,6 +317,31 @@ class SlotStore:
                     self.valid[key][sl].copy())
         return _gather_value(block, idx, shape), self.valid[key][idx].copy()
 
+    def read_valid(self, rows: np.ndarray) -> dict:
+        """``{key: read(key, rows)}`` of every key some row of ``rows`` holds
+        valid, in the keys' order (the slots a VM's batch starts from)."""
+        memo = self._views
+        if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
+            plan = memo[3]
+        else:
+            plan = self._steady(rows)
+        slots = {}
+        if plan is not None and len(plan) == len(self.blocks):
+            # (a recurring span, every key of a plain shape: each copied out of
+            # the kept views, as ``read`` copies them; a key valid nowhere
+            # not copied)
+            for key, (w, cols, ok) in plan.items():
+                valid = ok.copy()
+                if nonzero_count(valid):
+                    slots[key] = (cols[0].copy() if w is None else tuple(map(_copy, cols)),
+                                  valid)
+            return slots
+        for key in list(self.blocks):
+            value, valid = self.read(key, rows)
+            if nonzero_count(valid):
+                slots[key] = (value, valid)
+        return slots
+
     def write(self, key, rows: np.ndarray, value, mask=None):
         """Store ``value`` (over ``rows``) where ``mask``; rows outside mask become invalid."""
         self.write_all(rows, ((key, (value, mask)),))
@@ -296,6 +350,55 @@ class SlotStore:
         """``write(key, rows, value, mask)`` of every ``(key, (value, mask))`` of
         ``items`` (an execution's exports): the rows' span is found once, and a
         mask shared by several values is asked once whether it is all true."""
+        memo = self._views
+        if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
+            plan = memo[3]
+        else:
+            plan = self._steady(rows)
+        if plan is None:
+            self._write_general(rows, items)
+            return
+        # (a span, as a synchronous round's: while each value is of its key's
+        # shape, under a mask of every row, it is written as
+        # ``_write_general`` writes it there, the columns and the flag,
+        # through the kept views; the first other one and the rest by it)
+        m = len(rows)
+        asked, every = _UNASKED, False
+        it = iter(items)
+        for item in it:
+            key, (value, mask) = item
+            got = plan.get(key)
+            if got is None:
+                break
+            if mask is not asked:   # (a mask shared by several values asked once)
+                if mask is None:
+                    every = True
+                elif type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,):
+                    every = nonzero_count(mask) == m   # (mask.all(), a fifth of its time)
+                else:
+                    break
+                asked = mask
+            if not every:
+                break
+            w, cols, ok = got
+            if w is None:
+                if type(value) is not np.ndarray:
+                    break
+                cols[0][...] = value
+            elif type(value) is tuple and len(value) == w and (not w or _flat_pair(value, m)):
+                for col, v in zip(cols, value):
+                    col[...] = v
+            else:
+                break
+            ok.fill(True)
+        else:
+            return
+        rest = [item]   # (nothing of it written yet)
+        rest.extend(it)
+        self._write_general(rows, rest)
+
+    def _write_general(self, rows: np.ndarray, items) -> None:
+        """``write_all``'s writes of any rows, values and masks."""
         m = len(rows)
         sl = spans(rows) if m else None
         seen = None   # (mask, every) of the last mask asked
@@ -417,6 +520,12 @@ class SlotStore:
 
     def copy_keys(self, other: "SlotStore", rows: np.ndarray) -> None:
         """``copy_rows`` of every key of ``other`` (the rows' span found once)."""
+        plan = self._copy_plan
+        if plan is not None and plan[0] is rows:
+            # (the rows of the last span copied, a recurring broadcast's: its
+            # span known, the plan checked there)
+            self._copy_span(other, rows, plan[5])
+            return
         sl = spans(rows) if len(rows) else None
         if self.compiled and sl is None and len(rows) and rows.dtype == np.int64:
             # (a broadcast's senders, spread over the swarm: per key one loop
@@ -502,7 +611,7 @@ class SlotStore:
                 dst, dst_ok = self._span_views(rows, sl, key)
                 src, src_ok = other._span_views(rows, sl, key)
                 parts.append((key, dst, src, dst_ok, src_ok))
-            plan = self._copy_plan = (rows, other, self._made, other._made, parts)
+            plan = self._copy_plan = (rows, other, self._made, other._made, parts, sl)
         m = len(rows)
         for key, dst, src, dst_ok, src_ok in plan[4]:
             if dst:
