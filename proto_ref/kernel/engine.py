@@ -82,7 +82,16 @@ class VMExecutor:
     def step(self, batch):
         if self.trace is not None:
             self._select_trace(batch)
-        store = self._store(batch)
+        if type(batch) is DeviceBatch:
+            # (the kernel's own batch, every round's: its store and its reader
+            # as ``_store`` and ``_received`` find them, without their calls)
+            store = batch.kernel.state
+            received = batch._received
+            if not getattr(received, "fresh", False):
+                received = batch.received
+        else:
+            store = self._store(batch)
+            received = None
         rows = batch.rows
         if store is not None:
             # (every slot valid somewhere read by one call: ``read``'s, key by key)
@@ -98,7 +107,8 @@ class VMExecutor:
         machine = self.machine
         machine.state = self._BatchState(slots)
         out = machine.step(RoundInput(batch.t, batch.dt, batch.hood, batch.sensors,
-                                      _received(batch), batch.first))
+                                      _received(batch) if received is None else received,
+                                      batch.first))
         new = machine.state.slots
         # (the same slots as before, the common case: no set to build; every
         # slot is its own store, so the order of the writes changes nothing;

@@ -385,9 +385,17 @@ class SlotStore:
                 if type(value) is not np.ndarray:
                     break
                 cols[0][...] = value
-            elif type(value) is tuple and len(value) == w and (not w or _flat_pair(value, m)):
-                for col, v in zip(cols, value):
-                    col[...] = v
+            elif type(value) is tuple and len(value) == w:
+                for v in value:   # (``_flat_pair``'s test, in this frame)
+                    if (type(v) is not np.ndarray or v.shape != (m,)
+                            or v.dtype is not _F64 and v.dtype != _F64):
+                        break
+                else:
+                    for col, v in zip(cols, value):
+                        col[...] = v
+                    ok.fill(True)
+                    continue
+                break
             else:
                 break
             ok.fill(True)
@@ -521,13 +529,29 @@ class SlotStore:
     def copy_keys(self, other: "SlotStore", rows: np.ndarray) -> None:
         """``copy_rows`` of every key of ``other`` (the rows' span found once)."""
         plan = self._copy_plan
-        if plan is not None and plan[0] is rows:
-            # (the rows of the last span copied, a recurring broadcast's: its
-            # span known, the plan checked there)
-            self._copy_span(other, rows, plan[5])
-            return
-        sl = spans(rows) if len(rows) else None
-        if self.compiled and sl is None and len(rows) and rows.dtype == np.int64:
+        if (plan is None or plan[0] is not rows or plan[1] is not other
+                or plan[2] != self._made or plan[3] != other._made):
+            sl = spans(rows) if len(rows) else None
+            if sl is None:
+                self._copy_spread(other, rows)
+                return
+            plan = self._span_plan(other, rows, sl)
+        # (a span: every key through the plan's views; the rows, source and
+        # blocks of the last span copied, a recurring broadcast's, by the
+        # plan as it is, no span looked up)
+        m, sl = len(rows), plan[5]
+        for key, dst, src, dst_ok, src_ok in plan[4]:
+            if dst:
+                if nonzero_count(src_ok) != m:   # (ok.all(), a fifth of its time)
+                    self._copy_key(other, key, rows, sl)   # (the valid rows' values only)
+                    continue
+                for d, c in zip(dst, src):
+                    d[...] = c
+            dst_ok[...] = src_ok
+
+    def _copy_spread(self, other: "SlotStore", rows: np.ndarray) -> None:
+        """``copy_keys`` of rows that are no span (or none)."""
+        if self.compiled and len(rows) and rows.dtype == np.int64:
             # (a broadcast's senders, spread over the swarm: per key one loop
             # instead of a gather, a test, a gather and two scatters)
             keys = list(other.blocks)
@@ -545,14 +569,11 @@ class SlotStore:
                 copy_valid_rows(rows, self.blocks[key], self.valid[key],
                                 other.blocks[key], other.valid[key])
             return
-        if sl is not None:
-            self._copy_span(other, rows, sl)
-            return
         if len(rows):
             self._copy_scattered(other, rows)
             return
         for key in list(other.blocks):
-            self._copy_key(other, key, rows, sl)
+            self._copy_key(other, key, rows, None)
 
     # (source store, blocks made here, there, [(key, width, column here, there,
     # validity here, there)]) of the last scattered rows copied: a blackboard's
@@ -595,32 +616,22 @@ class SlotStore:
             dst_ok[rows] = ok
 
     # (rows, source store, blocks made here, there, [(key, column views here,
-    # there, validity views here, there)]) of the last span copied: a
+    # there, validity views here, there)], the rows' span) of the last span copied: a
     # recurring broadcast (the whole swarm, every round) copies through the
     # same views, the keys and shapes not looked at again
     _copy_plan = None
 
-    def _copy_span(self, other: "SlotStore", rows, sl) -> None:
-        """``_copy_key`` of every key of ``other`` over the span ``sl`` of ``rows``."""
-        plan = self._copy_plan
-        if (plan is None or plan[0] is not rows or plan[1] is not other
-                or plan[2] != self._made or plan[3] != other._made):
-            self._take_keys(other)
-            parts = []
-            for key in list(other.blocks):
-                dst, dst_ok = self._span_views(rows, sl, key)
-                src, src_ok = other._span_views(rows, sl, key)
-                parts.append((key, dst, src, dst_ok, src_ok))
-            plan = self._copy_plan = (rows, other, self._made, other._made, parts, sl)
-        m = len(rows)
-        for key, dst, src, dst_ok, src_ok in plan[4]:
-            if dst:
-                if nonzero_count(src_ok) != m:   # (ok.all(), a fifth of its time)
-                    self._copy_key(other, key, rows, sl)   # (the valid rows' values only)
-                    continue
-                for d, c in zip(dst, src):
-                    d[...] = c
-            dst_ok[...] = src_ok
+    def _span_plan(self, other: "SlotStore", rows, sl) -> tuple:
+        """The copy plan of every key of ``other`` over the span ``sl`` of
+        ``rows`` (its keys taken here first), kept as ``_copy_plan``."""
+        self._take_keys(other)
+        parts = []
+        for key in list(other.blocks):
+            dst, dst_ok = self._span_views(rows, sl, key)
+            src, src_ok = other._span_views(rows, sl, key)
+            parts.append((key, dst, src, dst_ok, src_ok))
+        plan = self._copy_plan = (rows, other, self._made, other._made, parts, sl)
+        return plan
 
     # rows from which ``exchange_keys`` exchanges (below it the copy costs
     # less than the readers' checks of new arrays a round)
