@@ -160,6 +160,7 @@ def _flat_shape(shape) -> bool:
 
 
 _F64 = np.dtype(np.float64)
+_BOOL = np.dtype(np.bool_)
 
 
 def _flat_pair(value, m: int) -> bool:
@@ -373,7 +374,8 @@ class SlotStore:
             if mask is not asked:   # (a mask shared by several values asked once)
                 if mask is None:
                     every = True
-                elif type(mask) is np.ndarray and mask.dtype == np.bool_ and mask.shape == (m,):
+                elif (type(mask) is np.ndarray and mask.shape == (m,)
+                      and (mask.dtype is _BOOL or mask.dtype == _BOOL)):   # (numpy's one bool first)
                     every = nonzero_count(mask) == m   # (mask.all(), a fifth of its time)
                 else:
                     break
