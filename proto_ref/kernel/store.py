@@ -383,10 +383,13 @@ class SlotStore:
             if not every:
                 break
             w, cols, ok = got
-            if w is None:
+            if w is None:   # (a scalar)
                 if type(value) is not np.ndarray:
                     break
                 cols[0][...] = value
+            elif not w:   # (an empty value: the flag only)
+                if type(value) is not tuple or value:
+                    break
             elif type(value) is tuple and len(value) == w:
                 for v in value:   # (``_flat_pair``'s test, in this frame)
                     if (type(v) is not np.ndarray or v.shape != (m,)
@@ -542,13 +545,16 @@ class SlotStore:
         # blocks of the last span copied, a recurring broadcast's, by the
         # plan as it is, no span looked up)
         m, sl = len(rows), plan[5]
-        for key, dst, src, dst_ok, src_ok in plan[4]:
-            if dst:
+        for key, w, dst, src, dst_ok, src_ok in plan[4]:
+            if w:
                 if nonzero_count(src_ok) != m:   # (ok.all(), a fifth of its time)
                     self._copy_key(other, key, rows, sl)   # (the valid rows' values only)
                     continue
-                for d, c in zip(dst, src):
-                    d[...] = c
+                if w == 1:   # (a scalar: its one column, no zip)
+                    dst[...] = src
+                else:
+                    for d, c in zip(dst, src):
+                        d[...] = c
             dst_ok[...] = src_ok
 
     def _copy_spread(self, other: "SlotStore", rows: np.ndarray) -> None:
@@ -617,10 +623,11 @@ class SlotStore:
                 dst[rows] = src[rows]
             dst_ok[rows] = ok
 
-    # (rows, source store, blocks made here, there, [(key, column views here,
-    # there, validity views here, there)], the rows' span) of the last span copied: a
-    # recurring broadcast (the whole swarm, every round) copies through the
-    # same views, the keys and shapes not looked at again
+    # (rows, source store, blocks made here, there, [(key, width, column views
+    # here, there (a scalar's one view each), validity views here, there)],
+    # the rows' span) of the last span copied: a recurring broadcast (the
+    # whole swarm, every round) copies through the same views, the keys and
+    # shapes not looked at again
     _copy_plan = None
 
     def _span_plan(self, other: "SlotStore", rows, sl) -> tuple:
@@ -631,7 +638,10 @@ class SlotStore:
         for key in list(other.blocks):
             dst, dst_ok = self._span_views(rows, sl, key)
             src, src_ok = other._span_views(rows, sl, key)
-            parts.append((key, dst, src, dst_ok, src_ok))
+            w = len(dst)
+            if w == 1:
+                dst, src = dst[0], src[0]
+            parts.append((key, w, dst, src, dst_ok, src_ok))
         plan = self._copy_plan = (rows, other, self._made, other._made, parts, sl)
         return plan
 
