@@ -84,6 +84,11 @@ def unflatten(block: np.ndarray, shape):
     return build(shape)
 
 
+# bytes up to which ``same_bits`` and ``SlotStore.same`` compare copies of
+# the arrays' bytes (above it the copies cost more than numpy's comparison)
+BYTES_COMPARED = 1 << 16
+
+
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether two float blocks hold the same bits (so ``-0.0`` and ``0.0``,
     or two NaN payloads, differ, and a NaN equals itself)."""
@@ -91,10 +96,23 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
         return True
     if a.shape != b.shape or a.dtype != b.dtype or a.dtype != np.float64:
         return False
+    if a.nbytes <= BYTES_COMPARED:
+        # (a small block's bytes compared as bytes: the same answer, a copy
+        # and a memcmp instead of two views, a bool temporary and its count)
+        return a.tobytes() == b.tobytes()
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
     # (array_equal's answer on equal shapes: its checks and wrappers cost as
     # much as the comparison on a small swarm's column)
     return np.count_nonzero(a.view(np.int64) != b.view(np.int64)) == 0
+
+
+def _same_flags(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two bool arrays of one shape hold the same flags: the same
+    bytes say so at once (a small pair's, copied); bytes that differ are
+    compared as flags (a flag's byte need not be 0 or 1)."""
+    if a.nbytes <= BYTES_COMPARED and a.tobytes() == b.tobytes():
+        return True
+    return np.count_nonzero(a != b) == 0
 
 
 def span_of(rows: np.ndarray):
@@ -271,7 +289,7 @@ class SlotStore:
         va, vb = self.valid[key], self.valid[other]
         return (self.shapes[key] == self.shapes[other]
                 and same_bits(self.blocks[key], self.blocks[other])
-                and va.shape == vb.shape and np.count_nonzero(va != vb) == 0)
+                and va.shape == vb.shape and _same_flags(va, vb))
 
     def column(self, key, index):
         """A scalar slot as it is held, not gathered: ``(column over rows, valid

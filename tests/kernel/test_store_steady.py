@@ -216,3 +216,30 @@ def test_copy_keys_of_recurring_rows_follow_replaced_blocks():
     for key in list(src.blocks):
         ref.copy_rows(src, key, rows)
     _same(out, ref)
+
+
+def test_same_tells_bits_and_flags_apart_below_and_above_the_bytes_bound(monkeypatch):
+    from proto_ref.kernel import store as store_mod
+
+    for bound in (store_mod.BYTES_COMPARED, 0):   # (bytes compared; numpy's comparison)
+        monkeypatch.setattr(store_mod, "BYTES_COMPARED", bound)
+        a = np.array([[0.0], [np.nan], [1.5]])
+        assert store_mod.same_bits(a, a.copy())
+        assert not store_mod.same_bits(a, np.array([[-0.0], [np.nan], [1.5]]))
+        b = a.copy()
+        b.view(np.int64)[1, 0] ^= 1                      # another NaN payload
+        assert not store_mod.same_bits(a, b)
+        wide = np.arange(12.0).reshape(4, 3)
+        assert store_mod.same_bits(wide[:, 1:2], wide[:, 1:2].copy())   # strided
+        assert not store_mod.same_bits(wide[:, 1:2], wide[:, 2:3])
+        s = SlotStore(3)
+        rows = np.arange(3)
+        s.write_all(rows, [(0, (np.array([1.0, np.nan, 2.0]), None)),
+                           (1, (np.array([1.0, np.nan, 2.0]), None))])
+        assert s.same(0, 1)
+        s.valid[1][2] = False
+        assert not s.same(0, 1)
+        s.valid[1].view(np.uint8)[2] = 2                 # a flag's byte other than 1
+        assert s.same(0, 1)
+        s.blocks[1][0, 0] = -1.0
+        assert not s.same(0, 1)
