@@ -246,21 +246,15 @@ class SlotStore:
             memo = self._views = (rows, self._made, {}, None)
         return memo[2]
 
-    def _steady(self, rows):
-        """``{key: (w, column views, validity view)}`` over the span of ``rows``
-        of every key of a scalar (``w`` None), empty (0) or flat tuple (``w``
-        columns) shape, in the blocks' order: what ``write_all`` and
-        ``read_valid`` of a recurring span (the whole swarm, every round) go
-        through without looking at the span, the shapes or the blocks again.
-        Kept with the span views, so made anew when the rows or the blocks
-        change (``_made``: a block and its validity are replaced only by
-        ``_fresh`` and ``exchange_keys``); None when the rows are no span."""
-        memo = self._views
-        if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
-            return memo[3]
-        sl = spans(rows) if len(rows) else None
-        if sl is None:
-            return None
+    def _steady(self, rows, sl) -> dict:
+        """``{key: (w, column views, validity view)}`` over the span ``sl`` of
+        ``rows`` of every key of a scalar (``w`` None), empty (0) or flat
+        tuple (``w`` columns) shape, in the blocks' order: what ``write_all``
+        and ``read_valid`` of a recurring span (the whole swarm, every round)
+        go through without looking at the span, the shapes or the blocks
+        again. Kept with the span views (``_views[3]``), so made anew when
+        the rows or the blocks change (``_made``: a block and its validity
+        are replaced only by ``_fresh`` and ``exchange_keys``)."""
         views = self._span_memo(rows)
         plan = {}
         shapes = self.shapes
@@ -343,7 +337,8 @@ class SlotStore:
         if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
             plan = memo[3]
         else:
-            plan = self._steady(rows)
+            sl = spans(rows) if len(rows) else None
+            plan = self._steady(rows, sl) if sl is not None else None
         slots = {}
         if plan is not None and len(plan) == len(self.blocks):
             # (a recurring span, every key of a plain shape: each copied out of
@@ -373,10 +368,11 @@ class SlotStore:
         if memo is not None and memo[0] is rows and memo[1] == self._made and memo[3] is not None:
             plan = memo[3]
         else:
-            plan = self._steady(rows)
-        if plan is None:
-            self._write_general(rows, items)
-            return
+            sl = spans(rows) if len(rows) else None
+            if sl is None:   # (no span: the general path, the span not looked up again)
+                self._write_general(rows, items, None)
+                return
+            plan = self._steady(rows, sl)
         # (a span, as a synchronous round's: while each value is of its key's
         # shape, under a mask of every row, it is written as
         # ``_write_general`` writes it there, the columns and the flag,
@@ -426,12 +422,12 @@ class SlotStore:
             return
         rest = [item]   # (nothing of it written yet)
         rest.extend(it)
-        self._write_general(rows, rest)
+        self._write_general(rows, rest, spans(rows))
 
-    def _write_general(self, rows: np.ndarray, items) -> None:
-        """``write_all``'s writes of any rows, values and masks."""
+    def _write_general(self, rows: np.ndarray, items, sl) -> None:
+        """``write_all``'s writes of any rows, values and masks (``sl``: the
+        rows' span, None if they are none or no rows)."""
         m = len(rows)
-        sl = spans(rows) if m else None
         seen = None   # (mask, every) of the last mask asked
         blocks, shapes, valid = self.blocks, self.shapes, self.valid
         idx = rows if sl is None else sl

@@ -5,6 +5,7 @@ replaced or written from outside."""
 
 import numpy as np
 
+from proto_ref.kernel import store as store_mod
 from proto_ref.kernel.store import SlotStore
 
 
@@ -18,7 +19,7 @@ def _twins(order="C"):
 
 def _write(fast, walked, rows, items):
     fast.write_all(rows, items)
-    walked._write_general(rows, list(items))
+    walked._write_general(rows, list(items), store_mod.spans(rows) if len(rows) else None)
 
 
 def _same(a: SlotStore, b: SlotStore):
@@ -73,7 +74,7 @@ def test_recurring_rounds_store_what_the_general_path_stores():
         fast, walked = _twins(order)
         general = fast._write_general
         walks = []
-        fast._write_general = lambda rows, items: (walks.append(1), general(rows, items))
+        fast._write_general = lambda rows, items, sl: (walks.append(1), general(rows, items, sl))
         for r in range(4):
             _write(fast, walked, rows, _round(r))
             _same(fast, walked)
@@ -219,8 +220,6 @@ def test_copy_keys_of_recurring_rows_follow_replaced_blocks():
 
 
 def test_same_tells_bits_and_flags_apart_below_and_above_the_bytes_bound(monkeypatch):
-    from proto_ref.kernel import store as store_mod
-
     for bound in (store_mod.BYTES_COMPARED, 0):   # (bytes compared; numpy's comparison)
         monkeypatch.setattr(store_mod, "BYTES_COMPARED", bound)
         a = np.array([[0.0], [np.nan], [1.5]])
