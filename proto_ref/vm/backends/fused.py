@@ -368,7 +368,8 @@ class _Emitter:
     defer_rows = True
 
     def source(self) -> str:
-        body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n", "    _V = M.views"]
+        body = ["def _round(M, inp):", "    hood = M.hood", "    n = M.n", "    _V = M.views",
+                "    _LT = M._literals"]
         self.pending: list = []     # (value, line) of deferred summaries, in order
         self.deferrable: set = set()  # folds whose last step a row summary may skip
         self.prepare()
@@ -400,7 +401,12 @@ class _Emitter:
     def n_lit(self, node):
         k = node.info["k"]
         c = self.const(self._script.constants[k], "c")
-        self.line(f"{node.out.name} = rt.literal(M, {k}, {c}, n)")
+        # (the kept value read in this frame, ``rt.literal``'s memo: one helper
+        # call fewer a literal; made there the first time a size is seen)
+        o = node.out.name
+        self.line(f"{o} = _LT.get(({k}, n))")
+        self.line(f"if {o} is None:")
+        self.line(f"    {o} = rt.literal(M, {k}, {c}, n)")
 
     def n_dt(self, node):
         self.line(f"{node.out.name} = np.array(inp.dt, dtype=float)")
@@ -493,7 +499,10 @@ class _Emitter:
                 self.line(f"{o.name} = rt.arith(np.{_ARITH[p.name]}, {impl}, None, "
                           f"{names})")
             elif index is not None:
-                self.line(f"{o.name} = rt.elt(M, {impl}, {index}, {names})")
+                # (``rt.elt``'s tuple case in this frame: one helper call fewer)
+                t = args[0].name
+                self.line(f"{o.name} = ({t}[{index}] if type({t}) is tuple and len({t}) > {index} "
+                          f"else rt.elt(M, {impl}, {index}, {names}))")
             elif p.name == "mux" and len(args) == 3:
                 self.line(f"{o.name} = rt.mux(M, {impl}, {names})")
             else:

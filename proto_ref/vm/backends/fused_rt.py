@@ -394,7 +394,8 @@ def presence(m, inp, slot):
     the driver's board, ``received.rows``, or vouched by ``received.every``,
     without an edge array)."""
     m.exports[slot] = ((), m.mask)
-    if _every(inp, slot):
+    every = getattr(inp.received, "every", None)   # (``_every``, in this frame: 3 a round)
+    if every is not None and every(slot):
         return None
     rows = getattr(inp.received, "rows", None)
     if rows is not None:

@@ -635,8 +635,13 @@ class _JitEmitter(F._Emitter):
 
         def names(vs, suffix=""):
             return "".join(f"{v.name}{suffix}, " for v in vs)
-        self.line(f"if rt_jit_ready(M, ({names(fields)}), ({names(locs)})):")
         outs = "".join(f"{r.root.out.name}, " for r in group)
+        # (a recurring batch's round: its kept plan's one frame, ``_compile_fast``)
+        flat = "".join(names(r.fields) + names(r.fields, "_k") + names(r.locals) for r in group)
+        self.line(f"_r{k} = {k}.fast(M, {flat})")
+        self.line(f"if _r{k} is not None:")
+        self.line(f"    {outs}= _r{k}")
+        self.line(f"elif rt_jit_ready(M, ({names(fields)}), ({names(locs)})):")
         ops = ", ".join(f"(({names(r.fields)}), ({names(r.fields, '_k')}), ({names(r.locals)}))"
                         for r in group)
         self.line(f"    {outs}= {k}.call(M, {ops})")
@@ -1067,6 +1072,9 @@ class _LazyGroup:
         self.regions = regions
         self.parts = [_Lazy(r) for r in regions]   # (their operands and refold buffers)
         self.kernels: dict = {}
+        # the round's first try (``_fast_source``): None until a plan recurs
+        self.fast = _no_fast
+        self._replays = 0
 
     def variant(self, presents: tuple, by_row: bool = True):
         key = (presents, by_row)
@@ -1087,11 +1095,20 @@ class _LazyGroup:
     _plan = None
     PLAN = True
 
+    # replays of one plan after which its fast path is compiled (``_fast_source``:
+    # an exec of ~40 lines, ~100 us, worth ~10 us a round only to a batch that recurs)
+    FAST_AFTER = 4
+
     def call(self, m, *operands):
         """Every region's value, given each one's ``(fields, valids, locals)``."""
+        self.fast = _no_fast     # (whatever happens here, the kept fast path is not the plan's)
         got = self._replay(m, operands) if self._plan is not None else None
         if got is not None:
+            self._replays += 1
+            if self._replays >= self.FAST_AFTER:
+                self.fast = self._fast_of(self._plan)
             return got
+        self._replays = 0
         n, e = m.n, m.n_edges
         presents, args, outs, counts = [], [], [], []
         info = m.hood_info
@@ -1179,6 +1196,15 @@ class _LazyGroup:
             return None   # (not the layout read here: never replayed)
         return (m.hood_info, m.n, m.n_edges, regions, fn, indptr, selfs, list(args), places)
 
+    def _fast_of(self, plan):
+        """The plan's fast path (``_fast_source``), compiled once per plan."""
+        kept = self.__dict__.get("_fast_kept")
+        if kept is not None and kept[0] is plan:
+            return kept[1]
+        fast = _compile_fast(self, plan)
+        self._fast_kept = (plan, fast)
+        return fast
+
     def _replay(self, m, operands):
         """``call``'s values by its plan (``_planned``), or None where this
         call's operands are not the plan's: another hood or size, another
@@ -1221,6 +1247,85 @@ class _LazyGroup:
                 starts[cnt] = st[1]
                 lz.refold(out, cnt, buf, rows, starts)
         return tuple(outs)
+
+
+def _no_fast(*_operands):
+    """A group's fast path before its plan recurs: the round's general path."""
+    return None
+
+
+def _compile_fast(group, plan):
+    """``fast(M, *flat operands)``: ``_replay`` of ``plan`` as one generated
+    frame, or None where the round's operands are not the plan's (then the
+    emitted ``rt_jit_ready`` and ``call``, the general path, run). The
+    operands arrive flat (each region's fields, validities, locals: no
+    tuples built a round); each lent board is checked by identity of its
+    column, index and validity, each kept edge field (a range, a lag) by
+    its own identity with no validity passed, each local as
+    ``_jit_ready`` checks it; the kernel is called with the plan's
+    operands written into the call itself (no template copied, no list
+    filled), and a refold runs only where the kernel copied a row. A
+    round that passes these checks is one ``_replay`` takes, so the values
+    are its values."""
+    info, n, e, regions, fn, indptr, selfs, template, places = plan
+    ns = {"B": _Board, "nd": np.ndarray, "F64": rt._F64, "S": (n,), "INFO": info, "N": n,
+          "E": e, "FN": fn, "INDPTR": indptr, "SELFS": selfs, "empty": np.empty}
+    params, tests, at = [], [], {}
+    owns = iter(places)
+    for r, ((keys, n_loc, at_locals, out_at, scratch), region) in enumerate(
+            zip(regions, group.regions)):
+        if len(keys) != len(region.fields) or n_loc != len(region.locals):
+            return _no_fast     # (not the emitted layout: never taken)
+        fs = [f"f{r}_{j}" for j in range(len(keys))]
+        ks = [f"k{r}_{j}" for j in range(len(keys))]
+        ls = [f"l{r}_{j}" for j in range(n_loc)]
+        params += fs + ks + ls
+        for j, (f, k, key) in enumerate(zip(fs, ks, keys)):
+            if type(key) is tuple:
+                c, x, v = f"C{r}_{j}", f"X{r}_{j}", f"V{r}_{j}"
+                ns[c], ns[x], ns[v] = key[1], key[2], key[3]
+                tests.append(f"type({f}) is not B or {f}.column is not {c} or {f}.index is not "
+                             f"{x} or {f}.valid is not {v} or {f}.absent")
+                at[next(owns)] = f"{f}.own"
+            else:
+                ns[f"K{r}_{j}"] = key
+                tests.append(f"{f} is not K{r}_{j} or {k} is not None")
+        for j, name in enumerate(ls):
+            tests.append(f"type({name}) is not nd or {name}.dtype is not F64 or {name}.shape "
+                         f"!= S or not {name}.flags.c_contiguous")
+            at[at_locals + j] = name
+        at[out_at] = f"o{r}"
+    if next(owns, None) is not None:
+        return _no_fast
+    args = []
+    for p, a in enumerate(template):
+        if p not in at:
+            ns[f"A{p}"] = a
+        args.append(at.get(p, f"A{p}"))
+    lines = [f"def fast(M, {', '.join(params)}):",
+             "    if M.hood_info is not INFO or M.n_edges != E or M.n != N or not M.use_jit:",
+             "        return None"]
+    lines += [f"    if {t}:\n        return None" for t in tests]
+    lines += [f"    o{r} = empty(N)" for r in range(len(regions))]
+    for r, (_k, _n, _a, _o, scratch) in enumerate(regions):
+        if scratch is not None:
+            ns[f"ST{r}"] = group.parts[r].counts
+            lines.append(f"    ST{r}.fill(0)")
+    lines.append(f"    FN(INDPTR, SELFS, {', '.join(args)})")
+    for r, (_k, _n, _a, _o, scratch) in enumerate(regions):
+        if scratch is not None:
+            # (``call``'s refold, only where the kernel copied a row to refold)
+            ns[f"R{r}"] = group.parts[r].refold
+            ns[f"BUF{r}"], ns[f"ROWS{r}"], ns[f"STARTS{r}"] = scratch
+            lines += [f"    c = int(ST{r}[0])",
+                      "    if c:",
+                      f"        STARTS{r}[c] = ST{r}[1]",
+                      f"        R{r}(o{r}, c, BUF{r}, ROWS{r}, STARTS{r})"]
+    lines.append(f"    return ({''.join(f'o{r}, ' for r in range(len(regions)))})")
+    exec(compile("\n".join(lines) + "\n", "<group fast>", "exec"), ns)  # noqa: S102
+    fast = ns["fast"]
+    fast.source = "\n".join(lines)
+    return fast
 
 
 # Each edge's range from its (x, y) vector in one pass (numpy's ``norms``
@@ -1374,7 +1479,10 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
         got, every = lend(slot)
         if got is not None and got[0] is not None:
             column, valid, index = got
-            if _lendable_kept(m, slot, column, valid, index) and _plain_col(value, m.n):
+            # (``_plain_col(value, m.n)`` in this frame: two lent boards a round)
+            if (_lendable_kept(m, slot, column, valid, index) and type(value) is np.ndarray
+                    and value.dtype == rt._F64 and value.ndim == 1 and value.flags.c_contiguous
+                    and value.shape[0] == m.n):
                 m.exports[slot] = (value, m.mask)
                 return _Board(column, None if every or rt.all_true(valid) else valid, index,
                               value), None
