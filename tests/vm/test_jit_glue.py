@@ -174,3 +174,13 @@ def test_the_round_reads_the_kept_literals_and_literal_elts(backend):
 
     for (key, rows), v in list(m._literals.items()):
         assert rt.literal(m, key, None, rows) is v   # (the memo's own value)
+
+
+@pytest.mark.parametrize("backend", ["fused"] + (["numba"] if have_numba() else []))
+@pytest.mark.parametrize("program", ["(2nd (rep (tup 0 1) (tup (1st x) (+ (2nd x) 1))))",
+                                     "(let ((p (tup (sense 1) 2 3))) (+ (1st p) (3rd p)))"])
+def test_a_nth_of_a_tuple_read_in_the_round_gives_the_tables(backend, program):
+    program = program.replace("(rep (tup 0 1) (tup (1st x)", "(rep x (tup 0 1) (tup (1st x)")
+    k = _kernel(backend, program=program)
+    assert "type(" in k.executor.machine.fused_source
+    assert _bits(k, 6) == _bits(_kernel("interp", program=program), 6)

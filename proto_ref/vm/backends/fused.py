@@ -291,6 +291,7 @@ class _Builder:
 
 _ARITH = {"+": "add", "-": "subtract", "*": "multiply", "/": "true_divide",
           "max": "maximum", "min": "minimum"}
+_NTH = {"1st": 0, "2nd": 1, "3rd": 2}
 _CMP = {"<": "less", "<=": "less_equal", ">": "greater", ">=": "greater_equal",
         "=": "equal"}
 # summaries the boolean path reduces: name -> (reduction, plus)
@@ -503,6 +504,11 @@ class _Emitter:
                 t = args[0].name
                 self.line(f"{o.name} = ({t}[{index}] if type({t}) is tuple and len({t}) > {index} "
                           f"else rt.elt(M, {impl}, {index}, {names}))")
+            elif p.name in _NTH and len(args) == 1:
+                # (``1st``/``2nd``/``3rd`` of a tuple that long read here, else the table's)
+                t, k = args[0].name, _NTH[p.name]
+                self.line(f"{o.name} = ({t}[{k}] if type({t}) is tuple and len({t}) > {k} "
+                          f"else {impl}({t}))")
             elif p.name == "mux" and len(args) == 3:
                 self.line(f"{o.name} = rt.mux(M, {impl}, {names})")
             else:

@@ -514,11 +514,24 @@ def feedback(m, slot, init, top=False):
     if (top and not m.any_first and type(valid) is np.ndarray and valid.dtype == np.bool_
             and valid.shape == (m.n,)):
         keep = valid
-        if all_true(valid) and (_flat_cols(value, init, (m.n,)) or _plain_rows(value, init, m.n)):
+        # (``all_true`` in this frame, and ``_flat_cols`` of a pair, distance-to's
+        # (d, v): helper calls fewer a round; anything else asks them)
+        if nonzero_count(valid) == valid.size:
             # every row keeps its state (a steady round): the where's values
             # are the state's own, read fresh for this round and never
             # written (a local never is), so handed on as they are
-            return value
+            if type(value) is tuple and type(init) is tuple and len(value) == 2 == len(init):
+                a0, a1 = value
+                b0, b1 = init
+                shape = valid.shape
+                if (type(a0) is np.ndarray and type(a1) is np.ndarray
+                        and type(b0) is np.ndarray and type(b1) is np.ndarray
+                        and a0.dtype == _F64 and a1.dtype == _F64 and b0.dtype == _F64
+                        and b1.dtype == _F64 and a0.shape == shape and a1.shape == shape
+                        and b0.shape == shape and b1.shape == shape):
+                    return value
+            elif _flat_cols(value, init, (m.n,)) or _plain_rows(value, init, m.n):
+                return value
     else:
         keep = valid & m.mask & ~m.first
     if isinstance(value, tuple) or isinstance(init, tuple):

@@ -1603,6 +1603,7 @@ class JitMachine(F.FusedMachine):
     backend = "numba"
     min_edges = 0
     compile_at_load = True
+    _jit_info = None      # (the last batch's hood info, ``_prepare``)
 
     def _emitter(self):
         compile_now = self.compile_at_load
@@ -1627,13 +1628,14 @@ class JitMachine(F.FusedMachine):
                                         rt_lag=hood_lag, rt_lag_made=lag_made)
 
     def _prepare(self, inp) -> None:
-        super()._prepare(inp)
+        F.FusedMachine._prepare(self, inp)   # (no super object made a round)
         info = self.hood_info
-        if not hasattr(info, "is_self_b"):
+        if info is not self._jit_info and not hasattr(info, "is_self_b"):
             info.is_self_b = np.ascontiguousarray(info.is_self, dtype=bool)
             ip = np.asarray(info.indptr)
             info.indptr_i64 = (np.ascontiguousarray(ip) if ip.dtype == np.int64 and ip.ndim == 1
                                else None)
+        self._jit_info = info    # (a recurring batch's: its arrays made above, once)
         self.use_jit = self.n_edges >= self.min_edges or self._key in _WARM
         if self.use_jit:
             _WARM.add(self._key)
