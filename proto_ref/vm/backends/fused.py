@@ -291,6 +291,7 @@ class _Builder:
 
 _ARITH = {"+": "add", "-": "subtract", "*": "multiply", "/": "true_divide",
           "max": "maximum", "min": "minimum"}
+_BOOL = np.dtype(np.bool_)
 _NTH = {"1st": 0, "2nd": 1, "3rd": 2}
 _CMP = {"<": "less", "<=": "less_equal", ">": "greater", ">=": "greater_equal",
         "=": "equal"}
@@ -739,7 +740,9 @@ class FusedMachine(Machine):
         self.self_idx = info.self_idx
         first = inp.first
         if first is not None:
-            if type(first) is not np.ndarray or first.dtype != np.bool_:
+            # (``is`` the dtype: a comparison with np.bool_ converts it first, a
+            # bool array of another dtype object is asarray'd to itself)
+            if type(first) is not np.ndarray or first.dtype is not _BOOL:
                 first = np.asarray(first, dtype=bool)
             self.first = first
             self.any_first = nonzero_count(first) != 0

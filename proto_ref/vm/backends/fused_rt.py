@@ -17,6 +17,7 @@ from ...runtime import nonzero_count
 from ..values import assign, assign_in_place
 
 _F64 = np.dtype(np.float64)
+_MAX, _MIN = np.maximum.reduce, np.minimum.reduce   # (ndarray.max/min's own ufuncs)
 
 
 class HoodInfo:
@@ -265,7 +266,8 @@ def lift_uniform(m, v, bi=None):
     if type(v) is np.ndarray and v.dtype == _F64 and v.shape == (n,) and n:
         bits = v.view(np.int64)
         b0 = bits[0]
-        if b0 == bits[-1] and b0 == bits[n >> 1] and np.count_nonzero(bits == b0) == n:
+        # (numpy's count without its Python wrapper, ``nonzero_count``)
+        if b0 == bits[-1] and b0 == bits[n >> 1] and nonzero_count(bits == b0) == n:
             last = m._uniform.get(bi)
             if last is not None and last[0] == b0:
                 return last[1]
@@ -790,14 +792,15 @@ def _min_by_bits(m, x, ident, site):
     bits = x.view(np.int64)
     info = m.hood_info
     out = None
-    if bits.max() <= _INF_BITS:
+    # (the reductions without ndarray.max/min's Python wrappers: the same ufuncs)
+    if _MAX(bits) <= _INF_BITS:
         if info.all_nonempty:
             out = np.minimum.reduceat(bits, info.starts)
         else:
             out = np.full(m.n, np.float64(ident).view(np.int64), dtype=np.int64)
             if info.any_nonempty:
                 out[info.nonempty] = np.minimum.reduceat(bits, info.starts_ne)
-        if out.min() >= 0:
+        if _MIN(out) >= 0:
             return out.view(np.float64)
     if skip is not None:
         skip[site] = _BITS_SKIP
@@ -938,7 +941,7 @@ def _below(m, how, plus, own, ufunc, x, d):
     if plus:
         x[info.self_idx] = _TOP
     least = np.minimum.reduceat(x.view(np.int64), info.starts)
-    if least.min() < 0:
+    if _MIN(least) < 0:
         return None
     least = least.view(np.float64)
     hit = np.less(least, d) if _STRICT[ufunc] else np.less_equal(least, d)

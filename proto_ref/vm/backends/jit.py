@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...runtime import UniformLag
+from ...runtime import UniformLag, nonzero_count
 from . import AUTO_MIN_EDGES
 from . import fused as F
 from . import fused_rt as rt
@@ -1484,8 +1484,9 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
                     and value.dtype == rt._F64 and value.ndim == 1 and value.flags.c_contiguous
                     and value.shape[0] == m.n):
                 m.exports[slot] = (value, m.mask)
-                return _Board(column, None if every or rt.all_true(valid) else valid, index,
-                              value), None
+                # (``rt.all_true`` in this frame)
+                return _Board(column, None if every or nonzero_count(valid) == valid.size
+                              else valid, index, value), None
     rows = getattr(received, "rows", None)
     got = rows(slot) if rows is not None and m.use_jit else None
     if got is None and rows is not None and m.use_jit:
