@@ -17,6 +17,7 @@ from ...runtime import nonzero_count
 from ..values import assign, assign_in_place
 
 _F64 = np.dtype(np.float64)
+_BOOL = np.dtype(np.bool_)
 _MAX, _MIN = np.maximum.reduce, np.minimum.reduce   # (ndarray.max/min's own ufuncs)
 
 
@@ -513,7 +514,9 @@ def feedback(m, slot, init, top=False):
     if prev is None:
         return init
     value, valid = prev
-    if (top and not m.any_first and type(valid) is np.ndarray and valid.dtype == np.bool_
+    # (dtypes by identity here: another dtype object takes the general path
+    # below, whose where gives the same values)
+    if (top and not m.any_first and type(valid) is np.ndarray and valid.dtype is _BOOL
             and valid.shape == (m.n,)):
         keep = valid
         # (``all_true`` in this frame, and ``_flat_cols`` of a pair, distance-to's
@@ -527,10 +530,8 @@ def feedback(m, slot, init, top=False):
                 b0, b1 = init
                 shape = valid.shape
                 if (type(a0) is np.ndarray and type(a1) is np.ndarray
-                        and type(b0) is np.ndarray and type(b1) is np.ndarray
-                        and a0.dtype == _F64 and a1.dtype == _F64 and b0.dtype == _F64
-                        and b1.dtype == _F64 and a0.shape == shape and a1.shape == shape
-                        and b0.shape == shape and b1.shape == shape):
+                        and a0.dtype is _F64 and a1.dtype is _F64 and a0.shape == shape
+                        and a1.shape == shape and _plain_pair(m, init, b0, b1, shape)):
                     return value
             elif _flat_cols(value, init, (m.n,)) or _plain_rows(value, init, m.n):
                 return value
@@ -543,6 +544,20 @@ def feedback(m, slot, init, top=False):
             return _where(keep, value, init)
         return select(keep, value, init, pad=True)
     return np.where(keep, value, init)
+
+
+def _plain_pair(m, init, b0, b1, shape) -> bool:
+    """Whether ``init`` (``(b0, b1)``) is a pair of float64 rows of ``shape``,
+    kept for the last pair asked (a feedback's initial value is a literal's,
+    the same read-only tuple every round: its leaves' arrays are fixed)."""
+    kept = m.__dict__.get("_plain_init")
+    if kept is not None and kept[0] is init and kept[1] == shape:
+        return True
+    ok = (type(b0) is np.ndarray and type(b1) is np.ndarray and b0.dtype is _F64
+          and b1.dtype is _F64 and b0.shape == shape and b1.shape == shape)
+    if ok:
+        m._plain_init = (init, shape)    # (the tuple held: its id stays its own)
+    return ok
 
 
 def _plain_rows(a, b, n: int) -> bool:

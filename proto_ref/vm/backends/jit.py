@@ -971,6 +971,12 @@ def hood_lag(m, hood, impl):
     of ``LEAN_EDGES`` edges or more (its one value is what they read: the
     array is never made); otherwise ``impl(hood)``, the array."""
     if m.n_edges < LEAN_EDGES:     # (a small batch: the array, as numpy code reads it)
+        if impl is _table_lag():
+            # (the table's ``np.asarray(hood.lag, dtype=float64)`` is the lags
+            # themselves where they are a float64 array: handed on here)
+            lag = hood.lag
+            if type(lag) is np.ndarray and lag.dtype is rt._F64:
+                return lag
         return impl(hood)
     lazy = getattr(hood, "lag_lazy", None)
     if lazy is not None and m.use_jit and _uniform_lag(m, lazy) is not None:
@@ -1400,6 +1406,18 @@ def _nbr_range(hood):
     return _NBR_RANGE[0](hood)
 
 
+_TABLE_LAG: list = []
+
+
+def _table_lag():
+    """The table's ``nbr-lag`` (imported once, not at every call)."""
+    if not _TABLE_LAG:
+        from ...language.prim_impl.hood import nbr_lag
+
+        _TABLE_LAG.append(nbr_lag)
+    return _TABLE_LAG[0]
+
+
 def _lazy_range(lazy):
     """The ranges of ``LazyVectors`` not made yet, from the positions (None
     where they are not plain arrays the kernel takes, or a range is nan:
@@ -1481,7 +1499,7 @@ def nbr_board(m, inp, slot, value, first_slot=None, first=None, first_k=None):
             column, valid, index = got
             # (``_plain_col(value, m.n)`` in this frame: two lent boards a round)
             if (_lendable_kept(m, slot, column, valid, index) and type(value) is np.ndarray
-                    and value.dtype == rt._F64 and value.ndim == 1 and value.flags.c_contiguous
+                    and value.dtype is rt._F64 and value.ndim == 1 and value.flags.c_contiguous
                     and value.shape[0] == m.n):
                 m.exports[slot] = (value, m.mask)
                 # (``rt.all_true`` in this frame)
