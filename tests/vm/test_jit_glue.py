@@ -184,3 +184,37 @@ def test_a_nth_of_a_tuple_read_in_the_round_gives_the_tables(backend, program):
     k = _kernel(backend, program=program)
     assert "type(" in k.executor.machine.fused_source
     assert _bits(k, 6) == _bits(_kernel("interp", program=program), 6)
+
+
+@needs_numba
+def test_a_kernels_entry_point_is_its_one_overloads_else_the_dispatcher():
+    from numba import njit
+
+    from proto_ref.vm.backends.jit_tail import entry_point
+
+    @njit("float64(float64[::1])")
+    def one(a):
+        return a.sum()
+
+    ep = entry_point(one)
+    assert ep is not one and ep(np.arange(4.0)) == one(np.arange(4.0)) == 6.0
+
+    @njit
+    def many(a):
+        return a[0]
+    many(np.zeros(1))
+    many(np.zeros(1, dtype=np.int64))
+    assert entry_point(many) is many       # (two overloads: the dispatcher chooses)
+    assert entry_point(len) is len         # (no overloads at all)
+
+
+@needs_numba
+def test_the_fast_paths_call_the_kernels_entry_points():
+    k = _kernel("numba", record="final")
+    k.run(10)
+    (g,) = _groups(k)
+    fn = g.fast.__globals__["FN"]
+    assert fn is not g._plan[4] and fn.__name__ == g._plan[4].__name__ == "_kernel"
+    tails = [v for v in k.executor.machine._fn.__globals__.values()
+             if type(v).__name__ == "LazyTail"]
+    assert tails and all(t.ep is not None and t.ep is not t.fn for t in tails)

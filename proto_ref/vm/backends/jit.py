@@ -1274,8 +1274,13 @@ def _compile_fast(group, plan):
     round that passes these checks is one ``_replay`` takes, so the values
     are its values."""
     info, n, e, regions, fn, indptr, selfs, template, places = plan
+    # (each operand checked below is of the kernel's types, as the planned
+    # call's were when the dispatcher took them: its entry point is called;
+    # a board's own values are a float64 C column of the batch's rows, as
+    # ``nbr_board``, which makes every board, checked them)
     ns = {"B": _Board, "nd": np.ndarray, "F64": rt._F64, "S": (n,), "INFO": info, "N": n,
-          "E": e, "FN": fn, "INDPTR": indptr, "SELFS": selfs, "empty": np.empty}
+          "E": e, "FN": _tail.entry_point(fn), "INDPTR": indptr, "SELFS": selfs,
+          "empty": np.empty}
     params, tests, at = [], [], {}
     owns = iter(places)
     for r, ((keys, n_loc, at_locals, out_at, scratch), region) in enumerate(

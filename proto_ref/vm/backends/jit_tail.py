@@ -473,6 +473,25 @@ def tail_args(m, values, spec):
     return out
 
 
+def entry_point(fn):
+    """The compiled code behind a kernel's numba dispatcher: its one
+    overload's entry point, which unboxes the operands without the
+    dispatcher's typing and overload look-up (about 1.5 of a 20-operand
+    group kernel's 3.7 us a call); ``fn`` itself where it has not exactly
+    one overload (every kernel here is compiled for one signature) or numba
+    keeps it elsewhere. The entry point does not type its operands: only
+    a fast path that has checked each one for the kernel's types calls it."""
+    try:
+        overloads = fn.overloads
+        if len(overloads) == 1:
+            ep = next(iter(overloads.values())).entry_point
+            if callable(ep):
+                return ep
+    except Exception:  # noqa: BLE001 - another numba: the dispatcher
+        pass
+    return fn
+
+
 class LazyTail:
     """A tail's kernel, compiled (or loaded from numba's cache) at load or
     on first use, as a region's; ``entry`` is what the round calls."""
@@ -480,6 +499,7 @@ class LazyTail:
     def __init__(self, source: str, n_in: int, n_out: int, spec: tuple):
         self.source, self.n_in, self.n_out, self.spec = source, n_in, n_out, spec
         self.fn = None
+        self.ep = None      # (its entry point, ``entry_point``: the checked call's)
         self.calls = 0
         self.entry = self._entry()
 
@@ -491,7 +511,13 @@ class LazyTail:
             fn(*[np.zeros(1) for _ in range(self.n_in)],
                *[np.empty(1) for _ in range(self.n_out)])
             self.fn = fn
+            self.ep = entry_point(fn)
         return self.fn
+
+    def kernel_ep(self):
+        """``kernel``'s entry point (``entry_point``), loaded if need be."""
+        self.kernel()
+        return self.ep
 
     def call(self, m, args):
         """The tail's output columns, or None where it wrote a nan (the numpy
@@ -532,7 +558,9 @@ class LazyTail:
                 "    s = (n,)",
                 f"    if {tests}:",
                 *[f"        {o} = empty(n)" for o in outs],
-                f"        if (T.fn or T.kernel())({', '.join(names + outs)}):",
+                # (every operand a float64 C column of n rows, every output fresh:
+                # the kernel's types, so its entry point, ``entry_point``)
+                f"        if (T.ep or T.kernel_ep())({', '.join(names + outs)}):",
                 "            return None",
                 "        T.calls += 1",
                 f"        return ({''.join(o + ', ' for o in outs)})",
