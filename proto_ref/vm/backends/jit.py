@@ -1164,6 +1164,7 @@ class _LazyGroup:
         self._plan = (self._planned(m, operands, fn, indptr, selfs, args)
                       if alone is None and lean is None and self.PLAN and e < LEAN_EDGES
                       else None)
+        self._fast_kept = None    # (the last plan's fast path let go, with the arrays it holds)
         return tuple(outs)
 
     def _planned(self, m, operands, fn, indptr, selfs, args):
