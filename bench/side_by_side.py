@@ -254,88 +254,46 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
     the passes, so another tenant's burst during one pass (a shared host
     moved one program's time by up to 2x between runs) does not decide a
     ratio. Every pass's CPU seconds are kept in the row."""
-    sizes = CrfSize(n, rounds, paths, seed, out, backends)
-    passes = max(1, repeat)
-    for k in range(passes):
-        sizes.one_pass(k, last=k == passes - 1)
+    pos, side = scene(n, seed)
+    indptr, src, dst, rng_ = edges(pos)
+    source = pos[:, 0] < 1.0
+    base = {"devices": n, "rounds": rounds, "edges": int(len(dst)),
+            "neighbours": len(dst) / n}
+    runs: dict = {}   # label -> [(timer, extra)] in pass order
+    medium = None
+    best_np = None
 
-
-def crf_rows_interleaved(sizes, rounds_of, paths, seed, out, backends, repeat):
-    """``crf_rows`` of every size in ``sizes``, their passes taken in turn
-    (size after size, pass after pass): the rates that a flatness verdict
-    compares across sizes are then timed in the same minutes, not one size's
-    passes minutes after another's (a host whose speed drifts by 1.5x over
-    minutes otherwise decides the verdict)."""
-    each = [CrfSize(n, rounds_of(n), paths, seed, out, backends) for n in sorted(sizes)]
-    passes = max(1, repeat)
-    for k in range(passes):
-        for size in each:
-            size.one_pass(k, last=False)
-    for size in each:   # (every size's rows printed after its last pass)
-        size.emit_all()
-
-
-class CrfSize:
-    """The CRF rows of one size: its scene, edges and medium made once, its
-    passes timed one at a time (``one_pass``), each row's least kept."""
-
-    def __init__(self, n, rounds, paths, seed, out, backends):
-        pos, side = scene(n, seed)
-        self.indptr, self.src, self.dst, self.rng = edges(pos)
-        self.source = pos[:, 0] < 1.0
-        self.pos, self.side = pos, side
-        self.base = {"devices": n, "rounds": rounds, "edges": int(len(self.dst)),
-                     "neighbours": len(self.dst) / n}
-        self.rounds, self.paths, self.seed, self.out = rounds, paths, seed, out
-        self.backends = backends
-        self.runs: dict = {}   # label -> [(timer, extra)] in pass order
-        self.medium = None
-        self.best_np = None
-
-    def labels(self):
-        for path in self.paths:
-            if path not in ("ideal", "sim", "swarmbot", "reference"):
-                continue
-            for backend in (self.backends if path != "reference" else (None,)):
-                yield path, backend, path if backend is None else f"{path}/{backend}"
-
-    def one_pass(self, k: int, last: bool) -> None:
-        """Pass ``k``: hand numpy, then every row once; ``last``: each row
-        emitted as soon as it is timed."""
-        with Timer() as t_np:
-            d_np = crf_numpy(self.indptr, self.src, self.dst, self.rng, self.source,
-                             self.rounds)
-        self.runs.setdefault("numpy", []).append((t_np, {}))
-        if last:
-            self.emit("numpy")
-        for path, backend, label in self.labels():
-            if self.medium is None:
-                self.medium = medium_for(self.pos, self.side)
-            self.runs.setdefault(label, []).append(
-                _crf_run(path, backend, self.medium, self.rounds, self.seed, d_np,
-                         instrument=k == 0))
-            if last:
-                self.emit(label)
-
-    def emit_all(self) -> None:
-        self.emit("numpy")
-        for *_p, label in self.labels():
-            self.emit(label)
-
-    def emit(self, label) -> None:
-        runs = self.runs[label]
-        if label == "numpy":
-            self.best_np = _least(runs)[0]
-        tm, extra = _least(runs)
-        if len(runs) > 1:
-            extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in runs]}
-            first = runs[0][1]   # (the VM's share: read in the first pass only)
+    def emit(label):   # (in the last pass: each row printed as soon as it is timed)
+        tm, extra = _least(runs[label])
+        if len(runs[label]) > 1:
+            extra = {**extra, "cpu_seconds_passes": [t.cpu for t, _e in runs[label]]}
+            first = runs[label][0][1]   # (the VM's share: read in the first pass only)
             if "vm_cpu_seconds" in first:
                 extra["vm_cpu_seconds"] = first["vm_cpu_seconds"]
                 extra["vm_steps"] = first["vm_steps"]
-                extra["vm_share_of_pass"] = first["vm_cpu_seconds"] / runs[0][0].cpu
-        self.out.append(make_row(self.base, label, tm, self.best_np, **extra))
-        report(self.out[-1])
+                extra["vm_share_of_pass"] = first["vm_cpu_seconds"] / runs[label][0][0].cpu
+        out.append(make_row(base, label, tm, best_np, **extra))
+        report(out[-1])
+
+    passes = max(1, repeat)
+    for k in range(passes):
+        with Timer() as t_np:
+            d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
+        runs.setdefault("numpy", []).append((t_np, {}))
+        if k == passes - 1:
+            best_np = _least(runs["numpy"])[0]
+            emit("numpy")
+        for path in paths:
+            if path not in ("ideal", "sim", "swarmbot", "reference"):
+                continue
+            if medium is None:
+                medium = medium_for(pos, side)
+            for backend in (backends if path != "reference" else (None,)):
+                label = path if backend is None else f"{path}/{backend}"
+                runs.setdefault(label, []).append(
+                    _crf_run(path, backend, medium, rounds, seed, d_np, instrument=k == 0))
+                if k == passes - 1:
+                    emit(label)
 
 
 def _least(runs: list) -> tuple:
@@ -512,9 +470,6 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1, metavar="K",
                     help="time the CRF rows in K passes and keep each row's least CPU "
                          "time (for a shared, noisy host)")
-    ap.add_argument("--interleave", action="store_true",
-                    help="take the sizes' passes in turn (pass 1 of every size, then pass "
-                         "2, ...): a flatness verdict's rates timed in the same minutes")
     args = ap.parse_args(argv)
     from proto_ref.kernel.allocator import keep_freed_memory
     from proto_ref.vm.backends import available, check
@@ -525,13 +480,9 @@ def main(argv=None) -> int:
     rows: list = []
     print(f"{'devices':>8} {'rnds':>5} {'path':>16} {'cpu':>11} {'ratio':>8} {'wall':>11} "
           f"{'ratio':>8} {'rate (cpu)':>19} {'peak':>10}")
-    if args.interleave:
-        crf_rows_interleaved(args.sizes, lambda n: args.rounds or default_rounds(n), args.paths,
-                             args.seed, rows, backends, args.repeat)
-    else:
-        for n in sorted(args.sizes):
-            crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows,
-                     backends, args.repeat)
+    for n in sorted(args.sizes):
+        crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows, backends,
+                 args.repeat)
     if "mobile" in args.paths:
         for n in sorted(args.mobile_sizes):
             mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)

@@ -60,20 +60,3 @@ def test_rounds_after_the_first_two_are_timed_apart(tmp_path):
     assert sbs.main(["--sizes", "150", "--paths", "ideal", "--rounds", "2",
                      "--backend", "fused", "--json", str(out)]) == 0
     assert all("steady_rounds" not in r for r in json.loads(out.read_text())["rows"])
-
-
-def test_interleaved_passes_give_every_size_its_rows_and_passes(tmp_path):
-    # --interleave takes pass k of every size before pass k+1 of any: the same
-    # rows, each with all its passes and its least time, in size order
-    sbs = _bench()
-    out = tmp_path / "rows.json"
-    assert sbs.main(["--sizes", "300", "150", "--paths", "ideal", "--rounds", "3",
-                     "--backend", "fused", "--repeat", "2", "--interleave",
-                     "--json", str(out)]) == 0
-    rows = json.loads(out.read_text())["rows"]
-    assert [(r["devices"], r["path"]) for r in rows] == [
-        (150, "numpy"), (150, "ideal/fused"), (300, "numpy"), (300, "ideal/fused")]
-    for r in rows:
-        assert len(r["cpu_seconds_passes"]) == 2 and r["cpu_seconds"] == min(r["cpu_seconds_passes"])
-    fused = [r for r in rows if r["path"] == "ideal/fused"]
-    assert all(r["agrees_with_numpy"] and r["vm_steps"] == 3 for r in fused)
