@@ -17,6 +17,15 @@ def _twins(order="C"):
     return SlotStore(N, order=order), SlotStore(N, order=order)
 
 
+
+def _warmed():
+    """Twin stores with two steady rounds written over every row (the plan made)."""
+    rows = np.arange(N)
+    fast, walked = _twins()
+    for r in range(2):
+        _write(fast, walked, rows, _round(r))
+    return rows, fast, walked
+
 def _write(fast, walked, rows, items):
     fast.write_all(rows, items)
     walked._write_general(rows, list(items), store_mod.spans(rows) if len(rows) else None)
@@ -83,10 +92,7 @@ def test_recurring_rounds_store_what_the_general_path_stores():
 
 
 def test_a_mask_not_of_every_row_takes_the_general_path():
-    rows = np.arange(N)
-    fast, walked = _twins()
-    for r in range(2):
-        _write(fast, walked, rows, _round(r))
+    rows, fast, walked = _warmed()
     some = np.arange(N) % 2 == 0
     _write(fast, walked, rows, _round(5, every=some))
     _same(fast, walked)
@@ -98,10 +104,7 @@ def test_a_mask_not_of_every_row_takes_the_general_path():
 
 
 def test_masks_not_arrays_of_bools_and_no_mask():
-    rows = np.arange(N)
-    fast, walked = _twins()
-    for r in range(2):
-        _write(fast, walked, rows, _round(r))
+    rows, fast, walked = _warmed()
     d = np.full(N, 3.0)
     _write(fast, walked, rows, [(1, (d, None)), (3, (d, True))])
     _same(fast, walked)
@@ -110,10 +113,7 @@ def test_masks_not_arrays_of_bools_and_no_mask():
 
 
 def test_a_new_key_or_shape_midway_writes_the_rest_by_the_general_path():
-    rows = np.arange(N)
-    fast, walked = _twins()
-    for r in range(2):
-        _write(fast, walked, rows, _round(r))
+    rows, fast, walked = _warmed()
     d = np.arange(N, dtype=float) * 3
     # key 1 now a pair, key 4 new, key 3 (after them) still a column
     items = [(2, ((), None)), (1, ((d, d), None)), (4, (d, None)), (3, (d + 1, None))]
@@ -133,10 +133,7 @@ def test_a_new_key_or_shape_midway_writes_the_rest_by_the_general_path():
 
 
 def test_a_validity_written_from_outside_is_read_and_rewritten():
-    rows = np.arange(N)
-    fast, walked = _twins()
-    for r in range(2):
-        _write(fast, walked, rows, _round(r))
+    rows, fast, walked = _warmed()
     for s in (fast, walked):   # (as ``DeviceBatch.drop_state`` and ``Kernel._apply`` do)
         s.valid[1][rows] = False
         s.valid[0][2] = False
@@ -148,10 +145,7 @@ def test_a_validity_written_from_outside_is_read_and_rewritten():
 
 
 def test_reads_are_fresh_arrays():
-    rows = np.arange(N)
-    fast, walked = _twins()
-    for r in range(2):
-        _write(fast, walked, rows, _round(r))
+    rows, fast, walked = _warmed()
     got = fast.read_valid(rows)
     before = fast.blocks[0].copy()
     for value, valid in got.values():
