@@ -132,8 +132,15 @@ class DeviceBatch:
         if memo is None:
             return None   # (nothing kept yet)
         rows = self.rows
-        # (``_memo_key``'s key, in this frame: two sensors read a round)
-        hit = memo.get((name, id(rows), *map(id, args)) if args else (name, id(rows)))
+        # (``_memo_key``'s key, in this frame: two sensors read a round, of
+        # none or one argument)
+        if not args:
+            key = (name, id(rows))
+        elif len(args) == 1:
+            key = (name, id(rows), id(args[0]))
+        else:
+            key = (name, id(rows), *map(id, args))
+        hit = memo.get(key)
         if hit is not None:
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
@@ -145,9 +152,13 @@ class DeviceBatch:
                 now, kept = h_env.layers.get(h_layers[0], ()), h_layers[1]
                 if len(now) != len(kept):
                     return None
-                for a, b in zip(now, kept):   # (the same objects, by identity: none to two)
-                    if a is not b:
+                if len(kept) == 1:   # (one layer, the common case: no iterator made)
+                    if now[0] is not kept[0]:
                         return None
+                else:
+                    for a, b in zip(now, kept):   # (the same objects, by identity)
+                        if a is not b:
+                            return None
                 return k._poked(name, args, rows, value) if k.pokes else value
         return None
 
