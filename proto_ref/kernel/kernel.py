@@ -120,9 +120,7 @@ class DeviceBatch:
         # (by the rows too: each block of a large batch recurs on its own, 61
         # of them at 10^6 devices; kept by sensor alone they evicted each
         # other every block, and every block read its sensors afresh)
-        rows = self.rows
-        key = (name, id(rows), *map(id, args)) if args else (name, id(rows))
-        return memo, key
+        return memo, _reading_key(name, self.rows, args)
 
     def _kept_reading(self, name: str, args: tuple):
         """The reading kept for this batch's rows array and arguments (its
@@ -132,15 +130,7 @@ class DeviceBatch:
         if memo is None:
             return None   # (nothing kept yet)
         rows = self.rows
-        # (``_memo_key``'s key, in this frame: two sensors read a round, of
-        # none or one argument)
-        if not args:
-            key = (name, id(rows))
-        elif len(args) == 1:
-            key = (name, id(rows), id(args[0]))
-        else:
-            key = (name, id(rows), *map(id, args))
-        hit = memo.get(key)
+        hit = memo.get(_reading_key(name, rows, args))
         if hit is not None:
             h_rows, h_args, h_version, h_weights, h_layers, h_env, value = hit
             # (the weights refreshed when due, as every reading does)
@@ -223,6 +213,17 @@ def _static_reading(kernel, name: str, args: tuple, rows):
     key, layers = found
     canon = kernel.environment._canonical(name, None)[0]
     return (canon, key[1]), layers
+
+
+def _reading_key(name: str, rows, args: tuple) -> tuple:
+    """The key a reading is kept by (``DeviceBatch._memo_key``): the sensor,
+    the rows array's and the arguments' ids (none or one argument, the
+    common cases, without an iterator)."""
+    if not args:
+        return (name, id(rows))
+    if len(args) == 1:
+        return (name, id(rows), id(args[0]))
+    return (name, id(rows), *map(id, args))
 
 
 def _all_true(a) -> bool:
@@ -1015,8 +1016,7 @@ class Kernel:
         if len(tx) == 0:
             return
         comm = self.platform.comm
-        kept = self._air   # (``_airtime``'s answer kept, read here: once a round)
-        air = kept[1] if kept[0] is comm else self._airtime(comm)
+        air = self._airtime(comm)
         if math.isinf(comm.packet_bytes):
             k = 1   # (packets_for's answer whatever the exports' size)
         else:
@@ -1090,8 +1090,7 @@ class Kernel:
             free = self.busy_until[send] <= t
             self.stats["skipped_busy"] += int((go & ~free).sum())
             return send[go & free]
-        comm, kept = self.platform.comm, self._air
-        if not (kept[1] if kept[0] is comm else self._airtime(comm)):
+        if not self._airtime(self.platform.comm):
             return send   # no airtime: never busy at a later instant than it sent
         if self._busy_max <= t:
             # every radio free by ``t`` (the common case: a radio is busy
