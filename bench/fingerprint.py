@@ -111,7 +111,10 @@ def digest(trace) -> str:
         put(r.fired)
         put(r.alive)
         put(r.actuators)
-    info = {k: v for k, v in trace.info.items() if isinstance(v, (int, float, str))}
+    # (the kernel's numbering, info["order"], is left out: it names how the
+    # rows were held, not what the run gave, and the records already say that)
+    info = {k: v for k, v in trace.info.items()
+            if isinstance(v, (int, float, str)) and k != "order"}
     h.update(json.dumps(info, sort_keys=True, default=str).encode())
     return h.hexdigest()[:24]
 

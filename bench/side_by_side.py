@@ -4,6 +4,10 @@ Every row times the same update on the same devices and edges:
 
 * ``numpy``      CRF ``distance-to`` hand-vectorised (``np.minimum.reduceat``
   and ``np.maximum.reduceat`` over a CSR edge list), synchronous rounds;
+* ``numpy-z``    the same on the devices renumbered in the kernel's space
+  order (``kernel.locality``), at the sizes a kernel renumbers by itself:
+  the limit of a swarm numbered along space (rows say ``space order``
+  where the kernel ran so, and their ratio to it);
 * ``ideal``      the VM + kernel on the ideal platform (one batch a round);
 * ``sim``        the paper's simulator (random phases, 0.1 s scheduler tick);
 * ``swarmbot``   tables, loss, ranging noise, backoff, line of sight;
@@ -180,7 +184,7 @@ STEADY_FROM = 2
 
 
 def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, backend=None,
-           instrument=True):
+           instrument=True, order="auto"):
     """(timer, trace, kernel); ``tm.vm_cpu`` is the CPU time inside ``Machine.step``
     (the VM's share; the rest is the kernel's), None where not ``instrument``:
     its two CPU clock reads a step cost ~2.5 us here, ~1 % of a 10^3 round,
@@ -190,7 +194,7 @@ def run_vm(program_text, medium, platform, rounds, seed=0, environment_=None, ba
 
     kernel = build_kernel(parse(program_text), medium, environment=environment_,
                           rng=np.random.default_rng(seed), platform=platform, record="final",
-                          backend=backend)
+                          backend=backend, order=order)
     machine = kernel.executor.machine
     inner, spent = machine.step, [0.0, 0]
     if not instrument:
@@ -248,7 +252,17 @@ def make_row(base, path, tm, baseline, **extra) -> dict:
             "device_rounds_per_cpu_s": work / tm.cpu, "peak_rss": peak_rss_bytes(), **extra}
 
 
-def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
+def space_ordered(pos):
+    """The kernel's space order of ``pos`` (``kernel.locality``) where a
+    kernel would take it by itself, else None."""
+    from proto_ref.kernel import locality
+
+    if len(pos) < locality.LOCALITY_FROM:
+        return None
+    return locality.z_order(pos, RADIUS)
+
+
+def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1, order="auto"):
     """The CRF rows of ``n`` devices. ``repeat`` passes, each timing every
     row once in turn (numpy first); a row's time is its least CPU time over
     the passes, so another tenant's burst during one pass (a shared host
@@ -261,7 +275,13 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
             "neighbours": len(dst) / n}
     runs: dict = {}   # label -> [(timer, extra)] in pass order
     medium = None
-    best_np = None
+    best_np = best_z = None
+    # the same update hand-written on the same edges in the kernel's space
+    # order (``numpy-z``): the limit of a swarm numbered along space
+    ids = space_ordered(pos)
+    if ids is not None:
+        edges_z = edges(pos[ids])
+        source_z = source[ids]
 
     def emit(label):   # (in the last pass: each row printed as soon as it is timed)
         tm, extra = _least(runs[label])
@@ -272,6 +292,8 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
                 extra["vm_cpu_seconds"] = first["vm_cpu_seconds"]
                 extra["vm_steps"] = first["vm_steps"]
                 extra["vm_share_of_pass"] = first["vm_cpu_seconds"] / runs[label][0][0].cpu
+        if best_z is not None and label != "numpy":
+            extra = {**extra, "ratio_to_numpy_z": tm.cpu / best_z.cpu}
         out.append(make_row(base, label, tm, best_np, **extra))
         report(out[-1])
 
@@ -280,9 +302,17 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
         with Timer() as t_np:
             d_np = crf_numpy(indptr, src, dst, rng_, source, rounds)
         runs.setdefault("numpy", []).append((t_np, {}))
+        if ids is not None:
+            with Timer() as t_z:
+                d_z = crf_numpy(*edges_z, source_z, rounds)
+            same = bool(np.array_equal(d_z, d_np[ids]))
+            runs.setdefault("numpy-z", []).append((t_z, {"agrees_with_numpy": same}))
         if k == passes - 1:
             best_np = _least(runs["numpy"])[0]
             emit("numpy")
+            if ids is not None:
+                emit("numpy-z")
+                best_z = _least(runs["numpy-z"])[0]
         for path in paths:
             if path not in ("ideal", "sim", "swarmbot", "reference"):
                 continue
@@ -291,7 +321,8 @@ def crf_rows(n, rounds, paths, seed, out, backends=("auto",), repeat=1):
             for backend in (backends if path != "reference" else (None,)):
                 label = path if backend is None else f"{path}/{backend}"
                 runs.setdefault(label, []).append(
-                    _crf_run(path, backend, medium, rounds, seed, d_np, instrument=k == 0))
+                    _crf_run(path, backend, medium, rounds, seed, d_np, instrument=k == 0,
+                             order=order))
                 if k == passes - 1:
                     emit(label)
 
@@ -301,7 +332,7 @@ def _least(runs: list) -> tuple:
     return min(runs, key=lambda r: r[0].cpu)
 
 
-def _crf_run(path, backend, medium, rounds, seed, d_np, instrument=True) -> tuple:
+def _crf_run(path, backend, medium, rounds, seed, d_np, instrument=True, order="auto") -> tuple:
     """(timer, extra) of one run of a CRF row; ideal and reference rows
     checked against the hand-numpy result; the VM's share where ``instrument``."""
     env = environment()
@@ -310,8 +341,9 @@ def _crf_run(path, backend, medium, rounds, seed, d_np, instrument=True) -> tupl
         secs, trace = run_reference(PROGRAM, medium, rounds, seed, env)
     else:
         secs, trace, kernel = run_vm(PROGRAM, medium, path, rounds, seed, env, backend,
-                                     instrument)
+                                     instrument, order)
         extra["batches"] = int(kernel.stats["batches"])
+        extra["order"] = trace.info["order"]
         extra["backend"] = backend
         if instrument:
             # VM executions: a group of deferred batches runs as one (grouping.py)
@@ -375,6 +407,10 @@ def report(row) -> None:
         extra += f"  steady {row['steady_device_rounds_per_cpu_s'] / 1e6:.3f} M"
     if "agrees_with_numpy" in row:
         extra += f"  agrees {row['agrees_with_numpy']}"
+    if row.get("order") == "locality":
+        extra += "  space order"
+    if "ratio_to_numpy_z" in row:
+        extra += f"  {row['ratio_to_numpy_z']:.2f}x numpy-z"
     print(f"{row['devices']:>8} {row['rounds']:>5} {row['path']:>16} {row['cpu_seconds']:>9.3f} s "
           f"{row['ratio']:>7.2f}x {row['wall_seconds']:>9.3f} s {row['wall_ratio']:>7.2f}x "
           f"{row['device_rounds_per_cpu_s'] / 1e6:>8.3f} M dev-rnd/s "
@@ -411,6 +447,11 @@ def verdicts(rows: list) -> list:
                 name = path if not backend else f"{path}/{backend}"
                 lines.append(f"{name:>16} <= {limit:g}x  {each}  "
                              f"{'met' if worst <= limit else 'NOT met'}")
+                if any("ratio_to_numpy_z" in r for r in got):
+                    # (against hand numpy in the kernel's space order too)
+                    each_z = ", ".join(f"{r['devices']:.0e}: {r['ratio_to_numpy_z']:.2f}x"
+                                       for r in got if "ratio_to_numpy_z" in r)
+                    lines.append(f"{'':>16}    vs numpy-z  {each_z}")
     for label in dict.fromkeys(r["path"] for r in rows):
         if _kind(label)[0] not in ("ideal",):
             continue
@@ -466,6 +507,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", nargs="+", default=None, metavar="B",
                     help="VM backends of the discrete rows, one row each (default: every "
                          "backend this install runs; see proto_ref.vm.backends)")
+    ap.add_argument("--order", choices=("auto", "locality", "given"), default="auto",
+                    help="the kernel's numbering of the devices (kernel.locality; "
+                         "default auto: space order from LOCALITY_FROM devices)")
     ap.add_argument("--json", default=None, help="write the rows and the machine here")
     ap.add_argument("--repeat", type=int, default=1, metavar="K",
                     help="time the CRF rows in K passes and keep each row's least CPU "
@@ -482,7 +526,7 @@ def main(argv=None) -> int:
           f"{'ratio':>8} {'rate (cpu)':>19} {'peak':>10}")
     for n in sorted(args.sizes):
         crf_rows(n, args.rounds or default_rounds(n), args.paths, args.seed, rows, backends,
-                 args.repeat)
+                 args.repeat, args.order)
     if "mobile" in args.paths:
         for n in sorted(args.mobile_sizes):
             mobile_rows(n, args.rounds or (50 if n <= 1000 else 20), args.seed, rows)

@@ -23,6 +23,7 @@ from ..runtime import RoundInput
 from ..runtime import nonzero_count
 from ..vm import isa
 from ..vm.machine import Machine
+from . import locality
 from .kernel import DeviceBatch, Kernel
 
 
@@ -274,7 +275,7 @@ def _numba_findable() -> bool:
 def build_kernel(program, medium, *, environment=None, rng=None, platform="sim", faults=(),
                  record="all", script=None, optimise=True, executor=None,
                  period=None, updates=None, trace=None, trace_out=None, watch=(),
-                 backend=None) -> Kernel:
+                 backend=None, order="auto") -> Kernel:
     """A ready-to-run kernel for ``program`` on ``medium`` (see ``run``)."""
     from .allocator import keep_freed_memory
     from .faults import Schedule
@@ -326,16 +327,37 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
     if updates is not None:
         dist = _distribution(updates, executor, script, rng, optimise, n_total,
                              len(positions), p, trace, trace_out, backend)
+    weights = getattr(medium, "weights", None)
+    ids = locality.choose(order, positions, float(radius), script=script, platform=p,
+                          structural=_naming_devices(faults, trace, watch, updates, environment))
+    if ids is not None:   # the kernel's own numbering: rows in space order
+        positions = positions[ids]
+        weights = None if weights is None else np.asarray(weights, dtype=float)[ids]
     kernel = Kernel(executor, positions, platform=p, radius=float(radius),
-                    weights=getattr(medium, "weights", None),
-                    weights_fn=medium_weights(medium, manifold), manifold=manifold,
-                    environment=environment, rng=kernel_rng, faults=faults, record=record,
-                    distribution=dist)
+                    weights=weights, weights_fn=medium_weights(medium, manifold),
+                    manifold=manifold, environment=environment, rng=kernel_rng, faults=faults,
+                    record=record, distribution=dist, ids=ids)
     kernel.trace.info["script"] = script
-    _seed_links(kernel, medium)
+    kernel.trace.info["order"] = "given" if ids is None else "locality"
+    if ids is None:   # (the medium's edges are in the user's numbering)
+        _seed_links(kernel, medium)
     if watch:
         kernel.watch = frozenset(int(i) for i in check_trace(list(watch), n_total))
     return kernel
+
+
+def _naming_devices(faults, trace, watch, updates, environment) -> str | None:
+    """What in a run's inputs names devices by the user's ids (so the run
+    keeps the user's numbering: ``locality``), or None."""
+    if faults:
+        return "faults"
+    if trace is not None:
+        return "a VM trace"
+    if watch:
+        return "watched devices"
+    if updates is not None:
+        return "script updates"
+    return locality.plain_environment(environment)
 
 
 def _seed_links(kernel, medium) -> None:
@@ -350,7 +372,7 @@ def _seed_links(kernel, medium) -> None:
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),
         record="all", script=None, optimise=True, period=None, updates=None, trace=None,
-        trace_out=None, progress=None, watch=(), backend=None):
+        trace_out=None, progress=None, watch=(), backend=None, order="auto"):
     """Run ``program`` on the devices of ``medium`` under ``platform``.
 
     Args:
@@ -380,6 +402,10 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
             neighbours, received exports) is kept in ``trace.info["watch"]``
             (``{device: [snapshot, ...]}``, see ``proto_ref.watch``).
         backend: the VM backend (``vm.backends.BACKENDS``; None: the default).
+        order: the kernel's numbering of the devices (``kernel.locality``):
+            "auto" renumbers a large swarm along space where that changes
+            no result, "locality" wherever the inputs name no device,
+            "given" never. Records are in the user's numbering either way.
 
     Returns:
         A ``runtime.Trace`` with engine "vm"; ``info`` carries message and
@@ -390,7 +416,7 @@ def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", 
     kernel = build_kernel(program, medium, environment=environment, rng=rng, platform=platform,
                           faults=faults, record=record, script=script, optimise=optimise,
                           period=period, updates=updates, trace=trace, trace_out=trace_out,
-                          watch=watch, backend=backend)
+                          watch=watch, backend=backend, order=order)
     trace = kernel.run(int(rounds), progress=progress)
     trace.info["kernel"] = kernel
     return trace

@@ -42,6 +42,7 @@ from . import compiled
 # function was paid every instant)
 from . import compiled_join
 from .grouping import BoardSegment, Segment, TableJoin
+from .locality import inverse
 from .compiled import use_compiled
 from .neighbourhood import LinkMeasures, Localiser, NeighbourTable
 from .records import Recorder
@@ -380,14 +381,21 @@ class Kernel:
         rng: the one generator every random choice draws from.
         faults: events (faults.py).
         record: "all" rounds or "final" only.
+        ids: the user device of each row (rows in the kernel's own order,
+            ``locality``), or None: rows are the user's devices.
     """
 
     def __init__(self, executor, positions, *, platform, radius=None, weights=None,
                  weights_fn=None, manifold=None, environment=None, rng=None, faults=(),
-                 record="all", distribution=None):
+                 record="all", distribution=None, ids=None):
         from ..space.sensors import Environment
 
         self.executor = executor
+        # the user device of each row (``locality``: rows in space order), or
+        # None: rows are the user's devices; ``positions`` and ``weights`` come
+        # in the kernel's order, records and sensor indices go out in the user's
+        self.ids = ids
+        self.user_rows = None if ids is None else inverse(ids)
         self.distribution = distribution   # kernel.distribution.Distribution, or None
         self.platform = p = platform
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -908,7 +916,8 @@ class Kernel:
         def read():
             pos = fix if gps else self.positions[rows]
             info = _Info(self.radius, weights[rows], self.dim, len(rows))
-            return self.environment.values(name, args, pos, t, rows, info)
+            index = rows if self.ids is None else self.ids[rows]
+            return self.environment.values(name, args, pos, t, index, info)
 
         if name in BODY_SENSED and name in p.devices.sensors:
             value = self._body_sense(name, rows)
@@ -960,7 +969,8 @@ class Kernel:
             info = _Info(self.radius, _read_only(weights[:m]), self.dim, m)
             pos = self.positions[:m]
             pos = pos.copy() if self.environment.sourced(name) else _read_only(pos)
-            return self.environment.values(name, sub, pos, t, np.arange(m), info)
+            index = np.arange(m) if self.ids is None else self.ids[:m]
+            return self.environment.values(name, sub, pos, t, index, info)
         return read
 
     def _poked(self, name: str, args: tuple, rows: np.ndarray, value):

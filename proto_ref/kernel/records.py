@@ -185,7 +185,19 @@ class Recorder:
         for name in kn.actuators.keys():
             v, ok = kn.actuators.read(name, np.arange(kn.n))
             acts[name] = (v, ok)
+        fired, alive = rec["fired"], kn.alive.copy()
+        rows = kn.user_rows
+        if rows is not None:   # (the kernel's own numbering: rows back in the user's order)
+            block, pos, fired, alive = block[rows], pos[rows], fired[rows], alive[rows]
+            acts = {name: (_user_order(v, rows), ok[rows]) for name, (v, ok) in acts.items()}
         kn.trace.rounds.append(RoundRecord(
             t=rec["t"], value=unflatten(block, rec["shape"]), positions=pos, actuators=acts,
-            fired=rec["fired"], alive=kn.alive.copy()))
+            fired=fired, alive=alive))
+
+
+def _user_order(value, rows):
+    """A runtime value's rows taken in the user's order (``rows``)."""
+    if isinstance(value, tuple):
+        return tuple(_user_order(v, rows) for v in value)
+    return np.asarray(value)[rows]
 
