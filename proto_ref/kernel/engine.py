@@ -339,8 +339,7 @@ def build_kernel(program, medium, *, environment=None, rng=None, platform="sim",
                     record=record, distribution=dist, ids=ids)
     kernel.trace.info["script"] = script
     kernel.trace.info["order"] = "given" if ids is None else "locality"
-    if ids is None:   # (the medium's edges are in the user's numbering)
-        _seed_links(kernel, medium)
+    _seed_links(kernel, medium)
     if watch:
         kernel.watch = frozenset(int(i) for i in check_trace(list(watch), n_total))
     return kernel
@@ -366,8 +365,13 @@ def _seed_links(kernel, medium) -> None:
     from ..semantics.medium import Medium
 
     if isinstance(medium, Medium) and not medium.line_of_sight:
-        kernel.graph.seed(medium.positions, medium.radius, medium.indptr, medium.src,
-                          medium.dst)
+        if kernel.ids is None:
+            kernel.graph.seed(medium.positions, medium.radius, medium.indptr, medium.src,
+                              medium.dst)
+        else:   # (the medium's edges named by the kernel's rows)
+            edges = locality.relabel_edges(medium.indptr, medium.src, medium.dst,
+                                           kernel.user_rows)
+            kernel.graph.seed(kernel.positions[: kernel.n_started], medium.radius, *edges)
 
 
 def run(program, medium, *, rounds, environment=None, rng=None, platform="sim", faults=(),

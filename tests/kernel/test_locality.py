@@ -154,3 +154,14 @@ def test_only_deterministic_platforms_are_plain():
     assert locality.plain_platform(load_platform("ideal")) is None
     for name in ("sim", "mica2", "swarmbot", "topobo", "icreate"):
         assert locality.plain_platform(load_platform(name)) is not None, name
+
+
+def test_a_mediums_edges_relabelled_are_the_edges_among_the_rows():
+    from proto_ref.semantics.medium import build_edges
+
+    pos = np.random.default_rng(2).uniform(0, 6, (400, 2))
+    ids = locality.z_order(pos, 1.0)
+    got = locality.relabel_edges(*build_edges(pos, 1.0, None), locality.inverse(ids))
+    want = build_edges(pos[ids], 1.0, None)
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
