@@ -423,6 +423,7 @@ class Kernel:
 
         self.clocks = Clocks(n, p.clock, self.rng)
         self.graph = CommGraph(p.comm, self.radius, manifold, self.rng)
+        self.graph.ids = ids   # (a row's links in the user's order: ``locality``)
         self.localiser = Localiser(p.localisation, self.radius, self.rng)
         # (a blackboard's table is never written: only the own slots)
         self.table = NeighbourTable(n, p.neighbours.capacity, self.dim,
@@ -1717,7 +1718,7 @@ class Kernel:
         q, j, _d = self.graph.links(self.positions, self.alive, rows, self._links_version())
         indptr = np.zeros(len(rows) + 1, dtype=np.int64)
         np.cumsum(np.bincount(q, minlength=len(rows)), out=indptr[1:])
-        return Topology.build(rows, indptr, j)
+        return Topology.build(rows, indptr, j, ids=self.ids)
 
     def _table_topo(self, rows, t: float, due: bool = True) -> Topology:
         """A table batch's edge structure at ``t``, after the expiries (and

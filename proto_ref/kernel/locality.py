@@ -11,16 +11,21 @@ range. Where ids meet the outside they are the user's: a record's rows
 (``records.Recorder._emit``), a sensor's point index (``mid``, regions
 carried by their points).
 
+A row's neighbours are listed in the user's order all the same (the
+medium's edges relabelled, ``relabel_edges``; the link graph's queries,
+``radio.CommGraph.ids``; the self edge's place, ``merge_self``), so a sum
+or a fold over a neighbourhood adds the same values in the same order.
+
 Only where that changes nothing is it chosen by itself (``order="auto"``):
 a deterministic platform (no draw whose order follows the rows), a script
-with no random primitive and no summary whose float result depends on the
-order of a neighbourhood (``sum-hood``, ``int-hood``, folds), no actuator
-(a swarm that moves), and no fault, trace, watch or script update naming
-devices. Then each device sees the same neighbours with the same values as
-in the caller's numbering, and the summaries left (min, max, any, all) do
-not depend on the order they read them in: the run is the same, record for
-record (``tests/kernel/test_locality.py``). ``order="locality"`` asks for
-it on any such structurally plain run (noisy platforms and random
+with no random primitive (the VM draws a batch's numbers in row order) and
+no actuator (a swarm that moves: its graph is queried anew, and its
+weights are a Voronoi decomposition of the points in the kernel's order),
+and no fault, trace, watch or script update naming devices. Then each
+device sees the same neighbours in the same order with the same values as
+in the caller's numbering: the run is the same, record for record
+(``tests/kernel/test_locality.py``). ``order="locality"`` asks for it on
+any such structurally plain run (noisy platforms, tables and random
 primitives included, whose draws then fall to devices in the kernel's
 order: the same seed still gives the same bits, but not the bits of the
 caller's numbering); ``order="given"`` never renumbers.
@@ -36,11 +41,6 @@ import numpy as np
 LOCALITY_FROM = 16384
 
 ORDERS = ("auto", "locality", "given")
-
-# summaries whose result is the same bits in any order of the neighbours
-_ORDER_FREE = {"min-hood", "max-hood", "any-hood", "all-hood",
-               "min-hood+", "max-hood+", "any-hood+", "all-hood+"}
-
 
 def z_order(positions: np.ndarray, cell: float) -> np.ndarray:
     """Rows of ``positions`` along a Z-curve of cells of side ``cell`` (a
@@ -68,10 +68,6 @@ def plain_script(script) -> str | None:
             return f"random primitive '{script.prims[operands[0]]}'"
         if op is Op.ACT:
             return f"actuator '{script.prims[operands[0]]}'"
-        if op is Op.HIGHER:
-            return f"'{script.prims[operands[0]]}'"
-        if op is Op.SUMMARY and script.prims[operands[0]] not in _ORDER_FREE:
-            return f"summary '{script.prims[operands[0]]}' (its sum follows the order)"
     return None
 
 
@@ -134,13 +130,16 @@ def choose(order: str, positions, radius: float, *, script, platform, structural
 def relabel_edges(indptr, src, dst, rows: np.ndarray):
     """A medium's CSR edges (src then dst order, as ``medium.build_edges``
     makes them) with every device ``d`` named by its kernel row ``rows[d]``,
-    in CSR order again: the graph the kernel would find among its rows,
-    without a second tree query (~1.7 s against ~2.8 s at 10^6 devices)."""
+    sorted by row and, in a row, by the user's id as before: each device's
+    neighbours (and its self edge) in the order of the user's numbering,
+    so a sum or a fold over them adds them in the same order. Without a
+    second tree query (~1.7 s against ~2.8 s at 10^6 devices)."""
     n = rows.shape[0]
     key = rows[src] * n
-    key += rows[dst]
+    key += dst
     key.sort()
     s, d = np.divmod(key, n)
+    d = rows[d]
     out = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(s, minlength=n), out=out[1:])
     return out, s, d

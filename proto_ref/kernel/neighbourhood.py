@@ -1120,18 +1120,23 @@ class LinkMeasures:
 
 # ------------------------------------------------------- hood construction
 
-def merge_self(rows: np.ndarray, indptr: np.ndarray, nbr: np.ndarray):
+def merge_self(rows: np.ndarray, indptr: np.ndarray, nbr: np.ndarray, ids=None):
     """Insert each observer's own edge into its CSR run, keeping id order.
 
     ``nbr`` must be sorted by id within each observer's run (tables and
-    link queries are). Returns (indptr, dst, is_self, place of each given
-    edge, observer row of each edge) of the merged edge list; observers are
-    ``rows`` (global ids). Linear: no sort.
+    link queries are); ``ids``: by these ids of the rows instead (a kernel
+    in space order keeps the user's order in a run, ``locality``). Returns
+    (indptr, dst, is_self, place of each given edge, observer row of each
+    edge) of the merged edge list; observers are ``rows`` (global ids).
+    Linear: no sort.
     """
     b = len(rows)
     lens = np.diff(indptr)
     obs = np.repeat(np.arange(b), lens)
-    before = nbr < np.take(rows, obs)                # neighbours ahead of the self edge
+    if ids is None:
+        before = nbr < np.take(rows, obs)            # neighbours ahead of the self edge
+    else:
+        before = np.take(ids, nbr) < np.take(ids, np.take(rows, obs))
     # a run's count of them: differences of one running count (an integer
     # cumsum, cheaper than a float-weighted bincount)
     ahead = np.zeros(len(nbr) + 1, dtype=np.int64)

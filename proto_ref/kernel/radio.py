@@ -75,6 +75,10 @@ class CommGraph:
         self.rng = rng
         self.wired = None  # (sorted codes of links) once built
         self._seed = None  # a medium's unit-disk edges (``seed``)
+        # the user device of each row where the kernel numbers them along
+        # space (``locality``): a row's links are then listed in the user's
+        # order, as they would be in the user's numbering
+        self.ids = None
 
     def seed(self, positions: np.ndarray, radius: float, indptr, src, dst) -> None:
         """Edges already built by a medium: the unit-disk graph of ``positions``
@@ -158,7 +162,7 @@ class CommGraph:
         else:
             live = np.flatnonzero(alive)
             q, j = pairs_among(positions[live], self.radius)
-            q, j = live[q], live[j]
+            q, j = self._user_order(live[q], live[j])
             # no distances: only a probabilistic reach reads them (two
             # edge-sized temporaries fewer in the first round)
             q, j, d = self._by_model(positions, alive, every, q, j, None)
@@ -170,8 +174,19 @@ class CommGraph:
         live = np.flatnonzero(alive)
         q, p, d = pairs_within(positions[live], positions[idx], self.radius)
         j = live[p]
+        if self.ids is not None:
+            order = _by_user(q, j, self.ids)
+            q, j, d = q[order], j[order], d[order]
         keep = j != idx[q]
         return self._by_model(positions, alive, idx, q[keep], j[keep], d[keep])
+
+    def _user_order(self, q, j):
+        """Links sorted by row then neighbour, the neighbours by user id
+        where the rows are the kernel's (``ids``)."""
+        if self.ids is None:
+            return q, j
+        order = _by_user(q, j, self.ids)
+        return q[order], j[order]
 
     def _by_model(self, positions, alive, idx, q, j, d):
         """The candidate links (row in idx, neighbour, distance) the model keeps."""
@@ -221,6 +236,11 @@ class CommGraph:
         sure = self.comm.falloff * self.radius
         span = max(self.radius - sure, 1e-12)
         return np.clip((self.radius - d) / span, 0.0, 1.0)
+
+
+def _by_user(q, j, ids):
+    """The order of links (q, j), sorted by row then by ``ids`` of the neighbour."""
+    return np.lexsort((np.take(ids, j), q))
 
 
 def layout(platform_name: str) -> dict:

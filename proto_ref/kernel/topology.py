@@ -289,9 +289,9 @@ class Topology:
         return self._entries
 
     @classmethod
-    def build(cls, rows, indptr, nbr, entries=None) -> "Topology":
+    def build(cls, rows, indptr, nbr, entries=None, ids=None) -> "Topology":
         rows = np.asarray(rows, dtype=np.int64)
-        new_indptr, dst, is_self, where, src = merge_self(rows, indptr, nbr)
+        new_indptr, dst, is_self, where, src = merge_self(rows, indptr, nbr, ids)
         obs = rows[np.repeat(np.arange(len(rows)), np.diff(indptr))]
         hood_entries = None
         if entries is not None:

@@ -23,6 +23,11 @@ PLAIN = [
     "(any-hood (nbr (> (mid) 10)))",
     "(tup (all-hood (nbr (sense 1))) (min-hood (nbr-vec)) (coord))",
     "(if (sense 1) (mid) (- 0 (max-hood+ (nbr-lag))))",
+    # sums and folds: a row's neighbours are kept in the user's order
+    "(sum-hood (nbr (/ 1 (+ 1 (mid)))))",
+    "(int-hood (nbr (* 0.1 (+ 1 (mid)))))",
+    "(fold-hood* (fun (a b) (- (* a 0.5) b)) 0.3 (nbr (/ 1 (+ 3 (mid)))))",
+    "(rep x 0.5 (/ (sum-hood (nbr (+ x (/ 1 (+ 2 (mid)))))) (+ 1 (sum-hood (nbr 1)))))",
 ]
 
 
@@ -77,7 +82,7 @@ def test_every_backend_gives_the_same_records_in_space_order(backend):
 
 @settings(max_examples=25, deadline=None)
 @given(n=st.integers(1, 120), dim=st.sampled_from([1, 2, 3]), seed=st.integers(0, 2**16),
-       program=st.sampled_from(PLAIN[:5]), record=st.sampled_from(["all", "final"]),
+       program=st.sampled_from(PLAIN), record=st.sampled_from(["all", "final"]),
        dup=st.booleans())
 def test_space_order_is_invisible_on_any_swarm(n, dim, seed, program, record, dup):
     # (stacked devices, a swarm of one, a line, a volume)
@@ -105,8 +110,7 @@ def test_auto_renumbers_only_a_large_plain_run(monkeypatch):
     medium = _medium()
     assert _run(PLAIN[0], medium, "auto", rounds=2).info["order"] == "locality"
     assert _run(PLAIN[0], _medium(n=50), "auto", rounds=2).info["order"] == "given"
-    for program in ("(sum-hood (nbr 1))", "(int-hood (nbr 1))", "(rnd 0 1)",
-                    "(fold-hood* (fun (a b) (+ a b)) 0 (nbr 1))", "(mov (tup 1 0))"):
+    for program in ("(rnd 0 1)", "(mov (tup 1 0))", "(+ 1 (rndint 3))"):
         assert _run(program, medium, "auto", rounds=2).info["order"] == "given", program
     for platform in ("sim", "swarmbot", "mica2"):
         assert _run(PLAIN[0], medium, "auto", rounds=2, platform=platform).info["order"] == "given"
@@ -132,12 +136,24 @@ def test_locality_is_refused_where_the_inputs_name_devices():
         _run(PLAIN[0], _medium(), "space")
 
 
-def test_a_sum_in_space_order_differs_only_in_rounding():
-    # (asked for, a sum-hood's neighbours are added in the kernel's order)
+def test_a_rows_links_stay_in_the_user_order_without_the_medium():
+    # (a medium that hands over no edges: the kernel's own tree query, and
+    # the self edge merged in by user id)
+    from tests.kernel.media import DeviceMedium
+
+    pos = np.random.default_rng(4).uniform(0, 5, (150, 2))
+    program = PLAIN[-1]
+    _same_records(_run(program, DeviceMedium(pos, 1.0), "given"),
+                  _run(program, DeviceMedium(pos, 1.0), "locality"))
+
+
+def test_a_moving_swarm_in_space_order_gives_the_same_values_closely():
+    # (asked for: the graph after motion is queried anew and the weights are
+    # a Voronoi decomposition of the points in the kernel's order)
     medium = _medium()
-    program = "(sum-hood (nbr (/ 1 (+ 1 (mid)))))"
+    program = "(mov (tup (* 0.01 (sin (mid))) 0.02))"
     a, b = _run(program, medium, "given"), _run(program, medium, "locality")
-    np.testing.assert_allclose(a.final.value, b.final.value, rtol=1e-12)
+    np.testing.assert_allclose(a.final.positions, b.final.positions, rtol=0, atol=1e-12)
 
 
 def test_z_order_is_a_stable_permutation_along_cells():
@@ -161,7 +177,12 @@ def test_a_mediums_edges_relabelled_are_the_edges_among_the_rows():
 
     pos = np.random.default_rng(2).uniform(0, 6, (400, 2))
     ids = locality.z_order(pos, 1.0)
-    got = locality.relabel_edges(*build_edges(pos, 1.0, None), locality.inverse(ids))
+    indptr, src, dst = locality.relabel_edges(*build_edges(pos, 1.0, None),
+                                              locality.inverse(ids))
     want = build_edges(pos[ids], 1.0, None)
-    for a, b in zip(got, want):
-        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(indptr, want[0])
+    np.testing.assert_array_equal(src, want[1])
+    # the same neighbours in each row, listed by the user's id
+    assert (np.diff(ids[dst])[np.diff(src) == 0] > 0).all()
+    by_row = np.lexsort((dst, src))
+    np.testing.assert_array_equal(dst[by_row], want[2])
