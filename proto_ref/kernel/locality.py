@@ -129,20 +129,21 @@ def choose(order: str, positions, radius: float, *, script, platform, structural
 
 def relabel_edges(indptr, src, dst, rows: np.ndarray):
     """A medium's CSR edges (src then dst order, as ``medium.build_edges``
-    makes them) with every device ``d`` named by its kernel row ``rows[d]``,
-    sorted by row and, in a row, by the user's id as before: each device's
-    neighbours (and its self edge) in the order of the user's numbering,
-    so a sum or a fold over them adds them in the same order. Without a
-    second tree query (~1.7 s against ~2.8 s at 10^6 devices)."""
+    makes them) with every device ``d`` named by its kernel row ``rows[d]``:
+    row ``r`` is the run of user device ``ids[r]`` as it was, its
+    neighbours (and its self edge) in the order of the user's numbering, so
+    a sum or a fold over them adds them in the same order. The runs are
+    gathered, not sorted, and no tree is queried again."""
+    del src   # (the rows are the runs' order: src is made anew)
     n = rows.shape[0]
-    key = rows[src] * n
-    key += dst
-    key.sort()
-    s, d = np.divmod(key, n)
-    d = rows[d]
+    ids = inverse(rows)
+    lens = np.diff(indptr)[ids]
     out = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(s, minlength=n), out=out[1:])
-    return out, s, d
+    np.cumsum(lens, out=out[1:])
+    # each new edge's place in the old list: its run's old start, then on by one
+    sel = np.arange(out[-1], dtype=np.int64)
+    sel += np.repeat(indptr[:-1][ids] - out[:-1], lens)
+    return out, np.repeat(np.arange(n, dtype=np.int64), lens), np.take(rows, np.take(dst, sel))
 
 
 def inverse(ids: np.ndarray) -> np.ndarray:
