@@ -65,7 +65,7 @@ def _faults(seed: int):
             K.Poke(18.0, sensor="sense", value=1.0, devices=(5, 6, 7), index=1)]
 
 
-def run_scene(prog, platform, faults, record, seed=0, backend=None) -> str:
+def run_scene(prog, platform, faults, record, seed=0, backend=None, order="auto") -> str:
     from proto_ref.kernel.engine import build_kernel
     from proto_ref.language.loader import parse
     from proto_ref.semantics.medium import Medium
@@ -79,7 +79,8 @@ def run_scene(prog, platform, faults, record, seed=0, backend=None) -> str:
     with using(backend):
         kernel = build_kernel(parse(PROGRAMS[prog]), medium, environment=env,
                               rng=np.random.default_rng(seed), platform=platform,
-                              faults=_faults(seed) if faults else (), record=record)
+                              faults=_faults(seed) if faults else (), record=record,
+                              order=order)
         trace = kernel.run(ROUNDS)
     return digest(trace)
 
@@ -125,15 +126,19 @@ def main(argv=None) -> int:
     ap.add_argument("--check", help="compare with the hashes in this file")
     ap.add_argument("--backend", default=None)
     ap.add_argument("--only", default="")
+    ap.add_argument("--order", default="auto", choices=("auto", "locality", "given"),
+                    help="the kernel's numbering (kernel.locality); 'locality' runs the "
+                         "scenes without faults in space order, whose hashes must be the "
+                         "user order's where auto would renumber (ideal, no rnd, no motion)")
     args = ap.parse_args(argv)
     expected = json.load(open(args.check)) if args.check else {}
     got, bad = {}, []
     for spec in SCENES:
         name = scene_name(*spec)
-        if args.only not in name:
+        if args.only not in name or (args.order == "locality" and spec[2]):
             continue
         t0 = time.process_time()
-        got[name] = run_scene(*spec, backend=args.backend)
+        got[name] = run_scene(*spec, backend=args.backend, order=args.order)
         mark = ""
         if name in expected and expected[name] != got[name]:
             bad.append(name)

@@ -36,9 +36,12 @@ from __future__ import annotations
 import numpy as np
 
 # the least swarm auto renumbers: below it a round's arrays fit the core's
-# cache in any order (measured, ideal distance-to on numba: 1.2-1.4x at
-# 2*10^4, 1.7x at 10^5, 4.6x at 10^6; none at 10^4)
-LOCALITY_FROM = 16384
+# caches in any order. Measured, steady rounds of ideal distance-to on
+# numba, space order / the user's (paired medians of alternated slices):
+# 0.95 at 3,000 devices, 0.92 at 5,000, 0.82 at 10^4, 0.81 at 2*10^4; 10^5
+# 0.6, 10^6 0.24 (whole 100-round runs). The fused machine gains nothing
+# at 10^4 (1.01) and loses nothing.
+LOCALITY_FROM = 4096
 
 ORDERS = ("auto", "locality", "given")
 
