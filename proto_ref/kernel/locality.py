@@ -50,9 +50,10 @@ def z_order(positions: np.ndarray, cell: float) -> np.ndarray:
     stable sort: ties in the caller's order)."""
     pos = np.asarray(positions, dtype=float)
     n, dim = pos.shape
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    c = np.floor((pos - pos.min(axis=0)) / cell).astype(np.uint64)
+    if n == 0 or dim == 0:
+        return np.arange(n, dtype=np.int64)
+    with np.errstate(invalid="ignore"):   # (a nan or inf coordinate: some cell, still a permutation)
+        c = np.floor((pos - pos.min(axis=0)) / cell).astype(np.uint64)
     bits = min(max(int(c.max()).bit_length(), 1), 64 // max(dim, 1))
     key = np.zeros(n, dtype=np.uint64)
     for b in range(bits):   # interleave the cells' bits, lowest first
