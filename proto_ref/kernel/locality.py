@@ -1,7 +1,7 @@
 """The kernel's own numbering of a large swarm: devices in space order.
 
 A swarm's device ids are the caller's, and nothing ties them to where the
-devices stand: at 10^5–10^6 devices every neighbour read of a round (the
+devices stand: from 10^4 devices on, every neighbour read of a round (the
 board's column at each edge's sender) lands on a random cache line, and
 the round waits on memory (at 10^6 on a 32 MB-L3 host, ~4x slower than the
 same swarm numbered along space). So a kernel of many devices may run on
@@ -44,6 +44,7 @@ import numpy as np
 LOCALITY_FROM = 4096
 
 ORDERS = ("auto", "locality", "given")
+
 
 def z_order(positions: np.ndarray, cell: float) -> np.ndarray:
     """Rows of ``positions`` along a Z-curve of cells of side ``cell`` (a
