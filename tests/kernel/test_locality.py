@@ -74,7 +74,7 @@ def test_space_order_changes_no_record_of_a_plain_program(program):
 @pytest.mark.parametrize("backend", ["interp", "fused", "numba"])
 def test_every_backend_gives_the_same_records_in_space_order(backend):
     if backend == "numba":
-        pytest.importorskip("numba")
+        pytest.importorskip("numba", exc_type=ImportError)   # (a blocked or broken install: skipped)
     medium = _medium(n=300)
     _same_records(_run(PLAIN[0], medium, "given", backend=backend),
                   _run(PLAIN[0], medium, "locality", backend=backend))

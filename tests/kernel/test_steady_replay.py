@@ -52,7 +52,7 @@ def _clock_log(cycle: bool, n=12, rounds=9, events=(), compiled=False):
 @pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
 def test_the_clocks_cycle_is_the_agendas(events, compiled):
     if compiled:
-        pytest.importorskip("numba")
+        pytest.importorskip("numba", exc_type=ImportError)   # (a blocked or broken install: skipped)
     on, entered = _clock_log(True, events=events, compiled=compiled)
     off, never = _clock_log(False, events=events)
     assert entered > 0 and never == 0   # (the cycle was taken, and only where allowed)
