@@ -25,6 +25,15 @@ def medium_for(positions: np.ndarray, radius: float, scenario=None) -> Medium:
                               manifold=scenario.manifold(), line_of_sight=scenario.line_of_sight)
 
 
+def value_bits(v) -> list:
+    """A runtime value as (shape, bytes) of each leaf: equal only when every
+    leaf has the same shape and the same bits."""
+    if isinstance(v, tuple):
+        return [x for e in v for x in value_bits(e)]
+    a = np.asarray(v, dtype=float)
+    return [(a.shape, a.tobytes())]
+
+
 def flat(value) -> np.ndarray:
     """A runtime value as an (n, k) array of its scalar leaves."""
     if isinstance(value, tuple):

@@ -22,7 +22,7 @@ from proto_ref.language.errors import ProtoError
 from proto_ref.vm import ideal
 from proto_ref.vm.backends import available, default
 
-from .harness import assert_same_traces, medium_for
+from .harness import assert_same_traces, medium_for, value_bits
 from .strategies import Flags, budget, programs, small_scenarios
 from .test_prop_mixed_shapes import mixed
 
@@ -35,20 +35,13 @@ _RUN_BY_DEFAULT = "fused" if default() == "auto" else default()
 NOT_DEFAULT = [b for b in available() if b != _RUN_BY_DEFAULT]
 
 
-def _bits(v):
-    if isinstance(v, tuple):
-        return [x for e in v for x in _bits(e)]
-    a = np.asarray(v, dtype=float)
-    return [(a.shape, a.tobytes())]
-
-
 def _trace(text, sc, backend):
     try:
         tr = ideal.run(proto_ref.parse(text), medium_for(sc.positions(), sc.radius, sc),
                        rounds=sc.rounds, rng=np.random.default_rng(sc.seed), backend=backend)
     except ProtoError as e:
         return ("error", type(e).__name__, e.message, e.span)
-    return [(_bits(r.value), sorted((k, _bits(v), m.tobytes())
+    return [(value_bits(r.value), sorted((k, value_bits(v), m.tobytes())
                                     for k, (v, m) in r.actuators.items()))
             for r in tr.rounds]
 

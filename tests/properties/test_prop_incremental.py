@@ -22,15 +22,8 @@ from proto_ref.language.errors import ProtoError
 from proto_ref.semantics import incremental, reference
 from proto_ref.space.sensors import Environment
 
-from .harness import medium_for
+from .harness import medium_for, value_bits
 from .strategies import Flags, budget, programs, small_scenarios
-
-
-def _bits(v):
-    if isinstance(v, tuple):
-        return [x for e in v for x in _bits(e)]
-    a = np.asarray(v, dtype=float)
-    return [(a.shape, a.tobytes())]
 
 
 def _env(width: float, moves_at: int):
@@ -48,7 +41,7 @@ def _trace(text, sc, inc: bool):
                            rng=np.random.default_rng(sc.seed), incremental=inc)
     except ProtoError as e:
         return ("error", type(e).__name__, e.message, e.span)
-    return [(_bits(r.value), sorted((k, _bits(v), m.tobytes())
+    return [(value_bits(r.value), sorted((k, value_bits(v), m.tobytes())
                                     for k, (v, m) in r.actuators.items()))
             for r in tr.rounds]
 

@@ -17,16 +17,9 @@ import proto_ref
 from proto_ref.kernel import engine
 from proto_ref.language.errors import ProtoError
 
-from .harness import medium_for
+from .harness import medium_for, value_bits
 from .strategies import Flags, budget, programs, small_scenarios
 from .test_prop_mixed_shapes import mixed
-
-
-def _bits(v):
-    if isinstance(v, tuple):
-        return [x for e in v for x in _bits(e)]
-    a = np.asarray(v, dtype=float)
-    return [(a.shape, a.tobytes())]
 
 
 def _trace(text, sc, order):
@@ -36,7 +29,7 @@ def _trace(text, sc, order):
                         platform="ideal", record="all", order=order)
     except ProtoError as e:
         return ("error", type(e).__name__, e.message, e.span)
-    return [(_bits(r.value), r.positions.tobytes(), r.fired.tobytes()) for r in tr.rounds]
+    return [(value_bits(r.value), r.positions.tobytes(), r.fired.tobytes()) for r in tr.rounds]
 
 
 @budget(40)
