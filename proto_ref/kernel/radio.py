@@ -173,20 +173,18 @@ class CommGraph:
     def _links(self, positions: np.ndarray, alive: np.ndarray, idx: np.ndarray):
         live = np.flatnonzero(alive)
         q, p, d = pairs_within(positions[live], positions[idx], self.radius)
-        j = live[p]
-        if self.ids is not None:
-            order = _by_user(q, j, self.ids)
-            q, j, d = q[order], j[order], d[order]
+        q, j, d = self._user_order(q, live[p], d)
         keep = j != idx[q]
         return self._by_model(positions, alive, idx, q[keep], j[keep], d[keep])
 
-    def _user_order(self, q, j):
-        """Links sorted by row then neighbour, the neighbours by user id
-        where the rows are the kernel's (``ids``)."""
+    def _user_order(self, q, j, *more):
+        """Links (q, j and any arrays ``more`` along them) sorted by row then
+        neighbour, the neighbours by user id where the rows are the kernel's
+        (``ids``)."""
         if self.ids is None:
-            return q, j
-        order = _by_user(q, j, self.ids)
-        return q[order], j[order]
+            return (q, j, *more)
+        order = np.lexsort((np.take(self.ids, j), q))
+        return tuple(a[order] for a in (q, j, *more))
 
     def _by_model(self, positions, alive, idx, q, j, d):
         """The candidate links (row in idx, neighbour, distance) the model keeps."""
@@ -236,11 +234,6 @@ class CommGraph:
         sure = self.comm.falloff * self.radius
         span = max(self.radius - sure, 1e-12)
         return np.clip((self.radius - d) / span, 0.0, 1.0)
-
-
-def _by_user(q, j, ids):
-    """The order of links (q, j), sorted by row then by ``ids`` of the neighbour."""
-    return np.lexsort((np.take(ids, j), q))
 
 
 def layout(platform_name: str) -> dict:
